@@ -1,0 +1,164 @@
+//! The 15 body positions an IMU can be strapped to.
+
+use crate::Error;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// A sensor placement on the body. Sessions may have any subset of the 15.
+///
+/// The `code` is stable (it names Arrow columns and appears in every file); the
+/// display name is for people.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[allow(missing_docs)] // the variants are the body parts their names say
+pub enum BodyPosition {
+    Head,
+    Chest,
+    Pelvis,
+    #[serde(rename = "upper_arm_l")]
+    UpperArmLeft,
+    #[serde(rename = "upper_arm_r")]
+    UpperArmRight,
+    #[serde(rename = "forearm_l")]
+    ForearmLeft,
+    #[serde(rename = "forearm_r")]
+    ForearmRight,
+    #[serde(rename = "wrist_l")]
+    WristLeft,
+    #[serde(rename = "wrist_r")]
+    WristRight,
+    #[serde(rename = "thigh_l")]
+    ThighLeft,
+    #[serde(rename = "thigh_r")]
+    ThighRight,
+    #[serde(rename = "shin_l")]
+    ShinLeft,
+    #[serde(rename = "shin_r")]
+    ShinRight,
+    #[serde(rename = "foot_l")]
+    FootLeft,
+    #[serde(rename = "foot_r")]
+    FootRight,
+}
+
+impl BodyPosition {
+    /// All positions in canonical order (top to bottom, left before right); Arrow
+    /// columns follow this order.
+    pub const ALL: [BodyPosition; 15] = [
+        Self::Head,
+        Self::Chest,
+        Self::Pelvis,
+        Self::UpperArmLeft,
+        Self::UpperArmRight,
+        Self::ForearmLeft,
+        Self::ForearmRight,
+        Self::WristLeft,
+        Self::WristRight,
+        Self::ThighLeft,
+        Self::ThighRight,
+        Self::ShinLeft,
+        Self::ShinRight,
+        Self::FootLeft,
+        Self::FootRight,
+    ];
+
+    /// The stable machine code, e.g. `wrist_r`.
+    #[must_use]
+    pub const fn code(self) -> &'static str {
+        match self {
+            Self::Head => "head",
+            Self::Chest => "chest",
+            Self::Pelvis => "pelvis",
+            Self::UpperArmLeft => "upper_arm_l",
+            Self::UpperArmRight => "upper_arm_r",
+            Self::ForearmLeft => "forearm_l",
+            Self::ForearmRight => "forearm_r",
+            Self::WristLeft => "wrist_l",
+            Self::WristRight => "wrist_r",
+            Self::ThighLeft => "thigh_l",
+            Self::ThighRight => "thigh_r",
+            Self::ShinLeft => "shin_l",
+            Self::ShinRight => "shin_r",
+            Self::FootLeft => "foot_l",
+            Self::FootRight => "foot_r",
+        }
+    }
+
+    /// The name people read, e.g. `wrist (right)`; the paper writes `wrist(r)`.
+    #[must_use]
+    pub const fn display_name(self) -> &'static str {
+        match self {
+            Self::Head => "head",
+            Self::Chest => "chest",
+            Self::Pelvis => "pelvis",
+            Self::UpperArmLeft => "upper arm (left)",
+            Self::UpperArmRight => "upper arm (right)",
+            Self::ForearmLeft => "forearm (left)",
+            Self::ForearmRight => "forearm (right)",
+            Self::WristLeft => "wrist (left)",
+            Self::WristRight => "wrist (right)",
+            Self::ThighLeft => "thigh (left)",
+            Self::ThighRight => "thigh (right)",
+            Self::ShinLeft => "shin (left)",
+            Self::ShinRight => "shin (right)",
+            Self::FootLeft => "foot (left)",
+            Self::FootRight => "foot (right)",
+        }
+    }
+
+    /// Index in [`BodyPosition::ALL`] (the declaration order is the canonical order).
+    #[must_use]
+    pub const fn index(self) -> usize {
+        self as usize
+    }
+}
+
+impl fmt::Display for BodyPosition {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.code())
+    }
+}
+
+impl FromStr for BodyPosition {
+    type Err = Error;
+
+    /// Accepts the code (`wrist_r`), the display name (`wrist (right)`) or the paper's
+    /// short form (`wrist(r)`), case-insensitively.
+    fn from_str(s: &str) -> Result<Self, Error> {
+        let wanted: String = s.trim().to_ascii_lowercase().chars().filter(|c| !c.is_whitespace()).collect();
+        let squash = |name: &str| -> String {
+            name.replace("(left)", "(l)").replace("(right)", "(r)").replace(' ', "")
+        };
+        Self::ALL
+            .into_iter()
+            .find(|p| {
+                p.code() == wanted || squash(p.display_name()) == squash(&wanted)
+            })
+            .ok_or_else(|| Error::UnknownName {
+                kind: "body position",
+                value: s.to_owned(),
+                expected: Self::ALL.map(BodyPosition::code).join(", "),
+            })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn codes_round_trip_through_text_and_serde() {
+        for p in BodyPosition::ALL {
+            assert_eq!(p.code().parse::<BodyPosition>().unwrap(), p);
+            assert_eq!(p.display_name().parse::<BodyPosition>().unwrap(), p);
+            let json = serde_json::to_string(&p).unwrap();
+            assert_eq!(json, format!("\"{}\"", p.code()));
+            assert_eq!(p.index(), BodyPosition::ALL.iter().position(|q| *q == p).unwrap());
+        }
+        assert_eq!("Wrist(R)".parse::<BodyPosition>().unwrap(), BodyPosition::WristRight);
+        assert_eq!("thigh(l)".parse::<BodyPosition>().unwrap(), BodyPosition::ThighLeft);
+        let err = "elbow".parse::<BodyPosition>().unwrap_err().to_string();
+        assert!(err.contains("elbow") && err.contains("wrist_r"), "{err}");
+    }
+}

@@ -1,0 +1,77 @@
+//! Arrow IPC file I/O with atomic writes and schema checks.
+
+use crate::schema::{schema_difference, META_TABLE};
+use crate::{AtomicFile, Error, Result};
+use arrow_array::RecordBatch;
+use arrow_ipc::reader::FileReader;
+use arrow_ipc::writer::FileWriter;
+use arrow_schema::Schema;
+use std::path::Path;
+
+/// Atomically writes `batch` as an Arrow IPC file (the random-access "Feather v2" format
+/// that pyarrow, polars and DuckDB read directly).
+pub(crate) fn write_batch(path: &Path, batch: &RecordBatch) -> Result<()> {
+    let arrow_err = |source| Error::Arrow { path: path.to_owned(), source };
+    let mut file = AtomicFile::create(path)?;
+    {
+        let mut writer = FileWriter::try_new(&mut file, batch.schema_ref()).map_err(arrow_err)?;
+        writer.write(batch).map_err(arrow_err)?;
+        writer.finish().map_err(arrow_err)?;
+    }
+    file.commit()
+}
+
+/// Reads an Arrow IPC file into one batch, checking its schema against `expected`.
+pub(crate) fn read_batch(path: &Path, expected: &Schema) -> Result<RecordBatch> {
+    let arrow_err = |source| Error::Arrow { path: path.to_owned(), source };
+    let file = fs_err::File::open(path)?;
+    let reader = FileReader::try_new(std::io::BufReader::new(file), None).map_err(arrow_err)?;
+    let schema = reader.schema();
+    if let Some(detail) = schema_difference(expected, &schema) {
+        return Err(Error::Schema { path: path.to_owned(), detail });
+    }
+    let batches = reader.collect::<Result<Vec<_>, _>>().map_err(arrow_err)?;
+    arrow_select_concat(&schema, &batches).map_err(arrow_err)
+}
+
+/// Reads only the schema (cheap: the footer), for validation on open.
+pub(crate) fn read_schema(path: &Path) -> Result<Schema> {
+    let mut file = fs_err::File::open(path)?;
+    // The reader only looks at the footer; check the leading magic too, so a file whose
+    // head was overwritten is caught at open rather than at first read.
+    let mut magic = [0u8; 6];
+    let head_ok = std::io::Read::read_exact(&mut file, &mut magic).is_ok() && &magic == b"ARROW1";
+    if !head_ok {
+        return Err(Error::Schema {
+            path: path.to_owned(),
+            detail: "does not start with the Arrow IPC magic `ARROW1` (corrupted or not Arrow)".to_owned(),
+        });
+    }
+    std::io::Seek::rewind(&mut file)?;
+    let reader = FileReader::try_new(std::io::BufReader::new(file), None)
+        .map_err(|source| Error::Arrow { path: path.to_owned(), source })?;
+    let schema = reader.schema().as_ref().clone();
+    if !schema.metadata.contains_key(META_TABLE) {
+        return Err(Error::Schema {
+            path: path.to_owned(),
+            detail: format!("no `{META_TABLE}` metadata: not written by narrated"),
+        });
+    }
+    Ok(schema)
+}
+
+/// One batch from many: the store writes single-batch files, but accepts multi-batch
+/// files written by other tools.
+fn arrow_select_concat(
+    schema: &std::sync::Arc<Schema>,
+    batches: &[RecordBatch],
+) -> Result<RecordBatch, arrow_schema::ArrowError> {
+    match batches {
+        [one] => Ok(one.clone()),
+        [] => Ok(RecordBatch::new_empty(schema.clone())),
+        _ => Err(arrow_schema::ArrowError::InvalidArgumentError(format!(
+            "expected one record batch, found {}",
+            batches.len()
+        ))),
+    }
+}

@@ -1,0 +1,325 @@
+//! The closed-set diagnostic taxonomy (22 action roots + `other`) and the mapping from a
+//! narration to its action root and class.
+//!
+//! The taxonomy is data (a versioned TOML file, see `default.toml`), because the paper does
+//! not publish its 22 roots and annotators edit the mapping. A narration maps through its
+//! head verb: the first word (or two-word phrasal verb) whose lemma is a class key or a
+//! synonym; see [`Taxonomy::map_narration`].
+
+mod lemma;
+
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+
+const DEFAULT_TOML: &str = include_str!("default.toml");
+
+/// One class of the taxonomy.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaxonomyClass {
+    /// Dense id, `0..len`, used by metrics and confusion matrices.
+    pub id: u16,
+    /// Stable key, the action root (e.g. `pick`).
+    pub key: String,
+    /// What the class covers, shown to annotators and used for embedding-based mapping.
+    pub description: String,
+}
+
+/// The file layout of a taxonomy (TOML).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TaxonomyFile {
+    version: String,
+    fallback: String,
+    classes: Vec<TaxonomyClass>,
+    #[serde(default)]
+    synonyms: BTreeMap<String, String>,
+}
+
+/// A validated, versioned taxonomy with its synonym table.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Taxonomy {
+    file: TaxonomyFile,
+    by_key: HashMap<String, u16>,
+    fallback_id: u16,
+}
+
+/// The result of mapping one narration to the taxonomy.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct NarrationMapping {
+    /// The verb lemma (or phrasal verb) found in the text, e.g. `grab` or `get up`.
+    pub verb: Option<String>,
+    /// The action root it maps to (a class key), e.g. `pick`; `None` when unmatched.
+    pub root: Option<String>,
+    /// The class id (the fallback class when unmatched).
+    pub class_id: u16,
+    /// Whether the mapping needs human review (nothing in the text matched).
+    pub needs_review: bool,
+}
+
+impl Taxonomy {
+    /// The default taxonomy shipped with the project (version 1.0.0).
+    #[must_use]
+    #[allow(clippy::expect_used)] // the embedded file is covered by a unit test
+    pub fn default_v1() -> Self {
+        Self::from_toml_str(DEFAULT_TOML, Path::new("<default taxonomy>"))
+            .expect("the embedded default taxonomy is valid")
+    }
+
+    /// Parses and validates a taxonomy; `path` names the source in errors.
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<Self> {
+        let file: TaxonomyFile = toml::from_str(text)
+            .map_err(|e| Error::Toml { path: path.to_owned(), source: Box::new(e) })?;
+        Self::validate(file, path)
+    }
+
+    /// Loads a taxonomy file.
+    pub fn load(path: &Path) -> Result<Self> {
+        Self::from_toml_str(&fs_err::read_to_string(path)?, path)
+    }
+
+    /// The taxonomy as TOML, loadable by [`Taxonomy::from_toml_str`].
+    #[must_use]
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(&self.file).unwrap_or_default()
+    }
+
+    fn validate(file: TaxonomyFile, path: &Path) -> Result<Self> {
+        if file.version.trim().is_empty() {
+            return Err(Error::invalid(path, "version", "must not be empty"));
+        }
+        if file.classes.is_empty() || file.classes.len() > usize::from(u16::MAX) {
+            return Err(Error::invalid(path, "classes", "must list between 1 and 65535 classes"));
+        }
+        let mut by_key = HashMap::new();
+        for (i, class) in file.classes.iter().enumerate() {
+            if usize::from(class.id) != i {
+                return Err(Error::invalid(
+                    path,
+                    format!("classes[{i}].id"),
+                    format!("ids must be 0..{} in order, found {}", file.classes.len(), class.id),
+                ));
+            }
+            if !is_key(&class.key) {
+                return Err(Error::invalid(
+                    path,
+                    format!("classes[{i}].key"),
+                    format!("`{}` is not a lower-case word", class.key),
+                ));
+            }
+            if by_key.insert(class.key.clone(), class.id).is_some() {
+                return Err(Error::invalid(
+                    path,
+                    format!("classes[{i}].key"),
+                    format!("`{}` is defined twice", class.key),
+                ));
+            }
+        }
+        let Some(&fallback_id) = by_key.get(&file.fallback) else {
+            return Err(Error::invalid(
+                path,
+                "fallback",
+                format!("`{}` is not one of the classes", file.fallback),
+            ));
+        };
+        for (word, target) in &file.synonyms {
+            let field = format!("synonyms.{word}");
+            let n_words = word.split(' ').count();
+            if !(1..=2).contains(&n_words) || !word.split(' ').all(is_key) {
+                return Err(Error::invalid(path, field, "must be one or two lower-case words"));
+            }
+            if !by_key.contains_key(target) {
+                return Err(Error::invalid(path, field, format!("`{target}` is not a class key")));
+            }
+            if by_key.contains_key(word) && word != target {
+                return Err(Error::invalid(
+                    path,
+                    field,
+                    format!("`{word}` is a class key and cannot map to `{target}`"),
+                ));
+            }
+        }
+        Ok(Self { file, by_key, fallback_id })
+    }
+
+    /// The taxonomy version (recorded with every mapped interval).
+    #[must_use]
+    pub fn version(&self) -> &str {
+        &self.file.version
+    }
+
+    /// The classes in id order.
+    #[must_use]
+    pub fn classes(&self) -> &[TaxonomyClass] {
+        &self.file.classes
+    }
+
+    /// Number of classes (23 for the default).
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.file.classes.len()
+    }
+
+    /// Always false: a validated taxonomy has at least one class.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.file.classes.is_empty()
+    }
+
+    /// The class with `id`.
+    #[must_use]
+    pub fn class(&self, id: u16) -> Option<&TaxonomyClass> {
+        self.file.classes.get(usize::from(id))
+    }
+
+    /// The id of the class with `key`.
+    #[must_use]
+    pub fn id_of(&self, key: &str) -> Option<u16> {
+        self.by_key.get(key).copied()
+    }
+
+    /// The fallback class (`other`).
+    #[must_use]
+    pub fn fallback(&self) -> &TaxonomyClass {
+        &self.file.classes[usize::from(self.fallback_id)]
+    }
+
+    /// The synonym table (verb or phrasal verb → class key), sorted.
+    #[must_use]
+    pub fn synonyms(&self) -> &BTreeMap<String, String> {
+        &self.file.synonyms
+    }
+
+    /// The class key a lexicon entry (a class key itself or a synonym) maps to.
+    fn lookup(&self, word: &str) -> Option<&str> {
+        if let Some(target) = self.file.synonyms.get(word) {
+            return Some(target);
+        }
+        self.by_key.get_key_value(word).map(|(k, _)| k.as_str())
+    }
+
+    /// Maps a narration to its action root and class through its head verb.
+    ///
+    /// The words are scanned left to right, skipping leading fillers ("now I'm", "the
+    /// person is"); at each word a phrasal verb (`get up`) is tried before the single
+    /// word, each over the word's candidate lemmas. If nothing matches, the scan is
+    /// repeated without skipping fillers ("going to the kitchen" → `go` → walk). A
+    /// narration that still matches nothing maps to the fallback class and is flagged.
+    #[must_use]
+    pub fn map_narration(&self, text: &str) -> NarrationMapping {
+        let words = lemma::words(text);
+        let found = self.scan(&words, true).or_else(|| self.scan(&words, false));
+        match found {
+            Some((verb, root)) => NarrationMapping {
+                class_id: self.by_key[&root],
+                verb: Some(verb),
+                root: Some(root),
+                needs_review: false,
+            },
+            None => NarrationMapping {
+                verb: None,
+                root: None,
+                class_id: self.fallback_id,
+                needs_review: true,
+            },
+        }
+    }
+
+    fn scan(&self, words: &[String], skip_fillers: bool) -> Option<(String, String)> {
+        for (i, word) in words.iter().enumerate() {
+            if skip_fillers && lemma::is_leading(word) {
+                continue;
+            }
+            let lemmas = lemma::candidates(word);
+            if let Some(next) = words.get(i + 1) {
+                for l in &lemmas {
+                    let phrase = format!("{l} {next}");
+                    if let Some(root) = self.lookup(&phrase) {
+                        return Some((phrase, root.to_owned()));
+                    }
+                }
+            }
+            for l in &lemmas {
+                if let Some(root) = self.lookup(l) {
+                    return Some((l.clone(), root.to_owned()));
+                }
+            }
+        }
+        None
+    }
+}
+
+fn is_key(s: &str) -> bool {
+    !s.is_empty() && s.bytes().all(|b| b.is_ascii_lowercase() || b == b'_' || b == b'-')
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn root(t: &Taxonomy, text: &str) -> String {
+        let m = t.map_narration(text);
+        t.class(m.class_id).unwrap().key.clone()
+    }
+
+    #[test]
+    fn default_has_22_roots_plus_other() {
+        let t = Taxonomy::default_v1();
+        assert_eq!(t.len(), 23);
+        assert_eq!(t.fallback().key, "other");
+        assert_eq!(t.fallback().id, 22);
+        assert_eq!(t.class(0).unwrap().key, "adjust");
+        assert_eq!(t.version(), "1.0.0");
+        let again = Taxonomy::from_toml_str(&t.to_toml_string(), Path::new("x")).unwrap();
+        assert_eq!(again, t);
+    }
+
+    #[test]
+    fn narrations_map_through_their_head_verb() {
+        let t = Taxonomy::default_v1();
+        let cases = [
+            ("picking up the cup from the table", "pick"),
+            ("grabbing the mug", "pick"),
+            ("Now I'm getting a glass of water", "pick"),
+            ("getting up from the sofa", "stand"),
+            ("the person is walking to the kitchen", "walk"),
+            ("going to the kitchen", "walk"),
+            ("sipping tea", "drink"),
+            ("putting the glass down on the counter", "place"),
+            ("sat down on the chair", "sit"),
+            ("lying on the sofa", "lie"),
+            ("wiping the table", "clean"),
+            ("stepped over the mat", "walk"),
+            ("typing on a laptop", "other"),
+            ("warming up before exercise", "stretch"),
+        ];
+        for (text, want) in cases {
+            assert_eq!(root(&t, text), want, "{text}");
+        }
+        let m = t.map_narration("contemplating the universe");
+        assert!(m.needs_review && m.root.is_none() && m.class_id == 22);
+        let m = t.map_narration("typing on a laptop");
+        assert!(!m.needs_review, "an explicit `other` synonym is not flagged");
+        assert_eq!(t.map_narration("getting up").verb.as_deref(), Some("get up"));
+    }
+
+    #[test]
+    fn invalid_files_name_the_field() {
+        let bad = |text: &str| Taxonomy::from_toml_str(text, Path::new("tax.toml")).unwrap_err().to_string();
+        let base = r#"version = "1"
+fallback = "other"
+classes = [{ id = 0, key = "walk", description = "" }, { id = 1, key = "other", description = "" }]
+"#;
+        assert!(Taxonomy::from_toml_str(base, Path::new("t")).is_ok());
+        let e = bad(&format!("{base}[synonyms]\nstroll = \"amble\"\n"));
+        assert!(e.contains("tax.toml") && e.contains("synonyms.stroll") && e.contains("amble"), "{e}");
+        let e = bad(&base.replace("id = 1", "id = 5"));
+        assert!(e.contains("classes[1].id"), "{e}");
+        let e = bad(&base.replace("fallback = \"other\"", "fallback = \"misc\""));
+        assert!(e.contains("fallback"), "{e}");
+        let e = bad("version = 1");
+        assert!(e.contains("tax.toml") && e.contains("line 1"), "{e}");
+    }
+}
