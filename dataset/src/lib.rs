@@ -30,6 +30,7 @@ mod session;
 mod store;
 mod tables;
 mod taxonomy;
+mod text;
 mod time;
 
 pub use atomic::{write_atomic, AtomicFile};
@@ -46,4 +47,5 @@ pub use tables::imu::{ImuTable, PositionChannels};
 pub use tables::transcript::{TranscriptEntry, TranscriptKind};
 pub use tables::weak_labels::WeakLabel;
 pub use taxonomy::{NarrationMapping, Taxonomy, TaxonomyClass};
+pub use text::normalize_description;
 pub use time::{Duration, Interval, Timestamp};

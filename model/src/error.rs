@@ -1,0 +1,33 @@
+//! The one error type of the model crate.
+
+use std::path::PathBuf;
+
+/// Result alias of the model crate.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Errors of metric evaluation and model code.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// An I/O failure (fs-err names the path).
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+
+    /// A JSON-lines input whose line does not parse.
+    #[error("{}:{line}: {message}", path.display())]
+    Input {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+
+    /// Arguments that cannot be evaluated together (mismatched lengths, bad thresholds...).
+    #[error("{0}")]
+    Invalid(String),
+
+    /// An error from the dataset crate.
+    #[error(transparent)]
+    Dataset(#[from] narrated_dataset::Error),
+}
