@@ -21,17 +21,27 @@ impl AtomicFile {
     /// Starts writing a replacement for `target` (its folder must exist).
     pub fn create(target: impl AsRef<Path>) -> Result<Self> {
         let target = target.as_ref().to_owned();
-        let name = target.file_name().map_or_else(|| "file".into(), |n| n.to_string_lossy());
+        let name = target
+            .file_name()
+            .map_or_else(|| "file".into(), |n| n.to_string_lossy());
         let tmp = target.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
         let file = fs_err::File::create(&tmp)?;
-        Ok(Self { target, tmp, file: Some(io::BufWriter::with_capacity(1 << 20, file)) })
+        Ok(Self {
+            target,
+            tmp,
+            file: Some(io::BufWriter::with_capacity(1 << 20, file)),
+        })
     }
 
     /// Flushes, fsyncs and renames the file into place, then fsyncs the folder so the
     /// rename itself survives a power cut.
     pub fn commit(mut self) -> Result<()> {
-        let Some(writer) = self.file.take() else { return Ok(()) };
-        let file = writer.into_inner().map_err(io::IntoInnerError::into_error)?;
+        let Some(writer) = self.file.take() else {
+            return Ok(());
+        };
+        let file = writer
+            .into_inner()
+            .map_err(io::IntoInnerError::into_error)?;
         file.sync_all()?;
         drop(file);
         fs_err::rename(&self.tmp, &self.target)?;
@@ -67,7 +77,10 @@ impl Drop for AtomicFile {
 
 /// Fsyncs the folder holding `path` (a no-op where folders cannot be opened).
 fn sync_dir(path: &Path) -> io::Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     match fs_err::File::open(dir) {
         Ok(d) => d.sync_all(),
         Err(_) => Ok(()),
@@ -95,7 +108,10 @@ mod tests {
             f.write_all(b"new but abandoned").unwrap();
         }
         assert_eq!(fs_err::read(&target).unwrap(), b"old");
-        let names: Vec<_> = fs_err::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        let names: Vec<_> = fs_err::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
         assert_eq!(names, vec![std::ffi::OsString::from("a.txt")]);
         write_atomic(&target, b"new").unwrap();
         assert_eq!(fs_err::read(&target).unwrap(), b"new");

@@ -109,11 +109,14 @@ impl FromStr for ChannelGroup {
 
     fn from_str(s: &str) -> Result<Self, Error> {
         let wanted = s.trim().to_ascii_lowercase();
-        Self::ALL.into_iter().find(|g| g.code() == wanted).ok_or_else(|| Error::UnknownName {
-            kind: "channel group",
-            value: s.to_owned(),
-            expected: Self::ALL.map(ChannelGroup::code).join(", "),
-        })
+        Self::ALL
+            .into_iter()
+            .find(|g| g.code() == wanted)
+            .ok_or_else(|| Error::UnknownName {
+                kind: "channel group",
+                value: s.to_owned(),
+                expected: Self::ALL.map(ChannelGroup::code).join(", "),
+            })
     }
 }
 

@@ -99,6 +99,10 @@ impl Error {
         field: impl Into<String>,
         message: impl Into<String>,
     ) -> Self {
-        Self::Invalid { path: path.into(), field: field.into(), message: message.into() }
+        Self::Invalid {
+            path: path.into(),
+            field: field.into(),
+            message: message.into(),
+        }
     }
 }

@@ -33,7 +33,7 @@ mod taxonomy;
 mod text;
 mod time;
 
-pub use atomic::{write_atomic, AtomicFile};
+pub use atomic::{AtomicFile, write_atomic};
 pub use channel::{Axis, ChannelGroup};
 pub use error::{Error, Result};
 pub use ids::{ParticipantId, SessionId};
@@ -41,7 +41,7 @@ pub use narration::{AnnotatedInterval, Narration, NarrationSource, ReviewState};
 pub use position::BodyPosition;
 pub use progress::{NoProgress, Progress};
 pub use sensor::Sensor;
-pub use session::{Provenance, SessionMeta, FORMAT_VERSION};
+pub use session::{FORMAT_VERSION, Provenance, SessionMeta};
 pub use store::{SessionDir, TableKind};
 pub use tables::imu::{ImuTable, PositionChannels};
 pub use tables::transcript::{TranscriptEntry, TranscriptKind};

@@ -21,7 +21,8 @@ pub enum NarrationSource {
 
 impl NarrationSource {
     /// All sources, in canonical order.
-    pub const ALL: [NarrationSource; 4] = [Self::Expert, Self::Participant, Self::Weak, Self::Model];
+    pub const ALL: [NarrationSource; 4] =
+        [Self::Expert, Self::Participant, Self::Weak, Self::Model];
 
     /// Stable code used in files.
     #[must_use]
@@ -44,11 +45,14 @@ impl fmt::Display for NarrationSource {
 impl FromStr for NarrationSource {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self, Error> {
-        Self::ALL.into_iter().find(|v| v.code() == s).ok_or_else(|| Error::UnknownName {
-            kind: "narration source",
-            value: s.to_owned(),
-            expected: Self::ALL.map(Self::code).join(", "),
-        })
+        Self::ALL
+            .into_iter()
+            .find(|v| v.code() == s)
+            .ok_or_else(|| Error::UnknownName {
+                kind: "narration source",
+                value: s.to_owned(),
+                expected: Self::ALL.map(Self::code).join(", "),
+            })
     }
 }
 
@@ -111,11 +115,14 @@ impl ReviewState {
 impl FromStr for ReviewState {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self, Error> {
-        Self::ALL.into_iter().find(|v| v.code() == s).ok_or_else(|| Error::UnknownName {
-            kind: "review state",
-            value: s.to_owned(),
-            expected: Self::ALL.map(Self::code).join(", "),
-        })
+        Self::ALL
+            .into_iter()
+            .find(|v| v.code() == s)
+            .ok_or_else(|| Error::UnknownName {
+                kind: "review state",
+                value: s.to_owned(),
+                expected: Self::ALL.map(Self::code).join(", "),
+            })
     }
 }
 

@@ -126,15 +126,20 @@ impl FromStr for BodyPosition {
     /// Accepts the code (`wrist_r`), the display name (`wrist (right)`) or the paper's
     /// short form (`wrist(r)`), case-insensitively.
     fn from_str(s: &str) -> Result<Self, Error> {
-        let wanted: String = s.trim().to_ascii_lowercase().chars().filter(|c| !c.is_whitespace()).collect();
+        let wanted: String = s
+            .trim()
+            .to_ascii_lowercase()
+            .chars()
+            .filter(|c| !c.is_whitespace())
+            .collect();
         let squash = |name: &str| -> String {
-            name.replace("(left)", "(l)").replace("(right)", "(r)").replace(' ', "")
+            name.replace("(left)", "(l)")
+                .replace("(right)", "(r)")
+                .replace(' ', "")
         };
         Self::ALL
             .into_iter()
-            .find(|p| {
-                p.code() == wanted || squash(p.display_name()) == squash(&wanted)
-            })
+            .find(|p| p.code() == wanted || squash(p.display_name()) == squash(&wanted))
             .ok_or_else(|| Error::UnknownName {
                 kind: "body position",
                 value: s.to_owned(),
@@ -154,10 +159,19 @@ mod tests {
             assert_eq!(p.display_name().parse::<BodyPosition>().unwrap(), p);
             let json = serde_json::to_string(&p).unwrap();
             assert_eq!(json, format!("\"{}\"", p.code()));
-            assert_eq!(p.index(), BodyPosition::ALL.iter().position(|q| *q == p).unwrap());
+            assert_eq!(
+                p.index(),
+                BodyPosition::ALL.iter().position(|q| *q == p).unwrap()
+            );
         }
-        assert_eq!("Wrist(R)".parse::<BodyPosition>().unwrap(), BodyPosition::WristRight);
-        assert_eq!("thigh(l)".parse::<BodyPosition>().unwrap(), BodyPosition::ThighLeft);
+        assert_eq!(
+            "Wrist(R)".parse::<BodyPosition>().unwrap(),
+            BodyPosition::WristRight
+        );
+        assert_eq!(
+            "thigh(l)".parse::<BodyPosition>().unwrap(),
+            BodyPosition::ThighLeft
+        );
         let err = "elbow".parse::<BodyPosition>().unwrap_err().to_string();
         assert!(err.contains("elbow") && err.contains("wrist_r"), "{err}");
     }

@@ -26,13 +26,18 @@ pub const META_FRAME: &str = "frame";
 pub const SCHEMA_VERSION: &str = "1";
 
 fn with_meta(field: Field, pairs: &[(&str, &str)]) -> Field {
-    let meta: HashMap<String, String> =
-        pairs.iter().map(|(k, v)| ((*k).to_owned(), (*v).to_owned())).collect();
+    let meta: HashMap<String, String> = pairs
+        .iter()
+        .map(|(k, v)| ((*k).to_owned(), (*v).to_owned()))
+        .collect();
     field.with_metadata(meta)
 }
 
 fn time_field(name: &str) -> Field {
-    with_meta(Field::new(name, DataType::Int64, false), &[(META_UNIT, "ns")])
+    with_meta(
+        Field::new(name, DataType::Int64, false),
+        &[(META_UNIT, "ns")],
+    )
 }
 
 fn table_schema(table: &str, fields: Vec<Field>, extra: &[(&str, &str)]) -> Schema {
@@ -40,7 +45,11 @@ fn table_schema(table: &str, fields: Vec<Field>, extra: &[(&str, &str)]) -> Sche
         (META_TABLE.to_owned(), table.to_owned()),
         (META_SCHEMA_VERSION.to_owned(), SCHEMA_VERSION.to_owned()),
     ]);
-    meta.extend(extra.iter().map(|(k, v)| ((*k).to_owned(), (*v).to_owned())));
+    meta.extend(
+        extra
+            .iter()
+            .map(|(k, v)| ((*k).to_owned(), (*v).to_owned())),
+    );
     Schema::new_with_metadata(fields, meta)
 }
 
@@ -69,14 +78,26 @@ pub fn imu_schema(sensors: &[Sensor], sample_rate_hz: f64) -> Schema {
         for group in ChannelGroup::ALL.into_iter().filter(|g| sensor.has(*g)) {
             for axis in group.axes() {
                 fields.push(with_meta(
-                    Field::new(imu_column(sensor.position, group, *axis), DataType::Float32, true),
+                    Field::new(
+                        imu_column(sensor.position, group, *axis),
+                        DataType::Float32,
+                        true,
+                    ),
                     &[(META_UNIT, group.unit()), (META_FRAME, group.frame())],
                 ));
             }
         }
-        fields.push(Field::new(imu_valid_column(sensor.position), DataType::Boolean, false));
+        fields.push(Field::new(
+            imu_valid_column(sensor.position),
+            DataType::Boolean,
+            false,
+        ));
     }
-    table_schema("imu", fields, &[(META_SAMPLE_RATE, &sample_rate_hz.to_string())])
+    table_schema(
+        "imu",
+        fields,
+        &[(META_SAMPLE_RATE, &sample_rate_hz.to_string())],
+    )
 }
 
 /// The struct of one narration inside the intervals table.
@@ -93,7 +114,11 @@ pub fn narration_fields() -> Fields {
 /// The list item field of the `narrations` column.
 #[must_use]
 pub fn narration_item_field() -> Arc<Field> {
-    Arc::new(Field::new("item", DataType::Struct(narration_fields()), false))
+    Arc::new(Field::new(
+        "item",
+        DataType::Struct(narration_fields()),
+        false,
+    ))
 }
 
 /// Annotated intervals (`annotations/intervals.arrow`), one row per interval.
@@ -110,8 +135,9 @@ pub fn intervals_schema(taxonomy_version: Option<&str>) -> Schema {
         Field::new("review", DataType::Utf8, false),
         Field::new("note", DataType::Utf8, true),
     ];
-    let extra: Vec<(&str, &str)> =
-        taxonomy_version.map(|v| vec![(META_TAXONOMY_VERSION, v)]).unwrap_or_default();
+    let extra: Vec<(&str, &str)> = taxonomy_version
+        .map(|v| vec![(META_TAXONOMY_VERSION, v)])
+        .unwrap_or_default();
     table_schema("intervals", fields, &extra)
 }
 

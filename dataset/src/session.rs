@@ -73,7 +73,11 @@ impl SessionMeta {
             });
         }
         if !self.sensors.is_sorted_by_key(|s| s.position) {
-            return Err(Error::invalid(path, "sensors", "must be listed in canonical position order"));
+            return Err(Error::invalid(
+                path,
+                "sensors",
+                "must be listed in canonical position order",
+            ));
         }
         let mut seen = BTreeSet::new();
         let mut tags = BTreeSet::new();
@@ -101,7 +105,11 @@ impl SessionMeta {
             }
         }
         if !(self.sample_rate_hz.is_finite() && self.sample_rate_hz > 0.0) {
-            return Err(Error::invalid(path, "sample_rate_hz", "must be a positive number"));
+            return Err(Error::invalid(
+                path,
+                "sample_rate_hz",
+                "must be a positive number",
+            ));
         }
         if self.duration_ns.ns() < 0 {
             return Err(Error::invalid(path, "duration_ns", "must not be negative"));

@@ -10,12 +10,16 @@ use std::ops::{Add, Sub};
 const NS_PER_S: f64 = 1e9;
 
 /// An instant on the session clock, in nanoseconds since the session origin.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
+)]
 #[serde(transparent)]
 pub struct Timestamp(i64);
 
 /// A signed span of session time, in nanoseconds.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
+)]
 #[serde(transparent)]
 pub struct Duration(i64);
 
@@ -150,7 +154,10 @@ impl Interval {
     /// The interval between two instants given in seconds.
     #[must_use]
     pub fn from_secs(start_s: f64, end_s: f64) -> Self {
-        Self::new(Timestamp::from_secs_f64(start_s), Timestamp::from_secs_f64(end_s))
+        Self::new(
+            Timestamp::from_secs_f64(start_s),
+            Timestamp::from_secs_f64(end_s),
+        )
     }
 
     /// `end - start` (negative for reversed intervals).
@@ -176,7 +183,11 @@ impl Interval {
     pub fn overlap(&self, other: &Interval) -> Duration {
         let start = self.start.max(other.start);
         let end = self.end.min(other.end);
-        if end > start { end - start } else { Duration::ZERO }
+        if end > start {
+            end - start
+        } else {
+            Duration::ZERO
+        }
     }
 }
 
@@ -186,8 +197,14 @@ mod tests {
 
     #[test]
     fn display_is_clock_time() {
-        assert_eq!(Timestamp::from_secs_f64(3723.0456).to_string(), "1:02:03.045");
-        assert_eq!(Timestamp::from_ns(-1_500_000_000).to_string(), "-0:00:01.500");
+        assert_eq!(
+            Timestamp::from_secs_f64(3723.0456).to_string(),
+            "1:02:03.045"
+        );
+        assert_eq!(
+            Timestamp::from_ns(-1_500_000_000).to_string(),
+            "-0:00:01.500"
+        );
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! Arrow IPC file I/O with atomic writes and schema checks.
 
-use crate::schema::{schema_difference, META_TABLE};
+use crate::schema::{META_TABLE, schema_difference};
 use crate::{AtomicFile, Error, Result};
 use arrow_array::RecordBatch;
 use arrow_ipc::reader::FileReader;
@@ -11,7 +11,10 @@ use std::path::Path;
 /// Atomically writes `batch` as an Arrow IPC file (the random-access "Feather v2" format
 /// that pyarrow, polars and DuckDB read directly).
 pub(crate) fn write_batch(path: &Path, batch: &RecordBatch) -> Result<()> {
-    let arrow_err = |source| Error::Arrow { path: path.to_owned(), source };
+    let arrow_err = |source| Error::Arrow {
+        path: path.to_owned(),
+        source,
+    };
     let mut file = AtomicFile::create(path)?;
     {
         let mut writer = FileWriter::try_new(&mut file, batch.schema_ref()).map_err(arrow_err)?;
@@ -23,12 +26,18 @@ pub(crate) fn write_batch(path: &Path, batch: &RecordBatch) -> Result<()> {
 
 /// Reads an Arrow IPC file into one batch, checking its schema against `expected`.
 pub(crate) fn read_batch(path: &Path, expected: &Schema) -> Result<RecordBatch> {
-    let arrow_err = |source| Error::Arrow { path: path.to_owned(), source };
+    let arrow_err = |source| Error::Arrow {
+        path: path.to_owned(),
+        source,
+    };
     let file = fs_err::File::open(path)?;
     let reader = FileReader::try_new(std::io::BufReader::new(file), None).map_err(arrow_err)?;
     let schema = reader.schema();
     if let Some(detail) = schema_difference(expected, &schema) {
-        return Err(Error::Schema { path: path.to_owned(), detail });
+        return Err(Error::Schema {
+            path: path.to_owned(),
+            detail,
+        });
     }
     let batches = reader.collect::<Result<Vec<_>, _>>().map_err(arrow_err)?;
     arrow_select_concat(&schema, &batches).map_err(arrow_err)
@@ -44,12 +53,17 @@ pub(crate) fn read_schema(path: &Path) -> Result<Schema> {
     if !head_ok {
         return Err(Error::Schema {
             path: path.to_owned(),
-            detail: "does not start with the Arrow IPC magic `ARROW1` (corrupted or not Arrow)".to_owned(),
+            detail: "does not start with the Arrow IPC magic `ARROW1` (corrupted or not Arrow)"
+                .to_owned(),
         });
     }
     std::io::Seek::rewind(&mut file)?;
-    let reader = FileReader::try_new(std::io::BufReader::new(file), None)
-        .map_err(|source| Error::Arrow { path: path.to_owned(), source })?;
+    let reader = FileReader::try_new(std::io::BufReader::new(file), None).map_err(|source| {
+        Error::Arrow {
+            path: path.to_owned(),
+            source,
+        }
+    })?;
     let schema = reader.schema().as_ref().clone();
     if !schema.metadata.contains_key(META_TABLE) {
         return Err(Error::Schema {

@@ -16,7 +16,8 @@ mod ipc;
 use crate::schema::{intervals_schema, schema_difference, transcript_schema, weak_labels_schema};
 use crate::tables::{intervals, transcript, weak_labels};
 use crate::{
-    write_atomic, AnnotatedInterval, Error, ImuTable, Result, SessionMeta, TranscriptEntry, WeakLabel,
+    AnnotatedInterval, Error, ImuTable, Result, SessionMeta, TranscriptEntry, WeakLabel,
+    write_atomic,
 };
 use arrow_schema::Schema;
 use std::path::{Path, PathBuf};
@@ -36,7 +37,12 @@ pub enum TableKind {
 
 impl TableKind {
     /// All tables.
-    pub const ALL: [TableKind; 4] = [Self::Imu, Self::Intervals, Self::Transcript, Self::WeakLabels];
+    pub const ALL: [TableKind; 4] = [
+        Self::Imu,
+        Self::Intervals,
+        Self::Transcript,
+        Self::WeakLabels,
+    ];
 
     /// Path of the table inside a session directory.
     #[must_use]
@@ -66,7 +72,11 @@ impl SessionDir {
         let path = store.join(meta.session_id.as_str());
         meta.validate(&path.join(SESSION_FILE))?;
         if path.join(SESSION_FILE).exists() {
-            return Err(Error::invalid(&path, "session_id", "a session with this id already exists"));
+            return Err(Error::invalid(
+                &path,
+                "session_id",
+                "a session with this id already exists",
+            ));
         }
         fs_err::create_dir_all(path.join("annotations"))?;
         let dir = Self { path, meta };
@@ -79,13 +89,18 @@ impl SessionDir {
     pub fn open(path: &Path) -> Result<Self> {
         let meta_path = path.join(SESSION_FILE);
         if !meta_path.is_file() {
-            return Err(Error::NotASession { path: path.to_owned() });
+            return Err(Error::NotASession {
+                path: path.to_owned(),
+            });
         }
         let text = fs_err::read_to_string(&meta_path)?;
         // Check the version before the full schema, so a newer file gets the version
         // message instead of a confusing "unknown field" one.
         let version: Option<u32> = serde_json::from_str::<serde_json::Value>(&text)
-            .map_err(|source| Error::Json { path: meta_path.clone(), source })?
+            .map_err(|source| Error::Json {
+                path: meta_path.clone(),
+                source,
+            })?
             .get("format_version")
             .and_then(serde_json::Value::as_u64)
             .and_then(|v| u32::try_from(v).ok());
@@ -97,13 +112,24 @@ impl SessionDir {
                     supported: crate::FORMAT_VERSION,
                 });
             }
-            None => return Err(Error::invalid(&meta_path, "format_version", "missing or not a number")),
+            None => {
+                return Err(Error::invalid(
+                    &meta_path,
+                    "format_version",
+                    "missing or not a number",
+                ));
+            }
             Some(_) => {}
         }
-        let meta: SessionMeta =
-            serde_json::from_str(&text).map_err(|source| Error::Json { path: meta_path.clone(), source })?;
+        let meta: SessionMeta = serde_json::from_str(&text).map_err(|source| Error::Json {
+            path: meta_path.clone(),
+            source,
+        })?;
         meta.validate(&meta_path)?;
-        let dir = Self { path: path.to_owned(), meta };
+        let dir = Self {
+            path: path.to_owned(),
+            meta,
+        };
         for kind in TableKind::ALL {
             let file = dir.table_path(kind);
             if file.exists() {
@@ -137,8 +163,10 @@ impl SessionDir {
 
     fn write_meta(&self) -> Result<()> {
         let path = self.path.join(SESSION_FILE);
-        let mut json = serde_json::to_vec_pretty(&self.meta)
-            .map_err(|source| Error::Json { path: path.clone(), source })?;
+        let mut json = serde_json::to_vec_pretty(&self.meta).map_err(|source| Error::Json {
+            path: path.clone(),
+            source,
+        })?;
         json.push(b'\n');
         write_atomic(&path, &json)
     }
@@ -157,7 +185,9 @@ impl SessionDir {
 
     fn expected_schema(&self, kind: TableKind) -> Schema {
         match kind {
-            TableKind::Imu => crate::schema::imu_schema(&self.meta.sensors, self.meta.sample_rate_hz),
+            TableKind::Imu => {
+                crate::schema::imu_schema(&self.meta.sensors, self.meta.sample_rate_hz)
+            }
             TableKind::Intervals => intervals_schema(None),
             TableKind::Transcript => transcript_schema(),
             TableKind::WeakLabels => weak_labels_schema(),
@@ -178,7 +208,11 @@ impl SessionDir {
         ours.sort_by_key(|s| s.position);
         theirs.sort_by_key(|s| s.position);
         if ours != theirs {
-            return Err(Error::invalid(&path, "sensors", "the IMU table's sensors differ from session.json"));
+            return Err(Error::invalid(
+                &path,
+                "sensors",
+                "the IMU table's sensors differ from session.json",
+            ));
         }
         ipc::write_batch(&path, &imu.to_batch(&path)?)
     }
@@ -190,7 +224,11 @@ impl SessionDir {
     }
 
     /// Writes the annotated intervals (snapshot), recording the taxonomy version.
-    pub fn write_intervals(&self, rows: &[AnnotatedInterval], taxonomy_version: Option<&str>) -> Result<()> {
+    pub fn write_intervals(
+        &self,
+        rows: &[AnnotatedInterval],
+        taxonomy_version: Option<&str>,
+    ) -> Result<()> {
         let path = self.table_path(TableKind::Intervals);
         fs_err::create_dir_all(self.path.join("annotations"))?;
         ipc::write_batch(&path, &intervals::to_batch(rows, taxonomy_version, &path)?)

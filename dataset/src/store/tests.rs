@@ -26,7 +26,11 @@ fn meta() -> SessionMeta {
                 channels: vec![ChannelGroup::Acc, ChannelGroup::FreeAcc, ChannelGroup::Gyr],
             },
         ],
-        provenance: Provenance { tool: "test".into(), command: "unit test".into(), sources: vec![] },
+        provenance: Provenance {
+            tool: "test".into(),
+            command: "unit test".into(),
+            sources: vec![],
+        },
     }
 }
 
@@ -42,14 +46,28 @@ fn imu(meta: &SessionMeta) -> ImuTable {
             let columns = (0..width)
                 .map(|c| {
                     (0..n)
-                        .map(|i| if valid[i as usize] { (c as f32) + i as f32 * 0.5 } else { f32::NAN })
+                        .map(|i| {
+                            if valid[i as usize] {
+                                (c as f32) + i as f32 * 0.5
+                            } else {
+                                f32::NAN
+                            }
+                        })
                         .collect()
                 })
                 .collect();
-            PositionChannels { sensor: s.clone(), columns, valid }
+            PositionChannels {
+                sensor: s.clone(),
+                columns,
+                valid,
+            }
         })
         .collect();
-    ImuTable { sample_rate_hz: 30.0, t_ns, positions }
+    ImuTable {
+        sample_rate_hz: 30.0,
+        t_ns,
+        positions,
+    }
 }
 
 fn intervals() -> Vec<AnnotatedInterval> {
@@ -92,7 +110,9 @@ fn same_with_nan(a: &ImuTable, b: &ImuTable) -> bool {
             p.sensor == q.sensor
                 && p.valid == q.valid
                 && p.columns.iter().zip(&q.columns).all(|(x, y)| {
-                    x.iter().zip(y).all(|(u, v)| u.to_bits() == v.to_bits() || (u.is_nan() && v.is_nan()))
+                    x.iter()
+                        .zip(y)
+                        .all(|(u, v)| u.to_bits() == v.to_bits() || (u.is_nan() && v.is_nan()))
                 })
         })
 }
@@ -136,12 +156,28 @@ fn every_table_round_trips() {
     assert_eq!(reopened.meta(), dir.meta());
     let imu_out = reopened.read_imu().unwrap();
     assert!(same_with_nan(&imu_in, &imu_out));
-    assert!(imu_out.at(BodyPosition::Head).unwrap().channel(ChannelGroup::Gyr, 0).is_none());
-    assert_eq!(imu_out.at(BodyPosition::WristRight).unwrap().channel(ChannelGroup::Gyr, 2).unwrap()[1], 8.5);
+    assert!(
+        imu_out
+            .at(BodyPosition::Head)
+            .unwrap()
+            .channel(ChannelGroup::Gyr, 0)
+            .is_none()
+    );
+    assert_eq!(
+        imu_out
+            .at(BodyPosition::WristRight)
+            .unwrap()
+            .channel(ChannelGroup::Gyr, 2)
+            .unwrap()[1],
+        8.5
+    );
     assert_eq!(reopened.read_intervals().unwrap(), intervals());
     assert_eq!(reopened.read_transcript().unwrap(), transcript);
     assert_eq!(reopened.read_weak_labels().unwrap(), weak);
-    let names: Vec<_> = fs_err::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    let names: Vec<_> = fs_err::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
     assert!(names.iter().all(|n| !n.ends_with(".tmp")), "{names:?}");
 }
 
@@ -155,7 +191,10 @@ fn truncated_and_corrupted_files_are_named() {
 
     fs_err::write(&imu_path, &bytes[..bytes.len() / 2]).unwrap();
     let err = SessionDir::open(dir.path()).unwrap_err().to_string();
-    assert!(err.contains("imu.arrow") && err.contains("unreadable"), "{err}");
+    assert!(
+        err.contains("imu.arrow") && err.contains("unreadable"),
+        "{err}"
+    );
 
     let mut flipped = bytes.clone();
     flipped[0] ^= 0xff; // the magic
@@ -168,7 +207,10 @@ fn truncated_and_corrupted_files_are_named() {
     let text = fs_err::read_to_string(&meta_path).unwrap();
     fs_err::write(&meta_path, &text[..text.len() / 2]).unwrap();
     let err = SessionDir::open(dir.path()).unwrap_err().to_string();
-    assert!(err.contains("session.json") && err.contains("line"), "{err}");
+    assert!(
+        err.contains("session.json") && err.contains("line"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -177,10 +219,15 @@ fn newer_versions_and_foreign_schemas_are_refused() {
     let dir = SessionDir::create(store.path(), meta()).unwrap();
     let meta_path = dir.path().join(SESSION_FILE);
     let text = fs_err::read_to_string(&meta_path).unwrap();
-    let newer = text.replace("\"format_version\": 1", "\"format_version\": 99").replace("\"date\"", "\"future_field\": 1, \"date\"");
+    let newer = text
+        .replace("\"format_version\": 1", "\"format_version\": 99")
+        .replace("\"date\"", "\"future_field\": 1, \"date\"");
     fs_err::write(&meta_path, newer).unwrap();
     let err = SessionDir::open(dir.path()).unwrap_err().to_string();
-    assert!(err.contains("format version 99") && err.contains("upgrade"), "{err}");
+    assert!(
+        err.contains("format version 99") && err.contains("upgrade"),
+        "{err}"
+    );
     fs_err::write(&meta_path, &text).unwrap();
 
     // An IMU table from a session with other sensors does not match this session.json.
@@ -189,13 +236,22 @@ fn newer_versions_and_foreign_schemas_are_refused() {
     other.session_id = SessionId::new("other").unwrap();
     let other_dir = SessionDir::create(store.path(), other).unwrap();
     other_dir.write_imu(&imu(other_dir.meta())).unwrap();
-    fs_err::copy(other_dir.table_path(TableKind::Imu), dir.table_path(TableKind::Imu)).unwrap();
+    fs_err::copy(
+        other_dir.table_path(TableKind::Imu),
+        dir.table_path(TableKind::Imu),
+    )
+    .unwrap();
     let err = SessionDir::open(dir.path()).unwrap_err().to_string();
-    assert!(err.contains("imu.arrow") && err.contains("schema mismatch"), "{err}");
+    assert!(
+        err.contains("imu.arrow") && err.contains("schema mismatch"),
+        "{err}"
+    );
 
     let err = SessionDir::open(store.path()).unwrap_err().to_string();
     assert!(err.contains("not a session directory"), "{err}");
-    let err = SessionDir::create(store.path(), meta()).unwrap_err().to_string();
+    let err = SessionDir::create(store.path(), meta())
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("already exists"), "{err}");
 }
 
@@ -203,10 +259,19 @@ fn newer_versions_and_foreign_schemas_are_refused() {
 fn session_meta_rejects_duplicate_positions() {
     let mut m = meta();
     m.sensors[0].position = BodyPosition::WristRight;
-    let err = m.validate(Path::new("session.json")).unwrap_err().to_string();
-    assert!(err.contains("sensors[1].position") && err.contains("wrist_r"), "{err}");
+    let err = m
+        .validate(Path::new("session.json"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("sensors[1].position") && err.contains("wrist_r"),
+        "{err}"
+    );
     m.sensors[1].position = BodyPosition::Head;
-    let err = m.validate(Path::new("session.json")).unwrap_err().to_string();
+    let err = m
+        .validate(Path::new("session.json"))
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("canonical position order"), "{err}");
     let _ = Timestamp::ZERO;
 }

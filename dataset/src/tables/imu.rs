@@ -26,7 +26,10 @@ impl PositionChannels {
     #[must_use]
     pub fn channel(&self, group: ChannelGroup, axis_index: usize) -> Option<&[f32]> {
         let mut offset = 0;
-        for g in ChannelGroup::ALL.into_iter().filter(|g| self.sensor.has(*g)) {
+        for g in ChannelGroup::ALL
+            .into_iter()
+            .filter(|g| self.sensor.has(*g))
+        {
             if g == group {
                 return self.columns.get(offset + axis_index).map(Vec::as_slice);
             }
@@ -57,7 +60,9 @@ impl ImuTable {
     /// The channels worn at `position`.
     #[must_use]
     pub fn at(&self, position: BodyPosition) -> Option<&PositionChannels> {
-        self.positions.iter().find(|p| p.sensor.position == position)
+        self.positions
+            .iter()
+            .find(|p| p.sensor.position == position)
     }
 
     /// Converts to one record batch with the [`imu_schema`]; `path` names the target in errors.
@@ -68,7 +73,10 @@ impl ImuTable {
         let mut arrays: Vec<ArrayRef> = vec![Arc::new(Int64Array::from(self.t_ns.clone()))];
         for p in positions {
             let width: usize = p.sensor.channels.iter().map(|g| g.axes().len()).sum();
-            if p.columns.len() != width || p.valid.len() != n || p.columns.iter().any(|c| c.len() != n) {
+            if p.columns.len() != width
+                || p.valid.len() != n
+                || p.columns.iter().any(|c| c.len() != n)
+            {
                 return Err(Error::invalid(
                     path,
                     p.sensor.position.code(),
@@ -77,13 +85,18 @@ impl ImuTable {
             }
             let nulls = NullBuffer::from(p.valid.clone());
             for col in &p.columns {
-                arrays.push(Arc::new(Float32Array::new(col.clone().into(), Some(nulls.clone()))));
+                arrays.push(Arc::new(Float32Array::new(
+                    col.clone().into(),
+                    Some(nulls.clone()),
+                )));
             }
             arrays.push(Arc::new(BooleanArray::from(p.valid.clone())));
         }
         let schema = Arc::new(imu_schema(&self.sensors(), self.sample_rate_hz));
-        RecordBatch::try_new(schema, arrays)
-            .map_err(|source| Error::Arrow { path: path.to_owned(), source })
+        RecordBatch::try_new(schema, arrays).map_err(|source| Error::Arrow {
+            path: path.to_owned(),
+            source,
+        })
     }
 
     /// Reads a batch written by [`ImuTable::to_batch`], for the given sensors.
@@ -106,15 +119,32 @@ impl ImuTable {
                     let array = column::<Float32Array>(batch, &name, path)?;
                     columns.push(
                         (0..array.len())
-                            .map(|i| if array.is_valid(i) { array.value(i) } else { f32::NAN })
+                            .map(|i| {
+                                if array.is_valid(i) {
+                                    array.value(i)
+                                } else {
+                                    f32::NAN
+                                }
+                            })
                             .collect(),
                     );
                 }
             }
             let valid_name = imu_valid_column(sensor.position);
-            let valid: Vec<bool> = column::<BooleanArray>(batch, &valid_name, path)?.iter().map(|v| v.unwrap_or(false)).collect();
-            positions.push(PositionChannels { sensor, columns, valid });
+            let valid: Vec<bool> = column::<BooleanArray>(batch, &valid_name, path)?
+                .iter()
+                .map(|v| v.unwrap_or(false))
+                .collect();
+            positions.push(PositionChannels {
+                sensor,
+                columns,
+                valid,
+            });
         }
-        Ok(Self { sample_rate_hz, t_ns, positions })
+        Ok(Self {
+            sample_rate_hz,
+            t_ns,
+            positions,
+        })
     }
 }

@@ -3,7 +3,9 @@
 use super::{check_sorted, column};
 use crate::schema::transcript_schema;
 use crate::{Error, Interval, Result, Timestamp};
-use arrow_array::{Array, ArrayRef, Float32Array, Int64Array, RecordBatch, StringArray, UInt32Array};
+use arrow_array::{
+    Array, ArrayRef, Float32Array, Int64Array, RecordBatch, StringArray, UInt32Array,
+};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::Arc;
@@ -47,16 +49,34 @@ pub struct TranscriptEntry {
 /// Converts transcript rows (sorted by start) to a record batch.
 pub fn to_batch(rows: &[TranscriptEntry], path: &Path) -> Result<RecordBatch> {
     let arrays: Vec<ArrayRef> = vec![
-        Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.kind.code()))),
-        Arc::new(UInt32Array::from_iter_values(rows.iter().map(|r| r.segment))),
-        Arc::new(Int64Array::from_iter_values(rows.iter().map(|r| r.interval.start.ns()))),
-        Arc::new(Int64Array::from_iter_values(rows.iter().map(|r| r.interval.end.ns()))),
-        Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.text.as_str()))),
-        Arc::new(Float32Array::from_iter_values(rows.iter().map(|r| r.confidence))),
-        Arc::new(Float32Array::from_iter(rows.iter().map(|r| r.no_speech_prob))),
+        Arc::new(StringArray::from_iter_values(
+            rows.iter().map(|r| r.kind.code()),
+        )),
+        Arc::new(UInt32Array::from_iter_values(
+            rows.iter().map(|r| r.segment),
+        )),
+        Arc::new(Int64Array::from_iter_values(
+            rows.iter().map(|r| r.interval.start.ns()),
+        )),
+        Arc::new(Int64Array::from_iter_values(
+            rows.iter().map(|r| r.interval.end.ns()),
+        )),
+        Arc::new(StringArray::from_iter_values(
+            rows.iter().map(|r| r.text.as_str()),
+        )),
+        Arc::new(Float32Array::from_iter_values(
+            rows.iter().map(|r| r.confidence),
+        )),
+        Arc::new(
+            rows.iter()
+                .map(|r| r.no_speech_prob)
+                .collect::<Float32Array>(),
+        ),
     ];
-    RecordBatch::try_new(Arc::new(transcript_schema()), arrays)
-        .map_err(|source| Error::Arrow { path: path.to_owned(), source })
+    RecordBatch::try_new(Arc::new(transcript_schema()), arrays).map_err(|source| Error::Arrow {
+        path: path.to_owned(),
+        source,
+    })
 }
 
 /// Reads transcript rows from a record batch.
@@ -75,13 +95,20 @@ pub fn from_batch(batch: &RecordBatch, path: &Path) -> Result<Vec<TranscriptEntr
                 "segment" => TranscriptKind::Segment,
                 "word" => TranscriptKind::Word,
                 other => {
-                    return Err(Error::invalid(path, format!("kind[{i}]"), format!("`{other}` is not segment or word")));
+                    return Err(Error::invalid(
+                        path,
+                        format!("kind[{i}]"),
+                        format!("`{other}` is not segment or word"),
+                    ));
                 }
             };
             Ok(TranscriptEntry {
                 kind,
                 segment: segment.value(i),
-                interval: Interval::new(Timestamp::from_ns(start.value(i)), Timestamp::from_ns(end.value(i))),
+                interval: Interval::new(
+                    Timestamp::from_ns(start.value(i)),
+                    Timestamp::from_ns(end.value(i)),
+                ),
                 text: text.value(i).to_owned(),
                 confidence: confidence.value(i),
                 no_speech_prob: no_speech.is_valid(i).then(|| no_speech.value(i)),

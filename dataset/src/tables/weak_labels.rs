@@ -26,15 +26,31 @@ pub struct WeakLabel {
 /// Converts weak labels to a record batch.
 pub fn to_batch(rows: &[WeakLabel], path: &Path) -> Result<RecordBatch> {
     let arrays: Vec<ArrayRef> = vec![
-        Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.source.as_str()))),
-        Arc::new(Int64Array::from_iter_values(rows.iter().map(|r| r.interval.start.ns()))),
-        Arc::new(Int64Array::from_iter_values(rows.iter().map(|r| r.interval.end.ns()))),
-        Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.label.as_str()))),
-        Arc::new(StringArray::from_iter(rows.iter().map(|r| r.class_key.as_deref()))),
-        Arc::new(Float32Array::from_iter_values(rows.iter().map(|r| r.confidence))),
+        Arc::new(StringArray::from_iter_values(
+            rows.iter().map(|r| r.source.as_str()),
+        )),
+        Arc::new(Int64Array::from_iter_values(
+            rows.iter().map(|r| r.interval.start.ns()),
+        )),
+        Arc::new(Int64Array::from_iter_values(
+            rows.iter().map(|r| r.interval.end.ns()),
+        )),
+        Arc::new(StringArray::from_iter_values(
+            rows.iter().map(|r| r.label.as_str()),
+        )),
+        Arc::new(
+            rows.iter()
+                .map(|r| r.class_key.as_deref())
+                .collect::<StringArray>(),
+        ),
+        Arc::new(Float32Array::from_iter_values(
+            rows.iter().map(|r| r.confidence),
+        )),
     ];
-    RecordBatch::try_new(Arc::new(weak_labels_schema()), arrays)
-        .map_err(|source| Error::Arrow { path: path.to_owned(), source })
+    RecordBatch::try_new(Arc::new(weak_labels_schema()), arrays).map_err(|source| Error::Arrow {
+        path: path.to_owned(),
+        source,
+    })
 }
 
 /// Reads weak labels from a record batch.
@@ -48,7 +64,10 @@ pub fn from_batch(batch: &RecordBatch, path: &Path) -> Result<Vec<WeakLabel>> {
     Ok((0..batch.num_rows())
         .map(|i| WeakLabel {
             source: source.value(i).to_owned(),
-            interval: Interval::new(Timestamp::from_ns(start.value(i)), Timestamp::from_ns(end.value(i))),
+            interval: Interval::new(
+                Timestamp::from_ns(start.value(i)),
+                Timestamp::from_ns(end.value(i)),
+            ),
             label: label.value(i).to_owned(),
             class_key: class_key.is_valid(i).then(|| class_key.value(i).to_owned()),
             confidence: confidence.value(i),

@@ -47,10 +47,48 @@ const IRREGULAR: &[(&str, &str)] = &[
 /// Words that lead a narration without being its head verb; skipped before the scan
 /// so that "the person is walking" finds `walk`, not a noun homograph.
 const LEADING: &[&str] = &[
-    "i", "im", "i'm", "now", "then", "and", "just", "the", "a", "an", "person", "participant",
-    "subject", "he", "she", "they", "we", "you", "is", "are", "am", "was", "were", "be",
-    "being", "been", "starts", "start", "starting", "begins", "begin", "going", "gonna",
-    "to", "will", "slowly", "quickly", "still", "again", "so", "ok", "okay",
+    "i",
+    "im",
+    "i'm",
+    "now",
+    "then",
+    "and",
+    "just",
+    "the",
+    "a",
+    "an",
+    "person",
+    "participant",
+    "subject",
+    "he",
+    "she",
+    "they",
+    "we",
+    "you",
+    "is",
+    "are",
+    "am",
+    "was",
+    "were",
+    "be",
+    "being",
+    "been",
+    "starts",
+    "start",
+    "starting",
+    "begins",
+    "begin",
+    "going",
+    "gonna",
+    "to",
+    "will",
+    "slowly",
+    "quickly",
+    "still",
+    "again",
+    "so",
+    "ok",
+    "okay",
 ];
 
 /// Splits a narration into lower-case word tokens (letters, digits, apostrophes).
@@ -123,6 +161,9 @@ mod tests {
         assert!(has("lying", "lie"));
         assert!(has("drank", "drink"));
         assert!(has("tidied", "tidy"));
-        assert_eq!(words("Now I’m getting a glass, of water!"), ["now", "i'm", "getting", "a", "glass", "of", "water"]);
+        assert_eq!(
+            words("Now I’m getting a glass, of water!"),
+            ["now", "i'm", "getting", "a", "glass", "of", "water"]
+        );
     }
 }

@@ -61,6 +61,9 @@ pub struct NarrationMapping {
 
 impl Taxonomy {
     /// The default taxonomy shipped with the project (version 1.0.0).
+    ///
+    /// # Panics
+    /// Never: the embedded file is parsed in a unit test.
     #[must_use]
     #[allow(clippy::expect_used)] // the embedded file is covered by a unit test
     pub fn default_v1() -> Self {
@@ -70,8 +73,10 @@ impl Taxonomy {
 
     /// Parses and validates a taxonomy; `path` names the source in errors.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Self> {
-        let file: TaxonomyFile = toml::from_str(text)
-            .map_err(|e| Error::Toml { path: path.to_owned(), source: Box::new(e) })?;
+        let file: TaxonomyFile = toml::from_str(text).map_err(|e| Error::Toml {
+            path: path.to_owned(),
+            source: Box::new(e),
+        })?;
         Self::validate(file, path)
     }
 
@@ -91,7 +96,11 @@ impl Taxonomy {
             return Err(Error::invalid(path, "version", "must not be empty"));
         }
         if file.classes.is_empty() || file.classes.len() > usize::from(u16::MAX) {
-            return Err(Error::invalid(path, "classes", "must list between 1 and 65535 classes"));
+            return Err(Error::invalid(
+                path,
+                "classes",
+                "must list between 1 and 65535 classes",
+            ));
         }
         let mut by_key = HashMap::new();
         for (i, class) in file.classes.iter().enumerate() {
@@ -99,7 +108,11 @@ impl Taxonomy {
                 return Err(Error::invalid(
                     path,
                     format!("classes[{i}].id"),
-                    format!("ids must be 0..{} in order, found {}", file.classes.len(), class.id),
+                    format!(
+                        "ids must be 0..{} in order, found {}",
+                        file.classes.len(),
+                        class.id
+                    ),
                 ));
             }
             if !is_key(&class.key) {
@@ -128,10 +141,18 @@ impl Taxonomy {
             let field = format!("synonyms.{word}");
             let n_words = word.split(' ').count();
             if !(1..=2).contains(&n_words) || !word.split(' ').all(is_key) {
-                return Err(Error::invalid(path, field, "must be one or two lower-case words"));
+                return Err(Error::invalid(
+                    path,
+                    field,
+                    "must be one or two lower-case words",
+                ));
             }
             if !by_key.contains_key(target) {
-                return Err(Error::invalid(path, field, format!("`{target}` is not a class key")));
+                return Err(Error::invalid(
+                    path,
+                    field,
+                    format!("`{target}` is not a class key"),
+                ));
             }
             if by_key.contains_key(word) && word != target {
                 return Err(Error::invalid(
@@ -141,7 +162,11 @@ impl Taxonomy {
                 ));
             }
         }
-        Ok(Self { file, by_key, fallback_id })
+        Ok(Self {
+            file,
+            by_key,
+            fallback_id,
+        })
     }
 
     /// The taxonomy version (recorded with every mapped interval).
@@ -252,7 +277,9 @@ impl Taxonomy {
 }
 
 fn is_key(s: &str) -> bool {
-    !s.is_empty() && s.bytes().all(|b| b.is_ascii_lowercase() || b == b'_' || b == b'-')
+    !s.is_empty()
+        && s.bytes()
+            .all(|b| b.is_ascii_lowercase() || b == b'_' || b == b'-')
 }
 
 #[cfg(test)]
@@ -301,20 +328,33 @@ mod tests {
         let m = t.map_narration("contemplating the universe");
         assert!(m.needs_review && m.root.is_none() && m.class_id == 22);
         let m = t.map_narration("typing on a laptop");
-        assert!(!m.needs_review, "an explicit `other` synonym is not flagged");
-        assert_eq!(t.map_narration("getting up").verb.as_deref(), Some("get up"));
+        assert!(
+            !m.needs_review,
+            "an explicit `other` synonym is not flagged"
+        );
+        assert_eq!(
+            t.map_narration("getting up").verb.as_deref(),
+            Some("get up")
+        );
     }
 
     #[test]
     fn invalid_files_name_the_field() {
-        let bad = |text: &str| Taxonomy::from_toml_str(text, Path::new("tax.toml")).unwrap_err().to_string();
+        let bad = |text: &str| {
+            Taxonomy::from_toml_str(text, Path::new("tax.toml"))
+                .unwrap_err()
+                .to_string()
+        };
         let base = r#"version = "1"
 fallback = "other"
 classes = [{ id = 0, key = "walk", description = "" }, { id = 1, key = "other", description = "" }]
 "#;
         assert!(Taxonomy::from_toml_str(base, Path::new("t")).is_ok());
         let e = bad(&format!("{base}[synonyms]\nstroll = \"amble\"\n"));
-        assert!(e.contains("tax.toml") && e.contains("synonyms.stroll") && e.contains("amble"), "{e}");
+        assert!(
+            e.contains("tax.toml") && e.contains("synonyms.stroll") && e.contains("amble"),
+            "{e}"
+        );
         let e = bad(&base.replace("id = 1", "id = 5"));
         assert!(e.contains("classes[1].id"), "{e}");
         let e = bad(&base.replace("fallback = \"other\"", "fallback = \"misc\""));

@@ -81,13 +81,31 @@ impl ConfusionMatrix {
                 let predicted: u64 = self.counts.iter().map(|row| row[c_idx]).sum();
                 let precision = ratio(tp, predicted);
                 let recall = ratio(tp, support);
-                let f1 = if precision + recall > 0.0 { 2.0 * precision * recall / (precision + recall) } else { 0.0 };
-                ClassScore { class: c, support: support as usize, precision, recall, f1 }
+                let f1 = if precision + recall > 0.0 {
+                    2.0 * precision * recall / (precision + recall)
+                } else {
+                    0.0
+                };
+                ClassScore {
+                    class: c,
+                    support: support as usize,
+                    precision,
+                    recall,
+                    f1,
+                }
             })
             .collect();
-        let macro_f1 =
-            if per_class.is_empty() { 0.0 } else { per_class.iter().map(|s| s.f1).sum::<f64>() / per_class.len() as f64 };
-        ClassificationReport { n: n as usize, accuracy: (n > 0).then(|| ratio(correct, n)), macro_f1, per_class }
+        let macro_f1 = if per_class.is_empty() {
+            0.0
+        } else {
+            per_class.iter().map(|s| s.f1).sum::<f64>() / per_class.len() as f64
+        };
+        ClassificationReport {
+            n: n as usize,
+            accuracy: (n > 0).then(|| ratio(correct, n)),
+            macro_f1,
+            per_class,
+        }
     }
 
     /// The matrix as CSV with class names as header and first column.
@@ -121,7 +139,13 @@ impl ConfusionMatrix {
         );
         for i in 0..self.n_classes {
             let y = label + i * cell;
-            let _ = writeln!(svg, "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text>", label - 4, y + cell / 2 + 3, name(i));
+            let _ = writeln!(
+                svg,
+                "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text>",
+                label - 4,
+                y + cell / 2 + 3,
+                name(i)
+            );
             let _ = writeln!(
                 svg,
                 "<text transform=\"translate({},{}) rotate(-60)\">{}</text>",
@@ -132,7 +156,11 @@ impl ConfusionMatrix {
             let support: u64 = self.counts[i].iter().sum();
             for j in 0..self.n_classes {
                 let v = self.counts[i][j];
-                let frac = if support == 0 { 0.0 } else { v as f64 / support as f64 };
+                let frac = if support == 0 {
+                    0.0
+                } else {
+                    v as f64 / support as f64
+                };
                 let shade = 255 - (frac * 200.0).round() as u8;
                 let _ = writeln!(
                     svg,
@@ -142,7 +170,12 @@ impl ConfusionMatrix {
                     name(j)
                 );
                 if v > 0 {
-                    let _ = writeln!(svg, "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{v}</text>", label + j * cell + cell / 2, y + cell / 2 + 3);
+                    let _ = writeln!(
+                        svg,
+                        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{v}</text>",
+                        label + j * cell + cell / 2,
+                        y + cell / 2 + 3
+                    );
                 }
             }
         }
@@ -152,12 +185,19 @@ impl ConfusionMatrix {
 }
 
 fn xml_escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }
 
 /// Accuracy and Macro-F1 over all `n_classes` classes (a class absent from both truth and
 /// prediction has F1 = 0 and still counts in the mean, as the paper states).
-pub fn evaluate(truth: &[u16], pred: &[u16], n_classes: usize) -> crate::Result<(ClassificationReport, ConfusionMatrix)> {
+pub fn evaluate(
+    truth: &[u16],
+    pred: &[u16],
+    n_classes: usize,
+) -> crate::Result<(ClassificationReport, ConfusionMatrix)> {
     let cm = ConfusionMatrix::new(truth, pred, n_classes)?;
     let classes: Vec<u16> = (0..n_classes as u16).collect();
     Ok((cm.report(&classes), cm))
@@ -172,10 +212,18 @@ pub fn evaluate_held_out(
     held_out: &[u16],
 ) -> crate::Result<ClassificationReport> {
     if truth.len() != pred.len() {
-        return Err(crate::Error::Invalid(format!("{} ground-truth labels but {} predictions", truth.len(), pred.len())));
+        return Err(crate::Error::Invalid(format!(
+            "{} ground-truth labels but {} predictions",
+            truth.len(),
+            pred.len()
+        )));
     }
-    let (t, p): (Vec<u16>, Vec<u16>) =
-        truth.iter().zip(pred).filter(|(t, _)| held_out.contains(t)).map(|(t, p)| (*t, *p)).unzip();
+    let (t, p): (Vec<u16>, Vec<u16>) = truth
+        .iter()
+        .zip(pred)
+        .filter(|(t, _)| held_out.contains(t))
+        .map(|(t, p)| (*t, *p))
+        .unzip();
     Ok(ConfusionMatrix::new(&t, &p, n_classes)?.report(held_out))
 }
 
@@ -195,7 +243,10 @@ mod tests {
         assert!((r.macro_f1 - f1.iter().sum::<f64>() / 4.0).abs() < 1e-12);
         assert_eq!(cm.counts[0], vec![1, 0, 1, 0]);
         let csv = cm.to_csv(&["a".into(), "b".into(), "c".into(), "d".into()]);
-        assert!(csv.starts_with("truth\\prediction,a,b,c,d\na,1,0,1,0\n"), "{csv}");
+        assert!(
+            csv.starts_with("truth\\prediction,a,b,c,d\na,1,0,1,0\n"),
+            "{csv}"
+        );
         assert!(cm.to_svg(&[]).contains("<svg"));
         let ho = evaluate_held_out(&truth, &pred, 4, &[1, 3]).unwrap();
         assert_eq!(ho.n, 2);

@@ -2,7 +2,7 @@
 //! semantics, and boundary error. Events are pooled over sessions; a prediction can only
 //! match ground truth of its own session.
 
-use super::tiou::{tiou, Span};
+use super::tiou::{Span, tiou};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
@@ -92,7 +92,9 @@ pub fn recall_at(gt: &[GtEvent], pred: &[PredEvent], tau: f64) -> Option<f64> {
     let hit = gt
         .iter()
         .filter(|g| {
-            by_session.get(g.session.as_str()).is_some_and(|ps| ps.iter().any(|&i| tiou(pred[i].span(), g.span()) >= tau))
+            by_session
+                .get(g.session.as_str())
+                .is_some_and(|ps| ps.iter().any(|&i| tiou(pred[i].span(), g.span()) >= tau))
         })
         .count();
     Some(hit as f64 / gt.len() as f64)
@@ -136,7 +138,10 @@ pub fn greedy_match(gt: &[GtEvent], pred: &[PredEvent], tau: f64) -> Vec<(usize,
         .into_iter()
         .map(|p| {
             let mut best: Option<(usize, f64)> = None;
-            for &g in by_session.get(pred[p].session.as_str()).map_or(&[][..], Vec::as_slice) {
+            for &g in by_session
+                .get(pred[p].session.as_str())
+                .map_or(&[][..], Vec::as_slice)
+            {
                 if locked[g] {
                     continue;
                 }
@@ -167,7 +172,11 @@ pub fn average_precision(is_tp: &[bool], n_gt: usize) -> Option<f64> {
     rec.push(0.0);
     let (mut tp, mut fp) = (0usize, 0usize);
     for &hit in is_tp {
-        if hit { tp += 1 } else { fp += 1 }
+        if hit {
+            tp += 1
+        } else {
+            fp += 1
+        }
         prec.push(tp as f64 / (tp + fp) as f64);
         rec.push(tp as f64 / n_gt as f64);
     }
@@ -176,7 +185,12 @@ pub fn average_precision(is_tp: &[bool], n_gt: usize) -> Option<f64> {
     for i in (0..prec.len() - 1).rev() {
         prec[i] = prec[i].max(prec[i + 1]);
     }
-    Some((1..rec.len()).filter(|&i| rec[i] != rec[i - 1]).map(|i| (rec[i] - rec[i - 1]) * prec[i]).sum())
+    Some(
+        (1..rec.len())
+            .filter(|&i| rec[i] != rec[i - 1])
+            .map(|i| (rec[i] - rec[i - 1]) * prec[i])
+            .sum(),
+    )
 }
 
 /// Evaluates detection at each threshold.
@@ -187,9 +201,13 @@ pub fn evaluate(gt: &[GtEvent], pred: &[PredEvent], thresholds: &[f64]) -> Detec
         .map(|&tau| {
             let matches = greedy_match(gt, pred, tau);
             let is_tp: Vec<bool> = matches.iter().map(|(_, g)| g.is_some()).collect();
-            let pairs: Vec<(usize, usize)> = matches.iter().filter_map(|&(p, g)| g.map(|g| (p, g))).collect();
+            let pairs: Vec<(usize, usize)> = matches
+                .iter()
+                .filter_map(|&(p, g)| g.map(|g| (p, g)))
+                .collect();
             let mean = |f: &dyn Fn(usize, usize) -> f64| {
-                (!pairs.is_empty()).then(|| pairs.iter().map(|&(p, g)| f(p, g)).sum::<f64>() / pairs.len() as f64)
+                (!pairs.is_empty())
+                    .then(|| pairs.iter().map(|&(p, g)| f(p, g)).sum::<f64>() / pairs.len() as f64)
             };
             let start_error_s = mean(&|p, g| (pred[p].start - gt[g].start).abs());
             let end_error_s = mean(&|p, g| (pred[p].end - gt[g].end).abs());
@@ -205,8 +223,15 @@ pub fn evaluate(gt: &[GtEvent], pred: &[PredEvent], thresholds: &[f64]) -> Detec
         })
         .collect();
     let aps: Option<Vec<f64>> = results.iter().map(|r| r.ap).collect();
-    let map = aps.filter(|a| !a.is_empty()).map(|a| a.iter().sum::<f64>() / a.len() as f64);
-    DetectionReport { n_gt: gt.len(), n_pred: pred.len(), thresholds: results, map }
+    let map = aps
+        .filter(|a| !a.is_empty())
+        .map(|a| a.iter().sum::<f64>() / a.len() as f64);
+    DetectionReport {
+        n_gt: gt.len(),
+        n_pred: pred.len(),
+        thresholds: results,
+        map,
+    }
 }
 
 #[cfg(test)]
@@ -214,10 +239,19 @@ mod tests {
     use super::*;
 
     fn g(s: &str, a: f64, b: f64) -> GtEvent {
-        GtEvent { session: s.into(), start: a, end: b }
+        GtEvent {
+            session: s.into(),
+            start: a,
+            end: b,
+        }
     }
     fn p(s: &str, a: f64, b: f64, score: f64) -> PredEvent {
-        PredEvent { session: s.into(), start: a, end: b, score }
+        PredEvent {
+            session: s.into(),
+            start: a,
+            end: b,
+            score,
+        }
     }
 
     #[test]
@@ -225,7 +259,11 @@ mod tests {
         // Two GT; ranked predictions: TP, FP, TP -> precision 1, 1/2, 2/3; recall .5, .5, 1.
         // Envelope: 1 at r=.5, 2/3 at r=1 -> AP = .5*1 + .5*2/3 = 5/6.
         let gt = [g("a", 0.0, 10.0), g("a", 20.0, 30.0)];
-        let pred = [p("a", 0.0, 10.0, 0.9), p("a", 40.0, 50.0, 0.8), p("a", 21.0, 30.0, 0.7)];
+        let pred = [
+            p("a", 0.0, 10.0, 0.9),
+            p("a", 40.0, 50.0, 0.8),
+            p("a", 21.0, 30.0, 0.7),
+        ];
         let r = evaluate(&gt, &pred, &[0.5]);
         assert!((r.thresholds[0].ap.unwrap() - 5.0 / 6.0).abs() < 1e-12);
         assert_eq!(r.thresholds[0].recall, Some(1.0));

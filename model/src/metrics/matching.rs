@@ -11,6 +11,7 @@ use super::tiou::tiou;
 /// This is the shortest-augmenting-path Hungarian algorithm (O(n² m)); it returns the
 /// same optimum as `scipy.optimize.linear_sum_assignment`.
 #[must_use]
+#[allow(clippy::many_single_char_names)] // u, v, p, n, m: the algorithm's textbook names
 pub fn linear_sum_assignment(cost: &[Vec<f64>]) -> Vec<(usize, usize)> {
     let n = cost.len();
     let m = cost.first().map_or(0, Vec::len);
@@ -18,8 +19,13 @@ pub fn linear_sum_assignment(cost: &[Vec<f64>]) -> Vec<(usize, usize)> {
         return Vec::new();
     }
     if n > m {
-        let transposed: Vec<Vec<f64>> = (0..m).map(|j| (0..n).map(|i| cost[i][j]).collect()).collect();
-        let mut pairs: Vec<(usize, usize)> = linear_sum_assignment(&transposed).into_iter().map(|(j, i)| (i, j)).collect();
+        let transposed: Vec<Vec<f64>> = (0..m)
+            .map(|j| (0..n).map(|i| cost[i][j]).collect())
+            .collect();
+        let mut pairs: Vec<(usize, usize)> = linear_sum_assignment(&transposed)
+            .into_iter()
+            .map(|(j, i)| (i, j))
+            .collect();
         pairs.sort_unstable();
         return pairs;
     }
@@ -74,7 +80,10 @@ pub fn linear_sum_assignment(cost: &[Vec<f64>]) -> Vec<(usize, usize)> {
             }
         }
     }
-    let mut pairs: Vec<(usize, usize)> = (1..=m).filter(|&j| p[j] != 0).map(|j| (p[j] - 1, j - 1)).collect();
+    let mut pairs: Vec<(usize, usize)> = (1..=m)
+        .filter(|&j| p[j] != 0)
+        .map(|j| (p[j] - 1, j - 1))
+        .collect();
     pairs.sort_unstable();
     pairs
 }
@@ -99,13 +108,35 @@ pub fn match_one_to_one(gt: &[GtEvent], pred: &[PredEvent], tau: f64) -> Vec<Mat
     sessions.dedup();
     let mut out = Vec::new();
     for session in sessions {
-        let gi: Vec<usize> = (0..gt.len()).filter(|&i| gt[i].session == session).collect();
-        let pi: Vec<usize> = (0..pred.len()).filter(|&j| pred[j].session == session).collect();
-        let t: Vec<Vec<f64>> = gi.iter().map(|&i| pi.iter().map(|&j| tiou(gt[i].span(), pred[j].span())).collect()).collect();
-        let cost: Vec<Vec<f64>> = t.iter().map(|row| row.iter().map(|&x| if x >= tau { -x } else { 0.0 }).collect()).collect();
+        let gi: Vec<usize> = (0..gt.len())
+            .filter(|&i| gt[i].session == session)
+            .collect();
+        let pi: Vec<usize> = (0..pred.len())
+            .filter(|&j| pred[j].session == session)
+            .collect();
+        let t: Vec<Vec<f64>> = gi
+            .iter()
+            .map(|&i| {
+                pi.iter()
+                    .map(|&j| tiou(gt[i].span(), pred[j].span()))
+                    .collect()
+            })
+            .collect();
+        let cost: Vec<Vec<f64>> = t
+            .iter()
+            .map(|row| {
+                row.iter()
+                    .map(|&x| if x >= tau { -x } else { 0.0 })
+                    .collect()
+            })
+            .collect();
         for (r, c) in linear_sum_assignment(&cost) {
             if t[r][c] >= tau {
-                out.push(Match { gt: gi[r], pred: pi[c], tiou: t[r][c] });
+                out.push(Match {
+                    gt: gi[r],
+                    pred: pi[c],
+                    tiou: t[r][c],
+                });
             }
         }
     }
@@ -126,7 +157,9 @@ mod tests {
         let pairs = linear_sum_assignment(&wide);
         let total: f64 = pairs.iter().map(|&(i, j)| wide[i][j]).sum();
         assert_eq!(total, 3.0); // (0,1)+(1,0) = 1+2
-        let tall: Vec<Vec<f64>> = (0..3).map(|j| (0..2).map(|i| wide[i][j]).collect()).collect();
+        let tall: Vec<Vec<f64>> = (0..3)
+            .map(|j| (0..2).map(|i| wide[i][j]).collect())
+            .collect();
         let pairs = linear_sum_assignment(&tall);
         assert_eq!(pairs.len(), 2);
         assert_eq!(pairs.iter().map(|&(i, j)| tall[i][j]).sum::<f64>(), 3.0);
@@ -134,11 +167,23 @@ mod tests {
 
     #[test]
     fn matching_respects_threshold_and_sessions() {
-        let g = |s: &str, a, b| GtEvent { session: s.into(), start: a, end: b };
-        let p = |s: &str, a, b| PredEvent { session: s.into(), start: a, end: b, score: 1.0 };
+        let g = |s: &str, a, b| GtEvent {
+            session: s.into(),
+            start: a,
+            end: b,
+        };
+        let p = |s: &str, a, b| PredEvent {
+            session: s.into(),
+            start: a,
+            end: b,
+            score: 1.0,
+        };
         let gt = [g("a", 0.0, 10.0), g("a", 10.0, 20.0), g("b", 0.0, 10.0)];
         let pred = [p("a", 0.0, 14.0), p("a", 11.0, 20.0), p("b", 8.0, 30.0)];
         let m = match_one_to_one(&gt, &pred, 0.5);
-        assert_eq!(m.iter().map(|m| (m.gt, m.pred)).collect::<Vec<_>>(), vec![(0, 0), (1, 1)]);
+        assert_eq!(
+            m.iter().map(|m| (m.gt, m.pred)).collect::<Vec<_>>(),
+            vec![(0, 0), (1, 1)]
+        );
     }
 }

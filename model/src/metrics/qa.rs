@@ -63,8 +63,27 @@ pub enum Answer {
 }
 
 const NUMBER_WORDS: [&str; 21] = [
-    "zero", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten", "eleven", "twelve",
-    "thirteen", "fourteen", "fifteen", "sixteen", "seventeen", "eighteen", "nineteen", "twenty",
+    "zero",
+    "one",
+    "two",
+    "three",
+    "four",
+    "five",
+    "six",
+    "seven",
+    "eight",
+    "nine",
+    "ten",
+    "eleven",
+    "twelve",
+    "thirteen",
+    "fourteen",
+    "fifteen",
+    "sixteen",
+    "seventeen",
+    "eighteen",
+    "nineteen",
+    "twenty",
 ];
 
 /// Normalizes an answer as the module documentation describes.
@@ -87,16 +106,29 @@ pub fn normalize_answer(raw: &str) -> Answer {
         .collect();
     let text = normalize_description(&numerals.join(" "));
     let mut words: Vec<&str> = text.split(' ').filter(|w| !w.is_empty()).collect();
-    while words.first().is_some_and(|w| matches!(*w, "a" | "an" | "the")) {
+    while words
+        .first()
+        .is_some_and(|w| matches!(*w, "a" | "an" | "the"))
+    {
         words.remove(0);
     }
     let joined = words.join(" ");
     let canonical = match joined.as_str() {
         "yes" | "yeah" | "yep" | "true" | "correct" | "y" => "yes".to_owned(),
         "no" | "nope" | "false" | "incorrect" | "n" => "no".to_owned(),
-        "unknown" | "not sure" | "unsure" | "cannot be determined" | "cant be determined" | "i dont know"
-        | "dont know" | "not enough information" => "unknown".to_owned(),
-        _ => words.iter().map(|w| number_word(w)).collect::<Vec<_>>().join(" "),
+        "unknown"
+        | "not sure"
+        | "unsure"
+        | "cannot be determined"
+        | "cant be determined"
+        | "i dont know"
+        | "dont know"
+        | "not enough information" => "unknown".to_owned(),
+        _ => words
+            .iter()
+            .map(|w| number_word(w))
+            .collect::<Vec<_>>()
+            .join(" "),
     };
     // "3 times" / "3 occurrences" → "3".
     let canonical = match canonical.split_once(' ') {
@@ -126,7 +158,7 @@ pub fn parse_time(raw: &str) -> Option<f64> {
         };
     }
     let tokens: Vec<&str> = s.split_whitespace().collect();
-    if tokens.is_empty() || tokens.len() % 2 != 0 {
+    if tokens.is_empty() || !tokens.len().is_multiple_of(2) {
         return None;
     }
     let mut total = 0.0;
@@ -146,9 +178,16 @@ pub fn parse_time(raw: &str) -> Option<f64> {
 /// time family; exact normalized equality otherwise).
 #[must_use]
 pub fn is_correct(item: &QaItem, tolerance_s: f64) -> bool {
-    match (normalize_answer(&item.answer), normalize_answer(&item.prediction)) {
+    match (
+        normalize_answer(&item.answer),
+        normalize_answer(&item.prediction),
+    ) {
         (Answer::Seconds(a), Answer::Seconds(b)) => {
-            if item.family == QaFamily::Time { (a - b).abs() <= tolerance_s } else { a == b }
+            if item.family == QaFamily::Time {
+                (a - b).abs() <= tolerance_s
+            } else {
+                a == b
+            }
         }
         (a, b) => a == b,
     }
@@ -167,7 +206,10 @@ pub fn evaluate(items: &[QaItem], tolerance_s: f64) -> QaReport {
         e.2 = e.0 as f64 / e.1 as f64;
     }
     let correct: usize = families.values().map(|e| e.0).sum();
-    QaReport { families, overall: (!items.is_empty()).then(|| correct as f64 / items.len() as f64) }
+    QaReport {
+        families,
+        overall: (!items.is_empty()).then(|| correct as f64 / items.len() as f64),
+    }
 }
 
 #[cfg(test)]
@@ -175,16 +217,26 @@ mod tests {
     use super::*;
 
     fn item(family: QaFamily, answer: &str, prediction: &str) -> QaItem {
-        QaItem { family, answer: answer.into(), prediction: prediction.into() }
+        QaItem {
+            family,
+            answer: answer.into(),
+            prediction: prediction.into(),
+        }
     }
 
     #[test]
     fn normalization_examples() {
         assert_eq!(normalize_answer("Yes."), Answer::Text("yes".into()));
-        assert_eq!(normalize_answer("I don't know"), Answer::Text("unknown".into()));
+        assert_eq!(
+            normalize_answer("I don't know"),
+            Answer::Text("unknown".into())
+        );
         assert_eq!(normalize_answer("Three times"), Answer::Text("3".into()));
         assert_eq!(normalize_answer("3.0"), Answer::Text("3".into()));
-        assert_eq!(normalize_answer("The kitchen"), Answer::Text("kitchen".into()));
+        assert_eq!(
+            normalize_answer("The kitchen"),
+            Answer::Text("kitchen".into())
+        );
         assert_eq!(normalize_answer("1:05"), Answer::Seconds(65.0));
         assert_eq!(normalize_answer("0:01:05"), Answer::Seconds(65.0));
         assert_eq!(normalize_answer("1 min 5 s"), Answer::Seconds(65.0));

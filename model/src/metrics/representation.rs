@@ -9,8 +9,15 @@ pub fn time_l1(x: &[f32], x_hat: &[f32]) -> crate::Result<f64> {
 
 /// Spectral ℓ1: the mean of the STFT-magnitude ℓ1 and the CWT-magnitude ℓ1, each a mean
 /// over all of its bins. Inputs are magnitudes flattened in any (matching) order.
-pub fn spectral_l1(stft: &[f32], stft_hat: &[f32], cwt: &[f32], cwt_hat: &[f32]) -> crate::Result<f64> {
-    Ok(0.5 * (mean_abs_diff(stft, stft_hat, "STFT magnitude")? + mean_abs_diff(cwt, cwt_hat, "CWT magnitude")?))
+pub fn spectral_l1(
+    stft: &[f32],
+    stft_hat: &[f32],
+    cwt: &[f32],
+    cwt_hat: &[f32],
+) -> crate::Result<f64> {
+    Ok(0.5
+        * (mean_abs_diff(stft, stft_hat, "STFT magnitude")?
+            + mean_abs_diff(cwt, cwt_hat, "CWT magnitude")?))
 }
 
 fn mean_abs_diff(a: &[f32], b: &[f32], what: &str) -> crate::Result<f64> {
@@ -21,7 +28,11 @@ fn mean_abs_diff(a: &[f32], b: &[f32], what: &str) -> crate::Result<f64> {
             b.len()
         )));
     }
-    Ok(a.iter().zip(b).map(|(x, y)| f64::from((x - y).abs())).sum::<f64>() / a.len() as f64)
+    Ok(a.iter()
+        .zip(b)
+        .map(|(x, y)| f64::from((x - y).abs()))
+        .sum::<f64>()
+        / a.len() as f64)
 }
 
 /// The ε added to every token count before normalization.
@@ -39,16 +50,27 @@ pub fn js_divergence(p_counts: &[f64], q_counts: &[f64]) -> crate::Result<f64> {
             q_counts.len()
         )));
     }
-    if p_counts.iter().chain(q_counts).any(|&c| !(c >= 0.0 && c.is_finite())) {
-        return Err(crate::Error::Invalid("token counts must be finite and non-negative".into()));
+    if p_counts
+        .iter()
+        .chain(q_counts)
+        .any(|&c| !(c >= 0.0 && c.is_finite()))
+    {
+        return Err(crate::Error::Invalid(
+            "token counts must be finite and non-negative".into(),
+        ));
     }
     let normalize = |c: &[f64]| {
         let total: f64 = c.iter().map(|x| x + JS_EPSILON).sum();
-        c.iter().map(|x| (x + JS_EPSILON) / total).collect::<Vec<f64>>()
+        c.iter()
+            .map(|x| (x + JS_EPSILON) / total)
+            .collect::<Vec<f64>>()
     };
     let (p, q) = (normalize(p_counts), normalize(q_counts));
     let kl_to_m = |a: &[f64], b: &[f64]| -> f64 {
-        a.iter().zip(b).map(|(&x, &y)| x * (x / (0.5 * (x + y))).ln()).sum()
+        a.iter()
+            .zip(b)
+            .map(|(&x, &y)| x * (x / (0.5 * (x + y))).ln())
+            .sum()
     };
     Ok((0.5 * kl_to_m(&p, &q) + 0.5 * kl_to_m(&q, &p)).max(0.0))
 }
@@ -57,7 +79,9 @@ pub fn js_divergence(p_counts: &[f64], q_counts: &[f64]) -> crate::Result<f64> {
 pub fn token_histogram(tokens: &[u32], k: usize) -> crate::Result<Vec<f64>> {
     let mut h = vec![0.0; k];
     for &t in tokens {
-        *h.get_mut(t as usize).ok_or_else(|| crate::Error::Invalid(format!("token {t} outside a codebook of {k}")))? += 1.0;
+        *h.get_mut(t as usize).ok_or_else(|| {
+            crate::Error::Invalid(format!("token {t} outside a codebook of {k}"))
+        })? += 1.0;
     }
     Ok(h)
 }
@@ -70,9 +94,13 @@ mod tests {
     fn js_bounds_and_hand_values() {
         assert!(js_divergence(&[1.0, 2.0, 3.0], &[2.0, 4.0, 6.0]).unwrap() < 1e-15);
         let disjoint = js_divergence(&[1.0, 0.0], &[0.0, 1.0]).unwrap();
-        assert!((disjoint - std::f64::consts::LN_2).abs() < 1e-6, "{disjoint}");
+        assert!(
+            (disjoint - std::f64::consts::LN_2).abs() < 1e-6,
+            "{disjoint}"
+        );
         // P = (1/2, 1/2), Q = (1, 0) (up to ε): M = (3/4, 1/4).
-        let want = 0.5 * (0.5 * (0.5f64 / 0.75).ln() + 0.5 * (0.5f64 / 0.25).ln()) + 0.5 * (1.0f64 / 0.75).ln();
+        let want = 0.5 * (0.5 * (0.5f64 / 0.75).ln() + 0.5 * (0.5f64 / 0.25).ln())
+            + 0.5 * (1.0f64 / 0.75).ln();
         assert!((js_divergence(&[1.0, 1.0], &[1.0, 0.0]).unwrap() - want).abs() < 1e-7);
         assert!(js_divergence(&[1.0], &[1.0, 2.0]).is_err());
         assert!(js_divergence(&[-1.0], &[1.0]).is_err());
@@ -83,7 +111,10 @@ mod tests {
     #[test]
     fn l1_errors() {
         assert_eq!(time_l1(&[0.0, 1.0], &[1.0, 1.0]).unwrap(), 0.5);
-        assert_eq!(spectral_l1(&[1.0], &[0.0], &[2.0, 2.0], &[2.0, 0.0]).unwrap(), 0.5 * (1.0 + 1.0));
+        assert_eq!(
+            spectral_l1(&[1.0], &[0.0], &[2.0, 2.0], &[2.0, 0.0]).unwrap(),
+            0.5 * (1.0 + 1.0)
+        );
         assert!(time_l1(&[], &[]).is_err());
     }
 }

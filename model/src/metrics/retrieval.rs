@@ -47,8 +47,8 @@ pub fn rank(scores: &[f64]) -> Vec<usize> {
     order
 }
 
-/// nDCG@k for one ranking with binary relevance: DCG = Σ_{i≤k} rel_i / log2(i+1),
-/// IDCG = the same for min(k, |relevant|) relevant items at the top.
+/// nDCG@k for one ranking with binary relevance: `DCG = Σ_{i≤k} rel_i / log2(i+1)`,
+/// `IDCG` = the same for `min(k, |relevant|)` relevant items at the top.
 #[must_use]
 pub fn ndcg_at(ranked: &[usize], relevant: &[usize], k: usize) -> f64 {
     let dcg: f64 = ranked
@@ -58,13 +58,16 @@ pub fn ndcg_at(ranked: &[usize], relevant: &[usize], k: usize) -> f64 {
         .filter(|(_, c)| relevant.contains(c))
         .map(|(i, _)| 1.0 / ((i + 2) as f64).log2())
         .sum();
-    let ideal: f64 = (0..k.min(relevant.len())).map(|i| 1.0 / ((i + 2) as f64).log2()).sum();
+    let ideal: f64 = (0..k.min(relevant.len()))
+        .map(|i| 1.0 / ((i + 2) as f64).log2())
+        .sum();
     if ideal > 0.0 { dcg / ideal } else { 0.0 }
 }
 
 /// Evaluates queries against a pool of `pool_size` candidates.
 pub fn evaluate(queries: &[RetrievalQuery], pool_size: usize) -> crate::Result<RetrievalReport> {
-    let (mut h1, mut h5, mut rr, mut nd, mut n, mut excluded) = (0.0, 0.0, 0.0, 0.0, 0usize, 0usize);
+    let (mut h1, mut h5, mut rr, mut nd, mut n, mut excluded) =
+        (0.0, 0.0, 0.0, 0.0, 0usize, 0usize);
     for (qi, q) in queries.iter().enumerate() {
         if q.scores.len() != pool_size {
             return Err(crate::Error::Invalid(format!(
@@ -72,7 +75,12 @@ pub fn evaluate(queries: &[RetrievalQuery], pool_size: usize) -> crate::Result<R
                 q.scores.len()
             )));
         }
-        let mut relevant: Vec<usize> = q.relevant.iter().copied().filter(|&j| j < pool_size).collect();
+        let mut relevant: Vec<usize> = q
+            .relevant
+            .iter()
+            .copied()
+            .filter(|&j| j < pool_size)
+            .collect();
         relevant.sort_unstable();
         relevant.dedup();
         if relevant.is_empty() {
@@ -80,7 +88,11 @@ pub fn evaluate(queries: &[RetrievalQuery], pool_size: usize) -> crate::Result<R
             continue;
         }
         let ranked = rank(&q.scores);
-        let first = ranked.iter().position(|c| relevant.contains(c)).unwrap_or(pool_size) + 1;
+        let first = ranked
+            .iter()
+            .position(|c| relevant.contains(c))
+            .unwrap_or(pool_size)
+            + 1;
         n += 1;
         h1 += f64::from(u8::from(first <= 1));
         h5 += f64::from(u8::from(first <= 5));
@@ -106,9 +118,18 @@ mod tests {
     #[test]
     fn hand_computed_retrieval() {
         // Pool of 6. Query A: valid {2}, ranked third. Query B: valid {0, 5}, ranked 1st and 4th.
-        let a = RetrievalQuery { scores: vec![0.9, 0.8, 0.7, 0.1, 0.2, 0.3], relevant: vec![2] };
-        let b = RetrievalQuery { scores: vec![0.9, 0.8, 0.7, 0.1, 0.2, 0.3], relevant: vec![0, 5] };
-        let none = RetrievalQuery { scores: vec![0.0; 6], relevant: vec![] };
+        let a = RetrievalQuery {
+            scores: vec![0.9, 0.8, 0.7, 0.1, 0.2, 0.3],
+            relevant: vec![2],
+        };
+        let b = RetrievalQuery {
+            scores: vec![0.9, 0.8, 0.7, 0.1, 0.2, 0.3],
+            relevant: vec![0, 5],
+        };
+        let none = RetrievalQuery {
+            scores: vec![0.0; 6],
+            relevant: vec![],
+        };
         let r = evaluate(&[a, b, none], 6).unwrap();
         assert_eq!((r.n_queries, r.n_excluded), (2, 1));
         assert_eq!(r.hit_at_1, Some(0.5));
@@ -117,7 +138,16 @@ mod tests {
         let nd_a = 0.5; // 1/log2(4) / 1
         let nd_b = (1.0 + 1.0 / 5f64.log2()) / (1.0 + 1.0 / 3f64.log2());
         assert!((r.ndcg_at_5.unwrap() - (nd_a + nd_b) / 2.0).abs() < 1e-12);
-        assert!(evaluate(&[RetrievalQuery { scores: vec![1.0], relevant: vec![0] }], 2).is_err());
+        assert!(
+            evaluate(
+                &[RetrievalQuery {
+                    scores: vec![1.0],
+                    relevant: vec![0]
+                }],
+                2
+            )
+            .is_err()
+        );
         assert_eq!(evaluate(&[], 3).unwrap().mrr, None);
     }
 }

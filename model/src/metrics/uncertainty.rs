@@ -22,7 +22,11 @@ pub fn summarize_folds(values: &[f64]) -> Option<FoldSummary> {
     let n = values.len() as f64;
     let mean = values.iter().sum::<f64>() / n;
     let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
-    Some(FoldSummary { folds: values.to_vec(), mean, std: var.sqrt() })
+    Some(FoldSummary {
+        folds: values.to_vec(),
+        mean,
+        std: var.sqrt(),
+    })
 }
 
 /// A bootstrap confidence interval.
@@ -40,7 +44,7 @@ pub struct ConfidenceInterval {
     pub seed: u64,
 }
 
-/// SplitMix64: a tiny, well-mixed, reproducible generator (no dependency, same numbers
+/// `SplitMix64`: a tiny, well-mixed, reproducible generator (no dependency, same numbers
 /// on every platform).
 #[derive(Clone, Debug)]
 pub struct SplitMix64(u64);
@@ -98,7 +102,7 @@ pub fn bootstrap_ci(
     Some(ConfidenceInterval {
         level,
         low: quantile(&stats, (1.0 - level) / 2.0),
-        high: quantile(&stats, (1.0 + level) / 2.0),
+        high: quantile(&stats, f64::midpoint(1.0, level)),
         resamples,
         seed,
     })

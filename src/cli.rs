@@ -1,0 +1,68 @@
+//! The command line: global options and the command table.
+
+use crate::commands;
+use crate::settings::Settings;
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// The ActivityNarrated tool chain: sessions, annotations, datasets and the benchmark.
+#[derive(Debug, Parser)]
+#[command(name = "narrated", version, about, long_about = None, propagate_version = true)]
+pub struct Cli {
+    #[command(flatten)]
+    pub global: GlobalArgs,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Options every command accepts.
+#[derive(Debug, Args)]
+pub struct GlobalArgs {
+    /// More log output (-v info, -vv debug, -vvv trace).
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    pub verbose: u8,
+    /// Only errors.
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    pub quiet: bool,
+    /// A TOML settings file; command-line flags override it.
+    #[arg(long, global = true, value_name = "FILE", env = "NARRATED_CONFIG")]
+    pub config: Option<PathBuf>,
+    /// When to use colour in logs and output.
+    #[arg(long, global = true, value_enum, default_value_t = Color::Auto)]
+    pub color: Color,
+}
+
+/// Colour choice.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Color {
+    /// Colour when writing to a terminal.
+    Auto,
+    /// Always colour.
+    Always,
+    /// Never colour.
+    Never,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Show, check and apply the 23-class taxonomy and its synonym mapping.
+    Taxonomy(commands::taxonomy::TaxonomyArgs),
+    /// Validate a session directory and summarize what it holds.
+    Info(commands::info::InfoArgs),
+    /// Compute the benchmark's metrics from JSON-lines predictions and ground truth.
+    Eval(commands::eval::EvalArgs),
+}
+
+impl Cli {
+    /// Loads the settings and runs the command.
+    pub fn run(&self) -> anyhow::Result<ExitCode> {
+        let settings = Settings::load(self.global.config.as_deref())?;
+        let out = crate::output::Output::new(self.global.color);
+        match &self.command {
+            Command::Taxonomy(args) => args.run(&settings, &out),
+            Command::Info(args) => args.run(&out),
+            Command::Eval(args) => args.run(&settings, &out),
+        }
+    }
+}

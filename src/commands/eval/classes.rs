@@ -1,0 +1,216 @@
+//! `narrated eval classes`.
+
+use super::ReportArgs;
+use super::results::{Bootstrap, ResultsFile, describe_ci};
+use crate::input::read_jsonl;
+use crate::output::{Output, pct};
+use crate::settings::Settings;
+use anyhow::Context as _;
+use clap::Args;
+use narrated_dataset::Taxonomy;
+use narrated_model::metrics::classification::{ConfusionMatrix, evaluate, evaluate_held_out};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Closed-set diagnostics over the taxonomy's classes (23 by default).
+///
+/// GT and PRED lines are `{"id": "...", "class": "walk"}` (a class key or id); they are
+/// joined by `id`. Macro-F1 averages over every class of the taxonomy, so a class absent
+/// from both truth and prediction contributes F1 = 0, as the paper states.
+///
+/// Example:
+///   narrated eval classes --gt gt.jsonl --pred pred.jsonl --held-out walk,sit,jump --confusion out/cm
+#[derive(Debug, Args)]
+#[command(verbatim_doc_comment)]
+pub struct ClassesArgs {
+    /// Ground-truth classes (JSON lines).
+    #[arg(long)]
+    gt: PathBuf,
+    /// Predicted classes (JSON lines).
+    #[arg(long)]
+    pred: PathBuf,
+    /// Held-out classes (keys): also report held-out Accuracy and Macro-F1 over them.
+    #[arg(long, value_delimiter = ',')]
+    held_out: Vec<String>,
+    /// Write the confusion matrix to PREFIX.csv and PREFIX.svg.
+    #[arg(long, value_name = "PREFIX")]
+    confusion: Option<PathBuf>,
+    /// Taxonomy file (default: settings, else the bundled default).
+    #[arg(long, value_name = "FILE")]
+    taxonomy: Option<PathBuf>,
+    #[command(flatten)]
+    report: ReportArgs,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+enum ClassRef {
+    Id(u16),
+    Key(String),
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Row {
+    id: String,
+    class: ClassRef,
+}
+
+fn resolve(
+    rows: Vec<Row>,
+    taxonomy: &Taxonomy,
+    path: &Path,
+) -> anyhow::Result<BTreeMap<String, u16>> {
+    let mut out = BTreeMap::new();
+    for (i, row) in rows.into_iter().enumerate() {
+        let id = match &row.class {
+            ClassRef::Id(id) if usize::from(*id) < taxonomy.len() => *id,
+            ClassRef::Key(key) if taxonomy.id_of(key).is_some() => {
+                taxonomy.id_of(key).unwrap_or_default()
+            }
+            other => anyhow::bail!(
+                "{}: row {} (id {:?}): class {other:?} is not in taxonomy {}",
+                path.display(),
+                i + 1,
+                row.id,
+                taxonomy.version()
+            ),
+        };
+        if out.insert(row.id.clone(), id).is_some() {
+            anyhow::bail!(
+                "{}: row {}: id {:?} appears twice",
+                path.display(),
+                i + 1,
+                row.id
+            );
+        }
+    }
+    Ok(out)
+}
+
+impl ClassesArgs {
+    pub fn run(&self, settings: &Settings, out: &Output) -> anyhow::Result<()> {
+        let taxonomy = settings.taxonomy(self.taxonomy.as_deref())?;
+        let gt = resolve(read_jsonl(&self.gt)?, &taxonomy, &self.gt)?;
+        let pred = resolve(read_jsonl(&self.pred)?, &taxonomy, &self.pred)?;
+        let missing: Vec<&String> = gt.keys().filter(|k| !pred.contains_key(*k)).collect();
+        if !missing.is_empty() {
+            anyhow::bail!(
+                "{} has no prediction for {} ground-truth ids (first: {:?})",
+                self.pred.display(),
+                missing.len(),
+                missing[0]
+            );
+        }
+        let extra = pred.keys().filter(|k| !gt.contains_key(*k)).count();
+        if extra > 0 {
+            tracing::warn!("{extra} predictions have no ground truth and are ignored");
+        }
+        let truth: Vec<u16> = gt.values().copied().collect();
+        let guess: Vec<u16> = gt.keys().map(|k| pred[k]).collect();
+        let n = taxonomy.len();
+        let (report, cm) = evaluate(&truth, &guess, n)?;
+        let held_out: Vec<u16> = self
+            .held_out
+            .iter()
+            .map(|k| {
+                taxonomy
+                    .id_of(k)
+                    .with_context(|| format!("--held-out: `{k}` is not a class"))
+            })
+            .collect::<anyhow::Result<_>>()?;
+        let ho = (!held_out.is_empty())
+            .then(|| evaluate_held_out(&truth, &guess, n, &held_out))
+            .transpose()?;
+
+        let boot = Bootstrap::resolve(self.report.bootstrap, self.report.seed, &settings.eval);
+        let sub = |idx: &[usize]| -> (Vec<u16>, Vec<u16>) {
+            idx.iter().map(|&i| (truth[i], guess[i])).unzip()
+        };
+        let ci_f1 = boot.interval("bootstrap", truth.len(), |idx| {
+            let (t, p) = sub(idx);
+            evaluate(&t, &p, n).map_or(f64::NAN, |(r, _)| r.macro_f1)
+        });
+
+        let names: Vec<String> = taxonomy.classes().iter().map(|c| c.key.clone()).collect();
+        if self.report.json {
+            out.json(&serde_json::json!({ "all": report, "held_out": ho, "confusion": cm }))?;
+        } else {
+            out.heading(&format!(
+                "classes: {} intervals, {} classes (taxonomy {})",
+                report.n,
+                n,
+                taxonomy.version()
+            ))?;
+            out.line(&format!("  Accuracy%  {}", pct(report.accuracy)))?;
+            out.line(&format!(
+                "  Macro-F1%  {}{}",
+                pct(Some(report.macro_f1)),
+                describe_ci(ci_f1.as_ref(), 100.0)
+            ))?;
+            if let Some(ho) = &ho {
+                out.line(&format!(
+                    "  held-out ({}): {} intervals, Accuracy% {}, Macro-F1% {}",
+                    self.held_out.join(", "),
+                    ho.n,
+                    pct(ho.accuracy),
+                    pct(Some(ho.macro_f1))
+                ))?;
+            }
+            out.line("  class      support  P%      R%      F1%")?;
+            for s in report
+                .per_class
+                .iter()
+                .filter(|s| s.support > 0 || s.precision > 0.0)
+            {
+                out.line(&format!(
+                    "  {:<10} {:>7}  {:>6}  {:>6}  {:>6}",
+                    names[usize::from(s.class)],
+                    s.support,
+                    pct(Some(s.precision)),
+                    pct(Some(s.recall)),
+                    pct(Some(s.f1))
+                ))?;
+            }
+        }
+        if let Some(prefix) = &self.confusion {
+            write_confusion(&cm, &names, prefix)?;
+        }
+        if let Some(path) = &self.report.results {
+            let inputs = BTreeMap::from([
+                ("gt".to_owned(), self.gt.display().to_string()),
+                ("pred".to_owned(), self.pred.display().to_string()),
+                ("taxonomy".to_owned(), taxonomy.version().to_owned()),
+            ]);
+            let details = serde_json::json!({ "all": report, "held_out": ho, "confusion": cm });
+            let mut file = ResultsFile::new("classes", inputs, details);
+            file.metrics
+                .insert("accuracy".into(), report.accuracy.map(|v| 100.0 * v));
+            file.metrics
+                .insert("macro_f1".into(), Some(100.0 * report.macro_f1));
+            if let Some(ho) = &ho {
+                file.metrics
+                    .insert("held_out_accuracy".into(), ho.accuracy.map(|v| 100.0 * v));
+                file.metrics
+                    .insert("held_out_macro_f1".into(), Some(100.0 * ho.macro_f1));
+            }
+            if let Some(ci) = ci_f1 {
+                file.ci.insert("macro_f1".into(), ci);
+            }
+            file.write(path)?;
+        }
+        Ok(())
+    }
+}
+
+fn write_confusion(cm: &ConfusionMatrix, names: &[String], prefix: &Path) -> anyhow::Result<()> {
+    let with_ext = |ext: &str| {
+        let mut p = prefix.as_os_str().to_owned();
+        p.push(ext);
+        PathBuf::from(p)
+    };
+    narrated_dataset::write_atomic(with_ext(".csv"), cm.to_csv(names).as_bytes())?;
+    narrated_dataset::write_atomic(with_ext(".svg"), cm.to_svg(names).as_bytes())?;
+    Ok(())
+}

@@ -1,0 +1,5 @@
+//! One module per command, each an `Args` struct with a `run` method.
+
+pub mod eval;
+pub mod info;
+pub mod taxonomy;

@@ -1,0 +1,71 @@
+//! Typed settings from an optional TOML file; command-line flags override them where the
+//! commands read them (one place per setting: `flag.or(settings.x)`).
+
+use anyhow::Context as _;
+use narrated_model::metrics::detection::DEFAULT_TIOU;
+use narrated_model::metrics::qa::DEFAULT_TIME_TOLERANCE_S;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Everything a settings file may say. Unknown keys are errors, so typos are caught.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Settings {
+    /// Taxonomy file to use instead of the bundled default.
+    pub taxonomy: Option<PathBuf>,
+    /// Metric settings.
+    pub eval: EvalSettings,
+}
+
+/// `[eval]` settings.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EvalSettings {
+    /// tIoU thresholds for detection.
+    pub tiou: Vec<f64>,
+    /// Time tolerance of time-localization QA answers, seconds.
+    pub time_tolerance_s: f64,
+    /// Bootstrap resamples (0 = no confidence interval).
+    pub bootstrap: usize,
+    /// Bootstrap confidence level.
+    pub confidence: f64,
+    /// Bootstrap seed.
+    pub seed: u64,
+}
+
+impl Default for EvalSettings {
+    fn default() -> Self {
+        Self {
+            tiou: DEFAULT_TIOU.to_vec(),
+            time_tolerance_s: DEFAULT_TIME_TOLERANCE_S,
+            bootstrap: 0,
+            confidence: 0.95,
+            seed: 0,
+        }
+    }
+}
+
+impl Settings {
+    /// Reads `path`, or the defaults when no file is given. Relative paths inside the file
+    /// are resolved against the file's folder.
+    pub fn load(path: Option<&Path>) -> anyhow::Result<Self> {
+        let Some(path) = path else {
+            return Ok(Self::default());
+        };
+        let text = fs_err::read_to_string(path)?;
+        let mut settings: Settings = toml::from_str(&text)
+            .with_context(|| format!("invalid settings file {}", path.display()))?;
+        if let (Some(t), Some(dir)) = (&settings.taxonomy, path.parent()) {
+            settings.taxonomy = Some(dir.join(t));
+        }
+        Ok(settings)
+    }
+
+    /// The taxonomy in force: `flag`, else the settings file's, else the bundled default.
+    pub fn taxonomy(&self, flag: Option<&Path>) -> anyhow::Result<narrated_dataset::Taxonomy> {
+        match flag.or(self.taxonomy.as_deref()) {
+            Some(p) => Ok(narrated_dataset::Taxonomy::load(p)?),
+            None => Ok(narrated_dataset::Taxonomy::default_v1()),
+        }
+    }
+}
