@@ -30,7 +30,9 @@ pub fn run_ok(args: &[&str]) -> String {
 /// Runs a Python script from tests/python with `stdin`, returning stdout. Fails with a
 /// pointer to `make test-deps` when the reference packages are missing.
 pub fn python(script: &str, args: &[&str], stdin: &str) -> String {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python").join(script);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/python")
+        .join(script);
     let mut child = Command::new("python3")
         .arg(&path)
         .args(args)
@@ -39,7 +41,12 @@ pub fn python(script: &str, args: &[&str], stdin: &str) -> String {
         .stderr(Stdio::piped())
         .spawn()
         .expect("python3 is installed");
-    child.stdin.take().expect("stdin").write_all(stdin.as_bytes()).expect("write stdin");
+    child
+        .stdin
+        .take()
+        .expect("stdin")
+        .write_all(stdin.as_bytes())
+        .expect("write stdin");
     let out = child.wait_with_output().expect("python3 finishes");
     assert!(
         out.status.success(),

@@ -178,7 +178,12 @@ fn every_table_round_trips() {
         .unwrap()
         .map(|e| e.unwrap().file_name().into_string().unwrap())
         .collect();
-    assert!(names.iter().all(|n| !n.ends_with(".tmp")), "{names:?}");
+    assert!(
+        names
+            .iter()
+            .all(|n| !n.to_ascii_lowercase().ends_with(".tmp")),
+        "{names:?}"
+    );
 }
 
 #[test]

@@ -11,6 +11,8 @@ pub struct ClassScore {
     pub class: u16,
     /// Ground-truth instances.
     pub support: usize,
+    /// Predicted instances.
+    pub predicted: usize,
     /// Precision (0 when nothing was predicted as the class).
     pub precision: f64,
     /// Recall (0 when the class has no ground truth).
@@ -89,6 +91,7 @@ impl ConfusionMatrix {
                 ClassScore {
                     class: c,
                     support: support as usize,
+                    predicted: predicted as usize,
                     precision,
                     recall,
                     f1,

@@ -158,16 +158,17 @@ impl ClassesArgs {
                     pct(Some(ho.macro_f1))
                 ))?;
             }
-            out.line("  class      support  P%      R%      F1%")?;
+            out.line("  class      support  predicted  P%      R%      F1%")?;
             for s in report
                 .per_class
                 .iter()
-                .filter(|s| s.support > 0 || s.precision > 0.0)
+                .filter(|s| s.support > 0 || s.predicted > 0)
             {
                 out.line(&format!(
-                    "  {:<10} {:>7}  {:>6}  {:>6}  {:>6}",
+                    "  {:<10} {:>7}  {:>9}  {:>6}  {:>6}  {:>6}",
                     names[usize::from(s.class)],
                     s.support,
+                    s.predicted,
                     pct(Some(s.precision)),
                     pct(Some(s.recall)),
                     pct(Some(s.f1))

@@ -1,0 +1,34 @@
+# The two commands of this project. Both do all set-up on a fresh machine (idempotent,
+# quiet when everything is there): see scripts/setup.sh.
+#
+#   make demo   the main job on the bundled default (outputs in out/demo/)
+#   make test   formatting, clippy (warnings are errors), the whole test suite
+
+CARGO := scripts/cargo.sh
+
+.PHONY: demo test setup test-deps build fmt
+
+demo: setup build
+	@scripts/demo.sh
+
+test: test-deps
+	$(CARGO) fmt --all -- --check
+	$(CARGO) clippy --workspace --all-targets --locked -- -D warnings
+	@if command -v cargo-nextest >/dev/null 2>&1; then \
+	  $(CARGO) nextest run --workspace --all-targets --locked --no-tests=fail $${NEXTEST_PROFILE:+--profile $$NEXTEST_PROFILE}; \
+	else \
+	  $(CARGO) test --workspace --all-targets --locked; \
+	fi
+	$(CARGO) test --workspace --doc --locked
+
+build:
+	@$(CARGO) build --locked -q
+
+setup:
+	@scripts/setup.sh build
+
+test-deps:
+	@scripts/setup.sh test
+
+fmt:
+	$(CARGO) fmt --all

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# The bundled default job, end to end on what exists today: build a session store from
+# real smart-watch recordings, validate it, map narrations through the taxonomy, and run
+# every benchmark metric on the example predictions. Outputs go to out/demo/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bin=target/debug/narrated
+out=out/demo
+mkdir -p "$out/store" "$out/results"
+
+echo "== session store from examples/data/basicmotions-excerpt.ts"
+session=$(scripts/cargo.sh run -q --locked --example basicmotions_session -- examples/data/basicmotions-excerpt.ts "$out/store")
+"$bin" info "$session"
+
+echo; echo "== taxonomy mapping of a few narrations"
+"$bin" taxonomy map "now I'm getting a glass of water" "picking up the cup from the table" \
+  "getting up from the sofa" "sipping tea" "humming a tune"
+
+echo; echo "== benchmark metrics on examples/eval"
+"$bin" eval detection --gt examples/eval/gt.jsonl --pred examples/eval/pred.jsonl \
+  --bootstrap 1000 --results "$out/results/detection.json"
+"$bin" eval classes --gt examples/eval/classes_gt.jsonl --pred examples/eval/classes_pred.jsonl \
+  --held-out walk,sit,jump --confusion "$out/results/confusion" --results "$out/results/classes.json"
+"$bin" eval retrieval --pool examples/eval/pool.json --queries examples/eval/queries.jsonl \
+  --results "$out/results/retrieval.json"
+"$bin" eval qa --items examples/eval/qa.jsonl --results "$out/results/qa.json"
+
+echo
+echo "outputs:"
+echo "  session store      $session"
+echo "  results (JSON)     $out/results/{detection,classes,retrieval,qa}.json"
+echo "  confusion matrix   $out/results/confusion.{csv,svg}"

@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# Idempotent set-up for a fresh machine of this project's kind (Debian, root, registries
+# only). Quiet when everything is already there; prints what it installs; fails loudly.
+#
+#   scripts/setup.sh build   what `cargo build` needs (Debian packages, sccache)
+#   scripts/setup.sh test    the above plus the Python reference packages the tests call
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+# Debian packages the build and tests need. Keep this list honest: add a package here
+# in the same commit as the code that needs it.
+APT_PACKAGES=(pkg-config)
+
+log() { printf 'setup: %s\n' "$*" >&2; }
+
+apt_install() {
+  local missing=()
+  for p in "$@"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  [ ${#missing[@]} -eq 0 ] && return 0
+  log "apt-get install ${missing[*]}"
+  local sudo=""; [ "$(id -u)" -ne 0 ] && sudo="sudo"
+  $sudo apt-get update -qq >/dev/null
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+}
+
+pip_quiet() { python3 -m pip install --disable-pip-version-check -q "$@" 2>&1 | grep -v "Running pip as the 'root' user" || true; }
+
+ensure_sccache() {
+  # A compiler cache shared by this session and CI on the same machine; a binary wheel
+  # from PyPI, so it needs no build of its own.
+  command -v sccache >/dev/null 2>&1 && return 0
+  log "pip install sccache"
+  pip_quiet sccache
+}
+
+ensure_python_refs() {
+  if python3 - <<'PY' 2>/dev/null
+import importlib.metadata as m, pathlib, sys
+for line in pathlib.Path("tests/python/requirements.txt").read_text().splitlines():
+    line = line.split("#")[0].strip()
+    if not line:
+        continue
+    name, version = line.split("==")
+    if m.version(name) != version:
+        sys.exit(1)
+PY
+  then return 0; fi
+  log "pip install -r tests/python/requirements.txt"
+  pip_quiet -r tests/python/requirements.txt
+}
+
+case "${1:-build}" in
+  build) apt_install "${APT_PACKAGES[@]}"; ensure_sccache ;;
+  test) apt_install "${APT_PACKAGES[@]}"; ensure_sccache; ensure_python_refs ;;
+  *) echo "usage: $0 build|test" >&2; exit 2 ;;
+esac
