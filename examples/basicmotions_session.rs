@@ -1,4 +1,4 @@
-//! Builds a session directory from a BasicMotions `.ts` file: the cases played one after
+//! Builds a session directory from a `BasicMotions` `.ts` file: the cases played one after
 //! another as one 10 Hz wrist recording, each case an expert-style annotated interval
 //! whose class comes from the taxonomy mapping of its narration.
 //!
@@ -13,7 +13,7 @@ use narrated_dataset::{
 };
 use std::path::PathBuf;
 
-/// How an annotator would narrate each BasicMotions class.
+/// How an annotator would narrate each `BasicMotions` class.
 fn narration(label: &str) -> &'static str {
     match label {
         "Standing" => "standing still",
@@ -24,6 +24,7 @@ fn narration(label: &str) -> &'static str {
     }
 }
 
+#[allow(clippy::too_many_lines)] // a linear script: parse, assemble, write
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let [input, store] = args.as_slice() else {

@@ -1,4 +1,5 @@
 //! End-to-end behaviour of the `narrated` binary: help, errors, exit codes, results files.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the failure report
 
 mod common;
 
@@ -111,7 +112,7 @@ fn detection_end_to_end_with_results_and_summary() {
     ]))
     .unwrap();
     let map = &summary["metrics"]["map"];
-    let want_mean = (500.0 / 6.0 + 100.0) / 2.0;
+    let want_mean = f64::midpoint(500.0 / 6.0, 100.0);
     assert!(
         (map["mean"].as_f64().unwrap() - want_mean).abs() < 1e-9,
         "{summary}"

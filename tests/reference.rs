@@ -1,6 +1,7 @@
 //! Cross-checks of the metrics against independent Python references
-//! (tests/python/reference_metrics.py): ActivityNet's AP procedure re-stated in numpy,
+//! (`tests/python/reference_metrics.py)`: ActivityNet's AP procedure re-stated in numpy,
 //! scipy's Hungarian solver and Jensen–Shannon distance, scikit-learn's F1.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the failure report
 
 mod common;
 
@@ -18,7 +19,7 @@ const TIOU: [f64; 5] = [0.1, 0.3, 0.5, 0.7, 0.95];
 fn detection_case(rng: &mut Rng) -> (Vec<GtEvent>, Vec<PredEvent>) {
     let sessions = ["s1", "s2", "s3"];
     let mut gt = Vec::new();
-    for _ in 0..rng.below(12) + 1 {
+    for _ in 0..=rng.below(12) {
         let start = rng.below(40) as f64 * 0.5;
         let len = rng.below(12) as f64 * 0.5;
         gt.push(GtEvent {
@@ -46,8 +47,9 @@ fn detection_case(rng: &mut Rng) -> (Vec<GtEvent>, Vec<PredEvent>) {
 }
 
 #[test]
+#[allow(clippy::too_many_lines)] // one reference run, then one block of checks per metric
 fn metrics_agree_with_python_references() {
-    let mut rng = Rng(20261213);
+    let mut rng = Rng(20_261_213);
     let det: Vec<(Vec<GtEvent>, Vec<PredEvent>)> =
         (0..60).map(|_| detection_case(&mut rng)).collect();
     let costs: Vec<Vec<Vec<f64>>> = (0..30)
@@ -175,7 +177,7 @@ fn metrics_agree_with_python_references() {
             assert!(
                 (a - want[key].as_f64().unwrap()).abs() < 1e-12,
                 "f1 case {i} {key}"
-            )
+            );
         };
         close(all.accuracy.unwrap(), "accuracy");
         close(all.macro_f1, "macro_f1");

@@ -1,4 +1,5 @@
 //! The session store's Arrow files, read back by pyarrow: same values, units and versions.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the failure report
 
 mod common;
 
@@ -10,6 +11,7 @@ use narrated_dataset::{
 use serde_json::{Value, json};
 
 #[test]
+#[allow(clippy::too_many_lines)] // one fixture, then the checks of every table
 fn pyarrow_reads_what_the_store_writes() {
     let store = tempfile::tempdir().unwrap();
     let sensors = vec![

@@ -173,9 +173,9 @@ pub fn average_precision(is_tp: &[bool], n_gt: usize) -> Option<f64> {
     let (mut tp, mut fp) = (0usize, 0usize);
     for &hit in is_tp {
         if hit {
-            tp += 1
+            tp += 1;
         } else {
-            fp += 1
+            fp += 1;
         }
         prec.push(tp as f64 / (tp + fp) as f64);
         rec.push(tp as f64 / n_gt as f64);

@@ -134,10 +134,10 @@ mod tests {
         assert_eq!((r.n_queries, r.n_excluded), (2, 1));
         assert_eq!(r.hit_at_1, Some(0.5));
         assert_eq!(r.hit_at_5, Some(1.0));
-        assert!((r.mrr.unwrap() - (1.0 / 3.0 + 1.0) / 2.0).abs() < 1e-12);
+        assert!((r.mrr.unwrap() - f64::midpoint(1.0 / 3.0, 1.0)).abs() < 1e-12);
         let nd_a = 0.5; // 1/log2(4) / 1
         let nd_b = (1.0 + 1.0 / 5f64.log2()) / (1.0 + 1.0 / 3f64.log2());
-        assert!((r.ndcg_at_5.unwrap() - (nd_a + nd_b) / 2.0).abs() < 1e-12);
+        assert!((r.ndcg_at_5.unwrap() - f64::midpoint(nd_a, nd_b)).abs() < 1e-12);
         assert!(
             evaluate(
                 &[RetrievalQuery {

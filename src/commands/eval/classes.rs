@@ -8,7 +8,10 @@ use crate::settings::Settings;
 use anyhow::Context as _;
 use clap::Args;
 use narrated_dataset::Taxonomy;
-use narrated_model::metrics::classification::{ConfusionMatrix, evaluate, evaluate_held_out};
+use narrated_model::metrics::classification::{
+    ClassificationReport, ConfusionMatrix, evaluate, evaluate_held_out,
+};
+use narrated_model::metrics::uncertainty::ConfidenceInterval;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -137,43 +140,7 @@ impl ClassesArgs {
         if self.report.json {
             out.json(&serde_json::json!({ "all": report, "held_out": ho, "confusion": cm }))?;
         } else {
-            out.heading(&format!(
-                "classes: {} intervals, {} classes (taxonomy {})",
-                report.n,
-                n,
-                taxonomy.version()
-            ))?;
-            out.line(&format!("  Accuracy%  {}", pct(report.accuracy)))?;
-            out.line(&format!(
-                "  Macro-F1%  {}{}",
-                pct(Some(report.macro_f1)),
-                describe_ci(ci_f1.as_ref(), 100.0)
-            ))?;
-            if let Some(ho) = &ho {
-                out.line(&format!(
-                    "  held-out ({}): {} intervals, Accuracy% {}, Macro-F1% {}",
-                    self.held_out.join(", "),
-                    ho.n,
-                    pct(ho.accuracy),
-                    pct(Some(ho.macro_f1))
-                ))?;
-            }
-            out.line("  class      support  predicted  P%      R%      F1%")?;
-            for s in report
-                .per_class
-                .iter()
-                .filter(|s| s.support > 0 || s.predicted > 0)
-            {
-                out.line(&format!(
-                    "  {:<10} {:>7}  {:>9}  {:>6}  {:>6}  {:>6}",
-                    names[usize::from(s.class)],
-                    s.support,
-                    s.predicted,
-                    pct(Some(s.precision)),
-                    pct(Some(s.recall)),
-                    pct(Some(s.f1))
-                ))?;
-            }
+            self.print(out, &taxonomy, &names, &report, ho.as_ref(), ci_f1.as_ref())?;
         }
         if let Some(prefix) = &self.confusion {
             write_confusion(&cm, &names, prefix)?;
@@ -200,6 +167,56 @@ impl ClassesArgs {
                 file.ci.insert("macro_f1".into(), ci);
             }
             file.write(path)?;
+        }
+        Ok(())
+    }
+
+    fn print(
+        &self,
+        out: &Output,
+        taxonomy: &Taxonomy,
+        names: &[String],
+        report: &ClassificationReport,
+        ho: Option<&ClassificationReport>,
+        ci_f1: Option<&ConfidenceInterval>,
+    ) -> anyhow::Result<()> {
+        let n = taxonomy.len();
+        out.heading(&format!(
+            "classes: {} intervals, {} classes (taxonomy {})",
+            report.n,
+            n,
+            taxonomy.version()
+        ))?;
+        out.line(&format!("  Accuracy%  {}", pct(report.accuracy)))?;
+        out.line(&format!(
+            "  Macro-F1%  {}{}",
+            pct(Some(report.macro_f1)),
+            describe_ci(ci_f1, 100.0)
+        ))?;
+        if let Some(ho) = ho {
+            out.line(&format!(
+                "  held-out ({}): {} intervals, Accuracy% {}, Macro-F1% {}",
+                self.held_out.join(", "),
+                ho.n,
+                pct(ho.accuracy),
+                pct(Some(ho.macro_f1))
+            ))?;
+        }
+        out.line("  class      support  predicted  P%      R%      F1%")?;
+        for s in report
+            .per_class
+            .iter()
+            .filter(|s| s.support > 0 || s.predicted > 0)
+        {
+            out.line(&format!(
+                "  {:<10} {:>7}  {:>9}  {:>6}  {:>6}  {:>6}",
+                names[usize::from(s.class)],
+                s.support,
+                s.predicted,
+                pct(Some(s.precision)),
+                pct(Some(s.recall)),
+                pct(Some(s.f1))
+            ))?;
         }
         Ok(())
     }
