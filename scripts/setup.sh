@@ -4,6 +4,7 @@
 #
 #   scripts/setup.sh build   what `cargo build` needs (Debian packages, sccache)
 #   scripts/setup.sh test    the above plus the Python reference packages the tests call
+#                            (and the PyTorch reference venv)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -51,8 +52,26 @@ PY
   pip_quiet -r tests/python/requirements.txt
 }
 
+ensure_ref_venv() {
+  # The official PyTorch implementations (transformers, sentence-transformers, bert_score)
+  # that the Rust text encoder and BERTScore are checked against. A venv of its own:
+  # several GB, so it lives in the user cache (rebuilt from the pinned requirements
+  # whenever they change), not in the checkout.
+  local venv="${NARRATED_REF_VENV:-$HOME/.cache/narrated/ref-venv}"
+  local req=tests/python/requirements-torch.txt
+  local stamp; stamp=$(sha256sum "$req" | cut -d' ' -f1)
+  if [ -x "$venv/bin/python" ] && [ "$(cat "$venv/.narrated-stamp" 2>/dev/null)" = "$stamp" ]; then
+    return 0
+  fi
+  log "creating the PyTorch reference venv in $venv (first time: a few minutes)"
+  rm -rf "$venv"
+  python3 -m venv "$venv"
+  "$venv/bin/python" -m pip install --disable-pip-version-check -q -r "$req"
+  echo "$stamp" > "$venv/.narrated-stamp"
+}
+
 case "${1:-build}" in
   build) apt_install "${APT_PACKAGES[@]}"; ensure_sccache ;;
-  test) apt_install "${APT_PACKAGES[@]}"; ensure_sccache; ensure_python_refs ;;
+  test) apt_install "${APT_PACKAGES[@]}"; ensure_sccache; ensure_python_refs; ensure_ref_venv ;;
   *) echo "usage: $0 build|test" >&2; exit 2 ;;
 esac

@@ -15,7 +15,7 @@ fn write(dir: &Path, name: &str, text: &str) -> String {
 #[test]
 fn help_lists_every_command_with_a_purpose() {
     let help = run_ok(&["--help"]);
-    for cmd in ["taxonomy", "info", "eval"] {
+    for cmd in ["taxonomy", "info", "models", "eval"] {
         let line = help
             .lines()
             .find(|l| l.trim_start().starts_with(cmd))
@@ -348,4 +348,43 @@ fn taxonomy_commands() {
         !out.status.success() && err.contains("b.toml") && err.contains("synonyms.hop"),
         "{err}"
     );
+}
+
+#[test]
+fn captions_are_scored_on_one_to_one_matches() {
+    let dir = tempfile::tempdir().unwrap();
+    let gt = write(
+        dir.path(),
+        "gt.jsonl",
+        "{\"session\":\"a\",\"start\":0,\"end\":10,\"references\":[\"picking up a cup\",\"grabbing the mug\"]}\n{\"session\":\"a\",\"start\":10,\"end\":20,\"references\":[\"walking to the kitchen\"]}\n",
+    );
+    let pred = write(
+        dir.path(),
+        "pred.jsonl",
+        "{\"session\":\"a\",\"start\":0,\"end\":9,\"caption\":\"picking up a cup\"}\n{\"session\":\"a\",\"start\":30,\"end\":40,\"caption\":\"jumping\"}\n",
+    );
+    let json: serde_json::Value = serde_json::from_str(&run_ok(&[
+        "eval", "captions", "--gt", &gt, "--pred", &pred, "--json",
+    ]))
+    .unwrap();
+    assert_eq!(json["n_matched"], 1, "{json}");
+    // The caption equals one reference: P = R = F = 1 up to float rounding.
+    assert!(
+        (json["bertscore"]["f1"].as_f64().unwrap() - 1.0).abs() < 1e-5,
+        "{json}"
+    );
+    assert_eq!(json["config"]["layer"], 6);
+    assert_eq!(json["config"]["idf"], false);
+    let out = run(&[
+        "eval",
+        "captions",
+        "--gt",
+        &gt,
+        "--pred",
+        &pred,
+        "--model",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("tokenizer.json"));
 }

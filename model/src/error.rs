@@ -27,6 +27,15 @@ pub enum Error {
     #[error("{0}")]
     Invalid(String),
 
+    /// A model file that cannot be used (missing tensor, wrong shape, bad header...).
+    #[error("{}: {message}", path.display())]
+    Model {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+
     /// An error from the dataset crate.
     #[error(transparent)]
     Dataset(#[from] narrated_dataset::Error),

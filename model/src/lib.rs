@@ -15,5 +15,7 @@
 
 mod error;
 pub mod metrics;
+pub mod registry;
+pub mod text;
 
 pub use error::{Error, Result};

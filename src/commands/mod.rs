@@ -2,4 +2,5 @@
 
 pub mod eval;
 pub mod info;
+pub mod models;
 pub mod taxonomy;

@@ -11,7 +11,6 @@ use super::tiou::tiou;
 /// This is the shortest-augmenting-path Hungarian algorithm (O(n² m)); it returns the
 /// same optimum as `scipy.optimize.linear_sum_assignment`.
 #[must_use]
-#[allow(clippy::many_single_char_names)] // u, v, p, n, m: the algorithm's textbook names
 pub fn linear_sum_assignment(cost: &[Vec<f64>]) -> Vec<(usize, usize)> {
     let n = cost.len();
     let m = cost.first().map_or(0, Vec::len);

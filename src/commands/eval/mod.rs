@@ -1,5 +1,6 @@
 //! `narrated eval`: the benchmark's metrics over JSON-lines files, independent of any model.
 
+mod captions;
 mod classes;
 mod detection;
 mod qa;
@@ -29,6 +30,8 @@ enum Task {
     Detection(detection::DetectionArgs),
     /// Closed-set diagnostics: Accuracy, Macro-F1 over all classes, held-out classes, confusion matrix.
     Classes(classes::ClassesArgs),
+    /// Caption quality: BERTScore on events matched one-to-one at tIoU ≥ 0.5.
+    Captions(captions::CaptionsArgs),
     /// Sensor → text retrieval over a fixed candidate pool: Hit@1, Hit@5, MRR, nDCG@5.
     Retrieval(retrieval::RetrievalArgs),
     /// Timeline QA accuracy per question family.
@@ -59,6 +62,7 @@ impl EvalArgs {
         match &self.task {
             Task::Detection(a) => a.run(settings, out),
             Task::Classes(a) => a.run(settings, out),
+            Task::Captions(a) => a.run(settings, out),
             Task::Retrieval(a) => a.run(settings, out),
             Task::Qa(a) => a.run(settings, out),
             Task::Summarize(a) => a.run(out),
