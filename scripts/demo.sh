@@ -21,6 +21,9 @@ echo; echo "== benchmark metrics on examples/eval"
   --bootstrap 1000 --results "$out/results/detection.json"
 "$bin" eval classes --gt examples/eval/classes_gt.jsonl --pred examples/eval/classes_pred.jsonl \
   --held-out walk,sit,jump --confusion "$out/results/confusion" --results "$out/results/classes.json"
+"$bin" -q models install minilm >/dev/null
+"$bin" eval captions --gt examples/eval/captions_gt.jsonl --pred examples/eval/captions_pred.jsonl \
+  --results "$out/results/captions.json"
 "$bin" eval retrieval --pool examples/eval/pool.json --queries examples/eval/queries.jsonl \
   --results "$out/results/retrieval.json"
 "$bin" eval qa --items examples/eval/qa.jsonl --results "$out/results/qa.json"
@@ -28,5 +31,5 @@ echo; echo "== benchmark metrics on examples/eval"
 echo
 echo "outputs:"
 echo "  session store      $session"
-echo "  results (JSON)     $out/results/{detection,classes,retrieval,qa}.json"
+echo "  results (JSON)     $out/results/{detection,classes,captions,retrieval,qa}.json"
 echo "  confusion matrix   $out/results/confusion.{csv,svg}"
