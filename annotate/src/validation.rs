@@ -132,7 +132,7 @@ pub fn validate(
                     Severity::Warning,
                     IssueKind::OtherToReview,
                     format!("mapped to `{key}`: review the narration or choose a class"),
-                )
+                );
             }
             Some(_) => {}
         }
