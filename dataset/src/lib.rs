@@ -24,6 +24,7 @@ mod ids;
 mod narration;
 mod position;
 mod progress;
+pub mod rng;
 pub mod schema;
 mod sensor;
 mod sensor_map;

@@ -44,32 +44,7 @@ pub struct ConfidenceInterval {
     pub seed: u64,
 }
 
-/// `SplitMix64`: a tiny, well-mixed, reproducible generator (no dependency, same numbers
-/// on every platform).
-#[derive(Clone, Debug)]
-pub struct SplitMix64(u64);
-
-impl SplitMix64 {
-    /// A generator seeded with `seed`.
-    #[must_use]
-    pub const fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    /// The next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// A uniform index in `0..n` (Lemire's multiply-shift; bias < 2⁻³² for our sizes).
-    pub fn below(&mut self, n: usize) -> usize {
-        ((u128::from(self.next_u64()) * n as u128) >> 64) as usize
-    }
-}
+pub use narrated_dataset::rng::SplitMix64;
 
 /// Percentile bootstrap: resample the `n` units with replacement `resamples` times,
 /// recompute `statistic` on each resample (given the chosen unit indices), and take the

@@ -1,0 +1,17 @@
+//! The session simulator: raw recording sessions whose truth is known.
+//!
+//! A participant ([`participant::Participant`]: body proportions and motion style) follows
+//! a semi-naturalistic [`script::Script`] of activities; [`body`] turns each instant's
+//! joint angles into segment poses; [`imu`] measures them as 30 Hz IMUs on drifting
+//! device clocks with noise, misplacement and Bluetooth losses. Writers produce the files a
+//! real session folder holds; `truth.json` records everything ingest must recover.
+
+pub mod activities;
+pub mod body;
+mod error;
+pub mod imu;
+pub mod math;
+pub mod participant;
+pub mod script;
+
+pub use error::{Error, Result};
