@@ -10,7 +10,13 @@ cd "$(dirname "$0")/.."
 
 # Debian packages the build and tests need. Keep this list honest: add a package here
 # in the same commit as the code that needs it.
-APT_PACKAGES=(pkg-config)
+APT_PACKAGES=(
+  pkg-config clang libclang-dev                       # bindgen for ffmpeg-sys-next
+  libavcodec-dev libavformat-dev libavutil-dev libswscale-dev libswresample-dev
+  libavfilter-dev libavdevice-dev                     # ffmpeg-next (simulator video)
+  espeak-ng                                           # the simulated participants' voices
+  ffmpeg                                              # ffprobe, an independent reader in tests
+)
 
 log() { printf 'setup: %s\n' "$*" >&2; }
 

@@ -46,6 +46,8 @@ pub enum Color {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Simulate raw recording sessions (IMUs, sensor map, metadata) with known ground truth.
+    Simulate(commands::simulate::SimulateArgs),
     /// Show, check and apply the 23-class taxonomy and its synonym mapping.
     Taxonomy(commands::taxonomy::TaxonomyArgs),
     /// Validate a session directory and summarize what it holds.
@@ -62,6 +64,7 @@ impl Cli {
         let settings = Settings::load(self.global.config.as_deref())?;
         let out = crate::output::Output::new(self.global.color);
         match &self.command {
+            Command::Simulate(args) => args.run(self.global.quiet, &out),
             Command::Taxonomy(args) => args.run(&settings, &out),
             Command::Info(args) => args.run(&out),
             Command::Eval(args) => args.run(&settings, &out),

@@ -218,7 +218,7 @@ pub fn pose(kind: Kind, u: f64, set: &Setting, s: &Style, height: f64) -> Pose {
     let e = envelope(u, d, 0.6);
     let dir = (set.heading.cos(), set.heading.sin());
     let advance = |p: &mut Pose, dist: f64| {
-        p.root_xy = (set.start_xy.0 + dist * dir.0, set.start_xy.1 + dist * dir.1)
+        p.root_xy = (set.start_xy.0 + dist * dir.0, set.start_xy.1 + dist * dir.1);
     };
     match kind {
         Kind::Stand => {

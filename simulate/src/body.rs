@@ -205,6 +205,7 @@ const SIDE: [f64; 2] = [1.0, -1.0]; // left is +y
 
 /// Forward kinematics: segment poses for `pose` on a body of `body`'s proportions.
 #[must_use]
+#[allow(clippy::too_many_lines)] // the skeleton, joint by joint, top to bottom
 pub fn forward_kinematics(pose: &Pose, body: &Anthropometry) -> BodyState {
     let down = |l: f64| Vec3::new(0.0, 0.0, -l);
     let up = |l: f64| Vec3::new(0.0, 0.0, l);
@@ -399,9 +400,11 @@ mod tests {
             assert!((s.orientation.w - 1.0).abs() < 1e-12);
         }
         // Flexing the hip moves the knee forward; flexing the shoulder lifts the hand.
-        let mut p = Pose::default();
-        p.hip_flex = [0.5, 0.0];
-        p.shoulder_flex = [0.0, 1.5];
+        let p = Pose {
+            hip_flex: [0.5, 0.0],
+            shoulder_flex: [0.0, 1.5],
+            ..Pose::default()
+        };
         let moved = forward_kinematics(&p, &body).joints;
         assert!(moved.knee[0].x > 0.1);
         assert!(moved.hand[1].x > 0.3 && moved.hand[1].z > j.hand[1].z + 0.3);

@@ -8,6 +8,7 @@
 //! - free acceleration `= p̈` in the sensor's earth frame (gravity removed);
 //! - gyroscope = angular velocity in the sensor frame;
 //! - orientation = sensor → earth quaternion.
+//!
 //! Each 30 Hz sample is the mean over its own sample period (a boxcar anti-alias
 //! filter), computed by finite differences of the continuous motion at a 1 ms step —
 //! so the gyroscope integrates exactly to the orientation change and a clap's impulse

@@ -7,11 +7,17 @@
 //! real session folder holds; `truth.json` records everything ingest must recover.
 
 pub mod activities;
+pub mod audio;
 pub mod body;
+pub mod dot_csv;
 mod error;
 pub mod imu;
 pub mod math;
+pub mod mcap_writer;
 pub mod participant;
 pub mod script;
+pub mod session;
+pub mod truth;
+pub mod video;
 
 pub use error::{Error, Result};

@@ -194,7 +194,7 @@ impl Quat {
         Self::axis_angle(v * (1.0 / angle), angle)
     }
 
-    /// Euler angles (roll x, pitch y, yaw z; ZYX convention, as Movella writes Euler_X..Z), degrees.
+    /// Euler angles (roll x, pitch y, yaw z; ZYX convention, as Movella writes `Euler_X..Z`), degrees.
     #[must_use]
     pub fn to_euler_deg(self) -> Vec3 {
         let (w, x, y, z) = (self.w, self.x, self.y, self.z);

@@ -45,7 +45,7 @@ pub struct Utterance {
 }
 
 /// A story: a goal the participant pursues over several activities.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Story {
     /// Goal-level description.
     pub goal: String,
@@ -203,6 +203,7 @@ impl Builder<'_> {
 }
 
 /// Expert paraphrases (2–3) of an activity involving `object`.
+#[allow(clippy::too_many_lines)] // one phrase list per activity
 fn paraphrase(rng: &mut SplitMix64, kind: Kind, object: &str) -> Vec<String> {
     let o = object;
     let all: Vec<String> = match kind {
@@ -544,6 +545,9 @@ pub fn generate(seed: u64, style: &Style, body: &Anthropometry, minutes: f64) ->
     }
 }
 
+/// Length of the smooth transition into each activity, seconds.
+const BLEND: f64 = 0.5;
+
 impl Script {
     /// The segment active at `t`.
     #[must_use]
@@ -575,7 +579,6 @@ impl Script {
             pose.elbow[dom] = g.elbow[dom];
             pose.forearm_twist[dom] = g.forearm_twist[dom];
         }
-        const BLEND: f64 = 0.5;
         if i > 0 && u < BLEND {
             let prev = &self.segments[i - 1];
             let end = activities::pose(prev.kind, prev.setting.duration, &prev.setting, style, h);

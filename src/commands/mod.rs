@@ -3,4 +3,5 @@
 pub mod eval;
 pub mod info;
 pub mod models;
+pub mod simulate;
 pub mod taxonomy;
