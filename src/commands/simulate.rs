@@ -73,7 +73,7 @@ impl SimulateArgs {
         } else {
             self.positions
                 .split(',')
-                .map(|p| p.parse::<BodyPosition>())
+                .map(str::parse::<BodyPosition>)
                 .collect::<Result<_, _>>()
                 .context("--positions")?
         };
