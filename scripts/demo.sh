@@ -7,8 +7,13 @@ cd "$(dirname "$0")/.."
 bin=target/debug/narrated
 out=out/demo
 mkdir -p "$out/store" "$out/results"
+rm -rf "$out/store/basicmotions_demo"
 
-echo "== session store from examples/data/basicmotions-excerpt.ts"
+echo "== simulate two 3-minute raw sessions (15 IMUs, video, audio, truth)"
+rm -rf "$out/raw"
+"$bin" simulate --participants 2 --minutes 3 --seed 7 --format both --out "$out/raw"
+
+echo; echo "== session store from examples/data/basicmotions-excerpt.ts"
 session=$(scripts/cargo.sh run -q --locked --example basicmotions_session -- examples/data/basicmotions-excerpt.ts "$out/store")
 "$bin" info "$session"
 
@@ -30,6 +35,7 @@ echo; echo "== benchmark metrics on examples/eval"
 
 echo
 echo "outputs:"
+echo "  raw sessions       $out/raw/P0{1,2}_s1 (imu/*.csv, imu.mcap, video.mp4, audio.wav, sensors.toml, session.toml, truth.json)"
 echo "  session store      $session"
 echo "  results (JSON)     $out/results/{detection,classes,captions,retrieval,qa}.json"
 echo "  confusion matrix   $out/results/confusion.{csv,svg}"
