@@ -298,7 +298,7 @@ pub fn write(
                 audio_pos += frame_size;
                 aenc.send_frame(&af).map_err(&err)?;
                 let st_tb = octx.stream(*a_index).map_or(a_tb, |st| st.time_base());
-                drain_audio(aenc, &mut packet, *a_index, a_tb, st_tb, &mut octx, &err)?;
+                drain(aenc, &mut packet, *a_index, a_tb, st_tb, &mut octx, &err)?;
             }
         }
     }
@@ -316,31 +316,15 @@ pub fn write(
         aenc.send_eof().map_err(&err)?;
         let a_tb = ff::Rational(1, AUDIO_RATE as i32);
         let st_tb = octx.stream(*a_index).map_or(a_tb, |st| st.time_base());
-        drain_audio(aenc, &mut packet, *a_index, a_tb, st_tb, &mut octx, &err)?;
+        drain(aenc, &mut packet, *a_index, a_tb, st_tb, &mut octx, &err)?;
     }
     octx.write_trailer().map_err(&err)?;
     Ok(())
 }
 
+/// Writes every packet the encoder has ready, rescaled to the stream's time base.
 fn drain(
-    enc: &mut ff::encoder::Video,
-    packet: &mut ff::Packet,
-    index: usize,
-    enc_tb: ff::Rational,
-    st_tb: ff::Rational,
-    octx: &mut ff::format::context::Output,
-    err: &impl Fn(ff::Error) -> Error,
-) -> Result<()> {
-    while enc.receive_packet(packet).is_ok() {
-        packet.set_stream(index);
-        packet.rescale_ts(enc_tb, st_tb);
-        packet.write_interleaved(octx).map_err(err)?;
-    }
-    Ok(())
-}
-
-fn drain_audio(
-    enc: &mut ff::encoder::Audio,
+    enc: &mut ff::encoder::Encoder,
     packet: &mut ff::Packet,
     index: usize,
     enc_tb: ff::Rational,
