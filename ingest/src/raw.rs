@@ -1,0 +1,116 @@
+//! What every IMU reader produces: one sensor's samples on its own device clock, as read,
+//! with everything odd about them counted.
+
+use narrated_dataset::ChannelGroup;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+/// A recoverable oddity, kept for the quality report (never silently dropped).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Warning {
+    /// The file concerned.
+    pub file: String,
+    /// 1-based line, where it applies.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub line: Option<usize>,
+    /// What happened and what ingest did about it.
+    pub message: String,
+}
+
+/// A run of lost packets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct Gap {
+    /// Unwrapped counter of the last packet before the gap.
+    pub after_counter: u64,
+    /// Packets missing.
+    pub missing: u64,
+}
+
+/// Counts of what a reader found.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct RawStats {
+    /// Data rows read.
+    pub rows: usize,
+    /// All-zero rows skipped (some DOT firmware writes one first).
+    pub zero_rows: usize,
+    /// Duplicated packets dropped.
+    pub duplicates: usize,
+    /// Gaps in the packet counter.
+    pub gaps: Vec<Gap>,
+    /// Packets lost in all gaps.
+    pub dropped_packets: u64,
+    /// Rows with NaN or infinite values (kept, masked).
+    pub non_finite_rows: usize,
+    /// Rate declared by the file, Hz (e.g. `OutputRate: 30Hz`).
+    pub declared_rate_hz: Option<f64>,
+    /// Rate measured from the device timestamps, Hz.
+    pub measured_rate_hz: Option<f64>,
+}
+
+/// One sensor's samples as read, on its device clock.
+#[derive(Clone, Debug, Default)]
+pub struct RawImu {
+    /// The file read.
+    pub source: PathBuf,
+    /// Device identity (DOT `DeviceTag`, MCAP topic, generic CSV file stem).
+    pub device: String,
+    /// File-level metadata (DOT preamble keys and values).
+    pub metadata: BTreeMap<String, String>,
+    /// Channel groups present, canonical order.
+    pub groups: Vec<ChannelGroup>,
+    /// Units the source used, per group code (`gyr` → `deg/s`), before conversion to SI.
+    pub source_units: BTreeMap<String, String>,
+    /// Device time of each sample, seconds, unwrapped and strictly increasing.
+    pub device_time_s: Vec<f64>,
+    /// Packet counter of each sample, unwrapped (synthesized 0.. when the format has none).
+    pub counter: Vec<u64>,
+    /// One column per axis of every present group (canonical order), SI units.
+    pub columns: Vec<Vec<f32>>,
+    /// Whether each sample's values are all finite.
+    pub valid: Vec<bool>,
+    /// What was found.
+    pub stats: RawStats,
+    /// Recoverable oddities.
+    pub warnings: Vec<Warning>,
+}
+
+impl RawImu {
+    /// The column of `group`'s `axis`-th axis, if present.
+    #[must_use]
+    pub fn column(&self, group: ChannelGroup, axis: usize) -> Option<&[f32]> {
+        let mut offset = 0;
+        for g in &self.groups {
+            if *g == group {
+                return self.columns.get(offset + axis).map(Vec::as_slice);
+            }
+            offset += g.axes().len();
+        }
+        None
+    }
+
+    /// Number of samples.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.device_time_s.len()
+    }
+
+    /// Whether there are no samples.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.device_time_s.is_empty()
+    }
+
+    /// Measures the sample rate (median interval) and records it.
+    pub fn measure_rate(&mut self) {
+        let mut d: Vec<f64> = self.device_time_s.windows(2).map(|w| w[1] - w[0]).collect();
+        if d.is_empty() {
+            return;
+        }
+        d.sort_by(f64::total_cmp);
+        let median = d[d.len() / 2];
+        if median > 0.0 {
+            self.stats.measured_rate_hz = Some(1.0 / median);
+        }
+    }
+}
