@@ -23,7 +23,10 @@ pub fn read(path: &Path) -> Result<RawImu> {
 
 const GROUPS: [(ChannelGroup, &[&str]); 4] = [
     (ChannelGroup::Acc, &["Acc_X", "Acc_Y", "Acc_Z"]),
-    (ChannelGroup::FreeAcc, &["FreeAcc_X", "FreeAcc_Y", "FreeAcc_Z"]),
+    (
+        ChannelGroup::FreeAcc,
+        &["FreeAcc_X", "FreeAcc_Y", "FreeAcc_Z"],
+    ),
     (ChannelGroup::Gyr, &["Gyr_X", "Gyr_Y", "Gyr_Z"]),
     (ChannelGroup::Mag, &["Mag_X", "Mag_Y", "Mag_Z"]),
 ];
@@ -39,13 +42,39 @@ enum Slot {
 }
 
 fn lines(bytes: &[u8]) -> impl Iterator<Item = (usize, &[u8])> {
-    bytes.split(|&b| b == b'\n').enumerate().map(|(i, l)| (i + 1, l.strip_suffix(b"\r").unwrap_or(l)))
+    let mut start = 0;
+    let mut n = 0;
+    std::iter::from_fn(move || {
+        if start > bytes.len() {
+            return None;
+        }
+        let end = memchr::memchr(b'\n', &bytes[start..]).map_or(bytes.len(), |i| start + i);
+        let line = &bytes[start..end];
+        start = end + 1;
+        n += 1;
+        Some((n, line.strip_suffix(b"\r").unwrap_or(line)))
+    })
 }
 
 fn trim(s: &[u8]) -> &[u8] {
+    // Fast path: the common field has nothing to trim.
+    match (s.first(), s.last()) {
+        (Some(a), Some(b)) if a.is_ascii_alphanumeric() || *a == b'-' => {
+            if b.is_ascii_alphanumeric() || *b == b'.' {
+                return s;
+            }
+        }
+        _ => {}
+    }
     let s = s.strip_prefix(b"\xef\xbb\xbf").unwrap_or(s);
-    let start = s.iter().position(|b| !b.is_ascii_whitespace() && *b != b'"').unwrap_or(s.len());
-    let end = s.iter().rposition(|b| !b.is_ascii_whitespace() && *b != b'"').map_or(start, |e| e + 1);
+    let start = s
+        .iter()
+        .position(|b| !b.is_ascii_whitespace() && *b != b'"')
+        .unwrap_or(s.len());
+    let end = s
+        .iter()
+        .rposition(|b| !b.is_ascii_whitespace() && *b != b'"')
+        .map_or(start, |e| e + 1);
     &s[start..end.max(start)]
 }
 
@@ -53,12 +82,18 @@ fn trim(s: &[u8]) -> &[u8] {
 #[allow(clippy::too_many_lines)] // one pass: preamble, header, rows, unwrapping
 pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
     let file = path.display().to_string();
-    let mut raw = RawImu { source: path.to_owned(), ..RawImu::default() };
+    let mut raw = RawImu {
+        source: path.to_owned(),
+        ..RawImu::default()
+    };
     let mut it = lines(bytes);
     // Preamble up to the header row.
     let header = loop {
         let Some((n, line)) = it.next() else {
-            return Err(Error::File { path: path.to_owned(), message: "no header row (a line starting with PacketCounter)".into() });
+            return Err(Error::File {
+                path: path.to_owned(),
+                message: "no header row (a line starting with PacketCounter)".into(),
+            });
         };
         let first = trim(line.split(|&b| b == b',').next().unwrap_or_default());
         if first == b"PacketCounter" {
@@ -68,17 +103,33 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
         if let Some((k, v)) = text.split_once(',') {
             let key = k.trim().trim_end_matches(':').trim();
             if !key.is_empty() && key != "sep=" {
-                raw.metadata.insert(key.to_owned(), v.trim().trim_end_matches(',').to_owned());
+                raw.metadata
+                    .insert(key.to_owned(), v.trim().trim_end_matches(',').to_owned());
             }
         }
     };
-    raw.device = raw.metadata.get("DeviceTag").cloned().unwrap_or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default());
-    raw.stats.declared_rate_hz = raw.metadata.get("OutputRate").and_then(|r| r.trim_end_matches("Hz").trim().parse().ok());
+    raw.device = raw.metadata.get("DeviceTag").cloned().unwrap_or_else(|| {
+        path.file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    });
+    raw.stats.declared_rate_hz = raw
+        .metadata
+        .get("OutputRate")
+        .and_then(|r| r.trim_end_matches("Hz").trim().parse().ok());
 
-    let names: Vec<String> = header.1.split(|&b| b == b',').map(|c| String::from_utf8_lossy(trim(c)).into_owned()).collect();
+    let names: Vec<String> = header
+        .1
+        .split(|&b| b == b',')
+        .map(|c| String::from_utf8_lossy(trim(c)).into_owned())
+        .collect();
     let col = |n: &str| names.iter().position(|c| c == n);
     let (Some(_), Some(_)) = (col("PacketCounter"), col("SampleTimeFine")) else {
-        return Err(Error::Line { path: path.to_owned(), line: header.0, message: "header lacks SampleTimeFine".into() });
+        return Err(Error::Line {
+            path: path.to_owned(),
+            line: header.0,
+            message: "header lacks SampleTimeFine".into(),
+        });
     };
     let mut slots = vec![Slot::Ignore; names.len()];
     slots[col("PacketCounter").unwrap_or_default()] = Slot::Counter;
@@ -109,21 +160,41 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
             slots[i] = Slot::Euler(k);
         }
         n_values += 4;
-        raw.source_units.insert("quat".into(), "euler deg (ZYX)".into());
+        raw.source_units
+            .insert("quat".into(), "euler deg (ZYX)".into());
     }
-    if let Some(idx) = GROUPS[3].1.iter().map(|c| col(c)).collect::<Option<Vec<_>>>() {
+    if let Some(idx) = GROUPS[3]
+        .1
+        .iter()
+        .map(|c| col(c))
+        .collect::<Option<Vec<_>>>()
+    {
         raw.groups.push(ChannelGroup::Mag);
         for i in idx {
             slots[i] = Slot::Value(n_values);
             n_values += 1;
         }
     }
-    if raw.groups.iter().all(|g| matches!(g, ChannelGroup::Quat | ChannelGroup::Mag)) {
-        return Err(Error::Line { path: path.to_owned(), line: header.0, message: "no Acc_*, FreeAcc_* or Gyr_* columns".into() });
+    if raw
+        .groups
+        .iter()
+        .all(|g| matches!(g, ChannelGroup::Quat | ChannelGroup::Mag))
+    {
+        return Err(Error::Line {
+            path: path.to_owned(),
+            line: header.0,
+            message: "no Acc_*, FreeAcc_* or Gyr_* columns".into(),
+        });
     }
-    let ignored: Vec<&str> = names.iter().zip(&slots).filter(|(_, s)| matches!(s, Slot::Ignore)).map(|(n, _)| n.as_str()).collect();
+    let ignored: Vec<&str> = names
+        .iter()
+        .zip(&slots)
+        .filter(|(_, s)| matches!(s, Slot::Ignore))
+        .map(|(n, _)| n.as_str())
+        .collect();
     if !ignored.is_empty() {
-        raw.metadata.insert("ignored_columns".into(), ignored.join(","));
+        raw.metadata
+            .insert("ignored_columns".into(), ignored.join(","));
     }
     if raw.groups.contains(&ChannelGroup::Gyr) {
         raw.source_units.insert("gyr".into(), "deg/s".into());
@@ -134,7 +205,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
     let (mut counter_unwrapped, mut time_unwrapped) = (0u64, 0u64);
     let mut row_vals = vec![0f32; n_values];
     let mut eul = [0f32; 3];
-    let total_lines = bytes.iter().filter(|&&b| b == b'\n').count() + 1;
+    let total_lines = memchr::memchr_iter(b'\n', bytes).count() + 1;
     for (n, line) in it {
         if line.is_empty() || line.iter().all(u8::is_ascii_whitespace) {
             continue;
@@ -143,19 +214,38 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
         let mut fields = 0;
         let mut bad: Option<String> = None;
         let mut non_finite = false;
-        for (i, field) in line.split(|&b| b == b',').enumerate() {
+        for (i, field) in memchr::memchr_iter(b',', line)
+            .chain(std::iter::once(line.len()))
+            .scan(0usize, |from, to| {
+                let f = &line[*from..to];
+                *from = to + 1;
+                Some(f)
+            })
+            .enumerate()
+        {
             fields += 1;
             let Some(slot) = slots.get(i) else { continue };
             let f = trim(field);
             match *slot {
-                Slot::Counter => counter = std::str::from_utf8(f).ok().and_then(|s| s.parse::<u64>().ok()),
-                Slot::Time => time = std::str::from_utf8(f).ok().and_then(|s| s.parse::<u64>().ok()),
+                Slot::Counter => counter = parse_u64(f),
+                Slot::Time => time = parse_u64(f),
                 Slot::Value(k) | Slot::Euler(k) => match parse_f32(f) {
                     Some(v) => {
                         non_finite |= !v.is_finite();
-                        if let Slot::Euler(e) = *slot { eul[e] = v } else { row_vals[k] = v }
+                        if let Slot::Euler(e) = *slot {
+                            eul[e] = v
+                        } else {
+                            row_vals[k] = v
+                        }
                     }
-                    None if bad.is_none() => bad = Some(format!("column {} (`{}`): `{}` is not a number", i + 1, names[i], String::from_utf8_lossy(f))),
+                    None if bad.is_none() => {
+                        bad = Some(format!(
+                            "column {} (`{}`): `{}` is not a number",
+                            i + 1,
+                            names[i],
+                            String::from_utf8_lossy(f)
+                        ))
+                    }
                     None => {}
                 },
                 Slot::Ignore => {}
@@ -164,7 +254,11 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
         let last_line = n >= total_lines - 1 && !bytes.ends_with(b"\n");
         if fields < names.len() || bad.is_some() || counter.is_none() || time.is_none() {
             if last_line {
-                raw.warnings.push(Warning { file: file.clone(), line: Some(n), message: "truncated last row dropped".into() });
+                raw.warnings.push(Warning {
+                    file: file.clone(),
+                    line: Some(n),
+                    message: "truncated last row dropped".into(),
+                });
                 break;
             }
             let message = if fields < names.len() {
@@ -174,33 +268,58 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
             } else {
                 "PacketCounter and SampleTimeFine must be non-negative integers".into()
             };
-            return Err(Error::Line { path: path.to_owned(), line: n, message });
+            return Err(Error::Line {
+                path: path.to_owned(),
+                line: n,
+                message,
+            });
         }
         let (c, t) = (counter.unwrap_or_default(), time.unwrap_or_default());
         if c == 0 && t == 0 && row_vals.iter().chain(&eul).all(|v| *v == 0.0) {
             raw.stats.zero_rows += 1;
-            raw.warnings.push(Warning { file: file.clone(), line: Some(n), message: "all-zero row skipped".into() });
+            raw.warnings.push(Warning {
+                file: file.clone(),
+                line: Some(n),
+                message: "all-zero row skipped".into(),
+            });
             continue;
         }
         if let (Some(pc), Some(pt)) = (prev_counter, prev_time) {
             let dc = (c.wrapping_sub(pc)) & 0xFFFF;
             let dt = (t.wrapping_sub(pt)) & 0xFFFF_FFFF;
             if dt >= 1 << 31 {
-                return Err(Error::Line { path: path.to_owned(), line: n, message: format!("SampleTimeFine goes back from {pt} to {t} µs (clock reset or rows out of order)") });
+                return Err(Error::Line {
+                    path: path.to_owned(),
+                    line: n,
+                    message: format!(
+                        "SampleTimeFine goes back from {pt} to {t} µs (clock reset or rows out of order)"
+                    ),
+                });
             }
             if dc == 0 && dt == 0 {
                 raw.stats.duplicates += 1;
                 continue;
             }
             if dt == 0 {
-                return Err(Error::Line { path: path.to_owned(), line: n, message: format!("SampleTimeFine {t} repeats with a new PacketCounter") });
+                return Err(Error::Line {
+                    path: path.to_owned(),
+                    line: n,
+                    message: format!("SampleTimeFine {t} repeats with a new PacketCounter"),
+                });
             }
             if dc > 1 {
-                raw.stats.gaps.push(Gap { after_counter: counter_unwrapped, missing: dc - 1 });
+                raw.stats.gaps.push(Gap {
+                    after_counter: counter_unwrapped,
+                    missing: dc - 1,
+                });
                 raw.stats.dropped_packets += dc - 1;
             }
             if dt > 60_000_000 {
-                raw.warnings.push(Warning { file: file.clone(), line: Some(n), message: format!("device clock jumps {:.1} s forward", dt as f64 / 1e6) });
+                raw.warnings.push(Warning {
+                    file: file.clone(),
+                    line: Some(n),
+                    message: format!("device clock jumps {:.1} s forward", dt as f64 / 1e6),
+                });
             }
             counter_unwrapped += dc;
             time_unwrapped += dt;
@@ -226,13 +345,27 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
         raw.stats.rows += 1;
     }
     if raw.stats.non_finite_rows > 0 {
-        raw.warnings.push(Warning { file: file.clone(), line: None, message: format!("{} rows with NaN/inf values masked", raw.stats.non_finite_rows) });
+        raw.warnings.push(Warning {
+            file: file.clone(),
+            line: None,
+            message: format!(
+                "{} rows with NaN/inf values masked",
+                raw.stats.non_finite_rows
+            ),
+        });
     }
     if raw.stats.duplicates > 0 {
-        raw.warnings.push(Warning { file: file.clone(), line: None, message: format!("{} duplicated packets dropped", raw.stats.duplicates) });
+        raw.warnings.push(Warning {
+            file: file.clone(),
+            line: None,
+            message: format!("{} duplicated packets dropped", raw.stats.duplicates),
+        });
     }
     if raw.is_empty() {
-        return Err(Error::File { path: path.to_owned(), message: "no data rows".into() });
+        return Err(Error::File {
+            path: path.to_owned(),
+            message: "no data rows".into(),
+        });
     }
     // Gyroscope deg/s → rad/s; reorder columns canonically (acc, free_acc, gyr, quat, mag).
     let mut order: Vec<(ChannelGroup, Vec<Vec<f32>>)> = Vec::new();
@@ -257,9 +390,23 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
     Ok(raw)
 }
 
+/// A non-negative decimal integer.
+fn parse_u64(s: &[u8]) -> Option<u64> {
+    if s.is_empty() || s.len() > 19 {
+        return None;
+    }
+    s.iter().try_fold(0u64, |acc, &b| {
+        b.is_ascii_digit().then(|| acc * 10 + u64::from(b - b'0'))
+    })
+}
+
 /// Movella's Euler angles (roll X, pitch Y, yaw Z, degrees, applied Z·Y·X) as (w, x, y, z).
 fn euler_to_quat(e: [f32; 3]) -> [f32; 4] {
-    let (r, p, y) = (f64::from(e[0]).to_radians() * 0.5, f64::from(e[1]).to_radians() * 0.5, f64::from(e[2]).to_radians() * 0.5);
+    let (r, p, y) = (
+        f64::from(e[0]).to_radians() * 0.5,
+        f64::from(e[1]).to_radians() * 0.5,
+        f64::from(e[2]).to_radians() * 0.5,
+    );
     let (sr, cr) = r.sin_cos();
     let (sp, cp) = p.sin_cos();
     let (sy, cy) = y.sin_cos();

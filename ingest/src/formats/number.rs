@@ -51,12 +51,27 @@ mod tests {
 
     #[test]
     fn agrees_with_the_standard_parser() {
-        for s in ["0", "-0.000000", "9.811234", "-123.456789", "1e-3", "+2.5", ".5", "5.", "NaN", "inf", "-inf", "12345678.123456"] {
+        for s in [
+            "0",
+            "-0.000000",
+            "9.811234",
+            "-123.456789",
+            "1e-3",
+            "+2.5",
+            ".5",
+            "5.",
+            "NaN",
+            "inf",
+            "-inf",
+            "12345678.123456",
+        ] {
             let want: Option<f32> = s.parse().ok();
             let got = parse_f32(s.as_bytes());
             match (want, got) {
                 (Some(a), Some(b)) if a.is_nan() => assert!(b.is_nan(), "{s}"),
-                (Some(a), Some(b)) => assert!(a == b || (a - b).abs() <= a.abs() * 1e-6, "{s}: {a} vs {b}"),
+                (Some(a), Some(b)) => {
+                    assert!(a == b || (a - b).abs() <= a.abs() * 1e-6, "{s}: {a} vs {b}")
+                }
                 (a, b) => assert_eq!(a, b, "{s}"),
             }
         }
