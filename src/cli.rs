@@ -48,6 +48,8 @@ pub enum Color {
 pub enum Command {
     /// Simulate raw recording sessions (IMUs, sensor map, metadata) with known ground truth.
     Simulate(commands::simulate::SimulateArgs),
+    /// Ingest raw session folders into synchronized session stores, with a quality report.
+    Ingest(commands::ingest::IngestArgs),
     /// Show, check and apply the 23-class taxonomy and its synonym mapping.
     Taxonomy(commands::taxonomy::TaxonomyArgs),
     /// Validate a session directory and summarize what it holds.
@@ -65,6 +67,7 @@ impl Cli {
         let out = crate::output::Output::new(self.global.color);
         match &self.command {
             Command::Simulate(args) => args.run(self.global.quiet, &out),
+            Command::Ingest(args) => args.run(&out),
             Command::Taxonomy(args) => args.run(&settings, &out),
             Command::Info(args) => args.run(&out),
             Command::Eval(args) => args.run(&settings, &out),

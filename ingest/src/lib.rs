@@ -6,6 +6,11 @@
 mod error;
 pub mod formats;
 mod raw;
+pub mod report;
+pub mod session;
+pub mod sync;
 
 pub use error::{Error, Result};
 pub use raw::{Gap, RawImu, RawStats, Warning};
+pub use report::{IngestReport, StreamReport};
+pub use session::{IngestOptions, ingest};

@@ -2,6 +2,7 @@
 
 pub mod eval;
 pub mod info;
+pub mod ingest;
 pub mod models;
 pub mod simulate;
 pub mod taxonomy;

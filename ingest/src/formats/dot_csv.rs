@@ -58,13 +58,11 @@ fn lines(bytes: &[u8]) -> impl Iterator<Item = (usize, &[u8])> {
 
 fn trim(s: &[u8]) -> &[u8] {
     // Fast path: the common field has nothing to trim.
-    match (s.first(), s.last()) {
-        (Some(a), Some(b)) if a.is_ascii_alphanumeric() || *a == b'-' => {
-            if b.is_ascii_alphanumeric() || *b == b'.' {
-                return s;
-            }
-        }
-        _ => {}
+    if let (Some(a), Some(b)) = (s.first(), s.last())
+        && (a.is_ascii_alphanumeric() || *a == b'-')
+        && (b.is_ascii_alphanumeric() || *b == b'.')
+    {
+        return s;
     }
     let s = s.strip_prefix(b"\xef\xbb\xbf").unwrap_or(s);
     let start = s
@@ -233,9 +231,9 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
                     Some(v) => {
                         non_finite |= !v.is_finite();
                         if let Slot::Euler(e) = *slot {
-                            eul[e] = v
+                            eul[e] = v;
                         } else {
-                            row_vals[k] = v
+                            row_vals[k] = v;
                         }
                     }
                     None if bad.is_none() => {
@@ -244,7 +242,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
                             i + 1,
                             names[i],
                             String::from_utf8_lossy(f)
-                        ))
+                        ));
                     }
                     None => {}
                 },

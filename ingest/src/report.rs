@@ -1,0 +1,205 @@
+//! The quality report of an ingested session: what was found in every stream, how well it
+//! synchronized, and every warning — as JSON, a terminal summary and an SVG timeline.
+
+use crate::raw::{RawImu, Warning};
+use crate::sync::imu::StreamSync;
+use crate::sync::model::ClockModel;
+use narrated_dataset::BodyPosition;
+use serde::Serialize;
+use std::fmt::Write as _;
+
+/// One stream's findings.
+#[derive(Clone, Debug, Serialize)]
+pub struct StreamReport {
+    /// File read.
+    pub file: String,
+    /// Device identity.
+    pub device: String,
+    /// Body position.
+    pub position: BodyPosition,
+    /// Samples read.
+    pub samples: usize,
+    /// Declared rate, Hz.
+    pub declared_rate_hz: Option<f64>,
+    /// Measured rate, Hz.
+    pub measured_rate_hz: Option<f64>,
+    /// Gaps in the packet counter.
+    pub gaps: usize,
+    /// Packets lost.
+    pub dropped_packets: u64,
+    /// Duplicated packets dropped.
+    pub duplicates: usize,
+    /// Rows with NaN/inf, masked.
+    pub non_finite_rows: usize,
+    /// Whether it was synchronized (and so is in `imu.arrow`).
+    pub synchronized: bool,
+    /// Session time the stream covers, seconds.
+    pub coverage_s: Option<(f64, f64)>,
+    /// Clock offset: session time at device time 0, seconds.
+    pub offset_s: Option<f64>,
+    /// Clock drift relative to the session clock, ppm.
+    pub drift_ppm: Option<f64>,
+    /// Sync events used / rejected.
+    pub sync_events: (usize, usize),
+    /// RMS and maximum sync residual, milliseconds.
+    pub residual_ms: Option<(f64, f64)>,
+    /// 0–1 confidence in the clock model.
+    pub confidence: f64,
+    /// Gaps as (session start, session end), seconds, for the timeline.
+    #[serde(skip)]
+    pub gap_spans: Vec<(f64, f64)>,
+}
+
+impl StreamReport {
+    /// Summarizes a stream and its synchronization.
+    #[must_use]
+    pub fn new(
+        raw: &RawImu,
+        position: BodyPosition,
+        sync: Option<&StreamSync>,
+        _reference: &ClockModel,
+        _duration: f64,
+    ) -> Self {
+        let model = sync.map(|s| s.fit.model);
+        let residual_ms = sync.filter(|s| !s.fit.residuals_s.is_empty()).map(|s| {
+            let r = &s.fit.residuals_s;
+            let rms = (r.iter().map(|x| x * x).sum::<f64>() / r.len() as f64).sqrt();
+            (
+                rms * 1e3,
+                r.iter().fold(0.0f64, |m, x| m.max(x.abs())) * 1e3,
+            )
+        });
+        let gap_spans = model.map_or_else(Vec::new, |m| {
+            raw.device_time_s
+                .windows(2)
+                .filter(|w| w[1] - w[0] > 0.1)
+                .map(|w| (m.to_session(w[0]), m.to_session(w[1])))
+                .collect()
+        });
+        Self {
+            file: raw.source.display().to_string(),
+            device: raw.device.clone(),
+            position,
+            samples: raw.len(),
+            declared_rate_hz: raw.stats.declared_rate_hz,
+            measured_rate_hz: raw.stats.measured_rate_hz,
+            gaps: raw.stats.gaps.len(),
+            dropped_packets: raw.stats.dropped_packets,
+            duplicates: raw.stats.duplicates,
+            non_finite_rows: raw.stats.non_finite_rows,
+            synchronized: sync.is_some(),
+            coverage_s: model.map(|m| {
+                (
+                    m.to_session(raw.device_time_s[0]),
+                    m.to_session(*raw.device_time_s.last().unwrap_or(&0.0)),
+                )
+            }),
+            offset_s: model.map(|m| m.offset_s),
+            drift_ppm: model.map(|m| m.drift_ppm()),
+            sync_events: sync.map_or((0, 0), |s| (s.fit.events, s.fit.rejected)),
+            residual_ms,
+            confidence: sync.map_or(0.0, |s| s.confidence),
+            gap_spans,
+        }
+    }
+}
+
+/// The whole session's report.
+#[derive(Clone, Debug, Serialize)]
+pub struct IngestReport {
+    /// Session id.
+    pub session: String,
+    /// Raw folder.
+    pub raw_dir: String,
+    /// Device whose clock is the session clock.
+    pub reference: String,
+    /// Grid rate, Hz.
+    pub grid_hz: f64,
+    /// Session length, seconds.
+    pub duration_s: f64,
+    /// Per stream.
+    pub streams: Vec<StreamReport>,
+    /// Every recoverable oddity.
+    pub warnings: Vec<Warning>,
+}
+
+impl IngestReport {
+    /// A short terminal summary.
+    #[must_use]
+    pub fn summary(&self) -> String {
+        let mut s = format!(
+            "{}: {:.1} s, reference {}, {} streams\n",
+            self.session,
+            self.duration_s,
+            self.reference,
+            self.streams.len()
+        );
+        s += "  position     rate(Hz) gaps dropped dup  drift(ppm) events  resid rms/max (ms) conf\n";
+        for r in &self.streams {
+            let _ = writeln!(
+                s,
+                "  {:<12} {:>7}  {:>4} {:>7} {:>3}  {:>10} {:>6}  {:>18} {:>4.2}",
+                r.position.code(),
+                r.measured_rate_hz.map_or("-".into(), |v| format!("{v:.2}")),
+                r.gaps,
+                r.dropped_packets,
+                r.duplicates,
+                r.drift_ppm
+                    .map_or("not synced".into(), |v| format!("{v:+.1}")),
+                format!("{}/{}", r.sync_events.0, r.sync_events.1),
+                r.residual_ms
+                    .map_or("-".into(), |(a, b)| format!("{a:.1} / {b:.1}")),
+                r.confidence
+            );
+        }
+        let _ = writeln!(s, "  {} warnings", self.warnings.len());
+        s
+    }
+
+    /// Per-sensor availability on the session clock: bars with gaps cut out.
+    #[must_use]
+    pub fn availability_svg(&self) -> String {
+        let (w, row, left) = (900.0, 18.0, 110.0);
+        let h = row * (self.streams.len() as f64 + 2.0);
+        let x = |t: f64| left + (w - left - 10.0) * (t / self.duration_s.max(1e-9)).clamp(0.0, 1.0);
+        let mut svg = format!(
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"11\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"4\" y=\"13\">{} — sensor availability ({:.0} s)</text>\n",
+            self.session, self.duration_s
+        );
+        for (i, r) in self.streams.iter().enumerate() {
+            let y = row * (i as f64 + 1.2);
+            let _ = writeln!(
+                svg,
+                "<text x=\"4\" y=\"{:.1}\">{}</text>",
+                y + 12.0,
+                r.position.code()
+            );
+            if let Some((a, b)) = r.coverage_s {
+                let _ = writeln!(
+                    svg,
+                    "<rect x=\"{:.1}\" y=\"{y:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"#4a8\"/>",
+                    x(a),
+                    x(b) - x(a),
+                    row - 4.0
+                );
+                for (ga, gb) in &r.gap_spans {
+                    let _ = writeln!(
+                        svg,
+                        "<rect x=\"{:.1}\" y=\"{y:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"#d33\"><title>gap {ga:.2}–{gb:.2} s</title></rect>",
+                        x(*ga),
+                        (x(*gb) - x(*ga)).max(1.0),
+                        row - 4.0
+                    );
+                }
+            } else {
+                let _ = writeln!(
+                    svg,
+                    "<text x=\"{left}\" y=\"{:.1}\" fill=\"#d33\">not synchronized</text>",
+                    y + 12.0
+                );
+            }
+        }
+        svg.push_str("</svg>\n");
+        svg
+    }
+}

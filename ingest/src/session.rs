@@ -1,0 +1,302 @@
+//! Ingesting one raw session folder into a session store.
+//!
+//! ```text
+//! RAW/ sensors.toml | sensors.csv   device → position (required)
+//!      session.toml                 participant and session ids (optional)
+//!      imu/*.csv                    Movella DOT exports
+//! ```
+//! The session directory is assembled beside the store and renamed into place when
+//! complete: a failed or interrupted ingest leaves no half-written session.
+
+use crate::formats::dot_csv;
+use crate::raw::{RawImu, Warning};
+use crate::report::{IngestReport, StreamReport};
+use crate::sync::imu::{StreamSync, align, reference_model};
+use crate::sync::resample::resample;
+use crate::{Error, Result};
+use narrated_dataset::{
+    BodyPosition, Duration, FORMAT_VERSION, ImuTable, ParticipantId, Provenance, Sensor, SensorMap,
+    SessionDir, SessionId, SessionMeta, write_atomic,
+};
+use std::path::{Path, PathBuf};
+
+/// Grid rate of the synchronized IMU, Hz.
+pub const GRID_HZ: f64 = 30.0;
+
+/// How to ingest.
+#[derive(Clone, Debug)]
+pub struct IngestOptions {
+    /// Longest gap between two samples that is still interpolated across, seconds.
+    pub max_gap_s: f64,
+}
+
+impl Default for IngestOptions {
+    fn default() -> Self {
+        Self { max_gap_s: 0.1 }
+    }
+}
+
+#[derive(serde::Deserialize, Default)]
+struct SessionToml {
+    participant: Option<String>,
+    session: Option<String>,
+    date: Option<String>,
+}
+
+fn sensor_map(raw_dir: &Path) -> Result<SensorMap> {
+    for name in ["sensors.toml", "sensors.csv"] {
+        let p = raw_dir.join(name);
+        if p.is_file() {
+            return Ok(SensorMap::load(&p)?);
+        }
+    }
+    Err(Error::File {
+        path: raw_dir.join("sensors.toml"),
+        message: "missing sensor map (sensors.toml or sensors.csv)".into(),
+    })
+}
+
+/// Reads every DOT export in `imu/`, two files at a time.
+fn read_exports(raw_dir: &Path) -> Result<Vec<RawImu>> {
+    let dir = raw_dir.join("imu");
+    let mut files: Vec<PathBuf> = if dir.is_dir() {
+        fs_err::read_dir(&dir)?
+            .filter_map(std::result::Result::ok)
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    files.sort();
+    if files.is_empty() {
+        return Err(Error::File {
+            path: dir,
+            message: "no IMU exports (imu/*.csv)".into(),
+        });
+    }
+    let threads = std::thread::available_parallelism()
+        .map_or(1, std::num::NonZero::get)
+        .min(files.len());
+    let chunk = files.len().div_ceil(threads);
+    let results: Vec<Result<RawImu>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = files
+            .chunks(chunk)
+            .map(|c| scope.spawn(move || c.iter().map(|f| dot_csv::read(f)).collect::<Vec<_>>()))
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| {
+                h.join().unwrap_or_else(|_| {
+                    vec![Err(Error::File {
+                        path: PathBuf::new(),
+                        message: "reader thread panicked".into(),
+                    })]
+                })
+            })
+            .collect()
+    });
+    results.into_iter().collect()
+}
+
+/// Ingests `raw_dir` into `store`; returns the session directory and its report.
+#[allow(clippy::too_many_lines)] // the pipeline in order: read, map, sync, resample, write
+pub fn ingest(
+    raw_dir: &Path,
+    store: &Path,
+    opts: &IngestOptions,
+) -> Result<(PathBuf, IngestReport)> {
+    let map = sensor_map(raw_dir)?;
+    let meta_toml: SessionToml = match fs_err::read_to_string(raw_dir.join("session.toml")) {
+        Ok(text) => toml::from_str(&text).map_err(|e| Error::File {
+            path: raw_dir.join("session.toml"),
+            message: e.to_string(),
+        })?,
+        Err(_) => SessionToml::default(),
+    };
+    let folder = raw_dir.file_name().map_or_else(
+        || "session".to_owned(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    let session_id = SessionId::new(meta_toml.session.clone().unwrap_or(folder.clone()))?;
+    let participant = ParticipantId::new(meta_toml.participant.clone().unwrap_or(folder))?;
+
+    let mut warnings: Vec<Warning> = Vec::new();
+    let mut streams: Vec<(BodyPosition, RawImu)> = Vec::new();
+    for raw in read_exports(raw_dir)? {
+        let entry = map.lookup(&raw.device).map_err(|e| Error::File {
+            path: raw.source.clone(),
+            message: e.to_string(),
+        })?;
+        if streams.iter().any(|(p, _)| *p == entry.position) {
+            return Err(Error::File {
+                path: raw.source.clone(),
+                message: format!("a second recording for position {}", entry.position),
+            });
+        }
+        warnings.extend(raw.warnings.iter().cloned());
+        streams.push((entry.position, raw));
+    }
+    for e in map.entries() {
+        if !streams.iter().any(|(p, _)| *p == e.position) {
+            warnings.push(Warning {
+                file: "sensors.toml".into(),
+                line: None,
+                message: format!("sensor {} ({}) has no recording", e.tag, e.position),
+            });
+        }
+    }
+    streams.sort_by_key(|(p, _)| *p);
+    // The reference: the trunk sees every jump most clearly.
+    let priority = [
+        BodyPosition::Pelvis,
+        BodyPosition::Chest,
+        BodyPosition::ThighLeft,
+        BodyPosition::ThighRight,
+        BodyPosition::Head,
+    ];
+    let ref_idx = priority
+        .iter()
+        .find_map(|p| streams.iter().position(|(q, _)| q == p))
+        .unwrap_or(0);
+    let reference = &streams[ref_idx].1;
+    let mut syncs: Vec<Option<StreamSync>> = Vec::new();
+    for (pos, raw) in &streams {
+        match align(reference, raw) {
+            Ok(s) => syncs.push(Some(s)),
+            Err(message) if std::ptr::eq(raw, reference) => {
+                return Err(Error::Sync {
+                    session: raw_dir.to_owned(),
+                    message,
+                });
+            }
+            Err(message) => {
+                warnings.push(Warning {
+                    file: raw.source.display().to_string(),
+                    line: None,
+                    message: format!("{pos} left out: {message}"),
+                });
+                syncs.push(None);
+            }
+        }
+    }
+    let ref_model = reference_model(reference);
+    let duration = ref_model.to_session(*reference.device_time_s.last().unwrap_or(&0.0));
+    let n = (duration * GRID_HZ).floor() as usize + 1;
+    let grid: Vec<f64> = (0..n).map(|k| k as f64 / GRID_HZ).collect();
+    let mut positions = Vec::new();
+    let mut sensors = Vec::new();
+    let mut reports = Vec::new();
+    for ((pos, raw), sync) in streams.iter().zip(&syncs) {
+        let entry = map.lookup(&raw.device)?;
+        let sensor = Sensor {
+            device_tag: raw.device.clone(),
+            mac: entry.mac.clone(),
+            position: *pos,
+            channels: raw.groups.clone(),
+        };
+        reports.push(StreamReport::new(
+            raw,
+            *pos,
+            sync.as_ref(),
+            &ref_model,
+            duration,
+        ));
+        let Some(sync) = sync else { continue };
+        positions.push(resample(
+            raw,
+            &sync.fit.model,
+            &grid,
+            opts.max_gap_s,
+            sensor.clone(),
+        ));
+        sensors.push(sensor);
+    }
+    let meta = SessionMeta {
+        format_version: FORMAT_VERSION,
+        session_id: session_id.clone(),
+        participant,
+        date: meta_toml.date,
+        sample_rate_hz: GRID_HZ,
+        duration_ns: Duration::from_secs_f64(duration),
+        sensors,
+        provenance: Provenance {
+            tool: format!("narrated-ingest {}", env!("CARGO_PKG_VERSION")),
+            command: format!("ingest {}", raw_dir.display()),
+            sources: streams
+                .iter()
+                .map(|(_, r)| {
+                    r.source
+                        .strip_prefix(raw_dir)
+                        .unwrap_or(&r.source)
+                        .display()
+                        .to_string()
+                })
+                .collect(),
+        },
+    };
+    let report = IngestReport {
+        session: session_id.to_string(),
+        raw_dir: raw_dir.display().to_string(),
+        reference: streams[ref_idx].1.device.clone(),
+        grid_hz: GRID_HZ,
+        duration_s: duration,
+        streams: reports,
+        warnings,
+    };
+
+    // Assemble beside the store, then move into place.
+    fs_err::create_dir_all(store)?;
+    let target = store.join(session_id.as_str());
+    if target.exists() {
+        return Err(Error::File {
+            path: target,
+            message: "session already in the store; remove it to ingest again".into(),
+        });
+    }
+    let staging = store.join(format!(".ingest-{}-{}", session_id, std::process::id()));
+    if staging.exists() {
+        fs_err::remove_dir_all(&staging)?;
+    }
+    let built = (|| -> Result<()> {
+        let dir = SessionDir::create(&staging, meta)?;
+        dir.write_imu(&ImuTable {
+            sample_rate_hz: GRID_HZ,
+            t_ns: grid.iter().map(|t| (t * 1e9).round() as i64).collect(),
+            positions,
+        })?;
+        let sync_json: Vec<_> = streams
+            .iter()
+            .zip(&syncs)
+            .map(|((p, _), s)| serde_json::json!({ "position": p, "sync": s }))
+            .collect();
+        write_atomic(dir.path().join("sync.json"), &to_json(&sync_json)?)?;
+        fs_err::create_dir_all(dir.path().join("report"))?;
+        write_atomic(dir.path().join("report/quality.json"), &to_json(&report)?)?;
+        write_atomic(
+            dir.path().join("report/summary.txt"),
+            report.summary().as_bytes(),
+        )?;
+        write_atomic(
+            dir.path().join("report/availability.svg"),
+            report.availability_svg().as_bytes(),
+        )?;
+        Ok(())
+    })();
+    if let Err(e) = built {
+        let _ = fs_err::remove_dir_all(&staging);
+        return Err(e);
+    }
+    fs_err::rename(staging.join(session_id.as_str()), &target)?;
+    fs_err::remove_dir_all(&staging)?;
+    Ok((target, report))
+}
+
+fn to_json(v: &impl serde::Serialize) -> Result<Vec<u8>> {
+    let mut b = serde_json::to_vec_pretty(v).map_err(|e| Error::File {
+        path: PathBuf::from("<json>"),
+        message: e.to_string(),
+    })?;
+    b.push(b'\n');
+    Ok(b)
+}

@@ -1,0 +1,7 @@
+//! Synchronization: sync events, clock models, alignment, resampling onto one grid.
+
+pub mod events;
+pub mod imu;
+pub mod model;
+pub mod resample;
+pub mod xcorr;

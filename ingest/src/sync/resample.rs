@@ -1,0 +1,76 @@
+//! Resampling synchronized streams onto the session's common grid.
+//!
+//! Linear interpolation between the two samples around each grid instant; quaternions by
+//! normalized linear interpolation on the shorter arc. A grid instant is masked (NaN,
+//! `valid = false`) when it lies outside the stream, when either neighbour is invalid, or
+//! when the neighbours are further apart than `max_gap_s` — gaps are never bridged.
+
+use super::model::ClockModel;
+use crate::RawImu;
+use narrated_dataset::{ChannelGroup, PositionChannels, Sensor};
+
+/// Resamples `raw` (mapped by `model`) at `grid` session times.
+#[must_use]
+pub fn resample(
+    raw: &RawImu,
+    model: &ClockModel,
+    grid: &[f64],
+    max_gap_s: f64,
+    sensor: Sensor,
+) -> PositionChannels {
+    let s: Vec<f64> = raw
+        .device_time_s
+        .iter()
+        .map(|&d| model.to_session(d))
+        .collect();
+    let mut columns = vec![vec![f32::NAN; grid.len()]; raw.columns.len()];
+    let mut valid = vec![false; grid.len()];
+    let quat_at = {
+        let mut off = 0;
+        let mut at = None;
+        for g in &raw.groups {
+            if *g == ChannelGroup::Quat {
+                at = Some(off);
+            }
+            off += g.axes().len();
+        }
+        at
+    };
+    let mut j = 0;
+    for (k, &t) in grid.iter().enumerate() {
+        while j + 1 < s.len() && s[j + 1] <= t {
+            j += 1;
+        }
+        if j + 1 >= s.len() || s[j] > t {
+            continue;
+        }
+        let (a, b) = (j, j + 1);
+        if s[b] - s[a] > max_gap_s || !raw.valid[a] || !raw.valid[b] {
+            continue;
+        }
+        let w = ((t - s[a]) / (s[b] - s[a])) as f32;
+        valid[k] = true;
+        for (c, col) in raw.columns.iter().enumerate() {
+            columns[c][k] = col[a] + (col[b] - col[a]) * w;
+        }
+        if let Some(q) = quat_at {
+            let qa: Vec<f32> = (0..4).map(|i| raw.columns[q + i][a]).collect();
+            let mut qb: Vec<f32> = (0..4).map(|i| raw.columns[q + i][b]).collect();
+            if qa.iter().zip(&qb).map(|(x, y)| x * y).sum::<f32>() < 0.0 {
+                for v in &mut qb {
+                    *v = -*v;
+                }
+            }
+            let mixed: Vec<f32> = qa.iter().zip(&qb).map(|(x, y)| x + (y - x) * w).collect();
+            let n = mixed.iter().map(|v| v * v).sum::<f32>().sqrt().max(1e-12);
+            for i in 0..4 {
+                columns[q + i][k] = mixed[i] / n;
+            }
+        }
+    }
+    PositionChannels {
+        sensor,
+        columns,
+        valid,
+    }
+}

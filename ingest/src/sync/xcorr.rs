@@ -1,0 +1,117 @@
+//! Cross-correlation of activity envelopes between two streams: coarse-to-fine lag search
+//! with sub-sample refinement.
+//!
+//! Body-worn sensors move together — every step, sit-down and jump shows in all of them at
+//! once, with different amplitudes — so the normalized cross-correlation of their motion
+//! envelopes peaks at the clock offset. The envelope is `||acc| − g|` (or `|free acc|`),
+//! clipped so single impacts do not dominate.
+
+use super::events::deviation;
+use crate::RawImu;
+
+/// A stream's motion envelope and its device times.
+pub struct Envelope<'a> {
+    t: &'a [f64],
+    v: Vec<f32>,
+}
+
+impl<'a> Envelope<'a> {
+    /// The clipped envelope of `raw`.
+    #[must_use]
+    pub fn new(raw: &'a RawImu) -> Self {
+        Self {
+            t: &raw.device_time_s,
+            v: deviation(raw).into_iter().map(|d| d.min(25.0)).collect(),
+        }
+    }
+
+    /// Linear interpolation at device time `x` (`None` outside the stream or in gaps).
+    fn at(&self, x: f64) -> Option<f32> {
+        let j = self.t.partition_point(|&s| s <= x);
+        if j == 0 || j >= self.t.len() {
+            return None;
+        }
+        let (a, b) = (self.t[j - 1], self.t[j]);
+        if b - a > 0.2 {
+            return None;
+        }
+        let w = ((x - a) / (b - a)) as f32;
+        Some(self.v[j - 1] + (self.v[j] - self.v[j - 1]) * w)
+    }
+
+    /// Samples of the reference window `[from, to)` (device times of this stream).
+    fn window(&self, from: f64, to: f64) -> (Vec<f64>, Vec<f32>) {
+        let lo = self.t.partition_point(|&s| s < from);
+        let hi = self.t.partition_point(|&s| s < to);
+        (self.t[lo..hi].to_vec(), self.v[lo..hi].to_vec())
+    }
+}
+
+fn ncc(rt: &[f64], rv: &[f32], s: &Envelope<'_>, shift: f64) -> Option<f64> {
+    let mut pairs = Vec::with_capacity(rt.len());
+    for (t, v) in rt.iter().zip(rv) {
+        if let Some(x) = s.at(t + shift) {
+            pairs.push((f64::from(*v), f64::from(x)));
+        }
+    }
+    if pairs.len() < rt.len() * 3 / 4 || pairs.len() < 30 {
+        return None;
+    }
+    let n = pairs.len() as f64;
+    let (ma, mb) = pairs
+        .iter()
+        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / n, b + y / n));
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in &pairs {
+        sab += (x - ma) * (y - mb);
+        saa += (x - ma) * (x - ma);
+        sbb += (y - mb) * (y - mb);
+    }
+    (saa > 0.0 && sbb > 0.0).then(|| sab / (saa * sbb).sqrt())
+}
+
+/// The shift `δ` (seconds) such that the reference window `[from, to)` (reference device
+/// time) best matches the stream at reference time + `δ`, searched within `guess ± half`:
+/// first at the stream's sample spacing, then finer around the peak, then a parabola
+/// through the best three. Returns the shift and its correlation.
+#[must_use]
+pub fn best_shift(
+    reference: &Envelope<'_>,
+    stream: &Envelope<'_>,
+    from: f64,
+    to: f64,
+    guess: f64,
+    half: f64,
+) -> Option<(f64, f64)> {
+    let (rt, rv) = reference.window(from, to);
+    if rt.len() < 60 {
+        return None;
+    }
+    let search = |center: f64, half: f64, step: f64| -> Option<(f64, f64)> {
+        let n = (half / step).ceil() as i64;
+        let mut best: Option<(f64, f64)> = None;
+        for i in -n..=n {
+            let shift = center + i as f64 * step;
+            if let Some(c) = ncc(&rt, &rv, stream, shift)
+                && best.is_none_or(|(_, b)| c > b)
+            {
+                best = Some((shift, c));
+            }
+        }
+        best
+    };
+    let (coarse, _) = search(guess, half, 1.0 / 30.0)?;
+    let (fine, c) = search(coarse, 2.0 / 30.0, 1.0 / 300.0)?;
+    let step = 1.0 / 300.0;
+    let (cm, cp) = (
+        ncc(&rt, &rv, stream, fine - step),
+        ncc(&rt, &rv, stream, fine + step),
+    );
+    let refined = match (cm, cp) {
+        (Some(a), Some(b)) if a + b - 2.0 * c < 0.0 => {
+            fine + 0.5 * step * (a - b) / (a + b - 2.0 * c)
+        }
+        _ => fine,
+    };
+    Some((refined, c))
+}

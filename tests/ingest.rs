@@ -1,0 +1,228 @@
+//! `narrated ingest` on simulated sessions: synchronization accuracy against the truth the
+//! simulator recorded, gap masking, the quality report, and failure isolation in batches.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the failure report
+
+mod common;
+
+use common::{run, run_ok};
+use narrated_dataset::{BodyPosition, ChannelGroup, SessionDir};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+fn json(path: &Path) -> Value {
+    serde_json::from_str(&fs_err::read_to_string(path).unwrap()).unwrap()
+}
+
+/// Per-stream sync error against truth: every stream's fitted model applied to its true
+/// device time of the same instants; the global affine map true → session clock is
+/// fitted over all streams, and each stream's deviation from it is its error.
+fn sync_errors_ms(truth: &Value, sync: &Value) -> Vec<(String, f64, f64)> {
+    let d = truth["duration_s"].as_f64().unwrap();
+    let mut per = Vec::new();
+    for s in sync.as_array().unwrap() {
+        let pos = s["position"].as_str().unwrap().to_owned();
+        let m = &s["sync"]["fit"]["model"];
+        let spec = truth["streams"]["imu"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|x| x["position"] == pos.as_str())
+            .unwrap();
+        let clock = &spec["clock"];
+        // Over the stream's own recording: a sensor that died is not judged after its death.
+        let (from, to) = (
+            spec["start_s"].as_f64().unwrap().max(0.0),
+            spec["end_s"].as_f64().unwrap().min(d),
+        );
+        let (o, dr) = (
+            clock["offset_s"].as_f64().unwrap(),
+            clock["drift_ppm"].as_f64().unwrap() * 1e-6,
+        );
+        let (mo, mr) = (m["offset_s"].as_f64().unwrap(), m["rate"].as_f64().unwrap());
+        let pts: Vec<(f64, f64)> = (from.ceil() as usize..to as usize)
+            .map(|k| {
+                let t = k as f64;
+                (t, mo + mr * (o + t * (1.0 + dr)))
+            })
+            .collect();
+        per.push((pos, pts));
+    }
+    let all: Vec<(f64, f64)> = per.iter().flat_map(|(_, p)| p.iter().copied()).collect();
+    let n = all.len() as f64;
+    let (mx, my) = all
+        .iter()
+        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / n, b + y / n));
+    let b = all.iter().map(|(x, y)| (x - mx) * (y - my)).sum::<f64>()
+        / all.iter().map(|(x, _)| (x - mx) * (x - mx)).sum::<f64>();
+    let a = my - b * mx;
+    per.into_iter()
+        .map(|(pos, pts)| {
+            let mut e: Vec<f64> = pts
+                .iter()
+                .map(|(t, s)| (s - (a + b * t)).abs() * 1e3)
+                .collect();
+            e.sort_by(f64::total_cmp);
+            (pos, e[e.len() / 2], e[e.len() - 1])
+        })
+        .collect()
+}
+
+#[test]
+fn ingested_sessions_are_synchronized_within_a_sample() {
+    let dir = tempfile::tempdir().unwrap();
+    let raw = dir.path().join("raw");
+    let store = dir.path().join("store");
+    let printed = run_ok(&[
+        "simulate",
+        "--participants",
+        "2",
+        "--minutes",
+        "4",
+        "--seed",
+        "11",
+        "--fail-probability",
+        "1",
+        "--no-video",
+        "--no-audio",
+        "--out",
+        raw.to_str().unwrap(),
+    ]);
+    let sessions: Vec<PathBuf> = printed.lines().map(PathBuf::from).collect();
+    let mut args = vec!["ingest".to_owned()];
+    args.extend(sessions.iter().map(|s| s.display().to_string()));
+    args.extend(["--out".into(), store.display().to_string()]);
+    let summary = run_ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(summary.contains("drift(ppm)"), "{summary}");
+
+    for raw_dir in &sessions {
+        let truth = json(&raw_dir.join("truth.json"));
+        let id = raw_dir.file_name().unwrap().to_str().unwrap();
+        let session = SessionDir::open(&store.join(id)).unwrap();
+        assert_eq!(session.meta().sensors.len(), 15);
+        let sync = json(&session.path().join("sync.json"));
+        for (pos, median, max) in sync_errors_ms(&truth, &sync) {
+            assert!(
+                median < 10.0 && max < 33.0,
+                "{id} {pos}: sync error median {median:.2} ms, max {max:.2} ms"
+            );
+        }
+        // The report counts what truth says happened.
+        let report = json(&session.path().join("report/quality.json"));
+        for s in report["streams"].as_array().unwrap() {
+            let t = truth["streams"]["imu"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|x| x["position"] == s["position"])
+                .unwrap();
+            assert_eq!(
+                s["duplicates"].as_u64().unwrap() as usize,
+                t["duplicated"].as_array().unwrap().len()
+            );
+            let dropped_truth: u64 = t["dropped"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|d| d[1].as_u64().unwrap())
+                .sum();
+            assert!(s["dropped_packets"].as_u64().unwrap() <= dropped_truth);
+            assert!((s["measured_rate_hz"].as_f64().unwrap() - 30.0).abs() < 0.01);
+        }
+        assert!(
+            fs_err::read_to_string(session.path().join("report/availability.svg"))
+                .unwrap()
+                .starts_with("<svg")
+        );
+        // Physics survives resampling: the trunk at rest reads gravity.
+        let imu = session.read_imu().unwrap();
+        let chest = imu.at(BodyPosition::Chest).unwrap();
+        let (x, y, z) = (
+            chest.channel(ChannelGroup::Acc, 0).unwrap(),
+            chest.channel(ChannelGroup::Acc, 1).unwrap(),
+            chest.channel(ChannelGroup::Acc, 2).unwrap(),
+        );
+        let first_stand = truth["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|e| e["activity"] == "stand")
+            .unwrap();
+        let k = ((first_stand["start"].as_f64().unwrap() + 1.0) * 30.0) as usize;
+        let g = (x[k].powi(2) + y[k].powi(2) + z[k].powi(2)).sqrt();
+        assert!((g - 9.81).abs() < 0.3, "|acc| at rest {g}");
+        // Gaps longer than the limit stay masked.
+        let failed = truth["streams"]["imu"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|s| s["failed"] == true)
+            .unwrap();
+        let pos: BodyPosition = failed["position"].as_str().unwrap().parse().unwrap();
+        let valid = &imu.at(pos).unwrap().valid;
+        assert!(
+            !valid[valid.len() - 10],
+            "{pos} failed part-way: the end of its grid is masked"
+        );
+        assert!(valid.iter().filter(|v| **v).count() > valid.len() / 5);
+    }
+}
+
+#[test]
+fn bad_sessions_fail_alone_and_leave_nothing_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    let raw = dir.path().join("raw");
+    let store = dir.path().join("store");
+    let printed = run_ok(&[
+        "simulate",
+        "--participants",
+        "2",
+        "--minutes",
+        "1",
+        "--positions",
+        "pelvis,wrist_r,thigh_l",
+        "--no-video",
+        "--no-audio",
+        "--out",
+        raw.to_str().unwrap(),
+    ]);
+    let sessions: Vec<PathBuf> = printed.lines().map(PathBuf::from).collect();
+    // Corrupt line 40 of one export of the second session.
+    let csv = fs_err::read_dir(sessions[1].join("imu"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let text = fs_err::read_to_string(&csv).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    lines[39] = lines[39].replacen(',', ",x", 3);
+    fs_err::write(&csv, lines.join("\n") + "\n").unwrap();
+    let out = run(&[
+        "ingest",
+        sessions[0].to_str().unwrap(),
+        sessions[1].to_str().unwrap(),
+        "--out",
+        store.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(&format!("{}:40", csv.display())), "{err}");
+    assert!(
+        store.join("P01_s1/imu.arrow").is_file(),
+        "the good session is ingested"
+    );
+    let names: Vec<String> = fs_err::read_dir(&store)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert_eq!(names, ["P01_s1"], "no trace of the failed session");
+
+    fs_err::remove_file(sessions[1].join("sensors.toml")).unwrap();
+    let out = run(&[
+        "ingest",
+        sessions[1].to_str().unwrap(),
+        "--out",
+        store.to_str().unwrap(),
+    ]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("missing sensor map"));
+}
