@@ -35,6 +35,9 @@ pub struct IngestArgs {
     jobs: Option<usize>,
 }
 
+/// One session's result.
+type Outcome = Result<(PathBuf, narrated_ingest::IngestReport), narrated_ingest::Error>;
+
 impl IngestArgs {
     pub fn run(&self, out: &Output) -> anyhow::Result<ExitCode> {
         let opts = IngestOptions {
