@@ -50,10 +50,7 @@ impl IngestArgs {
             })
             .max(1);
         let next = std::sync::atomic::AtomicUsize::new(0);
-        let results: Vec<(
-            usize,
-            Result<(PathBuf, narrated_ingest::IngestReport), narrated_ingest::Error>,
-        )> = std::thread::scope(|scope| {
+        let results: Vec<(usize, Outcome)> = std::thread::scope(|scope| {
             let workers: Vec<_> = (0..jobs.min(self.raw.len()))
                 .map(|_| {
                     scope.spawn(|| {
