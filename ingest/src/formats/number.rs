@@ -70,7 +70,7 @@ mod tests {
             match (want, got) {
                 (Some(a), Some(b)) if a.is_nan() => assert!(b.is_nan(), "{s}"),
                 (Some(a), Some(b)) => {
-                    assert!(a == b || (a - b).abs() <= a.abs() * 1e-6, "{s}: {a} vs {b}")
+                    assert!(a == b || (a - b).abs() <= a.abs() * 1e-6, "{s}: {a} vs {b}");
                 }
                 (a, b) => assert_eq!(a, b, "{s}"),
             }
