@@ -198,7 +198,8 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
         raw.source_units.insert("gyr".into(), "deg/s".into());
     }
     // Canonical group order for the columns: reorder at the end.
-    let mut values: Vec<Vec<f32>> = vec![Vec::with_capacity(bytes.len() / 150); n_values];
+    // Row-major while reading (one push per row), transposed once at the end.
+    let mut flat: Vec<f32> = Vec::with_capacity(bytes.len() / 150 * n_values);
     let (mut prev_counter, mut prev_time): (Option<u64>, Option<u64>) = (None, None);
     let (mut counter_unwrapped, mut time_unwrapped) = (0u64, 0u64);
     let mut row_vals = vec![0f32; n_values];
@@ -212,41 +213,47 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
         let mut fields = 0;
         let mut bad: Option<String> = None;
         let mut non_finite = false;
-        for (i, field) in memchr::memchr_iter(b',', line)
-            .chain(std::iter::once(line.len()))
-            .scan(0usize, |from, to| {
-                let f = &line[*from..to];
-                *from = to + 1;
-                Some(f)
-            })
-            .enumerate()
-        {
-            fields += 1;
-            let Some(slot) = slots.get(i) else { continue };
-            let f = trim(field);
-            match *slot {
-                Slot::Counter => counter = parse_u64(f),
-                Slot::Time => time = parse_u64(f),
-                Slot::Value(k) | Slot::Euler(k) => match parse_f32(f) {
-                    Some(v) => {
-                        non_finite |= !v.is_finite();
-                        if let Slot::Euler(e) = *slot {
-                            eul[e] = v;
-                        } else {
-                            row_vals[k] = v;
+        if let Some((c, t)) = fast_row(line, &slots, &mut row_vals, &mut eul) {
+            counter = Some(c);
+            time = Some(t);
+            fields = slots.len();
+        } else {
+            for (i, field) in memchr::memchr_iter(b',', line)
+                .chain(std::iter::once(line.len()))
+                .scan(0usize, |from, to| {
+                    let f = &line[*from..to];
+                    *from = to + 1;
+                    Some(f)
+                })
+                .enumerate()
+            {
+                fields += 1;
+                let Some(slot) = slots.get(i) else { continue };
+                let f = trim(field);
+                match *slot {
+                    Slot::Counter => counter = parse_u64(f),
+                    Slot::Time => time = parse_u64(f),
+                    Slot::Value(k) | Slot::Euler(k) => match parse_f32(f) {
+                        Some(v) => {
+                            non_finite |= !v.is_finite();
+                            if let Slot::Euler(e) = *slot {
+                                eul[e] = v;
+                            } else {
+                                row_vals[k] = v;
+                            }
                         }
-                    }
-                    None if bad.is_none() => {
-                        bad = Some(format!(
-                            "column {} (`{}`): `{}` is not a number",
-                            i + 1,
-                            names[i],
-                            String::from_utf8_lossy(f)
-                        ));
-                    }
-                    None => {}
-                },
-                Slot::Ignore => {}
+                        None if bad.is_none() => {
+                            bad = Some(format!(
+                                "column {} (`{}`): `{}` is not a number",
+                                i + 1,
+                                names[i],
+                                String::from_utf8_lossy(f)
+                            ));
+                        }
+                        None => {}
+                    },
+                    Slot::Ignore => {}
+                }
             }
         }
         let last_line = n >= total_lines - 1 && !bytes.ends_with(b"\n");
@@ -337,9 +344,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
         raw.valid.push(!non_finite);
         raw.counter.push(counter_unwrapped);
         raw.device_time_s.push(time_unwrapped as f64 * 1e-6);
-        for (col, v) in values.iter_mut().zip(&row_vals) {
-            col.push(*v);
-        }
+        flat.extend_from_slice(&row_vals);
         raw.stats.rows += 1;
     }
     if raw.stats.non_finite_rows > 0 {
@@ -365,6 +370,11 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
             message: "no data rows".into(),
         });
     }
+    let rows = raw.len();
+    let values: Vec<Vec<f32>> = (0..n_values)
+        .map(|c| (0..rows).map(|r| flat[r * n_values + c]).collect())
+        .collect();
+    drop(flat);
     // Gyroscope deg/s → rad/s; reorder columns canonically (acc, free_acc, gyr, quat, mag).
     let mut order: Vec<(ChannelGroup, Vec<Vec<f32>>)> = Vec::new();
     let mut offset = 0;
@@ -386,6 +396,90 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
     raw.columns = order.into_iter().flat_map(|(_, c)| c).collect();
     raw.measure_rate();
     Ok(raw)
+}
+
+const POW10: [f64; 19] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18,
+];
+
+/// The common row in one pass: plain integers and `-?digits[.digits]` numbers, exactly
+/// one per header column. Anything else returns `None` and the row takes the careful path,
+/// which produces the precise error or warning.
+#[inline]
+fn fast_row(
+    line: &[u8],
+    slots: &[Slot],
+    vals: &mut [f32],
+    eul: &mut [f32; 3],
+) -> Option<(u64, u64)> {
+    let n = line.len();
+    let mut i = 0;
+    let (mut counter, mut time) = (0, 0);
+    for (k, slot) in slots.iter().enumerate() {
+        if k > 0 {
+            if i >= n || line[i] != b',' {
+                return None;
+            }
+            i += 1;
+        }
+        match *slot {
+            Slot::Counter | Slot::Time => {
+                let start = i;
+                let mut v = 0u64;
+                while i < n && line[i].is_ascii_digit() && i - start < 19 {
+                    v = v * 10 + u64::from(line[i] - b'0');
+                    i += 1;
+                }
+                if i == start {
+                    return None;
+                }
+                if matches!(slot, Slot::Counter) {
+                    counter = v;
+                } else {
+                    time = v;
+                }
+            }
+            Slot::Value(idx) | Slot::Euler(idx) => {
+                let neg = i < n && line[i] == b'-';
+                if neg {
+                    i += 1;
+                }
+                let start = i;
+                let mut int = 0u64;
+                while i < n && line[i].is_ascii_digit() && i - start < 18 {
+                    int = int * 10 + u64::from(line[i] - b'0');
+                    i += 1;
+                }
+                if i == start {
+                    return None;
+                }
+                let mut v = int as f64;
+                if i < n && line[i] == b'.' {
+                    i += 1;
+                    let fs = i;
+                    let mut frac = 0u64;
+                    while i < n && line[i].is_ascii_digit() && i - fs < 18 {
+                        frac = frac * 10 + u64::from(line[i] - b'0');
+                        i += 1;
+                    }
+                    v += frac as f64 / POW10[i - fs];
+                }
+                let v = if neg { -v } else { v } as f32;
+                if let Slot::Euler(e) = *slot {
+                    eul[e] = v;
+                } else {
+                    vals[idx] = v;
+                }
+            }
+            Slot::Ignore => {
+                while i < n && line[i] != b',' {
+                    i += 1;
+                }
+            }
+        }
+    }
+    (i == n).then_some((counter, time))
 }
 
 /// A non-negative decimal integer.

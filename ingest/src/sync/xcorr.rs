@@ -25,20 +25,6 @@ impl<'a> Envelope<'a> {
         }
     }
 
-    /// Linear interpolation at device time `x` (`None` outside the stream or in gaps).
-    fn at(&self, x: f64) -> Option<f32> {
-        let j = self.t.partition_point(|&s| s <= x);
-        if j == 0 || j >= self.t.len() {
-            return None;
-        }
-        let (a, b) = (self.t[j - 1], self.t[j]);
-        if b - a > 0.2 {
-            return None;
-        }
-        let w = ((x - a) / (b - a)) as f32;
-        Some(self.v[j - 1] + (self.v[j] - self.v[j - 1]) * w)
-    }
-
     /// Samples of the reference window `[from, to)` (device times of this stream).
     fn window(&self, from: f64, to: f64) -> (Vec<f64>, Vec<f32>) {
         let lo = self.t.partition_point(|&s| s < from);
@@ -49,10 +35,26 @@ impl<'a> Envelope<'a> {
 
 fn ncc(rt: &[f64], rv: &[f32], s: &Envelope<'_>, shift: f64) -> Option<f64> {
     let mut pairs = Vec::with_capacity(rt.len());
+    // The window's times increase: walk the stream with one pointer instead of searching.
+    let first = rt.first()?;
+    let mut j = s.t.partition_point(|&x| x <= first + shift);
     for (t, v) in rt.iter().zip(rv) {
-        if let Some(x) = s.at(t + shift) {
-            pairs.push((f64::from(*v), f64::from(x)));
+        let x = t + shift;
+        while j < s.t.len() && s.t[j] <= x {
+            j += 1;
         }
+        if j == 0 || j >= s.t.len() {
+            continue;
+        }
+        let (a, b) = (s.t[j - 1], s.t[j]);
+        if b - a > 0.2 {
+            continue;
+        }
+        let w = ((x - a) / (b - a)) as f32;
+        pairs.push((
+            f64::from(*v),
+            f64::from(s.v[j - 1] + (s.v[j] - s.v[j - 1]) * w),
+        ));
     }
     if pairs.len() < rt.len() * 3 / 4 || pairs.len() < 30 {
         return None;
