@@ -37,6 +37,7 @@ fn session_dir(arg: Option<String>) -> PathBuf {
     dir
 }
 
+#[allow(clippy::too_many_lines)] // three measurements in sequence, then the table
 fn main() {
     let args: Vec<String> = std::env::args()
         .skip(1)
