@@ -51,7 +51,7 @@ pub fn reference_model(reference: &RawImu) -> ClockModel {
 
 /// Synchronizes `stream` to `reference`; `Err` names what could not be found.
 ///
-/// Anchors come from cross-correlating motion envelopes in 40 s windows every 2 minutes
+/// Anchors come from cross-correlating motion envelopes in 40 s windows every 4 minutes
 /// (and one at the very end): the first searched ±4 s around the first-sample alignment,
 /// each later one ±0.25 s around the model fitted so far, so drift never outruns the
 /// search. A least-squares fit with outlier rejection over the anchors gives the model.
@@ -101,7 +101,7 @@ pub fn align(reference: &RawImu, stream: &RawImu) -> Result<StreamSync, String> 
     let mut from = r0 + 2.0;
     while from + width <= r1 - 2.0 {
         windows.push((from, from + width));
-        from += 120.0;
+        from += 240.0;
     }
     if windows.last().is_none_or(|w| w.1 < r1 - 2.0 - 1.0) {
         windows.push((r1 - 2.0 - width, r1 - 2.0));

@@ -34,10 +34,11 @@ impl<'a> Envelope<'a> {
 }
 
 fn ncc(rt: &[f64], rv: &[f32], s: &Envelope<'_>, shift: f64) -> Option<f64> {
-    let mut pairs = Vec::with_capacity(rt.len());
-    // The window's times increase: walk the stream with one pointer instead of searching.
+    // The window's times increase: walk the stream with one pointer instead of searching,
+    // and accumulate the moments in one pass.
     let first = rt.first()?;
     let mut j = s.t.partition_point(|&x| x <= first + shift);
+    let (mut n, mut sx, mut sy, mut sxx, mut syy, mut sxy) = (0usize, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for (t, v) in rt.iter().zip(rv) {
         let x = t + shift;
         while j < s.t.len() && s.t[j] <= x {
@@ -51,25 +52,21 @@ fn ncc(rt: &[f64], rv: &[f32], s: &Envelope<'_>, shift: f64) -> Option<f64> {
             continue;
         }
         let w = ((x - a) / (b - a)) as f32;
-        pairs.push((
-            f64::from(*v),
-            f64::from(s.v[j - 1] + (s.v[j] - s.v[j - 1]) * w),
-        ));
+        let (p, q) = (f64::from(*v), f64::from(s.v[j - 1] + (s.v[j] - s.v[j - 1]) * w));
+        n += 1;
+        sx += p;
+        sy += q;
+        sxx += p * p;
+        syy += q * q;
+        sxy += p * q;
     }
-    if pairs.len() < rt.len() * 3 / 4 || pairs.len() < 30 {
+    if n < rt.len() * 3 / 4 || n < 30 {
         return None;
     }
-    let n = pairs.len() as f64;
-    let (ma, mb) = pairs
-        .iter()
-        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / n, b + y / n));
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in &pairs {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma) * (x - ma);
-        sbb += (y - mb) * (y - mb);
-    }
-    (saa > 0.0 && sbb > 0.0).then(|| sab / (saa * sbb).sqrt())
+    let nf = n as f64;
+    let cov = sxy - sx * sy / nf;
+    let (vx, vy) = (sxx - sx * sx / nf, syy - sy * sy / nf);
+    (vx > 0.0 && vy > 0.0).then(|| cov / (vx * vy).sqrt())
 }
 
 /// The shift `δ` (seconds) such that the reference window `[from, to)` (reference device
