@@ -15,8 +15,9 @@ fn json(path: &Path) -> Value {
 
 /// Per-stream sync error against truth: every stream's fitted model applied to its true
 /// device time of the same instants; the global affine map true → session clock is
-/// fitted over all streams, and each stream's deviation from it is its error.
-fn sync_errors_ms(truth: &Value, sync: &Value) -> Vec<(String, f64, f64)> {
+/// fitted over all IMU streams, and each stream's deviation from it is its error. Media
+/// streams (recorder, camera) are judged against the same map.
+fn sync_errors_ms(truth: &Value, sync: &Value, report: &Value) -> Vec<(String, f64, f64)> {
     let d = truth["duration_s"].as_f64().unwrap();
     let mut per = Vec::new();
     for s in sync.as_array().unwrap() {
@@ -55,6 +56,30 @@ fn sync_errors_ms(truth: &Value, sync: &Value) -> Vec<(String, f64, f64)> {
     let b = all.iter().map(|(x, y)| (x - mx) * (y - my)).sum::<f64>()
         / all.iter().map(|(x, _)| (x - mx) * (x - mx)).sum::<f64>();
     let a = my - b * mx;
+    for m in report["media"].as_array().unwrap() {
+        let key = if m["kind"] == "video" {
+            "video"
+        } else {
+            "audio_recorder"
+        };
+        let clock = &truth["streams"][key]["clock"];
+        let (o, dr) = (
+            clock["offset_s"].as_f64().unwrap(),
+            clock["drift_ppm"].as_f64().unwrap() * 1e-6,
+        );
+        let model = &m["model"];
+        assert!(!model.is_null(), "{key} was not synchronized");
+        let (mo, mr) = (
+            model["offset_s"].as_f64().unwrap(),
+            model["rate"].as_f64().unwrap(),
+        );
+        per.push((
+            key.to_owned(),
+            (0..(d as usize))
+                .map(|k| (k as f64, mo + mr * (o + k as f64 * (1.0 + dr))))
+                .collect(),
+        ));
+    }
     per.into_iter()
         .map(|(pos, pts)| {
             let mut e: Vec<f64> = pts
@@ -82,8 +107,6 @@ fn ingested_sessions_are_synchronized_within_a_sample() {
         "11",
         "--fail-probability",
         "1",
-        "--no-video",
-        "--no-audio",
         "--out",
         raw.to_str().unwrap(),
     ]);
@@ -100,14 +123,35 @@ fn ingested_sessions_are_synchronized_within_a_sample() {
         let session = SessionDir::open(&store.join(id)).unwrap();
         assert_eq!(session.meta().sensors.len(), 15);
         let sync = json(&session.path().join("sync.json"));
-        for (pos, median, max) in sync_errors_ms(&truth, &sync) {
+        let report = json(&session.path().join("report/quality.json"));
+        let errors = sync_errors_ms(&truth, &sync, &report);
+        assert_eq!(errors.len(), 17, "15 IMUs, the recorder and the camera");
+        for (pos, median, max) in errors {
             assert!(
                 median < 10.0 && max < 33.0,
                 "{id} {pos}: sync error median {median:.2} ms, max {max:.2} ms"
             );
         }
+        // The recorder's sound is kept on the session clock; the camera's frames indexed.
+        let (pcm, rate) = narrated_simulate::audio::parse_wav(
+            &fs_err::read(session.path().join("audio.wav")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(rate, 16_000.0);
+        assert!(
+            (pcm.len() as f64 / 16_000.0 - session.meta().duration_ns.as_secs_f64()).abs() < 0.01
+        );
+        let video = json(&session.path().join("video.json"));
+        let frames = video["frame_times_s"].as_array().unwrap();
+        let fps = truth["streams"]["video"]["rate"].as_f64().unwrap();
+        let media_end = {
+            let c = &truth["streams"]["video"]["clock"];
+            c["offset_s"].as_f64().unwrap()
+                + (truth["duration_s"].as_f64().unwrap() + 1.0)
+                    * (1.0 + c["drift_ppm"].as_f64().unwrap() * 1e-6)
+        };
+        assert_eq!(frames.len(), (media_end * fps).floor() as usize);
         // The report counts what truth says happened.
-        let report = json(&session.path().join("report/quality.json"));
         for s in report["streams"].as_array().unwrap() {
             let t = truth["streams"]["imu"]
                 .as_array()

@@ -5,6 +5,7 @@
 
 mod error;
 pub mod formats;
+pub mod media;
 mod raw;
 pub mod report;
 pub mod session;

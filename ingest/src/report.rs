@@ -104,6 +104,27 @@ impl StreamReport {
     }
 }
 
+/// An audio or video stream's findings.
+#[derive(Clone, Debug, Serialize)]
+pub struct MediaReport {
+    /// File read.
+    pub file: String,
+    /// `audio` (a recorder) or `video` (a camera, synchronized through its sound track).
+    pub kind: &'static str,
+    /// Media length, seconds.
+    pub duration_s: f64,
+    /// Video frames indexed (video only).
+    pub frames: Option<usize>,
+    /// The clock model, when synchronized.
+    pub model: Option<crate::sync::model::ClockModel>,
+    /// Drift relative to the session clock, ppm.
+    pub drift_ppm: Option<f64>,
+    /// Sync events used.
+    pub sync_events: usize,
+    /// RMS and maximum sync residual, milliseconds.
+    pub residual_ms: Option<(f64, f64)>,
+}
+
 /// The whole session's report.
 #[derive(Clone, Debug, Serialize)]
 pub struct IngestReport {
@@ -117,8 +138,10 @@ pub struct IngestReport {
     pub grid_hz: f64,
     /// Session length, seconds.
     pub duration_s: f64,
-    /// Per stream.
+    /// Per IMU stream.
     pub streams: Vec<StreamReport>,
+    /// Audio and video streams.
+    pub media: Vec<MediaReport>,
     /// Every recoverable oddity.
     pub warnings: Vec<Warning>,
 }
@@ -150,6 +173,20 @@ impl IngestReport {
                 r.residual_ms
                     .map_or("-".into(), |(a, b)| format!("{a:.1} / {b:.1}")),
                 r.confidence
+            );
+        }
+        for m in &self.media {
+            let _ = writeln!(
+                s,
+                "  {:<12} {:>7.1} s {}  {:>10} {:>6}  {:>18}",
+                m.kind,
+                m.duration_s,
+                m.frames.map_or(String::new(), |f| format!("{f} frames")),
+                m.drift_ppm
+                    .map_or("not synced".into(), |v| format!("{v:+.1}")),
+                format!("{}/0", m.sync_events),
+                m.residual_ms
+                    .map_or("-".into(), |(a, b)| format!("{a:.1} / {b:.1}")),
             );
         }
         let _ = writeln!(s, "  {} warnings", self.warnings.len());

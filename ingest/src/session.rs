@@ -235,7 +235,58 @@ pub fn ingest(
                 .collect(),
         },
     };
+    // Audio and video, synchronized through the claps the arm IMUs felt.
+    let arms: Vec<(&RawImu, crate::sync::model::ClockModel)> = streams
+        .iter()
+        .zip(&syncs)
+        .filter(|((p, _), _)| {
+            matches!(
+                p,
+                BodyPosition::WristLeft
+                    | BodyPosition::WristRight
+                    | BodyPosition::ForearmLeft
+                    | BodyPosition::ForearmRight
+            )
+        })
+        .filter_map(|((_, r), s)| s.as_ref().map(|s| (r, s.fit.model)))
+        .collect();
+    let claps = crate::sync::audio::imu_claps(&arms, duration);
+    let mut media = Vec::new();
+    let mut recorder: Option<(crate::media::Audio, crate::sync::model::ClockModel)> = None;
+    let mut video_index: Option<serde_json::Value> = None;
+    for (file, kind) in media_files(raw_dir)? {
+        match media_stream(&file, kind, &claps) {
+            Ok((report, audio, frames)) => {
+                if let (Some(a), Some(m)) = (audio, report.model)
+                    && kind == "audio"
+                    && recorder.is_none()
+                {
+                    recorder = Some((a, m));
+                }
+                if let (Some(frames), Some(m)) = (frames, report.model) {
+                    video_index = Some(serde_json::json!({
+                        "file": file.strip_prefix(raw_dir).unwrap_or(&file), "clock": m,
+                        "frame_times_s": frames.iter().map(|t| m.to_session(*t)).collect::<Vec<_>>(),
+                    }));
+                }
+                if report.model.is_none() {
+                    warnings.push(Warning {
+                        file: file.display().to_string(),
+                        line: None,
+                        message: format!("{kind} not synchronized: no sync claps matched"),
+                    });
+                }
+                media.push(report);
+            }
+            Err(e) => warnings.push(Warning {
+                file: file.display().to_string(),
+                line: None,
+                message: format!("{kind} left out: {e}"),
+            }),
+        }
+    }
     let report = IngestReport {
+        media,
         session: session_id.to_string(),
         raw_dir: raw_dir.display().to_string(),
         reference: streams[ref_idx].1.device.clone(),
@@ -281,6 +332,15 @@ pub fn ingest(
             dir.path().join("report/availability.svg"),
             report.availability_svg().as_bytes(),
         )?;
+        if let Some((audio, model)) = &recorder {
+            write_atomic(
+                dir.path().join("audio.wav"),
+                &session_wav(audio, model, duration),
+            )?;
+        }
+        if let Some(v) = &video_index {
+            write_atomic(dir.path().join("video.json"), &to_json(v)?)?;
+        }
         Ok(())
     })();
     if let Err(e) = built {
@@ -299,4 +359,108 @@ fn to_json(v: &impl serde::Serialize) -> Result<Vec<u8>> {
     })?;
     b.push(b'\n');
     Ok(b)
+}
+
+/// Audio and video files of a raw session, by extension.
+fn media_files(raw_dir: &Path) -> Result<Vec<(PathBuf, &'static str)>> {
+    let mut out: Vec<(PathBuf, &'static str)> = fs_err::read_dir(raw_dir)?
+        .filter_map(std::result::Result::ok)
+        .map(|e| e.path())
+        .filter_map(|p| {
+            let ext = p.extension()?.to_string_lossy().to_ascii_lowercase();
+            let kind = match ext.as_str() {
+                "wav" | "flac" | "m4a" | "mp3" | "ogg" => "audio",
+                "mp4" | "mov" | "mkv" | "avi" | "webm" => "video",
+                _ => return None,
+            };
+            Some((p, kind))
+        })
+        .collect();
+    out.sort();
+    Ok(out)
+}
+
+type MediaOutcome = (
+    crate::report::MediaReport,
+    Option<crate::media::Audio>,
+    Option<Vec<f64>>,
+);
+
+/// Decodes one media file's sound, synchronizes it through the claps, and (video) indexes
+/// its frame times.
+fn media_stream(file: &Path, kind: &'static str, claps: &[f64]) -> Result<MediaOutcome> {
+    let audio = crate::media::decode_audio(file)?;
+    let frames = if kind == "video" {
+        Some(crate::media::frame_times(file)?)
+    } else {
+        None
+    };
+    let fit = audio
+        .as_ref()
+        .and_then(|a| crate::sync::audio::align(a, claps).ok());
+    let duration_s = audio.as_ref().map_or(0.0, |a| {
+        a.samples.len() as f64 / f64::from(crate::media::AUDIO_RATE)
+    });
+    let report = crate::report::MediaReport {
+        file: file.display().to_string(),
+        kind,
+        duration_s,
+        frames: frames.as_ref().map(Vec::len),
+        model: fit.as_ref().map(|f| f.model),
+        drift_ppm: fit.as_ref().map(|f| f.model.drift_ppm()),
+        sync_events: fit.as_ref().map_or(0, |f| f.events),
+        residual_ms: fit.as_ref().filter(|f| !f.residuals_s.is_empty()).map(|f| {
+            let r = &f.residuals_s;
+            (
+                (r.iter().map(|x| x * x).sum::<f64>() / r.len() as f64).sqrt() * 1e3,
+                r.iter().fold(0.0f64, |m, x| m.max(x.abs())) * 1e3,
+            )
+        }),
+    };
+    Ok((report, audio, frames))
+}
+
+/// The recorder's sound on the session clock: 16 kHz mono 16-bit PCM from session time 0.
+fn session_wav(
+    audio: &crate::media::Audio,
+    model: &crate::sync::model::ClockModel,
+    duration: f64,
+) -> Vec<u8> {
+    let rate = f64::from(crate::media::AUDIO_RATE);
+    let n = (duration * rate) as usize;
+    let pcm: Vec<i16> = (0..n)
+        .map(|k| {
+            let media = model.to_device(k as f64 / rate);
+            let x = (media - audio.start_s) * rate;
+            let i = x.floor();
+            if i < 0.0 || i as usize + 1 >= audio.samples.len() {
+                return 0;
+            }
+            let (i, w) = (i as usize, (x - i) as f32);
+            let v = audio.samples[i] * (1.0 - w) + audio.samples[i + 1] * w;
+            (v.clamp(-1.0, 1.0) * 32767.0).round() as i16
+        })
+        .collect();
+    let data_len = (pcm.len() * 2) as u32;
+    let mut b = Vec::with_capacity(44 + pcm.len() * 2);
+    for chunk in [
+        &b"RIFF"[..],
+        &(36 + data_len).to_le_bytes(),
+        b"WAVEfmt ",
+        &16u32.to_le_bytes(),
+        &1u16.to_le_bytes(),
+        &1u16.to_le_bytes(),
+        &crate::media::AUDIO_RATE.to_le_bytes(),
+        &(crate::media::AUDIO_RATE * 2).to_le_bytes(),
+        &2u16.to_le_bytes(),
+        &16u16.to_le_bytes(),
+        b"data",
+        &data_len.to_le_bytes(),
+    ] {
+        b.extend_from_slice(chunk);
+    }
+    for s in pcm {
+        b.extend_from_slice(&s.to_le_bytes());
+    }
+    b
 }

@@ -1,5 +1,6 @@
 //! Synchronization: sync events, clock models, alignment, resampling onto one grid.
 
+pub mod audio;
 pub mod events;
 pub mod imu;
 pub mod model;

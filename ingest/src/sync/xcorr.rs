@@ -38,7 +38,8 @@ fn ncc(rt: &[f64], rv: &[f32], s: &Envelope<'_>, shift: f64) -> Option<f64> {
     // and accumulate the moments in one pass.
     let first = rt.first()?;
     let mut j = s.t.partition_point(|&x| x <= first + shift);
-    let (mut n, mut sx, mut sy, mut sxx, mut syy, mut sxy) = (0usize, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let (mut n, mut sx, mut sy, mut sxx, mut syy, mut sxy) =
+        (0usize, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for (t, v) in rt.iter().zip(rv) {
         let x = t + shift;
         while j < s.t.len() && s.t[j] <= x {
@@ -52,7 +53,10 @@ fn ncc(rt: &[f64], rv: &[f32], s: &Envelope<'_>, shift: f64) -> Option<f64> {
             continue;
         }
         let w = ((x - a) / (b - a)) as f32;
-        let (p, q) = (f64::from(*v), f64::from(s.v[j - 1] + (s.v[j] - s.v[j - 1]) * w));
+        let (p, q) = (
+            f64::from(*v),
+            f64::from(s.v[j - 1] + (s.v[j] - s.v[j - 1]) * w),
+        );
         n += 1;
         sx += p;
         sy += q;

@@ -1,0 +1,169 @@
+//! Audio from any container ffmpeg reads (the recorder's WAV, the camera's MP4 track):
+//! decoded and resampled to 16 kHz mono f32, with the media time of its first sample.
+
+use crate::{Error, Result};
+use ffmpeg_next as ff;
+use std::path::{Path, PathBuf};
+
+/// The rate audio is kept at (what speech recognition expects), Hz.
+pub const AUDIO_RATE: u32 = 16_000;
+
+/// A decoded audio stream on its own (media) clock.
+#[derive(Clone, Debug)]
+pub struct Audio {
+    /// The file.
+    pub source: PathBuf,
+    /// Media time of the first sample, seconds.
+    pub start_s: f64,
+    /// Mono samples at [`AUDIO_RATE`].
+    pub samples: Vec<f32>,
+}
+
+impl Audio {
+    /// Media time of sample `k`.
+    #[must_use]
+    pub fn time(&self, k: usize) -> f64 {
+        self.start_s + k as f64 / f64::from(AUDIO_RATE)
+    }
+}
+
+/// Decodes the best audio stream of `path`; `Ok(None)` when the file has none.
+pub fn decode_audio(path: &Path) -> Result<Option<Audio>> {
+    let err = |e: ff::Error| Error::File {
+        path: path.to_owned(),
+        message: format!("ffmpeg: {e}"),
+    };
+    ff::init().map_err(err)?;
+    ff::util::log::set_level(ff::util::log::Level::Fatal);
+    let mut input = ff::format::input(&path).map_err(err)?;
+    let Some(stream) = input.streams().best(ff::media::Type::Audio) else {
+        return Ok(None);
+    };
+    let index = stream.index();
+    let tb = stream.time_base();
+    let ctx = ff::codec::context::Context::from_parameters(stream.parameters()).map_err(err)?;
+    let mut decoder = ctx.decoder().audio().map_err(err)?;
+    let mut resampler: Option<ff::software::resampling::Context> = None;
+    let mut samples: Vec<f32> = Vec::new();
+    let mut start_s: Option<f64> = None;
+    let mut frame = ff::frame::Audio::empty();
+    let mut out = ff::frame::Audio::empty();
+    let mut receive = |decoder: &mut ff::decoder::Audio,
+                       resampler: &mut Option<ff::software::resampling::Context>,
+                       samples: &mut Vec<f32>,
+                       start_s: &mut Option<f64>|
+     -> Result<()> {
+        while decoder.receive_frame(&mut frame).is_ok() {
+            if start_s.is_none() {
+                *start_s = Some(frame.pts().map_or(0.0, |p| p as f64 * f64::from(tb)));
+            }
+            // Raw PCM (WAV) frames may carry no layout: give them the default for their
+            // channel count, on every frame, so the resampler sees one consistent input.
+            if frame.channel_layout().is_empty() {
+                frame.set_channel_layout(ff::ChannelLayout::default(i32::from(frame.channels())));
+            }
+            if resampler.is_none() {
+                let layout = frame.channel_layout();
+                *resampler = Some(
+                    ff::software::resampling::Context::get(
+                        frame.format(),
+                        layout,
+                        frame.rate(),
+                        ff::format::Sample::F32(ff::format::sample::Type::Packed),
+                        ff::ChannelLayout::MONO,
+                        AUDIO_RATE,
+                    )
+                    .map_err(err)?,
+                );
+            }
+            if let Some(r) = resampler.as_mut() {
+                r.run(&frame, &mut out).map_err(err)?;
+                samples.extend_from_slice(&out.plane::<f32>(0)[..out.samples()]);
+            }
+        }
+        Ok(())
+    };
+    for (s, packet) in input.packets() {
+        if s.index() == index {
+            decoder.send_packet(&packet).map_err(err)?;
+            receive(&mut decoder, &mut resampler, &mut samples, &mut start_s)?;
+        }
+    }
+    decoder.send_eof().map_err(err)?;
+    receive(&mut decoder, &mut resampler, &mut samples, &mut start_s)?;
+    if let Some(r) = resampler.as_mut() {
+        while let Ok(Some(_)) = r.flush(&mut out) {
+            samples.extend_from_slice(&out.plane::<f32>(0)[..out.samples()]);
+            if out.samples() == 0 {
+                break;
+            }
+        }
+    }
+    if samples.is_empty() {
+        return Err(Error::File {
+            path: path.to_owned(),
+            message: "the audio track is empty".into(),
+        });
+    }
+    Ok(Some(Audio {
+        source: path.to_owned(),
+        start_s: start_s.unwrap_or(0.0),
+        samples,
+    }))
+}
+
+/// Sharp onsets (claps): instants where the signal jumps from quiet to loud within a
+/// millisecond, at least 0.1 s apart. Returns media times.
+#[must_use]
+pub fn onsets(audio: &Audio, from_s: f64, to_s: f64) -> Vec<f64> {
+    let bin = (AUDIO_RATE / 1000) as usize; // 1 ms
+    let env: Vec<f32> = audio
+        .samples
+        .chunks(bin)
+        .map(|c| c.iter().fold(0.0f32, |m, v| m.max(v.abs())))
+        .collect();
+    let mut out: Vec<f64> = Vec::new();
+    for k in 50..env.len() {
+        let t = audio.time(k * bin);
+        if t < from_s || t > to_s || env[k] < 0.2 {
+            continue;
+        }
+        let before = env[k - 50..k - 3].iter().fold(0.0f32, |m, v| m.max(*v));
+        if env[k] > 6.0 * before && out.last().is_none_or(|l| t - l > 0.1) {
+            // First sample above half the bin's peak.
+            let start = k * bin;
+            let half = env[k] * 0.5;
+            let i = audio.samples[start..(start + bin).min(audio.samples.len())]
+                .iter()
+                .position(|v| v.abs() >= half)
+                .unwrap_or(0);
+            out.push(audio.time(start + i));
+        }
+    }
+    out
+}
+
+/// Presentation times (media seconds) of every frame of the best video stream, from the
+/// container's packets — no decoding needed.
+pub fn frame_times(path: &Path) -> Result<Vec<f64>> {
+    let err = |e: ff::Error| Error::File {
+        path: path.to_owned(),
+        message: format!("ffmpeg: {e}"),
+    };
+    let mut input = ff::format::input(&path).map_err(err)?;
+    let Some(stream) = input.streams().best(ff::media::Type::Video) else {
+        return Err(Error::File {
+            path: path.to_owned(),
+            message: "no video stream".into(),
+        });
+    };
+    let (index, tb) = (stream.index(), f64::from(stream.time_base()));
+    let mut t: Vec<f64> = input
+        .packets()
+        .filter(|(s, _)| s.index() == index)
+        .filter_map(|(_, p)| p.pts())
+        .map(|p| p as f64 * tb)
+        .collect();
+    t.sort_by(f64::total_cmp);
+    Ok(t)
+}
