@@ -93,6 +93,7 @@ fn sync_errors_ms(truth: &Value, sync: &Value, report: &Value) -> Vec<(String, f
 }
 
 #[test]
+#[allow(clippy::too_many_lines)] // one batch, then every check per session
 fn ingested_sessions_are_synchronized_within_a_sample() {
     let dir = tempfile::tempdir().unwrap();
     let raw = dir.path().join("raw");
