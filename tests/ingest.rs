@@ -271,3 +271,50 @@ fn bad_sessions_fail_alone_and_leave_nothing_behind() {
     ]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("missing sensor map"));
 }
+
+#[test]
+fn mcap_sessions_ingest_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let (raw, store) = (dir.path().join("raw"), dir.path().join("store"));
+    let printed = run_ok(&[
+        "simulate",
+        "--participants",
+        "1",
+        "--minutes",
+        "4",
+        "--seed",
+        "11",
+        "--format",
+        "mcap",
+        "--no-video",
+        "--no-audio",
+        "--out",
+        raw.to_str().unwrap(),
+    ]);
+    let session_raw = PathBuf::from(printed.trim());
+    run_ok(&[
+        "ingest",
+        session_raw.to_str().unwrap(),
+        "--out",
+        store.to_str().unwrap(),
+    ]);
+    let session = SessionDir::open(&store.join("P01_s1")).unwrap();
+    // sensor_msgs/Imu has no free acceleration: the store says so instead of inventing it.
+    for s in &session.meta().sensors {
+        assert_eq!(
+            s.channels,
+            vec![ChannelGroup::Acc, ChannelGroup::Gyr, ChannelGroup::Quat],
+            "{}",
+            s.position
+        );
+    }
+    let truth = json(&session_raw.join("truth.json"));
+    let sync = json(&session.path().join("sync.json"));
+    let report = json(&session.path().join("report/quality.json"));
+    for (pos, median, max) in sync_errors_ms(&truth, &sync, &report) {
+        assert!(
+            median < 10.0 && max < 33.0,
+            "{pos}: sync error median {median:.2} ms, max {max:.2} ms"
+        );
+    }
+}

@@ -70,10 +70,27 @@ fn read_exports(raw_dir: &Path) -> Result<Vec<RawImu>> {
     };
     files.sort();
     if files.is_empty() {
-        return Err(Error::File {
-            path: dir,
-            message: "no IMU exports (imu/*.csv)".into(),
-        });
+        // No CSV exports: an MCAP recording with one topic per sensor.
+        let mut mcaps: Vec<PathBuf> = fs_err::read_dir(raw_dir)?
+            .filter_map(std::result::Result::ok)
+            .map(|e| e.path())
+            .filter(|p| {
+                p.extension()
+                    .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
+            })
+            .collect();
+        mcaps.sort();
+        if mcaps.is_empty() {
+            return Err(Error::File {
+                path: dir,
+                message: "no IMU exports (imu/*.csv or *.mcap)".into(),
+            });
+        }
+        let mut all = Vec::new();
+        for m in mcaps {
+            all.extend(crate::formats::mcap::read(&m)?);
+        }
+        return Ok(all);
     }
     let threads = std::thread::available_parallelism()
         .map_or(1, std::num::NonZero::get)
@@ -124,7 +141,7 @@ pub fn ingest(
     let mut warnings: Vec<Warning> = Vec::new();
     let mut streams: Vec<(BodyPosition, RawImu)> = Vec::new();
     for raw in read_exports(raw_dir)? {
-        let entry = map.lookup(&raw.device).map_err(|e| Error::File {
+        let entry = lookup(&map, &raw).map_err(|e| Error::File {
             path: raw.source.clone(),
             message: e.to_string(),
         })?;
@@ -188,7 +205,7 @@ pub fn ingest(
     let mut sensors = Vec::new();
     let mut reports = Vec::new();
     for ((pos, raw), sync) in streams.iter().zip(&syncs) {
-        let entry = map.lookup(&raw.device)?;
+        let entry = lookup(&map, raw)?;
         let sensor = Sensor {
             device_tag: raw.device.clone(),
             mac: entry.mac.clone(),
@@ -463,4 +480,16 @@ fn session_wav(
         b.extend_from_slice(&s.to_le_bytes());
     }
     b
+}
+
+/// The sensor-map entry of a stream: by device tag, by the last segment of an MCAP topic
+/// (`/imu/DOT-1` → `DOT-1`), or by the topic's `frame_id`.
+fn lookup<'m>(map: &'m SensorMap, raw: &RawImu) -> Result<&'m narrated_dataset::SensorMapEntry> {
+    let tail = raw.device.rsplit('/').next().unwrap_or(&raw.device);
+    let frame = raw.metadata.get("frame_id").map(String::as_str);
+    [Some(raw.device.as_str()), Some(tail), frame]
+        .into_iter()
+        .flatten()
+        .find_map(|d| map.lookup(d).ok())
+        .map_or_else(|| Ok(map.lookup(&raw.device)?), Ok)
 }

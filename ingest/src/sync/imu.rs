@@ -98,10 +98,13 @@ pub fn align(reference: &RawImu, stream: &RawImu) -> Result<StreamSync, String> 
     let (renv, senv) = (Envelope::new(reference), Envelope::new(stream));
     let width = 40.0f64.min(r1 - r0 - 4.0);
     let mut windows: Vec<(f64, f64)> = Vec::new();
+    // Sync blocks open and close the session, so the first and last windows hold sharp
+    // whole-body events; windows between (every 4 minutes) track drift in long sessions.
+    let step = 240.0;
     let mut from = r0 + 2.0;
     while from + width <= r1 - 2.0 {
         windows.push((from, from + width));
-        from += 240.0;
+        from += step;
     }
     if windows.last().is_none_or(|w| w.1 < r1 - 2.0 - 1.0) {
         windows.push((r1 - 2.0 - width, r1 - 2.0));
