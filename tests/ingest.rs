@@ -318,3 +318,93 @@ fn mcap_sessions_ingest_too() {
         );
     }
 }
+
+#[test]
+fn a_labs_own_csv_layout_ingests_real_watch_data() {
+    // Real data: the bundled BasicMotions excerpt (smart watch, 10 Hz), written the way a
+    // lab's logger might: milliseconds, acceleration in g, gyroscope in deg/s.
+    let ts = fs_err::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/data/basicmotions-excerpt.ts"),
+    )
+    .unwrap();
+    let cases: Vec<Vec<Vec<f64>>> = ts
+        .lines()
+        .filter(|l| !l.starts_with(['@', '#']) && !l.trim().is_empty())
+        .map(|l| {
+            l.rsplit_once(':')
+                .unwrap()
+                .0
+                .split(':')
+                .map(|d| d.split(',').map(|v| v.parse().unwrap()).collect())
+                .collect()
+        })
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    let raw = dir.path().join("watch_day1");
+    fs_err::create_dir_all(raw.join("imu")).unwrap();
+    let mut csv = String::from("# exported by the lab logger\ntime;ax;ay;az;gx;gy;gz\n");
+    let mut originals = Vec::new();
+    for (c, case) in cases.iter().enumerate() {
+        for k in 0..case[0].len() {
+            let t_ms = (c * case[0].len() + k) * 100;
+            let g: Vec<f64> = (0..3).map(|a| case[a][k] / 9.80665).collect();
+            let d: Vec<f64> = (3..6).map(|a| case[a][k].to_degrees()).collect();
+            csv += &format!(
+                "{t_ms};{};{};{};{};{};{}\n",
+                g[0], g[1], g[2], d[0], d[1], d[2]
+            );
+            originals.push((t_ms, case[0][k], case[3][k]));
+        }
+    }
+    fs_err::write(raw.join("imu/watch.csv"), csv).unwrap();
+    fs_err::write(
+        raw.join("imu_format.toml"),
+        "delimiter = \";\"\nheader_row = 2\ntime_column = \"time\"\ntime_unit = \"ms\"\n[channels.free_acc]\ncolumns = [\"ax\", \"ay\", \"az\"]\nunit = \"g\"\n[channels.gyr]\ncolumns = [\"gx\", \"gy\", \"gz\"]\nunit = \"deg/s\"\n",
+    )
+    .unwrap();
+    fs_err::write(
+        raw.join("sensors.toml"),
+        "[[sensor]]\ntag = \"watch\"\nposition = \"wrist(r)\"\n",
+    )
+    .unwrap();
+    let store = dir.path().join("store");
+    run_ok(&[
+        "ingest",
+        raw.to_str().unwrap(),
+        "--out",
+        store.to_str().unwrap(),
+    ]);
+    let session = SessionDir::open(&store.join("watch_day1")).unwrap();
+    assert_eq!(
+        session.meta().sensors[0].channels,
+        vec![ChannelGroup::FreeAcc, ChannelGroup::Gyr]
+    );
+    let imu = session.read_imu().unwrap();
+    let wrist = imu.at(BodyPosition::WristRight).unwrap();
+    // Grid instants that coincide with original samples carry the original values.
+    for &(t_ms, ax, gx) in originals.iter().step_by(37) {
+        let k = t_ms * 30 / 1000;
+        assert!(
+            (f64::from(wrist.channel(ChannelGroup::FreeAcc, 0).unwrap()[k]) - ax).abs() < 1e-4,
+            "acc at {t_ms} ms"
+        );
+        assert!(
+            (f64::from(wrist.channel(ChannelGroup::Gyr, 0).unwrap()[k]) - gx).abs() < 1e-4,
+            "gyr at {t_ms} ms"
+        );
+    }
+    assert!(wrist.valid.iter().all(|v| *v), "10 Hz samples are not gaps");
+    // A wrong mapping is an error naming the file and field.
+    fs_err::write(raw.join("imu_format.toml"), "time_column = \"time\"\ntime_unit = \"minutes\"\n[channels.gyr]\ncolumns = [\"gx\", \"gy\", \"gz\"]\nunit = \"deg/s\"\n").unwrap();
+    let out = run(&[
+        "ingest",
+        raw.to_str().unwrap(),
+        "--out",
+        dir.path().join("store2").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("imu_format.toml") && err.contains("minutes"),
+        "{err}"
+    );
+}

@@ -3,7 +3,9 @@
 //! ```text
 //! RAW/ sensors.toml | sensors.csv   device → position (required)
 //!      session.toml                 participant and session ids (optional)
-//!      imu/*.csv                    Movella DOT exports
+//!      imu/*.csv                    Movella DOT exports, or any CSV layout with
+//!      imu_format.toml              its column mapping (see `formats::generic_csv`)
+//!      imu.mcap                     (instead of imu/) ROS 2 Imu topics
 //! ```
 //! The session directory is assembled beside the store and renamed into place when
 //! complete: a failed or interrupted ingest leaves no half-written session.
@@ -91,6 +93,15 @@ fn read_exports(raw_dir: &Path) -> Result<Vec<RawImu>> {
             all.extend(crate::formats::mcap::read(&m)?);
         }
         return Ok(all);
+    }
+    // A lab's own CSV layout, described by imu_format.toml.
+    let mapping_file = raw_dir.join("imu_format.toml");
+    if mapping_file.is_file() {
+        let mapping = crate::formats::generic_csv::CsvMapping::load(&mapping_file)?;
+        return files
+            .iter()
+            .map(|f| crate::formats::generic_csv::read(f, &mapping))
+            .collect();
     }
     let threads = std::thread::available_parallelism()
         .map_or(1, std::num::NonZero::get)

@@ -1,6 +1,7 @@
 //! IMU file formats, one module each.
 
 pub mod dot_csv;
+pub mod generic_csv;
 pub mod mcap;
 mod number;
 

@@ -36,16 +36,24 @@ pub fn resample(
         }
         at
     };
+    // A gap is longer than the limit and than 1.5 of the stream's own sampling periods
+    // (a 10 Hz watch is not "gapped" between its samples).
+    let limit = max_gap_s.max(raw.stats.measured_rate_hz.map_or(0.0, |r| 1.5 / r));
     let mut j = 0;
     for (k, &t) in grid.iter().enumerate() {
         while j + 1 < s.len() && s[j + 1] <= t {
             j += 1;
         }
-        if j + 1 >= s.len() || s[j] > t {
+        if s[j] > t || (j + 1 >= s.len() && (t - s[j]).abs() > 1e-9) {
             continue;
         }
-        let (a, b) = (j, j + 1);
-        if s[b] - s[a] > max_gap_s || !raw.valid[a] || !raw.valid[b] {
+        // The last sample itself is a grid instant's exact value, not a gap.
+        let (a, b) = if j + 1 >= s.len() {
+            (j - usize::from(j > 0), j)
+        } else {
+            (j, j + 1)
+        };
+        if s[b] - s[a] > limit || !raw.valid[a] || !raw.valid[b] {
             continue;
         }
         let w = ((t - s[a]) / (s[b] - s[a])) as f32;
