@@ -7,6 +7,7 @@ mod common;
 use common::{run, run_ok};
 use narrated_dataset::{BodyPosition, ChannelGroup, SessionDir};
 use serde_json::Value;
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 fn json(path: &Path) -> Value {
@@ -349,8 +350,9 @@ fn a_labs_own_csv_layout_ingests_real_watch_data() {
             let t_ms = (c * case[0].len() + k) * 100;
             let g: Vec<f64> = (0..3).map(|a| case[a][k] / 9.80665).collect();
             let d: Vec<f64> = (3..6).map(|a| case[a][k].to_degrees()).collect();
-            csv += &format!(
-                "{t_ms};{};{};{};{};{};{}\n",
+            let _ = writeln!(
+                csv,
+                "{t_ms};{};{};{};{};{};{}",
                 g[0], g[1], g[2], d[0], d[1], d[2]
             );
             originals.push((t_ms, case[0][k], case[3][k]));
