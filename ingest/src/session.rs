@@ -163,6 +163,15 @@ pub fn ingest(
             });
         }
         warnings.extend(raw.warnings.iter().cloned());
+        if let (Some(d), Some(m)) = (raw.stats.declared_rate_hz, raw.stats.measured_rate_hz)
+            && (m - d).abs() > 0.02 * d
+        {
+            warnings.push(Warning {
+                file: raw.source.display().to_string(),
+                line: None,
+                message: format!("declares {d} Hz but samples at {m:.2} Hz"),
+            });
+        }
         streams.push((entry.position, raw));
     }
     for e in map.entries() {
@@ -360,6 +369,16 @@ pub fn ingest(
             dir.path().join("report/availability.svg"),
             report.availability_svg().as_bytes(),
         )?;
+        // The raw exports, as read, beside the synchronized grid.
+        fs_err::create_dir_all(dir.path().join("imu_raw"))?;
+        let mut copied = std::collections::BTreeSet::new();
+        for (_, r) in &streams {
+            if copied.insert(r.source.clone())
+                && let Some(name) = r.source.file_name()
+            {
+                fs_err::copy(&r.source, dir.path().join("imu_raw").join(name))?;
+            }
+        }
         if let Some((audio, model)) = &recorder {
             write_atomic(
                 dir.path().join("audio.wav"),
