@@ -13,6 +13,11 @@ echo "== simulate two 3-minute raw sessions (15 IMUs, video, audio, truth)"
 rm -rf "$out/raw"
 "$bin" simulate --participants 2 --minutes 3 --seed 7 --format both --out "$out/raw"
 
+echo; echo "== ingest them: synchronize every stream, resample onto one 30 Hz grid"
+rm -rf "$out/store/P01_s1" "$out/store/P02_s1"
+"$bin" ingest "$out/raw/P01_s1" "$out/raw/P02_s1" --out "$out/store"
+"$bin" info "$out/store/P01_s1"
+
 echo; echo "== session store from examples/data/basicmotions-excerpt.ts"
 session=$(scripts/cargo.sh run -q --locked --example basicmotions_session -- examples/data/basicmotions-excerpt.ts "$out/store")
 "$bin" info "$session"
@@ -36,6 +41,7 @@ echo; echo "== benchmark metrics on examples/eval"
 echo
 echo "outputs:"
 echo "  raw sessions       $out/raw/P0{1,2}_s1 (imu/*.csv, imu.mcap, video.mp4, audio.wav, sensors.toml, session.toml, truth.json)"
+echo "  ingested sessions  $out/store/P0{1,2}_s1 (imu.arrow, audio.wav, video.json, sync.json, report/)"
 echo "  session store      $session"
 echo "  results (JSON)     $out/results/{detection,classes,captions,retrieval,qa}.json"
 echo "  confusion matrix   $out/results/confusion.{csv,svg}"
