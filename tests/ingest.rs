@@ -152,7 +152,30 @@ fn ingested_sessions_are_synchronized_within_a_sample() {
                 + (truth["duration_s"].as_f64().unwrap() + 1.0)
                     * (1.0 + c["drift_ppm"].as_f64().unwrap() * 1e-6)
         };
-        assert_eq!(frames.len(), (media_end * fps).floor() as usize);
+        // Every frame the simulator encoded but the last, which the MP4's edit list ends
+        // before (ffprobe decodes the same count).
+        let written = (media_end * fps).floor() as usize;
+        assert!(
+            frames.len() == written || frames.len() + 1 == written,
+            "{} frames of {written}",
+            frames.len()
+        );
+        let energy = video["motion_energy"].as_array().unwrap();
+        assert_eq!(energy.len(), frames.len());
+        let (mut moving, mut still) = (0.0, 0.0);
+        for (t, e) in frames.iter().zip(energy) {
+            let (t, e) = (t.as_f64().unwrap(), e.as_f64().unwrap());
+            // The clap and jump of the opening sync block move; the first seconds are still.
+            if (3.0..9.0).contains(&t) {
+                moving += e;
+            } else if (0.3..2.2).contains(&t) {
+                still += e;
+            }
+        }
+        assert!(
+            moving > 5.0 * still,
+            "motion energy {moving} during the sync gestures vs {still} standing"
+        );
         // The report counts what truth says happened.
         for s in report["streams"].as_array().unwrap() {
             let t = truth["streams"]["imu"]

@@ -143,13 +143,16 @@ pub fn onsets(audio: &Audio, from_s: f64, to_s: f64) -> Vec<f64> {
     out
 }
 
-/// Presentation times (media seconds) of every frame of the best video stream, from the
-/// container's packets — no decoding needed.
-pub fn frame_times(path: &Path) -> Result<Vec<f64>> {
+/// Every video frame's presentation time (media seconds) and its motion energy: the mean
+/// absolute difference, in [0, 1], between the frame's luma and the previous frame's, at a
+/// reduced resolution (4 × 4 block means). Decodes frame by frame, keeping only the
+/// previous small frame: memory does not grow with the video.
+pub fn video_motion(path: &Path) -> Result<(Vec<f64>, Vec<f32>)> {
     let err = |e: ff::Error| Error::File {
         path: path.to_owned(),
         message: format!("ffmpeg: {e}"),
     };
+    ff::init().map_err(err)?;
     let mut input = ff::format::input(&path).map_err(err)?;
     let Some(stream) = input.streams().best(ff::media::Type::Video) else {
         return Err(Error::File {
@@ -158,12 +161,54 @@ pub fn frame_times(path: &Path) -> Result<Vec<f64>> {
         });
     };
     let (index, tb) = (stream.index(), f64::from(stream.time_base()));
-    let mut t: Vec<f64> = input
-        .packets()
-        .filter(|(s, _)| s.index() == index)
-        .filter_map(|(_, p)| p.pts())
-        .map(|p| p as f64 * tb)
-        .collect();
-    t.sort_by(f64::total_cmp);
-    Ok(t)
+    let ctx = ff::codec::context::Context::from_parameters(stream.parameters()).map_err(err)?;
+    let mut decoder = ctx.decoder().video().map_err(err)?;
+    let mut frame = ff::frame::Video::empty();
+    let (mut times, mut energy) = (Vec::new(), Vec::new());
+    let mut prev: Option<Vec<f32>> = None;
+    let mut take = |decoder: &mut ff::decoder::Video,
+                    times: &mut Vec<f64>,
+                    energy: &mut Vec<f32>,
+                    prev: &mut Option<Vec<f32>>| {
+        while decoder.receive_frame(&mut frame).is_ok() {
+            let (w, h) = (frame.width() as usize, frame.height() as usize);
+            let stride = frame.stride(0);
+            let y = frame.data(0);
+            let (bw, bh) = (w / 4, h / 4);
+            let mut small = vec![0.0f32; bw * bh];
+            for by in 0..bh {
+                for bx in 0..bw {
+                    let mut sum = 0u32;
+                    for dy in 0..4 {
+                        let row = &y
+                            [(by * 4 + dy) * stride + bx * 4..(by * 4 + dy) * stride + bx * 4 + 4];
+                        sum += row.iter().map(|v| u32::from(*v)).sum::<u32>();
+                    }
+                    small[by * bw + bx] = sum as f32 / (16.0 * 255.0);
+                }
+            }
+            let e = prev
+                .as_ref()
+                .filter(|p| p.len() == small.len())
+                .map_or(0.0, |p| {
+                    p.iter()
+                        .zip(&small)
+                        .map(|(a, b)| (a - b).abs())
+                        .sum::<f32>()
+                        / small.len() as f32
+                });
+            times.push(frame.pts().map_or(times.len() as f64, |p| p as f64 * tb));
+            energy.push(e);
+            *prev = Some(small);
+        }
+    };
+    for (s, packet) in input.packets() {
+        if s.index() == index {
+            decoder.send_packet(&packet).map_err(err)?;
+            take(&mut decoder, &mut times, &mut energy, &mut prev);
+        }
+    }
+    decoder.send_eof().map_err(err)?;
+    take(&mut decoder, &mut times, &mut energy, &mut prev);
+    Ok((times, energy))
 }

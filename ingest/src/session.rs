@@ -303,7 +303,8 @@ pub fn ingest(
                 if let (Some(frames), Some(m)) = (frames, report.model) {
                     video_index = Some(serde_json::json!({
                         "file": file.strip_prefix(raw_dir).unwrap_or(&file), "clock": m,
-                        "frame_times_s": frames.iter().map(|t| m.to_session(*t)).collect::<Vec<_>>(),
+                        "frame_times_s": frames.0.iter().map(|t| m.to_session(*t)).collect::<Vec<_>>(),
+                        "motion_energy": frames.1,
                     }));
                 }
                 if report.model.is_none() {
@@ -430,15 +431,15 @@ fn media_files(raw_dir: &Path) -> Result<Vec<(PathBuf, &'static str)>> {
 type MediaOutcome = (
     crate::report::MediaReport,
     Option<crate::media::Audio>,
-    Option<Vec<f64>>,
+    Option<(Vec<f64>, Vec<f32>)>,
 );
 
 /// Decodes one media file's sound, synchronizes it through the claps, and (video) indexes
-/// its frame times.
+/// its frame times and motion energy.
 fn media_stream(file: &Path, kind: &'static str, claps: &[f64]) -> Result<MediaOutcome> {
     let audio = crate::media::decode_audio(file)?;
     let frames = if kind == "video" {
-        Some(crate::media::frame_times(file)?)
+        Some(crate::media::video_motion(file)?)
     } else {
         None
     };
@@ -452,7 +453,7 @@ fn media_stream(file: &Path, kind: &'static str, claps: &[f64]) -> Result<MediaO
         file: file.display().to_string(),
         kind,
         duration_s,
-        frames: frames.as_ref().map(Vec::len),
+        frames: frames.as_ref().map(|f| f.0.len()),
         model: fit.as_ref().map(|f| f.model),
         drift_ppm: fit.as_ref().map(|f| f.model.drift_ppm()),
         sync_events: fit.as_ref().map_or(0, |f| f.events),
