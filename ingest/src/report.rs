@@ -240,3 +240,60 @@ impl IngestReport {
         svg
     }
 }
+
+/// The opening sync gestures as every stream saw them, before alignment (first samples
+/// together) and after (each stream's clock model; `reference_start` shifts the session
+/// clock so both panels start at the reference's first sample): one normalized motion-envelope trace
+/// per stream, the two panels side by side. Misaligned streams show their spikes apart.
+#[must_use]
+pub fn sync_svg(
+    session: &str,
+    reference_start: f64,
+    streams: &[(BodyPosition, &RawImu, Option<ClockModel>)],
+) -> String {
+    let (panel_w, row, left, span) = (430.0, 16.0, 90.0, 14.0);
+    let h = row * (streams.len() as f64 + 3.0);
+    let mut svg = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"10\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"4\" y=\"12\">{session} — opening sync gestures (motion envelope), first {span} s</text>\n<text x=\"{left}\" y=\"28\">before: first samples aligned</text>\n<text x=\"{}\" y=\"28\">after: clock models applied</text>\n",
+        left + 2.0 * panel_w + 20.0,
+        left + panel_w + 10.0
+    );
+    for (i, (pos, raw, model)) in streams.iter().enumerate() {
+        let y0 = row * (i as f64 + 2.0) + 4.0;
+        let _ = writeln!(
+            svg,
+            "<text x=\"4\" y=\"{:.1}\">{}</text>",
+            y0 + row * 0.7,
+            pos.code()
+        );
+        let dev = crate::sync::events::deviation(raw);
+        let peak = dev.iter().take(600).fold(1e-6f32, |m, v| m.max(*v));
+        for (panel, to_session) in [
+            (0, Some(ClockModel::shift(-raw.device_time_s[0]))),
+            (1, *model),
+        ] {
+            let Some(m) = to_session else { continue };
+            let x0 = left + f64::from(panel) * (panel_w + 10.0);
+            let mut path = String::new();
+            for (t, d) in raw.device_time_s.iter().zip(&dev) {
+                let ts = m.to_session(*t) + if panel == 0 { 0.0 } else { reference_start };
+                if !(0.0..span).contains(&ts) {
+                    continue;
+                }
+                let x = x0 + panel_w * ts / span;
+                let y = y0 + row * (1.0 - f64::from(d / peak).min(1.0)) * 0.9;
+                let _ = write!(
+                    path,
+                    "{}{x:.1},{y:.1} ",
+                    if path.is_empty() { "M" } else { "L" }
+                );
+            }
+            let _ = writeln!(
+                svg,
+                "<path d=\"{path}\" fill=\"none\" stroke=\"#246\" stroke-width=\"0.8\"/>"
+            );
+        }
+    }
+    svg.push_str("</svg>\n");
+    svg
+}

@@ -370,6 +370,19 @@ pub fn ingest(
             dir.path().join("report/availability.svg"),
             report.availability_svg().as_bytes(),
         )?;
+        let traces: Vec<(
+            BodyPosition,
+            &RawImu,
+            Option<crate::sync::model::ClockModel>,
+        )> = streams
+            .iter()
+            .zip(&syncs)
+            .map(|((p, r), s)| (*p, r, s.as_ref().map(|s| s.fit.model)))
+            .collect();
+        write_atomic(
+            dir.path().join("report/sync.svg"),
+            crate::report::sync_svg(session_id.as_str(), 0.0, &traces).as_bytes(),
+        )?;
         // The raw exports, as read, beside the synchronized grid.
         fs_err::create_dir_all(dir.path().join("imu_raw"))?;
         let mut copied = std::collections::BTreeSet::new();
