@@ -34,6 +34,7 @@ mod tables;
 mod taxonomy;
 mod text;
 mod time;
+pub mod wav;
 
 pub use atomic::{AtomicFile, write_atomic};
 pub use channel::{Axis, ChannelGroup};

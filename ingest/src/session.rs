@@ -502,28 +502,7 @@ fn session_wav(
             (v.clamp(-1.0, 1.0) * 32767.0).round() as i16
         })
         .collect();
-    let data_len = (pcm.len() * 2) as u32;
-    let mut b = Vec::with_capacity(44 + pcm.len() * 2);
-    for chunk in [
-        &b"RIFF"[..],
-        &(36 + data_len).to_le_bytes(),
-        b"WAVEfmt ",
-        &16u32.to_le_bytes(),
-        &1u16.to_le_bytes(),
-        &1u16.to_le_bytes(),
-        &crate::media::AUDIO_RATE.to_le_bytes(),
-        &(crate::media::AUDIO_RATE * 2).to_le_bytes(),
-        &2u16.to_le_bytes(),
-        &16u16.to_le_bytes(),
-        b"data",
-        &data_len.to_le_bytes(),
-    ] {
-        b.extend_from_slice(chunk);
-    }
-    for s in pcm {
-        b.extend_from_slice(&s.to_le_bytes());
-    }
-    b
+    narrated_dataset::wav::encode_pcm16(&pcm, crate::media::AUDIO_RATE)
 }
 
 /// The sensor-map entry of a stream: by device tag, by the last segment of an MCAP topic

@@ -71,59 +71,7 @@ pub fn speak(text: &str, voice: &Voice) -> Result<(Vec<f32>, f64)> {
     })
 }
 
-/// Parses a 16-bit PCM mono WAV (tolerating the unknown data length of a WAV stream).
-#[must_use]
-pub fn parse_wav(bytes: &[u8]) -> Option<(Vec<f32>, f64)> {
-    if bytes.len() < 12 || &bytes[..4] != b"RIFF" || &bytes[8..12] != b"WAVE" {
-        return None;
-    }
-    let (mut pos, mut rate, mut ok) = (12usize, 0u32, false);
-    while pos + 8 <= bytes.len() {
-        let id = &bytes[pos..pos + 4];
-        let len = u32::from_le_bytes(bytes[pos + 4..pos + 8].try_into().ok()?) as usize;
-        let body = pos + 8;
-        if id == b"fmt " {
-            let fmt = bytes.get(body..body + 16)?;
-            let channels = u16::from_le_bytes([fmt[2], fmt[3]]);
-            rate = u32::from_le_bytes(fmt[4..8].try_into().ok()?);
-            let bits = u16::from_le_bytes([fmt[14], fmt[15]]);
-            ok = channels == 1 && bits == 16 && u16::from_le_bytes([fmt[0], fmt[1]]) == 1;
-        } else if id == b"data" {
-            let end = body.saturating_add(len).min(bytes.len());
-            let data = &bytes[body..end];
-            let samples = data
-                .chunks_exact(2)
-                .map(|c| f32::from(i16::from_le_bytes([c[0], c[1]])) / 32768.0)
-                .collect();
-            return ok.then_some((samples, f64::from(rate)));
-        }
-        pos = body + len + (len & 1);
-    }
-    None
-}
-
-/// Encodes 16-bit PCM mono samples as a WAV file.
-#[must_use]
-pub fn wav_bytes(samples: &[i16], rate: u32) -> Vec<u8> {
-    let data_len = (samples.len() * 2) as u32;
-    let mut b = Vec::with_capacity(44 + samples.len() * 2);
-    b.extend_from_slice(b"RIFF");
-    b.extend_from_slice(&(36 + data_len).to_le_bytes());
-    b.extend_from_slice(b"WAVEfmt ");
-    b.extend_from_slice(&16u32.to_le_bytes());
-    b.extend_from_slice(&1u16.to_le_bytes()); // PCM
-    b.extend_from_slice(&1u16.to_le_bytes()); // mono
-    b.extend_from_slice(&rate.to_le_bytes());
-    b.extend_from_slice(&(rate * 2).to_le_bytes());
-    b.extend_from_slice(&2u16.to_le_bytes());
-    b.extend_from_slice(&16u16.to_le_bytes());
-    b.extend_from_slice(b"data");
-    b.extend_from_slice(&data_len.to_le_bytes());
-    for s in samples {
-        b.extend_from_slice(&s.to_le_bytes());
-    }
-    b
-}
+pub use narrated_dataset::wav::{decode_pcm16_mono as parse_wav, encode_pcm16 as wav_bytes};
 
 /// The session's sound field: what any microphone in the room hears.
 pub struct SoundScene {
@@ -175,20 +123,5 @@ impl SoundScene {
             out.push((v * 32767.0).round() as i16);
         }
         out
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn wav_round_trip() {
-        let samples: Vec<i16> = (0..100).map(|i| (i * 300 - 15000) as i16).collect();
-        let (back, rate) = parse_wav(&wav_bytes(&samples, 16_000)).unwrap();
-        assert_eq!(rate, 16_000.0);
-        assert_eq!(back.len(), 100);
-        assert!((back[0] - (-15000.0 / 32768.0)).abs() < 1e-6);
-        assert!(parse_wav(b"RIFF....WAVEjunk").is_none());
     }
 }
