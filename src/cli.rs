@@ -50,6 +50,8 @@ pub enum Command {
     Simulate(commands::simulate::SimulateArgs),
     /// Ingest raw session folders into synchronized session stores, with a quality report.
     Ingest(commands::ingest::IngestArgs),
+    /// Export session stores to Arrow IPC shards with an index (the training contract).
+    Export(commands::export::ExportArgs),
     /// Show, check and apply the 23-class taxonomy and its synonym mapping.
     Taxonomy(commands::taxonomy::TaxonomyArgs),
     /// Validate a session directory and summarize what it holds.
@@ -68,6 +70,7 @@ impl Cli {
         match &self.command {
             Command::Simulate(args) => args.run(self.global.quiet, &out),
             Command::Ingest(args) => args.run(&out),
+            Command::Export(args) => args.run(&settings, &out),
             Command::Taxonomy(args) => args.run(&settings, &out),
             Command::Info(args) => args.run(&out),
             Command::Eval(args) => args.run(&settings, &out),

@@ -20,6 +20,7 @@
 mod atomic;
 mod channel;
 mod error;
+pub mod export;
 mod ids;
 mod narration;
 mod position;

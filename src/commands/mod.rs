@@ -1,6 +1,7 @@
 //! One module per command, each an `Args` struct with a `run` method.
 
 pub mod eval;
+pub mod export;
 pub mod info;
 pub mod ingest;
 pub mod models;

@@ -13,6 +13,8 @@
 
 mod ipc;
 
+pub(crate) use ipc::write_batch as write_ipc;
+
 use crate::schema::{intervals_schema, schema_difference, transcript_schema, weak_labels_schema};
 use crate::tables::{intervals, transcript, weak_labels};
 use crate::{
@@ -57,7 +59,7 @@ impl TableKind {
 }
 
 /// Name of the metadata file of a session directory.
-pub const SESSION_FILE: &str = "session.json";
+pub(crate) const SESSION_FILE: &str = "session.json";
 
 /// An opened (validated) session directory.
 #[derive(Clone, Debug)]
