@@ -22,7 +22,11 @@ echo; echo "== session store from examples/data/basicmotions-excerpt.ts"
 session=$(scripts/cargo.sh run -q --locked --example basicmotions_session -- examples/data/basicmotions-excerpt.ts "$out/store")
 "$bin" info "$session"
 
-echo; echo "== taxonomy mapping of a few narrations"
+echo; echo "== export every session of the store to Arrow shards"
+rm -rf "$out/shards"
+"$bin" export "$out/store" --out "$out/shards"
+
+echo "== taxonomy mapping of a few narrations"
 "$bin" taxonomy map "now I'm getting a glass of water" "picking up the cup from the table" \
   "getting up from the sofa" "sipping tea" "humming a tune"
 
@@ -43,5 +47,6 @@ echo "outputs:"
 echo "  raw sessions       $out/raw/P0{1,2}_s1 (imu/*.csv, imu.mcap, video.mp4, audio.wav, sensors.toml, session.toml, truth.json)"
 echo "  ingested sessions  $out/store/P0{1,2}_s1 (imu.arrow, audio.wav, video.json, sync.json, report/)"
 echo "  session store      $session"
+echo "  shards             $out/shards (index.json, shard-*/{sessions,imu,intervals,transcript,weak_labels}.arrow)"
 echo "  results (JSON)     $out/results/{detection,classes,captions,retrieval,qa}.json"
 echo "  confusion matrix   $out/results/confusion.{csv,svg}"
