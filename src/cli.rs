@@ -50,6 +50,8 @@ pub enum Command {
     Simulate(commands::simulate::SimulateArgs),
     /// Ingest raw session folders into synchronized session stores, with a quality report.
     Ingest(commands::ingest::IngestArgs),
+    /// Validate, export and import annotated intervals (EAF, TextGrid, CSV, JSON lines).
+    Annotations(commands::annotations::AnnotationsArgs),
     /// Export session stores to Arrow IPC shards with an index (the training contract).
     Export(commands::export::ExportArgs),
     /// Show, check and apply the 23-class taxonomy and its synonym mapping.
@@ -71,6 +73,7 @@ impl Cli {
             Command::Simulate(args) => args.run(self.global.quiet, &out),
             Command::Ingest(args) => args.run(&out),
             Command::Export(args) => args.run(&settings, &out),
+            Command::Annotations(args) => args.run(&settings, &out),
             Command::Taxonomy(args) => args.run(&settings, &out),
             Command::Info(args) => args.run(&out),
             Command::Eval(args) => args.run(&settings, &out),

@@ -1,7 +1,8 @@
 //! Expert annotation of interval narrations and their 23-class mapping.
 //!
 //! Today this crate holds the annotation [`validate`] rules — the checks the annotation
-//! UI's validation panel lists and that export applies before a store may be shared.
+//! UI's validation panel lists and that export applies before a store may be shared — and
+//! the [`interchange`] formats (ELAN EAF, Praat TextGrid, CSV, JSON lines).
 //!
 //! ```
 //! use narrated_annotate::{validate, Severity};
@@ -16,6 +17,7 @@
 //! assert_eq!(issues.len(), 3); // zero length, no narration, no class
 //! ```
 
+pub mod interchange;
 mod validation;
 
 pub use validation::{Issue, IssueKind, Severity, validate};

@@ -1,0 +1,164 @@
+//! `narrated annotations`: validate, export and import a session's annotated intervals.
+
+use crate::output::Output;
+use crate::settings::Settings;
+use anyhow::Context as _;
+use clap::{Args, Subcommand, ValueEnum};
+use narrated_annotate::interchange::{eaf, table, textgrid};
+use narrated_annotate::{Severity, validate};
+use narrated_dataset::{Interval, SessionDir, Timestamp, write_atomic};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Validate, export and import a session's annotated intervals.
+///
+/// Formats: ELAN EAF 3.0 (one tier per narration lane and paraphrase, the taxonomy as a
+/// controlled vocabulary), Praat TextGrid (long format, gap-filled; UTF-8 or UTF-16 read),
+/// CSV, JSON lines. `validate` exits 1 when there are errors (for CI).
+///
+/// Examples:
+///   narrated annotations validate store/P01_s1
+///   narrated annotations export store/P01_s1 --format eaf --out P01.eaf
+///   narrated annotations import store/P01_s1 --format textgrid P01.TextGrid --annotator ana
+#[derive(Debug, Args)]
+#[command(verbatim_doc_comment)]
+pub struct AnnotationsArgs {
+    #[command(subcommand)]
+    action: Action,
+    /// Taxonomy file (default: settings, else the bundled default).
+    #[arg(long, global = true, value_name = "FILE")]
+    taxonomy: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum Format {
+    Eaf,
+    Textgrid,
+    Csv,
+    Jsonl,
+}
+
+#[derive(Debug, Subcommand)]
+enum Action {
+    /// List overlaps, zero-length or out-of-recording intervals, missing narrations or
+    /// classes, unknown classes and `other` intervals to review.
+    Validate {
+        /// The session directory.
+        session: PathBuf,
+        /// Print JSON lines.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write the intervals in an interchange format.
+    Export {
+        /// The session directory.
+        session: PathBuf,
+        /// Format.
+        #[arg(long, value_enum)]
+        format: Format,
+        /// Output file.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Replace the session's intervals with those of a file.
+    Import {
+        /// The session directory.
+        session: PathBuf,
+        /// Format.
+        #[arg(long, value_enum)]
+        format: Format,
+        /// Input file.
+        file: PathBuf,
+        /// Author recorded on imported narrations.
+        #[arg(long, default_value = "import")]
+        annotator: String,
+    },
+}
+
+impl AnnotationsArgs {
+    pub fn run(&self, settings: &Settings, out: &Output) -> anyhow::Result<ExitCode> {
+        let taxonomy = settings.taxonomy(self.taxonomy.as_deref())?;
+        match &self.action {
+            Action::Validate { session, json } => {
+                let dir = SessionDir::open(session)?;
+                let recording =
+                    Interval::new(Timestamp::ZERO, Timestamp::ZERO + dir.meta().duration_ns);
+                let issues = validate(&dir.read_intervals()?, &taxonomy, recording);
+                for i in &issues {
+                    if *json {
+                        out.line(&serde_json::to_string(i)?)?;
+                    } else {
+                        let level = if i.severity == Severity::Error {
+                            "error"
+                        } else {
+                            "warning"
+                        };
+                        out.line(&format!(
+                            "{level}: interval {}: {}",
+                            i.interval_id, i.message
+                        ))?;
+                    }
+                }
+                let errors = issues
+                    .iter()
+                    .filter(|i| i.severity == Severity::Error)
+                    .count();
+                if !json {
+                    out.line(&format!(
+                        "{errors} errors, {} warnings",
+                        issues.len() - errors
+                    ))?;
+                }
+                Ok(if errors == 0 {
+                    ExitCode::SUCCESS
+                } else {
+                    ExitCode::FAILURE
+                })
+            }
+            Action::Export {
+                session,
+                format,
+                out: file,
+            } => {
+                let dir = SessionDir::open(session)?;
+                let rows = dir.read_intervals()?;
+                let text = match format {
+                    Format::Eaf => eaf::write(&rows, &taxonomy, "narrated"),
+                    Format::Textgrid => {
+                        textgrid::write(&rows, dir.meta().duration_ns.as_secs_f64())
+                    }
+                    Format::Csv => table::write_csv(&rows),
+                    Format::Jsonl => table::write_jsonl(&rows),
+                };
+                write_atomic(file, text.as_bytes())?;
+                out.line(&format!("{} intervals → {}", rows.len(), file.display()))?;
+                Ok(ExitCode::SUCCESS)
+            }
+            Action::Import {
+                session,
+                format,
+                file,
+                annotator,
+            } => {
+                let dir = SessionDir::open(session)?;
+                let bytes = fs_err::read(file)?;
+                let text = || {
+                    String::from_utf8(bytes.clone())
+                        .with_context(|| format!("{}: not UTF-8", file.display()))
+                };
+                let rows = match format {
+                    Format::Eaf => eaf::read(&text()?, annotator),
+                    Format::Textgrid => {
+                        textgrid::decode(&bytes).and_then(|t| textgrid::read(&t, annotator))
+                    }
+                    Format::Csv => table::read_csv(&text()?, annotator),
+                    Format::Jsonl => table::read_jsonl(&text()?),
+                }
+                .map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+                dir.write_intervals(&rows, Some(taxonomy.version()))?;
+                out.line(&format!("{} intervals ← {}", rows.len(), file.display()))?;
+                Ok(ExitCode::SUCCESS)
+            }
+        }
+    }
+}

@@ -1,0 +1,276 @@
+//! `narrated annotations`: validation exit codes, and EAF / TextGrid / CSV / JSON-lines
+//! round trips, with EAF and TextGrid read by pympi-ling.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the failure report
+
+mod common;
+
+use common::{python, run, run_ok};
+use narrated_dataset::{
+    AnnotatedInterval, BodyPosition, ChannelGroup, Duration, FORMAT_VERSION, ImuTable, Interval,
+    Narration, ParticipantId, PositionChannels, Provenance, ReviewState, Sensor, SessionDir,
+    SessionId, SessionMeta,
+};
+use serde_json::{Value, json};
+use std::path::Path;
+
+fn session(store: &Path, id: &str, intervals: &[AnnotatedInterval]) -> SessionDir {
+    let sensor = Sensor {
+        device_tag: "w".into(),
+        mac: None,
+        position: BodyPosition::WristRight,
+        channels: vec![ChannelGroup::Acc],
+    };
+    let meta = SessionMeta {
+        format_version: FORMAT_VERSION,
+        session_id: SessionId::new(id).unwrap(),
+        participant: ParticipantId::new("P01").unwrap(),
+        date: None,
+        sample_rate_hz: 30.0,
+        duration_ns: Duration::from_secs_f64(20.0),
+        sensors: vec![sensor.clone()],
+        provenance: Provenance::default(),
+    };
+    let dir = SessionDir::create(store, meta).unwrap();
+    dir.write_imu(&ImuTable {
+        sample_rate_hz: 30.0,
+        t_ns: vec![0, 33_333_333],
+        positions: vec![PositionChannels {
+            sensor,
+            columns: vec![vec![0.0; 2]; 3],
+            valid: vec![true; 2],
+        }],
+    })
+    .unwrap();
+    dir.write_intervals(intervals, Some("1.0.0")).unwrap();
+    dir
+}
+
+fn iv(id: u64, a: f64, b: f64, texts: &[&str], class: &str) -> AnnotatedInterval {
+    AnnotatedInterval {
+        id,
+        interval: Interval::from_secs(a, b),
+        narrations: texts.iter().map(|t| Narration::expert(*t, "ann")).collect(),
+        root: Some(class.into()),
+        class_key: Some(class.into()),
+        class_override: true,
+        review: ReviewState::None,
+        note: None,
+    }
+}
+
+fn essentials(rows: &[AnnotatedInterval]) -> Vec<(i64, i64, Vec<String>, Option<String>)> {
+    let mut v: Vec<_> = rows
+        .iter()
+        .map(|r| {
+            (
+                r.interval.start.ns(),
+                r.interval.end.ns(),
+                r.narrations.iter().map(|n| n.text.clone()).collect(),
+                r.class_key.clone(),
+            )
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+#[allow(clippy::too_many_lines)] // four formats, then what pympi sees, then UTF-16 and TIME_ORIGIN
+fn every_format_round_trips_and_pympi_reads_eaf_and_textgrid() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("store");
+    let rows = vec![
+        iv(
+            1,
+            1.0,
+            6.5,
+            &["walking to the kitchen", "strolling, \"quickly\" — café"],
+            "walk",
+        ),
+        iv(2, 3.0, 5.0, &["waving <hello> & smiling"], "gesture"),
+        iv(3, 8.25, 9.5, &["picking up a cup"], "pick"),
+    ];
+    let src = session(&store, "S1", &rows);
+    let path = src.path().to_str().unwrap().to_owned();
+    let files = dir.path();
+    for (fmt, ext) in [
+        ("eaf", "eaf"),
+        ("textgrid", "TextGrid"),
+        ("csv", "csv"),
+        ("jsonl", "jsonl"),
+    ] {
+        let file = files.join(format!("a.{ext}"));
+        run_ok(&[
+            "annotations",
+            "export",
+            &path,
+            "--format",
+            fmt,
+            "--out",
+            file.to_str().unwrap(),
+        ]);
+        let copy = session(&store, &format!("copy_{fmt}"), &[]);
+        run_ok(&[
+            "annotations",
+            "import",
+            copy.path().to_str().unwrap(),
+            "--format",
+            fmt,
+            file.to_str().unwrap(),
+            "--annotator",
+            "ann",
+        ]);
+        let back = SessionDir::open(copy.path())
+            .unwrap()
+            .read_intervals()
+            .unwrap();
+        let mut want = essentials(&rows);
+        if fmt == "textgrid" {
+            // TextGrid keeps the primary narration and the class, not paraphrases.
+            for w in &mut want {
+                w.2.truncate(1);
+            }
+        }
+        assert_eq!(essentials(&back), want, "{fmt} round trip");
+    }
+    let read: Value = serde_json::from_str(&python(
+        "read_interchange.py",
+        &[
+            files.join("a.eaf").to_str().unwrap(),
+            files.join("a.TextGrid").to_str().unwrap(),
+        ],
+        "",
+    ))
+    .unwrap();
+    assert_eq!(
+        read["eaf_tiers"],
+        json!([
+            "class",
+            "class 2",
+            "narration",
+            "narration 2",
+            "paraphrase 2"
+        ])
+    );
+    assert_eq!(
+        read["eaf"]["narration 2"],
+        json!([[3000, 5000, "waving <hello> & smiling"]]),
+        "overlaps go to their own tier"
+    );
+    assert_eq!(
+        read["eaf"]["narration"],
+        json!([
+            [1000, 6500, "walking to the kitchen"],
+            [8250, 9500, "picking up a cup"]
+        ])
+    );
+    assert_eq!(
+        read["cv"].as_array().unwrap().len(),
+        23,
+        "the 23 classes as a controlled vocabulary"
+    );
+    assert_eq!(
+        read["tg"]["class"],
+        json!([[1.0, 6.5, "walk"], [8.25, 9.5, "pick"]])
+    );
+    assert_eq!(
+        read["tg_tiers"],
+        json!(["class", "class 2", "narration", "narration 2"])
+    );
+
+    // UTF-16 TextGrids (what Praat writes for non-ASCII text) import too.
+    let tg = fs_err::read_to_string(files.join("a.TextGrid")).unwrap();
+    let mut utf16 = vec![0xFF, 0xFE];
+    utf16.extend(tg.encode_utf16().flat_map(u16::to_le_bytes));
+    fs_err::write(files.join("u.TextGrid"), utf16).unwrap();
+    let copy = session(&store, "copy_utf16", &[]);
+    run_ok(&[
+        "annotations",
+        "import",
+        copy.path().to_str().unwrap(),
+        "--format",
+        "textgrid",
+        files.join("u.TextGrid").to_str().unwrap(),
+    ]);
+    assert_eq!(
+        SessionDir::open(copy.path())
+            .unwrap()
+            .read_intervals()
+            .unwrap()
+            .len(),
+        3
+    );
+
+    // EAF TIME_ORIGIN shifts every annotation.
+    let eaf = fs_err::read_to_string(files.join("a.eaf")).unwrap().replace("<HEADER MEDIA_FILE=\"\" TIME_UNITS=\"milliseconds\"/>", "<HEADER MEDIA_FILE=\"\" TIME_UNITS=\"milliseconds\"><MEDIA_DESCRIPTOR MEDIA_URL=\"file:///v.mp4\" MIME_TYPE=\"video/mp4\" TIME_ORIGIN=\"2000\"/></HEADER>");
+    fs_err::write(files.join("o.eaf"), eaf).unwrap();
+    let copy = session(&store, "copy_origin", &[]);
+    run_ok(&[
+        "annotations",
+        "import",
+        copy.path().to_str().unwrap(),
+        "--format",
+        "eaf",
+        files.join("o.eaf").to_str().unwrap(),
+    ]);
+    let first = SessionDir::open(copy.path())
+        .unwrap()
+        .read_intervals()
+        .unwrap()
+        .into_iter()
+        .map(|r| r.interval.start.ns())
+        .min()
+        .unwrap();
+    assert_eq!(first, 3_000_000_000);
+}
+
+#[test]
+fn validate_exits_nonzero_on_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = session(
+        &dir.path().join("s"),
+        "good",
+        &[
+            iv(1, 0.0, 1.0, &["sitting"], "sit"),
+            iv(2, 0.5, 2.0, &["waving"], "gesture"),
+        ],
+    );
+    let text = run_ok(&["annotations", "validate", good.path().to_str().unwrap()]);
+    assert!(
+        text.contains("0 errors, 1 warnings") && text.contains("overlaps interval 2"),
+        "{text}"
+    );
+    let bad = session(
+        &dir.path().join("s"),
+        "bad",
+        &[
+            iv(1, 5.0, 5.0, &[""], "dance"),
+            iv(2, 19.0, 25.0, &["x"], "walk"),
+        ],
+    );
+    let out = run(&[
+        "annotations",
+        "validate",
+        bad.path().to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let kinds: Vec<String> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<Value>(l).unwrap()["kind"]
+                .as_str()
+                .unwrap()
+                .to_owned()
+        })
+        .collect();
+    assert_eq!(
+        kinds,
+        [
+            "non_positive_length",
+            "no_narration",
+            "unknown_class",
+            "outside_recording"
+        ]
+    );
+}
