@@ -274,3 +274,58 @@ fn validate_exits_nonzero_on_errors() {
         ]
     );
 }
+
+#[test]
+fn agreement_matches_scikit_learn_kappa() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = session(
+        &dir.path().join("a"),
+        "S",
+        &[
+            iv(1, 0.0, 5.0, &["walking"], "walk"),
+            iv(2, 5.0, 9.0, &["sitting"], "sit"),
+            iv(3, 12.0, 15.0, &["drinking"], "drink"),
+        ],
+    );
+    let b = session(
+        &dir.path().join("b"),
+        "S",
+        &[
+            iv(1, 0.0, 4.0, &["walking"], "walk"),
+            iv(2, 4.0, 9.0, &["sitting"], "sit"),
+            iv(3, 12.5, 15.0, &["eating"], "eat"),
+        ],
+    );
+    let r: Value = serde_json::from_str(&run_ok(&[
+        "annotations",
+        "agreement",
+        a.path().to_str().unwrap(),
+        b.path().to_str().unwrap(),
+        "--json",
+    ]))
+    .unwrap();
+    let labels =
+        |d: &SessionDir| narrated_annotate::frame_labels(&d.read_intervals().unwrap(), 20.0, 30.0);
+    let reference = python(
+        "kappa.py",
+        &[],
+        &json!({"a": labels(&a), "b": labels(&b)}).to_string(),
+    );
+    let want: f64 = reference.trim().parse().unwrap();
+    assert!(
+        (r["kappa"].as_f64().unwrap() - want).abs() < 1e-12,
+        "{r} vs {want}"
+    );
+    assert_eq!(r["frames"], 600);
+    assert_eq!(
+        r["matched"], 3,
+        "walk (tIoU .8), sit (.8), drink/eat (.83) match by time"
+    );
+    assert_eq!(r["interval_f1"], 1.0);
+    let d = r["disagreements"].as_array().unwrap();
+    assert_eq!(d.len(), 3, "{d:?}");
+    assert_eq!(
+        (d[0]["a"].as_str(), d[0]["b"].as_str()),
+        (Some("walk"), Some("sit"))
+    );
+}

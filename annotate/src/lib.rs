@@ -17,7 +17,9 @@
 //! assert_eq!(issues.len(), 3); // zero length, no narration, no class
 //! ```
 
+mod agreement;
 pub mod interchange;
 mod validation;
 
+pub use agreement::{Agreement, Disagreement, agreement, frame_labels};
 pub use validation::{Issue, IssueKind, Severity, validate};

@@ -20,6 +20,7 @@ use std::process::ExitCode;
 ///   narrated annotations validate store/P01_s1
 ///   narrated annotations export store/P01_s1 --format eaf --out P01.eaf
 ///   narrated annotations import store/P01_s1 --format textgrid P01.TextGrid --annotator ana
+///   narrated annotations agreement store-ana/P01_s1 store-ben/P01_s1
 #[derive(Debug, Args)]
 #[command(verbatim_doc_comment)]
 pub struct AnnotationsArgs {
@@ -59,6 +60,20 @@ enum Action {
         /// Output file.
         #[arg(long)]
         out: PathBuf,
+    },
+    /// Agreement of two annotators on one session: Cohen's κ on class per frame, interval F1
+    /// at tIoU ≥ 0.5, and the list of disagreements.
+    Agreement {
+        /// Session directory with annotator A's intervals.
+        a: PathBuf,
+        /// Session directory (a copy of the same session) with annotator B's intervals.
+        b: PathBuf,
+        /// Frame rate of the comparison.
+        #[arg(long, default_value_t = 30.0)]
+        fps: f64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
     },
     /// Replace the session's intervals with those of a file.
     Import {
@@ -115,6 +130,7 @@ impl AnnotationsArgs {
                     ExitCode::FAILURE
                 })
             }
+            Action::Agreement { a, b, fps, json } => agreement(a, b, *fps, *json, out),
             Action::Export {
                 session,
                 format,
@@ -161,4 +177,40 @@ impl AnnotationsArgs {
             }
         }
     }
+}
+
+fn agreement(
+    a: &std::path::Path,
+    b: &std::path::Path,
+    fps: f64,
+    json: bool,
+    out: &Output,
+) -> anyhow::Result<ExitCode> {
+    let (da, db) = (SessionDir::open(a)?, SessionDir::open(b)?);
+    let duration = da
+        .meta()
+        .duration_ns
+        .as_secs_f64()
+        .min(db.meta().duration_ns.as_secs_f64());
+    let r =
+        narrated_annotate::agreement(&da.read_intervals()?, &db.read_intervals()?, duration, fps);
+    if json {
+        out.json(&r)?;
+    } else {
+        out.line(&format!(
+                "{} frames: agreement {:.1}%, Cohen's kappa {}, intervals matched {} (F1 {:.3} at tIoU 0.5)",
+                r.frames,
+                100.0 * r.observed,
+                r.kappa.map_or("n/a".into(), |k| format!("{k:.3}")),
+                r.matched,
+                r.interval_f1
+            ))?;
+        for d in &r.disagreements {
+            out.line(&format!(
+                "  {:>8.2}–{:<8.2} s  A {:<8} B {}",
+                d.start_s, d.end_s, d.a, d.b
+            ))?;
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }
