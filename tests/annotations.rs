@@ -5,57 +5,16 @@
 mod common;
 
 use common::{python, run, run_ok};
-use narrated_dataset::{
-    AnnotatedInterval, BodyPosition, ChannelGroup, Duration, FORMAT_VERSION, ImuTable, Interval,
-    Narration, ParticipantId, PositionChannels, Provenance, ReviewState, Sensor, SessionDir,
-    SessionId, SessionMeta,
-};
+use narrated_dataset::{AnnotatedInterval, SessionDir};
 use serde_json::{Value, json};
 use std::path::Path;
 
 fn session(store: &Path, id: &str, intervals: &[AnnotatedInterval]) -> SessionDir {
-    let sensor = Sensor {
-        device_tag: "w".into(),
-        mac: None,
-        position: BodyPosition::WristRight,
-        channels: vec![ChannelGroup::Acc],
-    };
-    let meta = SessionMeta {
-        format_version: FORMAT_VERSION,
-        session_id: SessionId::new(id).unwrap(),
-        participant: ParticipantId::new("P01").unwrap(),
-        date: None,
-        sample_rate_hz: 30.0,
-        duration_ns: Duration::from_secs_f64(20.0),
-        sensors: vec![sensor.clone()],
-        provenance: Provenance::default(),
-    };
-    let dir = SessionDir::create(store, meta).unwrap();
-    dir.write_imu(&ImuTable {
-        sample_rate_hz: 30.0,
-        t_ns: vec![0, 33_333_333],
-        positions: vec![PositionChannels {
-            sensor,
-            columns: vec![vec![0.0; 2]; 3],
-            valid: vec![true; 2],
-        }],
-    })
-    .unwrap();
-    dir.write_intervals(intervals, Some("1.0.0")).unwrap();
-    dir
+    common::wrist_session(store, id, 20.0, intervals)
 }
 
 fn iv(id: u64, a: f64, b: f64, texts: &[&str], class: &str) -> AnnotatedInterval {
-    AnnotatedInterval {
-        id,
-        interval: Interval::from_secs(a, b),
-        narrations: texts.iter().map(|t| Narration::expert(*t, "ann")).collect(),
-        root: Some(class.into()),
-        class_key: Some(class.into()),
-        class_override: true,
-        review: ReviewState::None,
-        note: None,
-    }
+    common::interval(id, a, b, texts, class)
 }
 
 fn essentials(rows: &[AnnotatedInterval]) -> Vec<(i64, i64, Vec<String>, Option<String>)> {

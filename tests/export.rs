@@ -4,68 +4,23 @@
 
 mod common;
 
-use common::{python, run, run_ok};
-use narrated_dataset::{
-    AnnotatedInterval, BodyPosition, ChannelGroup, Duration, FORMAT_VERSION, ImuTable, Interval,
-    Narration, ParticipantId, PositionChannels, Provenance, ReviewState, Sensor, SessionDir,
-    SessionId, SessionMeta,
-};
+use common::{interval, python, run, run_ok};
+use narrated_dataset::SessionDir;
 use serde_json::Value;
 use std::path::Path;
 
-/// A one-sensor session with two intervals, one of them invalid when `broken`.
+/// A one-sensor session with two intervals, one of them invalid (zero length) when `broken`.
 fn small_session(store: &Path, id: &str, broken: bool) {
-    let sensor = Sensor {
-        device_tag: "w".into(),
-        mac: None,
-        position: BodyPosition::WristRight,
-        channels: vec![ChannelGroup::Acc],
-    };
-    let meta = SessionMeta {
-        format_version: FORMAT_VERSION,
-        session_id: SessionId::new(id).unwrap(),
-        participant: ParticipantId::new("P09").unwrap(),
-        date: None,
-        sample_rate_hz: 30.0,
-        duration_ns: Duration::from_secs_f64(2.0),
-        sensors: vec![sensor.clone()],
-        provenance: Provenance::default(),
-    };
-    let dir = SessionDir::create(store, meta).unwrap();
-    let n = 60;
-    dir.write_imu(&ImuTable {
-        sample_rate_hz: 30.0,
-        t_ns: (0..n).map(|i| i * 33_333_333).collect(),
-        positions: vec![PositionChannels {
-            sensor,
-            columns: vec![
-                vec![0.0; n as usize],
-                vec![0.0; n as usize],
-                vec![9.81; n as usize],
-            ],
-            valid: vec![true; n as usize],
-        }],
-    })
-    .unwrap();
-    let iv = |id, a, b, text: &str, class: &str| AnnotatedInterval {
+    let end = if broken { 1.0 } else { 1.5 };
+    common::wrist_session(
+        store,
         id,
-        interval: Interval::from_secs(a, b),
-        narrations: vec![Narration::expert(text, "ann")],
-        root: Some(class.into()),
-        class_key: Some(class.into()),
-        class_override: false,
-        review: ReviewState::None,
-        note: None,
-    };
-    let end: f64 = if broken { 1.0 } else { 1.5 }; // broken: zero length
-    dir.write_intervals(
+        2.0,
         &[
-            iv(1, 0.0, 1.0, "walking", "walk"),
-            iv(2, 1.0, end, "sipping tea", "drink"),
+            interval(1, 0.0, 1.0, &["walking"], "walk"),
+            interval(2, 1.0, end, &["sipping tea"], "drink"),
         ],
-        Some("1.0.0"),
-    )
-    .unwrap();
+    );
 }
 
 #[test]

@@ -75,3 +75,70 @@ impl Rng {
         self.next() % n
     }
 }
+
+/// A session with one accelerometer on the right wrist, `seconds` long at 30 Hz (gravity
+/// only), and the given intervals.
+pub fn wrist_session(
+    store: &Path,
+    id: &str,
+    seconds: f64,
+    intervals: &[narrated_dataset::AnnotatedInterval],
+) -> narrated_dataset::SessionDir {
+    use narrated_dataset::{
+        BodyPosition, ChannelGroup, Duration, FORMAT_VERSION, ImuTable, ParticipantId,
+        PositionChannels, Provenance, Sensor, SessionDir, SessionId, SessionMeta,
+    };
+    let sensor = Sensor {
+        device_tag: "w".into(),
+        mac: None,
+        position: BodyPosition::WristRight,
+        channels: vec![ChannelGroup::Acc],
+    };
+    let meta = SessionMeta {
+        format_version: FORMAT_VERSION,
+        session_id: SessionId::new(id).unwrap(),
+        participant: ParticipantId::new("P09").unwrap(),
+        date: None,
+        sample_rate_hz: 30.0,
+        duration_ns: Duration::from_secs_f64(seconds),
+        sensors: vec![sensor.clone()],
+        provenance: Provenance::default(),
+    };
+    let dir = SessionDir::create(store, meta).unwrap();
+    let n = (seconds * 30.0) as usize;
+    dir.write_imu(&ImuTable {
+        sample_rate_hz: 30.0,
+        t_ns: (0..n as i64).map(|i| i * 33_333_333).collect(),
+        positions: vec![PositionChannels {
+            sensor,
+            columns: vec![vec![0.0; n], vec![0.0; n], vec![9.81; n]],
+            valid: vec![true; n],
+        }],
+    })
+    .unwrap();
+    dir.write_intervals(intervals, Some("1.0.0")).unwrap();
+    dir
+}
+
+/// An expert interval with narrations and a class.
+pub fn interval(
+    id: u64,
+    start_s: f64,
+    end_s: f64,
+    texts: &[&str],
+    class: &str,
+) -> narrated_dataset::AnnotatedInterval {
+    narrated_dataset::AnnotatedInterval {
+        id,
+        interval: narrated_dataset::Interval::from_secs(start_s, end_s),
+        narrations: texts
+            .iter()
+            .map(|t| narrated_dataset::Narration::expert(*t, "ann"))
+            .collect(),
+        root: Some(class.into()),
+        class_key: Some(class.into()),
+        class_override: true,
+        review: narrated_dataset::ReviewState::None,
+        note: None,
+    }
+}
