@@ -433,3 +433,46 @@ fn a_labs_own_csv_layout_ingests_real_watch_data() {
         "{err}"
     );
 }
+
+#[test]
+fn a_corrupt_mcap_chunk_is_an_error_naming_its_offset() {
+    let dir = tempfile::tempdir().unwrap();
+    let raw = dir.path().join("raw");
+    let printed = run_ok(&[
+        "simulate",
+        "--participants",
+        "1",
+        "--minutes",
+        "0.5",
+        "--format",
+        "mcap",
+        "--positions",
+        "pelvis,wrist_r",
+        "--no-video",
+        "--no-audio",
+        "--out",
+        raw.to_str().unwrap(),
+    ]);
+    let session = PathBuf::from(printed.trim());
+    let mcap = session.join("imu.mcap");
+    let mut bytes = fs_err::read(&mcap).unwrap();
+    // Damage the middle of the data section (inside a compressed chunk).
+    let mid = bytes.len() / 3;
+    for b in &mut bytes[mid..mid + 64] {
+        *b ^= 0x5A;
+    }
+    fs_err::write(&mcap, &bytes).unwrap();
+    let out = run(&[
+        "ingest",
+        session.to_str().unwrap(),
+        "--out",
+        dir.path().join("store").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        err.contains("imu.mcap") && (err.contains("byte offset") || err.contains("corrupt")),
+        "{err}"
+    );
+    assert!(!dir.path().join("store/P01_s1").exists());
+}
