@@ -111,6 +111,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 "{input}: UEA BasicMotions; accelerometer gravity-removed m/s^2 in the watch frame (stored as free_acc), gyroscope rad/s"
             )],
         },
+        consent: None,
     };
     let store = PathBuf::from(store);
     let existing = store.join(meta.session_id.as_str());

@@ -124,6 +124,22 @@ fn ingested_sessions_are_synchronized_within_a_sample() {
         let id = raw_dir.file_name().unwrap().to_str().unwrap();
         let session = SessionDir::open(&store.join(id)).unwrap();
         assert_eq!(session.meta().sensors.len(), 15);
+        // Consent travels with the session, for release builds to obey.
+        let raw_toml: toml::Value =
+            toml::from_str(&fs_err::read_to_string(raw_dir.join("session.toml")).unwrap()).unwrap();
+        let consent = session
+            .meta()
+            .consent
+            .clone()
+            .expect("consent carried from session.toml");
+        assert_eq!(
+            Some(consent.withdrawn),
+            raw_toml["consent"]["withdrawn"].as_bool()
+        );
+        assert_eq!(
+            Some(consent.transcript_release),
+            raw_toml["consent"]["transcript_release"].as_bool()
+        );
         let sync = json(&session.path().join("sync.json"));
         let report = json(&session.path().join("report/quality.json"));
         let errors = sync_errors_ms(&truth, &sync, &report);

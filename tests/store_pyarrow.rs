@@ -40,6 +40,7 @@ fn pyarrow_reads_what_the_store_writes() {
             tool: "test".into(),
             ..Provenance::default()
         },
+        consent: None,
     };
     let dir = SessionDir::create(store.path(), meta).unwrap();
     let chest = PositionChannels {

@@ -46,7 +46,7 @@ pub use position::BodyPosition;
 pub use progress::{NoProgress, Progress};
 pub use sensor::Sensor;
 pub use sensor_map::{SensorMap, SensorMapEntry};
-pub use session::{FORMAT_VERSION, Provenance, SessionMeta};
+pub use session::{Consent, FORMAT_VERSION, Provenance, SessionMeta};
 pub use store::{SessionDir, TableKind};
 pub use tables::imu::{ImuTable, PositionChannels};
 pub use tables::transcript::{TranscriptEntry, TranscriptKind};

@@ -8,8 +8,9 @@ use std::path::Path;
 /// The session-store format version this build writes, and the newest it reads.
 ///
 /// Bump it when a file's layout or a table's schema changes incompatibly; readers refuse
-/// anything newer instead of misreading it.
-pub const FORMAT_VERSION: u32 = 1;
+/// anything newer instead of misreading it. Version 2 added `consent` to `session.json`
+/// (optional, so version-1 stores still open).
+pub const FORMAT_VERSION: u32 = 2;
 
 /// The self-description of one session directory (`session.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -32,6 +33,36 @@ pub struct SessionMeta {
     pub sensors: Vec<Sensor>,
     /// Where the data came from and what made this directory.
     pub provenance: Provenance,
+    /// What the participant consented to (from the raw session's `session.toml`), where known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub consent: Option<Consent>,
+}
+
+/// A participant's consent, as the lab recorded it. Release builds obey it: a withdrawn
+/// participant appears in no file, raw media only where allowed.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(clippy::struct_excessive_bools)] // consent is a set of independent yes/no answers
+pub struct Consent {
+    /// IMU data and annotations may be released.
+    #[serde(default = "yes")]
+    pub data_release: bool,
+    /// Transcripts of the participant's speech may be released.
+    #[serde(default)]
+    pub transcript_release: bool,
+    /// Raw audio may leave the lab.
+    #[serde(default)]
+    pub audio_release: bool,
+    /// Raw video may leave the lab.
+    #[serde(default)]
+    pub video_release: bool,
+    /// Consent withdrawn: nothing of this participant may be released.
+    #[serde(default)]
+    pub withdrawn: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// Provenance of a session directory.

@@ -43,6 +43,7 @@ struct SessionToml {
     participant: Option<String>,
     session: Option<String>,
     date: Option<String>,
+    consent: Option<narrated_dataset::Consent>,
 }
 
 fn sensor_map(raw_dir: &Path) -> Result<SensorMap> {
@@ -253,7 +254,7 @@ pub fn ingest(
         format_version: FORMAT_VERSION,
         session_id: session_id.clone(),
         participant,
-        date: meta_toml.date,
+        date: meta_toml.date.clone(),
         sample_rate_hz: GRID_HZ,
         duration_ns: Duration::from_secs_f64(duration),
         sensors,
@@ -271,6 +272,7 @@ pub fn ingest(
                 })
                 .collect(),
         },
+        consent: meta_toml.consent.clone(),
     };
     // Audio and video, synchronized through the claps the arm IMUs felt.
     let arms: Vec<(&RawImu, crate::sync::model::ClockModel)> = streams

@@ -103,6 +103,7 @@ pub fn wrist_session(
         duration_ns: Duration::from_secs_f64(seconds),
         sensors: vec![sensor.clone()],
         provenance: Provenance::default(),
+        consent: None,
     };
     let dir = SessionDir::create(store, meta).unwrap();
     let n = (seconds * 30.0) as usize;

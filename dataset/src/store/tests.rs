@@ -31,6 +31,7 @@ fn meta() -> SessionMeta {
             command: "unit test".into(),
             sources: vec![],
         },
+        consent: None,
     }
 }
 
@@ -224,8 +225,10 @@ fn newer_versions_and_foreign_schemas_are_refused() {
     let dir = SessionDir::create(store.path(), meta()).unwrap();
     let meta_path = dir.path().join(SESSION_FILE);
     let text = fs_err::read_to_string(&meta_path).unwrap();
+    let current = format!("\"format_version\": {}", crate::FORMAT_VERSION);
+    assert!(text.contains(&current));
     let newer = text
-        .replace("\"format_version\": 1", "\"format_version\": 99")
+        .replace(&current, "\"format_version\": 99")
         .replace("\"date\"", "\"future_field\": 1, \"date\"");
     fs_err::write(&meta_path, newer).unwrap();
     let err = SessionDir::open(dir.path()).unwrap_err().to_string();
@@ -233,6 +236,10 @@ fn newer_versions_and_foreign_schemas_are_refused() {
         err.contains("format version 99") && err.contains("upgrade"),
         "{err}"
     );
+    fs_err::write(&meta_path, &text).unwrap();
+    // A version-1 store (before `consent` existed) still opens.
+    fs_err::write(&meta_path, text.replace(&current, "\"format_version\": 1")).unwrap();
+    assert_eq!(SessionDir::open(dir.path()).unwrap().meta().consent, None);
     fs_err::write(&meta_path, &text).unwrap();
 
     // An IMU table from a session with other sensors does not match this session.json.
