@@ -8,7 +8,7 @@
 
 use narrated_dataset::{BodyPosition, ChannelGroup, Sensor};
 use narrated_ingest::formats::dot_csv;
-use narrated_ingest::sync::imu::{align, reference_model};
+use narrated_ingest::sync::imu::{Aligner, reference_model};
 use narrated_ingest::sync::resample::resample;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -69,25 +69,33 @@ fn main() {
 
     // 2. The IMU pipeline: parse (two cores) + sync + resample, from bytes in memory.
     let mut pipeline_s = f64::INFINITY;
+    let mut split = (0.0, 0.0);
     for _ in 0..3 {
         let t = Instant::now();
-        let raws: Vec<_> = std::thread::scope(|s| {
-            let half = bytes.len().div_ceil(2);
-            let hs: Vec<_> = bytes
-                .chunks(half)
-                .zip(files.chunks(half))
-                .map(|(b, f)| {
-                    s.spawn(move || {
-                        b.iter()
-                            .zip(f)
-                            .map(|(b, f)| dot_csv::parse(b, f).unwrap())
-                            .collect::<Vec<_>>()
+        // The same shared file queue ingest uses.
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let mut raws: Vec<(usize, narrated_ingest::RawImu)> = std::thread::scope(|s| {
+            let hs: Vec<_> = (0..2)
+                .map(|_| {
+                    s.spawn(|| {
+                        let mut done = Vec::new();
+                        while let Some(i) =
+                            Some(next.fetch_add(1, std::sync::atomic::Ordering::Relaxed))
+                                .filter(|i| *i < bytes.len())
+                        {
+                            done.push((i, dot_csv::parse(&bytes[i], &files[i]).unwrap()));
+                        }
+                        done
                     })
                 })
                 .collect();
             hs.into_iter().flat_map(|h| h.join().unwrap()).collect()
         });
+        raws.sort_by_key(|(i, _)| *i);
+        let raws: Vec<narrated_ingest::RawImu> = raws.into_iter().map(|(_, r)| r).collect();
+        let parsed_at = t.elapsed().as_secs_f64();
         let reference = &raws[2];
+        let aligner = Aligner::new(reference);
         let model = reference_model(reference);
         let duration = model.to_session(*reference.device_time_s.last().unwrap());
         let grid: Vec<f64> = (0..=(duration * 30.0) as usize)
@@ -98,12 +106,12 @@ fn main() {
             let hs: Vec<_> = raws
                 .chunks(half)
                 .map(|chunk| {
-                    let grid = &grid;
+                    let (grid, aligner) = (&grid, &aligner);
                     s.spawn(move || {
                         chunk
                             .iter()
                             .map(|r| {
-                                let sync = align(reference, r).unwrap();
+                                let sync = aligner.align(r).unwrap();
                                 let sensor = Sensor {
                                     device_tag: r.device.clone(),
                                     mac: None,
@@ -119,7 +127,11 @@ fn main() {
             hs.into_iter().flat_map(|h| h.join().unwrap()).collect()
         });
         std::hint::black_box(out);
-        pipeline_s = pipeline_s.min(t.elapsed().as_secs_f64());
+        let total = t.elapsed().as_secs_f64();
+        if total < pipeline_s {
+            pipeline_s = total;
+            split = (parsed_at, total - parsed_at);
+        }
     }
 
     // 3. The pandas peer on the same files.
@@ -141,7 +153,10 @@ fn main() {
         "DOT CSV parse, one core:         {parse_s:.3} s = {:.0} MB/s",
         total_mb / parse_s
     );
-    println!("parse + sync + resample, 2 cores: {pipeline_s:.3} s");
+    println!(
+        "parse + sync + resample, 2 cores: {pipeline_s:.3} s (parse {:.3} s, sync + resample {:.3} s)",
+        split.0, split.1
+    );
     match pandas_s {
         Some(p) => println!(
             "pandas read_csv + unwrap + interp: {p:.3} s ({:.0} MB/s) -> narrated is {:.1}x faster",

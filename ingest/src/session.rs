@@ -13,7 +13,7 @@
 use crate::formats::dot_csv;
 use crate::raw::{RawImu, Warning};
 use crate::report::{IngestReport, StreamReport};
-use crate::sync::imu::{StreamSync, align, reference_model};
+use crate::sync::imu::{Aligner, StreamSync, reference_model};
 use crate::sync::resample::resample;
 use crate::{Error, Result};
 use narrated_dataset::{
@@ -104,28 +104,42 @@ fn read_exports(raw_dir: &Path) -> Result<Vec<RawImu>> {
             .map(|f| crate::formats::generic_csv::read(f, &mapping))
             .collect();
     }
+    // A shared queue of files (not fixed halves), so both cores stay busy to the end.
     let threads = std::thread::available_parallelism()
         .map_or(1, std::num::NonZero::get)
         .min(files.len());
-    let chunk = files.len().div_ceil(threads);
-    let results: Vec<Result<RawImu>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = files
-            .chunks(chunk)
-            .map(|c| scope.spawn(move || c.iter().map(|f| dot_csv::read(f)).collect::<Vec<_>>()))
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut results: Vec<(usize, Result<RawImu>)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads)
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut done = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        let Some(f) = files.get(i) else { break };
+                        done.push((i, dot_csv::read(f)));
+                    }
+                    done
+                })
+            })
             .collect();
         handles
             .into_iter()
             .flat_map(|h| {
                 h.join().unwrap_or_else(|_| {
-                    vec![Err(Error::File {
-                        path: PathBuf::new(),
-                        message: "reader thread panicked".into(),
-                    })]
+                    vec![(
+                        usize::MAX,
+                        Err(Error::File {
+                            path: PathBuf::new(),
+                            message: "reader thread panicked".into(),
+                        }),
+                    )]
                 })
             })
             .collect()
     });
-    results.into_iter().collect()
+    results.sort_by_key(|(i, _)| *i);
+    results.into_iter().map(|(_, r)| r).collect()
 }
 
 /// Ingests `raw_dir` into `store`; returns the session directory and its report.
@@ -198,9 +212,10 @@ pub fn ingest(
         .find_map(|p| streams.iter().position(|(q, _)| q == p))
         .unwrap_or(0);
     let reference = &streams[ref_idx].1;
+    let aligner = Aligner::new(reference);
     let mut syncs: Vec<Option<StreamSync>> = Vec::new();
     for (pos, raw) in &streams {
-        match align(reference, raw) {
+        match aligner.align(raw) {
             Ok(s) => syncs.push(Some(s)),
             Err(message) if std::ptr::eq(raw, reference) => {
                 return Err(Error::Sync {

@@ -371,9 +371,13 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
         });
     }
     let rows = raw.len();
-    let values: Vec<Vec<f32>> = (0..n_values)
-        .map(|c| (0..rows).map(|r| flat[r * n_values + c]).collect())
-        .collect();
+    // Transposed in blocks that stay in cache.
+    let mut values: Vec<Vec<f32>> = (0..n_values).map(|_| Vec::with_capacity(rows)).collect();
+    for block in flat.chunks(4096 * n_values.max(1)) {
+        for (c, col) in values.iter_mut().enumerate() {
+            col.extend(block.iter().skip(c).step_by(n_values.max(1)));
+        }
+    }
     drop(flat);
     // Gyroscope deg/s → rad/s; reorder columns canonically (acc, free_acc, gyr, quat, mag).
     let mut order: Vec<(ChannelGroup, Vec<Vec<f32>>)> = Vec::new();

@@ -49,103 +49,123 @@ pub fn reference_model(reference: &RawImu) -> ClockModel {
     ClockModel::shift(-reference.device_time_s.first().copied().unwrap_or(0.0))
 }
 
-/// Synchronizes `stream` to `reference`; `Err` names what could not be found.
-///
-/// Anchors come from cross-correlating motion envelopes in 40 s windows every 4 minutes
-/// (and one at the very end): the first searched ±4 s around the first-sample alignment,
-/// each later one ±0.25 s around the model fitted so far, so drift never outruns the
-/// search. A least-squares fit with outlier rejection over the anchors gives the model.
-pub fn align(reference: &RawImu, stream: &RawImu) -> Result<StreamSync, String> {
-    let ref_model = reference_model(reference);
-    let ref_imps = impacts(reference, IMPACT_THRESHOLD, 0.25);
-    let (r0, r1) = (
-        reference.device_time_s[0],
-        *reference.device_time_s.last().unwrap_or(&0.0),
-    );
-    let jumps: Vec<Impact> = ref_imps
-        .iter()
-        .filter(|i| i.after_free_fall)
-        .copied()
-        .collect();
-    if std::ptr::eq(reference, stream) {
-        let events: Vec<MatchedEvent> = jumps
-            .iter()
-            .map(|j| MatchedEvent {
-                kind: "jump",
-                device_s: j.t,
-                session_s: ref_model.to_session(j.t),
-            })
+/// Everything about the reference that aligning a stream needs, computed once per session.
+pub struct Aligner<'a> {
+    reference: &'a RawImu,
+    model: ClockModel,
+    jumps: Vec<Impact>,
+    envelope: Envelope<'a>,
+}
+
+impl<'a> Aligner<'a> {
+    /// Prepares alignment to `reference` (its clock becomes the session clock).
+    #[must_use]
+    pub fn new(reference: &'a RawImu) -> Self {
+        let jumps = impacts(reference, IMPACT_THRESHOLD, 0.25)
+            .into_iter()
+            .filter(|i| i.after_free_fall)
             .collect();
-        let fit = Fit {
-            model: ref_model,
-            events: events.len(),
-            rejected: 0,
-            residuals_s: vec![0.0; events.len()],
-        };
-        return Ok(StreamSync {
-            device: stream.device.clone(),
-            fit,
-            events,
-            confidence: 1.0,
-        });
-    }
-    if jumps.is_empty() && r1 - r0 < 60.0 {
-        return Err(format!(
-            "no sync jump and too little motion in {}",
-            reference.source.display()
-        ));
-    }
-    let (renv, senv) = (Envelope::new(reference), Envelope::new(stream));
-    let width = 40.0f64.min(r1 - r0 - 4.0);
-    let mut windows: Vec<(f64, f64)> = Vec::new();
-    // Sync blocks open and close the session, so the first and last windows hold sharp
-    // whole-body events; windows between (every 4 minutes) track drift in long sessions.
-    let step = 240.0;
-    let mut from = r0 + 2.0;
-    while from + width <= r1 - 2.0 {
-        windows.push((from, from + width));
-        from += step;
-    }
-    if windows.last().is_none_or(|w| w.1 < r1 - 2.0 - 1.0) {
-        windows.push((r1 - 2.0 - width, r1 - 2.0));
-    }
-    let coarse = stream.device_time_s[0] - r0;
-    let mut pairs: Vec<(f64, f64)> = Vec::new();
-    let mut events = Vec::new();
-    let mut model: Option<ClockModel> = None;
-    for (k, &(a, b)) in windows.iter().enumerate() {
-        let mid = 0.5 * (a + b);
-        let (guess, half) = match model {
-            Some(m) => (m.to_device(ref_model.to_session(mid)) - mid, 0.25),
-            None => (coarse, if k == 0 { 4.0 } else { 0.5 }),
-        };
-        let Some((shift, c)) = best_shift(&renv, &senv, a, b, guess, half) else {
-            continue;
-        };
-        if c < 0.3 {
-            continue;
+        Self {
+            reference,
+            model: reference_model(reference),
+            jumps,
+            envelope: Envelope::new(reference),
         }
-        pairs.push((mid + shift, ref_model.to_session(mid)));
-        events.push(MatchedEvent {
-            kind: "motion",
-            device_s: mid + shift,
-            session_s: ref_model.to_session(mid),
-        });
-        model = fit(&pairs, OUTLIER_TOLERANCE_S).map(|f| f.model);
     }
-    let f = fit(&pairs, 0.01).ok_or_else(|| {
-        format!(
-            "{}: its motion matches the reference nowhere",
-            stream.source.display()
-        )
-    })?;
-    let rms =
-        (f.residuals_s.iter().map(|r| r * r).sum::<f64>() / f.residuals_s.len() as f64).sqrt();
-    let confidence = ((f.events as f64) / 3.0).min(1.0) * (-rms / 0.02).exp();
-    Ok(StreamSync {
-        device: stream.device.clone(),
-        fit: f,
-        events,
-        confidence,
-    })
+
+    /// Synchronizes `stream` to the reference; `Err` names what could not be found.
+    ///
+    /// Anchors come from cross-correlating motion envelopes in 40 s windows every 4 minutes
+    /// (and one at the very end): the first searched ±4 s around the first-sample alignment,
+    /// each later one ±0.25 s around the model fitted so far, so drift never outruns the
+    /// search. A least-squares fit with outlier rejection over the anchors gives the model.
+    pub fn align(&self, stream: &RawImu) -> Result<StreamSync, String> {
+        let (reference, ref_model, jumps, renv) =
+            (self.reference, self.model, &self.jumps, &self.envelope);
+        let (r0, r1) = (
+            reference.device_time_s[0],
+            *reference.device_time_s.last().unwrap_or(&0.0),
+        );
+        if std::ptr::eq(reference, stream) {
+            let events: Vec<MatchedEvent> = jumps
+                .iter()
+                .map(|j| MatchedEvent {
+                    kind: "jump",
+                    device_s: j.t,
+                    session_s: ref_model.to_session(j.t),
+                })
+                .collect();
+            let fit = Fit {
+                model: ref_model,
+                events: events.len(),
+                rejected: 0,
+                residuals_s: vec![0.0; events.len()],
+            };
+            return Ok(StreamSync {
+                device: stream.device.clone(),
+                fit,
+                events,
+                confidence: 1.0,
+            });
+        }
+        if jumps.is_empty() && r1 - r0 < 60.0 {
+            return Err(format!(
+                "no sync jump and too little motion in {}",
+                reference.source.display()
+            ));
+        }
+        let senv = Envelope::new(stream);
+        let width = 40.0f64.min(r1 - r0 - 4.0);
+        let mut windows: Vec<(f64, f64)> = Vec::new();
+        // Sync blocks open and close the session, so the first and last windows hold sharp
+        // whole-body events; windows between (every 4 minutes) track drift in long sessions.
+        let step = 240.0;
+        let mut from = r0 + 2.0;
+        while from + width <= r1 - 2.0 {
+            windows.push((from, from + width));
+            from += step;
+        }
+        if windows.last().is_none_or(|w| w.1 < r1 - 2.0 - 1.0) {
+            windows.push((r1 - 2.0 - width, r1 - 2.0));
+        }
+        let coarse = stream.device_time_s[0] - r0;
+        let mut pairs: Vec<(f64, f64)> = Vec::new();
+        let mut events = Vec::new();
+        let mut model: Option<ClockModel> = None;
+        for (k, &(a, b)) in windows.iter().enumerate() {
+            let mid = 0.5 * (a + b);
+            let (guess, half) = match model {
+                Some(m) => (m.to_device(ref_model.to_session(mid)) - mid, 0.25),
+                None => (coarse, if k == 0 { 4.0 } else { 0.5 }),
+            };
+            let Some((shift, c)) = best_shift(renv, &senv, a, b, guess, half) else {
+                continue;
+            };
+            if c < 0.3 {
+                continue;
+            }
+            pairs.push((mid + shift, ref_model.to_session(mid)));
+            events.push(MatchedEvent {
+                kind: "motion",
+                device_s: mid + shift,
+                session_s: ref_model.to_session(mid),
+            });
+            model = fit(&pairs, OUTLIER_TOLERANCE_S).map(|f| f.model);
+        }
+        let f = fit(&pairs, 0.01).ok_or_else(|| {
+            format!(
+                "{}: its motion matches the reference nowhere",
+                stream.source.display()
+            )
+        })?;
+        let rms =
+            (f.residuals_s.iter().map(|r| r * r).sum::<f64>() / f.residuals_s.len() as f64).sqrt();
+        let confidence = ((f.events as f64) / 3.0).min(1.0) * (-rms / 0.02).exp();
+        Ok(StreamSync {
+            device: stream.device.clone(),
+            fit: f,
+            events,
+            confidence,
+        })
+    }
 }

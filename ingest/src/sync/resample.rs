@@ -62,17 +62,17 @@ pub fn resample(
             columns[c][k] = col[a] + (col[b] - col[a]) * w;
         }
         if let Some(q) = quat_at {
-            let qa: Vec<f32> = (0..4).map(|i| raw.columns[q + i][a]).collect();
-            let mut qb: Vec<f32> = (0..4).map(|i| raw.columns[q + i][b]).collect();
+            let qa: [f32; 4] = std::array::from_fn(|i| raw.columns[q + i][a]);
+            let mut qb: [f32; 4] = std::array::from_fn(|i| raw.columns[q + i][b]);
             if qa.iter().zip(&qb).map(|(x, y)| x * y).sum::<f32>() < 0.0 {
                 for v in &mut qb {
                     *v = -*v;
                 }
             }
-            let mixed: Vec<f32> = qa.iter().zip(&qb).map(|(x, y)| x + (y - x) * w).collect();
+            let mixed: [f32; 4] = std::array::from_fn(|i| qa[i] + (qb[i] - qa[i]) * w);
             let n = mixed.iter().map(|v| v * v).sum::<f32>().sqrt().max(1e-12);
-            for i in 0..4 {
-                columns[q + i][k] = mixed[i] / n;
+            for (i, m) in mixed.iter().enumerate() {
+                columns[q + i][k] = m / n;
             }
         }
     }
