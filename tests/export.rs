@@ -104,6 +104,13 @@ fn shards_read_back_in_pyarrow_and_are_deterministic() {
         serde_json::json!([21, 4])
     );
     assert_eq!(read["tables"]["sessions"]["rows"], 2);
+    assert!(
+        read["tables"]["sessions"]["columns"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|c| c == "consent_withdrawn")
+    );
     let listed: usize = index["shards"]
         .as_array()
         .unwrap()

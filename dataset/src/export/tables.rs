@@ -116,6 +116,9 @@ pub fn build(
                 true,
             ),
             Field::new("provenance", DataType::Utf8, false),
+            // Consent as recorded (null where the store predates it): release builds filter on it.
+            Field::new("consent_withdrawn", DataType::Boolean, true),
+            Field::new("consent_transcript_release", DataType::Boolean, true),
         ],
         meta("sessions", taxonomy),
     );
@@ -155,6 +158,18 @@ pub fn build(
                 Arc::new(StringArray::from_iter_values(group.iter().map(|s| {
                     serde_json::to_string(&s.meta().provenance).unwrap_or_default()
                 }))),
+                Arc::new(
+                    group
+                        .iter()
+                        .map(|s| s.meta().consent.as_ref().map(|c| c.withdrawn))
+                        .collect::<BooleanArray>(),
+                ),
+                Arc::new(
+                    group
+                        .iter()
+                        .map(|s| s.meta().consent.as_ref().map(|c| c.transcript_release))
+                        .collect::<BooleanArray>(),
+                ),
             ],
         )
         .map_err(|source| Error::Arrow {
