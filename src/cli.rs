@@ -54,6 +54,8 @@ pub enum Command {
     Annotations(commands::annotations::AnnotationsArgs),
     /// Export session stores to Arrow IPC shards with an index (the training contract).
     Export(commands::export::ExportArgs),
+    /// Build a versioned, checksummed, privacy-filtered release from shards, or verify one.
+    Release(commands::release::ReleaseArgs),
     /// Show, check and apply the 23-class taxonomy and its synonym mapping.
     Taxonomy(commands::taxonomy::TaxonomyArgs),
     /// Validate a session directory and summarize what it holds.
@@ -73,6 +75,7 @@ impl Cli {
             Command::Simulate(args) => args.run(self.global.quiet, &out),
             Command::Ingest(args) => args.run(&out),
             Command::Export(args) => args.run(&settings, &out),
+            Command::Release(args) => args.run(&out),
             Command::Annotations(args) => args.run(&settings, &out),
             Command::Taxonomy(args) => args.run(&settings, &out),
             Command::Info(args) => args.run(&out),

@@ -15,7 +15,17 @@ fn write(dir: &Path, name: &str, text: &str) -> String {
 #[test]
 fn help_lists_every_command_with_a_purpose() {
     let help = run_ok(&["--help"]);
-    for cmd in ["taxonomy", "info", "models", "eval"] {
+    for cmd in [
+        "simulate",
+        "ingest",
+        "annotations",
+        "export",
+        "release",
+        "taxonomy",
+        "info",
+        "models",
+        "eval",
+    ] {
         let line = help
             .lines()
             .find(|l| l.trim_start().starts_with(cmd))
@@ -26,9 +36,16 @@ fn help_lists_every_command_with_a_purpose() {
         );
     }
     for cmd in [
-        &["taxonomy"][..],
+        &["simulate"][..],
+        &["ingest"],
+        &["annotations"],
+        &["export"],
+        &["release"],
+        &["taxonomy"],
         &["info"],
+        &["models"],
         &["eval", "detection"],
+        &["eval", "captions"],
         &["eval", "classes"],
         &["eval", "retrieval"],
         &["eval", "qa"],

@@ -25,6 +25,7 @@ mod ids;
 mod narration;
 mod position;
 mod progress;
+pub mod release;
 pub mod rng;
 pub mod schema;
 mod sensor;

@@ -6,5 +6,6 @@ pub mod export;
 pub mod info;
 pub mod ingest;
 pub mod models;
+pub mod release;
 pub mod simulate;
 pub mod taxonomy;

@@ -1,0 +1,124 @@
+//! `narrated release`: shards → a versioned, checksummed, privacy-filtered release.
+
+use crate::output::Output;
+use anyhow::Context as _;
+use clap::{Args, Subcommand};
+use narrated_dataset::release::{ReleaseOptions, build, verify};
+use std::io::Read as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Build a public release from shards, or verify one.
+///
+/// The release is zstd Parquet in the Hugging Face datasets layout
+/// (data/<table>/all-00000-of-00001.parquet) with a dataset card (README.md), a release
+/// report of what was excluded and why, and manifest-sha256.txt. Participants who withdrew
+/// consent appear nowhere; transcripts only with consent; ids are replaced by keyed
+/// pseudonyms (the key file stays with the lab, never in the release); provenance is dropped.
+///
+/// Examples:
+///   narrated release shards/ --version 1.0.0 --out release-1.0.0 --pseudonym-key lab/release.key
+///   narrated release verify release-1.0.0
+#[derive(Debug, Args)]
+#[command(
+    verbatim_doc_comment,
+    args_conflicts_with_subcommands = true,
+    disable_version_flag = true
+)]
+pub struct ReleaseArgs {
+    #[command(subcommand)]
+    verify: Option<Verify>,
+    /// The export to release (a folder with index.json).
+    shards: Option<PathBuf>,
+    /// Release version, X.Y.Z.
+    #[arg(long)]
+    version: Option<String>,
+    /// Output folder.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// The lab's secret pseudonym key (created with 32 random bytes if missing). Keep it out
+    /// of the release: with it, pseudonyms map back to participants.
+    #[arg(long, value_name = "FILE")]
+    pseudonym_key: Option<PathBuf>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Verify {
+    /// Recompute every checksum, check the manifest is complete and every Parquet file opens.
+    Verify {
+        /// The release folder.
+        release: PathBuf,
+    },
+}
+
+impl ReleaseArgs {
+    pub fn run(&self, out: &Output) -> anyhow::Result<ExitCode> {
+        if let Some(Verify::Verify { release }) = &self.verify {
+            let problems = verify(release)?;
+            for p in &problems {
+                out.line(&format!("FAIL {p}"))?;
+            }
+            out.line(&if problems.is_empty() {
+                format!("{}: verified", release.display())
+            } else {
+                format!("{} problems", problems.len())
+            })?;
+            return Ok(if problems.is_empty() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            });
+        }
+        let shards = self
+            .shards
+            .as_ref()
+            .context("give the shards folder (or `release verify RELEASE`)")?;
+        let version = self
+            .version
+            .clone()
+            .context("--version X.Y.Z is required")?;
+        let target = self.out.as_ref().context("--out is required")?;
+        let key_path = self
+            .pseudonym_key
+            .as_ref()
+            .context("--pseudonym-key FILE is required (kept by the lab)")?;
+        if key_path.starts_with(target) {
+            anyhow::bail!("the pseudonym key must not live inside the release folder");
+        }
+        let key = if key_path.is_file() {
+            fs_err::read(key_path)?
+        } else {
+            let mut k = vec![0u8; 32];
+            fs_err::File::open("/dev/urandom")?.read_exact(&mut k)?;
+            narrated_dataset::write_atomic(key_path, &k)?;
+            tracing::warn!(
+                "created pseudonym key {}: keep it private and safe",
+                key_path.display()
+            );
+            k
+        };
+        let report = build(
+            shards,
+            target,
+            &ReleaseOptions {
+                version,
+                pseudonym_key: key,
+            },
+        )?;
+        out.line(&format!(
+            "release {}: {} sessions",
+            report.version, report.sessions
+        ))?;
+        for (why, n) in &report.excluded {
+            out.line(&format!("  excluded {n} sessions: {why}"))?;
+        }
+        if report.transcript_rows_dropped > 0 {
+            out.line(&format!(
+                "  dropped {} transcript rows without consent",
+                report.transcript_rows_dropped
+            ))?;
+        }
+        out.line(&format!("→ {}", target.display()))?;
+        Ok(ExitCode::SUCCESS)
+    }
+}
