@@ -26,7 +26,13 @@ echo; echo "== export every session of the store to Arrow shards"
 rm -rf "$out/shards"
 "$bin" export "$out/store" --out "$out/shards"
 
-echo "== taxonomy mapping of a few narrations"
+echo; echo "== a public release of those shards, then its verification"
+rm -rf "$out/release"
+mkdir -p "$out/lab"
+"$bin" -q release "$out/shards" --version 0.1.0 --out "$out/release" --pseudonym-key "$out/lab/release.key"
+"$bin" release verify "$out/release"
+
+echo; echo "== taxonomy mapping of a few narrations"
 "$bin" taxonomy map "now I'm getting a glass of water" "picking up the cup from the table" \
   "getting up from the sofa" "sipping tea" "humming a tune"
 
@@ -47,6 +53,7 @@ echo "outputs:"
 echo "  raw sessions       $out/raw/P0{1,2}_s1 (imu/*.csv, imu.mcap, video.mp4, audio.wav, sensors.toml, session.toml, truth.json)"
 echo "  ingested sessions  $out/store/P0{1,2}_s1 (imu.arrow, audio.wav, video.json, sync.json, report/)"
 echo "  session store      $session"
+echo "  release            $out/release (data/*/all-00000-of-00001.parquet, README.md, manifest-sha256.txt; key in $out/lab/)"
 echo "  shards             $out/shards (index.json, shard-*/{sessions,imu,intervals,transcript,weak_labels}.arrow)"
 echo "  results (JSON)     $out/results/{detection,classes,captions,retrieval,qa}.json"
 echo "  confusion matrix   $out/results/confusion.{csv,svg}"
