@@ -117,3 +117,64 @@ mod tests {
         assert_eq!(fs_err::read(&target).unwrap(), b"new");
     }
 }
+
+/// A folder built under a temporary sibling name and renamed into place when complete:
+/// readers see no folder or the whole folder, never a half-written one. Dropping it
+/// without [`commit`](StagedDir::commit) removes the partial work.
+#[derive(Debug)]
+pub struct StagedDir {
+    target: PathBuf,
+    staging: PathBuf,
+    committed: bool,
+}
+
+impl StagedDir {
+    /// Starts building `target`, which must not exist or be an empty folder.
+    pub fn new(target: &Path) -> Result<Self> {
+        if target.exists() && fs_err::read_dir(target)?.next().is_some() {
+            return Err(crate::Error::invalid(
+                target,
+                "out",
+                "exists and is not empty; choose a new folder",
+            ));
+        }
+        let name = target
+            .file_name()
+            .map_or_else(|| "out".into(), |n| n.to_string_lossy());
+        let staging = target.with_file_name(format!(".{name}.partial-{}", std::process::id()));
+        if staging.exists() {
+            fs_err::remove_dir_all(&staging)?;
+        }
+        fs_err::create_dir_all(&staging)?;
+        Ok(Self {
+            target: target.to_owned(),
+            staging,
+            committed: false,
+        })
+    }
+
+    /// Where to write meanwhile.
+    #[must_use]
+    pub fn path(&self) -> &Path {
+        &self.staging
+    }
+
+    /// Moves the finished folder into place.
+    pub fn commit(mut self) -> Result<()> {
+        if self.target.exists() {
+            fs_err::remove_dir(&self.target)?;
+        }
+        fs_err::rename(&self.staging, &self.target)?;
+        sync_dir(&self.target)?;
+        self.committed = true;
+        Ok(())
+    }
+}
+
+impl Drop for StagedDir {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = fs_err::remove_dir_all(&self.staging);
+        }
+    }
+}

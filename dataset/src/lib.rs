@@ -38,7 +38,7 @@ mod text;
 mod time;
 pub mod wav;
 
-pub use atomic::{AtomicFile, write_atomic};
+pub use atomic::{AtomicFile, StagedDir, write_atomic};
 pub use channel::{Axis, ChannelGroup};
 pub use error::{Error, Result};
 pub use ids::{ParticipantId, SessionId};

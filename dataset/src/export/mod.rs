@@ -111,36 +111,9 @@ pub fn export(
         }
     }
     // Built beside `out` and renamed into place: no half-written export, no stale shards.
-    if out.exists() && fs_err::read_dir(out)?.next().is_some() {
-        return Err(Error::invalid(
-            out,
-            "out",
-            "exists and is not empty; choose a new folder",
-        ));
-    }
-    let final_out = out;
-    let staging = out.with_file_name(format!(
-        ".{}.partial-{}",
-        out.file_name()
-            .map_or_else(|| "shards".into(), |n| n.to_string_lossy()),
-        std::process::id()
-    ));
-    if staging.exists() {
-        fs_err::remove_dir_all(&staging)?;
-    }
-    fs_err::create_dir_all(&staging)?;
-    let built = write_shards(&groups, taxonomy, invalid, &staging);
-    let index = match built {
-        Ok(index) => index,
-        Err(e) => {
-            let _ = fs_err::remove_dir_all(&staging);
-            return Err(e);
-        }
-    };
-    if final_out.exists() {
-        fs_err::remove_dir(final_out)?;
-    }
-    fs_err::rename(&staging, final_out)?;
+    let staged = crate::StagedDir::new(out)?;
+    let index = write_shards(&groups, taxonomy, invalid, staged.path())?;
+    staged.commit()?;
     Ok(index)
 }
 

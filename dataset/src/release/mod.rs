@@ -168,22 +168,8 @@ pub fn build(shards: &Path, out: &Path, opts: &ReleaseOptions) -> Result<Release
         .map(|(s, _)| s.clone())
         .collect();
 
-    let staging = out.with_file_name(format!(
-        ".{}.partial-{}",
-        out.file_name()
-            .map_or_else(|| "release".into(), |n| n.to_string_lossy()),
-        std::process::id()
-    ));
-    if out.exists() && fs_err::read_dir(out)?.next().is_some() {
-        return Err(Error::invalid(
-            out,
-            "out",
-            "exists and is not empty; choose a new folder",
-        ));
-    }
-    if staging.exists() {
-        fs_err::remove_dir_all(&staging)?;
-    }
+    let staged = crate::StagedDir::new(out)?;
+    let staging = staged.path().to_owned();
     let mut report = ReleaseReport {
         version: opts.version.clone(),
         sessions: participants.len() - excluded.len(),
@@ -249,14 +235,8 @@ pub fn build(shards: &Path, out: &Path, opts: &ReleaseOptions) -> Result<Release
         )?;
         Ok(())
     })();
-    if let Err(e) = result {
-        let _ = fs_err::remove_dir_all(&staging);
-        return Err(e);
-    }
-    if out.exists() {
-        fs_err::remove_dir(out)?;
-    }
-    fs_err::rename(&staging, out)?;
+    result?;
+    staged.commit()?;
     Ok(report)
 }
 
