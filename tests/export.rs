@@ -27,17 +27,17 @@ fn small_session(store: &Path, id: &str, broken: bool) {
 fn shards_read_back_in_pyarrow_and_are_deterministic() {
     let dir = tempfile::tempdir().unwrap();
     let (raw, store) = (dir.path().join("raw"), dir.path().join("store"));
-    let printed = run_ok(&[
-        "simulate",
-        "--participants",
-        "1",
-        "--minutes",
-        "1",
-        "--no-video",
-        "--no-audio",
-        "--out",
-        raw.to_str().unwrap(),
-    ]);
+    let printed = common::simulate(
+        &raw,
+        &[
+            "--participants",
+            "1",
+            "--minutes",
+            "1",
+            "--no-video",
+            "--no-audio",
+        ],
+    );
     run_ok(&["ingest", printed.trim(), "--out", store.to_str().unwrap()]);
     small_session(&store, "S_small", false);
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));

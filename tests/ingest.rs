@@ -99,19 +99,19 @@ fn ingested_sessions_are_synchronized_within_a_sample() {
     let dir = tempfile::tempdir().unwrap();
     let raw = dir.path().join("raw");
     let store = dir.path().join("store");
-    let printed = run_ok(&[
-        "simulate",
-        "--participants",
-        "2",
-        "--minutes",
-        "4",
-        "--seed",
-        "11",
-        "--fail-probability",
-        "1",
-        "--out",
-        raw.to_str().unwrap(),
-    ]);
+    let printed = common::simulate(
+        &raw,
+        &[
+            "--participants",
+            "2",
+            "--minutes",
+            "4",
+            "--seed",
+            "11",
+            "--fail-probability",
+            "1",
+        ],
+    );
     let sessions: Vec<PathBuf> = printed.lines().map(PathBuf::from).collect();
     let mut args = vec!["ingest".to_owned()];
     args.extend(sessions.iter().map(|s| s.display().to_string()));
@@ -257,19 +257,19 @@ fn bad_sessions_fail_alone_and_leave_nothing_behind() {
     let dir = tempfile::tempdir().unwrap();
     let raw = dir.path().join("raw");
     let store = dir.path().join("store");
-    let printed = run_ok(&[
-        "simulate",
-        "--participants",
-        "2",
-        "--minutes",
-        "1",
-        "--positions",
-        "pelvis,wrist_r,thigh_l",
-        "--no-video",
-        "--no-audio",
-        "--out",
-        raw.to_str().unwrap(),
-    ]);
+    let printed = common::simulate(
+        &raw,
+        &[
+            "--participants",
+            "2",
+            "--minutes",
+            "1",
+            "--positions",
+            "pelvis,wrist_r,thigh_l",
+            "--no-video",
+            "--no-audio",
+        ],
+    );
     let sessions: Vec<PathBuf> = printed.lines().map(PathBuf::from).collect();
     // Corrupt line 40 of one export of the second session.
     let csv = fs_err::read_dir(sessions[1].join("imu"))
@@ -316,21 +316,21 @@ fn bad_sessions_fail_alone_and_leave_nothing_behind() {
 fn mcap_sessions_ingest_too() {
     let dir = tempfile::tempdir().unwrap();
     let (raw, store) = (dir.path().join("raw"), dir.path().join("store"));
-    let printed = run_ok(&[
-        "simulate",
-        "--participants",
-        "1",
-        "--minutes",
-        "4",
-        "--seed",
-        "11",
-        "--format",
-        "mcap",
-        "--no-video",
-        "--no-audio",
-        "--out",
-        raw.to_str().unwrap(),
-    ]);
+    let printed = common::simulate(
+        &raw,
+        &[
+            "--participants",
+            "1",
+            "--minutes",
+            "4",
+            "--seed",
+            "11",
+            "--format",
+            "mcap",
+            "--no-video",
+            "--no-audio",
+        ],
+    );
     let session_raw = PathBuf::from(printed.trim());
     run_ok(&[
         "ingest",
@@ -454,21 +454,21 @@ fn a_labs_own_csv_layout_ingests_real_watch_data() {
 fn a_corrupt_mcap_chunk_is_an_error_naming_its_offset() {
     let dir = tempfile::tempdir().unwrap();
     let raw = dir.path().join("raw");
-    let printed = run_ok(&[
-        "simulate",
-        "--participants",
-        "1",
-        "--minutes",
-        "0.5",
-        "--format",
-        "mcap",
-        "--positions",
-        "pelvis,wrist_r",
-        "--no-video",
-        "--no-audio",
-        "--out",
-        raw.to_str().unwrap(),
-    ]);
+    let printed = common::simulate(
+        &raw,
+        &[
+            "--participants",
+            "1",
+            "--minutes",
+            "0.5",
+            "--format",
+            "mcap",
+            "--positions",
+            "pelvis,wrist_r",
+            "--no-video",
+            "--no-audio",
+        ],
+    );
     let session = PathBuf::from(printed.trim());
     let mcap = session.join("imu.mcap");
     let mut bytes = fs_err::read(&mcap).unwrap();

@@ -32,19 +32,19 @@ fn releases_are_private_checksummed_and_reproducible() {
         dir.path().join("store"),
         dir.path().join("shards"),
     );
-    let printed = run_ok(&[
-        "simulate",
-        "--participants",
-        "3",
-        "--minutes",
-        "0.5",
-        "--positions",
-        "pelvis,wrist_r,thigh_l",
-        "--no-video",
-        "--no-audio",
-        "--out",
-        raw.to_str().unwrap(),
-    ]);
+    let printed = common::simulate(
+        &raw,
+        &[
+            "--participants",
+            "3",
+            "--minutes",
+            "0.5",
+            "--positions",
+            "pelvis,wrist_r,thigh_l",
+            "--no-video",
+            "--no-audio",
+        ],
+    );
     let sessions: Vec<String> = printed.lines().map(str::to_owned).collect();
     // The lab records that participant 2 withdrew consent.
     let toml_path = raw.join("P02_s1/session.toml");

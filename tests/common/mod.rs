@@ -143,3 +143,12 @@ pub fn interval(
         note: None,
     }
 }
+
+/// Runs `narrated simulate ARGS --out OUT` and returns what it printed (one session folder
+/// per line).
+pub fn simulate(out: &Path, args: &[&str]) -> String {
+    let mut all = vec!["simulate"];
+    all.extend_from_slice(args);
+    all.extend(["--out", out.to_str().expect("utf-8 path")]);
+    run_ok(&all)
+}
