@@ -18,6 +18,12 @@ rm -rf "$out/store/P01_s1" "$out/store/P02_s1"
 "$bin" ingest "$out/raw/P01_s1" "$out/raw/P02_s1" --out "$out/store"
 "$bin" info "$out/store/P01_s1"
 
+echo; echo "== the simulator's script as the experts' intervals (annotations import --format truth)"
+for s in P01_s1 P02_s1; do
+  "$bin" annotations import --format truth --annotator simulator "$out/store/$s" "$out/raw/$s/truth.json"
+done
+"$bin" annotations validate "$out/store/P01_s1" | tail -1
+
 echo; echo "== session store from examples/data/basicmotions-excerpt.ts"
 session=$(scripts/cargo.sh run -q --locked --example basicmotions_session -- examples/data/basicmotions-excerpt.ts "$out/store")
 "$bin" info "$session"
@@ -29,7 +35,7 @@ rm -rf "$out/shards"
 echo; echo "== a public release of those shards, then its verification"
 rm -rf "$out/release"
 mkdir -p "$out/lab"
-"$bin" -q release "$out/shards" --version 0.1.0 --out "$out/release" --pseudonym-key "$out/lab/release.key"
+"$bin" release "$out/shards" --version 0.1.0 --out "$out/release" --pseudonym-key "$out/lab/release.key"
 "$bin" release verify "$out/release"
 
 echo; echo "== taxonomy mapping of a few narrations"
@@ -53,7 +59,7 @@ echo "outputs:"
 echo "  raw sessions       $out/raw/P0{1,2}_s1 (imu/*.csv, imu.mcap, video.mp4, audio.wav, sensors.toml, session.toml, truth.json)"
 echo "  ingested sessions  $out/store/P0{1,2}_s1 (imu.arrow, audio.wav, video.json, sync.json, report/)"
 echo "  session store      $session"
-echo "  release            $out/release (data/*/all-00000-of-00001.parquet, README.md, manifest-sha256.txt; key in $out/lab/)"
+echo "  release            $out/release (data/*/all-00000-of-00001.parquet, splits/*.json, README.md, croissant.json, manifest-sha256.txt; key in $out/lab/)"
 echo "  shards             $out/shards (index.json, shard-*/{sessions,imu,intervals,transcript,weak_labels}.arrow)"
 echo "  results (JSON)     $out/results/{detection,classes,captions,retrieval,qa}.json"
 echo "  confusion matrix   $out/results/confusion.{csv,svg}"

@@ -1,6 +1,7 @@
 //! `narrated release` end to end: a withdrawn participant appears nowhere, ids are
-//! pseudonyms, pyarrow reads the Parquet, builds are byte-identical, verify catches a
-//! single flipped byte.
+//! pseudonyms, pyarrow / DuckDB / mlcroissant read the release, candidate pools match an
+//! independent recomputation, builds are byte-identical, verify catches a flipped byte and
+//! a leaking split, and a private build carries media only for consenting participants.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the failure report
 
 mod common;
@@ -54,10 +55,30 @@ fn releases_are_private_checksummed_and_reproducible() {
         text.replace("withdrawn = false", "withdrawn = true"),
     )
     .unwrap();
+    // The lab's media folder (recorder sound per session) for the private build.
+    let media_dir = dir.path().join("media");
+    for s in &sessions {
+        let d = media_dir.join(Path::new(s).file_name().unwrap());
+        fs_err::create_dir_all(&d).unwrap();
+        fs_err::write(d.join("audio.wav"), b"RIFF-test-audio").unwrap();
+        fs_err::write(d.join("notes.txt"), b"not media").unwrap();
+    }
     let mut args = vec!["ingest".to_owned()];
     args.extend(sessions.iter().cloned());
     args.extend(["--out".into(), store.display().to_string()]);
     run_ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    // The simulator's script stands in for the experts' intervals.
+    for s in &sessions {
+        let id = Path::new(s).file_name().unwrap().to_str().unwrap();
+        run_ok(&[
+            "annotations",
+            "import",
+            "--format",
+            "truth",
+            store.join(id).to_str().unwrap(),
+            Path::new(s).join("truth.json").to_str().unwrap(),
+        ]);
+    }
     run_ok(&[
         "export",
         store.to_str().unwrap(),
@@ -67,34 +88,34 @@ fn releases_are_private_checksummed_and_reproducible() {
 
     let key = dir.path().join("lab/release.key");
     fs_err::create_dir_all(key.parent().unwrap()).unwrap();
+    let release = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "release",
+            shards.to_str().unwrap(),
+            "--version",
+            "1.0.0",
+            "--date",
+            "2026-12-01",
+            "--out",
+            out.to_str().unwrap(),
+            "--pseudonym-key",
+            key.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        run_ok(&args)
+    };
     let (a, b) = (dir.path().join("rel-a"), dir.path().join("rel-b"));
-    let text = run_ok(&[
-        "release",
-        shards.to_str().unwrap(),
-        "--version",
-        "1.0.0",
-        "--out",
-        a.to_str().unwrap(),
-        "--pseudonym-key",
-        key.to_str().unwrap(),
-    ]);
+    let text = release(&a, &[]);
     assert!(
         text.contains("2 sessions")
+            && text.contains("xs (2 folds)")
             && text.contains("excluded 1 sessions: participant withdrew consent"),
         "{text}"
     );
-    run_ok(&[
-        "release",
-        shards.to_str().unwrap(),
-        "--version",
-        "1.0.0",
-        "--out",
-        b.to_str().unwrap(),
-        "--pseudonym-key",
-        key.to_str().unwrap(),
-    ]);
+    release(&b, &[]);
     let (fa, fb) = (all_files(&a), all_files(&b));
-    assert_eq!(fa.len(), 8);
+    // 7 tables, 4 split files, card, croissant, report, manifest.
+    assert_eq!(fa.len(), 15, "{fa:?}");
     for (x, y) in fa.iter().zip(&fb) {
         assert_eq!(
             fs_err::read(x).unwrap(),
@@ -104,54 +125,135 @@ fn releases_are_private_checksummed_and_reproducible() {
         );
     }
     // No original id anywhere, and the withdrawn participant's data is gone.
-    for f in &fa {
-        let bytes = fs_err::read(f).unwrap();
-        for id in ["P01_s1", "P02_s1", "P03_s1", "\"P02\"", "P02\0"] {
-            assert!(
-                !bytes.windows(id.len()).any(|w| w == id.as_bytes()),
-                "{id} found in {}",
-                f.display()
-            );
+    let no_ids = |files: &[PathBuf]| {
+        for f in files {
+            let bytes = fs_err::read(f).unwrap();
+            for id in ["P01_s1", "P02_s1", "P03_s1", "\"P02\"", "P02\0"] {
+                assert!(
+                    !bytes.windows(id.len()).any(|w| w == id.as_bytes()),
+                    "{id} found in {}",
+                    f.display()
+                );
+            }
         }
-    }
+    };
+    no_ids(&fa);
+
+    // pyarrow, DuckDB and mlcroissant see the same release.
     let read: Value =
-        serde_json::from_str(&python("read_release.py", &[a.to_str().unwrap()], "")).unwrap();
-    assert_eq!(read["sessions"]["rows"], 2);
+        serde_json::from_str(&python("check_release.py", &[a.to_str().unwrap()], "")).unwrap();
+    let tables = &read["tables"];
+    assert_eq!(tables["sessions"]["rows"], 2);
     assert!(
-        read["sessions"]["participant"]
-            .as_array()
+        read["participants"].as_array().unwrap().iter().all(|p| p
+            .as_str()
             .unwrap()
-            .iter()
-            .all(|p| p.as_str().unwrap().starts_with('p') && p.as_str().unwrap().len() == 11)
+            .starts_with('p')
+            && p.as_str().unwrap().len() == 11)
     );
     assert!(
-        !read["sessions"]["columns"]
+        !tables["sessions"]["columns"]
             .as_array()
             .unwrap()
             .iter()
             .any(|c| c == "provenance" || c == "consent_withdrawn")
     );
-    let kept_rows: usize = ["P01_s1", "P03_s1"]
-        .iter()
-        .map(|s| {
-            narrated_dataset::SessionDir::open(&store.join(s))
-                .unwrap()
-                .read_imu()
-                .unwrap()
-                .t_ns
-                .len()
-        })
+    let imu_rows = |s: &str| {
+        narrated_dataset::SessionDir::open(&store.join(s))
+            .unwrap()
+            .read_imu()
+            .unwrap()
+            .t_ns
+            .len() as u64
+    };
+    let kept_rows = imu_rows("P01_s1") + imu_rows("P03_s1");
+    assert_eq!(tables["imu"]["rows"].as_u64().unwrap(), kept_rows);
+    let by_duckdb: u64 = read["duckdb_imu_rows"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
         .sum();
-    assert_eq!(read["imu"]["rows"].as_u64().unwrap() as usize, kept_rows);
+    assert_eq!(by_duckdb, kept_rows);
+    assert_eq!(read["croissant_issues"], serde_json::json!([]));
+    assert_eq!(read["croissant_warnings"], serde_json::json!([]));
+    assert_eq!(
+        read["croissant_record_sets"],
+        serde_json::json!([
+            "imu",
+            "intervals",
+            "sessions",
+            "synonyms",
+            "taxonomy",
+            "transcript",
+            "weak_labels"
+        ])
+    );
+    assert_eq!(read["croissant_sessions"].as_array().unwrap().len(), 2);
+    // Instance counts: the taxonomy table counts the released intervals by class.
+    let counted: u64 = read["croissant_taxonomy"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|kv| kv[1].as_u64().unwrap())
+        .sum();
+    assert_eq!(counted, tables["intervals"]["rows"].as_u64().unwrap());
+    assert_eq!(read["pools_match"], true);
+    assert!(
+        read["pool_sizes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|n| n.as_u64().unwrap() >= 5),
+        "{}",
+        read["pool_sizes"]
+    );
     let card = fs_err::read_to_string(a.join("README.md")).unwrap();
     assert!(
         card.starts_with("---\n")
-            && card.contains("config_name: imu")
+            && card.contains("config_name: taxonomy")
             && card.contains("path: data/imu/all-*.parquet")
+            && card.contains("splits/xsp.json")
+            && !card.contains("PRIVATE")
     );
+    // Held-out classes: nothing of walk/sit/jump left to train on, only those to test.
+    let held: Value = serde_json::from_str(
+        &fs_err::read_to_string(a.join("splits/held_out_classes.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(
+        held["held_out_classes"],
+        serde_json::json!(["walk", "sit", "jump"])
+    );
+    for f in held["folds"].as_array().unwrap() {
+        assert!(f["train_intervals_removed"].as_u64().unwrap() > 0);
+        assert!(f["test_intervals"].as_u64().unwrap() > 0);
+    }
 
-    // verify: sound, then one flipped byte, then an unlisted file.
+    // verify: sound; then a split that leaks (manifest patched so only the split check can
+    // see it); then one flipped byte and an unlisted file.
     assert!(run_ok(&["release", "verify", a.to_str().unwrap()]).contains("verified"));
+    let split = a.join("splits/xs.json");
+    let mut xs: Value = serde_json::from_str(&fs_err::read_to_string(&split).unwrap()).unwrap();
+    let leaked = xs["folds"][0]["test"]["participants"][0].clone();
+    xs["folds"][0]["train"]["participants"]
+        .as_array_mut()
+        .unwrap()
+        .push(leaked);
+    let bytes = serde_json::to_vec_pretty(&xs).unwrap();
+    let manifest_path = a.join("manifest-sha256.txt");
+    let manifest = fs_err::read_to_string(&manifest_path).unwrap();
+    let old = narrated_dataset::export::sha256_hex(&fs_err::read(&split).unwrap());
+    let new = narrated_dataset::export::sha256_hex(&bytes);
+    fs_err::write(&split, &bytes).unwrap();
+    fs_err::write(&manifest_path, manifest.replace(&old, &new)).unwrap();
+    let out = run(&["release", "verify", a.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        text.contains("in both train and test") && text.contains("differs from the splits"),
+        "{text}"
+    );
     let victim = a.join("data/intervals/all-00000-of-00001.parquet");
     let mut bytes = fs_err::read(&victim).unwrap();
     let mid = bytes.len() / 2;
@@ -166,4 +268,39 @@ fn releases_are_private_checksummed_and_reproducible() {
             && text.contains("notes.txt: not in the manifest"),
         "{text}"
     );
+
+    // A private build carries the media of the consenting participants only, and says so.
+    let private = dir.path().join("private");
+    let text = release(
+        &private,
+        &["--private", "--media-from", media_dir.to_str().unwrap()],
+    );
+    assert!(
+        text.contains("PRIVATE release") && text.contains("2 media files"),
+        "{text}"
+    );
+    let media: Vec<PathBuf> = all_files(&private.join("media"));
+    assert_eq!(media.len(), 2, "{media:?}");
+    assert!(media.iter().all(|m| m.ends_with("audio.wav")));
+    no_ids(&all_files(&private));
+    assert!(
+        fs_err::read_to_string(private.join("README.md"))
+            .unwrap()
+            .contains("PRIVATE BUILD")
+    );
+    assert!(run_ok(&["release", "verify", private.to_str().unwrap()]).contains("verified"));
+    // Media without --private is refused.
+    let out = run(&[
+        "release",
+        shards.to_str().unwrap(),
+        "--version",
+        "1.0.0",
+        "--out",
+        dir.path().join("x").to_str().unwrap(),
+        "--pseudonym-key",
+        key.to_str().unwrap(),
+        "--media-from",
+        media_dir.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
 }

@@ -4,7 +4,7 @@ use crate::output::Output;
 use crate::settings::Settings;
 use anyhow::Context as _;
 use clap::{Args, Subcommand, ValueEnum};
-use narrated_annotate::interchange::{eaf, table, textgrid};
+use narrated_annotate::interchange::{eaf, table, textgrid, truth};
 use narrated_annotate::{Severity, validate};
 use narrated_dataset::{Interval, SessionDir, Timestamp, write_atomic};
 use std::path::PathBuf;
@@ -37,6 +37,9 @@ enum Format {
     Textgrid,
     Csv,
     Jsonl,
+    /// The simulator's truth.json (import only): scripted events as expert intervals,
+    /// mapped onto the session clock through the store's sync.json.
+    Truth,
 }
 
 #[derive(Debug, Subcommand)]
@@ -145,6 +148,7 @@ impl AnnotationsArgs {
                     }
                     Format::Csv => table::write_csv(&rows),
                     Format::Jsonl => table::write_jsonl(&rows),
+                    Format::Truth => anyhow::bail!("truth is an import-only format"),
                 };
                 write_atomic(file, text.as_bytes())?;
                 out.line(&format!("{} intervals → {}", rows.len(), file.display()))?;
@@ -169,6 +173,12 @@ impl AnnotationsArgs {
                     }
                     Format::Csv => table::read_csv(&text()?, annotator),
                     Format::Jsonl => table::read_jsonl(&text()?),
+                    Format::Truth => {
+                        let sync = dir.path().join("sync.json");
+                        let sync = fs_err::read_to_string(&sync)
+                            .with_context(|| "truth import needs the store's sync.json")?;
+                        truth::read(&text()?, &sync, annotator)
+                    }
                 }
                 .map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
                 dir.write_intervals(&rows, Some(taxonomy.version()))?;

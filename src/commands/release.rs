@@ -11,13 +11,19 @@ use std::process::ExitCode;
 /// Build a public release from shards, or verify one.
 ///
 /// The release is zstd Parquet in the Hugging Face datasets layout
-/// (data/<table>/all-00000-of-00001.parquet) with a dataset card (README.md), a release
-/// report of what was excluded and why, and manifest-sha256.txt. Participants who withdrew
-/// consent appear nowhere; transcripts only with consent; ids are replaced by keyed
-/// pseudonyms (the key file stays with the lab, never in the release); provenance is dropped.
+/// (data/<table>/all-00000-of-00001.parquet, tables sessions imu intervals transcript
+/// weak_labels taxonomy synonyms), the paper's protocols in splits/ (xs, xsp,
+/// missing_sensor, held_out_classes, each fold with its candidate pool), a dataset card
+/// (README.md), croissant.json (Croissant 1.0 with Responsible-AI fields), a release report
+/// of what was excluded and why, and manifest-sha256.txt. Participants who withdrew consent
+/// appear nowhere; transcripts only with consent; ids are replaced by keyed pseudonyms (the
+/// key file stays with the lab, never in the release); provenance is dropped. Raw media
+/// only in a --private build, which says so everywhere.
 ///
 /// Examples:
 ///   narrated release shards/ --version 1.0.0 --out release-1.0.0 --pseudonym-key lab/release.key
+///   narrated release shards/ --version 1.0.0 --out private-1.0.0 --pseudonym-key lab/release.key \
+///       --private --media-from raw/
 ///   narrated release verify release-1.0.0
 #[derive(Debug, Args)]
 #[command(
@@ -40,11 +46,26 @@ pub struct ReleaseArgs {
     /// of the release: with it, pseudonyms map back to participants.
     #[arg(long, value_name = "FILE")]
     pseudonym_key: Option<PathBuf>,
+    /// Publication date, YYYY-MM-DD (default: today, UTC). Give it to rebuild a release
+    /// byte for byte.
+    #[arg(long)]
+    date: Option<String>,
+    /// Classes the held-out-classes protocol removes from training.
+    #[arg(long, value_delimiter = ',', default_value = "walk,sit,jump")]
+    held_out: Vec<String>,
+    /// A private build: include the participants' raw media. Needs --media-from.
+    #[arg(long, requires = "media_from")]
+    private: bool,
+    /// Folder holding `<session id>/` folders with media (raw session folders or a
+    /// store); repeatable. Only with --private.
+    #[arg(long, value_name = "DIR", requires = "private")]
+    media_from: Vec<PathBuf>,
 }
 
 #[derive(Debug, Subcommand)]
 enum Verify {
-    /// Recompute every checksum, check the manifest is complete and every Parquet file opens.
+    /// Recompute every checksum, check the manifest is complete, every Parquet file opens
+    /// with its table's schema, and the splits are sound and match the released tables.
     Verify {
         /// The release folder.
         release: PathBuf,
@@ -102,13 +123,34 @@ impl ReleaseArgs {
             target,
             &ReleaseOptions {
                 version,
+                date: self.date.clone().unwrap_or_else(today_utc),
                 pseudonym_key: key,
+                held_out_classes: self.held_out.clone(),
+                media_from: self.media_from.clone(),
             },
         )?;
         out.line(&format!(
-            "release {}: {} sessions",
-            report.version, report.sessions
+            "{} {}: {} sessions, protocols {}",
+            if report.private {
+                "PRIVATE release"
+            } else {
+                "release"
+            },
+            report.version,
+            report.sessions,
+            report
+                .splits
+                .iter()
+                .map(|(p, n)| format!("{p} ({n} folds)"))
+                .collect::<Vec<_>>()
+                .join(", ")
         ))?;
+        if report.private {
+            out.line(&format!(
+                "  {} media files included: do not distribute this build",
+                report.media_files
+            ))?;
+        }
         for (why, n) in &report.excluded {
             out.line(&format!("  excluded {n} sessions: {why}"))?;
         }
@@ -121,4 +163,21 @@ impl ReleaseArgs {
         out.line(&format!("→ {}", target.display()))?;
         Ok(ExitCode::SUCCESS)
     }
+}
+
+/// Today's date in UTC, `YYYY-MM-DD` (civil-from-days, H. Hinnant's algorithm).
+fn today_utc() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let z = i64::try_from(secs / 86_400).unwrap_or(0) + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}-{month:02}-{day:02}")
 }

@@ -1,4 +1,5 @@
-//! Annotation interchange: ELAN EAF 3.0, Praat TextGrid (long format), CSV and JSON lines.
+//! Annotation interchange: ELAN EAF 3.0, Praat TextGrid (long format), CSV and JSON lines,
+//! and (import only) the simulator's truth.
 //!
 //! Export writes the primary narration of every interval on a `narration` tier (intervals
 //! that overlap an earlier one go to `narration 2`, `narration 3`, ... since a tier cannot
@@ -9,6 +10,7 @@
 pub mod eaf;
 pub mod table;
 pub mod textgrid;
+pub mod truth;
 
 use narrated_dataset::AnnotatedInterval;
 

@@ -4,6 +4,7 @@
 //!
 //! ```text
 //! SHARDS/index.json                      shards, sessions, row counts, sha256 of every file
+//! SHARDS/taxonomy.toml                   the taxonomy the class ids refer to
 //! SHARDS/shard-00000/sessions.arrow      one row per session
 //!                    imu.arrow           the synchronized grids, all sessions of the shard
 //!                    intervals.arrow     annotated intervals with class ids
@@ -24,6 +25,9 @@ use std::path::{Path, PathBuf};
 
 /// Format tag of `index.json`.
 pub const INDEX_FORMAT: &str = "narrated.shards/1";
+
+/// The taxonomy's file name in a shards folder.
+pub const TAXONOMY_FILE: &str = "taxonomy.toml";
 
 /// One file of a shard.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -58,6 +62,9 @@ pub struct ShardIndex {
     pub schema_version: String,
     /// Taxonomy version the class ids refer to.
     pub taxonomy_version: String,
+    /// The taxonomy itself (`taxonomy.toml`; absent in exports older than it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub taxonomy_file: Option<ShardFile>,
     /// Sessions whose validation errors were allowed (`--allow-invalid`), with the count.
     pub invalid_sessions_allowed: Vec<(String, usize)>,
     /// The shards.
@@ -153,10 +160,18 @@ fn write_shards(
             tables,
         });
     }
+    let toml = taxonomy.to_toml_string();
+    write_atomic(out.join(TAXONOMY_FILE), toml.as_bytes())?;
     let index = ShardIndex {
         format: INDEX_FORMAT.to_owned(),
         schema_version: crate::schema::SCHEMA_VERSION.to_owned(),
         taxonomy_version: taxonomy.version().to_owned(),
+        taxonomy_file: Some(ShardFile {
+            file: TAXONOMY_FILE.to_owned(),
+            rows: taxonomy.len(),
+            bytes: toml.len() as u64,
+            sha256: sha256_hex(toml.as_bytes()),
+        }),
         invalid_sessions_allowed: invalid.to_vec(),
         shards,
     };
