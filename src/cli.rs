@@ -52,6 +52,9 @@ pub enum Command {
     Ingest(commands::ingest::IngestArgs),
     /// Validate, export and import annotated intervals (EAF, TextGrid, CSV, JSON lines).
     Annotations(commands::annotations::AnnotationsArgs),
+    /// Derive weak labels (IMU posture/locomotion/jumps, video motion, narration classes,
+    /// external captioners), one tier per source.
+    WeakLabel(commands::weak_label::WeakLabelArgs),
     /// Export session stores to Arrow IPC shards with an index (the training contract).
     Export(commands::export::ExportArgs),
     /// Build a versioned, checksummed, privacy-filtered release from shards, or verify one.
@@ -74,6 +77,7 @@ impl Cli {
         match &self.command {
             Command::Simulate(args) => args.run(self.global.quiet, &out),
             Command::Ingest(args) => args.run(&out),
+            Command::WeakLabel(args) => args.run(&settings, &out),
             Command::Export(args) => args.run(&settings, &out),
             Command::Release(args) => args.run(&out),
             Command::Annotations(args) => args.run(&settings, &out),

@@ -9,3 +9,4 @@ pub mod models;
 pub mod release;
 pub mod simulate;
 pub mod taxonomy;
+pub mod weak_label;

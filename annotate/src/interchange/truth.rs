@@ -52,12 +52,27 @@ fn clock_map(truth: &Value, sync: &Value) -> Result<Affine, String> {
     Err("no synchronized stream of sync.json is in the truth".into())
 }
 
-/// Reads the events of a `narrated.truth/1` file onto the clock given by `sync` (the
-/// store's `sync.json`), attributing the narrations to `author`.
+/// One scripted event on the session clock.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TruthEvent {
+    /// Span on the session clock.
+    pub interval: Interval,
+    /// The simulator's activity (`walk`, `sitdown`, `type`, ...).
+    pub activity: String,
+    /// Its action root (a class key).
+    pub root: String,
+    /// Performed on top of another event (e.g. gesturing while walking)?
+    pub overlay: bool,
+    /// The expert-style paraphrases.
+    pub paraphrases: Vec<String>,
+}
+
+/// The events of a `narrated.truth/1` file on the clock given by `sync` (the store's
+/// `sync.json`).
 ///
 /// # Errors
 /// A message naming the field when the files are not what the simulator writes.
-pub fn read(truth: &str, sync: &str, author: &str) -> Result<Vec<AnnotatedInterval>, String> {
+pub fn events(truth: &str, sync: &str) -> Result<Vec<TruthEvent>, String> {
     let truth: Value = serde_json::from_str(truth).map_err(|e| format!("truth: {e}"))?;
     let sync: Value = serde_json::from_str(sync).map_err(|e| format!("sync.json: {e}"))?;
     if truth["format"] != "narrated.truth/1" {
@@ -72,36 +87,64 @@ pub fn read(truth: &str, sync: &str, author: &str) -> Result<Vec<AnnotatedInterv
         .ok_or("truth: no `events` array")?;
     let mut out = Vec::with_capacity(events.len());
     for (i, e) in events.iter().enumerate() {
-        let field = |k: &str| {
+        let num = |k: &str| {
             e[k].as_f64()
                 .ok_or_else(|| format!("truth: events[{i}].{k} is not a number"))
         };
-        let (start, end) = (field("start")?, field("end")?);
-        let root = e["root"]
-            .as_str()
-            .ok_or_else(|| format!("truth: events[{i}].root is not a string"))?;
-        let narrations: Vec<Narration> = e["paraphrases"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .filter_map(Value::as_str)
-            .map(|p| Narration::expert(p, author))
-            .collect();
-        out.push(AnnotatedInterval {
-            id: i as u64 + 1,
+        let text = |k: &str| {
+            e[k].as_str()
+                .map(str::to_owned)
+                .ok_or_else(|| format!("truth: events[{i}].{k} is not a string"))
+        };
+        let (start, end) = (num("start")?, num("end")?);
+        out.push(TruthEvent {
             interval: Interval::from_secs(
                 map.offset + map.rate * start,
                 map.offset + map.rate * end,
             ),
-            narrations,
-            root: Some(root.to_owned()),
-            class_key: Some(root.to_owned()),
-            class_override: false,
-            review: ReviewState::None,
-            note: None,
+            activity: text("activity")?,
+            root: text("root")?,
+            overlay: e["overlay"].as_bool().unwrap_or(false),
+            paraphrases: e["paraphrases"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter_map(Value::as_str)
+                .map(str::to_owned)
+                .collect(),
         });
     }
     Ok(out)
+}
+
+/// Reads the events of a `narrated.truth/1` file as intervals, attributing the narrations
+/// to `author`; the simulated activity is kept in the interval's note.
+///
+/// # Errors
+/// As [`events`].
+pub fn read(truth: &str, sync: &str, author: &str) -> Result<Vec<AnnotatedInterval>, String> {
+    Ok(events(truth, sync)?
+        .into_iter()
+        .enumerate()
+        .map(|(i, e)| AnnotatedInterval {
+            id: i as u64 + 1,
+            interval: e.interval,
+            narrations: e
+                .paraphrases
+                .iter()
+                .map(|p| Narration::expert(p.as_str(), author))
+                .collect(),
+            root: Some(e.root.clone()),
+            class_key: Some(e.root),
+            class_override: false,
+            review: ReviewState::None,
+            note: Some(format!(
+                "simulated activity `{}`{}",
+                e.activity,
+                if e.overlay { " (overlay)" } else { "" }
+            )),
+        })
+        .collect())
 }
 
 #[cfg(test)]
@@ -112,7 +155,7 @@ mod tests {
     fn events_map_through_the_stream_clocks() {
         let truth = r#"{"format": "narrated.truth/1",
             "streams": {"imu": [{"tag": "A", "clock": {"offset_s": 100.0, "drift_ppm": 50.0}}]},
-            "events": [{"start": 10.0, "end": 12.0, "root": "walk",
+            "events": [{"start": 10.0, "end": 12.0, "root": "walk", "activity": "walk",
                         "paraphrases": ["walking", "strolling"]}]}"#;
         let sync = r#"[{"position": "pelvis", "sync": {"device": "A",
             "fit": {"model": {"offset_s": -100.0, "rate": 1.0}}}}]"#;

@@ -1,0 +1,286 @@
+//! `narrated weak-label`: automatic draft labels for a session, one tier per source.
+
+use crate::output::Output;
+use crate::settings::Settings;
+use anyhow::Context as _;
+use clap::Args;
+use narrated_annotate::interchange::truth;
+use narrated_dataset::{Interval, SessionDir, Taxonomy, WeakLabel, write_atomic};
+use narrated_ingest::weak::{self, external, score, transcript::ClassEmbedder};
+use narrated_model::registry;
+use narrated_model::text::{TextEncoder, cosine};
+use serde_json::{Value, json};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Derive weak labels for sessions: IMU posture / locomotion / activity level / jumps,
+/// video still / moving, the participant's narration mapped to classes, and optionally an
+/// external captioner's captions.
+///
+/// Each source is its own tier (`imu.posture`, `imu.locomotion`, `imu.activity`,
+/// `imu.jump`, `video.motion`, `transcript`, `external:<name>`), every label with a
+/// confidence; they replace the session's weak_labels.arrow. A summary goes to
+/// report/weak_labels.json. With --truth-from (simulated sessions), posture and locomotion
+/// are scored per 1 s epoch against the scripted activities: precision, recall and F1 per
+/// class, printed and written to the report.
+///
+/// The external captioner protocol (JSON lines on stdin and stdout) is documented in
+/// ARCHITECTURE.md and the `narrated_ingest::weak::external` module.
+///
+/// Examples:
+///   narrated weak-label store/P01_s1
+///   narrated weak-label store/* --truth-from raw/
+///   narrated weak-label store/P01_s1 --captioner "python3 my_vlm.py" --captioner-name vlm --video-from raw/
+#[derive(Debug, Args)]
+#[command(verbatim_doc_comment)]
+pub struct WeakLabelArgs {
+    /// Session directories.
+    #[arg(required = true)]
+    sessions: Vec<PathBuf>,
+    /// Folder holding `<session id>/truth.json` (simulated sessions): score the IMU tiers.
+    #[arg(long, value_name = "DIR")]
+    truth_from: Option<PathBuf>,
+    /// Sentence encoder for narrations without a known verb (default: installed MiniLM;
+    /// without one, such narrations keep no class).
+    #[arg(long, value_name = "DIR")]
+    model: Option<PathBuf>,
+    /// Do not use a sentence encoder.
+    #[arg(long)]
+    no_embeddings: bool,
+    /// External captioner command (run with `sh -c`), see the protocol.
+    #[arg(long, value_name = "CMD")]
+    captioner: Option<String>,
+    /// Tier name of the captioner's labels (`external:<name>`).
+    #[arg(long, default_value = "captioner")]
+    captioner_name: String,
+    /// Window sent to the captioner, seconds (also the hop).
+    #[arg(long, default_value_t = 10.0)]
+    captioner_window_s: f64,
+    /// Folder holding `<session id>/` with the video file named in video.json.
+    #[arg(long, value_name = "DIR")]
+    video_from: Option<PathBuf>,
+    /// Mean motion energy above which a video second is `moving`.
+    #[arg(long, default_value_t = weak::video::MOVING_THRESHOLD)]
+    video_threshold: f64,
+    /// Taxonomy file (default: settings, else the bundled default).
+    #[arg(long, value_name = "FILE")]
+    taxonomy: Option<PathBuf>,
+}
+
+/// MiniLM over the class descriptions.
+struct Classes {
+    encoder: TextEncoder,
+    classes: Vec<(String, Vec<f32>)>,
+}
+
+impl ClassEmbedder for Classes {
+    fn nearest(&self, text: &str) -> Result<(String, f32), String> {
+        let e = self.encoder.embed(text).map_err(|e| e.to_string())?;
+        self.classes
+            .iter()
+            .map(|(k, c)| (k.clone(), cosine(&e, c)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .ok_or_else(|| "no classes".to_owned())
+    }
+}
+
+/// The posture/locomotion class a simulated activity is scored as (transitions, overlays
+/// and other activities are not scored).
+fn reference_class(activity: &str) -> Option<&'static str> {
+    match activity {
+        "stand" => Some("stand"),
+        "sit" | "read" | "type" => Some("sit"),
+        "lie" => Some("lie"),
+        "walk" => Some("walk"),
+        "run" => Some("run"),
+        _ => None,
+    }
+}
+
+const SCORED: [&str; 5] = ["lie", "sit", "stand", "walk", "run"];
+
+impl WeakLabelArgs {
+    fn embedder(&self, taxonomy: &Taxonomy) -> anyhow::Result<Option<Classes>> {
+        if self.no_embeddings {
+            return Ok(None);
+        }
+        let dir = match &self.model {
+            Some(d) => Some(d.clone()),
+            None => registry::installed(&registry::default_cache_dir(), "minilm")?.map(|m| m.dir),
+        };
+        let Some(dir) = dir else {
+            tracing::warn!(
+                "no sentence encoder installed: narrations without a known verb keep no class"
+            );
+            return Ok(None);
+        };
+        let encoder = TextEncoder::load(&dir)?;
+        let mut classes = Vec::new();
+        for c in taxonomy.classes() {
+            if c.key == taxonomy.fallback().key {
+                continue;
+            }
+            classes.push((c.key.clone(), encoder.embed(&c.description)?));
+        }
+        Ok(Some(Classes { encoder, classes }))
+    }
+
+    fn captioner_requests(&self, dir: &SessionDir) -> anyhow::Result<Vec<external::Request>> {
+        let id = dir.meta().session_id.to_string();
+        let video = read_json(&dir.path().join("video.json"))?;
+        let (file, clock) = match (&video, &self.video_from) {
+            (Some(v), Some(from)) => (
+                v["file"]
+                    .as_str()
+                    .map(|f| from.join(&id).join(f).display().to_string()),
+                Some((
+                    v["clock"]["offset_s"].as_f64().unwrap_or(0.0),
+                    v["clock"]["rate"].as_f64().unwrap_or(1.0),
+                )),
+            ),
+            _ => (None, None),
+        };
+        let duration = dir.meta().duration_ns.as_secs_f64();
+        let w = self.captioner_window_s.max(0.5);
+        let mut out = Vec::new();
+        let mut t = 0.0;
+        while t < duration {
+            let end = (t + w).min(duration);
+            // session = offset + rate · video  ⇒  video = (session − offset) / rate
+            let to_video = |s: f64| clock.map(|(o, r)| (s - o) / r);
+            out.push(external::Request {
+                session: id.clone(),
+                start_s: t,
+                end_s: end,
+                video: file.clone(),
+                video_start_s: file.as_ref().and(to_video(t)),
+                video_end_s: file.as_ref().and(to_video(end)),
+            });
+            t += w;
+        }
+        Ok(out)
+    }
+
+    pub fn run(&self, settings: &Settings, out: &Output) -> anyhow::Result<ExitCode> {
+        let taxonomy = settings.taxonomy(self.taxonomy.as_deref())?;
+        let embedder = self.embedder(&taxonomy)?;
+        let mut all_ok = true;
+        for path in &self.sessions {
+            let dir = SessionDir::open(path)?;
+            let id = dir.meta().session_id.to_string();
+            let imu = dir.read_imu()?;
+            let (mut labels, sensors) = weak::imu::label(&imu);
+            if let Some(v) = read_json(&dir.path().join("video.json"))? {
+                let floats = |k: &str| -> Vec<f64> {
+                    v[k].as_array()
+                        .into_iter()
+                        .flatten()
+                        .map(|x| x.as_f64().unwrap_or(f64::NAN))
+                        .collect()
+                };
+                labels.extend(weak::video::label(
+                    &floats("frame_times_s"),
+                    &floats("motion_energy"),
+                    self.video_threshold,
+                ));
+            }
+            let transcript = dir.read_transcript()?;
+            labels.extend(
+                weak::transcript::label(
+                    &transcript,
+                    &taxonomy,
+                    embedder.as_ref().map(|e| e as &dyn ClassEmbedder),
+                )
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
+            );
+            if let Some(cmd) = &self.captioner {
+                let requests = self.captioner_requests(&dir)?;
+                labels.extend(
+                    external::run(cmd, &self.captioner_name, &requests, &taxonomy)
+                        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
+                );
+            }
+            labels
+                .sort_by(|a, b| (a.interval.start, &a.source).cmp(&(b.interval.start, &b.source)));
+            dir.write_weak_labels(&labels)?;
+
+            let mut tiers: BTreeMap<&str, usize> = BTreeMap::new();
+            for l in &labels {
+                *tiers.entry(l.source.as_str()).or_default() += 1;
+            }
+            let mut report = json!({
+                "session": id,
+                "tiers": tiers,
+                "imu_sensors": sensors,
+            });
+            let line = tiers
+                .iter()
+                .map(|(t, n)| format!("{t} {n}"))
+                .collect::<Vec<_>>()
+                .join(", ");
+            out.line(&format!("{id}: {} weak labels ({line})", labels.len()))?;
+            if let Some(from) = &self.truth_from {
+                let s = score_against_truth(&dir, &from.join(&id).join("truth.json"), &labels)?;
+                for c in &s.classes {
+                    out.line(&format!(
+                        "  {:<6} support {:>4}  P {:>6.1}%  R {:>6.1}%  F1 {:>6.1}%",
+                        c.class,
+                        c.support,
+                        100.0 * c.precision,
+                        100.0 * c.recall,
+                        100.0 * c.f1
+                    ))?;
+                    if c.support > 0 && c.f1 < 0.8 {
+                        all_ok = false;
+                    }
+                }
+                report["score"] = serde_json::to_value(&s)?;
+            }
+            let report_path = dir.path().join("report/weak_labels.json");
+            fs_err::create_dir_all(dir.path().join("report"))?;
+            let mut bytes = serde_json::to_vec_pretty(&report)?;
+            bytes.push(b'\n');
+            write_atomic(&report_path, &bytes)?;
+        }
+        if !all_ok {
+            tracing::warn!("some scored class has F1 below 0.8");
+        }
+        Ok(ExitCode::SUCCESS)
+    }
+}
+
+/// Scores the IMU tiers against the simulator's scripted activities.
+fn score_against_truth(
+    dir: &SessionDir,
+    truth_path: &Path,
+    labels: &[WeakLabel],
+) -> anyhow::Result<score::TierScore> {
+    let truth_text = fs_err::read_to_string(truth_path)?;
+    let sync = fs_err::read_to_string(dir.path().join("sync.json"))
+        .context("scoring needs the store's sync.json")?;
+    let events = truth::events(&truth_text, &sync)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", truth_path.display()))?;
+    let reference: Vec<(Interval, String)> = events
+        .iter()
+        .filter(|e| !e.overlay)
+        .filter_map(|e| reference_class(&e.activity).map(|c| (e.interval, c.to_owned())))
+        .collect();
+    Ok(score::score(
+        labels,
+        &["imu.locomotion", "imu.posture"],
+        &reference,
+        &SCORED,
+        dir.meta().duration_ns.as_secs_f64(),
+    ))
+}
+
+fn read_json(path: &Path) -> anyhow::Result<Option<Value>> {
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let text = fs_err::read_to_string(path)?;
+    Ok(Some(serde_json::from_str(&text).with_context(|| {
+        format!("{}: not JSON", path.display())
+    })?))
+}
