@@ -18,6 +18,9 @@ rm -rf "$out/store/P01_s1" "$out/store/P02_s1"
 "$bin" ingest "$out/raw/P01_s1" "$out/raw/P02_s1" --out "$out/store"
 "$bin" info "$out/store/P01_s1"
 
+echo; echo "== weak labels (IMU, video), scored against the script"
+"$bin" weak-label "$out/store/P01_s1" "$out/store/P02_s1" --truth-from "$out/raw"
+
 echo; echo "== the simulator's script as the experts' intervals (annotations import --format truth)"
 for s in P01_s1 P02_s1; do
   "$bin" annotations import --format truth --annotator simulator "$out/store/$s" "$out/raw/$s/truth.json"
@@ -57,7 +60,7 @@ echo; echo "== benchmark metrics on examples/eval"
 echo
 echo "outputs:"
 echo "  raw sessions       $out/raw/P0{1,2}_s1 (imu/*.csv, imu.mcap, video.mp4, audio.wav, sensors.toml, session.toml, truth.json)"
-echo "  ingested sessions  $out/store/P0{1,2}_s1 (imu.arrow, audio.wav, video.json, sync.json, report/)"
+echo "  ingested sessions  $out/store/P0{1,2}_s1 (imu.arrow, weak_labels.arrow, annotations/, audio.wav, video.json, sync.json, report/)"
 echo "  session store      $session"
 echo "  release            $out/release (data/*/all-00000-of-00001.parquet, splits/*.json, README.md, croissant.json, manifest-sha256.txt; key in $out/lab/)"
 echo "  shards             $out/shards (index.json, shard-*/{sessions,imu,intervals,transcript,weak_labels}.arrow)"

@@ -222,7 +222,7 @@ impl WeakLabelArgs {
             out.line(&format!("{id}: {} weak labels ({line})", labels.len()))?;
             if let Some(from) = &self.truth_from {
                 let s = score_against_truth(&dir, &from.join(&id).join("truth.json"), &labels)?;
-                for c in &s.classes {
+                for c in s.classes.iter().filter(|c| c.support + c.predicted > 0) {
                     out.line(&format!(
                         "  {:<6} support {:>4}  P {:>6.1}%  R {:>6.1}%  F1 {:>6.1}%",
                         c.class,
