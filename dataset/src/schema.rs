@@ -25,6 +25,19 @@ pub const META_FRAME: &str = "frame";
 /// Current schema version of every table.
 pub const SCHEMA_VERSION: &str = "1";
 
+/// The metadata of a shard or release table: its name, the schema version, the taxonomy
+/// version its class keys refer to.
+pub(crate) fn table_metadata(table: &str, taxonomy_version: &str) -> HashMap<String, String> {
+    HashMap::from([
+        (META_TABLE.to_owned(), table.to_owned()),
+        (META_SCHEMA_VERSION.to_owned(), SCHEMA_VERSION.to_owned()),
+        (
+            META_TAXONOMY_VERSION.to_owned(),
+            taxonomy_version.to_owned(),
+        ),
+    ])
+}
+
 fn with_meta(field: Field, pairs: &[(&str, &str)]) -> Field {
     let meta: HashMap<String, String> = pairs
         .iter()

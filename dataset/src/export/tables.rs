@@ -1,10 +1,7 @@
 //! The shard tables: every session of a shard in one record batch per table, with the
 //! session id as the first column.
 
-use crate::schema::{
-    META_SCHEMA_VERSION, META_TABLE, META_TAXONOMY_VERSION, META_UNIT, SCHEMA_VERSION, imu_column,
-    imu_valid_column,
-};
+use crate::schema::{META_UNIT, imu_column, imu_valid_column};
 use crate::tables::{intervals, transcript, weak_labels};
 use crate::{BodyPosition, ChannelGroup, Error, Result, SessionDir, Taxonomy};
 use arrow_array::{
@@ -24,14 +21,7 @@ pub const SHARD_GROUPS: [ChannelGroup; 4] = [
 ];
 
 fn meta(table: &str, taxonomy: &Taxonomy) -> HashMap<String, String> {
-    HashMap::from([
-        (META_TABLE.to_owned(), table.to_owned()),
-        (META_SCHEMA_VERSION.to_owned(), SCHEMA_VERSION.to_owned()),
-        (
-            META_TAXONOMY_VERSION.to_owned(),
-            taxonomy.version().to_owned(),
-        ),
-    ])
+    crate::schema::table_metadata(table, taxonomy.version())
 }
 
 /// A column computed from a session's batch (name/type, values).

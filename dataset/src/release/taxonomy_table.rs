@@ -2,7 +2,6 @@
 //! this release) and `synonyms` (verb lemma or phrasal verb → class key).
 
 use super::input::arrow_err;
-use crate::schema::{META_SCHEMA_VERSION, META_TABLE, META_TAXONOMY_VERSION, SCHEMA_VERSION};
 use crate::{Result, Taxonomy};
 use arrow_array::{Array, RecordBatch, StringArray, UInt16Array, UInt64Array};
 use arrow_schema::{DataType, Field, Schema};
@@ -11,14 +10,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 fn meta(table: &str, taxonomy: &Taxonomy) -> HashMap<String, String> {
-    HashMap::from([
-        (META_TABLE.to_owned(), table.to_owned()),
-        (META_SCHEMA_VERSION.to_owned(), SCHEMA_VERSION.to_owned()),
-        (
-            META_TAXONOMY_VERSION.to_owned(),
-            taxonomy.version().to_owned(),
-        ),
-    ])
+    crate::schema::table_metadata(table, taxonomy.version())
 }
 
 /// The `taxonomy` and `synonyms` tables; instances are counted over `intervals` (the
