@@ -17,5 +17,6 @@ mod error;
 pub mod metrics;
 pub mod registry;
 pub mod text;
+pub mod whisper_ggml;
 
 pub use error::{Error, Result};

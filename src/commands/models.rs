@@ -13,6 +13,7 @@ use std::process::ExitCode;
 ///   narrated models install minilm     # one
 ///   narrated models list
 ///   narrated models verify
+///   narrated models convert-whisper --out whisper-tiny.en.ggml.bin
 #[derive(Debug, Args)]
 #[command(verbatim_doc_comment)]
 pub struct ModelsArgs {
@@ -37,6 +38,16 @@ enum Action {
     List,
     /// Recompute the sha256 of every installed file against its provenance.
     Verify,
+    /// Convert a CTranslate2 (faster-whisper) Whisper model into whisper.cpp's ggml file.
+    ConvertWhisper {
+        /// The CT2 model folder (model.bin, vocabulary.txt); default: the installed
+        /// whisper-tiny-en-ct2.
+        #[arg(long, value_name = "DIR")]
+        from: Option<PathBuf>,
+        /// Output ggml file.
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 impl ModelsArgs {
@@ -46,6 +57,18 @@ impl ModelsArgs {
             .clone()
             .unwrap_or_else(registry::default_cache_dir);
         match &self.action {
+            Action::ConvertWhisper { from, out: file } => {
+                let dir = match from {
+                    Some(d) => d.clone(),
+                    None => {
+                        registry::installed(&cache, "whisper-tiny-en-ct2")?
+                            .map(|m| m.dir)
+                            .ok_or_else(|| anyhow::anyhow!("run `narrated models install whisper-tiny-en-ct2` or pass --from DIR"))?
+                    }
+                };
+                narrated_model::whisper_ggml::convert(&dir, file)?;
+                out.line(&format!("{} → {}", dir.display(), file.display()))?;
+            }
             Action::Install { names, force } => {
                 let specs = if names.is_empty() {
                     MODELS.iter().collect::<Vec<_>>()
