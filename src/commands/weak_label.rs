@@ -126,10 +126,13 @@ impl WeakLabelArgs {
         Ok(Some(Classes { encoder, classes }))
     }
 
-    fn captioner_requests(&self, dir: &SessionDir) -> anyhow::Result<Vec<external::Request>> {
+    fn captioner_requests(
+        &self,
+        dir: &SessionDir,
+        video: Option<&Value>,
+    ) -> Vec<external::Request> {
         let id = dir.meta().session_id.to_string();
-        let video = read_json(&dir.path().join("video.json"))?;
-        let (file, clock) = match (&video, &self.video_from) {
+        let (file, clock) = match (video, &self.video_from) {
             (Some(v), Some(from)) => (
                 v["file"]
                     .as_str()
@@ -159,7 +162,7 @@ impl WeakLabelArgs {
             });
             t += w;
         }
-        Ok(out)
+        out
     }
 
     pub fn run(&self, settings: &Settings, out: &Output) -> anyhow::Result<ExitCode> {
@@ -171,7 +174,8 @@ impl WeakLabelArgs {
             let id = dir.meta().session_id.to_string();
             let imu = dir.read_imu()?;
             let (mut labels, sensors) = weak::imu::label(&imu);
-            if let Some(v) = read_json(&dir.path().join("video.json"))? {
+            let video = read_json(&dir.path().join("video.json"))?;
+            if let Some(v) = &video {
                 let floats = |k: &str| -> Vec<f64> {
                     v[k].as_array()
                         .into_iter()
@@ -195,7 +199,7 @@ impl WeakLabelArgs {
                 .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
             );
             if let Some(cmd) = &self.captioner {
-                let requests = self.captioner_requests(&dir)?;
+                let requests = self.captioner_requests(&dir, video.as_ref());
                 labels.extend(
                     external::run(cmd, &self.captioner_name, &requests, &taxonomy)
                         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
