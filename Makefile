@@ -6,7 +6,7 @@
 
 CARGO := scripts/cargo.sh
 
-.PHONY: demo test setup test-deps build fmt
+.PHONY: demo test setup test-deps build fmt bench-transcribe
 
 demo: setup build
 	@scripts/demo.sh
@@ -34,3 +34,11 @@ test-deps:
 
 fmt:
 	$(CARGO) fmt --all
+
+# Transcription speed against faster-whisper (pinned in benches/requirements.txt). The dev
+# profile suffices: whisper.cpp itself is always built with -O3, and the Rust around it
+# is not on the hot path — a separate release build would cost 15 minutes here.
+bench-transcribe: setup build
+	@python3 -m pip install --disable-pip-version-check -q -r benches/requirements.txt 2>&1 | grep -v "as the 'root' user" || true
+	@target/debug/narrated -q models install whisper-tiny-en-ct2 >/dev/null
+	$(CARGO) bench --bench transcribe --profile dev --locked

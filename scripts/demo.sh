@@ -13,10 +13,14 @@ echo "== simulate two 3-minute raw sessions (15 IMUs, video, audio, truth)"
 rm -rf "$out/raw"
 "$bin" simulate --participants 2 --minutes 3 --seed 7 --format both --out "$out/raw"
 
-echo; echo "== ingest them: synchronize every stream, resample onto one 30 Hz grid"
+echo; echo "== ingest them: synchronize every stream, resample onto one 30 Hz grid, transcribe"
+"$bin" -q models install minilm whisper-tiny-en-ct2 >/dev/null
 rm -rf "$out/store/P01_s1" "$out/store/P02_s1"
 "$bin" ingest "$out/raw/P01_s1" "$out/raw/P02_s1" --out "$out/store"
 "$bin" info "$out/store/P01_s1"
+
+echo; echo "== the transcripts scored against the words the participants spoke"
+"$bin" transcribe "$out/store/P01_s1" "$out/store/P02_s1" --truth-from "$out/raw"
 
 echo; echo "== weak labels (IMU, video), scored against the script"
 "$bin" weak-label "$out/store/P01_s1" "$out/store/P02_s1" --truth-from "$out/raw"
@@ -50,7 +54,6 @@ echo; echo "== benchmark metrics on examples/eval"
   --bootstrap 1000 --results "$out/results/detection.json"
 "$bin" eval classes --gt examples/eval/classes_gt.jsonl --pred examples/eval/classes_pred.jsonl \
   --held-out walk,sit,jump --confusion "$out/results/confusion" --results "$out/results/classes.json"
-"$bin" -q models install minilm >/dev/null
 "$bin" eval captions --gt examples/eval/captions_gt.jsonl --pred examples/eval/captions_pred.jsonl \
   --results "$out/results/captions.json"
 "$bin" eval retrieval --pool examples/eval/pool.json --queries examples/eval/queries.jsonl \
@@ -60,7 +63,7 @@ echo; echo "== benchmark metrics on examples/eval"
 echo
 echo "outputs:"
 echo "  raw sessions       $out/raw/P0{1,2}_s1 (imu/*.csv, imu.mcap, video.mp4, audio.wav, sensors.toml, session.toml, truth.json)"
-echo "  ingested sessions  $out/store/P0{1,2}_s1 (imu.arrow, weak_labels.arrow, annotations/, audio.wav, video.json, sync.json, report/)"
+echo "  ingested sessions  $out/store/P0{1,2}_s1 (imu.arrow, transcript.arrow, weak_labels.arrow, annotations/, audio.wav, video.json, sync.json, report/)"
 echo "  session store      $session"
 echo "  release            $out/release (data/*/all-00000-of-00001.parquet, splits/*.json, README.md, croissant.json, manifest-sha256.txt; key in $out/lab/)"
 echo "  shards             $out/shards (index.json, shard-*/{sessions,imu,intervals,transcript,weak_labels}.arrow)"

@@ -11,7 +11,8 @@ cd "$(dirname "$0")/.."
 # Debian packages the build and tests need. Keep this list honest: add a package here
 # in the same commit as the code that needs it.
 APT_PACKAGES=(
-  pkg-config clang libclang-dev                       # bindgen for ffmpeg-sys-next
+  pkg-config clang libclang-dev                       # bindgen for ffmpeg-sys-next, whisper-rs-sys
+  cmake                                               # builds whisper.cpp (whisper-rs-sys)
   libavcodec-dev libavformat-dev libavutil-dev libswscale-dev libswresample-dev
   libavfilter-dev libavdevice-dev                     # ffmpeg-next (simulator video)
   espeak-ng                                           # the simulated participants' voices

@@ -52,6 +52,9 @@ pub enum Command {
     Ingest(commands::ingest::IngestArgs),
     /// Validate, export and import annotated intervals (EAF, TextGrid, CSV, JSON lines).
     Annotations(commands::annotations::AnnotationsArgs),
+    /// Transcribe sessions' spoken self-narration with whisper.cpp (VAD, segment and word
+    /// timestamps on the session clock).
+    Transcribe(commands::transcribe::TranscribeArgs),
     /// Derive weak labels (IMU posture/locomotion/jumps, video motion, narration classes,
     /// external captioners), one tier per source.
     WeakLabel(commands::weak_label::WeakLabelArgs),
@@ -76,7 +79,8 @@ impl Cli {
         let out = crate::output::Output::new(self.global.color);
         match &self.command {
             Command::Simulate(args) => args.run(self.global.quiet, &out),
-            Command::Ingest(args) => args.run(&out),
+            Command::Ingest(args) => args.run(&settings, self.global.quiet, &out),
+            Command::Transcribe(args) => args.run(&settings, self.global.quiet, &out),
             Command::WeakLabel(args) => args.run(&settings, &out),
             Command::Export(args) => args.run(&settings, &out),
             Command::Release(args) => args.run(&out),

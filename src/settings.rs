@@ -15,6 +15,16 @@ pub struct Settings {
     pub taxonomy: Option<PathBuf>,
     /// Metric settings.
     pub eval: EvalSettings,
+    /// Transcription settings.
+    pub transcribe: TranscribeSettings,
+}
+
+/// `[transcribe]` settings.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TranscribeSettings {
+    /// A whisper.cpp ggml model file to use instead of the bundled tiny.en.
+    pub model: Option<PathBuf>,
 }
 
 /// `[eval]` settings.
@@ -55,8 +65,13 @@ impl Settings {
         let text = fs_err::read_to_string(path)?;
         let mut settings: Settings = toml::from_str(&text)
             .with_context(|| format!("invalid settings file {}", path.display()))?;
-        if let (Some(t), Some(dir)) = (&settings.taxonomy, path.parent()) {
-            settings.taxonomy = Some(dir.join(t));
+        if let Some(dir) = path.parent() {
+            if let Some(t) = &settings.taxonomy {
+                settings.taxonomy = Some(dir.join(t));
+            }
+            if let Some(m) = &settings.transcribe.model {
+                settings.transcribe.model = Some(dir.join(m));
+            }
         }
         Ok(settings)
     }

@@ -18,6 +18,8 @@ fn help_lists_every_command_with_a_purpose() {
     for cmd in [
         "simulate",
         "ingest",
+        "transcribe",
+        "weak-label",
         "annotations",
         "export",
         "release",

@@ -113,7 +113,8 @@ fn ingested_sessions_are_synchronized_within_a_sample() {
         ],
     );
     let sessions: Vec<PathBuf> = printed.lines().map(PathBuf::from).collect();
-    let mut args = vec!["ingest".to_owned()];
+    // Transcription has its own test (tests/transcribe.rs).
+    let mut args = vec!["ingest".to_owned(), "--no-transcribe".to_owned()];
     args.extend(sessions.iter().map(|s| s.display().to_string()));
     args.extend(["--out".into(), store.display().to_string()]);
     let summary = run_ok(&args.iter().map(String::as_str).collect::<Vec<_>>());

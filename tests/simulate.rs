@@ -231,6 +231,20 @@ fn raw_sessions_read_back_with_independent_readers() {
                 "speech at {a}–{b} s ({}) vs quiet {quiet}",
                 rms(a, b)
             );
+            // Word by word: the words spell the text, each audible, in order, inside it.
+            let words = n["words"].as_array().unwrap();
+            let spelled: Vec<&str> = words.iter().map(|w| w["text"].as_str().unwrap()).collect();
+            assert_eq!(spelled.join(" "), n["text"].as_str().unwrap());
+            let mut last_end = a;
+            for w in words {
+                let (ws, we) = (w["start"].as_f64().unwrap(), w["end"].as_f64().unwrap());
+                assert!(
+                    ws >= last_end - 1e-9 && we > ws && we <= b + 1e-9,
+                    "{w} in {n}"
+                );
+                assert!(rms(ws, we) > 5.0 * quiet, "word {w} is audible");
+                last_end = we;
+            }
         }
         for c in t["sync"]["claps"].as_array().unwrap() {
             let m = (to_media(c.as_f64().unwrap()) * 16_000.0) as usize;

@@ -10,6 +10,7 @@ mod raw;
 pub mod report;
 pub mod session;
 pub mod sync;
+pub mod transcribe;
 pub mod weak;
 
 pub use error::{Error, Result};

@@ -137,6 +137,27 @@ pub fn installed(cache: &Path, name: &str) -> Result<Option<Installed>> {
     }))
 }
 
+/// The bundled Whisper model as whisper.cpp's ggml file, converted from the installed
+/// CTranslate2 model on first use (see [`crate::whisper_ggml`]) and kept beside it as
+/// `<cache>/whisper-tiny-en-ct2/ggml-model.bin`. The conversion is deterministic, so the
+/// file is a cache: deleting it only costs a second on the next use.
+pub fn whisper_ggml(cache: &Path) -> Result<Option<PathBuf>> {
+    let Some(m) = installed(cache, WHISPER_CT2)? else {
+        return Ok(None);
+    };
+    let file = cache.join(WHISPER_CT2).join(WHISPER_GGML_FILE);
+    if !file.is_file() {
+        crate::whisper_ggml::convert(&m.dir, &file)?;
+    }
+    Ok(Some(file))
+}
+
+/// Name of the bundled CTranslate2 Whisper model.
+pub const WHISPER_CT2: &str = "whisper-tiny-en-ct2";
+
+/// File name of its converted ggml form.
+const WHISPER_GGML_FILE: &str = "ggml-model.bin";
+
 /// Lower-case hex sha256 of a file, streamed.
 pub fn sha256_file(path: &Path) -> Result<String> {
     let mut f = fs_err::File::open(path)?;
@@ -180,6 +201,9 @@ pub fn install(cache: &Path, spec: &ModelSpec, force: bool) -> Result<Installed>
         && let Some(existing) = installed(cache, spec.name)?
         && existing.provenance.version == spec.version
     {
+        if spec.name == WHISPER_CT2 {
+            whisper_ggml(cache)?;
+        }
         return Ok(existing);
     }
     fs_err::create_dir_all(cache)?;
@@ -198,6 +222,9 @@ pub fn install(cache: &Path, spec: &ModelSpec, force: bool) -> Result<Installed>
         fs_err::remove_dir_all(&target)?;
     }
     fs_err::rename(&work, &target)?;
+    if spec.name == WHISPER_CT2 {
+        whisper_ggml(cache)?;
+    }
     Ok(Installed {
         dir: target.join("files"),
         provenance,

@@ -27,10 +27,60 @@ pub struct Speech {
     pub start: f64,
     /// The words.
     pub text: String,
+    /// Each word's audible span, seconds from `start`, with the word as written.
+    pub words: Vec<(f64, f64, String)>,
     /// Mono samples.
     pub samples: Vec<f32>,
     /// Their rate, Hz.
     pub rate: f64,
+}
+
+/// An utterance spoken word by word, with the exact span of every word.
+pub struct Utterance {
+    /// Mono samples.
+    pub samples: Vec<f32>,
+    /// Their rate, Hz.
+    pub rate: f64,
+    /// `(start, end, word)` in seconds from the first sample.
+    pub words: Vec<(f64, f64, String)>,
+}
+
+/// Speaks `text` one word at a time and joins the words with short pauses drawn from
+/// `rng` (30–90 ms, the range of fluent read speech), so every word's onset and offset is
+/// known to the sample — the ground truth for word timestamps. espeak-ng offers no word
+/// timing on its command line, and cutting a sentence at silences would be a guess.
+/// Each word's own leading and trailing silence is trimmed first.
+pub fn speak_words(text: &str, voice: &Voice, rng: &mut SplitMix64) -> Result<Utterance> {
+    let mut samples = Vec::new();
+    let mut words = Vec::new();
+    let mut rate = f64::from(AUDIO_RATE);
+    for word in text.split_whitespace() {
+        let (w, r) = speak(word, voice)?;
+        rate = r;
+        let (a, b) = audible(&w);
+        if !samples.is_empty() {
+            let gap = (rng.range(0.03, 0.09) * r) as usize;
+            samples.resize(samples.len() + gap, 0.0);
+        }
+        let start = samples.len() as f64 / r;
+        samples.extend_from_slice(&w[a..b]);
+        words.push((start, samples.len() as f64 / r, word.to_owned()));
+    }
+    Ok(Utterance {
+        samples,
+        rate,
+        words,
+    })
+}
+
+/// The audible part of a synthesized word: from the first to the last sample above 1 %
+/// of its peak.
+fn audible(w: &[f32]) -> (usize, usize) {
+    let peak = w.iter().fold(0.0f32, |m, x| m.max(x.abs()));
+    let loud = |x: &f32| x.abs() > 0.01 * peak;
+    let a = w.iter().position(loud).unwrap_or(0);
+    let b = w.iter().rposition(loud).map_or(a, |i| i + 1);
+    (a, b)
 }
 
 impl Speech {

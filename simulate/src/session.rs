@@ -294,6 +294,7 @@ fn write_contents(s: &SimulatedSession, opts: &Options, dir: &Path) -> Result<()
             start: u.start,
             end: u.start,
             text: u.text.clone(),
+            words: Vec::new(),
         })
         .collect();
     let mut audio_truth = None;
@@ -307,6 +308,15 @@ fn write_contents(s: &SimulatedSession, opts: &Options, dir: &Path) -> Result<()
         for (n, sp) in narrations.iter_mut().zip(&scene.speech) {
             n.start = sp.start;
             n.end = sp.end();
+            n.words = sp
+                .words
+                .iter()
+                .map(|(a, b, w)| truth::SpokenWord {
+                    start: sp.start + a,
+                    end: sp.start + b,
+                    text: w.clone(),
+                })
+                .collect();
         }
     }
     if opts.audio
@@ -399,15 +409,17 @@ fn sound_scene(s: &SimulatedSession, speech: bool) -> Result<crate::audio::Sound
     let mut out = Vec::new();
     if speech {
         let v = voice(s);
+        let mut pauses = s.rng.fork(9);
         let mut not_before = f64::NEG_INFINITY;
         for u in &s.script.utterances {
-            let (samples, rate) = crate::audio::speak(&u.text, &v)?;
+            let spoken = crate::audio::speak_words(&u.text, &v, &mut pauses)?;
             let start = u.start.max(not_before);
             let sp = crate::audio::Speech {
                 start,
                 text: u.text.clone(),
-                samples,
-                rate,
+                words: spoken.words,
+                samples: spoken.samples,
+                rate: spoken.rate,
             };
             not_before = sp.end() + 0.5;
             out.push(sp);

@@ -106,6 +106,19 @@ pub struct SpokenNarration {
     pub end: f64,
     /// The words.
     pub text: String,
+    /// Every word's audible span on the session clock.
+    pub words: Vec<SpokenWord>,
+}
+
+/// One spoken word.
+#[derive(Debug, Serialize)]
+pub struct SpokenWord {
+    /// Onset, session seconds.
+    pub start: f64,
+    /// Offset, session seconds.
+    pub end: f64,
+    /// The word as written in the script.
+    pub text: String,
 }
 
 /// Sync gesture instants.

@@ -15,9 +15,13 @@ use std::process::ExitCode;
 /// summary.txt, availability.svg). Sessions are processed in parallel; a failing session
 /// is reported and the others go on (exit code 1 if any failed).
 ///
+/// When a Whisper model is available (installed, in the settings, or --whisper-model),
+/// every ingested session with audio is then transcribed as by `narrated transcribe`.
+///
 /// Examples:
 ///   narrated ingest raw/P01_s1 --out store/
 ///   narrated ingest raw/* --out store/ --max-gap 0.2
+///   narrated ingest raw/* --out store/ --no-transcribe
 #[derive(Debug, Args)]
 #[command(verbatim_doc_comment)]
 pub struct IngestArgs {
@@ -33,13 +37,25 @@ pub struct IngestArgs {
     /// Sessions ingested at once (default: the number of cores).
     #[arg(long)]
     jobs: Option<usize>,
+    /// Do not transcribe the sessions' audio.
+    #[arg(long)]
+    no_transcribe: bool,
+    /// whisper.cpp ggml model for transcription (default: settings, else the bundled
+    /// tiny.en when installed).
+    #[arg(long, value_name = "FILE", conflicts_with = "no_transcribe")]
+    whisper_model: Option<PathBuf>,
 }
 
 /// One session's result.
 type Outcome = Result<(PathBuf, narrated_ingest::IngestReport), narrated_ingest::Error>;
 
 impl IngestArgs {
-    pub fn run(&self, out: &Output) -> anyhow::Result<ExitCode> {
+    pub fn run(
+        &self,
+        settings: &crate::settings::Settings,
+        quiet: bool,
+        out: &Output,
+    ) -> anyhow::Result<ExitCode> {
         let opts = IngestOptions {
             max_gap_s: self.max_gap,
         };
@@ -72,6 +88,7 @@ impl IngestArgs {
         let mut results = results;
         results.sort_by_key(|(i, _)| *i);
         let mut failed = 0;
+        let mut ingested = Vec::new();
         for (i, r) in results {
             match r {
                 Ok((dir, report)) => {
@@ -85,6 +102,7 @@ impl IngestArgs {
                         );
                     }
                     out.line(&format!("  → {}", dir.display()))?;
+                    ingested.push(dir);
                 }
                 Err(e) => {
                     failed += 1;
@@ -92,10 +110,45 @@ impl IngestArgs {
                 }
             }
         }
+        if !self.no_transcribe {
+            self.transcribe(&ingested, settings, quiet, out)?;
+        }
         Ok(if failed == 0 {
             ExitCode::SUCCESS
         } else {
             ExitCode::FAILURE
         })
+    }
+
+    /// Transcribes the ingested sessions, one at a time (whisper uses every core).
+    fn transcribe(
+        &self,
+        dirs: &[PathBuf],
+        settings: &crate::settings::Settings,
+        quiet: bool,
+        out: &Output,
+    ) -> anyhow::Result<()> {
+        use crate::commands::transcribe::{resolve_model, transcribe_one};
+        let with_audio: Vec<&PathBuf> = dirs
+            .iter()
+            .filter(|d| d.join(narrated_ingest::transcribe::AUDIO_FILE).is_file())
+            .collect();
+        if with_audio.is_empty() {
+            return Ok(());
+        }
+        let Some(model) = resolve_model(self.whisper_model.as_deref(), settings)? else {
+            tracing::info!(
+                "no whisper model installed: sessions are not transcribed (`narrated models install whisper-tiny-en-ct2`)"
+            );
+            return Ok(());
+        };
+        let decoder = narrated_ingest::transcribe::decode::Decoder::load(&model)?;
+        let opts = narrated_ingest::transcribe::TranscribeOptions::default();
+        let bars = crate::progress::Bars::new(quiet);
+        for dir in with_audio {
+            let dir = narrated_dataset::SessionDir::open(dir)?;
+            transcribe_one(&dir, &decoder, &opts, None, &bars, out)?;
+        }
+        Ok(())
     }
 }

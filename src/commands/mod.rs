@@ -9,4 +9,5 @@ pub mod models;
 pub mod release;
 pub mod simulate;
 pub mod taxonomy;
+pub mod transcribe;
 pub mod weak_label;

@@ -52,6 +52,20 @@ fn clock_map(truth: &Value, sync: &Value) -> Result<Affine, String> {
     Err("no synchronized stream of sync.json is in the truth".into())
 }
 
+/// The truth document and its world → session map.
+fn parse(truth: &str, sync: &str) -> Result<(Value, Affine), String> {
+    let truth: Value = serde_json::from_str(truth).map_err(|e| format!("truth: {e}"))?;
+    let sync: Value = serde_json::from_str(sync).map_err(|e| format!("sync.json: {e}"))?;
+    if truth["format"] != "narrated.truth/1" {
+        return Err(format!(
+            "truth: format {} is not narrated.truth/1",
+            truth["format"]
+        ));
+    }
+    let map = clock_map(&truth, &sync)?;
+    Ok((truth, map))
+}
+
 /// One scripted event on the session clock.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TruthEvent {
@@ -73,15 +87,7 @@ pub struct TruthEvent {
 /// # Errors
 /// A message naming the field when the files are not what the simulator writes.
 pub fn events(truth: &str, sync: &str) -> Result<Vec<TruthEvent>, String> {
-    let truth: Value = serde_json::from_str(truth).map_err(|e| format!("truth: {e}"))?;
-    let sync: Value = serde_json::from_str(sync).map_err(|e| format!("sync.json: {e}"))?;
-    if truth["format"] != "narrated.truth/1" {
-        return Err(format!(
-            "truth: format {} is not narrated.truth/1",
-            truth["format"]
-        ));
-    }
-    let map = clock_map(&truth, &sync)?;
+    let (truth, map) = parse(truth, sync)?;
     let events = truth["events"]
         .as_array()
         .ok_or("truth: no `events` array")?;
@@ -114,6 +120,36 @@ pub fn events(truth: &str, sync: &str) -> Result<Vec<TruthEvent>, String> {
                 .collect(),
         });
     }
+    Ok(out)
+}
+
+/// The words the simulated participant spoke, `(onset, word)` on the session clock, in
+/// time order (the reference for transcription quality).
+///
+/// # Errors
+/// As [`events`]; also when a narration lacks its `words`.
+pub fn spoken_words(truth: &str, sync: &str) -> Result<Vec<(f64, String)>, String> {
+    let (truth, map) = parse(truth, sync)?;
+    let mut out = Vec::new();
+    for (i, n) in truth["narrations"]
+        .as_array()
+        .ok_or("truth: no `narrations` array")?
+        .iter()
+        .enumerate()
+    {
+        let words = n["words"]
+            .as_array()
+            .ok_or_else(|| format!("truth: narrations[{i}].words is missing"))?;
+        for (j, w) in words.iter().enumerate() {
+            let (Some(start), Some(text)) = (w["start"].as_f64(), w["text"].as_str()) else {
+                return Err(format!(
+                    "truth: narrations[{i}].words[{j}] needs `start` and `text`"
+                ));
+            };
+            out.push((map.offset + map.rate * start, text.to_owned()));
+        }
+    }
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
     Ok(out)
 }
 
@@ -161,6 +197,14 @@ mod tests {
             "fit": {"model": {"offset_s": -100.0, "rate": 1.0}}}}]"#;
         let rows = read(truth, sync, "sim").unwrap();
         assert_eq!(rows.len(), 1);
+        let spoken = r#"{"format": "narrated.truth/1",
+            "streams": {"imu": [{"tag": "A", "clock": {"offset_s": 100.0, "drift_ppm": 50.0}}]},
+            "narrations": [{"start": 20.0, "end": 21.0, "text": "walking now",
+                "words": [{"start": 20.5, "end": 21.0, "text": "now"},
+                          {"start": 20.0, "end": 20.4, "text": "walking"}]}]}"#;
+        let words = spoken_words(spoken, sync).unwrap();
+        assert_eq!(words[0].1, "walking");
+        assert!((words[1].0 - 20.501_025).abs() < 1e-6, "{words:?}");
         let r = &rows[0];
         // session = -100 + (100 + t·1.00005)
         assert!((r.interval.start.as_secs_f64() - 10.0005).abs() < 1e-6);

@@ -1,0 +1,217 @@
+//! Packing speech regions into decoder windows, and mapping window time back.
+//!
+//! Whisper decodes 30 s of audio per encoder pass. The speech regions found by the VAD are
+//! concatenated (with [`JOIN_GAP_S`] of silence between them, so the decoder sees a pause
+//! and starts a new segment) into windows of at most [`MAX_WINDOW_S`]. A window boundary
+//! therefore always falls in a silence the VAD found — no word is ever cut at a seam.
+//! Only a region longer than a window (half a minute without a 0.5 s pause) must be cut
+//! inside; it is cut at its quietest 10 ms frame in the last third of the window, the
+//! likeliest gap between two words.
+
+use super::vad::{FRAME_S, Region, frame_energy_db};
+
+/// Longest window handed to the decoder, seconds (Whisper's receptive field is 30 s; a
+/// little headroom keeps the last words away from the edge).
+pub const MAX_WINDOW_S: f64 = 28.0;
+
+/// Silence inserted between two regions joined into one window, seconds.
+pub const JOIN_GAP_S: f64 = 0.3;
+
+/// One piece of source audio inside a window.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Piece {
+    /// First source sample.
+    pub src: usize,
+    /// Sample count.
+    pub len: usize,
+    /// Offset inside the window, samples.
+    pub at: usize,
+}
+
+/// Which end of a span a time is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Edge {
+    /// A start (onset).
+    Start,
+    /// An end (offset).
+    End,
+}
+
+/// A decoder window: pieces of the source, joined by short silences.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Window {
+    /// The pieces, in source order.
+    pub pieces: Vec<Piece>,
+    /// Window length, samples.
+    pub len: usize,
+}
+
+impl Window {
+    /// The window's samples.
+    #[must_use]
+    pub fn samples(&self, source: &[f32]) -> Vec<f32> {
+        let mut out = vec![0.0; self.len];
+        for p in &self.pieces {
+            out[p.at..p.at + p.len].copy_from_slice(&source[p.src..p.src + p.len]);
+        }
+        out
+    }
+
+    /// The source sample of window sample `t`. A time inside a joining gap holds no
+    /// audio: as the start of something it maps to where the next piece's audio begins,
+    /// as an end to where the previous piece's audio ends.
+    #[must_use]
+    pub fn to_source(&self, t: usize, edge: Edge) -> usize {
+        let i = self.pieces.partition_point(|p| p.at <= t);
+        let Some(p) = i.checked_sub(1).map(|i| &self.pieces[i]) else {
+            return self.pieces.first().map_or(0, |p| p.src);
+        };
+        if t < p.at + p.len {
+            return p.src + (t - p.at);
+        }
+        match (edge, self.pieces.get(i)) {
+            (Edge::Start, Some(next)) => next.src,
+            _ => p.src + p.len,
+        }
+    }
+}
+
+/// Packs `regions` of `source` (mono, `rate` Hz) into windows.
+#[must_use]
+pub fn pack(regions: &[Region], source: &[f32], rate: u32) -> Vec<Window> {
+    let max = (MAX_WINDOW_S * f64::from(rate)) as usize;
+    let gap = (JOIN_GAP_S * f64::from(rate)) as usize;
+    let mut out: Vec<Window> = Vec::new();
+    let mut current = Window::default();
+    for r in regions {
+        for (src, len) in split_long(r, source, rate, max) {
+            let at = if current.pieces.is_empty() {
+                0
+            } else {
+                current.len + gap
+            };
+            if at + len > max && !current.pieces.is_empty() {
+                out.push(std::mem::take(&mut current));
+                current.pieces.push(Piece { src, len, at: 0 });
+                current.len = len;
+            } else {
+                current.pieces.push(Piece { src, len, at });
+                current.len = at + len;
+            }
+        }
+    }
+    if !current.pieces.is_empty() {
+        out.push(current);
+    }
+    out
+}
+
+/// A region as pieces no longer than `max` samples, cut at quiet frames.
+fn split_long(r: &Region, source: &[f32], rate: u32, max: usize) -> Vec<(usize, usize)> {
+    let frame = (f64::from(rate) * FRAME_S) as usize;
+    let mut out = Vec::new();
+    let mut start = r.start;
+    while r.end - start > max {
+        // The quietest frame in the last third of a full window.
+        let lo = start + max * 2 / 3;
+        let hi = start + max - frame;
+        let db = frame_energy_db(&source[lo..hi], rate);
+        let quietest = db
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.total_cmp(b.1))
+            .map_or(0, |(i, _)| i);
+        let cut = lo + quietest * frame + frame / 2;
+        out.push((start, cut - start));
+        start = cut;
+    }
+    out.push((start, r.end - start));
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const RATE: u32 = 1000; // small numbers keep the arithmetic readable
+
+    #[test]
+    fn joins_regions_until_full_and_maps_time_back() {
+        let source = vec![0.5f32; 100_000];
+        let regions = [
+            Region {
+                start: 1_000,
+                end: 11_000,
+            }, // 10 s
+            Region {
+                start: 20_000,
+                end: 35_000,
+            }, // 15 s → 10 + 0.3 + 15 = 25.3 s
+            Region {
+                start: 40_000,
+                end: 45_000,
+            }, // would make 30.6 s: next window
+        ];
+        let w = pack(&regions, &source, RATE);
+        assert_eq!(w.len(), 2);
+        assert_eq!(w[0].len, 25_300);
+        assert_eq!(
+            w[0].pieces[1],
+            Piece {
+                src: 20_000,
+                len: 15_000,
+                at: 10_300
+            }
+        );
+        assert_eq!(w[0].to_source(500, Edge::Start), 1_500);
+        assert_eq!(w[0].to_source(10_300 + 7, Edge::End), 20_007);
+        assert_eq!(
+            w[0].to_source(10_100, Edge::Start),
+            20_000,
+            "a start in the gap"
+        );
+        assert_eq!(
+            w[0].to_source(10_100, Edge::End),
+            11_000,
+            "an end in the gap"
+        );
+        assert_eq!(
+            w[1].to_source(9_000, Edge::Start),
+            45_000,
+            "past the last piece"
+        );
+        let s = w[0].samples(&source);
+        assert_eq!(s[10_100], 0.0);
+        assert_eq!(s[10_300], 0.5);
+        assert_eq!(
+            w[1].pieces,
+            vec![Piece {
+                src: 40_000,
+                len: 5_000,
+                at: 0
+            }]
+        );
+    }
+
+    #[test]
+    fn a_region_longer_than_a_window_is_cut_at_its_quietest_frame() {
+        let mut source = vec![0.5f32; 70_000];
+        // A pause at 24.0–24.2 s of the region (which starts at 1 s).
+        for x in &mut source[25_000..25_200] {
+            *x = 0.0;
+        }
+        let w = pack(
+            &[Region {
+                start: 1_000,
+                end: 61_000,
+            }],
+            &source,
+            RATE,
+        );
+        let cut = w[0].pieces[0].src + w[0].pieces[0].len;
+        assert!((25_000..25_200).contains(&cut), "cut at {cut}");
+        let total: usize = w.iter().flat_map(|w| &w.pieces).map(|p| p.len).sum();
+        assert_eq!(total, 60_000, "no sample lost");
+        assert!(w.iter().all(|w| w.len <= 28_000));
+    }
+}

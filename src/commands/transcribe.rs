@@ -1,0 +1,172 @@
+//! `narrated transcribe`: the participant's spoken self-narration as a transcript table.
+
+use crate::output::Output;
+use crate::progress::Bars;
+use crate::settings::Settings;
+use anyhow::Context as _;
+use clap::Args;
+use narrated_annotate::interchange::truth;
+use narrated_dataset::SessionDir;
+use narrated_ingest::transcribe::{
+    self, TranscribeOptions,
+    decode::{DecodeOptions, Decoder},
+    quality::{self, TimedWord},
+};
+use narrated_model::registry;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Transcribe sessions' audio with whisper.cpp: voice-activity detection, then Whisper in
+/// ≤ 28 s windows cut only in silences, with segment and word timestamps on the session
+/// clock, mean token probabilities and no-speech probabilities. Writes transcript.arrow
+/// and a `transcript` section of report/quality.json (model, windows, real-time factor).
+///
+/// The model is the bundled Whisper tiny.en (converted to ggml on first use) unless
+/// --model or `[transcribe] model` in the settings names a whisper.cpp ggml file (base,
+/// small, medium, large-v3...). With --truth-from (simulated sessions) the transcript is
+/// scored against the words the participant spoke: word error rate and word-onset error,
+/// printed and added to the report.
+///
+/// Examples:
+///   narrated transcribe store/P01_s1
+///   narrated transcribe store/* --truth-from raw/
+///   narrated transcribe store/P01_s1 --model ~/models/ggml-small.en.bin --beam 5
+#[derive(Debug, Args)]
+#[command(verbatim_doc_comment)]
+pub struct TranscribeArgs {
+    /// Session directories.
+    #[arg(required = true)]
+    sessions: Vec<PathBuf>,
+    /// whisper.cpp ggml model file (default: settings, else the bundled tiny.en).
+    #[arg(long, value_name = "FILE")]
+    model: Option<PathBuf>,
+    /// Decoder threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Beam width (1 = greedy with temperature fallback).
+    #[arg(long, default_value_t = 1)]
+    beam: usize,
+    /// Spoken language code (`auto` to detect; multilingual models only).
+    #[arg(long, default_value = "en")]
+    language: String,
+    /// VAD: energy above the noise floor that counts as speech, dB.
+    #[arg(long, default_value_t = transcribe::vad::VadParams::default().threshold_db)]
+    vad_threshold_db: f64,
+    /// Folder holding `<session id>/truth.json` (simulated sessions): score the transcript.
+    #[arg(long, value_name = "DIR")]
+    truth_from: Option<PathBuf>,
+}
+
+/// The whisper model to use: the flag, the settings, else the bundled one.
+pub fn resolve_model(flag: Option<&Path>, settings: &Settings) -> anyhow::Result<Option<PathBuf>> {
+    if let Some(p) = flag.or(settings.transcribe.model.as_deref()) {
+        return Ok(Some(p.to_owned()));
+    }
+    Ok(registry::whisper_ggml(&registry::default_cache_dir())?)
+}
+
+impl TranscribeArgs {
+    pub fn run(&self, settings: &Settings, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
+        let model = resolve_model(self.model.as_deref(), settings)?.ok_or_else(|| {
+            anyhow::anyhow!(
+                "no whisper model: run `narrated models install whisper-tiny-en-ct2` or pass --model FILE"
+            )
+        })?;
+        let decoder = Decoder::load(&model)?;
+        let mut decode = DecodeOptions {
+            beam: self.beam.max(1),
+            language: (self.language != "auto").then(|| self.language.clone()),
+            ..DecodeOptions::default()
+        };
+        if let Some(t) = self.threads {
+            decode.threads = t.max(1);
+        }
+        let opts = TranscribeOptions {
+            decode,
+            vad: transcribe::vad::VadParams {
+                threshold_db: self.vad_threshold_db,
+                ..transcribe::vad::VadParams::default()
+            },
+        };
+        let bars = Bars::new(quiet);
+        for path in &self.sessions {
+            let dir = SessionDir::open(path)?;
+            transcribe_one(
+                &dir,
+                &decoder,
+                &opts,
+                self.truth_from.as_deref(),
+                &bars,
+                out,
+            )?;
+        }
+        Ok(ExitCode::SUCCESS)
+    }
+}
+
+/// Transcribes one session, prints a summary, and records it in the quality report.
+pub fn transcribe_one(
+    dir: &SessionDir,
+    decoder: &Decoder,
+    opts: &TranscribeOptions,
+    truth_from: Option<&Path>,
+    progress: &dyn narrated_dataset::Progress,
+    out: &Output,
+) -> anyhow::Result<()> {
+    let Some(t) = transcribe::transcribe_session(dir, decoder, opts, progress)? else {
+        out.line(&format!(
+            "{}: no audio.wav, nothing to transcribe",
+            dir.path().display()
+        ))?;
+        return Ok(());
+    };
+    let s = &t.stats;
+    out.heading(&format!("{} transcript", dir.meta().session_id))?;
+    out.line(&format!(
+        "  {} segments, {} words from {:.0} s of speech in {:.0} s of audio ({} windows)",
+        s.segments, s.words, s.speech_s, s.audio_s, s.windows
+    ))?;
+    out.line(&format!(
+        "  {:.1} s on {} threads: real-time factor {:.3}",
+        s.elapsed_s, s.threads, s.real_time_factor
+    ))?;
+    let q = match truth_from {
+        Some(from) => {
+            let id = dir.meta().session_id.to_string();
+            Some(score(dir, &from.join(&id).join("truth.json"), &t.rows)?)
+        }
+        None => None,
+    };
+    if let Some(q) = &q {
+        let ms = |v: Option<f64>| v.map_or("–".into(), |v| format!("{v:.0}"));
+        out.line(&format!(
+            "  WER {:.1} % ({} S, {} D, {} I of {} words); word onset error median {} ms, p90 {} ms",
+            q.wer * 100.0,
+            q.substitutions,
+            q.deletions,
+            q.insertions,
+            q.reference_words,
+            ms(q.onset_error_median_ms),
+            ms(q.onset_error_p90_ms),
+        ))?;
+    }
+    transcribe::update_quality_report(dir, s, q.as_ref())?;
+    Ok(())
+}
+
+/// The transcript's quality against the simulator's spoken words.
+fn score(
+    dir: &SessionDir,
+    truth_path: &Path,
+    rows: &[narrated_dataset::TranscriptEntry],
+) -> anyhow::Result<quality::Quality> {
+    let truth_text = fs_err::read_to_string(truth_path)?;
+    let sync = fs_err::read_to_string(dir.path().join("sync.json"))
+        .context("the store has no sync.json to map truth times")?;
+    let reference: Vec<TimedWord> = truth::spoken_words(&truth_text, &sync)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", truth_path.display()))?
+        .into_iter()
+        .map(|(start_s, text)| TimedWord { start_s, text })
+        .collect();
+    Ok(quality::score(&reference, &transcribe::timed_words(rows)))
+}
