@@ -139,15 +139,17 @@ pub fn installed(cache: &Path, name: &str) -> Result<Option<Installed>> {
 
 /// The bundled Whisper model as whisper.cpp's ggml file, converted from the installed
 /// CTranslate2 model on first use (see [`crate::whisper_ggml`]) and kept beside it as
-/// `<cache>/whisper-tiny-en-ct2/ggml-model.bin`. The conversion is deterministic, so the
-/// file is a cache: deleting it only costs a second on the next use.
+/// `<cache>/whisper-tiny-en-ct2/ggml-model.bin`, f16 weights (`q8_0` re-quantizes CT2's int8
+/// rows into 32-value blocks: ~15 % faster here but twice the word errors on the simulated
+/// sessions). The conversion is deterministic, so the file is a cache: deleting it only
+/// costs a second on the next use.
 pub fn whisper_ggml(cache: &Path) -> Result<Option<PathBuf>> {
     let Some(m) = installed(cache, WHISPER_CT2)? else {
         return Ok(None);
     };
     let file = cache.join(WHISPER_CT2).join(WHISPER_GGML_FILE);
     if !file.is_file() {
-        crate::whisper_ggml::convert(&m.dir, &file)?;
+        crate::whisper_ggml::convert(&m.dir, &file, crate::whisper_ggml::Precision::F16)?;
     }
     Ok(Some(file))
 }

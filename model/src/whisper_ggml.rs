@@ -14,6 +14,12 @@
 //! tensors, conv biases (as `[n, 1]`) and positional embeddings, which whisper.cpp wants f32.
 //! CT2's fused projections are split back: self-attention `linear_0` = Q|K|V (the key has
 //! no bias in Whisper), cross-attention `linear_1` = K|V.
+//!
+//! [`Precision::Q8_0`] writes the weight matrices (attention, MLP, token embedding) in
+//! ggml's `q8_0` blocks instead — 32 values as one f16 scale (`max |x| / 127`) and 32 i8 —
+//! the way whisper.cpp's own `quantize` tool does (ftype 7; conv kernels stay f16): 43
+//! instead of 78 MB and ~15 % faster here, but CT2's int8 rows quantized again into
+//! blocks doubled the word errors on the simulated sessions, so f16 is the default.
 
 use crate::{Error, Result};
 use std::collections::BTreeMap;
@@ -230,6 +236,38 @@ fn get<'a>(vars: &'a BTreeMap<String, Var>, name: &str, path: &Path) -> Result<&
     })
 }
 
+/// How the weight matrices are stored in the ggml file.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Precision {
+    /// IEEE half precision (ggml ftype 1).
+    #[default]
+    F16,
+    /// ggml `q8_0` blocks (ftype 7).
+    Q8_0,
+}
+
+impl Precision {
+    const fn ftype(self) -> i32 {
+        match self {
+            Self::F16 => 1,
+            Self::Q8_0 => 7,
+        }
+    }
+}
+
+/// Appends `data` as ggml `q8_0` blocks (`data.len()` is a multiple of 32).
+fn write_q8_0(buf: &mut Vec<u8>, data: &[f32]) {
+    for block in data.chunks(32) {
+        let amax = block.iter().fold(0.0f32, |m, x| m.max(x.abs()));
+        let d = amax / 127.0;
+        let inv = if d > 0.0 { 1.0 / d } else { 0.0 };
+        buf.extend_from_slice(&half::f16::from_f32(d).to_bits().to_le_bytes());
+        for x in block {
+            buf.push((x * inv).round().clamp(-127.0, 127.0) as i8 as u8);
+        }
+    }
+}
+
 /// A tensor to write: name, PyTorch-order dims, values, whether f32.
 type Tensor = (String, Vec<usize>, Vec<f32>, bool);
 
@@ -259,7 +297,7 @@ fn rows(v: &Var, from: usize, to: usize) -> (Vec<usize>, Vec<f32>) {
 /// # Errors
 /// A missing or malformed input (named with its offset or variable), or I/O.
 #[allow(clippy::too_many_lines)] // one mapping table, read top to bottom
-pub fn convert(ct2_dir: &Path, out: &Path) -> Result<()> {
+pub fn convert(ct2_dir: &Path, out: &Path, precision: Precision) -> Result<()> {
     let bin = ct2_dir.join("model.bin");
     let vars = read_ct2(&bin)?;
     let n_layers = |prefix: &str| {
@@ -284,7 +322,7 @@ pub fn convert(ct2_dir: &Path, out: &Path) -> Result<()> {
         heads("decoder/num_heads")?,
         n_dec as i32,
         conv1.dims[1] as i32,
-        1, // ftype: mostly f16
+        precision.ftype(),
     ];
     let state = enc_pos.dims[1];
 
@@ -475,9 +513,20 @@ pub fn convert(ct2_dir: &Path, out: &Path) -> Result<()> {
         buf.extend_from_slice(tok);
     }
     for (name, dims, data, keep_f32) in &t {
+        // ggml types: 0 f32, 1 f16, 8 q8_0. whisper.cpp keeps conv kernels in f16.
+        let q8 = precision == Precision::Q8_0 && !*keep_f32 && dims.len() == 2 && dims[1] % 32 == 0;
         i32s(&mut buf, dims.len() as i32);
         i32s(&mut buf, name.len() as i32);
-        i32s(&mut buf, i32::from(!*keep_f32));
+        i32s(
+            &mut buf,
+            if *keep_f32 {
+                0
+            } else if q8 {
+                8
+            } else {
+                1
+            },
+        );
         for d in dims.iter().rev() {
             i32s(&mut buf, *d as i32);
         }
@@ -486,6 +535,8 @@ pub fn convert(ct2_dir: &Path, out: &Path) -> Result<()> {
             for v in data {
                 buf.extend_from_slice(&v.to_le_bytes());
             }
+        } else if q8 {
+            write_q8_0(&mut buf, data);
         } else {
             for v in data {
                 buf.extend_from_slice(&half::f16::from_f32(*v).to_bits().to_le_bytes());

@@ -47,7 +47,21 @@ enum Action {
         /// Output ggml file.
         #[arg(long)]
         out: PathBuf,
+        /// Weight matrices in `f16`, or as `q8_0` blocks (43 MB instead of 78 MB, ~15 %
+        /// faster, but re-quantizing CT2's int8 rows costs accuracy).
+        #[arg(long, value_enum, default_value_t = WeightPrecision::F16)]
+        precision: WeightPrecision,
     },
+}
+
+/// `--precision` of convert-whisper.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum WeightPrecision {
+    /// IEEE half precision.
+    F16,
+    /// ggml q8_0 blocks (32 × i8 with an f16 scale).
+    #[value(name = "q8_0")]
+    Q8_0,
 }
 
 impl ModelsArgs {
@@ -57,7 +71,11 @@ impl ModelsArgs {
             .clone()
             .unwrap_or_else(registry::default_cache_dir);
         match &self.action {
-            Action::ConvertWhisper { from, out: file } => {
+            Action::ConvertWhisper {
+                from,
+                out: file,
+                precision,
+            } => {
                 let dir = match from {
                     Some(d) => d.clone(),
                     None => {
@@ -66,7 +84,11 @@ impl ModelsArgs {
                             .ok_or_else(|| anyhow::anyhow!("run `narrated models install whisper-tiny-en-ct2` or pass --from DIR"))?
                     }
                 };
-                narrated_model::whisper_ggml::convert(&dir, file)?;
+                let precision = match precision {
+                    WeightPrecision::F16 => narrated_model::whisper_ggml::Precision::F16,
+                    WeightPrecision::Q8_0 => narrated_model::whisper_ggml::Precision::Q8_0,
+                };
+                narrated_model::whisper_ggml::convert(&dir, file, precision)?;
                 out.line(&format!("{} → {}", dir.display(), file.display()))?;
             }
             Action::Install { names, force } => {
