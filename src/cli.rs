@@ -50,6 +50,8 @@ pub enum Command {
     Simulate(commands::simulate::SimulateArgs),
     /// Ingest raw session folders into synchronized session stores, with a quality report.
     Ingest(commands::ingest::IngestArgs),
+    /// Edit a session's intervals: journaled, crash-safe, undoable (headless script mode).
+    Annotate(commands::annotate::AnnotateArgs),
     /// Validate, export and import annotated intervals (EAF, TextGrid, CSV, JSON lines).
     Annotations(commands::annotations::AnnotationsArgs),
     /// Transcribe sessions' spoken self-narration with whisper.cpp (VAD, segment and word
@@ -84,6 +86,7 @@ impl Cli {
             Command::WeakLabel(args) => args.run(&settings, &out),
             Command::Export(args) => args.run(&settings, &out),
             Command::Release(args) => args.run(&out),
+            Command::Annotate(args) => args.run(&settings, &out),
             Command::Annotations(args) => args.run(&settings, &out),
             Command::Taxonomy(args) => args.run(&settings, &out),
             Command::Info(args) => args.run(&out),

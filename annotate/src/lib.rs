@@ -18,6 +18,7 @@
 //! ```
 
 mod agreement;
+pub mod editor;
 pub mod interchange;
 mod validation;
 

@@ -19,6 +19,7 @@
 
 mod atomic;
 mod channel;
+pub mod clock;
 mod error;
 pub mod export;
 mod ids;

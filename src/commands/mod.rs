@@ -1,5 +1,6 @@
 //! One module per command, each an `Args` struct with a `run` method.
 
+pub mod annotate;
 pub mod annotations;
 pub mod eval;
 pub mod export;

@@ -123,7 +123,10 @@ impl ReleaseArgs {
             target,
             &ReleaseOptions {
                 version,
-                date: self.date.clone().unwrap_or_else(today_utc),
+                date: self
+                    .date
+                    .clone()
+                    .unwrap_or_else(narrated_dataset::clock::today_utc),
                 pseudonym_key: key,
                 held_out_classes: self.held_out.clone(),
                 media_from: self.media_from.clone(),
@@ -163,21 +166,4 @@ impl ReleaseArgs {
         out.line(&format!("→ {}", target.display()))?;
         Ok(ExitCode::SUCCESS)
     }
-}
-
-/// Today's date in UTC, `YYYY-MM-DD` (civil-from-days, H. Hinnant's algorithm).
-fn today_utc() -> String {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs());
-    let z = i64::try_from(secs / 86_400).unwrap_or(0) + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    format!("{year:04}-{month:02}-{day:02}")
 }

@@ -1,0 +1,63 @@
+//! Wall-clock UTC timestamps for provenance (release dates, who-edited-when), without a
+//! date-time dependency: civil-from-days by H. Hinnant's algorithm.
+
+use std::time::{SystemTime, UNIX_EPOCH};
+
+/// `(year, month, day, seconds into the day)` of a Unix time in seconds.
+fn civil(secs: i64) -> (i64, i64, i64, i64) {
+    let z = secs.div_euclid(86_400) + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    (year, month, day, secs.rem_euclid(86_400))
+}
+
+fn now_secs() -> i64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| i64::try_from(d.as_secs()).unwrap_or(0))
+}
+
+/// Today in UTC, `YYYY-MM-DD`.
+#[must_use]
+pub fn today_utc() -> String {
+    let (y, m, d, _) = civil(now_secs());
+    format!("{y:04}-{m:02}-{d:02}")
+}
+
+/// A Unix time as RFC 3339 UTC, `YYYY-MM-DDTHH:MM:SSZ`.
+#[must_use]
+pub fn rfc3339(secs: i64) -> String {
+    let (y, mo, d, s) = civil(secs);
+    format!(
+        "{y:04}-{mo:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        s / 3600,
+        s / 60 % 60,
+        s % 60
+    )
+}
+
+/// Now as RFC 3339 UTC.
+#[must_use]
+pub fn now_rfc3339() -> String {
+    rfc3339(now_secs())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn known_instants() {
+        assert_eq!(rfc3339(0), "1970-01-01T00:00:00Z");
+        // Checked with Python's datetime.fromtimestamp(t, timezone.utc).
+        assert_eq!(rfc3339(1_796_904_000), "2026-12-10T12:00:00Z");
+        assert_eq!(rfc3339(951_782_400), "2000-02-29T00:00:00Z");
+        assert_eq!(rfc3339(-1), "1969-12-31T23:59:59Z");
+    }
+}
