@@ -50,7 +50,8 @@ pub enum Command {
     Simulate(commands::simulate::SimulateArgs),
     /// Ingest raw session folders into synchronized session stores, with a quality report.
     Ingest(commands::ingest::IngestArgs),
-    /// Edit a session's intervals: journaled, crash-safe, undoable (headless script mode).
+    /// Edit a session's intervals in the terminal UI (or headless): journaled, crash-safe,
+    /// undoable.
     Annotate(commands::annotate::AnnotateArgs),
     /// Validate, export and import annotated intervals (EAF, TextGrid, CSV, JSON lines).
     Annotations(commands::annotations::AnnotationsArgs),

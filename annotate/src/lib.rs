@@ -20,6 +20,7 @@
 mod agreement;
 pub mod editor;
 pub mod interchange;
+pub mod tui;
 mod validation;
 
 pub use agreement::{Agreement, Disagreement, agreement, frame_labels};

@@ -18,12 +18,18 @@ use std::process::ExitCode;
 /// editor out; locks of dead processes are taken over. Each edit records the annotator
 /// and the time.
 ///
+/// Without --script the terminal UI opens: signals (acceleration magnitude per position,
+/// min/max summaries), the expert / speech / weak-label tiers, the selected interval, and
+/// a status line; `?` lists the keys (n new, e narrate, a paraphrase, c class picker, [ ]
+/// boundaries, s split, m merge, u undo, ^R redo, w write snapshot, q quit).
+///
 /// --script runs the headless command language (one edit per line, `ok SEQ` printed
 /// after each is on disk): create START END, delete ID, bounds ID START END,
 /// narrate ID INDEX TEXT, unnarrate ID INDEX, class ID KEY|-, flag/unflag/reviewed ID,
 /// note ID TEXT|-, split ID AT, merge ID, undo, redo, save.
 ///
 /// Examples:
+///   narrated annotate store/P01_s1 --annotator ana
 ///   narrated annotate store/P01_s1 --annotator ana --script edits.txt
 ///   printf 'create 10 12\nnarrate 1 0 pouring water\nsave\n' | narrated annotate store/P01_s1 --annotator ana --script -
 #[derive(Debug, Args)]
@@ -34,9 +40,9 @@ pub struct AnnotateArgs {
     /// Who is editing (recorded with every edit and narration).
     #[arg(long)]
     annotator: String,
-    /// Edit script (`-` for standard input).
-    #[arg(long, value_name = "FILE", required = true)]
-    script: PathBuf,
+    /// Run an edit script (`-` for standard input) instead of the terminal UI.
+    #[arg(long, value_name = "FILE")]
+    script: Option<PathBuf>,
     /// Save (snapshot + compaction) when the script ends.
     #[arg(long)]
     save: bool,
@@ -48,14 +54,24 @@ pub struct AnnotateArgs {
 impl AnnotateArgs {
     pub fn run(&self, settings: &Settings, out: &Output) -> anyhow::Result<ExitCode> {
         let taxonomy = settings.taxonomy(self.taxonomy.as_deref())?;
+        let Some(script_path) = &self.script else {
+            use std::io::IsTerminal as _;
+            anyhow::ensure!(
+                std::io::stdout().is_terminal(),
+                "the annotation UI needs a terminal; use --script FILE for headless edits"
+            );
+            let app = narrated_annotate::tui::load(&self.session, &self.annotator, taxonomy)?;
+            narrated_annotate::tui::run(app)?;
+            return Ok(ExitCode::SUCCESS);
+        };
         let mut editor = Editor::open(&self.session, &self.annotator, taxonomy)?;
         for w in &editor.warnings {
             tracing::warn!("{w}");
         }
-        let input: Box<dyn std::io::BufRead> = if self.script.as_os_str() == "-" {
+        let input: Box<dyn std::io::BufRead> = if script_path.as_os_str() == "-" {
             Box::new(std::io::stdin().lock())
         } else {
-            Box::new(std::io::BufReader::new(fs_err::File::open(&self.script)?))
+            Box::new(std::io::BufReader::new(fs_err::File::open(script_path)?))
         };
         let mut stdout = std::io::stdout().lock();
         for (n, line) in input.lines().enumerate() {
@@ -67,7 +83,7 @@ impl AnnotateArgs {
                 }
                 Ok(None) => {}
                 Err(e) => {
-                    anyhow::bail!("{}:{}: {e}", self.script.display(), n + 1);
+                    anyhow::bail!("{}:{}: {e}", script_path.display(), n + 1);
                 }
             }
         }

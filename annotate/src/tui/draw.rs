@@ -1,0 +1,331 @@
+//! Rendering: signals, time ruler, tiers, the selected interval's details, the status line,
+//! and the overlays (help, class picker). Pure functions of the [`App`] state, so the
+//! screen can be snapshot-tested on ratatui's `TestBackend`.
+
+use super::app::{App, Mode};
+use super::keymap;
+use narrated_dataset::{ReviewState, TranscriptKind};
+use ratatui::Frame;
+use ratatui::layout::{Constraint, Layout, Rect};
+use ratatui::style::{Modifier, Style, Stylize as _};
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{Block, Borders, Clear, Paragraph};
+
+const LABEL: usize = 9;
+const BLOCKS: [char; 8] = ['▁', '▂', '▃', '▄', '▅', '▆', '▇', '█'];
+/// Acceleration magnitude mapped to the block height, m/s² (gravity is the middle).
+const FULL_SCALE: f32 = 20.0;
+
+/// Column geometry of the timeline at this draw.
+#[derive(Clone, Copy)]
+struct Geometry {
+    cols: usize,
+    start: f64,
+    span: f64,
+    cursor_col: i64,
+}
+
+impl Geometry {
+    fn time(self, c: usize) -> f64 {
+        self.start + self.span * c as f64 / self.cols as f64
+    }
+
+    fn mark(self, c: usize, s: Span<'static>) -> Span<'static> {
+        if c as i64 == self.cursor_col {
+            s.reversed()
+        } else {
+            s
+        }
+    }
+}
+
+/// Draws the whole screen.
+pub fn draw(frame: &mut Frame, app: &mut App) {
+    let area = frame.area();
+    let tracks = app.signals.tracks.len().min(8) as u16;
+    let [signals, ruler, tiers, detail, status] = Layout::vertical([
+        Constraint::Length(tracks),
+        Constraint::Length(1),
+        Constraint::Length(3),
+        Constraint::Min(4),
+        Constraint::Length(1),
+    ])
+    .areas(area);
+    app.columns = area.width.saturating_sub(LABEL as u16).max(1);
+    let cols = usize::from(app.columns);
+    let g = Geometry {
+        cols,
+        start: app.view_start,
+        span: app.view_span,
+        cursor_col: ((app.cursor - app.view_start) / app.view_span * cols as f64).floor() as i64,
+    };
+    draw_signals(frame, app, g, signals, usize::from(tracks));
+    draw_ruler(frame, g, ruler);
+    draw_tiers(frame, app, g, tiers);
+    draw_detail(frame, app, detail);
+    draw_status(frame, app, status);
+    draw_overlay(frame, app, area);
+}
+
+/// One row of min/max blocks per position.
+fn draw_signals(frame: &mut Frame, app: &App, g: Geometry, area: Rect, tracks: usize) {
+    let rate = app.signals.rate;
+    let lines: Vec<Line> = app
+        .signals
+        .tracks
+        .iter()
+        .take(tracks)
+        .map(|t| {
+            let mut spans = vec![Span::raw(format!(
+                "{:<LABEL$}",
+                truncate(&t.label, LABEL - 1)
+            ))];
+            for c in 0..g.cols {
+                let a = (g.time(c) * rate).max(0.0) as usize;
+                let b = ((g.time(c + 1) * rate) as usize)
+                    .max(a + 1)
+                    .min(app.signals.len);
+                let ch = match t.range(a, b) {
+                    Some((_, hi)) => BLOCKS[((hi / FULL_SCALE).clamp(0.0, 0.999) * 8.0) as usize],
+                    None => '·',
+                };
+                spans.push(g.mark(c, Span::raw(ch.to_string())));
+            }
+            Line::from(spans)
+        })
+        .collect();
+    frame.render_widget(Paragraph::new(lines), area);
+}
+
+/// A tick every tenth of the view.
+fn draw_ruler(frame: &mut Frame, g: Geometry, area: Rect) {
+    let mut text = vec![' '; LABEL + g.cols];
+    for k in 0..10 {
+        let c = g.cols * k / 10;
+        for (i, ch) in format!("|{:.1}s", g.time(c)).chars().enumerate() {
+            if let Some(slot) = text.get_mut(LABEL + c + i) {
+                *slot = ch;
+            }
+        }
+    }
+    frame.render_widget(Paragraph::new(text.into_iter().collect::<String>()), area);
+}
+
+/// Expert intervals, transcript words, the first weak-label tier.
+fn draw_tiers(frame: &mut Frame, app: &App, g: Geometry, area: Rect) {
+    let covering = |c: usize| {
+        let t =
+            narrated_dataset::Timestamp::from_secs_f64(g.time(c) + g.span / g.cols as f64 / 2.0);
+        app.editor
+            .intervals()
+            .iter()
+            .find(|i| i.interval.contains(t))
+    };
+    let mut expert = vec![Span::raw(format!("{:<LABEL$}", "expert"))];
+    let mut c = 0;
+    while c < g.cols {
+        let Some(iv) = covering(c) else {
+            expert.push(g.mark(c, Span::raw(" ")));
+            c += 1;
+            continue;
+        };
+        let start = c;
+        while c < g.cols && covering(c).map(|x| x.id) == Some(iv.id) {
+            c += 1;
+        }
+        let label = iv.class_key.clone().unwrap_or_else(|| "?".into());
+        let body: String = format!("[{label}")
+            .chars()
+            .chain(std::iter::repeat('='))
+            .take(c - start)
+            .collect();
+        let style = if Some(iv.id) == app.selected {
+            Style::default().add_modifier(Modifier::BOLD | Modifier::UNDERLINED)
+        } else {
+            Style::default()
+        };
+        expert.push(Span::styled(body, style));
+    }
+    let word_at = |c: usize| {
+        let (a, b) = (g.time(c), g.time(c + 1));
+        app.transcript.iter().any(|w| {
+            w.kind == TranscriptKind::Word
+                && w.interval.start.as_secs_f64() < b
+                && w.interval.end.as_secs_f64() > a
+        })
+    };
+    let transcript: String = (0..g.cols)
+        .map(|c| if word_at(c) { '~' } else { ' ' })
+        .collect();
+    let tier = app
+        .weak
+        .first()
+        .map_or_else(String::new, |w| w.source.clone());
+    let weak: String = (0..g.cols)
+        .map(|c| {
+            let t = g.time(c);
+            app.weak
+                .iter()
+                .filter(|w| w.source == tier)
+                .find(|w| w.interval.start.as_secs_f64() <= t && w.interval.end.as_secs_f64() > t)
+                .and_then(|w| w.label.chars().next())
+                .unwrap_or(' ')
+        })
+        .collect();
+    frame.render_widget(
+        Paragraph::new(vec![
+            Line::from(expert),
+            Line::from(format!("{:<LABEL$}{transcript}", "speech")),
+            Line::from(format!("{:<LABEL$}{weak}", truncate(&tier, LABEL - 1))),
+        ]),
+        area,
+    );
+}
+
+/// Time, zoom, mode, annotator, journal state, undo/redo, the last message.
+fn draw_status(frame: &mut Frame, app: &App, area: Rect) {
+    let (undo, redo) = app.editor.can_undo();
+    let saved = match app.editor.unsaved() {
+        0 => "snapshot current".to_owned(),
+        n => format!("{n} journaled"),
+    };
+    let mode = match app.mode {
+        Mode::Normal => "NORMAL",
+        Mode::Text { .. } => "TEXT",
+        Mode::Class { .. } => "CLASS",
+        Mode::Help => "HELP",
+    };
+    let text = format!(
+        " {:.2}s | view {:.1}s | {mode} | {} | {saved}{}{} | {} ",
+        app.cursor,
+        app.view_span,
+        app.editor.author(),
+        if undo { " | u" } else { "" },
+        if redo { " ^R" } else { "" },
+        app.message
+    );
+    frame.render_widget(
+        Paragraph::new(text).style(Style::default().add_modifier(Modifier::REVERSED)),
+        area,
+    );
+}
+
+/// The help overlay and the class picker.
+fn draw_overlay(frame: &mut Frame, app: &App, area: Rect) {
+    match &app.mode {
+        Mode::Help => {
+            let lines: Vec<Line> = keymap::help_lines().into_iter().map(Line::from).collect();
+            let h = (lines.len() as u16 + 2).min(area.height);
+            let r = centered(area, 36, h);
+            frame.render_widget(Clear, r);
+            frame.render_widget(
+                Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(" keys ")),
+                r,
+            );
+        }
+        Mode::Class { filter, row } => {
+            let lines: Vec<Line> = app
+                .class_choices(filter)
+                .iter()
+                .enumerate()
+                .map(|(i, (k, d))| {
+                    let text = format!("{k:<10} {}", truncate(d, 40));
+                    if i == *row {
+                        Line::from(Span::styled(
+                            text,
+                            Style::default().add_modifier(Modifier::REVERSED),
+                        ))
+                    } else {
+                        Line::from(text)
+                    }
+                })
+                .collect();
+            let h = (lines.len() as u16 + 2).clamp(3, area.height);
+            let r = centered(area, 56, h);
+            frame.render_widget(Clear, r);
+            frame.render_widget(
+                Paragraph::new(lines).block(
+                    Block::default()
+                        .borders(Borders::ALL)
+                        .title(format!(" class: {filter}_ ")),
+                ),
+                r,
+            );
+        }
+        _ => {}
+    }
+}
+
+fn draw_detail(frame: &mut Frame, app: &App, area: Rect) {
+    let mut lines = Vec::new();
+    match app.selected.and_then(|id| app.editor.get(id)) {
+        Some(iv) => {
+            let (a, b) = (
+                iv.interval.start.as_secs_f64(),
+                iv.interval.end.as_secs_f64(),
+            );
+            lines.push(Line::from(format!(
+                "#{}  {a:.2}–{b:.2} s ({:.2} s)  class {}{}  root {}  {}",
+                iv.id,
+                b - a,
+                iv.class_key.as_deref().unwrap_or("–"),
+                if iv.class_override { " (by hand)" } else { "" },
+                iv.root.as_deref().unwrap_or("–"),
+                match iv.review {
+                    ReviewState::None => "",
+                    ReviewState::Flagged => "FLAGGED",
+                    ReviewState::Reviewed => "reviewed",
+                }
+            )));
+            for (k, n) in iv.narrations.iter().enumerate() {
+                lines.push(Line::from(format!(
+                    "{}. {}  ({})",
+                    k + 1,
+                    n.text,
+                    n.author.as_deref().unwrap_or("?")
+                )));
+            }
+            if let Some(note) = &iv.note {
+                lines.push(Line::from(format!("note: {note}")));
+            }
+        }
+        None => lines.push(Line::from(
+            "no interval selected — n creates one at the cursor, Tab selects",
+        )),
+    }
+    if let Mode::Text {
+        index,
+        buffer,
+        cursor,
+    } = &app.mode
+    {
+        let (before, after): (String, String) = (
+            buffer.chars().take(*cursor).collect(),
+            buffer.chars().skip(*cursor).collect(),
+        );
+        lines.push(Line::from(vec![
+            Span::raw(format!("narration {}> {before}", index + 1)),
+            Span::styled("▏", Style::default().add_modifier(Modifier::SLOW_BLINK)),
+            Span::raw(after),
+        ]));
+    }
+    frame.render_widget(
+        Paragraph::new(lines).block(Block::default().borders(Borders::TOP).title(" interval ")),
+        area,
+    );
+}
+
+fn truncate(s: &str, n: usize) -> String {
+    s.chars().take(n).collect()
+}
+
+fn centered(area: Rect, w: u16, h: u16) -> Rect {
+    let w = w.min(area.width);
+    let h = h.min(area.height);
+    Rect::new(
+        area.x + (area.width - w) / 2,
+        area.y + (area.height - h) / 2,
+        w,
+        h,
+    )
+}

@@ -1,0 +1,51 @@
+//! The terminal annotation UI (ratatui): signals, tiers and the selected interval over
+//! the crash-safe [`crate::editor::Editor`]. Keyboard first; `?` shows the keymap.
+
+pub mod app;
+pub mod draw;
+pub mod keymap;
+pub mod signals;
+
+use crate::editor::{Editor, Result};
+use app::App;
+use narrated_dataset::{SessionDir, Taxonomy};
+use ratatui::crossterm::event::{self, Event, KeyEventKind};
+use std::path::Path;
+
+/// Opens `session` for `annotator` (lock, snapshot, journal replay) with everything the
+/// screen shows: the IMU overview, the transcript and the weak labels.
+pub fn load(session: &Path, annotator: &str, taxonomy: Taxonomy) -> Result<App> {
+    let editor = Editor::open(session, annotator, taxonomy)?;
+    let dir = SessionDir::open(session)?;
+    let imu = dir.read_imu()?;
+    let duration_s = dir.meta().duration_ns.as_secs_f64();
+    Ok(App::new(
+        editor,
+        signals::Signals::from_imu(&imu),
+        dir.read_transcript()?,
+        dir.read_weak_labels()?,
+        duration_s,
+    ))
+}
+
+/// Runs the UI on the terminal until `q`. Every edit is on disk when it is shown, so
+/// leaving (or being killed) never loses work.
+pub fn run(mut app: App) -> std::io::Result<()> {
+    let mut terminal = ratatui::init();
+    let result = (|| {
+        while !app.quit {
+            terminal.draw(|f| draw::draw(f, &mut app))?;
+            if let Event::Key(k) = event::read()?
+                && k.kind == KeyEventKind::Press
+            {
+                app.key(k);
+            }
+        }
+        Ok(())
+    })();
+    ratatui::restore();
+    result
+}
+
+#[cfg(test)]
+mod tests;

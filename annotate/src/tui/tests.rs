@@ -1,0 +1,158 @@
+//! Snapshot tests of the screen on ratatui's `TestBackend` after scripted key sequences.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the failure report
+
+use super::*;
+use narrated_dataset::{
+    BodyPosition, ChannelGroup, Duration, FORMAT_VERSION, ImuTable, ParticipantId,
+    PositionChannels, Provenance, Sensor, SessionId, SessionMeta,
+};
+use ratatui::Terminal;
+use ratatui::backend::TestBackend;
+use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+
+/// A 60 s session: a walking-like wrist signal for the first half, still after.
+fn session(dir: &Path) -> std::path::PathBuf {
+    let sensor = Sensor {
+        device_tag: "w".into(),
+        mac: None,
+        position: BodyPosition::WristRight,
+        channels: vec![ChannelGroup::Acc],
+    };
+    let meta = SessionMeta {
+        format_version: FORMAT_VERSION,
+        session_id: SessionId::new("S1").unwrap(),
+        participant: ParticipantId::new("P01").unwrap(),
+        date: None,
+        sample_rate_hz: 30.0,
+        duration_ns: Duration::from_secs_f64(60.0),
+        sensors: vec![sensor.clone()],
+        provenance: Provenance::default(),
+        consent: None,
+    };
+    let d = SessionDir::create(dir, meta).unwrap();
+    let n = 1800;
+    let z: Vec<f32> = (0..n)
+        .map(|i| {
+            let t = i as f32 / 30.0;
+            if t < 30.0 {
+                9.81 + 6.0 * (t * 6.0).sin()
+            } else {
+                9.81
+            }
+        })
+        .collect();
+    d.write_imu(&ImuTable {
+        sample_rate_hz: 30.0,
+        t_ns: (0..n as i64).map(|i| i * 33_333_333).collect(),
+        positions: vec![PositionChannels {
+            sensor,
+            columns: vec![vec![0.0; n], vec![0.0; n], z],
+            valid: (0..n).map(|i| !(900..960).contains(&i)).collect(),
+        }],
+    })
+    .unwrap();
+    d.path().to_owned()
+}
+
+fn press(app: &mut App, keys: &str) {
+    for c in keys.chars() {
+        app.key(KeyEvent::new(KeyCode::Char(c), KeyModifiers::NONE));
+    }
+}
+
+fn code(app: &mut App, code: KeyCode) {
+    app.key(KeyEvent::new(code, KeyModifiers::NONE));
+}
+
+fn screen(app: &mut App) -> String {
+    let mut t = Terminal::new(TestBackend::new(90, 16)).unwrap();
+    t.draw(|f| draw::draw(f, app)).unwrap();
+    let buf = t.backend().buffer().clone();
+    (0..buf.area.height)
+        .map(|y| {
+            (0..buf.area.width)
+                .map(|x| buf[(x, y)].symbol().to_owned())
+                .collect::<String>()
+                .trim_end()
+                .to_owned()
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+    // The status line carries the annotator only; times in it are the cursor's.
+}
+
+#[test]
+fn create_narrate_remap_undo_redo() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = session(tmp.path());
+    let mut app = load(&path, "ana", Taxonomy::default_v1()).unwrap();
+    insta::assert_snapshot!("empty", screen(&mut app));
+
+    // Cursor to ~10 s, new interval, type a narration with a correction and unicode.
+    for _ in 0..14 {
+        code(&mut app, KeyCode::Right);
+    }
+    press(&mut app, "ne");
+    press(&mut app, "now I'm pouring wter");
+    for _ in 0..3 {
+        code(&mut app, KeyCode::Left);
+    }
+    press(&mut app, "a");
+    code(&mut app, KeyCode::End);
+    press(&mut app, " — café");
+    insta::assert_snapshot!("typing", screen(&mut app));
+    code(&mut app, KeyCode::Enter);
+    insta::assert_snapshot!("narrated", screen(&mut app));
+    let iv = app.editor.intervals()[0].clone();
+    assert_eq!(iv.narrations[0].text, "now I'm pouring water — café");
+    assert_eq!(
+        iv.class_key.as_deref(),
+        Some("pour"),
+        "class proposed from the verb"
+    );
+
+    // Remap the class with the picker: filter "dri" → drink.
+    press(&mut app, "c");
+    press(&mut app, "dri");
+    insta::assert_snapshot!("picker", screen(&mut app));
+    code(&mut app, KeyCode::Enter);
+    assert_eq!(
+        app.editor.intervals()[0].class_key.as_deref(),
+        Some("drink")
+    );
+    assert!(app.editor.intervals()[0].class_override);
+
+    press(&mut app, "u");
+    assert_eq!(app.editor.intervals()[0].class_key.as_deref(), Some("pour"));
+    app.key(KeyEvent::new(KeyCode::Char('r'), KeyModifiers::CONTROL));
+    assert_eq!(
+        app.editor.intervals()[0].class_key.as_deref(),
+        Some("drink")
+    );
+    insta::assert_snapshot!("redone", screen(&mut app));
+
+    // Everything shown is on disk: a fresh editor (after this one lets go) replays it.
+    let shown = app.editor.intervals().to_vec();
+    drop(app);
+    let again = Editor::open(&path, "ana", Taxonomy::default_v1()).unwrap();
+    assert_eq!(again.intervals(), &shown[..]);
+}
+
+#[test]
+fn help_is_generated_from_the_keymap() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = session(tmp.path());
+    let mut app = load(&path, "ana", Taxonomy::default_v1()).unwrap();
+    press(&mut app, "?");
+    let s = {
+        let mut t = Terminal::new(TestBackend::new(90, 30)).unwrap();
+        t.draw(|f| draw::draw(f, &mut app)).unwrap();
+        format!("{:?}", t.backend().buffer())
+    };
+    for line in keymap::help_lines() {
+        let what = line.trim_start().split_once("  ").unwrap().1.to_owned();
+        assert!(s.contains(&what), "help lacks `{what}`");
+    }
+    press(&mut app, "x"); // any key closes it
+    assert_eq!(app.mode, app::Mode::Normal);
+}
