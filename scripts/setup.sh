@@ -17,6 +17,7 @@ APT_PACKAGES=(
   libavfilter-dev libavdevice-dev                     # ffmpeg-next (simulator video)
   espeak-ng                                           # the simulated participants' voices
   ffmpeg                                              # ffprobe, an independent reader in tests
+  tmux                                                # drives the annotation UI end to end in tests
 )
 
 log() { printf 'setup: %s\n' "$*" >&2; }

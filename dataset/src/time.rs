@@ -85,6 +85,12 @@ impl Duration {
     pub fn as_secs_f64(self) -> f64 {
         self.0 as f64 / NS_PER_S
     }
+
+    /// The span's magnitude.
+    #[must_use]
+    pub const fn abs(self) -> Self {
+        Self(self.0.abs())
+    }
 }
 
 impl Add<Duration> for Timestamp {

@@ -285,13 +285,36 @@ impl Editor {
 
     /// Creates an empty interval `[start, end)`; returns its id.
     pub fn create(&mut self, start: Timestamp, end: Timestamp) -> Result<u64> {
+        self.create_draft(start, end, None, None)
+    }
+
+    /// Creates an interval from a draft (a transcript segment, a weak label): its text as
+    /// the first narration (root and class proposed from it), or a class given directly.
+    pub fn create_draft(
+        &mut self,
+        start: Timestamp,
+        end: Timestamp,
+        narration: Option<Narration>,
+        class_key: Option<String>,
+    ) -> Result<u64> {
         let id = self.next_id();
+        let mapping = narration
+            .as_ref()
+            .map(|n| self.taxonomy.map_narration(&n.text));
+        let class_key = class_key
+            .filter(|k| self.taxonomy.id_of(k).is_some())
+            .or_else(|| {
+                mapping
+                    .as_ref()
+                    .and_then(|m| self.taxonomy.class(m.class_id))
+                    .map(|c| c.key.clone())
+            });
         let iv = AnnotatedInterval {
             id,
             interval: Interval::new(start, end),
-            narrations: Vec::new(),
-            root: None,
-            class_key: None,
+            narrations: narration.into_iter().collect(),
+            root: mapping.and_then(|m| m.root),
+            class_key,
             class_override: false,
             review: narrated_dataset::ReviewState::None,
             note: None,

@@ -4,7 +4,10 @@
 use super::keymap::{self, Action};
 use super::signals::Signals;
 use crate::editor::Editor;
-use narrated_dataset::{ReviewState, Timestamp, TranscriptEntry, WeakLabel};
+use narrated_dataset::{
+    Duration, Interval, Narration, NarrationSource, ReviewState, Timestamp, TranscriptEntry,
+    TranscriptKind, WeakLabel,
+};
 use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 
 /// What the keyboard is doing.
@@ -30,6 +33,60 @@ pub enum Mode {
     },
     /// The help overlay.
     Help,
+    /// A one-line prompt: regex search or go-to-time.
+    Prompt {
+        /// What the line is for.
+        kind: PromptKind,
+        /// What was typed.
+        buffer: String,
+    },
+    /// The validation panel, with the highlighted row.
+    Validation {
+        /// Highlighted issue.
+        row: usize,
+    },
+}
+
+/// What a prompt line asks for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PromptKind {
+    /// A regular expression over narrations and the transcript.
+    Search,
+    /// A time in seconds (or `m:ss`).
+    GoTo,
+}
+
+/// The boundary nudge step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Step {
+    /// One grid sample.
+    Sample,
+    /// 100 ms.
+    Tenth,
+    /// One second.
+    Second,
+}
+
+impl Step {
+    /// The step in seconds at grid rate `rate`.
+    #[must_use]
+    pub fn seconds(self, rate: f64) -> f64 {
+        match self {
+            Self::Sample => 1.0 / rate.max(1.0),
+            Self::Tenth => 0.1,
+            Self::Second => 1.0,
+        }
+    }
+
+    /// Its name on the status line.
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Sample => "1 sample",
+            Self::Tenth => "100 ms",
+            Self::Second => "1 s",
+        }
+    }
 }
 
 /// The UI state.
@@ -60,6 +117,10 @@ pub struct App {
     pub columns: u16,
     /// Set by `quit`.
     pub quit: bool,
+    /// Boundary nudge step.
+    pub step: Step,
+    /// The session's audio (on the session clock), when it has one.
+    pub audio: Option<std::path::PathBuf>,
 }
 
 impl App {
@@ -87,6 +148,8 @@ impl App {
             message,
             columns: 80,
             quit: false,
+            step: Step::Tenth,
+            audio: None,
         }
     }
 
@@ -119,6 +182,14 @@ impl App {
             Mode::Class { filter, row } => self.class(key, filter, row),
             Mode::Help => {
                 self.mode = Mode::Normal;
+                Ok(())
+            }
+            Mode::Prompt { kind, buffer } => {
+                self.prompt(key, kind, buffer);
+                Ok(())
+            }
+            Mode::Validation { row } => {
+                self.validation(key, row);
                 Ok(())
             }
         };
@@ -178,6 +249,28 @@ impl App {
                 self.editor.save()?;
                 self.message = "snapshot written".into();
             }
+            Action::CycleStep => {
+                self.step = match self.step {
+                    Step::Sample => Step::Tenth,
+                    Step::Tenth => Step::Second,
+                    Step::Second => Step::Sample,
+                };
+                self.message = format!("nudge step {}", self.step.name());
+            }
+            Action::FromTranscript => self.create_from_transcript()?,
+            Action::FromWeakLabel => self.create_from_weak_label()?,
+            Action::NextToReview => self.next_to_review(),
+            Action::Search | Action::GoTo => {
+                self.mode = Mode::Prompt {
+                    kind: if action == Action::Search {
+                        PromptKind::Search
+                    } else {
+                        PromptKind::GoTo
+                    },
+                    buffer: String::new(),
+                };
+            }
+            Action::Validation => self.mode = Mode::Validation { row: 0 },
             _ => self.on_selected(action, t)?,
         }
         self.keep_cursor_visible();
@@ -232,6 +325,36 @@ impl App {
             Action::Merge => {
                 self.editor.merge_next(iv.id)?;
             }
+            Action::StartEarlier | Action::StartLater | Action::EndEarlier | Action::EndLater => {
+                let d = Duration::from_secs_f64(self.step.seconds(self.signals.rate));
+                let (mut a, mut b) = (iv.interval.start, iv.interval.end);
+                match action {
+                    Action::StartEarlier => a = a - d,
+                    Action::StartLater => a = a + d,
+                    Action::EndEarlier => b = b - d,
+                    _ => b = b + d,
+                }
+                self.editor.set_bounds(iv.id, a, b)?;
+            }
+            Action::SnapToWords => {
+                let (a, b) = (
+                    self.nearest_word_edge(iv.interval.start, true),
+                    self.nearest_word_edge(iv.interval.end, false),
+                );
+                self.editor.set_bounds(iv.id, a, b)?;
+                self.message = "snapped to word boundaries".into();
+            }
+            Action::SnapToNeighbours => {
+                let ivs = self.editor.intervals();
+                let k = ivs.iter().position(|i| i.id == iv.id).unwrap_or(0);
+                let a = k
+                    .checked_sub(1)
+                    .map_or(iv.interval.start, |p| ivs[p].interval.end);
+                let b = ivs.get(k + 1).map_or(iv.interval.end, |n| n.interval.start);
+                self.editor.set_bounds(iv.id, a, b)?;
+                self.message = "snapped to neighbours".into();
+            }
+            Action::Play => self.play(iv.interval),
             Action::Flag => {
                 let next = if iv.review == ReviewState::Flagged {
                     ReviewState::None
@@ -367,6 +490,256 @@ impl App {
         self.mode = Mode::Class { filter, row };
         Ok(())
     }
+}
+
+impl App {
+    /// The nearest transcript word onset (`start`) or offset within 1 s of `t`, else `t`.
+    fn nearest_word_edge(&self, t: Timestamp, start: bool) -> Timestamp {
+        let limit = Duration::from_secs_f64(1.0);
+        self.transcript
+            .iter()
+            .filter(|w| w.kind == TranscriptKind::Word)
+            .map(|w| {
+                if start {
+                    w.interval.start
+                } else {
+                    w.interval.end
+                }
+            })
+            .filter(|e| (*e - t).abs() <= limit)
+            .min_by_key(|e| (*e - t).abs())
+            .unwrap_or(t)
+    }
+
+    fn create_from_transcript(&mut self) -> crate::editor::Result<()> {
+        let t = Timestamp::from_secs_f64(self.cursor);
+        let Some(seg) = self
+            .transcript
+            .iter()
+            .find(|r| r.kind == TranscriptKind::Segment && r.interval.contains(t))
+            .cloned()
+        else {
+            self.message = "no transcript segment under the cursor".into();
+            return Ok(());
+        };
+        let n = Narration {
+            text: seg.text.clone(),
+            source: NarrationSource::Participant,
+            author: None,
+            confidence: Some(seg.confidence),
+        };
+        let id = self
+            .editor
+            .create_draft(seg.interval.start, seg.interval.end, Some(n), None)?;
+        self.selected = Some(id);
+        self.message = format!("interval {id} from the transcript");
+        Ok(())
+    }
+
+    fn create_from_weak_label(&mut self) -> crate::editor::Result<()> {
+        let t = Timestamp::from_secs_f64(self.cursor);
+        let Some(w) = self.weak.iter().find(|w| w.interval.contains(t)).cloned() else {
+            self.message = "no weak label under the cursor".into();
+            return Ok(());
+        };
+        let id = self.editor.create_draft(
+            w.interval.start,
+            w.interval.end,
+            None,
+            w.class_key.clone().or_else(|| Some(w.label.clone())),
+        )?;
+        self.selected = Some(id);
+        self.message = format!("interval {id} from {}", w.source);
+        Ok(())
+    }
+
+    fn next_to_review(&mut self) {
+        let now = Timestamp::from_secs_f64(self.cursor);
+        let pending = |i: &&narrated_dataset::AnnotatedInterval| {
+            i.review == ReviewState::Flagged || i.narrations.is_empty() || i.class_key.is_none()
+        };
+        let ivs = self.editor.intervals();
+        let found = ivs
+            .iter()
+            .filter(pending)
+            .find(|i| i.interval.start > now)
+            .or_else(|| ivs.iter().find(pending));
+        match found {
+            Some(i) => {
+                self.selected = Some(i.id);
+                self.cursor = i.interval.start.as_secs_f64();
+                self.keep_cursor_visible();
+            }
+            None => self.message = "nothing left to review".into(),
+        }
+    }
+
+    fn prompt(&mut self, key: KeyEvent, kind: PromptKind, mut buffer: String) {
+        match key.code {
+            KeyCode::Esc => {
+                self.mode = Mode::Normal;
+                return;
+            }
+            KeyCode::Enter => {
+                self.mode = Mode::Normal;
+                match kind {
+                    PromptKind::Search => self.search(&buffer),
+                    PromptKind::GoTo => match parse_time(&buffer) {
+                        Some(t) => {
+                            self.cursor = t;
+                            self.keep_cursor_visible();
+                        }
+                        None => {
+                            self.message = format!("`{buffer}` is not a time (seconds or m:ss)");
+                        }
+                    },
+                }
+                return;
+            }
+            KeyCode::Backspace => {
+                buffer.pop();
+            }
+            KeyCode::Char(c) => buffer.push(c),
+            _ => {}
+        }
+        self.mode = Mode::Prompt { kind, buffer };
+    }
+
+    /// Jumps to the first interval narration or transcript segment after the cursor
+    /// matching `pattern` (wrapping around).
+    fn search(&mut self, pattern: &str) {
+        let re = match regex::RegexBuilder::new(pattern)
+            .case_insensitive(true)
+            .build()
+        {
+            Ok(r) => r,
+            Err(e) => {
+                self.message = format!("bad regex: {e}");
+                return;
+            }
+        };
+        let mut hits: Vec<(Timestamp, Option<u64>)> = self
+            .editor
+            .intervals()
+            .iter()
+            .filter(|i| i.narrations.iter().any(|n| re.is_match(&n.text)))
+            .map(|i| (i.interval.start, Some(i.id)))
+            .chain(
+                self.transcript
+                    .iter()
+                    .filter(|r| r.kind == TranscriptKind::Segment && re.is_match(&r.text))
+                    .map(|r| (r.interval.start, None)),
+            )
+            .collect();
+        hits.sort();
+        let now = Timestamp::from_secs_f64(self.cursor);
+        let Some(&(t, id)) = hits.iter().find(|(t, _)| *t > now).or(hits.first()) else {
+            self.message = format!("no match for /{pattern}/");
+            return;
+        };
+        self.cursor = t.as_secs_f64();
+        if id.is_some() {
+            self.selected = id;
+        }
+        self.message = format!("/{pattern}/: {} matches", hits.len());
+        self.keep_cursor_visible();
+    }
+
+    /// The validation findings for the panel.
+    #[must_use]
+    pub fn issues(&self) -> Vec<crate::Issue> {
+        crate::validate(
+            self.editor.intervals(),
+            self.editor.taxonomy(),
+            Interval::from_secs(0.0, self.duration_s),
+        )
+    }
+
+    fn validation(&mut self, key: KeyEvent, mut row: usize) {
+        let issues = self.issues();
+        match key.code {
+            KeyCode::Esc | KeyCode::Char('v') => {
+                self.mode = Mode::Normal;
+                return;
+            }
+            KeyCode::Enter => {
+                self.mode = Mode::Normal;
+                if let Some(i) = issues.get(row)
+                    && let Some(iv) = self.editor.get(i.interval_id)
+                {
+                    self.cursor = iv.interval.start.as_secs_f64();
+                    self.selected = Some(iv.id);
+                    self.keep_cursor_visible();
+                }
+                return;
+            }
+            KeyCode::Down => row = (row + 1).min(issues.len().saturating_sub(1)),
+            KeyCode::Up => row = row.saturating_sub(1),
+            _ => {}
+        }
+        self.mode = Mode::Validation { row };
+    }
+
+    /// Plays `span` of the session audio with the first player found (ffplay, aplay).
+    fn play(&mut self, span: Interval) {
+        let Some(audio) = self.audio.clone().filter(|p| p.is_file()) else {
+            self.message = "this session has no audio".into();
+            return;
+        };
+        let Some(player) = ["ffplay", "aplay"].into_iter().find(|p| on_path(p)) else {
+            self.message = "no audio player found (install ffplay or aplay)".into();
+            return;
+        };
+        let clip = std::env::temp_dir().join(format!("narrated-play-{}.wav", std::process::id()));
+        let written = fs_err::read(&audio).ok().and_then(|bytes| {
+            let (x, rate) = narrated_dataset::wav::decode_pcm16_mono(&bytes)?;
+            let at = |t: Timestamp| ((t.as_secs_f64() * rate).max(0.0) as usize).min(x.len());
+            let pcm: Vec<i16> = x[at(span.start)..at(span.end)]
+                .iter()
+                .map(|v| (v.clamp(-1.0, 1.0) * 32767.0) as i16)
+                .collect();
+            narrated_dataset::write_atomic(
+                &clip,
+                &narrated_dataset::wav::encode_pcm16(&pcm, rate as u32),
+            )
+            .ok()
+        });
+        if written.is_none() {
+            self.message = "cannot read the session audio".into();
+            return;
+        }
+        let mut cmd = std::process::Command::new(player);
+        if player == "ffplay" {
+            cmd.args(["-nodisp", "-autoexit", "-loglevel", "quiet"]);
+        } else {
+            cmd.arg("-q");
+        }
+        let spawned = cmd
+            .arg(&clip)
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn();
+        self.message = match spawned {
+            Ok(_) => format!("playing with {player}"),
+            Err(e) => format!("{player} failed: {e}"),
+        };
+    }
+}
+
+fn on_path(program: &str) -> bool {
+    std::env::var_os("PATH")
+        .is_some_and(|paths| std::env::split_paths(&paths).any(|d| d.join(program).is_file()))
+}
+
+/// Seconds from `12.5` or `1:02.5`.
+fn parse_time(s: &str) -> Option<f64> {
+    let s = s.trim();
+    let v = match s.split_once(':') {
+        Some((m, sec)) => m.parse::<f64>().ok()? * 60.0 + sec.parse::<f64>().ok()?,
+        None => s.parse().ok()?,
+    };
+    v.is_finite().then_some(v)
 }
 
 fn word_left(s: &str, cursor: usize) -> usize {

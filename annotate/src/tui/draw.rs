@@ -194,11 +194,14 @@ fn draw_status(frame: &mut Frame, app: &App, area: Rect) {
         Mode::Text { .. } => "TEXT",
         Mode::Class { .. } => "CLASS",
         Mode::Help => "HELP",
+        Mode::Prompt { .. } => "PROMPT",
+        Mode::Validation { .. } => "CHECK",
     };
     let text = format!(
-        " {:.2}s | view {:.1}s | {mode} | {} | {saved}{}{} | {} ",
+        " {:.2}s | view {:.1}s | step {} | {mode} | {} | {saved}{}{} | {} ",
         app.cursor,
         app.view_span,
+        app.step.name(),
         app.editor.author(),
         if undo { " | u" } else { "" },
         if redo { " ^R" } else { "" },
@@ -214,12 +217,24 @@ fn draw_status(frame: &mut Frame, app: &App, area: Rect) {
 fn draw_overlay(frame: &mut Frame, app: &App, area: Rect) {
     match &app.mode {
         Mode::Help => {
-            let lines: Vec<Line> = keymap::help_lines().into_iter().map(Line::from).collect();
+            // Two columns, so every binding fits a 24-line terminal.
+            let help = keymap::help_lines();
+            let half = help.len().div_ceil(2);
+            let lines: Vec<Line> = (0..half)
+                .map(|i| {
+                    let right = help.get(i + half).map_or("", String::as_str);
+                    Line::from(format!("{:<34}{right}", help[i]))
+                })
+                .collect();
             let h = (lines.len() as u16 + 2).min(area.height);
-            let r = centered(area, 36, h);
+            let r = centered(area, 72, h);
             frame.render_widget(Clear, r);
             frame.render_widget(
-                Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(" keys ")),
+                Paragraph::new(lines).block(
+                    Block::default()
+                        .borders(Borders::ALL)
+                        .title(" keys (any key closes) "),
+                ),
                 r,
             );
         }
@@ -252,7 +267,52 @@ fn draw_overlay(frame: &mut Frame, app: &App, area: Rect) {
                 r,
             );
         }
-        _ => {}
+        Mode::Prompt { kind, buffer } => {
+            let r = Rect::new(area.x, area.bottom().saturating_sub(2), area.width, 1);
+            let what = match kind {
+                super::app::PromptKind::Search => "search /",
+                super::app::PromptKind::GoTo => "go to (s or m:ss) ",
+            };
+            frame.render_widget(Clear, r);
+            frame.render_widget(Paragraph::new(format!("{what}{buffer}_")), r);
+        }
+        Mode::Validation { row } => {
+            let issues = app.issues();
+            let mut lines: Vec<Line> = issues
+                .iter()
+                .enumerate()
+                .map(|(i, x)| {
+                    let text = format!(
+                        "#{:<4} {:?}: {}",
+                        x.interval_id,
+                        x.severity,
+                        truncate(&x.message, 60)
+                    );
+                    if i == *row {
+                        Line::from(Span::styled(
+                            text,
+                            Style::default().add_modifier(Modifier::REVERSED),
+                        ))
+                    } else {
+                        Line::from(text)
+                    }
+                })
+                .collect();
+            if lines.is_empty() {
+                lines.push(Line::from("no findings"));
+            }
+            let h = (lines.len() as u16 + 2).clamp(3, area.height);
+            let r = centered(area, 80, h);
+            frame.render_widget(Clear, r);
+            frame.render_widget(
+                Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(format!(
+                    " validation: {} findings (Enter jumps) ",
+                    issues.len()
+                ))),
+                r,
+            );
+        }
+        Mode::Normal | Mode::Text { .. } => {}
     }
 }
 

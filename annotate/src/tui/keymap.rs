@@ -48,6 +48,34 @@ pub enum Action {
     Redo,
     /// Snapshot + journal compaction.
     Save,
+    /// Start boundary one step earlier.
+    StartEarlier,
+    /// Start boundary one step later.
+    StartLater,
+    /// End boundary one step earlier.
+    EndEarlier,
+    /// End boundary one step later.
+    EndLater,
+    /// Cycle the nudge step: one sample, 100 ms, 1 s.
+    CycleStep,
+    /// Snap both boundaries to the nearest transcript word boundary (within 1 s).
+    SnapToWords,
+    /// Snap both boundaries to the neighbouring intervals (previous end, next start).
+    SnapToNeighbours,
+    /// New interval from the transcript segment under the cursor.
+    FromTranscript,
+    /// New interval from the weak label under the cursor.
+    FromWeakLabel,
+    /// Jump to the next interval that is flagged, unnarrated or unclassed.
+    NextToReview,
+    /// Regex search over narrations and the transcript.
+    Search,
+    /// Go to a time.
+    GoTo,
+    /// The validation panel.
+    Validation,
+    /// Play the selected interval's audio.
+    Play,
     /// This help.
     Help,
     /// Leave (every edit is already on disk).
@@ -202,6 +230,104 @@ pub const BINDINGS: &[(KeyCode, KeyModifiers, &str, Action, &str)] = &[
         "w",
         Action::Save,
         "write snapshot",
+    ),
+    (
+        KeyCode::Char(','),
+        KeyModifiers::NONE,
+        ",",
+        Action::StartEarlier,
+        "start − step",
+    ),
+    (
+        KeyCode::Char('.'),
+        KeyModifiers::NONE,
+        ".",
+        Action::StartLater,
+        "start + step",
+    ),
+    (
+        KeyCode::Char('<'),
+        KeyModifiers::NONE,
+        "<",
+        Action::EndEarlier,
+        "end − step",
+    ),
+    (
+        KeyCode::Char('>'),
+        KeyModifiers::NONE,
+        ">",
+        Action::EndLater,
+        "end + step",
+    ),
+    (
+        KeyCode::Char('t'),
+        KeyModifiers::NONE,
+        "t",
+        Action::CycleStep,
+        "step: sample/100ms/1s",
+    ),
+    (
+        KeyCode::Char('b'),
+        KeyModifiers::NONE,
+        "b",
+        Action::SnapToWords,
+        "snap to words",
+    ),
+    (
+        KeyCode::Char('j'),
+        KeyModifiers::NONE,
+        "j",
+        Action::SnapToNeighbours,
+        "snap to neighbours",
+    ),
+    (
+        KeyCode::Char('T'),
+        KeyModifiers::NONE,
+        "T",
+        Action::FromTranscript,
+        "interval from speech",
+    ),
+    (
+        KeyCode::Char('W'),
+        KeyModifiers::NONE,
+        "W",
+        Action::FromWeakLabel,
+        "interval from weak label",
+    ),
+    (
+        KeyCode::Char('F'),
+        KeyModifiers::NONE,
+        "F",
+        Action::NextToReview,
+        "next to review",
+    ),
+    (
+        KeyCode::Char('/'),
+        KeyModifiers::NONE,
+        "/",
+        Action::Search,
+        "regex search",
+    ),
+    (
+        KeyCode::Char('g'),
+        KeyModifiers::NONE,
+        "g",
+        Action::GoTo,
+        "go to time",
+    ),
+    (
+        KeyCode::Char('v'),
+        KeyModifiers::NONE,
+        "v",
+        Action::Validation,
+        "validation panel",
+    ),
+    (
+        KeyCode::Char('p'),
+        KeyModifiers::NONE,
+        "p",
+        Action::Play,
+        "play interval audio",
     ),
     (
         KeyCode::Char('?'),

@@ -19,13 +19,15 @@ pub fn load(session: &Path, annotator: &str, taxonomy: Taxonomy) -> Result<App> 
     let dir = SessionDir::open(session)?;
     let imu = dir.read_imu()?;
     let duration_s = dir.meta().duration_ns.as_secs_f64();
-    Ok(App::new(
+    let mut app = App::new(
         editor,
         signals::Signals::from_imu(&imu),
         dir.read_transcript()?,
         dir.read_weak_labels()?,
         duration_s,
-    ))
+    );
+    app.audio = Some(session.join("audio.wav"));
+    Ok(app)
 }
 
 /// Runs the UI on the terminal until `q`. Every edit is on disk when it is shown, so

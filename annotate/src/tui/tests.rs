@@ -156,3 +156,88 @@ fn help_is_generated_from_the_keymap() {
     press(&mut app, "x"); // any key closes it
     assert_eq!(app.mode, app::Mode::Normal);
 }
+
+#[test]
+fn drafts_from_speech_snapping_nudging_search_and_validation() {
+    use narrated_dataset::{Interval, TranscriptEntry, TranscriptKind};
+    let tmp = tempfile::tempdir().unwrap();
+    let path = session(tmp.path());
+    let row = |kind, segment, a: f64, b: f64, text: &str| TranscriptEntry {
+        kind,
+        segment,
+        interval: Interval::from_secs(a, b),
+        text: text.into(),
+        confidence: 0.9,
+        no_speech_prob: (kind == TranscriptKind::Segment).then_some(0.01),
+    };
+    SessionDir::open(&path)
+        .unwrap()
+        .write_transcript(&[
+            row(TranscriptKind::Segment, 0, 20.0, 21.6, "picking up the cup"),
+            row(TranscriptKind::Word, 0, 20.0, 20.5, "picking"),
+            row(TranscriptKind::Word, 0, 20.6, 20.8, "up"),
+            row(TranscriptKind::Word, 0, 20.9, 21.6, "the cup"),
+        ])
+        .unwrap();
+    let mut app = load(&path, "ana", Taxonomy::default_v1()).unwrap();
+    screen(&mut app); // lays out the columns
+
+    // Go to 20.3 s, turn the speech segment into an interval in one key.
+    press(&mut app, "g20.3");
+    code(&mut app, KeyCode::Enter);
+    assert!((app.cursor - 20.3).abs() < 1e-9);
+    press(&mut app, "T");
+    let iv = app.editor.intervals()[0].clone();
+    assert_eq!(iv.narrations[0].text, "picking up the cup");
+    assert_eq!(
+        iv.narrations[0].source,
+        narrated_dataset::NarrationSource::Participant
+    );
+    assert_eq!(iv.class_key.as_deref(), Some("pick"));
+
+    // Nudge the end out by a 1 s step, then snap both ends back to word boundaries.
+    press(&mut app, "t>");
+    assert_eq!(
+        app.editor.intervals()[0].interval.end,
+        narrated_dataset::Timestamp::from_secs_f64(22.6)
+    );
+    press(&mut app, "t,"); // step: 1 s → 1 sample; start one sample earlier
+    let start = app.editor.intervals()[0].interval.start.as_secs_f64();
+    assert!((start - (20.0 - 1.0 / 30.0)).abs() < 1e-6, "{start}");
+    press(&mut app, "b");
+    assert_eq!(
+        app.editor.intervals()[0].interval,
+        Interval::from_secs(20.0, 21.6),
+        "snapped to the words' onset and offset"
+    );
+
+    // An interval without narration shows up in validation; Enter jumps to it.
+    press(&mut app, "g40");
+    code(&mut app, KeyCode::Enter);
+    press(&mut app, "n");
+    press(&mut app, "g0");
+    code(&mut app, KeyCode::Enter);
+    press(&mut app, "v");
+    insta::assert_snapshot!("validation", screen(&mut app));
+    code(&mut app, KeyCode::Down);
+    code(&mut app, KeyCode::Enter);
+    assert!((app.cursor - 40.0).abs() < 1e-9, "{}", app.cursor);
+
+    // Regex search over narrations and speech, case-insensitive.
+    press(&mut app, "/CUP$");
+    code(&mut app, KeyCode::Enter);
+    assert!((app.cursor - 20.0).abs() < 1e-9);
+    assert!(app.message.contains("2 matches"), "{}", app.message);
+    press(&mut app, "/(");
+    code(&mut app, KeyCode::Enter);
+    assert!(app.message.starts_with("bad regex"), "{}", app.message);
+
+    // Playing with no audio says so instead of failing.
+    press(&mut app, "p");
+    assert_eq!(app.message, "this session has no audio");
+    // Next to review: the unnarrated interval.
+    press(&mut app, "g0");
+    code(&mut app, KeyCode::Enter);
+    press(&mut app, "F");
+    assert!((app.cursor - 40.0).abs() < 1e-9);
+}
