@@ -239,22 +239,12 @@ fn draw_overlay(frame: &mut Frame, app: &App, area: Rect) {
             );
         }
         Mode::Class { filter, row } => {
-            let lines: Vec<Line> = app
-                .class_choices(filter)
-                .iter()
-                .enumerate()
-                .map(|(i, (k, d))| {
-                    let text = format!("{k:<10} {}", truncate(d, 40));
-                    if i == *row {
-                        Line::from(Span::styled(
-                            text,
-                            Style::default().add_modifier(Modifier::REVERSED),
-                        ))
-                    } else {
-                        Line::from(text)
-                    }
-                })
-                .collect();
+            let lines = highlighted(
+                app.class_choices(filter)
+                    .iter()
+                    .map(|(k, d)| format!("{k:<10} {}", truncate(d, 40))),
+                *row,
+            );
             let h = (lines.len() as u16 + 2).clamp(3, area.height);
             let r = centered(area, 56, h);
             frame.render_widget(Clear, r);
@@ -278,26 +268,17 @@ fn draw_overlay(frame: &mut Frame, app: &App, area: Rect) {
         }
         Mode::Validation { row } => {
             let issues = app.issues();
-            let mut lines: Vec<Line> = issues
-                .iter()
-                .enumerate()
-                .map(|(i, x)| {
-                    let text = format!(
+            let mut lines = highlighted(
+                issues.iter().map(|x| {
+                    format!(
                         "#{:<4} {:?}: {}",
                         x.interval_id,
                         x.severity,
                         truncate(&x.message, 60)
-                    );
-                    if i == *row {
-                        Line::from(Span::styled(
-                            text,
-                            Style::default().add_modifier(Modifier::REVERSED),
-                        ))
-                    } else {
-                        Line::from(text)
-                    }
-                })
-                .collect();
+                    )
+                }),
+                *row,
+            );
             if lines.is_empty() {
                 lines.push(Line::from("no findings"));
             }
@@ -373,6 +354,22 @@ fn draw_detail(frame: &mut Frame, app: &App, area: Rect) {
         Paragraph::new(lines).block(Block::default().borders(Borders::TOP).title(" interval ")),
         area,
     );
+}
+
+/// List rows with row `row` highlighted.
+fn highlighted(rows: impl Iterator<Item = String>, row: usize) -> Vec<Line<'static>> {
+    rows.enumerate()
+        .map(|(i, text)| {
+            if i == row {
+                Line::from(Span::styled(
+                    text,
+                    Style::default().add_modifier(Modifier::REVERSED),
+                ))
+            } else {
+                Line::from(text)
+            }
+        })
+        .collect()
 }
 
 fn truncate(s: &str, n: usize) -> String {
