@@ -53,6 +53,6 @@ pub use store::{SessionDir, TableKind};
 pub use tables::imu::{ImuTable, PositionChannels};
 pub use tables::transcript::{TranscriptEntry, TranscriptKind};
 pub use tables::weak_labels::WeakLabel;
-pub use taxonomy::{NarrationMapping, Taxonomy, TaxonomyClass};
+pub use taxonomy::{NarrationMapping, Taxonomy, TaxonomyClass, TaxonomyEdit};
 pub use text::normalize_description;
 pub use time::{Duration, Interval, Timestamp};

@@ -22,6 +22,9 @@
 //! A crash before 2 replays from the header (the old snapshot); between 2 and 3 the new
 //! snapshot matches the marker and only later changes are replayed. The digest is
 //! sha256 of the intervals' canonical JSON, so it can be computed before the file exists.
+//! The header and every marker also carry the session taxonomy (TOML) of their state, so
+//! mapping edits replay and compact with the same guarantees; a change that edits the
+//! taxonomy carries its TOML before and after.
 //! A torn last line (the process died inside `write`) was never acknowledged: it is
 //! dropped with a warning and the file truncated to the last complete line.
 
@@ -49,6 +52,26 @@ pub struct Put {
 
 impl Put {
     /// The operation that undoes this one.
+    #[must_use]
+    pub fn inverse(&self) -> Self {
+        Self {
+            before: self.after.clone(),
+            after: self.before.clone(),
+        }
+    }
+}
+
+/// A change of the session's taxonomy (the mapping editor): TOML before and after.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TaxonomySwap {
+    /// The taxonomy before, as TOML.
+    pub before: String,
+    /// The taxonomy after, as TOML.
+    pub after: String,
+}
+
+impl TaxonomySwap {
+    /// The swap that undoes this one.
     #[must_use]
     pub fn inverse(&self) -> Self {
         Self {
@@ -88,6 +111,10 @@ pub struct Change {
     pub target: Option<u64>,
     /// The operations, applied in order.
     pub ops: Vec<Put>,
+    /// A taxonomy change made with the operations (a mapping edit and the class changes
+    /// it implies are one undoable step).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub taxonomy: Option<TaxonomySwap>,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -99,10 +126,16 @@ enum Line {
         /// Sequence numbers continue across compactions.
         #[serde(default)]
         next_seq: u64,
+        /// The session taxonomy (TOML) at this point.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        taxonomy: Option<String>,
     },
     Change(Change),
     Snapshot {
         digest: String,
+        /// The session taxonomy (TOML) of the snapshot.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        taxonomy: Option<String>,
     },
 }
 
@@ -136,20 +169,23 @@ pub struct Replay {
     pub changes: Vec<Change>,
     /// Recoverable oddities (a torn last line).
     pub warnings: Vec<String>,
+    /// The session taxonomy (TOML) where the replay starts, when the journal records it.
+    pub taxonomy: Option<String>,
 }
 
 impl Journal {
     /// Opens (or creates) the journal of `session` whose snapshot holds `snapshot`, and
     /// returns the changes to replay over it.
-    pub fn open(session: &Path, snapshot: &[AnnotatedInterval]) -> Result<Replay> {
+    pub fn open(session: &Path, snapshot: &[AnnotatedInterval], taxonomy: &str) -> Result<Replay> {
         let path = session.join(JOURNAL_FILE);
         let base = digest(snapshot);
         if !path.is_file() {
-            write_fresh(&path, &base, 1)?;
+            write_fresh(&path, &base, 1, taxonomy)?;
             return Ok(Replay {
                 journal: Self::append_to(&path, 1)?,
                 changes: Vec::new(),
                 warnings: Vec::new(),
+                taxonomy: Some(taxonomy.to_owned()),
             });
         }
         let (lines, warnings) = read_lines(&path)?;
@@ -159,6 +195,7 @@ impl Journal {
                 format,
                 base: header_base,
                 next_seq: header_seq,
+                ..
             },
         )) = lines.first()
         else {
@@ -181,7 +218,7 @@ impl Journal {
             .enumerate()
             .rev()
             .find(|(i, (_, l))| match l {
-                Line::Snapshot { digest } => *digest == base,
+                Line::Snapshot { digest, .. } => *digest == base,
                 Line::Header { .. } => *i == 0 && *header_base == base,
                 Line::Change(_) => false,
             })
@@ -204,13 +241,17 @@ impl Journal {
             .max()
             .unwrap_or(1)
             .max(*header_seq);
-        let changes = match start {
-            Some(i) => changes_after(i),
+        let taxonomy_at = |i: usize| match &lines[i].1 {
+            Line::Header { taxonomy, .. } | Line::Snapshot { taxonomy, .. } => taxonomy.clone(),
+            Line::Change(_) => None,
+        };
+        let (changes, start_taxonomy) = match start {
+            Some(i) => (changes_after(i), taxonomy_at(i)),
             None if changes_after(0).is_empty() => {
                 // The snapshot was replaced by another tool (an import) while the journal
                 // held no edits: start a fresh journal on it.
-                write_fresh(&path, &base, next_seq)?;
-                Vec::new()
+                write_fresh(&path, &base, next_seq, taxonomy)?;
+                (Vec::new(), Some(taxonomy.to_owned()))
             }
             None => {
                 return Err(EditError::Journal {
@@ -227,6 +268,7 @@ impl Journal {
             journal: Self::append_to(&path, next_seq)?,
             changes,
             warnings,
+            taxonomy: start_taxonomy,
         })
     }
 
@@ -268,12 +310,16 @@ impl Journal {
     pub fn compact(
         &mut self,
         state: &[AnnotatedInterval],
+        taxonomy: &str,
         write_snapshot: impl FnOnce() -> Result<()>,
     ) -> Result<()> {
         let d = digest(state);
-        self.write_line(&Line::Snapshot { digest: d.clone() })?;
+        self.write_line(&Line::Snapshot {
+            digest: d.clone(),
+            taxonomy: Some(taxonomy.to_owned()),
+        })?;
         write_snapshot()?;
-        write_fresh(&self.path, &d, self.next_seq)?;
+        write_fresh(&self.path, &d, self.next_seq, taxonomy)?;
         *self = Self::append_to(&self.path, self.next_seq)?;
         Ok(())
     }
@@ -326,7 +372,7 @@ fn read_lines(path: &Path) -> Result<(Numbered, Vec<String>)> {
 }
 
 /// Writes a journal holding only a header, atomically.
-fn write_fresh(path: &Path, base: &str, next_seq: u64) -> Result<()> {
+fn write_fresh(path: &Path, base: &str, next_seq: u64, taxonomy: &str) -> Result<()> {
     if let Some(dir) = path.parent() {
         fs_err::create_dir_all(dir)?;
     }
@@ -334,6 +380,7 @@ fn write_fresh(path: &Path, base: &str, next_seq: u64) -> Result<()> {
         format: FORMAT.into(),
         base: base.into(),
         next_seq,
+        taxonomy: Some(taxonomy.to_owned()),
     })
     .unwrap_or_default();
     text.push(b'\n');

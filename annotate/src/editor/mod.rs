@@ -10,8 +10,10 @@ pub mod journal;
 pub mod lock;
 pub mod script;
 
-use journal::{Change, Journal, Kind, Put};
-use narrated_dataset::{AnnotatedInterval, Interval, Narration, SessionDir, Taxonomy, Timestamp};
+use journal::{Change, Journal, Kind, Put, TaxonomySwap};
+use narrated_dataset::{
+    AnnotatedInterval, Interval, Narration, SessionDir, Taxonomy, TaxonomyEdit, Timestamp,
+};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -51,6 +53,22 @@ pub enum EditError {
     Invalid(String),
 }
 
+/// The session's own taxonomy, written by `save` (the mapping editor's result).
+pub const TAXONOMY_FILE: &str = "annotations/taxonomy.toml";
+
+/// What a mapping edit would do, shown before it is accepted.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MappingPreview {
+    /// The edit.
+    pub edit: TaxonomyEdit,
+    /// The taxonomy after it (version bumped).
+    pub taxonomy: Taxonomy,
+    /// Every interval whose class would change: id, old class, new class (roots follow
+    /// the new mapping too, also on intervals classed by hand).
+    pub changes: Vec<(u64, Option<String>, Option<String>)>,
+    ops: Vec<Put>,
+}
+
 /// An open session being edited.
 #[derive(Debug)]
 pub struct Editor {
@@ -59,8 +77,8 @@ pub struct Editor {
     journal: Journal,
     author: String,
     taxonomy: Taxonomy,
-    /// Ops of every change in this journal, by seq (for undo/redo).
-    history: BTreeMap<u64, Vec<Put>>,
+    /// Ops (and taxonomy swap) of every edit in this journal, by seq (for undo/redo).
+    history: BTreeMap<u64, (Vec<Put>, Option<TaxonomySwap>)>,
     undo: Vec<u64>,
     redo: Vec<u64>,
     unsaved: usize,
@@ -83,8 +101,21 @@ impl Editor {
             ));
         }
         let snapshot = dir.read_intervals()?;
-        let replay = Journal::open(session, &snapshot)?;
+        // The session's own taxonomy (written by `save` after mapping edits) wins over the
+        // one the caller offers; the journal's record of it wins over both.
+        let taxonomy_file = session.join(TAXONOMY_FILE);
+        let taxonomy = if taxonomy_file.is_file() {
+            Taxonomy::load(&taxonomy_file)?
+        } else {
+            taxonomy
+        };
+        let replay = Journal::open(session, &snapshot, &taxonomy.to_toml_string())?;
         warnings.extend(replay.warnings);
+        let path = session.join(journal::JOURNAL_FILE);
+        let taxonomy = match &replay.taxonomy {
+            Some(text) if *text != taxonomy.to_toml_string() => Taxonomy::from_toml_str(text, &path)?,
+            _ => taxonomy,
+        };
         let mut editor = Self {
             dir,
             intervals: snapshot,
@@ -98,9 +129,8 @@ impl Editor {
             _lock: lock,
             warnings,
         };
-        let path = session.join(journal::JOURNAL_FILE);
         for c in replay.changes {
-            editor.apply(&c.ops).map_err(|e| EditError::Journal {
+            editor.apply(&c.ops, c.taxonomy.as_ref()).map_err(|e| EditError::Journal {
                 path: path.clone(),
                 line: 0,
                 message: format!("change {} ({}) does not apply: {e}", c.seq, c.label),
@@ -150,7 +180,7 @@ impl Editor {
     fn track(&mut self, c: &Change) {
         match c.kind {
             Kind::Edit => {
-                self.history.insert(c.seq, c.ops.clone());
+                self.history.insert(c.seq, (c.ops.clone(), c.taxonomy.clone()));
                 self.undo.push(c.seq);
                 self.redo.clear();
             }
@@ -169,8 +199,19 @@ impl Editor {
         }
     }
 
-    /// Applies `ops` to the in-memory state, checking each `before`.
-    fn apply(&mut self, ops: &[Put]) -> Result<()> {
+    /// Applies `ops` (and a taxonomy swap) to the in-memory state, checking each `before`.
+    fn apply(&mut self, ops: &[Put], swap: Option<&TaxonomySwap>) -> Result<()> {
+        let taxonomy = match swap {
+            Some(s) => {
+                if s.before != self.taxonomy.to_toml_string() {
+                    return Err(EditError::Invalid(
+                        "the taxonomy is not in the state the edit expects".into(),
+                    ));
+                }
+                Some(Taxonomy::from_toml_str(&s.after, Path::new("<journal>"))?)
+            }
+            None => None,
+        };
         let mut next = self.intervals.clone();
         for op in ops {
             let id = op
@@ -208,6 +249,9 @@ impl Editor {
         }
         next.sort_by_key(|i| (i.interval.start, i.id));
         self.intervals = next;
+        if let Some(t) = taxonomy {
+            self.taxonomy = t;
+        }
         Ok(())
     }
 
@@ -215,12 +259,12 @@ impl Editor {
     fn commit(
         &mut self,
         label: &str,
-        kind: Kind,
-        target: Option<u64>,
+        (kind, target): (Kind, Option<u64>),
         ops: Vec<Put>,
+        taxonomy: Option<TaxonomySwap>,
     ) -> Result<u64> {
-        let before = self.intervals.clone();
-        self.apply(&ops)?;
+        let before = (self.intervals.clone(), self.taxonomy.clone());
+        self.apply(&ops, taxonomy.as_ref())?;
         let change = Change {
             seq: self.journal.next_seq(),
             author: self.author.clone(),
@@ -229,9 +273,10 @@ impl Editor {
             kind,
             target,
             ops,
+            taxonomy,
         };
         if let Err(e) = self.journal.append(&change) {
-            self.intervals = before; // not acknowledged: not applied
+            (self.intervals, self.taxonomy) = before; // not acknowledged: not applied
             return Err(e);
         }
         self.track(&change);
@@ -240,7 +285,7 @@ impl Editor {
     }
 
     fn edit(&mut self, label: &str, ops: Vec<Put>) -> Result<u64> {
-        self.commit(label, Kind::Edit, None, ops)
+        self.commit(label, (Kind::Edit, None), ops, None)
     }
 
     fn require(&self, id: u64) -> Result<AnnotatedInterval> {
@@ -271,7 +316,7 @@ impl Editor {
         let journaled = self
             .history
             .values()
-            .flatten()
+            .flat_map(|(ops, _)| ops)
             .filter_map(|p| p.after.as_ref().or(p.before.as_ref()))
             .map(|i| i.id);
         self.intervals
@@ -494,12 +539,11 @@ impl Editor {
         let Some(&target) = self.undo.last() else {
             return Ok(None);
         };
-        let ops: Vec<Put> = self.history[&target]
-            .iter()
-            .rev()
-            .map(Put::inverse)
-            .collect();
-        self.commit("undo", Kind::Undo, Some(target), ops).map(Some)
+        let (ops, swap) = &self.history[&target];
+        let ops: Vec<Put> = ops.iter().rev().map(Put::inverse).collect();
+        let swap = swap.as_ref().map(TaxonomySwap::inverse);
+        self.commit("undo", (Kind::Undo, Some(target)), ops, swap)
+            .map(Some)
     }
 
     /// Redoes the last undone edit; `Ok(None)` when there is none.
@@ -507,8 +551,57 @@ impl Editor {
         let Some(&target) = self.redo.last() else {
             return Ok(None);
         };
-        let ops = self.history[&target].clone();
-        self.commit("redo", Kind::Redo, Some(target), ops).map(Some)
+        let (ops, swap) = self.history[&target].clone();
+        self.commit("redo", (Kind::Redo, Some(target)), ops, swap)
+            .map(Some)
+    }
+
+    /// What `edit` would change: the new taxonomy and every interval (not set by hand)
+    /// whose root or class its primary narration would now map to differently.
+    pub fn preview_mapping(&self, edit: &TaxonomyEdit) -> Result<MappingPreview> {
+        let taxonomy = self.taxonomy.edited(edit)?;
+        let mut ops = Vec::new();
+        let mut changes = Vec::new();
+        for iv in &self.intervals {
+            let mut after = iv.clone();
+            if let Some(n) = iv.narrations.first() {
+                let m = taxonomy.map_narration(&n.text);
+                after.root.clone_from(&m.root);
+                if !iv.class_override {
+                    after.class_key = taxonomy.class(m.class_id).map(|c| c.key.clone());
+                }
+            }
+            if let TaxonomyEdit::RenameClass { from, to } = edit
+                && iv.class_key.as_deref() == Some(from.as_str())
+            {
+                after.class_key = Some(to.clone()); // hand-set classes follow a rename too
+            }
+            if after.class_key != iv.class_key {
+                changes.push((iv.id, iv.class_key.clone(), after.class_key.clone()));
+            }
+            if after != *iv {
+                ops.push(Put {
+                    before: Some(iv.clone()),
+                    after: Some(after),
+                });
+            }
+        }
+        Ok(MappingPreview {
+            edit: edit.clone(),
+            taxonomy,
+            changes,
+            ops,
+        })
+    }
+
+    /// Accepts a previewed mapping edit: the taxonomy and the interval changes, one
+    /// journaled, undoable step.
+    pub fn apply_mapping(&mut self, preview: MappingPreview) -> Result<u64> {
+        let swap = TaxonomySwap {
+            before: self.taxonomy.to_toml_string(),
+            after: preview.taxonomy.to_toml_string(),
+        };
+        self.commit("mapping", (Kind::Edit, None), preview.ops, Some(swap))
     }
 
     /// Writes the snapshot (atomically) and compacts the journal. Undo history stays
@@ -517,7 +610,9 @@ impl Editor {
         let state = self.intervals.clone();
         let dir = self.dir.clone();
         let version = self.taxonomy.version().to_owned();
-        self.journal.compact(&state, || {
+        let toml = self.taxonomy.to_toml_string();
+        self.journal.compact(&state, &toml, || {
+            narrated_dataset::write_atomic(dir.path().join(TAXONOMY_FILE), toml.as_bytes())?;
             dir.write_intervals(&state, Some(&version))
                 .map_err(EditError::from)
         })?;

@@ -15,11 +15,70 @@
 //! merge ID                  with the next interval
 //! undo | redo
 //! save                      snapshot + journal compaction
+//! map CLASS VERB…           the synonym table: VERB (one or two words) → CLASS
+//! unmap VERB…
+//! addclass KEY DESCRIPTION…
+//! renameclass FROM TO
+//! describe KEY DESCRIPTION…
 //! ```
+//! A mapping command changes the session taxonomy (version bumped) and re-maps every
+//! interval not classed by hand, as one undoable step; its acknowledgement counts the
+//! intervals that changed (`ok SEQ changed=N`).
 //! Blank lines and lines starting with `#` are ignored.
 
 use super::{EditError, Editor, Result};
-use narrated_dataset::{ReviewState, Timestamp};
+use narrated_dataset::{ReviewState, TaxonomyEdit, Timestamp};
+
+/// The mapping edit a line asks for, `None` when it is not a mapping command.
+pub fn parse_mapping(line: &str) -> Result<Option<TaxonomyEdit>> {
+    let mut words = line.split_whitespace();
+    let cmd = words.next().unwrap_or("");
+    let rest: Vec<&str> = words.collect();
+    let need = |n: usize, what: &str| {
+        if rest.len() < n {
+            Err(EditError::Invalid(format!("{cmd}: expected {what}")))
+        } else {
+            Ok(())
+        }
+    };
+    Ok(Some(match cmd {
+        "map" => {
+            need(2, "CLASS VERB")?;
+            TaxonomyEdit::SetSynonym {
+                class: rest[0].into(),
+                word: rest[1..].join(" "),
+            }
+        }
+        "unmap" => {
+            need(1, "VERB")?;
+            TaxonomyEdit::RemoveSynonym {
+                word: rest.join(" "),
+            }
+        }
+        "addclass" => {
+            need(2, "KEY DESCRIPTION")?;
+            TaxonomyEdit::AddClass {
+                key: rest[0].into(),
+                description: rest[1..].join(" "),
+            }
+        }
+        "renameclass" => {
+            need(2, "FROM TO")?;
+            TaxonomyEdit::RenameClass {
+                from: rest[0].into(),
+                to: rest[1].into(),
+            }
+        }
+        "describe" => {
+            need(2, "KEY DESCRIPTION")?;
+            TaxonomyEdit::Describe {
+                key: rest[0].into(),
+                description: rest[1..].join(" "),
+            }
+        }
+        _ => return Ok(None),
+    }))
+}
 
 fn secs(word: Option<&str>, what: &str) -> Result<Timestamp> {
     word.and_then(|w| w.parse::<f64>().ok())
@@ -39,6 +98,12 @@ pub fn run_line(editor: &mut Editor, line: &str) -> Result<Option<String>> {
     let line = line.trim();
     if line.is_empty() || line.starts_with('#') {
         return Ok(None);
+    }
+    if let Some(edit) = parse_mapping(line)? {
+        let preview = editor.preview_mapping(&edit)?;
+        let changed = preview.changes.len();
+        let seq = editor.apply_mapping(preview)?;
+        return Ok(Some(format!("ok {seq} changed={changed}")));
     }
     let (cmd, rest) = line.split_once(char::is_whitespace).unwrap_or((line, ""));
     let mut words = rest.split_whitespace();

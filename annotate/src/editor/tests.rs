@@ -230,3 +230,59 @@ fn one_editor_per_session_and_stale_locks_are_taken_over() {
         e.warnings
     );
 }
+
+#[test]
+fn mapping_edits_preview_apply_undo_and_survive_save_and_reopen() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = session(tmp.path());
+    let mut e = open(&path);
+    run(
+        &mut e,
+        &[
+            "create 1 2",
+            "narrate 1 0 wandering around the room",
+            "create 3 4",
+            "narrate 2 0 wandering off",
+            "class 2 stand",
+            "create 5 6",
+            "narrate 3 0 picking up the cup",
+        ],
+    );
+    assert_eq!(e.get(1).unwrap().class_key.as_deref(), Some("walk"));
+    // The preview lists exactly the intervals whose class would change (not the one
+    // classed by hand).
+    let edit = script::parse_mapping("map run wander").unwrap().unwrap();
+    let preview = e.preview_mapping(&edit).unwrap();
+    assert_eq!(preview.changes, vec![(1, Some("walk".into()), Some("run".into()))]);
+    assert_eq!(preview.taxonomy.version(), "1.0.1");
+    assert_eq!(e.taxonomy().version(), "1.0.0", "a preview changes nothing");
+    assert_eq!(run(&mut e, &["map run wander"]), ["ok 8 changed=1"]);
+    assert_eq!(e.get(1).unwrap().class_key.as_deref(), Some("run"));
+    assert_eq!(e.get(2).unwrap().class_key.as_deref(), Some("stand"));
+    // A rename carries hand-set classes along.
+    assert_eq!(run(&mut e, &["renameclass stand upright"]), ["ok 9 changed=1"]);
+    assert_eq!(e.get(2).unwrap().class_key.as_deref(), Some("upright"));
+    assert!(run_line(&mut e, "map fly wander").is_err(), "unknown class");
+    // Undo takes back the taxonomy and the classes in one step.
+    run(&mut e, &["undo"]);
+    assert_eq!(e.get(2).unwrap().class_key.as_deref(), Some("stand"));
+    assert_eq!(e.taxonomy().version(), "1.0.1");
+    run(&mut e, &["redo"]);
+    let state = e.intervals().to_vec();
+    drop(e);
+    // Replayed from the journal...
+    let e = open(&path);
+    assert_eq!(e.intervals(), &state[..]);
+    assert_eq!(e.taxonomy().version(), "1.0.2");
+    drop(e);
+    // ...and after a save the session's taxonomy file is the edited one.
+    let mut e = open(&path);
+    e.save().unwrap();
+    drop(e);
+    let t = Taxonomy::load(&path.join(TAXONOMY_FILE)).unwrap();
+    assert_eq!(t.version(), "1.0.2");
+    assert!(t.id_of("upright").is_some());
+    let e = open(&path);
+    assert_eq!(e.intervals(), &state[..]);
+    assert_eq!(e.taxonomy(), &t);
+}

@@ -11,7 +11,7 @@ use narrated_dataset::{
 use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 
 /// What the keyboard is doing.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Mode {
     /// Timeline navigation and edit keys.
     Normal,
@@ -45,6 +45,8 @@ pub enum Mode {
         /// Highlighted issue.
         row: usize,
     },
+    /// A mapping edit's preview, waiting for y (accept) or n (reject).
+    Preview(Box<crate::editor::MappingPreview>),
 }
 
 /// What a prompt line asks for.
@@ -54,6 +56,9 @@ pub enum PromptKind {
     Search,
     /// A time in seconds (or `m:ss`).
     GoTo,
+    /// A mapping command (`map CLASS VERB`, `unmap VERB`, `addclass KEY DESC`,
+    /// `renameclass FROM TO`, `describe KEY DESC`).
+    Mapping,
 }
 
 /// The boundary nudge step.
@@ -192,6 +197,22 @@ impl App {
                 self.validation(key, row);
                 Ok(())
             }
+            Mode::Preview(preview) => {
+                self.mode = Mode::Normal;
+                match key.code {
+                    KeyCode::Char('y') | KeyCode::Enter => {
+                        let n = preview.changes.len();
+                        let version = preview.taxonomy.version().to_owned();
+                        self.editor.apply_mapping(*preview).map(|_| {
+                            self.message = format!("taxonomy {version}: {n} intervals re-classed");
+                        })
+                    }
+                    _ => {
+                        self.message = "mapping edit discarded".into();
+                        Ok(())
+                    }
+                }
+            }
         };
         if let Err(e) = result {
             self.message = e.to_string();
@@ -271,6 +292,12 @@ impl App {
                 };
             }
             Action::Validation => self.mode = Mode::Validation { row: 0 },
+            Action::Mapping => {
+                self.mode = Mode::Prompt {
+                    kind: PromptKind::Mapping,
+                    buffer: String::new(),
+                };
+            }
             _ => self.on_selected(action, t)?,
         }
         self.keep_cursor_visible();
@@ -584,6 +611,21 @@ impl App {
                 self.mode = Mode::Normal;
                 match kind {
                     PromptKind::Search => self.search(&buffer),
+                    PromptKind::Mapping => {
+                        let preview = crate::editor::script::parse_mapping(&buffer)
+                            .and_then(|e| {
+                                e.ok_or_else(|| {
+                                    crate::editor::EditError::Invalid(format!(
+                                        "`{buffer}`: expected map, unmap, addclass, renameclass or describe"
+                                    ))
+                                })
+                            })
+                            .and_then(|e| self.editor.preview_mapping(&e));
+                        match preview {
+                            Ok(p) => self.mode = Mode::Preview(Box::new(p)),
+                            Err(e) => self.message = e.to_string(),
+                        }
+                    }
                     PromptKind::GoTo => match parse_time(&buffer) {
                         Some(t) => {
                             self.cursor = t;

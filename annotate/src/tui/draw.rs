@@ -195,6 +195,7 @@ fn draw_status(frame: &mut Frame, app: &App, area: Rect) {
         Mode::Class { .. } => "CLASS",
         Mode::Help => "HELP",
         Mode::Prompt { .. } => "PROMPT",
+        Mode::Preview(_) => "PREVIEW",
         Mode::Validation { .. } => "CHECK",
     };
     let text = format!(
@@ -262,6 +263,7 @@ fn draw_overlay(frame: &mut Frame, app: &App, area: Rect) {
             let what = match kind {
                 super::app::PromptKind::Search => "search /",
                 super::app::PromptKind::GoTo => "go to (s or m:ss) ",
+                super::app::PromptKind::Mapping => "mapping (map CLASS VERB | unmap VERB | addclass | renameclass | describe) ",
             };
             frame.render_widget(Clear, r);
             frame.render_widget(Paragraph::new(format!("{what}{buffer}_")), r);
@@ -289,6 +291,35 @@ fn draw_overlay(frame: &mut Frame, app: &App, area: Rect) {
                 Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(format!(
                     " validation: {} findings (Enter jumps) ",
                     issues.len()
+                ))),
+                r,
+            );
+        }
+        Mode::Preview(p) => {
+            let mut lines: Vec<Line> = p
+                .changes
+                .iter()
+                .map(|(id, from, to)| {
+                    Line::from(format!(
+                        "#{id:<5} {} → {}",
+                        from.as_deref().unwrap_or("–"),
+                        to.as_deref().unwrap_or("–")
+                    ))
+                })
+                .collect();
+            if lines.is_empty() {
+                lines.push(Line::from("no interval changes class"));
+            }
+            lines.push(Line::from("y accept · n discard"));
+            let h = (lines.len() as u16 + 2).clamp(3, area.height);
+            let r = centered(area, 64, h);
+            frame.render_widget(Clear, r);
+            frame.render_widget(
+                Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(format!(
+                    " taxonomy {} → {}: {} intervals change class ",
+                    app.editor.taxonomy().version(),
+                    p.taxonomy.version(),
+                    p.changes.len()
                 ))),
                 r,
             );

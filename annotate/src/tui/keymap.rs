@@ -76,6 +76,8 @@ pub enum Action {
     Validation,
     /// Play the selected interval's audio.
     Play,
+    /// Edit the class mapping (taxonomy and synonyms), with a preview.
+    Mapping,
     /// This help.
     Help,
     /// Leave (every edit is already on disk).
@@ -328,6 +330,13 @@ pub const BINDINGS: &[(KeyCode, KeyModifiers, &str, Action, &str)] = &[
         "p",
         Action::Play,
         "play interval audio",
+    ),
+    (
+        KeyCode::Char('M'),
+        KeyModifiers::NONE,
+        "M",
+        Action::Mapping,
+        "edit the class mapping",
     ),
     (
         KeyCode::Char('?'),

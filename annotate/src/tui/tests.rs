@@ -241,3 +241,31 @@ fn drafts_from_speech_snapping_nudging_search_and_validation() {
     press(&mut app, "F");
     assert!((app.cursor - 40.0).abs() < 1e-9);
 }
+
+#[test]
+fn the_mapping_editor_previews_before_it_applies() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = session(tmp.path());
+    let mut app = load(&path, "ana", Taxonomy::default_v1()).unwrap();
+    screen(&mut app);
+    press(&mut app, "ne");
+    press(&mut app, "wandering to the window");
+    code(&mut app, KeyCode::Enter);
+    assert_eq!(app.editor.intervals()[0].class_key.as_deref(), Some("walk"));
+    press(&mut app, "Mmap run wander");
+    code(&mut app, KeyCode::Enter);
+    insta::assert_snapshot!("mapping_preview", screen(&mut app));
+    press(&mut app, "n");
+    assert_eq!(app.editor.intervals()[0].class_key.as_deref(), Some("walk"), "discarded");
+    press(&mut app, "Mmap run wander");
+    code(&mut app, KeyCode::Enter);
+    press(&mut app, "y");
+    assert_eq!(app.editor.intervals()[0].class_key.as_deref(), Some("run"));
+    assert_eq!(app.editor.taxonomy().version(), "1.0.1");
+    press(&mut app, "u");
+    assert_eq!(app.editor.intervals()[0].class_key.as_deref(), Some("walk"));
+    assert_eq!(app.editor.taxonomy().version(), "1.0.0", "undo includes the mapping");
+    press(&mut app, "Mmap fly wander");
+    code(&mut app, KeyCode::Enter);
+    assert!(app.message.contains("fly"), "{}", app.message);
+}

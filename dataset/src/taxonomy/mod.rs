@@ -27,6 +27,16 @@ pub struct TaxonomyClass {
     pub description: String,
 }
 
+/// `1.0.0` → `1.0.1`; `v2` → `v3`; `draft` → `draft.1`.
+fn bump(version: &str) -> String {
+    let digits = version.len() - version.trim_end_matches(|c: char| c.is_ascii_digit()).len();
+    let (head, tail) = version.split_at(version.len() - digits);
+    match tail.parse::<u64>() {
+        Ok(n) => format!("{head}{}", n + 1),
+        Err(_) => format!("{version}.1"),
+    }
+}
+
 /// The file layout of a taxonomy (TOML).
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -44,6 +54,45 @@ pub struct Taxonomy {
     file: TaxonomyFile,
     by_key: HashMap<String, u16>,
     fallback_id: u16,
+}
+
+/// One edit of a taxonomy or its synonym table (the annotation UI's mapping editor).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "edit", rename_all = "snake_case")]
+pub enum TaxonomyEdit {
+    /// A new class (appended: existing ids keep their meaning).
+    AddClass {
+        /// Its key (a lower-case word).
+        key: String,
+        /// What it covers.
+        description: String,
+    },
+    /// A class gets a new key; synonyms and the fallback follow.
+    RenameClass {
+        /// The current key.
+        from: String,
+        /// The new key.
+        to: String,
+    },
+    /// A class gets a new description.
+    Describe {
+        /// The class.
+        key: String,
+        /// Its new description.
+        description: String,
+    },
+    /// A verb (or two-word phrasal verb) maps to a class, added or remapped.
+    SetSynonym {
+        /// The verb lemma.
+        word: String,
+        /// The class key.
+        class: String,
+    },
+    /// A verb no longer maps anywhere.
+    RemoveSynonym {
+        /// The verb lemma.
+        word: String,
+    },
 }
 
 /// The result of mapping one narration to the taxonomy.
@@ -83,6 +132,63 @@ impl Taxonomy {
     /// Loads a taxonomy file.
     pub fn load(path: &Path) -> Result<Self> {
         Self::from_toml_str(&fs_err::read_to_string(path)?, path)
+    }
+
+    /// This taxonomy with `edit` applied and the version bumped (`1.0.0` → `1.0.1`; a
+    /// version without a numeric last part gets `.1`), validated like a loaded file.
+    pub fn edited(&self, edit: &TaxonomyEdit) -> Result<Self> {
+        let mut file = self.file.clone();
+        let here = Path::new("<taxonomy edit>");
+        let missing = |k: &str| Error::invalid(here, "class", format!("`{k}` is not a class"));
+        match edit {
+            TaxonomyEdit::AddClass { key, description } => {
+                let id = u16::try_from(file.classes.len())
+                    .map_err(|_| Error::invalid(here, "classes", "too many classes"))?;
+                file.classes.push(TaxonomyClass {
+                    id,
+                    key: key.clone(),
+                    description: description.clone(),
+                });
+            }
+            TaxonomyEdit::RenameClass { from, to } => {
+                let c = file
+                    .classes
+                    .iter_mut()
+                    .find(|c| c.key == *from)
+                    .ok_or_else(|| missing(from))?;
+                c.key.clone_from(to);
+                for target in file.synonyms.values_mut() {
+                    if target == from {
+                        target.clone_from(to);
+                    }
+                }
+                if file.fallback == *from {
+                    file.fallback.clone_from(to);
+                }
+            }
+            TaxonomyEdit::Describe { key, description } => {
+                file.classes
+                    .iter_mut()
+                    .find(|c| c.key == *key)
+                    .ok_or_else(|| missing(key))?
+                    .description
+                    .clone_from(description);
+            }
+            TaxonomyEdit::SetSynonym { word, class } => {
+                file.synonyms.insert(word.clone(), class.clone());
+            }
+            TaxonomyEdit::RemoveSynonym { word } => {
+                if file.synonyms.remove(word).is_none() {
+                    return Err(Error::invalid(
+                        here,
+                        "synonyms",
+                        format!("`{word}` is not a synonym"),
+                    ));
+                }
+            }
+        }
+        file.version = bump(&file.version);
+        Self::validate(file, here)
     }
 
     /// The taxonomy as TOML, loadable by [`Taxonomy::from_toml_str`].
@@ -289,6 +395,60 @@ mod tests {
     fn root(t: &Taxonomy, text: &str) -> String {
         let m = t.map_narration(text);
         t.class(m.class_id).unwrap().key.clone()
+    }
+
+    #[test]
+    fn edits_are_validated_and_bump_the_version() {
+        let t = Taxonomy::default_v1();
+        let e = |edit| t.edited(&edit);
+        let wander = e(TaxonomyEdit::SetSynonym {
+            word: "wander".into(),
+            class: "run".into(),
+        })
+        .unwrap();
+        assert_eq!(wander.version(), "1.0.1");
+        assert_eq!(root(&wander, "wandering around"), "run");
+        let renamed = e(TaxonomyEdit::RenameClass {
+            from: "walk".into(),
+            to: "locomote".into(),
+        })
+        .unwrap();
+        assert_eq!(
+            root(&renamed, "strolling to the door"),
+            "locomote",
+            "synonyms follow"
+        );
+        assert!(renamed.id_of("walk").is_none());
+        let added = e(TaxonomyEdit::AddClass {
+            key: "juggle".into(),
+            description: "juggling".into(),
+        })
+        .unwrap();
+        assert_eq!(added.id_of("juggle"), Some(23));
+        assert_eq!(root(&added, "juggling three balls"), "juggle");
+        let gone = e(TaxonomyEdit::RemoveSynonym { word: "go".into() }).unwrap();
+        assert_eq!(gone.synonyms().get("go"), None);
+        for bad in [
+            TaxonomyEdit::SetSynonym {
+                word: "wander".into(),
+                class: "fly".into(),
+            },
+            TaxonomyEdit::RemoveSynonym {
+                word: "levitate".into(),
+            },
+            TaxonomyEdit::AddClass {
+                key: "walk".into(),
+                description: "twice".into(),
+            },
+            TaxonomyEdit::RenameClass {
+                from: "fly".into(),
+                to: "x".into(),
+            },
+        ] {
+            assert!(t.edited(&bad).is_err(), "{bad:?}");
+        }
+        assert_eq!(super::bump("v2"), "v3");
+        assert_eq!(super::bump("draft"), "draft.1");
     }
 
     #[test]
