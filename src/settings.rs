@@ -17,6 +17,16 @@ pub struct Settings {
     pub eval: EvalSettings,
     /// Transcription settings.
     pub transcribe: TranscribeSettings,
+    /// Annotation UI settings.
+    pub annotate: AnnotateSettings,
+}
+
+/// `[annotate]` settings.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AnnotateSettings {
+    /// A keymap file (`[keys] action = "key"`).
+    pub keymap: Option<PathBuf>,
 }
 
 /// `[transcribe]` settings.
@@ -71,6 +81,9 @@ impl Settings {
             }
             if let Some(m) = &settings.transcribe.model {
                 settings.transcribe.model = Some(dir.join(m));
+            }
+            if let Some(k) = &settings.annotate.keymap {
+                settings.annotate.keymap = Some(dir.join(k));
             }
         }
         Ok(settings)

@@ -46,6 +46,10 @@ pub struct AnnotateArgs {
     /// Save (snapshot + compaction) when the script ends.
     #[arg(long)]
     save: bool,
+    /// Keymap overrides, TOML `[keys] action = "key"` (default: settings `[annotate]
+    /// keymap`).
+    #[arg(long, value_name = "FILE")]
+    keymap: Option<PathBuf>,
     /// Taxonomy file (default: settings, else the bundled default).
     #[arg(long, value_name = "FILE")]
     taxonomy: Option<PathBuf>,
@@ -60,7 +64,12 @@ impl AnnotateArgs {
                 std::io::stdout().is_terminal(),
                 "the annotation UI needs a terminal; use --script FILE for headless edits"
             );
-            let app = narrated_annotate::tui::load(&self.session, &self.annotator, taxonomy)?;
+            let mut app = narrated_annotate::tui::load(&self.session, &self.annotator, taxonomy)?;
+            if let Some(path) = self.keymap.as_ref().or(settings.annotate.keymap.as_ref()) {
+                let text = fs_err::read_to_string(path)?;
+                app.keymap = narrated_annotate::tui::keymap::Keymap::from_toml(&text)
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            }
             narrated_annotate::tui::run(app)?;
             return Ok(ExitCode::SUCCESS);
         };

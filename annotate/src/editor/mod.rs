@@ -113,7 +113,9 @@ impl Editor {
         warnings.extend(replay.warnings);
         let path = session.join(journal::JOURNAL_FILE);
         let taxonomy = match &replay.taxonomy {
-            Some(text) if *text != taxonomy.to_toml_string() => Taxonomy::from_toml_str(text, &path)?,
+            Some(text) if *text != taxonomy.to_toml_string() => {
+                Taxonomy::from_toml_str(text, &path)?
+            }
             _ => taxonomy,
         };
         let mut editor = Self {
@@ -130,11 +132,13 @@ impl Editor {
             warnings,
         };
         for c in replay.changes {
-            editor.apply(&c.ops, c.taxonomy.as_ref()).map_err(|e| EditError::Journal {
-                path: path.clone(),
-                line: 0,
-                message: format!("change {} ({}) does not apply: {e}", c.seq, c.label),
-            })?;
+            editor
+                .apply(&c.ops, c.taxonomy.as_ref())
+                .map_err(|e| EditError::Journal {
+                    path: path.clone(),
+                    line: 0,
+                    message: format!("change {} ({}) does not apply: {e}", c.seq, c.label),
+                })?;
             editor.track(&c);
             editor.unsaved += 1;
         }
@@ -180,7 +184,8 @@ impl Editor {
     fn track(&mut self, c: &Change) {
         match c.kind {
             Kind::Edit => {
-                self.history.insert(c.seq, (c.ops.clone(), c.taxonomy.clone()));
+                self.history
+                    .insert(c.seq, (c.ops.clone(), c.taxonomy.clone()));
                 self.undo.push(c.seq);
                 self.redo.clear();
             }

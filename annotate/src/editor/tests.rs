@@ -253,14 +253,20 @@ fn mapping_edits_preview_apply_undo_and_survive_save_and_reopen() {
     // classed by hand).
     let edit = script::parse_mapping("map run wander").unwrap().unwrap();
     let preview = e.preview_mapping(&edit).unwrap();
-    assert_eq!(preview.changes, vec![(1, Some("walk".into()), Some("run".into()))]);
+    assert_eq!(
+        preview.changes,
+        vec![(1, Some("walk".into()), Some("run".into()))]
+    );
     assert_eq!(preview.taxonomy.version(), "1.0.1");
     assert_eq!(e.taxonomy().version(), "1.0.0", "a preview changes nothing");
     assert_eq!(run(&mut e, &["map run wander"]), ["ok 8 changed=1"]);
     assert_eq!(e.get(1).unwrap().class_key.as_deref(), Some("run"));
     assert_eq!(e.get(2).unwrap().class_key.as_deref(), Some("stand"));
     // A rename carries hand-set classes along.
-    assert_eq!(run(&mut e, &["renameclass stand upright"]), ["ok 9 changed=1"]);
+    assert_eq!(
+        run(&mut e, &["renameclass stand upright"]),
+        ["ok 9 changed=1"]
+    );
     assert_eq!(e.get(2).unwrap().class_key.as_deref(), Some("upright"));
     assert!(run_line(&mut e, "map fly wander").is_err(), "unknown class");
     // Undo takes back the taxonomy and the classes in one step.

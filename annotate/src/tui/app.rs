@@ -47,6 +47,11 @@ pub enum Mode {
     },
     /// A mapping edit's preview, waiting for y (accept) or n (reject).
     Preview(Box<crate::editor::MappingPreview>),
+    /// Choosing the positions shown: the highlighted row.
+    Positions {
+        /// Highlighted position.
+        row: usize,
+    },
 }
 
 /// What a prompt line asks for.
@@ -126,6 +131,14 @@ pub struct App {
     pub step: Step,
     /// The session's audio (on the session clock), when it has one.
     pub audio: Option<std::path::PathBuf>,
+    /// The channel group the signal rows show.
+    pub group: narrated_dataset::ChannelGroup,
+    /// Positions hidden from the signal rows.
+    pub hidden: std::collections::BTreeSet<String>,
+    /// A pending `mark` start, seconds.
+    pub mark: Option<f64>,
+    /// The key bindings.
+    pub keymap: keymap::Keymap,
 }
 
 impl App {
@@ -155,6 +168,10 @@ impl App {
             quit: false,
             step: Step::Tenth,
             audio: None,
+            group: narrated_dataset::ChannelGroup::Acc,
+            hidden: std::collections::BTreeSet::new(),
+            mark: None,
+            keymap: keymap::Keymap::default(),
         }
     }
 
@@ -197,6 +214,10 @@ impl App {
                 self.validation(key, row);
                 Ok(())
             }
+            Mode::Positions { row } => {
+                self.positions(key, row);
+                Ok(())
+            }
             Mode::Preview(preview) => {
                 self.mode = Mode::Normal;
                 match key.code {
@@ -220,7 +241,7 @@ impl App {
     }
 
     fn normal(&mut self, key: KeyEvent) -> crate::editor::Result<()> {
-        let Some(action) = keymap::action(&key) else {
+        let Some(action) = self.keymap.action(&key) else {
             return Ok(());
         };
         let t = Timestamp::from_secs_f64(self.cursor);
@@ -292,6 +313,8 @@ impl App {
                 };
             }
             Action::Validation => self.mode = Mode::Validation { row: 0 },
+            Action::Mark | Action::CycleGroup => self.mark_or_group(action)?,
+            Action::Positions => self.mode = Mode::Positions { row: 0 },
             Action::Mapping => {
                 self.mode = Mode::Prompt {
                     kind: PromptKind::Mapping,
@@ -301,6 +324,35 @@ impl App {
             _ => self.on_selected(action, t)?,
         }
         self.keep_cursor_visible();
+        Ok(())
+    }
+
+    /// `mark` (start, then end of a new interval) and the signal group cycle.
+    fn mark_or_group(&mut self, action: Action) -> crate::editor::Result<()> {
+        match action {
+            Action::Mark => match self.mark.take() {
+                None => {
+                    self.mark = Some(self.cursor);
+                    self.message =
+                        format!("marked {:.2} s; k again ends the interval", self.cursor);
+                }
+                Some(a) => {
+                    let (a, b) = (a.min(self.cursor), a.max(self.cursor));
+                    let id = self
+                        .editor
+                        .create(Timestamp::from_secs_f64(a), Timestamp::from_secs_f64(b))?;
+                    self.selected = Some(id);
+                    self.message = format!("interval {id}: {a:.2}–{b:.2} s");
+                }
+            },
+            Action::CycleGroup => {
+                let groups = super::signals::Signals::GROUPS;
+                let k = groups.iter().position(|g| *g == self.group).unwrap_or(0);
+                self.group = groups[(k + 1) % groups.len()];
+                self.message = format!("signals: {} magnitude", self.group.code());
+            }
+            _ => {}
+        }
         Ok(())
     }
 
@@ -685,6 +737,39 @@ impl App {
         }
         self.message = format!("/{pattern}/: {} matches", hits.len());
         self.keep_cursor_visible();
+    }
+
+    /// The positions with a track, in table order.
+    #[must_use]
+    pub fn position_labels(&self) -> Vec<String> {
+        let mut out: Vec<String> = Vec::new();
+        for t in &self.signals.tracks {
+            if !out.contains(&t.label) {
+                out.push(t.label.clone());
+            }
+        }
+        out
+    }
+
+    fn positions(&mut self, key: KeyEvent, mut row: usize) {
+        let labels = self.position_labels();
+        match key.code {
+            KeyCode::Esc | KeyCode::Enter | KeyCode::Char('P') => {
+                self.mode = Mode::Normal;
+                return;
+            }
+            KeyCode::Down => row = (row + 1).min(labels.len().saturating_sub(1)),
+            KeyCode::Up => row = row.saturating_sub(1),
+            KeyCode::Char(' ') => {
+                if let Some(l) = labels.get(row)
+                    && !self.hidden.remove(l)
+                {
+                    self.hidden.insert(l.clone());
+                }
+            }
+            _ => {}
+        }
+        self.mode = Mode::Positions { row };
     }
 
     /// The validation findings for the panel.

@@ -3,7 +3,6 @@
 //! screen can be snapshot-tested on ratatui's `TestBackend`.
 
 use super::app::{App, Mode};
-use super::keymap;
 use narrated_dataset::{ReviewState, TranscriptKind};
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
@@ -42,7 +41,13 @@ impl Geometry {
 /// Draws the whole screen.
 pub fn draw(frame: &mut Frame, app: &mut App) {
     let area = frame.area();
-    let tracks = app.signals.tracks.len().min(8) as u16;
+    let shown = app
+        .signals
+        .tracks
+        .iter()
+        .filter(|t| t.group == app.group && !app.hidden.contains(&t.label))
+        .count();
+    let tracks = shown.min(15) as u16;
     let [signals, ruler, tiers, detail, status] = Layout::vertical([
         Constraint::Length(tracks),
         Constraint::Length(1),
@@ -74,6 +79,7 @@ fn draw_signals(frame: &mut Frame, app: &App, g: Geometry, area: Rect, tracks: u
         .signals
         .tracks
         .iter()
+        .filter(|t| t.group == app.group && !app.hidden.contains(&t.label))
         .take(tracks)
         .map(|t| {
             let mut spans = vec![Span::raw(format!(
@@ -196,6 +202,7 @@ fn draw_status(frame: &mut Frame, app: &App, area: Rect) {
         Mode::Help => "HELP",
         Mode::Prompt { .. } => "PROMPT",
         Mode::Preview(_) => "PREVIEW",
+        Mode::Positions { .. } => "POSITIONS",
         Mode::Validation { .. } => "CHECK",
     };
     let text = format!(
@@ -219,7 +226,7 @@ fn draw_overlay(frame: &mut Frame, app: &App, area: Rect) {
     match &app.mode {
         Mode::Help => {
             // Two columns, so every binding fits a 24-line terminal.
-            let help = keymap::help_lines();
+            let help = app.keymap.help_lines();
             let half = help.len().div_ceil(2);
             let lines: Vec<Line> = (0..half)
                 .map(|i| {
@@ -227,17 +234,7 @@ fn draw_overlay(frame: &mut Frame, app: &App, area: Rect) {
                     Line::from(format!("{:<34}{right}", help[i]))
                 })
                 .collect();
-            let h = (lines.len() as u16 + 2).min(area.height);
-            let r = centered(area, 72, h);
-            frame.render_widget(Clear, r);
-            frame.render_widget(
-                Paragraph::new(lines).block(
-                    Block::default()
-                        .borders(Borders::ALL)
-                        .title(" keys (any key closes) "),
-                ),
-                r,
-            );
+            panel(frame, area, 72, " keys (any key closes) ", lines);
         }
         Mode::Class { filter, row } => {
             let lines = highlighted(
@@ -246,24 +243,16 @@ fn draw_overlay(frame: &mut Frame, app: &App, area: Rect) {
                     .map(|(k, d)| format!("{k:<10} {}", truncate(d, 40))),
                 *row,
             );
-            let h = (lines.len() as u16 + 2).clamp(3, area.height);
-            let r = centered(area, 56, h);
-            frame.render_widget(Clear, r);
-            frame.render_widget(
-                Paragraph::new(lines).block(
-                    Block::default()
-                        .borders(Borders::ALL)
-                        .title(format!(" class: {filter}_ ")),
-                ),
-                r,
-            );
+            panel(frame, area, 56, format!(" class: {filter}_ "), lines);
         }
         Mode::Prompt { kind, buffer } => {
             let r = Rect::new(area.x, area.bottom().saturating_sub(2), area.width, 1);
             let what = match kind {
                 super::app::PromptKind::Search => "search /",
                 super::app::PromptKind::GoTo => "go to (s or m:ss) ",
-                super::app::PromptKind::Mapping => "mapping (map CLASS VERB | unmap VERB | addclass | renameclass | describe) ",
+                super::app::PromptKind::Mapping => {
+                    "mapping (map CLASS VERB | unmap VERB | addclass | renameclass | describe) "
+                }
             };
             frame.render_widget(Clear, r);
             frame.render_widget(Paragraph::new(format!("{what}{buffer}_")), r);
@@ -284,15 +273,12 @@ fn draw_overlay(frame: &mut Frame, app: &App, area: Rect) {
             if lines.is_empty() {
                 lines.push(Line::from("no findings"));
             }
-            let h = (lines.len() as u16 + 2).clamp(3, area.height);
-            let r = centered(area, 80, h);
-            frame.render_widget(Clear, r);
-            frame.render_widget(
-                Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(format!(
-                    " validation: {} findings (Enter jumps) ",
-                    issues.len()
-                ))),
-                r,
+            panel(
+                frame,
+                area,
+                80,
+                format!(" validation: {} findings (Enter jumps) ", issues.len()),
+                lines,
             );
         }
         Mode::Preview(p) => {
@@ -311,18 +297,28 @@ fn draw_overlay(frame: &mut Frame, app: &App, area: Rect) {
                 lines.push(Line::from("no interval changes class"));
             }
             lines.push(Line::from("y accept · n discard"));
-            let h = (lines.len() as u16 + 2).clamp(3, area.height);
-            let r = centered(area, 64, h);
-            frame.render_widget(Clear, r);
-            frame.render_widget(
-                Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(format!(
+            panel(
+                frame,
+                area,
+                64,
+                format!(
                     " taxonomy {} → {}: {} intervals change class ",
                     app.editor.taxonomy().version(),
                     p.taxonomy.version(),
                     p.changes.len()
-                ))),
-                r,
+                ),
+                lines,
             );
+        }
+        Mode::Positions { row } => {
+            let labels = app.position_labels();
+            let lines = highlighted(
+                labels
+                    .iter()
+                    .map(|l| format!("[{}] {l}", if app.hidden.contains(l) { ' ' } else { 'x' })),
+                *row,
+            );
+            panel(frame, area, 30, " positions (space) ", lines);
         }
         Mode::Normal | Mode::Text { .. } => {}
     }
@@ -384,6 +380,23 @@ fn draw_detail(frame: &mut Frame, app: &App, area: Rect) {
     frame.render_widget(
         Paragraph::new(lines).block(Block::default().borders(Borders::TOP).title(" interval ")),
         area,
+    );
+}
+
+/// A bordered, titled box of `lines`, `width` wide, centred over whatever is below.
+fn panel(
+    frame: &mut Frame,
+    area: Rect,
+    width: u16,
+    title: impl Into<Line<'static>>,
+    lines: Vec<Line<'static>>,
+) {
+    let h = (lines.len() as u16 + 2).clamp(3, area.height);
+    let r = centered(area, width, h);
+    frame.render_widget(Clear, r);
+    frame.render_widget(
+        Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(title)),
+        r,
     );
 }
 

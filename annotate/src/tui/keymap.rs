@@ -1,5 +1,12 @@
 //! The keymap: one table that drives both key handling and the help overlay, so the help
-//! can never drift from what the keys do.
+//! can never drift from what the keys do. Any binding can be overridden from TOML:
+//!
+//! ```toml
+//! [keys]
+//! undo = "z"            # action names are the snake_case of [`Action`]'s variants
+//! redo = "ctrl-y"       # ctrl-/shift-/alt- prefixes; left right up down tab backtab
+//! pan_left = "shift-h"  # enter esc space backspace home end, or one character
+//! ```
 
 use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 
@@ -78,6 +85,13 @@ pub enum Action {
     Play,
     /// Edit the class mapping (taxonomy and synonyms), with a preview.
     Mapping,
+    /// Mark: the first press remembers the cursor, the second creates an interval from
+    /// there to the cursor (segmenting while scrolling through the data).
+    Mark,
+    /// Cycle the channel group the signal rows show (acc, free acc, gyro magnitude).
+    CycleGroup,
+    /// Choose which positions are shown.
+    Positions,
     /// This help.
     Help,
     /// Leave (every edit is already on disk).
@@ -339,6 +353,27 @@ pub const BINDINGS: &[(KeyCode, KeyModifiers, &str, Action, &str)] = &[
         "edit the class mapping",
     ),
     (
+        KeyCode::Char('k'),
+        KeyModifiers::NONE,
+        "k",
+        Action::Mark,
+        "mark start / mark end",
+    ),
+    (
+        KeyCode::Char('G'),
+        KeyModifiers::NONE,
+        "G",
+        Action::CycleGroup,
+        "signal: acc/free acc/gyro",
+    ),
+    (
+        KeyCode::Char('P'),
+        KeyModifiers::NONE,
+        "P",
+        Action::Positions,
+        "show/hide positions",
+    ),
+    (
         KeyCode::Char('?'),
         KeyModifiers::NONE,
         "?",
@@ -354,28 +389,157 @@ pub const BINDINGS: &[(KeyCode, KeyModifiers, &str, Action, &str)] = &[
     ),
 ];
 
-/// The action bound to `key`.
-#[must_use]
-pub fn action(key: &KeyEvent) -> Option<Action> {
-    // Shifted characters arrive with SHIFT on some terminals: compare characters alone.
-    BINDINGS
-        .iter()
-        .find(|(code, mods, ..)| match (code, key.code) {
-            (KeyCode::Char(a), KeyCode::Char(b)) => {
-                *a == b
-                    && key.modifiers.contains(KeyModifiers::CONTROL)
-                        == mods.contains(KeyModifiers::CONTROL)
+impl Action {
+    /// The action's name in keymap files: its variant in snake case (`pan_left`).
+    #[must_use]
+    pub fn name(self) -> String {
+        let mut out = String::new();
+        for (i, c) in format!("{self:?}").chars().enumerate() {
+            if c.is_ascii_uppercase() {
+                if i > 0 {
+                    out.push('_');
+                }
+                out.push(c.to_ascii_lowercase());
+            } else {
+                out.push(c);
             }
-            _ => *code == key.code && key.modifiers == *mods,
-        })
-        .map(|b| b.3)
+        }
+        out
+    }
 }
 
-/// Help lines, generated from [`BINDINGS`].
+/// One binding: key, modifiers, how the help shows it, the action, what it does.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Binding {
+    code: KeyCode,
+    mods: KeyModifiers,
+    shown: String,
+    action: Action,
+    help: &'static str,
+}
+
+/// The bindings in force.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Keymap {
+    bindings: Vec<Binding>,
+}
+
+impl Default for Keymap {
+    fn default() -> Self {
+        Self {
+            bindings: BINDINGS
+                .iter()
+                .map(|(code, mods, shown, action, help)| Binding {
+                    code: *code,
+                    mods: *mods,
+                    shown: (*shown).to_owned(),
+                    action: *action,
+                    help,
+                })
+                .collect(),
+        }
+    }
+}
+
+/// A key spec such as `z`, `ctrl-y`, `shift-left`, `tab`.
+fn parse_key(spec: &str) -> Option<(KeyCode, KeyModifiers)> {
+    let mut mods = KeyModifiers::NONE;
+    let mut rest = spec;
+    loop {
+        let lower = rest.to_ascii_lowercase();
+        let (m, n) = if lower.starts_with("ctrl-") {
+            (KeyModifiers::CONTROL, 5)
+        } else if lower.starts_with("shift-") {
+            (KeyModifiers::SHIFT, 6)
+        } else if lower.starts_with("alt-") {
+            (KeyModifiers::ALT, 4)
+        } else {
+            break;
+        };
+        mods |= m;
+        rest = &rest[n..];
+    }
+    let code = match rest.to_ascii_lowercase().as_str() {
+        "left" => KeyCode::Left,
+        "right" => KeyCode::Right,
+        "up" => KeyCode::Up,
+        "down" => KeyCode::Down,
+        "tab" => KeyCode::Tab,
+        "backtab" => KeyCode::BackTab,
+        "enter" => KeyCode::Enter,
+        "esc" => KeyCode::Esc,
+        "space" => KeyCode::Char(' '),
+        "backspace" => KeyCode::Backspace,
+        "home" => KeyCode::Home,
+        "end" => KeyCode::End,
+        _ => {
+            let mut chars = rest.chars();
+            let c = chars.next()?;
+            if chars.next().is_some() {
+                return None;
+            }
+            KeyCode::Char(c)
+        }
+    };
+    Some((code, mods))
+}
+
+impl Keymap {
+    /// The default keymap with the `[keys]` overrides of a TOML file; an unknown action
+    /// or key spec is an error naming it.
+    pub fn from_toml(text: &str) -> Result<Self, String> {
+        #[derive(serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct File {
+            #[serde(default)]
+            keys: std::collections::BTreeMap<String, String>,
+        }
+        let file: File = toml::from_str(text).map_err(|e| e.to_string())?;
+        let mut map = Self::default();
+        for (name, spec) in &file.keys {
+            let (code, mods) =
+                parse_key(spec).ok_or_else(|| format!("keys.{name}: `{spec}` is not a key"))?;
+            let binding = map
+                .bindings
+                .iter_mut()
+                .find(|b| b.action.name() == *name)
+                .ok_or_else(|| format!("keys.{name}: no such action"))?;
+            binding.code = code;
+            binding.mods = mods;
+            binding.shown.clone_from(spec);
+        }
+        Ok(map)
+    }
+
+    /// The action bound to `key`.
+    #[must_use]
+    pub fn action(&self, key: &KeyEvent) -> Option<Action> {
+        // Shifted characters arrive with SHIFT on some terminals: compare characters
+        // and the Ctrl/Alt modifiers only.
+        let strong = KeyModifiers::CONTROL | KeyModifiers::ALT;
+        self.bindings
+            .iter()
+            .find(|b| match (b.code, key.code) {
+                (KeyCode::Char(a), KeyCode::Char(c)) => {
+                    a == c && (key.modifiers & strong) == (b.mods & strong)
+                }
+                _ => b.code == key.code && key.modifiers == b.mods,
+            })
+            .map(|b| b.action)
+    }
+
+    /// Help lines, generated from the bindings.
+    #[must_use]
+    pub fn help_lines(&self) -> Vec<String> {
+        self.bindings
+            .iter()
+            .map(|b| format!("{:>5}  {}", b.shown, b.help))
+            .collect()
+    }
+}
+
+/// Help lines of the default keymap.
 #[must_use]
 pub fn help_lines() -> Vec<String> {
-    BINDINGS
-        .iter()
-        .map(|(_, _, shown, _, what)| format!("{shown:>5}  {what}"))
-        .collect()
+    Keymap::default().help_lines()
 }

@@ -1,6 +1,7 @@
-//! Signal overviews that pan and zoom in constant time: per position, the acceleration
-//! magnitude summarized as min/max pyramids (level k aggregates 2^k samples), so drawing a
-//! column never touches more than one summary bucket, whatever the session length.
+//! Signal overviews that pan and zoom in constant time: per position and channel group
+//! (acceleration, free acceleration, angular rate), the vector magnitude summarized as
+//! min/max pyramids (level k aggregates 2^k samples), so drawing a column never touches
+//! more than one summary bucket, whatever the session length.
 
 use narrated_dataset::{ChannelGroup, ImuTable};
 
@@ -9,6 +10,8 @@ use narrated_dataset::{ChannelGroup, ImuTable};
 pub struct Track {
     /// Position name, for the row label.
     pub label: String,
+    /// The channel group whose magnitude this is.
+    pub group: ChannelGroup,
     levels: Vec<Vec<Option<(f32, f32)>>>,
 }
 
@@ -24,16 +27,20 @@ pub struct Signals {
 }
 
 impl Signals {
-    /// Summarizes the acceleration magnitude of every position that has an accelerometer.
+    /// The vector groups drawn as magnitudes, in cycling order.
+    pub const GROUPS: [ChannelGroup; 3] =
+        [ChannelGroup::Acc, ChannelGroup::FreeAcc, ChannelGroup::Gyr];
+
+    /// Summarizes the magnitude of every vector group of every position.
     #[must_use]
     pub fn from_imu(imu: &ImuTable) -> Self {
         let tracks = imu
             .positions
             .iter()
-            .filter_map(|p| {
-                let axes: Vec<&[f32]> = (0..3)
-                    .map(|k| p.channel(ChannelGroup::Acc, k))
-                    .collect::<Option<_>>()?;
+            .flat_map(|p| Self::GROUPS.map(|g| (p, g)))
+            .filter_map(|(p, group)| {
+                let axes: Vec<&[f32]> =
+                    (0..3).map(|k| p.channel(group, k)).collect::<Option<_>>()?;
                 let base: Vec<Option<(f32, f32)>> = (0..imu.t_ns.len())
                     .map(|i| {
                         let m = axes.iter().map(|a| a[i] * a[i]).sum::<f32>().sqrt();
@@ -42,6 +49,7 @@ impl Signals {
                     .collect();
                 Some(Track {
                     label: p.sensor.position.code().to_owned(),
+                    group,
                     levels: pyramid(base),
                 })
             })
@@ -102,6 +110,7 @@ mod tests {
         let base: Vec<_> = (0..100).map(|i| Some((i as f32, i as f32))).collect();
         let t = Track {
             label: "x".into(),
+            group: ChannelGroup::Acc,
             levels: pyramid(base),
         };
         let r = t.range(10, 20).unwrap();

@@ -256,7 +256,11 @@ fn the_mapping_editor_previews_before_it_applies() {
     code(&mut app, KeyCode::Enter);
     insta::assert_snapshot!("mapping_preview", screen(&mut app));
     press(&mut app, "n");
-    assert_eq!(app.editor.intervals()[0].class_key.as_deref(), Some("walk"), "discarded");
+    assert_eq!(
+        app.editor.intervals()[0].class_key.as_deref(),
+        Some("walk"),
+        "discarded"
+    );
     press(&mut app, "Mmap run wander");
     code(&mut app, KeyCode::Enter);
     press(&mut app, "y");
@@ -264,8 +268,62 @@ fn the_mapping_editor_previews_before_it_applies() {
     assert_eq!(app.editor.taxonomy().version(), "1.0.1");
     press(&mut app, "u");
     assert_eq!(app.editor.intervals()[0].class_key.as_deref(), Some("walk"));
-    assert_eq!(app.editor.taxonomy().version(), "1.0.0", "undo includes the mapping");
+    assert_eq!(
+        app.editor.taxonomy().version(),
+        "1.0.0",
+        "undo includes the mapping"
+    );
     press(&mut app, "Mmap fly wander");
     code(&mut app, KeyCode::Enter);
     assert!(app.message.contains("fly"), "{}", app.message);
+}
+
+#[test]
+fn marks_while_scrolling_and_signal_choices() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = session(tmp.path());
+    let mut app = load(&path, "ana", Taxonomy::default_v1()).unwrap();
+    screen(&mut app);
+    press(&mut app, "g5");
+    code(&mut app, KeyCode::Enter);
+    press(&mut app, "k");
+    press(&mut app, "g8.5");
+    code(&mut app, KeyCode::Enter);
+    press(&mut app, "k");
+    assert_eq!(
+        app.editor.intervals()[0].interval,
+        narrated_dataset::Interval::from_secs(5.0, 8.5)
+    );
+    // Only an accelerometer here: the gyro view has no rows; hiding the wrist empties
+    // the acc view too.
+    press(&mut app, "GG");
+    assert_eq!(app.group, ChannelGroup::Gyr);
+    assert!(!screen(&mut app).contains("wrist_r  "), "no gyro row");
+    press(&mut app, "G");
+    assert!(screen(&mut app).contains("wrist_r  "));
+    press(&mut app, "P ");
+    code(&mut app, KeyCode::Esc);
+    assert!(app.hidden.contains("wrist_r"));
+    assert!(!screen(&mut app).contains("wrist_r  "));
+}
+
+#[test]
+fn keymap_overrides_from_toml() {
+    let map = keymap::Keymap::from_toml("[keys]\nundo = \"z\"\nredo = \"ctrl-y\"\n").unwrap();
+    let k = |c, m| KeyEvent::new(c, m);
+    assert_eq!(
+        map.action(&k(KeyCode::Char('z'), KeyModifiers::NONE)),
+        Some(keymap::Action::Undo)
+    );
+    assert_eq!(map.action(&k(KeyCode::Char('u'), KeyModifiers::NONE)), None);
+    assert_eq!(
+        map.action(&k(KeyCode::Char('y'), KeyModifiers::CONTROL)),
+        Some(keymap::Action::Redo)
+    );
+    assert!(map.help_lines().iter().any(|l| l.trim() == "z  undo"));
+    assert_eq!(keymap::Action::PanLeft.name(), "pan_left");
+    let err = keymap::Keymap::from_toml("[keys]\nteleport = \"t\"\n").unwrap_err();
+    assert!(err.contains("keys.teleport"), "{err}");
+    let err = keymap::Keymap::from_toml("[keys]\nundo = \"ctrl-\"\n").unwrap_err();
+    assert!(err.contains("not a key"), "{err}");
 }
