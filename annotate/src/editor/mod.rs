@@ -431,6 +431,31 @@ impl Editor {
         })
     }
 
+    /// Moves narration `from` to position `to` (`to = 0` makes it the primary; root and
+    /// class then follow it unless the class was set by hand).
+    pub fn reorder_narration(&mut self, id: u64, from: usize, to: usize) -> Result<u64> {
+        let n = self.require(id)?.narrations.len();
+        if from >= n || to >= n {
+            return Err(EditError::Invalid(format!(
+                "interval {id} has {n} narrations; cannot move {} to {}",
+                from + 1,
+                to + 1
+            )));
+        }
+        let mut order = self.require(id)?.narrations;
+        let item = order.remove(from);
+        order.insert(to, item);
+        let mapping = self.taxonomy.map_narration(&order[0].text);
+        let class = self.taxonomy.class(mapping.class_id).map(|c| c.key.clone());
+        self.modify("reorder narrations", id, |i| {
+            i.narrations = order;
+            i.root.clone_from(&mapping.root);
+            if !i.class_override {
+                i.class_key = class;
+            }
+        })
+    }
+
     /// Removes narration `index`.
     pub fn remove_narration(&mut self, id: u64, index: usize) -> Result<u64> {
         if index >= self.require(id)?.narrations.len() {

@@ -8,6 +8,7 @@
 //! bounds ID START END
 //! narrate ID INDEX TEXT…    set narration INDEX (0 = primary; = count appends)
 //! unnarrate ID INDEX
+//! reorder ID FROM TO        move narration FROM to position TO (0 = primary)
 //! class ID KEY              set the class by hand; `class ID -` returns to the mapping
 //! flag ID | unflag ID | reviewed ID
 //! note ID TEXT…             (`note ID -` clears it)
@@ -141,6 +142,11 @@ pub fn run_line(editor: &mut Editor, line: &str) -> Result<Option<String>> {
         "unnarrate" => {
             let i = id(words.next())?;
             editor.remove_narration(i, num(words.next(), "narration index")?)?
+        }
+        "reorder" => {
+            let i = id(words.next())?;
+            let from = num::<usize>(words.next(), "from")?;
+            editor.reorder_narration(i, from, num(words.next(), "to")?)?
         }
         "class" => {
             let i = id(words.next())?;

@@ -434,6 +434,13 @@ impl App {
                 self.message = "snapped to neighbours".into();
             }
             Action::Play => self.play(iv.interval),
+            Action::Promote if iv.narrations.len() > 1 => {
+                self.editor.reorder_narration(iv.id, 1, 0)?;
+            }
+            Action::RemoveNarration if !iv.narrations.is_empty() => {
+                self.editor
+                    .remove_narration(iv.id, iv.narrations.len() - 1)?;
+            }
             Action::Flag => {
                 let next = if iv.review == ReviewState::Flagged {
                     ReviewState::None
@@ -518,16 +525,31 @@ impl App {
         Ok(())
     }
 
-    /// Classes matching `filter` (substring of key or description, case-insensitive).
+    /// Classes matching `filter`: fuzzily in the key (its characters in order, tighter
+    /// matches first), else as a substring of the description (case-insensitive).
     #[must_use]
     pub fn class_choices(&self, filter: &str) -> Vec<(String, String)> {
-        let f = filter.to_lowercase();
-        self.editor
+        let f: Vec<char> = filter.to_lowercase().chars().collect();
+        let mut scored: Vec<(usize, &narrated_dataset::TaxonomyClass)> = self
+            .editor
             .taxonomy()
             .classes()
             .iter()
-            .filter(|c| c.key.contains(&f) || c.description.to_lowercase().contains(&f))
-            .map(|c| (c.key.clone(), c.description.clone()))
+            .filter_map(|c| {
+                let in_key = subsequence_span(&c.key, &f);
+                let needle: String = f.iter().collect();
+                let in_desc = c
+                    .description
+                    .to_lowercase()
+                    .contains(&needle)
+                    .then_some(1000);
+                in_key.or(in_desc).map(|score| (score, c))
+            })
+            .collect();
+        scored.sort_by_key(|(score, c)| (*score, c.id));
+        scored
+            .into_iter()
+            .map(|(_, c)| (c.key.clone(), c.description.clone()))
             .collect()
     }
 
@@ -739,6 +761,31 @@ impl App {
         self.keep_cursor_visible();
     }
 
+    /// The weak-label sources, in order of first appearance (at most six rows).
+    #[must_use]
+    pub fn weak_tiers(&self) -> Vec<String> {
+        let mut out: Vec<String> = Vec::new();
+        for w in &self.weak {
+            if !out.contains(&w.source) && out.len() < 6 {
+                out.push(w.source.clone());
+            }
+        }
+        out
+    }
+
+    /// Inserts pasted text into the narration being edited (bracketed paste).
+    pub fn paste(&mut self, text: &str) {
+        if let Mode::Text { buffer, cursor, .. } = &mut self.mode {
+            let clean: String = text.chars().filter(|c| !c.is_control()).collect();
+            let at = buffer
+                .char_indices()
+                .nth(*cursor)
+                .map_or(buffer.len(), |(b, _)| b);
+            buffer.insert_str(at, &clean);
+            *cursor += clean.chars().count();
+        }
+    }
+
     /// The positions with a track, in table order.
     #[must_use]
     pub fn position_labels(&self) -> Vec<String> {
@@ -852,6 +899,30 @@ impl App {
             Err(e) => format!("{player} failed: {e}"),
         };
     }
+}
+
+/// The length of the shortest window of `text` holding `pattern`'s characters in order
+/// (`0` for an empty pattern), `None` when they are not all there.
+fn subsequence_span(text: &str, pattern: &[char]) -> Option<usize> {
+    if pattern.is_empty() {
+        return Some(0);
+    }
+    let chars: Vec<char> = text.chars().collect();
+    (0..chars.len())
+        .filter(|&start| chars[start] == pattern[0])
+        .filter_map(|start| {
+            let mut k = 0;
+            for (i, c) in chars[start..].iter().enumerate() {
+                if *c == pattern[k] {
+                    k += 1;
+                    if k == pattern.len() {
+                        return Some(i + 1);
+                    }
+                }
+            }
+            None
+        })
+        .min()
 }
 
 fn on_path(program: &str) -> bool {

@@ -51,7 +51,7 @@ pub fn draw(frame: &mut Frame, app: &mut App) {
     let [signals, ruler, tiers, detail, status] = Layout::vertical([
         Constraint::Length(tracks),
         Constraint::Length(1),
-        Constraint::Length(3),
+        Constraint::Length(2 + app.weak_tiers().len() as u16),
         Constraint::Min(4),
         Constraint::Length(1),
     ])
@@ -117,7 +117,7 @@ fn draw_ruler(frame: &mut Frame, g: Geometry, area: Rect) {
     frame.render_widget(Paragraph::new(text.into_iter().collect::<String>()), area);
 }
 
-/// Expert intervals, transcript words, the first weak-label tier.
+/// Expert intervals, transcript words, every weak-label tier.
 fn draw_tiers(frame: &mut Frame, app: &App, g: Geometry, area: Rect) {
     let covering = |c: usize| {
         let t =
@@ -163,29 +163,32 @@ fn draw_tiers(frame: &mut Frame, app: &App, g: Geometry, area: Rect) {
     let transcript: String = (0..g.cols)
         .map(|c| if word_at(c) { '~' } else { ' ' })
         .collect();
-    let tier = app
-        .weak
-        .first()
-        .map_or_else(String::new, |w| w.source.clone());
-    let weak: String = (0..g.cols)
-        .map(|c| {
-            let t = g.time(c);
-            app.weak
-                .iter()
-                .filter(|w| w.source == tier)
-                .find(|w| w.interval.start.as_secs_f64() <= t && w.interval.end.as_secs_f64() > t)
-                .and_then(|w| w.label.chars().next())
-                .unwrap_or(' ')
-        })
-        .collect();
-    frame.render_widget(
-        Paragraph::new(vec![
-            Line::from(expert),
-            Line::from(format!("{:<LABEL$}{transcript}", "speech")),
-            Line::from(format!("{:<LABEL$}{weak}", truncate(&tier, LABEL - 1))),
-        ]),
-        area,
-    );
+    let mut lines = vec![
+        Line::from(expert),
+        Line::from(format!("{:<LABEL$}{transcript}", "speech")),
+    ];
+    // One row per weak-label source: the first letter of the label in force.
+    for tier in app.weak_tiers() {
+        let row: String = (0..g.cols)
+            .map(|c| {
+                let t = g.time(c);
+                app.weak
+                    .iter()
+                    .filter(|w| w.source == tier)
+                    .find(|w| {
+                        w.interval.start.as_secs_f64() <= t && w.interval.end.as_secs_f64() > t
+                    })
+                    .and_then(|w| w.label.chars().next())
+                    .unwrap_or(' ')
+            })
+            .collect();
+        let name = tier.rsplit('.').next().unwrap_or(&tier).to_owned();
+        lines.push(Line::from(format!(
+            "{:<LABEL$}{row}",
+            truncate(&name, LABEL - 1)
+        )));
+    }
+    frame.render_widget(Paragraph::new(lines), area);
 }
 
 /// Time, zoom, mode, annotator, journal state, undo/redo, the last message.
@@ -205,10 +208,12 @@ fn draw_status(frame: &mut Frame, app: &App, area: Rect) {
         Mode::Positions { .. } => "POSITIONS",
         Mode::Validation { .. } => "CHECK",
     };
+    let issues = app.issues().len();
     let text = format!(
-        " {:.2}s | view {:.1}s | step {} | {mode} | {} | {saved}{}{} | {} ",
+        " {:.2}s | view {:.1}–{:.1}s | step {} | {mode} | {} | {saved}{}{} | {issues} to check | {} ",
         app.cursor,
-        app.view_span,
+        app.view_start,
+        app.view_start + app.view_span,
         app.step.name(),
         app.editor.author(),
         if undo { " | u" } else { "" },

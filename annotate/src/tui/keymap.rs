@@ -92,6 +92,10 @@ pub enum Action {
     CycleGroup,
     /// Choose which positions are shown.
     Positions,
+    /// The next paraphrase becomes the primary narration.
+    Promote,
+    /// Remove the last narration.
+    RemoveNarration,
     /// This help.
     Help,
     /// Leave (every edit is already on disk).
@@ -372,6 +376,20 @@ pub const BINDINGS: &[(KeyCode, KeyModifiers, &str, Action, &str)] = &[
         "P",
         Action::Positions,
         "show/hide positions",
+    ),
+    (
+        KeyCode::Char('R'),
+        KeyModifiers::NONE,
+        "R",
+        Action::Promote,
+        "next paraphrase first",
+    ),
+    (
+        KeyCode::Char('X'),
+        KeyModifiers::NONE,
+        "X",
+        Action::RemoveNarration,
+        "remove last narration",
     ),
     (
         KeyCode::Char('?'),

@@ -34,17 +34,26 @@ pub fn load(session: &Path, annotator: &str, taxonomy: Taxonomy) -> Result<App> 
 /// leaving (or being killed) never loses work.
 pub fn run(mut app: App) -> std::io::Result<()> {
     let mut terminal = ratatui::init();
+    // Pasted text arrives as one event instead of a storm of keys.
+    let _ = ratatui::crossterm::execute!(
+        std::io::stdout(),
+        ratatui::crossterm::event::EnableBracketedPaste
+    );
     let result = (|| {
         while !app.quit {
             terminal.draw(|f| draw::draw(f, &mut app))?;
-            if let Event::Key(k) = event::read()?
-                && k.kind == KeyEventKind::Press
-            {
-                app.key(k);
+            match event::read()? {
+                Event::Key(k) if k.kind == KeyEventKind::Press => app.key(k),
+                Event::Paste(text) => app.paste(&text),
+                _ => {}
             }
         }
         Ok(())
     })();
+    let _ = ratatui::crossterm::execute!(
+        std::io::stdout(),
+        ratatui::crossterm::event::DisableBracketedPaste
+    );
     ratatui::restore();
     result
 }

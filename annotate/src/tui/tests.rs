@@ -327,3 +327,56 @@ fn keymap_overrides_from_toml() {
     let err = keymap::Keymap::from_toml("[keys]\nundo = \"ctrl-\"\n").unwrap_err();
     assert!(err.contains("not a key"), "{err}");
 }
+
+#[test]
+fn paraphrases_paste_fuzzy_classes_and_every_weak_tier() {
+    use narrated_dataset::{Interval, WeakLabel};
+    let tmp = tempfile::tempdir().unwrap();
+    let path = session(tmp.path());
+    let weak = |source: &str, a: f64, b: f64, label: &str| WeakLabel {
+        source: source.into(),
+        interval: Interval::from_secs(a, b),
+        label: label.into(),
+        class_key: None,
+        confidence: 0.8,
+    };
+    SessionDir::open(&path)
+        .unwrap()
+        .write_weak_labels(&[
+            weak("imu.posture", 0.0, 30.0, "stand"),
+            weak("imu.locomotion", 0.0, 29.0, "walk"),
+            weak("video.motion", 30.0, 60.0, "still"),
+        ])
+        .unwrap();
+    let mut app = load(&path, "ana", Taxonomy::default_v1()).unwrap();
+    let s = screen(&mut app);
+    for row in ["posture  sss", "locomoti www", "motion   "] {
+        assert!(s.contains(row), "tier row `{row}` missing:\n{s}");
+    }
+    assert!(s.contains("0 to check"), "{s}");
+    press(&mut app, "ne");
+    app.paste("walking to\nthe door");
+    code(&mut app, KeyCode::Enter);
+    press(&mut app, "a");
+    press(&mut app, "sitting down");
+    code(&mut app, KeyCode::Enter);
+    let iv = app.editor.intervals()[0].clone();
+    assert_eq!(
+        iv.narrations[0].text, "walking tothe door",
+        "control characters dropped"
+    );
+    assert_eq!(iv.class_key.as_deref(), Some("walk"));
+    press(&mut app, "R");
+    let iv = app.editor.intervals()[0].clone();
+    assert_eq!(iv.narrations[0].text, "sitting down");
+    assert_eq!(
+        iv.class_key.as_deref(),
+        Some("sit"),
+        "class follows the new primary"
+    );
+    press(&mut app, "X");
+    assert_eq!(app.editor.intervals()[0].narrations.len(), 1);
+    // Fuzzy picker: "drk" finds drink first.
+    assert_eq!(app.class_choices("drk")[0].0, "drink");
+    assert_eq!(app.class_choices("").len(), 23);
+}
