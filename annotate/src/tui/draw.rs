@@ -250,18 +250,7 @@ fn draw_overlay(frame: &mut Frame, app: &App, area: Rect) {
             );
             panel(frame, area, 56, format!(" class: {filter}_ "), lines);
         }
-        Mode::Prompt { kind, buffer } => {
-            let r = Rect::new(area.x, area.bottom().saturating_sub(2), area.width, 1);
-            let what = match kind {
-                super::app::PromptKind::Search => "search /",
-                super::app::PromptKind::GoTo => "go to (s or m:ss) ",
-                super::app::PromptKind::Mapping => {
-                    "mapping (map CLASS VERB | unmap VERB | addclass | renameclass | describe) "
-                }
-            };
-            frame.render_widget(Clear, r);
-            frame.render_widget(Paragraph::new(format!("{what}{buffer}_")), r);
-        }
+        Mode::Prompt { kind, buffer } => draw_prompt(frame, app, *kind, buffer, area),
         Mode::Validation { row } => {
             let issues = app.issues();
             let mut lines = highlighted(
@@ -386,6 +375,65 @@ fn draw_detail(frame: &mut Frame, app: &App, area: Rect) {
         Paragraph::new(lines).block(Block::default().borders(Borders::TOP).title(" interval ")),
         area,
     );
+}
+
+/// The prompt line (search, go-to, mapping), with the mapping table above a mapping
+/// command.
+fn draw_prompt(
+    frame: &mut Frame,
+    app: &App,
+    kind: super::app::PromptKind,
+    buffer: &str,
+    area: Rect,
+) {
+    let r = Rect::new(area.x, area.bottom().saturating_sub(2), area.width, 1);
+    let what = match kind {
+        super::app::PromptKind::Search => "search /",
+        super::app::PromptKind::GoTo => "go to (s or m:ss) ",
+        super::app::PromptKind::Mapping => {
+            "mapping (map CLASS VERB | unmap VERB | addclass | renameclass | describe) "
+        }
+    };
+    if kind == super::app::PromptKind::Mapping {
+        draw_mapping_table(frame, app, buffer, area);
+    }
+    frame.render_widget(Clear, r);
+    frame.render_widget(Paragraph::new(format!("{what}{buffer}_")), r);
+}
+
+/// The mapping being edited: synonyms (verb → class) and classes whose verb, key or
+/// description contains a word typed so far (all of them before anything is typed).
+fn draw_mapping_table(frame: &mut Frame, app: &App, typed: &str, area: Rect) {
+    let taxonomy = app.editor.taxonomy();
+    let words: Vec<String> = typed
+        .split_whitespace()
+        .skip(1)
+        .map(str::to_lowercase)
+        .collect();
+    let hit = |text: &str| words.is_empty() || words.iter().any(|w| text.contains(w.as_str()));
+    let rows = area.height.saturating_sub(6) as usize;
+    let mut lines: Vec<Line<'static>> = taxonomy
+        .synonyms()
+        .iter()
+        .filter(|(verb, class)| hit(verb) || hit(class))
+        .map(|(verb, class)| Line::from(format!("{verb:>14} → {class}")))
+        .take(rows / 2)
+        .collect();
+    lines.extend(
+        taxonomy
+            .classes()
+            .iter()
+            .filter(|c| hit(&c.key) || hit(&c.description))
+            .take(rows - lines.len().min(rows))
+            .map(|c| Line::from(format!("{:>14} : {}", c.key, truncate(&c.description, 40)))),
+    );
+    let title = format!(
+        " taxonomy {} — {} classes, {} synonyms ",
+        taxonomy.version(),
+        taxonomy.len(),
+        taxonomy.synonyms().len()
+    );
+    panel(frame, area, 64, title, lines);
 }
 
 /// A bordered, titled box of `lines`, `width` wide, centred over whatever is below.

@@ -253,6 +253,12 @@ fn the_mapping_editor_previews_before_it_applies() {
     code(&mut app, KeyCode::Enter);
     assert_eq!(app.editor.intervals()[0].class_key.as_deref(), Some("walk"));
     press(&mut app, "Mmap run wander");
+    let table = screen(&mut app);
+    assert!(
+        table.contains("wander → walk"),
+        "the synonym being remapped:\n{table}"
+    );
+    assert!(table.contains("taxonomy 1.0.0 — 23 classes"), "{table}");
     code(&mut app, KeyCode::Enter);
     insta::assert_snapshot!("mapping_preview", screen(&mut app));
     press(&mut app, "n");
