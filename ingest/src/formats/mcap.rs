@@ -135,7 +135,15 @@ struct Topic {
     frame_id: Option<String>,
     messages: Vec<(u64, u32, Imu)>,
     undecodable: usize,
+    /// The latest log time seen in file order, and the first backwards jump beyond
+    /// [`RESET_S`] (from, to), if any.
+    latest: u64,
+    reset: Option<(u64, u64)>,
 }
+
+/// A log time going back more than this in file order is a recorder clock reset, not
+/// the jitter of a multi-threaded writer (which sorting by log time absorbs), seconds.
+const RESET_S: f64 = 1.0;
 
 /// Reads every IMU topic of an MCAP file, one [`RawImu`] per topic.
 #[allow(clippy::too_many_lines)] // read (indexed or streamed), then assemble each topic
@@ -158,6 +166,10 @@ pub fn read(path: &Path) -> Result<Vec<RawImu>> {
             "json" => decode_json(&m.data),
             _ => None,
         };
+        if t.reset.is_none() && (t.latest as f64 - m.log_time as f64) * 1e-9 > RESET_S {
+            t.reset = Some((t.latest, m.log_time));
+        }
+        t.latest = t.latest.max(m.log_time);
         match decoded {
             Some(imu) => t.messages.push((m.log_time, m.sequence, imu)),
             None => t.undecodable += 1,
@@ -223,6 +235,17 @@ pub fn read(path: &Path) -> Result<Vec<RawImu>> {
                 message: format!(
                     "{topic}: {} messages could not be decoded and were skipped",
                     t.undecodable
+                ),
+            });
+        }
+        if let Some((from, to)) = t.reset {
+            // Sorting would interleave the two timelines: refuse, naming the jump.
+            return Err(Error::File {
+                path: path.to_owned(),
+                message: format!(
+                    "{topic}: log time goes back from {:.3} s to {:.3} s in file order — the recorder's clock was reset mid-recording; split the file at the reset and ingest the parts as separate sessions",
+                    from as f64 * 1e-9,
+                    to as f64 * 1e-9
                 ),
             });
         }
@@ -316,6 +339,53 @@ pub fn read(path: &Path) -> Result<Vec<RawImu>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn write_json_imu(path: &Path, log_times: &[u64]) {
+        let msg = br#"{"header":{"stamp":{"sec":0,"nanosec":0},"frame_id":"w"},"orientation":{"x":0,"y":0,"z":0,"w":1},"orientation_covariance":[-1,0,0,0,0,0,0,0,0],"angular_velocity":{"x":0,"y":0,"z":0},"angular_velocity_covariance":[0,0,0,0,0,0,0,0,0],"linear_acceleration":{"x":0,"y":0,"z":9.81},"linear_acceleration_covariance":[0,0,0,0,0,0,0,0,0]}"#;
+        let file = std::io::BufWriter::new(fs_err::File::create(path).unwrap());
+        let mut w = mcap::WriteOptions::new().create(file).unwrap();
+        let schema = w
+            .add_schema("sensor_msgs/msg/Imu", "jsonschema", b"{}")
+            .unwrap();
+        let ch = w
+            .add_channel(schema, "/imu/w", "json", &BTreeMap::new())
+            .unwrap();
+        for (k, t) in log_times.iter().enumerate() {
+            let header = mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence: k as u32,
+                log_time: *t,
+                publish_time: *t,
+            };
+            w.write_to_known_channel(&header, msg).unwrap();
+        }
+        w.finish().unwrap();
+    }
+
+    #[test]
+    fn a_recorder_clock_reset_is_refused_and_jitter_is_not() {
+        let dir = tempfile::tempdir().unwrap();
+        let ms = 1_000_000u64;
+        // 10 s at 100 Hz, then the clock restarts near zero.
+        let mut times: Vec<u64> = (0..1000).map(|k| 5_000 * ms + k * 10 * ms).collect();
+        times.extend((0..100).map(|k| 200 * ms + k * 10 * ms));
+        let reset = dir.path().join("reset.mcap");
+        write_json_imu(&reset, &times);
+        let err = read(&reset).unwrap_err().to_string();
+        assert!(
+            err.contains("reset.mcap") && err.contains("/imu/w"),
+            "{err}"
+        );
+        assert!(err.contains("from 14.990 s to 0.200 s"), "{err}");
+        // Out-of-order writes within a few milliseconds are only sorted.
+        let mut jitter: Vec<u64> = (0..300).map(|k| k * 10 * ms).collect();
+        jitter.swap(10, 11);
+        let ok = dir.path().join("jitter.mcap");
+        write_json_imu(&ok, &jitter);
+        let raw = read(&ok).unwrap();
+        assert_eq!(raw[0].stats.rows, 300);
+        assert!(raw[0].device_time_s.windows(2).all(|w| w[1] > w[0]));
+    }
 
     #[test]
     fn json_messages_and_absent_fields() {
