@@ -493,3 +493,52 @@ fn a_corrupt_mcap_chunk_is_an_error_naming_its_offset() {
     );
     assert!(!dir.path().join("store/P01_s1").exists());
 }
+
+#[test]
+fn a_silent_camera_is_synchronized_by_its_motion() {
+    let dir = tempfile::tempdir().unwrap();
+    let (raw, store) = (dir.path().join("raw"), dir.path().join("store"));
+    // --no-audio: no recorder, and the camera records no sound track.
+    let printed = common::simulate(
+        &raw,
+        &[
+            "--minutes",
+            "4",
+            "--seed",
+            "5",
+            "--positions",
+            "chest,pelvis,wrist_l,wrist_r,thigh_l,shin_r",
+            "--no-audio",
+        ],
+    );
+    let raw_dir = PathBuf::from(printed.trim());
+    run_ok(&[
+        "-q",
+        "ingest",
+        "--no-transcribe",
+        printed.trim(),
+        "--out",
+        store.to_str().unwrap(),
+    ]);
+    let session = store.join(raw_dir.file_name().unwrap());
+    let report = json(&session.join("report/quality.json"));
+    let video = &report["media"][0];
+    assert_eq!(video["kind"], "video");
+    assert_eq!(video["sync_method"], "motion", "{video}");
+    let errors = sync_errors_ms(
+        &json(&raw_dir.join("truth.json")),
+        &json(&session.join("sync.json")),
+        &report,
+    );
+    let (_, median, max) = errors.iter().find(|(k, ..)| k == "video").unwrap();
+    eprintln!("silent camera: median {median:.1} ms, max {max:.1} ms");
+    // Motion is much coarser than clap onsets (acceleration leads the visible motion):
+    // measured 27–58 ms median, 50–140 ms max over seeds 5, 7, 9; asserted within two
+    // frames at the median and five at worst.
+    assert!(
+        *median < 67.0 && *max < 167.0,
+        "camera by motion: median {median:.1} ms, max {max:.1} ms"
+    );
+    // Its frames are indexed on the session clock like any camera's.
+    assert!(session.join("video.json").is_file());
+}

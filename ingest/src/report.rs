@@ -109,7 +109,8 @@ impl StreamReport {
 pub struct MediaReport {
     /// File read.
     pub file: String,
-    /// `audio` (a recorder) or `video` (a camera, synchronized through its sound track).
+    /// `audio` (a recorder) or `video` (a camera, synchronized through its sound track, or
+    /// through its motion when it has none).
     pub kind: &'static str,
     /// Media length, seconds.
     pub duration_s: f64,
@@ -123,6 +124,8 @@ pub struct MediaReport {
     pub sync_events: usize,
     /// RMS and maximum sync residual, milliseconds.
     pub residual_ms: Option<(f64, f64)>,
+    /// How it was synchronized: `claps` (its sound) or `motion` (a silent camera).
+    pub sync_method: Option<&'static str>,
 }
 
 /// The whole session's report.

@@ -308,9 +308,37 @@ pub fn ingest(
     let mut media = Vec::new();
     let mut recorder: Option<(crate::media::Audio, crate::sync::model::ClockModel)> = None;
     let mut video_index: Option<serde_json::Value> = None;
+    let synced: Vec<(&RawImu, crate::sync::model::ClockModel)> = streams
+        .iter()
+        .zip(&syncs)
+        .filter_map(|((_, r), s)| s.as_ref().map(|s| (r, s.fit.model)))
+        .collect();
+    let mut body: Option<crate::sync::xcorr::Envelope<'static>> = None;
     for (file, kind) in media_files(raw_dir)? {
         match media_stream(&file, kind, &claps) {
-            Ok((report, audio, frames)) => {
+            Ok((mut report, audio, frames)) => {
+                // A camera without sound (or whose claps were not heard): by its motion.
+                if report.model.is_none()
+                    && let Some((times, energy)) = &frames
+                {
+                    let env = body.get_or_insert_with(|| {
+                        crate::sync::video::session_envelope(&synced, duration)
+                    });
+                    match crate::sync::video::align(env, times, energy, duration) {
+                        Ok(f) => {
+                            report.model = Some(f.model);
+                            report.drift_ppm = Some(f.model.drift_ppm());
+                            report.sync_events = f.events;
+                            report.residual_ms = residual_ms(&f);
+                            report.sync_method = Some("motion");
+                        }
+                        Err(e) => warnings.push(Warning {
+                            file: file.display().to_string(),
+                            line: None,
+                            message: format!("video not synchronized by motion either: {e}"),
+                        }),
+                    }
+                }
                 if let (Some(a), Some(m)) = (audio, report.model)
                     && kind == "audio"
                     && recorder.is_none()
@@ -487,15 +515,21 @@ fn media_stream(file: &Path, kind: &'static str, claps: &[f64]) -> Result<MediaO
         model: fit.as_ref().map(|f| f.model),
         drift_ppm: fit.as_ref().map(|f| f.model.drift_ppm()),
         sync_events: fit.as_ref().map_or(0, |f| f.events),
-        residual_ms: fit.as_ref().filter(|f| !f.residuals_s.is_empty()).map(|f| {
-            let r = &f.residuals_s;
-            (
-                (r.iter().map(|x| x * x).sum::<f64>() / r.len() as f64).sqrt() * 1e3,
-                r.iter().fold(0.0f64, |m, x| m.max(x.abs())) * 1e3,
-            )
-        }),
+        residual_ms: fit.as_ref().and_then(residual_ms),
+        sync_method: fit.as_ref().map(|_| "claps"),
     };
     Ok((report, audio, frames))
+}
+
+/// RMS and maximum residual of a fit, milliseconds.
+fn residual_ms(f: &crate::sync::model::Fit) -> Option<(f64, f64)> {
+    let r = &f.residuals_s;
+    (!r.is_empty()).then(|| {
+        (
+            (r.iter().map(|x| x * x).sum::<f64>() / r.len() as f64).sqrt() * 1e3,
+            r.iter().fold(0.0f64, |m, x| m.max(x.abs())) * 1e3,
+        )
+    })
 }
 
 /// The recorder's sound on the session clock: 16 kHz mono 16-bit PCM from session time 0.

@@ -5,4 +5,5 @@ pub mod events;
 pub mod imu;
 pub mod model;
 pub mod resample;
+pub mod video;
 pub mod xcorr;

@@ -11,7 +11,7 @@ use crate::RawImu;
 
 /// A stream's motion envelope and its device times.
 pub struct Envelope<'a> {
-    t: &'a [f64],
+    t: std::borrow::Cow<'a, [f64]>,
     v: Vec<f32>,
 }
 
@@ -20,8 +20,18 @@ impl<'a> Envelope<'a> {
     #[must_use]
     pub fn new(raw: &'a RawImu) -> Self {
         Self {
-            t: &raw.device_time_s,
+            t: std::borrow::Cow::Borrowed(&raw.device_time_s),
             v: deviation(raw).into_iter().map(|d| d.min(25.0)).collect(),
+        }
+    }
+
+    /// Any activity series: increasing times and values (a camera's motion energy, a
+    /// whole-body envelope on the session clock).
+    #[must_use]
+    pub fn from_series(t: Vec<f64>, v: Vec<f32>) -> Envelope<'static> {
+        Envelope {
+            t: std::borrow::Cow::Owned(t),
+            v,
         }
     }
 

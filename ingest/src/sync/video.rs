@@ -1,0 +1,74 @@
+//! Cameras without a sound track: synchronized by their motion instead of the claps.
+//!
+//! A camera's motion energy (the mean absolute luma change per frame) rises whenever the
+//! participant moves, exactly when the body-worn sensors feel it. The whole-body envelope
+//! — every synchronized IMU's `||acc| − g|` binned onto a 30 Hz session grid and summed —
+//! is cross-correlated with the motion energy around the opening sync gestures (±30 s
+//! search, frame steps, then sub-frame refinement) and again around the closing ones
+//! (±0.5 s around the first answer); the two anchors give offset and drift, one gives
+//! offset only. This is coarser than clap onsets (1 ms): expect errors of a fraction of
+//! a frame, and a report that says the camera was synchronized by motion.
+
+use super::model::{ClockModel, Fit, fit};
+use super::xcorr::{Envelope, best_shift};
+use crate::RawImu;
+
+/// Bin width of the session envelope, seconds.
+const BIN_S: f64 = 1.0 / 30.0;
+/// Length of the correlation windows, seconds.
+const WINDOW_S: f64 = 40.0;
+
+/// The whole-body envelope on the session clock from synchronized streams.
+#[must_use]
+pub fn session_envelope(streams: &[(&RawImu, ClockModel)], duration: f64) -> Envelope<'static> {
+    let n = (duration / BIN_S).ceil() as usize + 1;
+    let mut v = vec![0.0f32; n];
+    for (raw, model) in streams {
+        let mut bins = vec![0.0f32; n];
+        for (t, d) in raw.device_time_s.iter().zip(super::events::deviation(raw)) {
+            let k = (model.to_session(*t) / BIN_S).round();
+            if k >= 0.0 && (k as usize) < n {
+                let b = &mut bins[k as usize];
+                *b = b.max(d.min(25.0));
+            }
+        }
+        for (a, b) in v.iter_mut().zip(bins) {
+            *a += b;
+        }
+    }
+    Envelope::from_series((0..n).map(|k| k as f64 * BIN_S).collect(), v)
+}
+
+/// The camera's clock model from its frame times (media clock) and motion energy.
+pub fn align(
+    session: &Envelope<'_>,
+    frame_times: &[f64],
+    energy: &[f32],
+    duration: f64,
+) -> Result<Fit, String> {
+    // Frame k's energy is the change since frame k − 1: it belongs to the middle of the
+    // interval between them, half a frame before frame k's time.
+    let half = frame_times.windows(2).map(|w| w[1] - w[0]).sum::<f64>()
+        / (2.0 * (frame_times.len().max(2) - 1) as f64);
+    let camera = Envelope::from_series(
+        frame_times.iter().map(|t| t - half).collect(),
+        energy.to_vec(),
+    );
+    let window = WINDOW_S.min(duration);
+    // `best_shift` finds δ with camera time = session time + δ over a session window.
+    let (first, c1) = best_shift(session, &camera, 0.0, window, 0.0, 30.0)
+        .ok_or("the camera's motion does not overlap the opening sync gestures")?;
+    if c1 < 0.3 {
+        return Err(format!("motion correlation {c1:.2} is too weak to trust"));
+    }
+    let mut pairs = vec![(window / 2.0 + first, window / 2.0)];
+    if duration > 3.0 * window
+        && let Some((last, c2)) =
+            best_shift(session, &camera, duration - window, duration, first, 0.5)
+        && c2 >= 0.3
+    {
+        let s = duration - window / 2.0;
+        pairs.push((s + last, s));
+    }
+    fit(&pairs, 0.05).ok_or_else(|| "no clock model from the motion anchors".into())
+}
