@@ -145,6 +145,12 @@ impl Editor {
         Ok(editor)
     }
 
+    /// The session being edited (opened and validated once, by [`Editor::open`]).
+    #[must_use]
+    pub fn session(&self) -> &SessionDir {
+        &self.dir
+    }
+
     /// The intervals, by start time.
     #[must_use]
     pub fn intervals(&self) -> &[AnnotatedInterval] {

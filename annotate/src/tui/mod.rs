@@ -8,7 +8,7 @@ pub mod signals;
 
 use crate::editor::{Editor, Result};
 use app::App;
-use narrated_dataset::{SessionDir, Taxonomy};
+use narrated_dataset::Taxonomy;
 use ratatui::crossterm::event::{self, Event, KeyEventKind};
 use std::path::Path;
 
@@ -16,7 +16,7 @@ use std::path::Path;
 /// screen shows: the IMU overview, the transcript and the weak labels.
 pub fn load(session: &Path, annotator: &str, taxonomy: Taxonomy) -> Result<App> {
     let editor = Editor::open(session, annotator, taxonomy)?;
-    let dir = SessionDir::open(session)?;
+    let dir = editor.session().clone();
     let imu = dir.read_imu()?;
     let duration_s = dir.meta().duration_ns.as_secs_f64();
     let mut app = App::new(

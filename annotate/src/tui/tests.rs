@@ -2,6 +2,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the failure report
 
 use super::*;
+use narrated_dataset::SessionDir;
 use narrated_dataset::{
     BodyPosition, ChannelGroup, Duration, FORMAT_VERSION, ImuTable, ParticipantId,
     PositionChannels, Provenance, Sensor, SessionId, SessionMeta,

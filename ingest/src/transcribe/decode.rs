@@ -97,19 +97,29 @@ impl Decoder {
         &self.path
     }
 
-    /// Decodes one window of `source` (16 kHz mono); times come back in source samples.
+    fn fail(&self, e: &whisper_rs::WhisperError) -> Error {
+        Error::File {
+            path: self.path.clone(),
+            message: format!("whisper.cpp failed: {e}"),
+        }
+    }
+
+    /// Decoding state (whisper.cpp's compute buffers, ~130 MB for tiny): made once per
+    /// recording and reused by every window.
+    pub fn state(&self) -> Result<WhisperState> {
+        self.ctx.create_state().map_err(|e| self.fail(&e))
+    }
+
+    /// Decodes one window of `source` (16 kHz mono) in `state`; times come back in
+    /// source samples.
     pub fn decode(
         &self,
+        state: &mut WhisperState,
         window: &Window,
         source: &[f32],
         rate: u32,
         opts: &DecodeOptions,
     ) -> Result<Vec<Segment>> {
-        let fail = |e: whisper_rs::WhisperError| Error::File {
-            path: self.path.clone(),
-            message: format!("whisper.cpp failed: {e}"),
-        };
-        let mut state = self.ctx.create_state().map_err(fail)?;
         let strategy = if opts.beam > 1 {
             SamplingStrategy::BeamSearch {
                 beam_size: opts.beam as i32,
@@ -129,8 +139,8 @@ impl Decoder {
         params.set_print_realtime(false);
         params.set_print_timestamps(false);
         let audio = window.samples(source);
-        state.full(params, &audio).map_err(fail)?;
-        Ok(self.segments(&state, window, rate))
+        state.full(params, &audio).map_err(|e| self.fail(&e))?;
+        Ok(self.segments(state, window, rate))
     }
 
     fn segments(&self, state: &WhisperState, window: &Window, rate: u32) -> Vec<Segment> {

@@ -79,8 +79,9 @@ pub fn transcribe(
     let windows = windows::pack(&regions, samples, rate);
     progress.start("transcribing", Some(windows.len() as u64));
     let mut segments = Vec::new();
+    let mut state = decoder.state()?;
     for w in &windows {
-        segments.extend(decoder.decode(w, samples, rate, &opts.decode)?);
+        segments.extend(decoder.decode(&mut state, w, samples, rate, &opts.decode)?);
         progress.advance(1);
     }
     progress.finish();
