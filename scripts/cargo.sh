@@ -1,11 +1,24 @@
 #!/usr/bin/env bash
 # cargo with the sccache wrapper when sccache is installed (set-up installs it). The
 # C/C++ of whisper.cpp (built by cmake) goes through the same cache via CMake's
-# compiler-launcher variables.
+# compiler-launcher variables; the model crate's libtorch is set here too.
 set -euo pipefail
-if command -v sccache >/dev/null 2>&1; then
-  RUSTC_WRAPPER="$(command -v sccache)"
+# The real binary, not a pyenv shim: a shim re-resolves the Python version on every one
+# of thousands of compiler calls, and fails where a build script changes the environment.
+sccache_bin() {
+  local scripts; scripts=$(python3 -c 'import sysconfig; print(sysconfig.get_path("scripts"))' 2>/dev/null || true)
+  if [ -n "$scripts" ] && [ -x "$scripts/sccache" ]; then echo "$scripts/sccache"; else command -v sccache || true; fi
+}
+SCCACHE="$(sccache_bin)"
+if [ -n "$SCCACHE" ]; then
+  RUSTC_WRAPPER="$SCCACHE"
   export RUSTC_WRAPPER
   export CMAKE_C_COMPILER_LAUNCHER="$RUSTC_WRAPPER" CMAKE_CXX_COMPILER_LAUNCHER="$RUSTC_WRAPPER"
+fi
+# libtorch for tch (installed by scripts/setup.sh) unless the caller names their own,
+# e.g. a full CUDA PyTorch install.
+if [ -z "${LIBTORCH:-}" ] && [ -z "${LIBTORCH_USE_PYTORCH:-}" ]; then
+  LIBTORCH="$("$(dirname "$0")/libtorch.sh" libtorch)"
+  export LIBTORCH
 fi
 exec cargo "$@"

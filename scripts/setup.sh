@@ -78,8 +78,26 @@ ensure_ref_venv() {
   echo "$stamp" > "$venv/.narrated-stamp"
 }
 
+ensure_libtorch() {
+  # libtorch for the `tch` crate (the model crate's tensor engine), taken from PyTorch's
+  # PyPI wheel: only the two CUDA runtime libraries libtorch_cpu.so links against come
+  # with it, so it loads without a GPU (the full wheel, with its CUDA dependencies, runs
+  # the same binary on a GPU). It lives in the user cache beside the model weights — one
+  # 1.2 GB copy per machine, not per checkout, at a stable path that the binaries' rpath
+  # and the compiler cache can rely on. scripts/libtorch.sh names the version and path.
+  local dir; dir=$(scripts/libtorch.sh dir)
+  [ -f "$dir/.narrated-complete" ] && return 0
+  log "pip install libtorch $(scripts/libtorch.sh version) into $dir (first time: ~1.2 GB)"
+  rm -rf "$dir" "$dir.partial"
+  python3 -m pip install --disable-pip-version-check -q --no-deps --target "$dir.partial" \
+    $(scripts/libtorch.sh requirements) 2>&1 | grep -v "as the 'root' user" || true
+  [ -f "$dir.partial/torch/lib/libtorch_cpu.so" ] || { log "libtorch install failed"; exit 1; }
+  mv "$dir.partial" "$dir"
+  touch "$dir/.narrated-complete"
+}
+
 case "${1:-build}" in
-  build) apt_install "${APT_PACKAGES[@]}"; ensure_sccache ;;
-  test) apt_install "${APT_PACKAGES[@]}"; ensure_sccache; ensure_python_refs; ensure_ref_venv ;;
+  build) apt_install "${APT_PACKAGES[@]}"; ensure_sccache; ensure_libtorch ;;
+  test) apt_install "${APT_PACKAGES[@]}"; ensure_sccache; ensure_libtorch; ensure_python_refs; ensure_ref_venv ;;
   *) echo "usage: $0 build|test" >&2; exit 2 ;;
 esac

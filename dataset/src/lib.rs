@@ -49,7 +49,7 @@ pub use progress::{NoProgress, Progress};
 pub use sensor::Sensor;
 pub use sensor_map::{SensorMap, SensorMapEntry};
 pub use session::{Consent, FORMAT_VERSION, Provenance, SessionMeta};
-pub use store::{SessionDir, TableKind};
+pub use store::{SessionDir, TableKind, write_ipc};
 pub use tables::imu::{ImuTable, PositionChannels};
 pub use tables::transcript::{TranscriptEntry, TranscriptKind};
 pub use tables::weak_labels::WeakLabel;

@@ -36,6 +36,10 @@ pub enum Error {
         message: String,
     },
 
+    /// An error from libtorch.
+    #[error("libtorch: {0}")]
+    Torch(#[from] tch::TchError),
+
     /// An error from the dataset crate.
     #[error(transparent)]
     Dataset(#[from] narrated_dataset::Error),

@@ -15,8 +15,12 @@
 
 mod error;
 pub mod metrics;
+pub mod nn;
+mod plot;
 pub mod registry;
+pub mod split;
 pub mod text;
+pub mod tokenizer;
 pub mod whisper_ggml;
 
 pub use error::{Error, Result};

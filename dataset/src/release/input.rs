@@ -7,12 +7,15 @@ use arrow_array::{RecordBatch, StringArray};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// An export, read whole.
-pub(crate) struct Input {
+/// An export, read whole: what releases are built from and what the trainer reads.
+pub struct Input {
+    /// `index.json`.
     pub index: ShardIndex,
+    /// Where `index.json` is (for error messages).
     pub index_path: PathBuf,
     /// Table name → every shard's rows, concatenated in shard order.
     pub tables: BTreeMap<String, RecordBatch>,
+    /// The taxonomy the class ids refer to.
     pub taxonomy: Taxonomy,
 }
 
@@ -45,6 +48,7 @@ pub(crate) fn strings<'a>(b: &'a RecordBatch, name: &str, path: &Path) -> Result
 }
 
 impl Input {
+    /// Reads `SHARDS/index.json`, the taxonomy and every table of every shard.
     pub fn read(shards: &Path) -> Result<Self> {
         let index_path = shards.join("index.json");
         let index: ShardIndex = serde_json::from_str(&fs_err::read_to_string(&index_path)?)

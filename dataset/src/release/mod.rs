@@ -21,6 +21,7 @@
 mod card;
 mod croissant;
 mod input;
+pub use input::Input as Shards;
 pub mod manifest;
 mod media;
 mod parquet;

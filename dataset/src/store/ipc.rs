@@ -10,7 +10,7 @@ use std::path::Path;
 
 /// Atomically writes `batch` as an Arrow IPC file (the random-access "Feather v2" format
 /// that pyarrow, polars and DuckDB read directly).
-pub(crate) fn write_batch(path: &Path, batch: &RecordBatch) -> Result<()> {
+pub fn write_batch(path: &Path, batch: &RecordBatch) -> Result<()> {
     let arrow_err = |source| Error::Arrow {
         path: path.to_owned(),
         source,

@@ -13,7 +13,7 @@
 
 mod ipc;
 
-pub(crate) use ipc::write_batch as write_ipc;
+pub use ipc::write_batch as write_ipc;
 
 use crate::schema::{intervals_schema, schema_difference, transcript_schema, weak_labels_schema};
 use crate::tables::{intervals, transcript, weak_labels};

@@ -1,0 +1,162 @@
+//! The tokenizer's configuration, saved as `config.json` in every run folder so a run
+//! can be resumed, reloaded for tokenization and compared in ablations.
+
+use super::views::ViewConfig;
+use serde::{Deserialize, Serialize};
+use std::str::FromStr;
+
+/// Which views the encoder sees and which spectral losses train it (paper Table 3).
+///
+/// Every variant reconstructs the time signal (its Time ℓ1 is always measured); the
+/// spectral variants also see their spectral view and are trained on its magnitude.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Variant {
+    /// Time-domain encoder, time loss.
+    Raw,
+    /// STFT encoder, time + STFT losses.
+    Stft,
+    /// CWT encoder, time + CWT losses.
+    Wavelet,
+    /// All three encoders fused, all three losses (the paper's Spectral VQ-VAE).
+    Spectral,
+}
+
+impl Variant {
+    /// Every variant, in the paper's table order.
+    pub const ALL: [Self; 4] = [Self::Raw, Self::Stft, Self::Wavelet, Self::Spectral];
+
+    /// (time, stft, cwt) encoders used.
+    #[must_use]
+    pub fn views(self) -> [bool; 3] {
+        match self {
+            Self::Raw => [true, false, false],
+            Self::Stft => [false, true, false],
+            Self::Wavelet => [false, false, true],
+            Self::Spectral => [true, true, true],
+        }
+    }
+
+    /// The name in tables.
+    #[must_use]
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Raw => "Raw VQ-VAE",
+            Self::Stft => "STFT VQ-VAE",
+            Self::Wavelet => "Wavelet VQ-VAE",
+            Self::Spectral => "Spectral VQ-VAE",
+        }
+    }
+
+    /// The command-line name.
+    #[must_use]
+    pub fn code(self) -> &'static str {
+        match self {
+            Self::Raw => "raw",
+            Self::Stft => "stft",
+            Self::Wavelet => "wavelet",
+            Self::Spectral => "spectral",
+        }
+    }
+}
+
+impl FromStr for Variant {
+    type Err = crate::Error;
+
+    fn from_str(s: &str) -> crate::Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|v| v.code() == s)
+            .ok_or_else(|| {
+                crate::Error::Invalid(format!(
+                    "variant `{s}`: expected raw, stft, wavelet or spectral"
+                ))
+            })
+    }
+}
+
+/// Architecture and training settings (defaults: the paper's Appendix B.1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TokenizerConfig {
+    /// Views and losses.
+    pub variant: Variant,
+    /// Chunk (and token stride) duration, s.
+    pub chunk_s: f64,
+    /// Codebook entries K.
+    pub codebook: usize,
+    /// Latent (code) dimension d.
+    pub latent: usize,
+    /// Width of each view's embedding before fusion.
+    pub embed: usize,
+    /// Convolution channels (first layer; later layers double it).
+    pub width: usize,
+    /// Spectral view parameters.
+    pub views: ViewConfig,
+    /// Weight of the STFT-magnitude loss.
+    pub lambda_stft: f64,
+    /// Weight of the CWT-magnitude loss.
+    pub lambda_cwt: f64,
+    /// Commitment weight β.
+    pub beta: f64,
+    /// Adam learning rate.
+    pub lr: f64,
+    /// Adam L2 weight decay.
+    pub weight_decay: f64,
+    /// Chunks per batch.
+    pub batch: usize,
+    /// Epoch limit.
+    pub max_epochs: usize,
+    /// Epochs without a better validation loss before stopping.
+    pub patience: usize,
+    /// Chunks the codebook's k-means initialisation draws from the training set.
+    pub kmeans_sample: usize,
+    /// Lloyd iterations of that initialisation.
+    pub kmeans_iters: usize,
+    /// Seed of initialisation, shuffling and code restarts.
+    pub seed: u64,
+}
+
+impl Default for TokenizerConfig {
+    fn default() -> Self {
+        Self {
+            variant: Variant::Spectral,
+            chunk_s: 2.0,
+            codebook: 128,
+            latent: 64,
+            embed: 128,
+            width: 32,
+            views: ViewConfig::default(),
+            lambda_stft: 1.0,
+            lambda_cwt: 1.0,
+            beta: 0.25,
+            lr: 1e-3,
+            weight_decay: 1e-4,
+            batch: 64,
+            max_epochs: 300,
+            patience: 10,
+            kmeans_sample: 4096,
+            kmeans_iters: 20,
+            seed: 0,
+        }
+    }
+}
+
+impl TokenizerConfig {
+    /// `--quick`: the same model, trained briefly (tests, smoke runs).
+    #[must_use]
+    pub fn quick(mut self) -> Self {
+        self.max_epochs = self.max_epochs.min(8);
+        self.patience = self.patience.min(3);
+        self
+    }
+
+    /// The loss weights the variant trains with: (stft, cwt).
+    #[must_use]
+    pub fn spectral_weights(&self) -> (f64, f64) {
+        let [_, s, c] = self.variant.views();
+        (
+            if s { self.lambda_stft } else { 0.0 },
+            if c { self.lambda_cwt } else { 0.0 },
+        )
+    }
+}

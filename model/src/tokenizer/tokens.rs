@@ -1,0 +1,151 @@
+//! `narrated tokenize`: a trained tokenizer applied to every chunk of a data source,
+//! written as one Arrow table for stage 2 (`TOKENS/tokens.arrow`) with a `tokens.json`
+//! that names the run and counts.
+//!
+//! One row per chunk slot of every position a session has, in (session, position,
+//! chunk) order: `session, participant, position, chunk, start_ns, end_ns, token, label`.
+//! `token` is null where the chunk overlaps masked samples (a sensor gap), so the
+//! sequence keeps its time grid and the gap stays visible.
+
+use super::Trained;
+use super::data::{ChunkMeta, Source};
+use super::diagnostics::{self, histogram, perplexity};
+use crate::{Error, Result};
+use arrow_array::{ArrayRef, Int64Array, RecordBatch, StringArray, UInt16Array, UInt32Array};
+use arrow_schema::{DataType, Field, Schema};
+use narrated_dataset::{Progress, StagedDir};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use tch::Device;
+
+/// `TOKENS/tokens.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TokensMeta {
+    /// The run folder the tokens come from.
+    pub run: PathBuf,
+    /// Codebook size.
+    pub codebook: usize,
+    /// Chunk duration, s.
+    pub chunk_s: f64,
+    /// Rows with a token.
+    pub tokens: usize,
+    /// Rows without (masked chunks).
+    pub masked: usize,
+    /// Codes used.
+    pub active_codes: usize,
+    /// exp(entropy) of code use.
+    pub perplexity: f64,
+}
+
+/// The rows of a token table, in table order.
+#[derive(Clone, Debug, Default)]
+pub struct TokenRows {
+    /// Chunk origins.
+    pub meta: Vec<ChunkMeta>,
+    /// Token per row (`None`: masked chunk).
+    pub token: Vec<Option<u16>>,
+}
+
+/// Tokenizes every chunk of `source` with the run at `run_dir`.
+pub fn tokenize(
+    run_dir: &Path,
+    source: &Source,
+    device: Device,
+) -> Result<(TokenRows, TokensMeta)> {
+    let trained = Trained::load(run_dir, device)?;
+    let cfg = &trained.run.tokenizer;
+    let chunks = source.load(cfg.chunk_s)?;
+    if chunks.len != trained.run.chunk_len {
+        return Err(Error::Invalid(format!(
+            "the data has {} samples per {} s chunk, the tokenizer was trained on {} ({} Hz)",
+            chunks.len, cfg.chunk_s, trained.run.chunk_len, trained.run.rate_hz
+        )));
+    }
+    let enc = diagnostics::encode(&trained.model, &trained.run.normalization, &chunks, device)?;
+    let mut rows: Vec<(ChunkMeta, Option<u16>)> = chunks
+        .meta
+        .iter()
+        .cloned()
+        .zip(enc.codes.iter().map(|&c| Some(c as u16)))
+        .chain(chunks.masked.iter().cloned().map(|m| (m, None)))
+        .collect();
+    rows.sort_by(|a, b| a.0.cmp(&b.0));
+    let h = histogram(&enc.codes, cfg.codebook);
+    let meta = TokensMeta {
+        run: run_dir.to_owned(),
+        codebook: cfg.codebook,
+        chunk_s: cfg.chunk_s,
+        tokens: enc.codes.len(),
+        masked: chunks.masked.len(),
+        active_codes: h.iter().filter(|c| **c > 0.0).count(),
+        perplexity: perplexity(&h),
+    };
+    let (meta_rows, token) = rows.into_iter().unzip();
+    Ok((
+        TokenRows {
+            meta: meta_rows,
+            token,
+        },
+        meta,
+    ))
+}
+
+/// The Arrow table of `rows` (chunk duration `chunk_s` for the end times).
+pub fn to_batch(rows: &TokenRows, chunk_s: f64) -> Result<RecordBatch> {
+    let dur = (chunk_s * 1e9).round() as i64;
+    let schema = Arc::new(Schema::new(vec![
+        Field::new("session", DataType::Utf8, false),
+        Field::new("participant", DataType::Utf8, false),
+        Field::new("position", DataType::Utf8, false),
+        Field::new("chunk", DataType::UInt32, false),
+        Field::new("start_ns", DataType::Int64, false),
+        Field::new("end_ns", DataType::Int64, false),
+        Field::new("token", DataType::UInt16, true),
+        Field::new("label", DataType::Utf8, true),
+    ]));
+    let m = &rows.meta;
+    let columns: Vec<ArrayRef> = vec![
+        Arc::new(StringArray::from_iter_values(
+            m.iter().map(|r| r.session.as_str()),
+        )),
+        Arc::new(StringArray::from_iter_values(
+            m.iter().map(|r| r.participant.as_str()),
+        )),
+        Arc::new(StringArray::from_iter_values(
+            m.iter().map(|r| r.position.as_str()),
+        )),
+        Arc::new(UInt32Array::from_iter_values(m.iter().map(|r| r.index))),
+        Arc::new(Int64Array::from_iter_values(m.iter().map(|r| r.start_ns))),
+        Arc::new(Int64Array::from_iter_values(
+            m.iter().map(|r| r.start_ns + dur),
+        )),
+        Arc::new(UInt16Array::from(rows.token.clone())),
+        Arc::new(StringArray::from(
+            m.iter().map(|r| r.label.as_deref()).collect::<Vec<_>>(),
+        )),
+    ];
+    RecordBatch::try_new(schema, columns).map_err(|e| Error::Invalid(format!("tokens table: {e}")))
+}
+
+/// `narrated tokenize`: writes `out/tokens.arrow` and `out/tokens.json` (the folder
+/// appears whole or not at all).
+pub fn write(
+    run_dir: &Path,
+    source: &Source,
+    out: &Path,
+    device: Device,
+    progress: &dyn Progress,
+) -> Result<TokensMeta> {
+    progress.start("tokenizing", None);
+    let (rows, meta) = tokenize(run_dir, source, device)?;
+    let staged = StagedDir::new(out)?;
+    narrated_dataset::write_ipc(
+        &staged.path().join("tokens.arrow"),
+        &to_batch(&rows, meta.chunk_s)?,
+    )?;
+    crate::nn::checkpoint::save_json(&staged.path().join("tokens.json"), &meta)?;
+    staged.commit()?;
+    progress.finish();
+    Ok(meta)
+}
