@@ -6,7 +6,7 @@
 
 CARGO := scripts/cargo.sh
 
-.PHONY: demo test setup test-deps build fmt bench-transcribe
+.PHONY: demo test setup test-deps build fmt bench-transcribe bench-tokenizer
 
 demo: setup build
 	@scripts/demo.sh
@@ -15,7 +15,7 @@ test: test-deps
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets --locked -- -D warnings
 	@$(CARGO) build --locked -q
-	@target/debug/narrated -q models install minilm whisper-tiny-en-ct2 >/dev/null
+	@target/debug/narrated -q models install minilm whisper-tiny-en-ct2 smollm2 >/dev/null
 	@if command -v cargo-nextest >/dev/null 2>&1; then \
 	  $(CARGO) nextest run --workspace --all-targets --locked --no-tests=fail $${NEXTEST_PROFILE:+--profile $$NEXTEST_PROFILE}; \
 	else \
@@ -42,3 +42,8 @@ bench-transcribe: setup build
 	@python3 -m pip install --disable-pip-version-check -q -r benches/requirements.txt 2>&1 | grep -v "as the 'root' user" || true
 	@target/debug/narrated -q models install whisper-tiny-en-ct2 >/dev/null
 	$(CARGO) bench --bench transcribe --profile dev --locked
+
+# Tokenizer training and tokenization speed against the same architecture in PyTorch
+# (the reference venv's torch 2.13.0, set up by test-deps).
+bench-tokenizer: test-deps build
+	$(CARGO) bench --bench tokenizer --profile dev --locked

@@ -63,7 +63,7 @@ PY
 ensure_ref_venv() {
   # The official PyTorch implementations (transformers, sentence-transformers, bert_score)
   # that the Rust text encoder and BERTScore are checked against. A venv of its own:
-  # several GB, so it lives in the user cache (rebuilt from the pinned requirements
+  # several GB, so it lives in the user cache (brought to the pinned requirements
   # whenever they change), not in the checkout.
   local venv="${NARRATED_REF_VENV:-$HOME/.cache/narrated/ref-venv}"
   local req=tests/python/requirements-torch.txt
@@ -71,9 +71,14 @@ ensure_ref_venv() {
   if [ -x "$venv/bin/python" ] && [ "$(cat "$venv/.narrated-stamp" 2>/dev/null)" = "$stamp" ]; then
     return 0
   fi
-  log "creating the PyTorch reference venv in $venv (first time: a few minutes)"
-  rm -rf "$venv"
-  python3 -m venv "$venv"
+  if [ -x "$venv/bin/python" ]; then
+    # Requirements changed: pip brings the venv to the pins without starting over.
+    log "updating the PyTorch reference venv in $venv"
+  else
+    log "creating the PyTorch reference venv in $venv (first time: a few minutes)"
+    rm -rf "$venv"
+    python3 -m venv "$venv"
+  fi
   "$venv/bin/python" -m pip install --disable-pip-version-check -q -r "$req"
   echo "$stamp" > "$venv/.narrated-stamp"
 }

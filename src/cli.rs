@@ -73,6 +73,10 @@ pub enum Command {
     Models(commands::models::ModelsArgs),
     /// Compute the benchmark's metrics from JSON-lines predictions and ground truth.
     Eval(commands::eval::EvalArgs),
+    /// Train ActNarrator's stages (stage 1: the Spectral VQ-VAE tokenizer) and ablations.
+    Train(commands::train::TrainArgs),
+    /// Turn IMU streams into motion-token sequences with a trained tokenizer.
+    Tokenize(commands::tokenize::TokenizeArgs),
 }
 
 impl Cli {
@@ -93,6 +97,8 @@ impl Cli {
             Command::Info(args) => args.run(&out),
             Command::Eval(args) => args.run(&settings, &out),
             Command::Models(args) => args.run(&out),
+            Command::Train(args) => args.run(self.global.quiet, &out),
+            Command::Tokenize(args) => args.run(self.global.quiet, &out),
         }
     }
 }

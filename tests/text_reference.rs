@@ -10,46 +10,9 @@ use narrated_model::metrics::bertscore::BertScorer;
 use narrated_model::registry;
 use narrated_model::text::{TextEncoder, cosine};
 use serde_json::{Value, json};
-use std::io::Write as _;
-use std::path::PathBuf;
-use std::process::{Command, Stdio};
-
-fn reference_python() -> PathBuf {
-    let venv = std::env::var_os("NARRATED_REF_VENV").map_or_else(
-        || PathBuf::from(std::env::var("HOME").unwrap()).join(".cache/narrated/ref-venv"),
-        PathBuf::from,
-    );
-    venv.join("bin/python")
-}
 
 fn run_reference(request: &Value) -> Value {
-    let python = reference_python();
-    assert!(
-        python.exists(),
-        "{} missing: run `make test-deps` (sets up the PyTorch reference venv)",
-        python.display()
-    );
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/python/text_reference.py");
-    let mut child = Command::new(&python)
-        .arg(script)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(request.to_string().as_bytes())
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
-    assert!(
-        out.status.success(),
-        "reference failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
+    common::run_reference("text_reference.py", request)
 }
 
 #[test]

@@ -14,6 +14,7 @@
 //! ```
 
 mod error;
+pub mod lm;
 pub mod metrics;
 pub mod nn;
 mod plot;

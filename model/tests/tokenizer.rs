@@ -89,7 +89,8 @@ fn one_batch_is_overfit() {
     let (x, g) = batch(16, 60);
     let r = tch::no_grad(|| model.encode(&x, &g));
     model.init_codebook(&r, 10, 0);
-    let mut adam = narrated_model::nn::Adam::new(&vs, narrated_model::nn::adam::AdamConfig::default());
+    let mut adam =
+        narrated_model::nn::Adam::new(&vs, narrated_model::nn::adam::AdamConfig::default());
     let mut rng = narrated_dataset::rng::SplitMix64::new(1);
     let first = model.pass(&x, &g).losses.time.double_value(&[]);
     let mut usage = vec![0u64; 16];

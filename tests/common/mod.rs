@@ -3,7 +3,7 @@
 #![allow(dead_code)]
 
 use std::io::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
 /// The `narrated` binary under test.
@@ -151,4 +151,47 @@ pub fn simulate(out: &Path, args: &[&str]) -> String {
     all.extend_from_slice(args);
     all.extend(["--out", out.to_str().expect("utf-8 path")]);
     run_ok(&all)
+}
+
+/// The reference venv's Python (PyTorch, transformers, ...), set up by `make test-deps`.
+pub fn reference_python() -> PathBuf {
+    let venv = std::env::var_os("NARRATED_REF_VENV").map_or_else(
+        || PathBuf::from(std::env::var("HOME").unwrap()).join(".cache/narrated/ref-venv"),
+        PathBuf::from,
+    );
+    let python = venv.join("bin/python");
+    assert!(
+        python.exists(),
+        "{} missing: run `make test-deps` (sets up the PyTorch reference venv)",
+        python.display()
+    );
+    python
+}
+
+/// Runs `tests/python/<script>` in the reference venv with `request` as JSON on stdin and
+/// returns its JSON stdout.
+pub fn run_reference(script: &str, request: &serde_json::Value) -> serde_json::Value {
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/python")
+        .join(script);
+    let mut child = Command::new(reference_python())
+        .arg(script)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(request.to_string().as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "reference failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
 }

@@ -1,14 +1,14 @@
 //! Representation diagnostics of a trained tokenizer on a chunk set (paper Table 3,
 //! Appendix A.4): Time ℓ1 in normalized space, Spectral ℓ1 (mean of the STFT- and
 //! CWT-magnitude ℓ1, computed with the rustfft reference views, not the training
-//! code's), codebook use, and Jensen–Shannon divergences between token histograms
+//! code's; the same definitions as `metrics::representation`, accumulated in one pass), codebook use, and Jensen–Shannon divergences between token histograms
 //! (natural log, ε = 1e-8 added to every count; bounded by ln 2 ≈ 0.693).
 
 use super::data::{CHANNELS, Chunks, Normalization};
 use super::model::SpectralVqVae;
-use super::views::{cwt_magnitude, stft_magnitude};
+use super::views::ReferenceViews;
 use crate::Result;
-use crate::metrics::representation::{js_divergence, spectral_l1, time_l1};
+use crate::metrics::representation::js_divergence;
 use crate::nn::tensor::{from_f32, to_f32, to_i64};
 use serde::{Deserialize, Serialize};
 use tch::Device;
@@ -108,34 +108,90 @@ pub fn perplexity(h: &[f64]) -> f64 {
     ent.exp()
 }
 
-/// Diagnostics of `enc` (from [`encode`] of `chunks`).
-pub fn diagnose(model: &SpectralVqVae, chunks: &Chunks, enc: &Encoded) -> Result<Diagnostics> {
+/// Sums of absolute differences and counts: time, STFT, CWT.
+#[derive(Clone, Copy, Default)]
+struct Sums {
+    time: (f64, usize),
+    stft: (f64, usize),
+    cwt: (f64, usize),
+}
+
+fn abs_diff(a: &[f32], b: &[f32]) -> (f64, usize) {
+    (
+        a.iter().zip(b).map(|(x, y)| f64::from((x - y).abs())).sum(),
+        a.len(),
+    )
+}
+
+fn sums_of(
+    range: std::ops::Range<usize>,
+    chunks: &Chunks,
+    enc: &Encoded,
+    views: &ReferenceViews,
+) -> Sums {
     let len = chunks.len;
-    let views = model.config().views;
-    let (mut xs, mut hs) = (Vec::new(), Vec::new());
-    let (mut s, mut s_hat, mut w, mut w_hat) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for i in 0..chunks.len() {
+    let mut s = Sums::default();
+    let add = |acc: &mut (f64, usize), d: (f64, usize)| {
+        acc.0 += d.0;
+        acc.1 += d.1;
+    };
+    for i in range {
         for c in 0..CHANNELS {
             if !chunks.groups[i][c / 3] {
                 continue;
             }
             let at = (i * CHANNELS + c) * len;
             let (a, b) = (&enc.x[at..at + len], &enc.x_hat[at..at + len]);
-            xs.extend_from_slice(a);
-            hs.extend_from_slice(b);
-            s.extend(stft_magnitude(a, &views));
-            s_hat.extend(stft_magnitude(b, &views));
-            w.extend(cwt_magnitude(a, &views));
-            w_hat.extend(cwt_magnitude(b, &views));
+            add(&mut s.time, abs_diff(a, b));
+            add(&mut s.stft, abs_diff(&views.stft(a), &views.stft(b)));
+            add(&mut s.cwt, abs_diff(&views.cwt(a), &views.cwt(b)));
         }
     }
+    s
+}
+
+/// Diagnostics of `enc` (from [`encode`] of `chunks`), the spectral views computed by
+/// the rustfft reference on all cores.
+pub fn diagnose(model: &SpectralVqVae, chunks: &Chunks, enc: &Encoded) -> Result<Diagnostics> {
+    let views = ReferenceViews::new(model.config().views, chunks.len);
+    let threads = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+    let per = chunks.len().div_ceil(threads).max(1);
+    let parts: Vec<Sums> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..chunks.len())
+            .step_by(per)
+            .map(|start| {
+                let views = &views;
+                scope.spawn(move || {
+                    sums_of(start..(start + per).min(chunks.len()), chunks, enc, views)
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_default())
+            .collect()
+    });
+    let mut total = Sums::default();
+    for p in parts {
+        for (acc, d) in [
+            (&mut total.time, p.time),
+            (&mut total.stft, p.stft),
+            (&mut total.cwt, p.cwt),
+        ] {
+            acc.0 += d.0;
+            acc.1 += d.1;
+        }
+    }
+    if total.time.1 == 0 {
+        return Err(crate::Error::Invalid("no chunk to diagnose".into()));
+    }
+    let mean = |(s, n): (f64, usize)| s / n.max(1) as f64;
     let h = histogram(&enc.codes, model.config().codebook);
-    let stft_l1 = spectral_l1(&s, &s_hat, &s, &s)? * 2.0;
-    let cwt_l1 = spectral_l1(&w, &w, &w, &w_hat)? * 2.0;
+    let (stft_l1, cwt_l1) = (mean(total.stft), mean(total.cwt));
     Ok(Diagnostics {
         chunks: chunks.len(),
-        time_l1: time_l1(&xs, &hs)?,
-        spectral_l1: spectral_l1(&s, &s_hat, &w, &w_hat)?,
+        time_l1: mean(total.time),
+        spectral_l1: 0.5 * (stft_l1 + cwt_l1),
         stft_l1,
         cwt_l1,
         active_codes: h.iter().filter(|c| **c > 0.0).count(),

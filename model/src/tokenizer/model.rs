@@ -3,8 +3,8 @@
 //!
 //! ```text
 //! x [B,9,L] ─┬─ time:  Conv1d 5 → Conv1d 4/2 → Conv1d 4/2 → Linear ─┐
-//!            ├─ |STFT| → log1p → Conv2d 3 → Conv2d 3/2 → Conv2d 3/2 → Linear ─┤ concat
-//!            └─ |CWT|  → log1p → Conv2d 3 → Conv2d 3/2 → Conv2d 3/2 → Linear ─┤ + group mask [B,3]
+//!            ├─ |STFT| → log1p → Conv2d 3/2 → Conv2d 3/2 → Conv2d 3/2 → Linear ─┤ concat
+//!            └─ |CWT|  → log1p → Conv2d 3/2 → Conv2d 3/2 → Conv2d 3/2 → Linear ─┤ + group mask [B,3]
 //!                                                                  Linear → r [B,d]
 //! r → nearest code e_z (K × d, straight-through) → Linear → ConvT 4/2 → ConvT 4/2 → Conv1d 5 → x̂ [B,9,L]
 //! ```
@@ -75,9 +75,10 @@ impl Conv2dEncoder {
             stride,
             ..Default::default()
         };
-        let (f2, t2) = (half_ceil(half_ceil(f)), half_ceil(half_ceil(t)));
+        let third = |n| half_ceil(half_ceil(half_ceil(n)));
+        let (f2, t2) = (third(f), third(t));
         Self {
-            c1: nn::conv2d(p / "c1", C, width, 3, cfg(1)),
+            c1: nn::conv2d(p / "c1", C, width, 3, cfg(2)),
             c2: nn::conv2d(p / "c2", width, 2 * width, 3, cfg(2)),
             c3: nn::conv2d(p / "c3", 2 * width, 2 * width, 3, cfg(2)),
             out: nn::linear(
@@ -327,16 +328,17 @@ impl SpectralVqVae {
         let x_hat = self.decoder.forward(&q_st, self.len);
         let time = masked_l1(x, &x_hat, &mask);
         let (w_stft, w_cwt) = self.config.spectral_weights();
-        let stft = masked_l1(
-            &tch::no_grad(|| self.views.stft(x)),
-            &self.views.stft(&x_hat),
-            &mask,
-        );
-        let cwt = masked_l1(
-            &tch::no_grad(|| self.views.cwt(x)),
-            &self.views.cwt(&x_hat),
-            &mask,
-        );
+        // A spectral term the variant does not train on is still reported, without a graph.
+        let spectral = |view: &dyn Fn(&Tensor) -> Tensor, trained: bool| {
+            let target = tch::no_grad(|| view(x));
+            if trained {
+                masked_l1(&target, &view(&x_hat), &mask)
+            } else {
+                tch::no_grad(|| masked_l1(&target, &view(&x_hat), &mask))
+            }
+        };
+        let stft = spectral(&|t| self.views.stft(t), w_stft > 0.0);
+        let cwt = spectral(&|t| self.views.cwt(t), w_cwt > 0.0);
         let total = &time + &stft * w_stft + &cwt * w_cwt + &codebook + &commit;
         Pass {
             losses: Losses {

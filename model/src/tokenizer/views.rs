@@ -16,9 +16,10 @@
 //!   Nyquist) to `L/2` samples; `CWT(a,b) = a^(-1/2) Σₜ x(t) ψ*((t−b)/a)` for every
 //!   sample `b` of the chunk, the signal zero outside it; magnitude.
 
-use rustfft::{FftPlanner, num_complex::Complex};
+use rustfft::{Fft, FftPlanner, num_complex::Complex};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
+use std::sync::Arc;
 use tch::{Device, Kind, Tensor};
 
 /// Parameters of the spectral views.
@@ -84,29 +85,6 @@ fn reflect(i: isize, len: usize) -> usize {
     j.clamp(0, last) as usize
 }
 
-/// |STFT| of one channel, `[bins][frames]` row-major, with rustfft.
-#[must_use]
-pub fn stft_magnitude(x: &[f32], cfg: &ViewConfig) -> Vec<f32> {
-    let (bins, frames) = cfg.stft_shape(x.len());
-    let n = cfg.n_fft;
-    let w = hann(n);
-    let fft = FftPlanner::<f64>::new().plan_fft_forward(n);
-    let half = (n / 2) as isize;
-    let mut out = vec![0f32; bins * frames];
-    let mut buf = vec![Complex::new(0.0, 0.0); n];
-    for f in 0..frames {
-        for (t, b) in buf.iter_mut().enumerate() {
-            let i = (f * cfg.hop + t) as isize - half;
-            *b = Complex::new(f64::from(x[reflect(i, x.len())]) * w[t], 0.0);
-        }
-        fft.process(&mut buf);
-        for k in 0..bins {
-            out[k * frames + f] = buf[k].norm() as f32;
-        }
-    }
-    out
-}
-
 /// The conjugated, scale-normalized Morlet at lag `d` (samples) and scale `a`.
 fn morlet_conj(d: f64, a: f64, omega0: f64) -> Complex<f64> {
     let u = d / a;
@@ -114,35 +92,106 @@ fn morlet_conj(d: f64, a: f64, omega0: f64) -> Complex<f64> {
     Complex::new(env * (omega0 * u).cos(), -env * (omega0 * u).sin())
 }
 
+/// The rustfft reference for one chunk length: FFT plans, the window and the wavelets'
+/// spectra computed once, then applied to any number of channels.
+pub struct ReferenceViews {
+    cfg: ViewConfig,
+    len: usize,
+    window: Vec<f64>,
+    stft_fft: Arc<dyn Fft<f64>>,
+    n: usize,
+    fwd: Arc<dyn Fft<f64>>,
+    inv: Arc<dyn Fft<f64>>,
+    /// Per scale, the spectrum of the reversed, conjugated wavelet (length `n`).
+    kernels: Vec<Vec<Complex<f64>>>,
+}
+
+impl ReferenceViews {
+    /// Plans and kernels for chunks of `len` samples.
+    #[must_use]
+    pub fn new(cfg: ViewConfig, len: usize) -> Self {
+        let n = (3 * len).next_power_of_two();
+        let mut planner = FftPlanner::<f64>::new();
+        let (fwd, inv) = (planner.plan_fft_forward(n), planner.plan_fft_inverse(n));
+        let kernels = cfg
+            .cwt_scales(len)
+            .into_iter()
+            .map(|a| {
+                // y[b] = Σₜ x[t]·k[t−b] = (x ∗ k̃)[b] with k̃[j] = k[−j], stored circularly.
+                let mut k = vec![Complex::new(0.0, 0.0); n];
+                for j in -(len as isize - 1)..len as isize {
+                    k[j.rem_euclid(n as isize) as usize] = morlet_conj(-j as f64, a, cfg.omega0);
+                }
+                fwd.process(&mut k);
+                k
+            })
+            .collect();
+        Self {
+            cfg,
+            len,
+            window: hann(cfg.n_fft),
+            stft_fft: planner.plan_fft_forward(cfg.n_fft),
+            n,
+            fwd,
+            inv,
+            kernels,
+        }
+    }
+
+    /// |STFT| of one channel, `[bins][frames]` row-major.
+    #[must_use]
+    pub fn stft(&self, x: &[f32]) -> Vec<f32> {
+        let (bins, frames) = self.cfg.stft_shape(x.len());
+        let n = self.cfg.n_fft;
+        let half = (n / 2) as isize;
+        let mut out = vec![0f32; bins * frames];
+        let mut buf = vec![Complex::new(0.0, 0.0); n];
+        for f in 0..frames {
+            for (t, b) in buf.iter_mut().enumerate() {
+                let i = (f * self.cfg.hop + t) as isize - half;
+                *b = Complex::new(f64::from(x[reflect(i, x.len())]) * self.window[t], 0.0);
+            }
+            self.stft_fft.process(&mut buf);
+            for k in 0..bins {
+                out[k * frames + f] = buf[k].norm() as f32;
+            }
+        }
+        out
+    }
+
+    /// |CWT| of one channel, `[scales][samples]` row-major, by FFT convolution.
+    #[must_use]
+    pub fn cwt(&self, x: &[f32]) -> Vec<f32> {
+        let len = self.len;
+        let mut xs: Vec<Complex<f64>> = (0..self.n)
+            .map(|i| Complex::new(x.get(i).map_or(0.0, |v| f64::from(*v)), 0.0))
+            .collect();
+        self.fwd.process(&mut xs);
+        let mut out = vec![0f32; self.kernels.len() * len];
+        let mut buf = vec![Complex::new(0.0, 0.0); self.n];
+        for (s, k) in self.kernels.iter().enumerate() {
+            for ((b, kv), xv) in buf.iter_mut().zip(k).zip(&xs) {
+                *b = kv * xv;
+            }
+            self.inv.process(&mut buf);
+            for b in 0..len {
+                out[s * len + b] = (buf[b].norm() / self.n as f64) as f32;
+            }
+        }
+        out
+    }
+}
+
+/// |STFT| of one channel, `[bins][frames]` row-major, with rustfft.
+#[must_use]
+pub fn stft_magnitude(x: &[f32], cfg: &ViewConfig) -> Vec<f32> {
+    ReferenceViews::new(*cfg, x.len()).stft(x)
+}
+
 /// |CWT| of one channel, `[scales][samples]` row-major, by FFT convolution (rustfft).
 #[must_use]
 pub fn cwt_magnitude(x: &[f32], cfg: &ViewConfig) -> Vec<f32> {
-    let len = x.len();
-    let scales = cfg.cwt_scales(len);
-    let n = (3 * len).next_power_of_two();
-    let mut planner = FftPlanner::<f64>::new();
-    let (fwd, inv) = (planner.plan_fft_forward(n), planner.plan_fft_inverse(n));
-    let mut xs: Vec<Complex<f64>> = (0..n)
-        .map(|i| Complex::new(x.get(i).map_or(0.0, |v| f64::from(*v)), 0.0))
-        .collect();
-    fwd.process(&mut xs);
-    let mut out = vec![0f32; scales.len() * len];
-    for (s, &a) in scales.iter().enumerate() {
-        // y[b] = Σₜ x[t]·k[t−b] = (x ∗ k̃)[b] with k̃[j] = k[−j], stored circularly.
-        let mut k = vec![Complex::new(0.0, 0.0); n];
-        for j in -(len as isize - 1)..len as isize {
-            k[j.rem_euclid(n as isize) as usize] = morlet_conj(-j as f64, a, cfg.omega0);
-        }
-        fwd.process(&mut k);
-        for (kv, xv) in k.iter_mut().zip(&xs) {
-            *kv *= xv;
-        }
-        inv.process(&mut k);
-        for b in 0..len {
-            out[s * len + b] = (k[b].norm() / n as f64) as f32;
-        }
-    }
-    out
+    ReferenceViews::new(*cfg, x.len()).cwt(x)
 }
 
 /// The spectral views on tensors, for one chunk length.

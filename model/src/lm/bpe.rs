@@ -1,0 +1,134 @@
+//! The byte-level BPE tokenizer of a GGUF file, built from its metadata with the
+//! `tokenizers` crate: `tokenizer.ggml.tokens` (id order), `tokenizer.ggml.merges`
+//! (rank order) and `tokenizer.ggml.token_type` (3 = control tokens such as
+//! `<|im_start|>`, matched whole). Pre-tokenization follows `tokenizer.ggml.pre`:
+//! `smollm` splits every digit apart before GPT-2's byte-level regex (as SmolLM2's own
+//! `tokenizer.json` does); `gpt2` and `llama-bpe`-style files use the byte-level regex alone.
+
+use super::gguf::{Gguf, Value};
+use crate::{Error, Result};
+use tokenizers::decoders::byte_level::ByteLevel as ByteLevelDecoder;
+use tokenizers::models::bpe::{BPE, Vocab};
+use tokenizers::pre_tokenizers::byte_level::ByteLevel;
+use tokenizers::pre_tokenizers::digits::Digits;
+use tokenizers::pre_tokenizers::sequence::Sequence;
+use tokenizers::{AddedToken, PreTokenizerWrapper, Tokenizer};
+
+/// A GGUF model's tokenizer and its special ids.
+pub struct BpeTokenizer {
+    inner: Tokenizer,
+    /// Beginning-of-sequence id.
+    pub bos: Option<u32>,
+    /// End-of-sequence id (generation stops there).
+    pub eos: Option<u32>,
+}
+
+fn strings(g: &Gguf, key: &str) -> Result<Vec<String>> {
+    let bad = || Error::Model {
+        path: g.path().to_owned(),
+        message: format!("metadata `{key}` is not an array of strings"),
+    };
+    g.get(key)?
+        .as_array()
+        .ok_or_else(bad)?
+        .iter()
+        .map(|v| v.as_str().map(str::to_owned).ok_or_else(bad))
+        .collect()
+}
+
+impl BpeTokenizer {
+    /// Builds the tokenizer from `g`'s metadata.
+    pub fn from_gguf(g: &Gguf) -> Result<Self> {
+        let err = |message: String| Error::Model {
+            path: g.path().to_owned(),
+            message,
+        };
+        let model = g.get("tokenizer.ggml.model")?.as_str().unwrap_or_default();
+        if model != "gpt2" {
+            return Err(err(format!(
+                "tokenizer.ggml.model `{model}`: only byte-level BPE (`gpt2`) is supported"
+            )));
+        }
+        let tokens = strings(g, "tokenizer.ggml.tokens")?;
+        let merges: Vec<(String, String)> = strings(g, "tokenizer.ggml.merges")?
+            .into_iter()
+            .map(|m| {
+                m.split_once(' ')
+                    .map(|(a, b)| (a.to_owned(), b.to_owned()))
+                    .ok_or_else(|| err(format!("merge `{m}` is not two symbols")))
+            })
+            .collect::<Result<_>>()?;
+        let vocab: Vocab = tokens
+            .iter()
+            .enumerate()
+            .map(|(i, t)| (t.clone(), i as u32))
+            .collect();
+        let bpe = BPE::builder()
+            .vocab_and_merges(vocab, merges)
+            .build()
+            .map_err(|e| err(format!("BPE: {e}")))?;
+        let mut inner = Tokenizer::new(bpe);
+        let byte_level: PreTokenizerWrapper = ByteLevel::new(false, true, true).into();
+        let pre = g
+            .metadata
+            .get("tokenizer.ggml.pre")
+            .and_then(Value::as_str)
+            .unwrap_or("gpt2");
+        let pre_tokenizer = if pre == "smollm" {
+            Sequence::new(vec![Digits::new(true).into(), byte_level]).into()
+        } else {
+            byte_level
+        };
+        inner.with_pre_tokenizer(Some::<PreTokenizerWrapper>(pre_tokenizer));
+        inner.with_decoder(Some(ByteLevelDecoder::default()));
+        let types: Vec<u64> = g
+            .metadata
+            .get("tokenizer.ggml.token_type")
+            .and_then(Value::as_array)
+            .map(|a| a.iter().filter_map(Value::as_u64).collect())
+            .unwrap_or_default();
+        let special: Vec<AddedToken> = tokens
+            .iter()
+            .zip(&types)
+            .filter(|(_, t)| **t == 3)
+            .map(|(s, _)| AddedToken::from(s.clone(), true))
+            .collect();
+        inner.add_special_tokens(&special);
+        let id = |key: &str| {
+            g.metadata
+                .get(key)
+                .and_then(Value::as_u64)
+                .map(|v| v as u32)
+        };
+        Ok(Self {
+            inner,
+            bos: id("tokenizer.ggml.bos_token_id"),
+            eos: id("tokenizer.ggml.eos_token_id"),
+        })
+    }
+
+    /// Token ids of `text` (special tokens in the text are recognised; no BOS added).
+    pub fn encode(&self, text: &str) -> Result<Vec<u32>> {
+        let enc = self
+            .inner
+            .encode(text, false)
+            .map_err(|e| Error::Invalid(format!("tokenizing: {e}")))?;
+        Ok(enc.get_ids().to_vec())
+    }
+
+    /// Text of `ids` (special tokens dropped).
+    pub fn decode(&self, ids: &[u32]) -> Result<String> {
+        self.inner
+            .decode(ids, true)
+            .map_err(|e| Error::Invalid(format!("decoding: {e}")))
+    }
+
+    /// A `ChatML` prompt (`SmolLM2`'s template): a system turn, the user turn, and the open
+    /// assistant turn.
+    #[must_use]
+    pub fn chat_prompt(system: &str, user: &str) -> String {
+        format!(
+            "<|im_start|>system\n{system}<|im_end|>\n<|im_start|>user\n{user}<|im_end|>\n<|im_start|>assistant\n"
+        )
+    }
+}

@@ -1,0 +1,32 @@
+//! `narrated train`: the ActNarrator stages, one subcommand each (stage 1 today).
+
+mod ablate;
+mod tokenizer;
+
+use crate::output::Output;
+use clap::{Args, Subcommand};
+use std::process::ExitCode;
+
+/// Train ActNarrator's stages on exported shards (or UEA archives).
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    #[command(subcommand)]
+    stage: Stage,
+}
+
+#[derive(Debug, Subcommand)]
+enum Stage {
+    /// Stage 1: the Spectral VQ-VAE IMU tokenizer (2 s chunks → K motion tokens).
+    Tokenizer(tokenizer::TokenizerArgs),
+    /// The tokenizer ablation grid (views × codebook sizes × chunk lengths) as a table.
+    TokenizerAblation(ablate::AblateArgs),
+}
+
+impl TrainArgs {
+    pub fn run(&self, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
+        match &self.stage {
+            Stage::Tokenizer(a) => a.run(quiet, out),
+            Stage::TokenizerAblation(a) => a.run(quiet, out),
+        }
+    }
+}

@@ -1,0 +1,81 @@
+//! The frozen language model: our GGUF reader, BPE tokenizer and llama forward on the
+//! bundled `SmolLM2-135M-Instruct` (`Q4_1`), against Hugging Face transformers loading the
+//! same file (`gguf_file=`) — same token ids, same logits within 2e-3 (both dequantize the
+//! same blocks to f32; the difference is float summation order), same greedy answer — and
+//! gradients reach input embeddings, never the frozen weights.
+//!
+//! Needs the reference venv and `narrated models install smollm2`, both set up by `make test`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the failure report
+
+mod common;
+
+use narrated_model::lm::LanguageModel;
+use narrated_model::lm::bpe::BpeTokenizer;
+use narrated_model::registry;
+use serde_json::json;
+use tch::{Device, Kind};
+
+fn smollm2() -> std::path::PathBuf {
+    registry::installed(&registry::default_cache_dir(), "smollm2")
+        .unwrap()
+        .expect("SmolLM2 missing: run `narrated models install smollm2` (make test does)")
+        .dir
+        .join("SmolLM2-135M-Instruct.Q4_1.gguf")
+}
+
+#[test]
+fn smollm2_matches_transformers_and_answers_fluently() {
+    tch::set_num_threads(2);
+    let path = smollm2();
+    let lm = LanguageModel::open(&path, Device::Cpu).unwrap();
+    let prompt = BpeTokenizer::chat_prompt(
+        "You are a helpful AI assistant named SmolLM, trained by Hugging Face",
+        "What is the capital of France?",
+    );
+    let ids = lm.tokenizer.encode(&prompt).unwrap();
+    let last = ids.len() - 1;
+    let positions = [0, ids.len() / 2, last];
+    let reference = common::run_reference(
+        "lm_reference.py",
+        &json!({"gguf": path, "prompt": prompt, "positions": positions}),
+    );
+    let ref_ids: Vec<u32> = serde_json::from_value(reference["ids"].clone()).unwrap();
+    assert_eq!(
+        ids, ref_ids,
+        "token ids differ from the Hugging Face tokenizer"
+    );
+
+    let logits = tch::no_grad(|| lm.model.forward_embeds(&lm.model.embed(&ids)));
+    for p in positions {
+        let ours: Vec<f32> = Vec::try_from(logits.get(0).get(p as i64)).unwrap();
+        let theirs: Vec<f32> =
+            serde_json::from_value(reference["logits"][p.to_string()].clone()).unwrap();
+        let worst = ours
+            .iter()
+            .zip(&theirs)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0f32, f32::max);
+        assert!(worst < 2e-3, "position {p}: max |Δlogit| = {worst}");
+    }
+
+    let greedy = lm.model.generate(&ids, 12, lm.tokenizer.eos);
+    let ref_greedy: Vec<u32> = serde_json::from_value(reference["greedy"].clone()).unwrap();
+    let ref_greedy: Vec<u32> = ref_greedy
+        .into_iter()
+        .take_while(|t| Some(*t) != lm.tokenizer.eos)
+        .collect();
+    assert_eq!(greedy, ref_greedy);
+    let answer = lm.tokenizer.decode(&greedy).unwrap();
+    assert!(answer.contains("Paris"), "{answer}");
+
+    // Gradients flow to the inputs (stage 3's sensor prompts), not into the frozen weights.
+    let x = lm.model.embed(&ids).detach().set_requires_grad(true);
+    let y = lm.model.forward_embeds(&x);
+    y.select(1, last as i64)
+        .logsumexp([-1], false)
+        .sum(Kind::Float)
+        .backward();
+    let g = x.grad();
+    assert!(g.defined() && g.abs().sum(Kind::Float).double_value(&[]) > 0.0);
+    assert_eq!(g.isfinite().all().int64_value(&[]), 1);
+}
