@@ -6,4 +6,10 @@ fn main() {
     if let Ok(lib) = std::env::var("DEP_TCH_LIBTORCH_LIB") {
         println!("cargo:rustc-link-arg=-Wl,-rpath,{lib}");
     }
+    // `--features cuda`: keep libtorch_cuda linked although no symbol of it is referenced
+    // (the linker's --as-needed would drop it, and libtorch would then see no GPU). Needs
+    // a CUDA libtorch with its NVIDIA libraries; the CPU-only set-up has no such thing.
+    if std::env::var_os("CARGO_FEATURE_CUDA").is_some() {
+        println!("cargo:rustc-link-arg=-Wl,--no-as-needed,-ltorch_cuda,--as-needed");
+    }
 }

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# The bundled default job, end to end on what exists today: build a session store from
-# real smart-watch recordings, validate it, map narrations through the taxonomy, and run
-# every benchmark metric on the example predictions. Outputs go to out/demo/.
+# The bundled default job, end to end: simulate, ingest, transcribe, weak-label and export
+# sessions, build a session store from real smart-watch recordings, train the stage-1
+# tokenizer and tokenize, release, map narrations through the taxonomy, and run every
+# benchmark metric on the example predictions. Outputs go to out/demo/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=target/debug/narrated
@@ -39,6 +40,12 @@ echo; echo "== export every session of the store to Arrow shards"
 rm -rf "$out/shards"
 "$bin" export "$out/store" --out "$out/shards"
 
+echo; echo "== ActNarrator stage 1: train the Spectral VQ-VAE tokenizer on the simulated sessions, tokenize them"
+rm -rf "$out/shards-30hz" "$out/tokenizer" "$out/tokens"
+"$bin" -q export "$out/store/P01_s1" "$out/store/P02_s1" --out "$out/shards-30hz"
+"$bin" train tokenizer --data "$out/shards-30hz" --split none --epochs 4 --out "$out/tokenizer"
+"$bin" tokenize --model "$out/tokenizer" --data "$out/shards-30hz" --out "$out/tokens"
+
 echo; echo "== a public release of those shards, then its verification"
 rm -rf "$out/release"
 mkdir -p "$out/lab"
@@ -69,3 +76,5 @@ echo "  release            $out/release (data/*/all-00000-of-00001.parquet, spli
 echo "  shards             $out/shards (index.json, shard-*/{sessions,imu,intervals,transcript,weak_labels}.arrow)"
 echo "  results (JSON)     $out/results/{detection,classes,captions,retrieval,qa}.json"
 echo "  confusion matrix   $out/results/confusion.{csv,svg}"
+echo "  tokenizer run      $out/tokenizer (model.safetensors, config.json, metrics.jsonl, loss_curve.svg, report.json)"
+echo "  motion tokens      $out/tokens/tokens.arrow (one token per 2 s chunk per position)"

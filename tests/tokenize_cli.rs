@@ -1,0 +1,210 @@
+//! `narrated train tokenizer` and `narrated tokenize` end to end on simulated sessions
+//! (simulate → ingest → export → train → tokenize), the token table checked against an
+//! independent pyarrow reading of the shards; and the command line's error messages.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the failure report
+
+mod common;
+
+use common::{python, run, run_ok};
+use std::path::Path;
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Three simulated 1-minute participants, ingested and exported: `<dir>/shards`.
+fn simulated_shards(dir: &Path) -> std::path::PathBuf {
+    let (raw, store, shards) = (dir.join("raw"), dir.join("store"), dir.join("shards"));
+    let printed = common::simulate(
+        &raw,
+        &[
+            "--participants",
+            "3",
+            "--minutes",
+            "1",
+            "--no-video",
+            "--no-audio",
+            "--seed",
+            "11",
+        ],
+    );
+    let mut args = vec!["ingest"];
+    args.extend(printed.lines().map(str::trim));
+    args.extend(["--out", s(&store)]);
+    run_ok(&args);
+    run_ok(&["export", s(&store), "--out", s(&shards)]);
+    shards
+}
+
+#[test]
+fn simulated_sessions_train_a_tokenizer_and_tokenize_with_gaps_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let shards = simulated_shards(dir.path());
+    let runs = dir.path().join("run");
+    let text = run_ok(&[
+        "train",
+        "tokenizer",
+        "--data",
+        s(&shards),
+        "--split",
+        "xs:fold=P02",
+        "--out",
+        s(&runs),
+        "--quick",
+        "--threads",
+        "2",
+    ]);
+    assert!(text.contains("test") && text.contains("JS("), "{text}");
+    let report: serde_json::Value =
+        serde_json::from_str(&fs_err::read_to_string(runs.join("report.json")).unwrap()).unwrap();
+    assert!(report["test"]["chunks"].as_u64().unwrap() > 100, "{report}");
+    let metrics = fs_err::read_to_string(runs.join("metrics.jsonl")).unwrap();
+    assert_eq!(
+        metrics.lines().count() as u64,
+        report["epochs"].as_u64().unwrap()
+    );
+    assert!(
+        fs_err::read_to_string(runs.join("loss_curve.svg"))
+            .unwrap()
+            .contains("<polyline")
+    );
+
+    // Resuming a finished run changes nothing; a fresh start over it is refused.
+    let again = run(&[
+        "train",
+        "tokenizer",
+        "--data",
+        s(&shards),
+        "--split",
+        "xs:fold=P02",
+        "--out",
+        s(&runs),
+        "--quick",
+    ]);
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"));
+
+    let tokens = dir.path().join("tokens");
+    run_ok(&[
+        "tokenize",
+        "--model",
+        s(&runs),
+        "--data",
+        s(&shards),
+        "--out",
+        s(&tokens),
+    ]);
+    let check: serde_json::Value = serde_json::from_str(&python(
+        "check_tokens.py",
+        &[s(&shards), s(&tokens), "60"],
+        "",
+    ))
+    .unwrap();
+    assert_eq!(check["mismatch"], serde_json::json!([]), "{check}");
+    assert_eq!(check["rows"], check["expected"]);
+    assert!(
+        check["masked"].as_u64().unwrap() > 0,
+        "simulated outages leave masked chunks: {check}"
+    );
+    assert!(check["tokens_max"].as_i64().unwrap() < 128);
+    // Same model, same data: same bytes.
+    let tokens2 = dir.path().join("tokens2");
+    run_ok(&[
+        "tokenize",
+        "--model",
+        s(&runs),
+        "--data",
+        s(&shards),
+        "--out",
+        s(&tokens2),
+    ]);
+    assert_eq!(
+        fs_err::read(tokens.join("tokens.arrow")).unwrap(),
+        fs_err::read(tokens2.join("tokens.arrow")).unwrap()
+    );
+}
+
+#[test]
+fn bad_model_arguments_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let ts = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/basicmotions/BasicMotions_TRAIN.ts");
+    let out = dir.path().join("r");
+    let cases: [(&[&str], &str); 4] = [
+        (
+            &["train", "tokenizer", "--data", s(&ts), "--out", s(&out)],
+            "--ts-rate",
+        ),
+        (
+            &[
+                "train",
+                "tokenizer",
+                "--data",
+                s(dir.path()),
+                "--out",
+                s(&out),
+            ],
+            "index.json",
+        ),
+        (
+            &[
+                "train",
+                "tokenizer",
+                "--data",
+                s(&ts),
+                "--ts-rate",
+                "10",
+                "--split",
+                "xs:P01",
+                "--out",
+                s(&out),
+            ],
+            "expected xs:fold=ID",
+        ),
+        (
+            &[
+                "train",
+                "tokenizer",
+                "--data",
+                s(&ts),
+                "--ts-rate",
+                "10",
+                "--variant",
+                "fft",
+                "--out",
+                s(&out),
+            ],
+            "variant `fft`",
+        ),
+    ];
+    for (args, needle) in cases {
+        let o = run(args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success() && err.contains(needle),
+            "{args:?}: {err}"
+        );
+    }
+    let bad = dir.path().join("bad.ts");
+    fs_err::write(
+        &bad,
+        "@problemName x\n@data\n1,2,3:4,5,6:1,2,3:walk\n1,2,x:1,2,3:1,2,3:run\n",
+    )
+    .unwrap();
+    let o = run(&[
+        "train",
+        "tokenizer",
+        "--data",
+        s(&bad),
+        "--ts-rate",
+        "10",
+        "--out",
+        s(&out),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("bad.ts:4") && err.contains("`x`"), "{err}");
+    assert!(
+        !out.join("config.json").exists(),
+        "nothing written on bad input"
+    );
+}
