@@ -202,10 +202,11 @@ impl Llama {
                 .matmul(&v)
                 .transpose(1, 2)
                 .reshape([b, t, c.n_embd]);
-            h += attn.matmul(&blk.wo.tr());
+            // Out of place: `h` starts as the caller's input, a leaf that may need its grad.
+            h = &h + attn.matmul(&blk.wo.tr());
             let n = rms_norm(&h, &blk.ffn_norm, c.rms_eps);
             let ff = n.matmul(&blk.gate.tr()).silu() * n.matmul(&blk.up.tr());
-            h += ff.matmul(&blk.down.tr());
+            h = &h + ff.matmul(&blk.down.tr());
         }
         rms_norm(&h, &self.norm, c.rms_eps)
     }
