@@ -58,6 +58,14 @@ fn simulated_sessions_train_a_tokenizer_and_tokenize_with_gaps_kept() {
     let report: serde_json::Value =
         serde_json::from_str(&fs_err::read_to_string(runs.join("report.json")).unwrap()).unwrap();
     assert!(report["test"]["chunks"].as_u64().unwrap() > 100, "{report}");
+    // The six proper subsets of the paper's missing-sensor protocol, each a JS in [0, ln 2].
+    let missing = report["js_missing_sensor"].as_array().unwrap();
+    assert_eq!(missing.len(), 6, "{report}");
+    assert!(
+        missing
+            .iter()
+            .all(|m| (0.0..=std::f64::consts::LN_2).contains(&m[1].as_f64().unwrap()))
+    );
     let metrics = fs_err::read_to_string(runs.join("metrics.jsonl")).unwrap();
     assert_eq!(
         metrics.lines().count() as u64,

@@ -1,7 +1,12 @@
 //! ActNarrator and the ActivityNarrated benchmark.
 //!
-//! Today this crate holds the benchmark's [`metrics`], each defined once and checked
-//! against the reference implementations' semantics; the model stages build on them.
+//! - [`metrics`]: every measure of the benchmark, defined once and checked against the
+//!   reference implementations' semantics;
+//! - [`nn`]: the libtorch (`tch`) foundation — devices, resumable Adam, checkpoints;
+//! - [`tokenizer`]: stage 1, the Spectral VQ-VAE IMU tokenizer (train, tokenize, diagnose);
+//! - [`lm`]: the frozen small language model (GGUF reader, llama forward, BPE tokenizer);
+//! - [`text`]: the MiniLM sentence encoder (plain Rust) shared by metrics and weak labels;
+//! - [`split`], [`registry`], [`whisper_ggml`]: protocols, model weights, Whisper conversion.
 //!
 //! ```
 //! use narrated_model::metrics::detection::{evaluate, GtEvent, PredEvent, DEFAULT_TIOU};

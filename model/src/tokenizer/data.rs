@@ -146,22 +146,6 @@ impl Source {
             }
         }
     }
-
-    /// Session → participant, for splits.
-    pub fn participants(&self) -> Result<BTreeMap<String, String>> {
-        match self {
-            Self::Shards { path } => {
-                let shards = Shards::read(path)?;
-                let s = &shards.tables["sessions"];
-                let ids = strings(s, "session", path)?;
-                let who = strings(s, "participant", path)?;
-                Ok((0..s.num_rows())
-                    .map(|i| (ids.value(i).to_owned(), who.value(i).to_owned()))
-                    .collect())
-            }
-            Self::Uea { .. } => Ok(BTreeMap::new()),
-        }
-    }
 }
 
 fn schema_err(path: &Path, detail: String) -> Error {
@@ -181,12 +165,13 @@ fn strings<'a>(
         .ok_or_else(|| schema_err(path, format!("no string column `{name}`")))
 }
 
-/// Chunk length in samples for `chunk_s` at `rate_hz` (at least 8, for the views).
+/// Chunk length in samples for `chunk_s` at `rate_hz`: more than 8, so the STFT's
+/// reflect padding (half of its 16-sample window) stays inside the chunk.
 pub fn chunk_samples(chunk_s: f64, rate_hz: f64) -> Result<usize> {
     let n = (chunk_s * rate_hz).round() as usize;
-    if n < 8 {
+    if n <= 8 {
         return Err(Error::Invalid(format!(
-            "a {chunk_s} s chunk at {rate_hz} Hz has {n} samples; the views need at least 8"
+            "a {chunk_s} s chunk at {rate_hz} Hz has {n} samples; the views need at least 9"
         )));
     }
     Ok(n)

@@ -203,3 +203,27 @@ pub fn diagnose(model: &SpectralVqVae, chunks: &Chunks, enc: &Encoded) -> Result
 pub fn js(a: &[u32], b: &[u32], k: usize) -> Result<f64> {
     js_divergence(&histogram(a, k), &histogram(b, k))
 }
+
+/// JS divergence between the token histogram of all of `chunks` and that of each of the
+/// paper's missing-sensor subsets (`release::splits::MISSING_SENSOR_SUBSETS`), for the
+/// subsets with at least one chunk (the full set itself is skipped: its divergence is 0).
+pub fn missing_sensor_js(chunks: &Chunks, codes: &[u32], k: usize) -> Result<Vec<(String, f64)>> {
+    use narrated_dataset::release::splits::MISSING_SENSOR_SUBSETS;
+    let mut out = Vec::new();
+    for (name, positions) in MISSING_SENSOR_SUBSETS {
+        if positions.len() == narrated_dataset::BodyPosition::ALL.len() {
+            continue;
+        }
+        let subset: Vec<u32> = chunks
+            .meta
+            .iter()
+            .zip(codes)
+            .filter(|(m, _)| positions.iter().any(|p| p.code() == m.position))
+            .map(|(_, c)| *c)
+            .collect();
+        if !subset.is_empty() {
+            out.push((name.to_owned(), js(codes, &subset, k)?));
+        }
+    }
+    Ok(out)
+}

@@ -371,7 +371,7 @@ impl SpectralVqVae {
                 let w = crate::nn::tensor::to_f32(&best).unwrap_or_default();
                 let total: f64 = w.iter().map(|v| f64::from(*v)).sum();
                 let mut u = rng.unit() * total;
-                let mut pick = w.len() - 1;
+                let mut pick = w.len().saturating_sub(1);
                 for (i, v) in w.iter().enumerate() {
                     u -= f64::from(*v);
                     if u <= 0.0 {

@@ -169,6 +169,11 @@ pub struct TrainReport {
     /// JS divergence between the token histograms of training and test (XS: held-out
     /// subject; XSP: held-out subject and positions).
     pub js_train_test: Option<f64>,
+    /// Missing-sensor protocol: per position subset of the paper (present in the test
+    /// data), JS divergence between the test token histogram over all positions and the
+    /// one over the subset's positions only.
+    #[serde(default)]
+    pub js_missing_sensor: Vec<(String, f64)>,
     /// Seconds of training in this invocation.
     pub seconds: f64,
 }
@@ -606,13 +611,14 @@ fn report(
     let k = model.config().codebook;
     let tr = diagnostics::encode(model, norm, &data.train, device)?;
     let va = diagnostics::encode(model, norm, &data.validation, device)?;
-    let (test, js) = if data.test.is_empty() {
-        (None, None)
+    let (test, js, missing) = if data.test.is_empty() {
+        (None, None, Vec::new())
     } else {
         let te = diagnostics::encode(model, norm, &data.test, device)?;
         (
             Some(diagnostics::diagnose(model, &data.test, &te)?),
             Some(diagnostics::js(&tr.codes, &te.codes, k)?),
+            diagnostics::missing_sensor_js(&data.test, &te.codes, k)?,
         )
     };
     Ok(TrainReport {
@@ -623,6 +629,7 @@ fn report(
         validation: diagnostics::diagnose(model, &data.validation, &va)?,
         test,
         js_train_test: js,
+        js_missing_sensor: missing,
         seconds: started.elapsed().as_secs_f64(),
     })
 }

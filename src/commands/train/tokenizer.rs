@@ -133,5 +133,8 @@ fn print_report(r: &TrainReport, run: &std::path::Path, out: &Output) -> anyhow:
     if let Some(js) = r.js_train_test {
         out.line(&format!("JS(train ‖ test token histograms) = {js:.4} nats"))?;
     }
+    for (subset, js) in &r.js_missing_sensor {
+        out.line(&format!("JS(all test positions ‖ {subset}) = {js:.4} nats"))?;
+    }
     Ok(())
 }
