@@ -65,6 +65,12 @@ pub struct TokenizerArgs {
     /// Seed of initialisation, shuffling and restarts.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Weight of the |STFT| reconstruction loss (variants that see the STFT).
+    #[arg(long, default_value_t = 1.0)]
+    lambda_stft: f64,
+    /// Weight of the |CWT| reconstruction loss (variants that see the CWT).
+    #[arg(long, default_value_t = 1.0)]
+    lambda_cwt: f64,
     #[command(flatten)]
     device: DeviceArgs,
     /// Print the report as JSON.
@@ -83,6 +89,8 @@ impl TokenizerArgs {
             patience: self.patience,
             lr: self.lr,
             seed: self.seed,
+            lambda_stft: self.lambda_stft,
+            lambda_cwt: self.lambda_cwt,
             ..TokenizerConfig::default()
         };
         Ok(if self.quick { config.quick() } else { config })
