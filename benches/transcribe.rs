@@ -64,27 +64,31 @@ fn main() {
     let began = Instant::now();
     let decoder = Decoder::load(&model).unwrap();
     let load_s = began.elapsed().as_secs_f64();
-    let opts = TranscribeOptions {
-        decode: DecodeOptions {
-            threads: 2,
-            ..DecodeOptions::default()
-        },
-        ..TranscribeOptions::default()
-    };
-    let mut best = f64::INFINITY;
-    let mut words = Vec::new();
-    for _ in 0..3 {
-        let t = transcribe::transcribe(&decoder, &samples, AUDIO_RATE, &opts, &NoProgress).unwrap();
-        best = best.min(t.stats.elapsed_s);
-        words = transcribe::timed_words(&t.rows);
+    let mut ours = f64::NAN;
+    for fit_context in [true, false] {
+        let opts = TranscribeOptions {
+            decode: DecodeOptions {
+                threads: 2,
+                fit_context,
+                ..DecodeOptions::default()
+            },
+            ..TranscribeOptions::default()
+        };
+        let (best, words) = best_of_3(&decoder, &samples, &opts);
+        let q = quality::score(&reference, &words);
+        let label = if fit_context {
+            ours = best / audio_s;
+            "narrated (whisper.cpp, greedy)    "
+        } else {
+            "  same, full 30 s encoder context "
+        };
+        println!(
+            "{label} RTF {:.3}  ({best:.2} s, best of 3; model load {load_s:.2} s)  WER {:.1} %  onset median {:.0} ms",
+            best / audio_s,
+            q.wer * 100.0,
+            q.onset_error_median_ms.unwrap_or(f64::NAN)
+        );
     }
-    let q = quality::score(&reference, &words);
-    let ours = best / audio_s;
-    println!(
-        "narrated (whisper.cpp, greedy)     RTF {ours:.3}  ({best:.2} s, best of 3; model load {load_s:.2} s)  WER {:.1} %  onset median {:.0} ms",
-        q.wer * 100.0,
-        q.onset_error_median_ms.unwrap_or(f64::NAN)
-    );
 
     // The peer, same audio and weights.
     for beam in [1, 5] {
@@ -92,6 +96,22 @@ fn main() {
             return;
         }
     }
+}
+
+/// The fastest of three transcriptions (they are deterministic: the words are the same).
+fn best_of_3(
+    decoder: &Decoder,
+    samples: &[f32],
+    opts: &TranscribeOptions,
+) -> (f64, Vec<TimedWord>) {
+    let mut best = f64::INFINITY;
+    let mut words = Vec::new();
+    for _ in 0..3 {
+        let t = transcribe::transcribe(decoder, samples, AUDIO_RATE, opts, &NoProgress).unwrap();
+        best = best.min(t.stats.elapsed_s);
+        words = transcribe::timed_words(&t.rows);
+    }
+    (best, words)
 }
 
 /// Two rounds of the sentences, back to back with 0.4–0.9 s pauses, at 16 kHz with the

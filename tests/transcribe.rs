@@ -103,6 +103,10 @@ fn transcripts_match_the_spoken_narration() {
     assert!(words > 100, "{words} reference words");
     assert!(wer <= 0.08, "WER {:.1} % over {words} words", wer * 100.0);
     medians.sort_by(f64::total_cmp);
+    eprintln!(
+        "pooled WER {:.1} % over {words} words; median onset errors {medians:?} ms",
+        wer * 100.0
+    );
     for m in &medians {
         assert!(*m <= 250.0, "median word-onset errors {medians:?} ms");
     }

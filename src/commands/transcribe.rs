@@ -49,6 +49,10 @@ pub struct TranscribeArgs {
     /// Spoken language code (`auto` to detect; multilingual models only).
     #[arg(long, default_value = "en")]
     language: String,
+    /// Encode every window in a full 30 s context, padded with silence (whisper.cpp's
+    /// default), instead of one fitted to the window: about 1.4x slower, for comparison.
+    #[arg(long)]
+    full_context: bool,
     /// VAD: energy above the noise floor that counts as speech, dB.
     #[arg(long, default_value_t = transcribe::vad::VadParams::default().threshold_db)]
     vad_threshold_db: f64,
@@ -76,6 +80,7 @@ impl TranscribeArgs {
         let mut decode = DecodeOptions {
             beam: self.beam.max(1),
             language: (self.language != "auto").then(|| self.language.clone()),
+            fit_context: !self.full_context,
             ..DecodeOptions::default()
         };
         if let Some(t) = self.threads {

@@ -1,6 +1,7 @@
 //! Running whisper.cpp (through whisper-rs) over windows, and turning its tokens into
 //! segments and words.
 
+use super::ffi;
 use super::windows::{Edge, Window};
 use crate::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -18,6 +19,9 @@ pub struct DecodeOptions {
     pub language: Option<String>,
     /// Beam width; 1 = greedy with temperature fallback (whisper.cpp's default strategy).
     pub beam: usize,
+    /// Encode only the window (plus [`CONTEXT_MARGIN_S`]) instead of 30 s padded with
+    /// silence: whisper.cpp's `audio_ctx`. On by default; see [`Decoder::decode`].
+    pub fit_context: bool,
 }
 
 impl Default for DecodeOptions {
@@ -26,9 +30,30 @@ impl Default for DecodeOptions {
             threads: std::thread::available_parallelism().map_or(2, std::num::NonZero::get),
             language: Some("en".into()),
             beam: 1,
+            fit_context: true,
         }
     }
 }
+
+/// Encoder frames per second of audio (Whisper: 1500 frames for 30 s).
+const ENCODER_FRAMES_PER_S: f64 = 50.0;
+
+/// Whisper's full encoder context, frames.
+const FULL_CONTEXT: i32 = 1500;
+
+/// Audio beyond a window's end that a fitted context still covers, seconds: the decoder
+/// sees a little silence after the last word, as it would in a padded 30 s context.
+pub const CONTEXT_MARGIN_S: f64 = 1.0;
+
+/// Smallest fitted context, frames (4 s): shorter contexts make tiny.en hallucinate.
+const MIN_CONTEXT: i32 = 200;
+
+/// An undecoded tail shorter than this ends a window, seconds (below the VAD's padding
+/// on both sides of a word, plus the shortest word).
+const MIN_TAIL_S: f64 = 0.5;
+
+/// Most passes over one window (a window is ≤ 28 s; each pass decodes at least a word).
+const MAX_PASSES: usize = 8;
 
 /// One decoded word, times in source samples.
 #[derive(Clone, Debug, PartialEq)]
@@ -75,7 +100,7 @@ impl Decoder {
                 message: "no such whisper model file (run `narrated models install whisper-tiny-en-ct2`, or pass a whisper.cpp ggml file)".into(),
             });
         }
-        whisper_rs::install_logging_hooks();
+        ffi::install_log_hook();
         let mut params = WhisperContextParameters::default();
         params.dtw_parameters(DtwParameters {
             mode: dtw_mode(&read_hparams(path)?),
@@ -112,6 +137,14 @@ impl Decoder {
 
     /// Decodes one window of `source` (16 kHz mono) in `state`; times come back in
     /// source samples.
+    ///
+    /// With [`DecodeOptions::fit_context`] the encoder sees only the window plus
+    /// [`CONTEXT_MARGIN_S`] (whisper.cpp's `audio_ctx`), so its cost follows the audio
+    /// rather than a fixed 30 s. A fitted context makes the decoder stop before the end
+    /// more often than a padded one; whisper.cpp would then re-encode a whole context for
+    /// the tail, so this drives the seek loop itself: one encoder pass per call, and the
+    /// undecoded tail, if whisper.cpp asked for more and it is long enough to hold a word,
+    /// is decoded as a window of its own with a context fitted to it.
     pub fn decode(
         &self,
         state: &mut WhisperState,
@@ -120,27 +153,26 @@ impl Decoder {
         rate: u32,
         opts: &DecodeOptions,
     ) -> Result<Vec<Segment>> {
-        let strategy = if opts.beam > 1 {
-            SamplingStrategy::BeamSearch {
-                beam_size: opts.beam as i32,
-                patience: -1.0,
+        let mut out = Vec::new();
+        let mut rest = window.clone();
+        for _ in 0..MAX_PASSES {
+            let audio = rest.samples(source);
+            let params = full_params(opts, audio.len(), rate);
+            if !opts.fit_context {
+                state.full(params, &audio).map_err(|e| self.fail(&e))?;
+                out.extend(self.segments(state, &rest, rate));
+                break;
             }
-        } else {
-            SamplingStrategy::Greedy { best_of: 1 }
-        };
-        let mut params = FullParams::new(strategy);
-        params.set_n_threads(opts.threads as i32);
-        params.set_language(opts.language.as_deref());
-        params.set_token_timestamps(true);
-        // Windows are independent: no prompt carried over (a hallucination cannot spread).
-        params.set_no_context(true);
-        params.set_print_special(false);
-        params.set_print_progress(false);
-        params.set_print_realtime(false);
-        params.set_print_timestamps(false);
-        let audio = window.samples(source);
-        state.full(params, &audio).map_err(|e| self.fail(&e))?;
-        Ok(self.segments(state, window, rate))
+            let more = ffi::full_one_pass(state, params, &audio).map_err(|e| self.fail(&e))?;
+            let reached = reached(state, rate);
+            out.extend(self.segments(state, &rest, rate));
+            let tail = rest.len.saturating_sub(reached);
+            if !more || reached == 0 || (tail as f64) < MIN_TAIL_S * f64::from(rate) {
+                break;
+            }
+            rest = rest.tail(reached);
+        }
+        Ok(out)
     }
 
     fn segments(&self, state: &WhisperState, window: &Window, rate: u32) -> Vec<Segment> {
@@ -202,6 +234,51 @@ impl Decoder {
         }
         out
     }
+}
+
+/// whisper.cpp's settings for one call over `samples` of audio.
+fn full_params(opts: &DecodeOptions, samples: usize, rate: u32) -> FullParams<'_, '_> {
+    let strategy = if opts.beam > 1 {
+        SamplingStrategy::BeamSearch {
+            beam_size: opts.beam as i32,
+            patience: -1.0,
+        }
+    } else {
+        SamplingStrategy::Greedy { best_of: 1 }
+    };
+    let mut params = FullParams::new(strategy);
+    params.set_n_threads(opts.threads as i32);
+    params.set_language(opts.language.as_deref());
+    params.set_token_timestamps(true);
+    // Windows are independent: no prompt carried over (a hallucination cannot spread).
+    params.set_no_context(true);
+    params.set_print_special(false);
+    params.set_print_progress(false);
+    params.set_print_realtime(false);
+    params.set_print_timestamps(false);
+    if opts.fit_context {
+        params.set_audio_ctx(fitted_context(samples, rate));
+    }
+    params
+}
+
+/// How far (window samples) the segments in `state` reach: where the next pass starts.
+fn reached(state: &WhisperState, rate: u32) -> usize {
+    let cs = state
+        .as_iter()
+        .map(|s| s.end_timestamp())
+        .max()
+        .unwrap_or(0);
+    (cs.max(0) as f64 * 0.01 * f64::from(rate)) as usize
+}
+
+/// The encoder context for `samples` of audio at `rate`: the audio plus
+/// [`CONTEXT_MARGIN_S`], at least [`MIN_CONTEXT`], at most Whisper's 30 s, in whole
+/// multiples of 8 frames.
+fn fitted_context(samples: usize, rate: u32) -> i32 {
+    let s = samples as f64 / f64::from(rate) + CONTEXT_MARGIN_S;
+    let frames = (s * ENCODER_FRAMES_PER_S).ceil() as i32;
+    ((frames + 7) / 8 * 8).clamp(MIN_CONTEXT, FULL_CONTEXT)
 }
 
 /// A text token of a segment, times in centiseconds of window time.

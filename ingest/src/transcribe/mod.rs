@@ -11,6 +11,7 @@
 //! [`quality`] scores a transcript against known words (simulated sessions).
 
 pub mod decode;
+mod ffi;
 pub mod quality;
 pub mod vad;
 pub mod windows;

@@ -57,6 +57,27 @@ impl Window {
         out
     }
 
+    /// The part of the window from window sample `from` on, as a window of its own (for
+    /// decoding what a pass left over; its times still map to the same source samples).
+    #[must_use]
+    pub fn tail(&self, from: usize) -> Self {
+        let pieces: Vec<Piece> = self
+            .pieces
+            .iter()
+            .filter(|p| p.at + p.len > from)
+            .map(|p| {
+                let skip = from.saturating_sub(p.at);
+                Piece {
+                    src: p.src + skip,
+                    len: p.len - skip,
+                    at: p.at + skip - from,
+                }
+            })
+            .collect();
+        let len = pieces.last().map_or(0, |p| p.at + p.len);
+        Self { pieces, len }
+    }
+
     /// The source sample of window sample `t`. A time inside a joining gap holds no
     /// audio: as the start of something it maps to where the next piece's audio begins,
     /// as an end to where the previous piece's audio ends.
@@ -191,6 +212,53 @@ mod tests {
                 at: 0
             }]
         );
+    }
+
+    #[test]
+    fn a_tail_keeps_the_samples_and_the_source_times_after_its_start() {
+        let source: Vec<f32> = (0..50_000).map(|i| i as f32).collect();
+        let w = Window {
+            pieces: vec![
+                Piece {
+                    src: 1_000,
+                    len: 10_000,
+                    at: 0,
+                },
+                Piece {
+                    src: 20_000,
+                    len: 15_000,
+                    at: 10_300,
+                },
+            ],
+            len: 25_300,
+        };
+        // Inside the second piece, in the joining gap, and inside the first piece.
+        for from in [12_000, 10_100, 4_000] {
+            let t = w.tail(from);
+            assert_eq!(t.len, w.len - from, "from {from}");
+            assert_eq!(
+                t.samples(&source),
+                w.samples(&source)[from..],
+                "from {from}"
+            );
+            for k in (0..t.len).step_by(997) {
+                assert_eq!(
+                    t.to_source(k, Edge::Start),
+                    w.to_source(from + k, Edge::Start),
+                    "from {from}, sample {k}"
+                );
+            }
+        }
+        let t = w.tail(12_000);
+        assert_eq!(
+            t.pieces,
+            vec![Piece {
+                src: 21_700,
+                len: 13_300,
+                at: 0
+            }]
+        );
+        assert_eq!(w.tail(25_300), Window::default());
     }
 
     #[test]
