@@ -1,10 +1,21 @@
 """The PyTorch peer of `benches/tokenizer.rs`: the same Spectral VQ-VAE (layers, views,
 losses, Adam with L2 weight decay) on the same batch shape, timed the same way.
 
-Usage: python tokenizer_peer.py VARIANT STEPS THREADS   → prints JSON {step_ms, encode_chunks_per_s}
+Usage:
+  python tokenizer_peer.py VARIANT STEPS THREADS      → JSON {step_ms, encode_chunks_per_s}
+  python tokenizer_peer.py e2e SHARDS VARIANT THREADS → JSON {load_s, train_s, chunks}
+
+`e2e` is the job `narrated train tokenizer --split none --epochs 1` does, the usual
+PyTorch way: pyarrow reads the export's imu table, numpy cuts every position of every
+session into 2 s chunks (a chunk with an invalid or missing sample left out, a channel
+group a sensor lacks zeroed and flagged), ⌈15 %⌉ of the sessions validate, z-scores come
+from the training chunks; then k-means++ and 20 Lloyd iterations on 4096 latents, one
+shuffled epoch of batches of 64 with a dead-code restart every 100 batches, and the
+validation losses.
 """
 import json
 import math
+import pathlib
 import sys
 import time
 
@@ -129,7 +140,118 @@ class Model(nn.Module):
         return total, z
 
 
+GROUPS = ["acc", "free_acc", "gyr"]
+
+
+def load_chunks(shards):
+    """(x [n, 9, L] float32, groups [n, 3] float32, session per chunk) from an export."""
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.ipc as ipc
+
+    index = json.loads((shards / "index.json").read_text())
+    imu = pa.concat_tables(
+        ipc.open_file(shards / s["tables"]["imu"]["file"]).read_all() for s in index["shards"]
+    )
+    sessions = imu.column("session").to_numpy(zero_copy_only=False)
+    bounds = np.flatnonzero(sessions[1:] != sessions[:-1]) + 1
+    starts, ends = np.r_[0, bounds], np.r_[bounds, len(sessions)]
+    positions = sorted({c.split(".")[0] for c in imu.column_names if c.endswith(".valid")})
+    xs, gs, who = [], [], []
+    for p in positions:
+        valid = imu.column(f"{p}.valid").to_numpy(zero_copy_only=False)
+        chans = []
+        for g in GROUPS:
+            for a in "xyz":
+                col = imu.column(f"{p}.{g}_{a}")
+                chans.append((col.is_null().to_numpy(zero_copy_only=False),
+                              col.fill_null(0.0).to_numpy(zero_copy_only=False)))
+        for a, b in zip(starts, ends):
+            if not valid[a:b].any():
+                continue
+            k = (b - a) // L
+            if k == 0:
+                continue
+            present = np.array([any((~chans[3 * g + i][0][a:b]).any() for i in range(3)) for g in range(3)])
+            ok = valid[a:a + k * L].reshape(k, L).all(1)
+            x = np.zeros((k, C, L), dtype=np.float32)
+            for c, (null, vals) in enumerate(chans):
+                if present[c // 3]:
+                    v = vals[a:a + k * L].reshape(k, L)
+                    ok &= ~null[a:a + k * L].reshape(k, L).any(1) & np.isfinite(v).all(1)
+                    x[:, c] = v
+            xs.append(x[ok])
+            gs.append(np.repeat(present[None].astype(np.float32), ok.sum(), 0))
+            who.extend([sessions[a]] * int(ok.sum()))
+    return np.concatenate(xs), np.concatenate(gs), np.array(who)
+
+
+def kmeans_init(model, x, g, iters=20, sample=4096):
+    with torch.no_grad():
+        idx = torch.randperm(x.shape[0])[:sample]
+        z = torch.cat([model.encode(x[b], g[b]) for b in idx.split(512)])
+        centers = [z[torch.randint(len(z), (1,))]]
+        d = (z - centers[0]).square().sum(1)
+        for _ in range(K - 1):  # k-means++
+            c = z[torch.multinomial(d + 1e-12, 1)]
+            centers.append(c)
+            d = torch.minimum(d, (z - c).square().sum(1))
+        c = torch.cat(centers)
+        for _ in range(iters):  # Lloyd on the sphere
+            assign = (z @ c.T).argmax(1)
+            s = torch.zeros_like(c).index_add_(0, assign, z)
+            c = torch.where(s.norm(dim=1, keepdim=True) > 0, F.normalize(s, dim=1), c)
+        model.codebook.copy_(c)
+
+
+def end_to_end(shards, variant, threads):
+    import numpy as np
+
+    torch.set_num_threads(threads)
+    torch.manual_seed(0)
+    t0 = time.perf_counter()
+    x, g, who = load_chunks(pathlib.Path(shards))
+    ids = sorted(set(who))
+    val_ids = set(ids[: max(1, math.ceil(0.15 * len(ids)))])
+    val = np.isin(who, list(val_ids))
+    xt, gt = x[~val], g[~val]
+    mask = np.repeat(gt, 3, 1)[:, :, None].astype(bool)
+    n = np.maximum(mask.sum(0), 1) * L
+    mean = np.where(mask, xt, 0).sum((0, 2), keepdims=True) / n
+    std = np.sqrt(np.where(mask, (xt - mean) ** 2, 0).sum((0, 2), keepdims=True) / n) + 1e-6
+    norm = lambda a, gg: torch.from_numpy(np.where(np.repeat(gg, 3, 1)[:, :, None] > 0, (a - mean) / std, 0).astype(np.float32))
+    tx, tg = norm(xt, gt), torch.from_numpy(gt)
+    vx, vg = norm(x[val], g[val]), torch.from_numpy(g[val])
+    load_s = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    model = Model(variant)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3, weight_decay=1e-4)
+    kmeans_init(model, tx, tg)
+    order = torch.randperm(tx.shape[0])
+    usage = torch.zeros(K, dtype=torch.long)
+    for i, b in enumerate(order.split(B)):
+        loss, z = model(tx[b], tg[b])
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        usage += torch.bincount(z, minlength=K)
+        if (i + 1) % 100 == 0:  # dead-code restart from this batch's latents
+            with torch.no_grad():
+                dead = (usage == 0).nonzero().flatten()
+                if len(dead):
+                    r = model.encode(tx[b], tg[b])
+                    model.codebook[dead] = r[torch.randint(len(r), (len(dead),))]
+            usage.zero_()
+    with torch.no_grad():
+        val_loss = sum(model(vx[b], vg[b])[0].item() * len(b) for b in torch.arange(len(vx)).split(512))
+    train_s = time.perf_counter() - t0
+    print(json.dumps({"load_s": load_s, "train_s": train_s, "chunks": [len(tx), len(vx)], "val_loss": val_loss / max(len(vx), 1)}))
+
+
 def main():
+    if sys.argv[1] == "e2e":
+        return end_to_end(sys.argv[2], sys.argv[3], int(sys.argv[4]))
     variant, steps, threads = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
     torch.set_num_threads(threads)
     torch.manual_seed(0)

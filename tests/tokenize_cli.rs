@@ -36,24 +36,47 @@ fn simulated_shards(dir: &Path) -> std::path::PathBuf {
     shards
 }
 
+/// `train tokenizer --quick` on the shards' XS fold P02.
+fn train_args<'a>(shards: &'a Path, out: &'a Path) -> Vec<&'a str> {
+    vec![
+        "train",
+        "tokenizer",
+        "--data",
+        s(shards),
+        "--split",
+        "xs:fold=P02",
+        "--out",
+        s(out),
+        "--quick",
+    ]
+}
+
+/// `tokenize` the shards with the run in `model`.
+fn tokenize_args<'a>(model: &'a Path, shards: &'a Path, out: &'a Path) -> [&'a str; 7] {
+    [
+        "tokenize",
+        "--model",
+        s(model),
+        "--data",
+        s(shards),
+        "--out",
+        s(out),
+    ]
+}
+
 #[test]
 fn simulated_sessions_train_a_tokenizer_and_tokenize_with_gaps_kept() {
     let dir = tempfile::tempdir().unwrap();
     let shards = simulated_shards(dir.path());
+    // The tokenizer reads two of the export's tables, and only those.
+    let read = narrated_dataset::release::Shards::read_tables(&shards, &["imu"]).unwrap();
+    assert_eq!(
+        read.tables.keys().collect::<Vec<_>>(),
+        ["imu", "sessions"],
+        "tables read"
+    );
     let runs = dir.path().join("run");
-    let text = run_ok(&[
-        "train",
-        "tokenizer",
-        "--data",
-        s(&shards),
-        "--split",
-        "xs:fold=P02",
-        "--out",
-        s(&runs),
-        "--quick",
-        "--threads",
-        "2",
-    ]);
+    let text = run_ok(&[train_args(&shards, &runs).as_slice(), &["--threads", "2"]].concat());
     assert!(text.contains("test") && text.contains("JS("), "{text}");
     let report: serde_json::Value =
         serde_json::from_str(&fs_err::read_to_string(runs.join("report.json")).unwrap()).unwrap();
@@ -78,30 +101,12 @@ fn simulated_sessions_train_a_tokenizer_and_tokenize_with_gaps_kept() {
     );
 
     // Resuming a finished run changes nothing; a fresh start over it is refused.
-    let again = run(&[
-        "train",
-        "tokenizer",
-        "--data",
-        s(&shards),
-        "--split",
-        "xs:fold=P02",
-        "--out",
-        s(&runs),
-        "--quick",
-    ]);
+    let again = run(&train_args(&shards, &runs));
     assert!(!again.status.success());
     assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"));
 
     let tokens = dir.path().join("tokens");
-    run_ok(&[
-        "tokenize",
-        "--model",
-        s(&runs),
-        "--data",
-        s(&shards),
-        "--out",
-        s(&tokens),
-    ]);
+    run_ok(&tokenize_args(&runs, &shards, &tokens));
     let check: serde_json::Value = serde_json::from_str(&python(
         "check_tokens.py",
         &[s(&shards), s(&tokens), "60"],
@@ -117,15 +122,7 @@ fn simulated_sessions_train_a_tokenizer_and_tokenize_with_gaps_kept() {
     assert!(check["tokens_max"].as_i64().unwrap() < 128);
     // Same model, same data: same bytes.
     let tokens2 = dir.path().join("tokens2");
-    run_ok(&[
-        "tokenize",
-        "--model",
-        s(&runs),
-        "--data",
-        s(&shards),
-        "--out",
-        s(&tokens2),
-    ]);
+    run_ok(&tokenize_args(&runs, &shards, &tokens2));
     assert_eq!(
         fs_err::read(tokens.join("tokens.arrow")).unwrap(),
         fs_err::read(tokens2.join("tokens.arrow")).unwrap()

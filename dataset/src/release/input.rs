@@ -50,6 +50,16 @@ pub(crate) fn strings<'a>(b: &'a RecordBatch, name: &str, path: &Path) -> Result
 impl Input {
     /// Reads `SHARDS/index.json`, the taxonomy and every table of every shard.
     pub fn read(shards: &Path) -> Result<Self> {
+        Self::read_selected(shards, |_| true)
+    }
+
+    /// Reads only the `sessions` table and `tables` (a consumer that needs two of the
+    /// export's tables, such as the tokenizer's `imu`, does not decode the others).
+    pub fn read_tables(shards: &Path, tables: &[&str]) -> Result<Self> {
+        Self::read_selected(shards, |name| name == "sessions" || tables.contains(&name))
+    }
+
+    fn read_selected(shards: &Path, keep: impl Fn(&str) -> bool) -> Result<Self> {
         let index_path = shards.join("index.json");
         let index: ShardIndex = serde_json::from_str(&fs_err::read_to_string(&index_path)?)
             .map_err(|source| Error::Json {
@@ -84,7 +94,7 @@ impl Input {
         }
         let mut parts: BTreeMap<String, Vec<RecordBatch>> = BTreeMap::new();
         for shard in &index.shards {
-            for (name, f) in &shard.tables {
+            for (name, f) in shard.tables.iter().filter(|(name, _)| keep(name)) {
                 parts
                     .entry(name.clone())
                     .or_default()

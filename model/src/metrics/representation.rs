@@ -28,11 +28,34 @@ fn mean_abs_diff(a: &[f32], b: &[f32], what: &str) -> crate::Result<f64> {
             b.len()
         )));
     }
-    Ok(a.iter()
-        .zip(b)
-        .map(|(x, y)| f64::from((x - y).abs()))
-        .sum::<f64>()
-        / a.len() as f64)
+    Ok(sum_abs_diff(a, b) / a.len() as f64)
+}
+
+/// `Σ |a − b|` over the common length, in f64: the numerator of [`time_l1`] and
+/// [`spectral_l1`], for callers that average over a masked subset of a signal (the
+/// tokenizer's diagnostics leave out channel groups a sensor lacks).
+#[must_use]
+pub fn sum_abs_diff(a: &[f32], b: &[f32]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| f64::from((x - y).abs())).sum()
+}
+
+/// Codebook perplexity: `exp(H)` of a token histogram (natural log; 0 for an empty one).
+/// `K` when every code is used equally, 1 when one code takes everything.
+#[must_use]
+pub fn perplexity(histogram: &[f64]) -> f64 {
+    let n: f64 = histogram.iter().sum();
+    if n == 0.0 {
+        return 0.0;
+    }
+    let entropy: f64 = histogram
+        .iter()
+        .filter(|c| **c > 0.0)
+        .map(|c| {
+            let p = c / n;
+            -p * p.ln()
+        })
+        .sum();
+    entropy.exp()
 }
 
 /// The ε added to every token count before normalization.
@@ -116,5 +139,13 @@ mod tests {
             0.5 * (1.0 + 1.0)
         );
         assert!(time_l1(&[], &[]).is_err());
+        assert_eq!(sum_abs_diff(&[1.0, -1.0], &[0.5, 1.0]), 2.5);
+    }
+
+    #[test]
+    fn perplexity_spans_one_to_k() {
+        assert!((perplexity(&[5.0, 5.0, 5.0, 5.0]) - 4.0).abs() < 1e-12);
+        assert!((perplexity(&[0.0, 7.0, 0.0]) - 1.0).abs() < 1e-12);
+        assert_eq!(perplexity(&[0.0, 0.0]), 0.0);
     }
 }

@@ -178,7 +178,7 @@ pub fn chunk_samples(chunk_s: f64, rate_hz: f64) -> Result<usize> {
 }
 
 fn from_shards(path: &Path, chunk_s: f64) -> Result<Chunks> {
-    let shards = Shards::read(path)?;
+    let shards = Shards::read_tables(path, &["imu"])?;
     let sessions = &shards.tables["sessions"];
     let ids = strings(sessions, "session", path)?;
     let who = strings(sessions, "participant", path)?;

@@ -1,14 +1,17 @@
 //! Representation diagnostics of a trained tokenizer on a chunk set (paper Table 3,
 //! Appendix A.4): Time ℓ1 in normalized space, Spectral ℓ1 (mean of the STFT- and
 //! CWT-magnitude ℓ1, computed with the rustfft reference views, not the training
-//! code's; the same definitions as `metrics::representation`, accumulated in one pass), codebook use, and Jensen–Shannon divergences between token histograms
+//! code's), codebook use, and Jensen–Shannon divergences between token histograms
 //! (natural log, ε = 1e-8 added to every count; bounded by ln 2 ≈ 0.693).
+//!
+//! The measures are `metrics::representation`'s; what this adds is the masking (a channel
+//! group a sensor lacks counts in no mean) and one parallel pass over a whole chunk set.
 
 use super::data::{CHANNELS, Chunks, Normalization};
 use super::model::SpectralVqVae;
 use super::views::ReferenceViews;
 use crate::Result;
-use crate::metrics::representation::js_divergence;
+use crate::metrics::representation::{js_divergence, perplexity, sum_abs_diff, token_histogram};
 use crate::nn::tensor::{from_f32, to_f32, to_i64};
 use serde::{Deserialize, Serialize};
 use tch::Device;
@@ -78,36 +81,6 @@ pub struct Diagnostics {
     pub perplexity: f64,
 }
 
-/// Counts per code.
-#[must_use]
-pub fn histogram(codes: &[u32], k: usize) -> Vec<f64> {
-    let mut h = vec![0f64; k];
-    for &c in codes {
-        if let Some(v) = h.get_mut(c as usize) {
-            *v += 1.0;
-        }
-    }
-    h
-}
-
-/// exp(entropy) of a histogram.
-#[must_use]
-pub fn perplexity(h: &[f64]) -> f64 {
-    let n: f64 = h.iter().sum();
-    if n == 0.0 {
-        return 0.0;
-    }
-    let ent: f64 = h
-        .iter()
-        .filter(|c| **c > 0.0)
-        .map(|c| {
-            let p = c / n;
-            -p * p.ln()
-        })
-        .sum();
-    ent.exp()
-}
-
 /// Sums of absolute differences and counts: time, STFT, CWT.
 #[derive(Clone, Copy, Default)]
 struct Sums {
@@ -117,10 +90,7 @@ struct Sums {
 }
 
 fn abs_diff(a: &[f32], b: &[f32]) -> (f64, usize) {
-    (
-        a.iter().zip(b).map(|(x, y)| f64::from((x - y).abs())).sum(),
-        a.len(),
-    )
+    (sum_abs_diff(a, b), a.len())
 }
 
 fn sums_of(
@@ -186,7 +156,7 @@ pub fn diagnose(model: &SpectralVqVae, chunks: &Chunks, enc: &Encoded) -> Result
         return Err(crate::Error::Invalid("no chunk to diagnose".into()));
     }
     let mean = |(s, n): (f64, usize)| s / n.max(1) as f64;
-    let h = histogram(&enc.codes, model.config().codebook);
+    let h = token_histogram(&enc.codes, model.config().codebook)?;
     let (stft_l1, cwt_l1) = (mean(total.stft), mean(total.cwt));
     Ok(Diagnostics {
         chunks: chunks.len(),
@@ -201,7 +171,7 @@ pub fn diagnose(model: &SpectralVqVae, chunks: &Chunks, enc: &Encoded) -> Result
 
 /// JS divergence between the token histograms of two code lists.
 pub fn js(a: &[u32], b: &[u32], k: usize) -> Result<f64> {
-    js_divergence(&histogram(a, k), &histogram(b, k))
+    js_divergence(&token_histogram(a, k)?, &token_histogram(b, k)?)
 }
 
 /// JS divergence between the token histogram of all of `chunks` and that of each of the

@@ -9,7 +9,8 @@
 
 use super::Trained;
 use super::data::{ChunkMeta, Source};
-use super::diagnostics::{self, histogram, perplexity};
+use super::diagnostics;
+use crate::metrics::representation::{perplexity, token_histogram};
 use crate::{Error, Result};
 use arrow_array::{ArrayRef, Int64Array, RecordBatch, StringArray, UInt16Array, UInt32Array};
 use arrow_schema::{DataType, Field, Schema};
@@ -71,7 +72,7 @@ pub fn tokenize(
         .chain(chunks.masked.iter().cloned().map(|m| (m, None)))
         .collect();
     rows.sort_by(|a, b| a.0.cmp(&b.0));
-    let h = histogram(&enc.codes, cfg.codebook);
+    let h = token_histogram(&enc.codes, cfg.codebook)?;
     let meta = TokensMeta {
         run: run_dir.to_owned(),
         codebook: cfg.codebook,

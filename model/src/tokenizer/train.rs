@@ -18,8 +18,9 @@
 
 use super::config::TokenizerConfig;
 use super::data::{CHANNELS, Chunks, Normalization, Source};
-use super::diagnostics::{self, Diagnostics, perplexity};
+use super::diagnostics::{self, Diagnostics};
 use super::model::SpectralVqVae;
+use crate::metrics::representation::perplexity;
 use crate::nn::adam::{Adam, AdamConfig};
 use crate::nn::checkpoint::{load_json, load_tensors, save_json, save_tensors};
 use crate::nn::tensor::{from_f32, scalar, to_i64};
@@ -174,8 +175,14 @@ pub struct TrainReport {
     /// one over the subset's positions only.
     #[serde(default)]
     pub js_missing_sensor: Vec<(String, f64)>,
-    /// Seconds of training in this invocation.
+    /// Seconds of this invocation, all of it.
     pub seconds: f64,
+    /// Of which loading: reading the data, chunking, splitting, normalizing.
+    #[serde(default)]
+    pub load_seconds: f64,
+    /// Of which the closing diagnostics (encoding every part, reference views).
+    #[serde(default)]
+    pub diagnostics_seconds: f64,
 }
 
 /// A chunk set on the device.
@@ -389,6 +396,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
     let mut model = SpectralVqVae::new(&vs.root(), cfg, data.train.len, device);
     let train_set = OnDevice::new(&data.train, &norm, device);
     let val_set = OnDevice::new(&data.validation, &norm, device);
+    let load_seconds = started.elapsed().as_secs_f64();
     let mut adam = Adam::new(
         &vs,
         AdamConfig {
@@ -440,8 +448,11 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
     progress.finish();
 
     progress.start("diagnostics", None);
+    let diagnostics_started = Instant::now();
     load_into(&mut vs, &opts.out.join("model.safetensors"))?;
-    let report = report(&model, &norm, &data, &state, device, started)?;
+    let mut report = report(&model, &norm, &data, &state, device, started)?;
+    report.load_seconds = load_seconds;
+    report.diagnostics_seconds = diagnostics_started.elapsed().as_secs_f64();
     save_json(&opts.out.join("report.json"), &report)?;
     progress.finish();
     Ok(report)
@@ -631,5 +642,7 @@ fn report(
         js_train_test: js,
         js_missing_sensor: missing,
         seconds: started.elapsed().as_secs_f64(),
+        load_seconds: 0.0,
+        diagnostics_seconds: 0.0,
     })
 }
