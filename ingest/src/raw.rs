@@ -107,8 +107,8 @@ impl RawImu {
         if d.is_empty() {
             return;
         }
-        d.sort_by(f64::total_cmp);
-        let median = d[d.len() / 2];
+        let mid = d.len() / 2;
+        let median = *d.select_nth_unstable_by(mid, f64::total_cmp).1;
         if median > 0.0 {
             self.stats.measured_rate_hz = Some(1.0 / median);
         }

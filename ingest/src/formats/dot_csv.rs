@@ -375,7 +375,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
     let mut values: Vec<Vec<f32>> = (0..n_values).map(|_| Vec::with_capacity(rows)).collect();
     for block in flat.chunks(4096 * n_values.max(1)) {
         for (c, col) in values.iter_mut().enumerate() {
-            col.extend(block.iter().skip(c).step_by(n_values.max(1)));
+            col.extend(block.chunks_exact(n_values).map(|row| row[c]));
         }
     }
     drop(flat);
@@ -402,9 +402,9 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
     Ok(raw)
 }
 
-const POW10: [f64; 19] = [
-    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
-    1e17, 1e18,
+const INV_POW10: [f64; 19] = [
+    1e0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12, 1e-13, 1e-14,
+    1e-15, 1e-16, 1e-17, 1e-18,
 ];
 
 /// The common row in one pass: plain integers and `-?digits[.digits]` numbers, exactly
@@ -458,7 +458,7 @@ fn fast_row(
                 if i == start {
                     return None;
                 }
-                let mut v = int as f64;
+                let mut v = int as i64 as f64;
                 if i < n && line[i] == b'.' {
                     i += 1;
                     let fs = i;
@@ -467,7 +467,7 @@ fn fast_row(
                         frac = frac * 10 + u64::from(line[i] - b'0');
                         i += 1;
                     }
-                    v += frac as f64 / POW10[i - fs];
+                    v += frac as i64 as f64 * INV_POW10[i - fs];
                 }
                 let v = if neg { -v } else { v } as f32;
                 if let Slot::Euler(e) = *slot {
