@@ -53,6 +53,39 @@ struct Block {
     down: Tensor,
 }
 
+/// Keys (after `RoPE`) and values of every layer for the positions seen so far, before
+/// the grouped-query repeat: `[B, n_head_kv, T, head_dim]` each.
+pub struct KvCache {
+    layers: Vec<(Tensor, Tensor)>,
+    len: i64,
+}
+
+impl KvCache {
+    /// Positions cached.
+    #[must_use]
+    pub fn len(&self) -> i64 {
+        self.len
+    }
+
+    /// Whether nothing is cached yet.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Appends a layer's new keys and values; returns the layer's whole K and V.
+    fn append(&mut self, layer: usize, k: Tensor, v: Tensor) -> (Tensor, Tensor) {
+        if let Some((ck, cv)) = self.layers.get_mut(layer) {
+            *ck = Tensor::cat(&[&*ck, &k], 2);
+            *cv = Tensor::cat(&[&*cv, &v], 2);
+        } else {
+            self.layers.push((k, v));
+        }
+        let (k, v) = &self.layers[layer];
+        (k.shallow_clone(), v.shallow_clone())
+    }
+}
+
 /// A frozen llama model.
 pub struct Llama {
     /// Hyper-parameters.
@@ -157,12 +190,13 @@ impl Llama {
             .unsqueeze(0)
     }
 
-    /// (cos, sin) of the interleaved rotary embedding for positions `0..t`, `[t, d/2]`.
-    fn rope_tables(&self, t: i64, head_dim: i64) -> (Tensor, Tensor) {
+    /// (cos, sin) of the interleaved rotary embedding for positions `start..start + t`,
+    /// `[t, d/2]`.
+    fn rope_tables(&self, start: i64, t: i64, head_dim: i64) -> (Tensor, Tensor) {
         let opts = (Kind::Float, self.device);
         let i = Tensor::arange(head_dim / 2, (Kind::Double, self.device));
         let inv = (i * (-2.0 / head_dim as f64) * self.config.rope_base.ln()).exp();
-        let pos = Tensor::arange(t, (Kind::Double, self.device));
+        let pos = Tensor::arange_start(start, start + t, (Kind::Double, self.device));
         let ang = pos.unsqueeze(1) * inv.unsqueeze(0);
         (ang.cos().to_kind(opts.0), ang.sin().to_kind(opts.0))
     }
@@ -180,21 +214,46 @@ impl Llama {
 
     /// Final hidden states `[B, T, D]` of input embeddings `[B, T, D]`.
     pub fn hidden(&self, x: &Tensor) -> Tensor {
+        self.blocks_forward(x, None)
+    }
+
+    /// Final hidden states `[B, T, D]` of embeddings `[B, T, D]` that continue the
+    /// sequence in `cache` (positions `cache.len()..`); their keys and values are appended.
+    pub fn hidden_cached(&self, x: &Tensor, cache: &mut KvCache) -> Tensor {
+        self.blocks_forward(x, Some(cache))
+    }
+
+    /// A cache for [`Llama::hidden_cached`], empty.
+    #[must_use]
+    pub fn cache(&self) -> KvCache {
+        KvCache {
+            layers: Vec::with_capacity(self.blocks.len()),
+            len: 0,
+        }
+    }
+
+    fn blocks_forward(&self, x: &Tensor, mut cache: Option<&mut KvCache>) -> Tensor {
         let c = &self.config;
         let (b, t) = (x.size()[0], x.size()[1]);
+        let past = cache.as_ref().map_or(0, |c| c.len);
         let hd = c.n_embd / c.n_head;
         let group = c.n_head / c.n_head_kv;
-        let (cos, sin) = self.rope_tables(t, hd);
-        let mask = Tensor::ones([t, t], (Kind::Bool, self.device)).triu(1);
+        let (cos, sin) = self.rope_tables(past, t, hd);
+        // Query i (position past + i) sees keys 0..=past + i.
+        let mask = Tensor::ones([t, past + t], (Kind::Bool, self.device)).triu(1 + past);
         let mut h = x.shallow_clone();
-        for blk in &self.blocks {
+        for (layer, blk) in self.blocks.iter().enumerate() {
             let n = rms_norm(&h, &blk.attn_norm, c.rms_eps);
             let heads =
                 |w: &Tensor, nh: i64| n.matmul(&w.tr()).reshape([b, t, nh, hd]).transpose(1, 2);
             let q = Self::rope(&heads(&blk.wq, c.n_head), &cos, &sin);
-            let k = Self::rope(&heads(&blk.wk, c.n_head_kv), &cos, &sin)
-                .repeat_interleave_self_int(group, 1, None);
-            let v = heads(&blk.wv, c.n_head_kv).repeat_interleave_self_int(group, 1, None);
+            let mut k = Self::rope(&heads(&blk.wk, c.n_head_kv), &cos, &sin);
+            let mut v = heads(&blk.wv, c.n_head_kv);
+            if let Some(cache) = cache.as_deref_mut() {
+                (k, v) = cache.append(layer, k, v);
+            }
+            let k = k.repeat_interleave_self_int(group, 1, None);
+            let v = v.repeat_interleave_self_int(group, 1, None);
             let scores = (q.matmul(&k.transpose(-2, -1)) / (hd as f64).sqrt())
                 .masked_fill(&mask, f64::NEG_INFINITY);
             let attn = scores
@@ -208,6 +267,9 @@ impl Llama {
             let ff = n.matmul(&blk.gate.tr()).silu() * n.matmul(&blk.up.tr());
             h = &h + ff.matmul(&blk.down.tr());
         }
+        if let Some(cache) = cache {
+            cache.len += t;
+        }
         rms_norm(&h, &self.norm, c.rms_eps)
     }
 
@@ -217,14 +279,15 @@ impl Llama {
     }
 
     /// Greedy continuation of `prompt` (token ids) by up to `max_new` tokens, stopping at
-    /// `eos`. Recomputes the prefix each step (no KV cache): prompts here are short.
+    /// `eos`: the prompt in one pass, then one token per step against the KV cache.
     #[must_use]
     pub fn generate(&self, prompt: &[u32], max_new: usize, eos: Option<u32>) -> Vec<u32> {
         let _guard = tch::no_grad_guard();
-        let mut ids = prompt.to_vec();
+        let mut cache = self.cache();
+        let mut input = self.embed(prompt);
         let mut out = Vec::new();
         for _ in 0..max_new {
-            let h = self.hidden(&self.embed(&ids));
+            let h = self.hidden_cached(&input, &mut cache);
             let last = h.select(1, h.size()[1] - 1);
             let next = last
                 .matmul(&self.output.tr())
@@ -233,9 +296,92 @@ impl Llama {
             if Some(next) == eos {
                 break;
             }
-            ids.push(next);
             out.push(next);
+            input = self.embed(&[next]);
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small llama with random weights (grouped-query: 4 query heads on 2 K/V heads).
+    fn tiny() -> Llama {
+        tch::manual_seed(3);
+        let config = LlamaConfig {
+            n_layer: 2,
+            n_embd: 32,
+            n_head: 4,
+            n_head_kv: 2,
+            n_ff: 48,
+            rope_base: 10_000.0,
+            rms_eps: 1e-5,
+            vocab: 40,
+            context: 64,
+        };
+        let r = |shape: &[i64]| Tensor::randn(shape, (Kind::Float, Device::Cpu)) * 0.3;
+        let (d, kv, ff) = (config.n_embd, config.n_embd / 2, config.n_ff);
+        let blocks = (0..config.n_layer)
+            .map(|_| Block {
+                attn_norm: r(&[d]) + 1.0,
+                wq: r(&[d, d]),
+                wk: r(&[kv, d]),
+                wv: r(&[kv, d]),
+                wo: r(&[d, d]),
+                ffn_norm: r(&[d]) + 1.0,
+                gate: r(&[ff, d]),
+                up: r(&[ff, d]),
+                down: r(&[d, ff]),
+            })
+            .collect();
+        Llama {
+            embed: r(&[config.vocab, d]),
+            output: r(&[config.vocab, d]),
+            norm: r(&[d]) + 1.0,
+            blocks,
+            device: Device::Cpu,
+            config,
+        }
+    }
+
+    fn max_abs_diff(a: &Tensor, b: &Tensor) -> f64 {
+        (a - b).abs().max().double_value(&[])
+    }
+
+    #[test]
+    fn the_kv_cache_gives_the_full_forwards_logits() {
+        let lm = tiny();
+        let _guard = tch::no_grad_guard();
+        let ids = [1, 7, 3, 22, 5, 9, 13, 2];
+        let full = lm.forward_embeds(&lm.embed(&ids));
+        // A prefix of three in one pass, then one token at a time.
+        let mut cache = lm.cache();
+        let mut parts = vec![lm.hidden_cached(&lm.embed(&ids[..3]), &mut cache)];
+        for &id in &ids[3..] {
+            parts.push(lm.hidden_cached(&lm.embed(&[id]), &mut cache));
+        }
+        assert_eq!(cache.len(), ids.len() as i64);
+        let cached = Tensor::cat(&parts, 1).matmul(&lm.output.tr());
+        let d = max_abs_diff(&cached, &full);
+        assert!(d < 1e-4, "cached and full logits differ by {d}");
+    }
+
+    #[test]
+    fn greedy_generation_follows_the_full_forwards_argmax() {
+        let lm = tiny();
+        let prompt = [4u32, 8, 15];
+        let out = lm.generate(&prompt, 6, None);
+        assert_eq!(out.len(), 6);
+        let all: Vec<u32> = prompt.iter().chain(&out).copied().collect();
+        let logits = tch::no_grad(|| lm.forward_embeds(&lm.embed(&all)));
+        for (i, &tok) in out.iter().enumerate() {
+            let at = (prompt.len() + i - 1) as i64;
+            let best = logits.get(0).get(at).argmax(-1, false).int64_value(&[]);
+            assert_eq!(best, i64::from(tok), "step {i}");
+        }
+        // Stopping at an end token: the first generated token, as eos, ends at once.
+        assert!(lm.generate(&prompt, 6, Some(out[0])).is_empty());
     }
 }
