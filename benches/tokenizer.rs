@@ -167,13 +167,10 @@ fn rust_end_to_end(shards: &Path, variant: Variant) -> (f64, f64, String) {
         device: DeviceChoice::Cpu,
     };
     let report = tokenizer::train(&opts, &NoProgress).unwrap();
-    let run: serde_json::Value =
-        serde_json::from_str(&fs_err::read_to_string(opts.out.join("config.json")).unwrap())
-            .unwrap();
     (
         report.seconds - report.diagnostics_seconds,
         report.load_seconds,
-        format!("{}/{}", run["chunks"][0], run["chunks"][1]),
+        format!("{}/{}", report.train.chunks, report.validation.chunks),
     )
 }
 

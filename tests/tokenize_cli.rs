@@ -135,55 +135,25 @@ fn bad_model_arguments_are_clear_errors() {
     let ts = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../shared/data/basicmotions/BasicMotions_TRAIN.ts");
     let out = dir.path().join("r");
-    let cases: [(&[&str], &str); 4] = [
-        (
-            &["train", "tokenizer", "--data", s(&ts), "--out", s(&out)],
-            "--ts-rate",
-        ),
-        (
-            &[
-                "train",
-                "tokenizer",
-                "--data",
-                s(dir.path()),
-                "--out",
-                s(&out),
-            ],
-            "index.json",
-        ),
-        (
-            &[
-                "train",
-                "tokenizer",
-                "--data",
-                s(&ts),
-                "--ts-rate",
-                "10",
-                "--split",
-                "xs:P01",
-                "--out",
-                s(&out),
-            ],
-            "expected xs:fold=ID",
-        ),
-        (
-            &[
-                "train",
-                "tokenizer",
-                "--data",
-                s(&ts),
-                "--ts-rate",
-                "10",
-                "--variant",
-                "fft",
-                "--out",
-                s(&out),
-            ],
-            "variant `fft`",
-        ),
+    // Each case: the arguments after `train tokenizer --data`, and what the error names.
+    let ts_10hz = |extra: &[&str]| -> Vec<String> {
+        [s(&ts), "--ts-rate", "10"]
+            .iter()
+            .chain(extra)
+            .map(|a| (*a).to_owned())
+            .collect()
+    };
+    let cases: [(Vec<String>, &str); 4] = [
+        (vec![s(&ts).to_owned()], "--ts-rate"),
+        (vec![s(dir.path()).to_owned()], "index.json"),
+        (ts_10hz(&["--split", "xs:P01"]), "expected xs:fold=ID"),
+        (ts_10hz(&["--variant", "fft"]), "variant `fft`"),
     ];
-    for (args, needle) in cases {
-        let o = run(args);
+    for (data, needle) in cases {
+        let mut args = vec!["train", "tokenizer", "--data"];
+        args.extend(data.iter().map(String::as_str));
+        args.extend(["--out", s(&out)]);
+        let o = run(&args);
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(
             !o.status.success() && err.contains(needle),

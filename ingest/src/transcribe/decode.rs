@@ -153,16 +153,18 @@ impl Decoder {
         rate: u32,
         opts: &DecodeOptions,
     ) -> Result<Vec<Segment>> {
+        if !opts.fit_context {
+            // whisper.cpp's own seek loop over a padded 30 s context.
+            let audio = window.samples(source);
+            let params = full_params(opts, audio.len(), rate);
+            state.full(params, &audio).map_err(|e| self.fail(&e))?;
+            return Ok(self.segments(state, window, rate));
+        }
         let mut out = Vec::new();
         let mut rest = window.clone();
         for _ in 0..MAX_PASSES {
             let audio = rest.samples(source);
             let params = full_params(opts, audio.len(), rate);
-            if !opts.fit_context {
-                state.full(params, &audio).map_err(|e| self.fail(&e))?;
-                out.extend(self.segments(state, &rest, rate));
-                break;
-            }
             let more = ffi::full_one_pass(state, params, &audio).map_err(|e| self.fail(&e))?;
             let reached = reached(state, rate);
             out.extend(self.segments(state, &rest, rate));
