@@ -172,6 +172,11 @@ fn basicmotions_tokens_classify_the_four_activities() {
     let report = tokenizer::train(&options(&run, config), &NoProgress).unwrap();
     let test = report.test.as_ref().unwrap();
     assert!(test.active_codes >= 16, "{report:#?}");
+    // The assigned code's decoding is one of the K candidates the best code is taken from.
+    assert!(
+        test.best_code_time_l1 > 0.0 && test.best_code_time_l1 <= test.time_l1 + 1e-6,
+        "{report:#?}"
+    );
     let (train_rows, _) =
         tokens::tokenize(&run, &uea("BasicMotions_TRAIN.ts"), Device::Cpu).unwrap();
     let (test_rows, meta) =

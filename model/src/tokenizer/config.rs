@@ -100,6 +100,14 @@ pub struct TokenizerConfig {
     pub beta: f64,
     /// Adam learning rate.
     pub lr: f64,
+    /// Learning-rate factor on a plateau (PyTorch's `ReduceLROnPlateau`): after every
+    /// [`lr_patience`](Self::lr_patience) epochs without a better validation loss the
+    /// rate is multiplied by it. 1 keeps the paper's constant rate.
+    #[serde(default = "one")]
+    pub lr_factor: f64,
+    /// Epochs without improvement before each reduction.
+    #[serde(default = "three")]
+    pub lr_patience: usize,
     /// Adam L2 weight decay.
     pub weight_decay: f64,
     /// Chunks per batch.
@@ -116,6 +124,15 @@ pub struct TokenizerConfig {
     pub seed: u64,
 }
 
+// Defaults of settings added after the run format was fixed (older configs load).
+fn one() -> f64 {
+    1.0
+}
+
+fn three() -> usize {
+    3
+}
+
 impl Default for TokenizerConfig {
     fn default() -> Self {
         Self {
@@ -130,6 +147,8 @@ impl Default for TokenizerConfig {
             lambda_cwt: 1.0,
             beta: 0.25,
             lr: 1e-3,
+            lr_factor: 1.0,
+            lr_patience: 3,
             weight_decay: 1e-4,
             batch: 64,
             max_epochs: 300,
@@ -150,6 +169,15 @@ impl TokenizerConfig {
         self
     }
 
+    /// The learning rate after an epoch that left `bad_epochs` epochs without
+    /// improvement, given the rate it ran at.
+    #[must_use]
+    pub fn next_lr(&self, lr: f64, bad_epochs: usize) -> f64 {
+        let plateau =
+            self.lr_patience > 0 && bad_epochs > 0 && bad_epochs.is_multiple_of(self.lr_patience);
+        if plateau { lr * self.lr_factor } else { lr }
+    }
+
     /// The loss weights the variant trains with: (stft, cwt).
     #[must_use]
     pub fn spectral_weights(&self) -> (f64, f64) {
@@ -158,5 +186,32 @@ impl TokenizerConfig {
             if s { self.lambda_stft } else { 0.0 },
             if c { self.lambda_cwt } else { 0.0 },
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_rate_drops_once_per_patience_window_of_bad_epochs() {
+        let cfg = TokenizerConfig {
+            lr_factor: 0.5,
+            lr_patience: 3,
+            ..TokenizerConfig::default()
+        };
+        let mut lr = 1e-3;
+        let mut seen = Vec::new();
+        // Improvement resets the count (0); rates drop after the 3rd and 6th bad epoch.
+        for bad in [1, 2, 3, 4, 0, 1, 2, 3, 4, 5, 6] {
+            lr = cfg.next_lr(lr, bad);
+            seen.push(lr);
+        }
+        let want = [
+            1e-3, 1e-3, 5e-4, 5e-4, 5e-4, 5e-4, 5e-4, 2.5e-4, 2.5e-4, 2.5e-4, 1.25e-4,
+        ];
+        assert_eq!(seen, want);
+        // The default keeps the paper's constant rate.
+        assert_eq!(TokenizerConfig::default().next_lr(1e-3, 3), 1e-3);
     }
 }

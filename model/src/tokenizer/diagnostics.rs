@@ -14,7 +14,7 @@ use crate::Result;
 use crate::metrics::representation::{js_divergence, perplexity, sum_abs_diff, token_histogram};
 use crate::nn::tensor::{from_f32, to_f32, to_i64};
 use serde::{Deserialize, Serialize};
-use tch::Device;
+use tch::{Device, Kind, Tensor};
 
 /// Chunks per inference batch.
 const BATCH: usize = 512;
@@ -27,6 +27,8 @@ pub struct Encoded {
     pub x: Vec<f32>,
     /// Reconstruction from the codes, `n × C × L`.
     pub x_hat: Vec<f32>,
+    /// Every code's decoding, `K × C × L`.
+    pub prototypes: Vec<f32>,
 }
 
 /// Encodes every chunk and decodes its code.
@@ -59,7 +61,14 @@ pub fn encode(
         x_hat.extend(to_f32(&model.decode_codes(&c))?);
         codes.extend(to_i64(&c)?.into_iter().map(|v| v as u32));
     }
-    Ok(Encoded { codes, x, x_hat })
+    let every = Tensor::arange(model.config().codebook as i64, (Kind::Int64, device));
+    let prototypes = to_f32(&model.decode_codes(&every))?;
+    Ok(Encoded {
+        codes,
+        x,
+        x_hat,
+        prototypes,
+    })
 }
 
 /// Diagnostics of one chunk set.
@@ -69,6 +78,11 @@ pub struct Diagnostics {
     pub chunks: usize,
     /// Time ℓ1 (normalized units), over present channels.
     pub time_l1: f64,
+    /// Time ℓ1 had every chunk been given the code whose decoding is nearest to it in
+    /// ℓ1: what the codebook's decodings allow, whatever the encoder. `time_l1` minus
+    /// this is the encoder's assignment gap; this alone bounds any better encoder.
+    #[serde(default)]
+    pub best_code_time_l1: f64,
     /// Spectral ℓ1 = ½ (STFT ℓ1 + CWT ℓ1).
     pub spectral_l1: f64,
     /// |STFT| ℓ1.
@@ -85,6 +99,7 @@ pub struct Diagnostics {
 #[derive(Clone, Copy, Default)]
 struct Sums {
     time: (f64, usize),
+    best_code: (f64, usize),
     stft: (f64, usize),
     cwt: (f64, usize),
 }
@@ -116,8 +131,30 @@ fn sums_of(
             add(&mut s.stft, abs_diff(&views.stft(a), &views.stft(b)));
             add(&mut s.cwt, abs_diff(&views.cwt(a), &views.cwt(b)));
         }
+        add(&mut s.best_code, best_code(i, chunks, enc));
     }
     s
+}
+
+/// ℓ1 sum (and sample count) of chunk `i` against the code decoding nearest to it.
+fn best_code(i: usize, chunks: &Chunks, enc: &Encoded) -> (f64, usize) {
+    let per = CHANNELS * chunks.len;
+    let x = &enc.x[i * per..(i + 1) * per];
+    let present: Vec<usize> = (0..CHANNELS).filter(|c| chunks.groups[i][c / 3]).collect();
+    let best = enc
+        .prototypes
+        .chunks_exact(per)
+        .map(|p| {
+            present
+                .iter()
+                .map(|c| {
+                    let at = c * chunks.len..(c + 1) * chunks.len;
+                    sum_abs_diff(&x[at.clone()], &p[at])
+                })
+                .sum::<f64>()
+        })
+        .fold(f64::INFINITY, f64::min);
+    (best, present.len() * chunks.len)
 }
 
 /// Diagnostics of `enc` (from [`encode`] of `chunks`), the spectral views computed by
@@ -145,6 +182,7 @@ pub fn diagnose(model: &SpectralVqVae, chunks: &Chunks, enc: &Encoded) -> Result
     for p in parts {
         for (acc, d) in [
             (&mut total.time, p.time),
+            (&mut total.best_code, p.best_code),
             (&mut total.stft, p.stft),
             (&mut total.cwt, p.cwt),
         ] {
@@ -161,6 +199,7 @@ pub fn diagnose(model: &SpectralVqVae, chunks: &Chunks, enc: &Encoded) -> Result
     Ok(Diagnostics {
         chunks: chunks.len(),
         time_l1: mean(total.time),
+        best_code_time_l1: mean(total.best_code),
         spectral_l1: 0.5 * (stft_l1 + cwt_l1),
         stft_l1,
         cwt_l1,

@@ -293,19 +293,13 @@ impl SpectralVqVae {
         l2_normalize(&self.codebook)
     }
 
-    /// Squared distances `[B, K]` of latents to every code.
-    fn distances(&self, r: &Tensor) -> Tensor {
-        r.square().sum_dim_intlist(1, true, Kind::Float) - r.matmul(&self.codebook.tr()) * 2.0
-            + self
-                .codebook
-                .square()
-                .sum_dim_intlist(1, false, Kind::Float)
-                .unsqueeze(0)
-    }
-
-    /// Nearest code per latent `[B]`.
+    /// Nearest code per latent `[B]`: the unit-norm code of largest cosine, which for
+    /// unit-norm latents is the nearest in Euclidean distance. Matching must use the
+    /// same normalized rows the decoder receives: the raw rows' norms drift (weight
+    /// decay shrinks them, nothing restores them), and distances to raw rows would
+    /// send a latent to a code other than the one nearest to what gets decoded.
     pub fn nearest(&self, r: &Tensor) -> Tensor {
-        self.distances(r).argmin(1, false)
+        r.matmul(&self.codes().tr()).argmax(1, false)
     }
 
     /// The signal `x̂ [B, C, L]` decoded from code indices.
@@ -429,5 +423,35 @@ impl SpectralVqVae {
             }
         });
         dead.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tokenizer::config::Variant;
+
+    #[test]
+    fn latents_match_the_code_nearest_to_what_is_decoded() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let config = TokenizerConfig {
+            variant: Variant::Raw,
+            codebook: 3,
+            latent: 4,
+            ..TokenizerConfig::default()
+        };
+        let mut model = SpectralVqVae::new(&vs.root(), &config, 60, Device::Cpu);
+        // Code 0 points exactly at the latent but is short; code 1 is unit length at
+        // cosine 0.8. Raw-row distances would pick code 1 (0.64 against 0.40).
+        let rows = Tensor::from_slice(&[
+            0.2f32, 0.0, 0.0, 0.0, //
+            0.8, 0.6, 0.0, 0.0, //
+            -1.0, 0.0, 0.0, 0.0,
+        ])
+        .reshape([3, 4]);
+        tch::no_grad(|| model.codebook.copy_(&rows));
+        let r = Tensor::from_slice(&[1.0f32, 0.0, 0.0, 0.0, 0.6, 0.8, 0.0, 0.0]).reshape([2, 4]);
+        let got: Vec<i64> = Vec::try_from(model.nearest(&r)).unwrap();
+        assert_eq!(got, vec![0, 1]);
     }
 }

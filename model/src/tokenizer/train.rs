@@ -1,5 +1,6 @@
 //! Training the tokenizer: Adam (lr 1e-3, weight decay 1e-4), batch 64, up to 300 epochs,
-//! early stopping with patience 10 on the validation loss, k-means codebook
+//! early stopping with patience 10 on the validation loss (optionally a plateau schedule
+//! that lowers the learning rate before stopping), k-means codebook
 //! initialisation and dead-code restarts — into a run folder that can be resumed:
 //!
 //! ```text
@@ -72,6 +73,10 @@ pub struct TrainState {
     pub best_epoch: usize,
     /// Epochs since then (training stops at the patience).
     pub bad_epochs: usize,
+    /// The learning rate of the next epoch (the configured rate until a plateau lowers
+    /// it; absent in runs from before the schedule existed).
+    #[serde(default)]
+    pub lr: Option<f64>,
 }
 
 /// One line of `metrics.jsonl`.
@@ -89,6 +94,9 @@ pub struct EpochMetrics {
     pub active_codes: usize,
     /// Codes restarted after this epoch.
     pub restarted_codes: usize,
+    /// Learning rate the epoch trained with.
+    #[serde(default)]
+    pub lr: f64,
     /// Wall time of the epoch, s.
     pub seconds: f64,
 }
@@ -363,11 +371,23 @@ fn open_run(opts: &TrainOptions, run: &RunConfig) -> Result<TrainState> {
     Ok(state)
 }
 
+fn check_schedule(cfg: &TokenizerConfig) -> Result<()> {
+    if cfg.lr_factor > 0.0 && cfg.lr_factor <= 1.0 {
+        Ok(())
+    } else {
+        Err(Error::Invalid(format!(
+            "learning-rate factor {}: must lie in (0, 1] (1 keeps the rate constant)",
+            cfg.lr_factor
+        )))
+    }
+}
+
 /// Trains (or resumes) a tokenizer run.
 pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport> {
     let started = Instant::now();
     let device = opts.device.resolve()?;
     let cfg = &opts.config;
+    check_schedule(cfg)?;
     progress.start("loading chunks", None);
     let data = load_split(&opts.source, &opts.split, cfg.chunk_s)?;
     progress.finish();
@@ -400,7 +420,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
     let mut adam = Adam::new(
         &vs,
         AdamConfig {
-            lr: cfg.lr,
+            lr: state.lr.unwrap_or(cfg.lr),
             weight_decay: cfg.weight_decay,
             ..AdamConfig::default()
         },
@@ -439,6 +459,12 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         } else {
             state.bad_epochs += 1;
         }
+        let lr = cfg.next_lr(adam.config.lr, state.bad_epochs);
+        if lr < adam.config.lr {
+            tracing::info!(epoch, lr, "validation plateau: learning rate lowered");
+        }
+        adam.config.lr = lr;
+        state.lr = Some(lr);
         state.epochs = epoch;
         state.steps = adam.steps();
         log.push(m);
@@ -519,6 +545,7 @@ fn run_epoch(
         perplexity: perplexity(&h),
         active_codes: usage.iter().filter(|u| **u > 0).count(),
         restarted_codes: restarted,
+        lr: adam.config.lr,
         seconds: t0.elapsed().as_secs_f64(),
     })
 }

@@ -62,6 +62,13 @@ pub struct TokenizerArgs {
     /// Learning rate.
     #[arg(long, default_value_t = 1e-3)]
     lr: f64,
+    /// Multiply the learning rate by this after every --lr-patience epochs without a
+    /// better validation loss (PyTorch's ReduceLROnPlateau); 1 keeps it constant.
+    #[arg(long, default_value_t = 1.0)]
+    lr_factor: f64,
+    /// Epochs without improvement before each learning-rate reduction.
+    #[arg(long, default_value_t = 3)]
+    lr_patience: usize,
     /// Seed of initialisation, shuffling and restarts.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -88,6 +95,8 @@ impl TokenizerArgs {
             max_epochs: self.epochs,
             patience: self.patience,
             lr: self.lr,
+            lr_factor: self.lr_factor,
+            lr_patience: self.lr_patience,
             seed: self.seed,
             lambda_stft: self.lambda_stft,
             lambda_cwt: self.lambda_cwt,
