@@ -6,7 +6,7 @@
 
 CARGO := scripts/cargo.sh
 
-.PHONY: demo test setup test-deps build fmt bench-transcribe bench-tokenizer
+.PHONY: demo test setup test-deps build fmt bench-transcribe bench-tokenizer bench-sync
 
 demo: setup build
 	@scripts/demo.sh
@@ -47,3 +47,10 @@ bench-transcribe: setup build
 # (the reference venv's torch 2.13.0, set up by test-deps).
 bench-tokenizer: test-deps build
 	$(CARGO) bench --bench tokenizer --profile dev --locked
+
+# Synchronization accuracy against the simulator's truth over 90 sessions (seeds 100–109 at
+# 4, 10 and 30 minutes, 3 participants each): error distributions, sessions in target,
+# calibration of the stated uncertainty, silent misses. The sessions are simulated once
+# into target/bench-data/sync/ (~30 min on 2 cores), later runs only ingest (~10 min).
+bench-sync: setup build
+	$(CARGO) bench --bench sync --profile dev --locked

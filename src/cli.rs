@@ -33,15 +33,40 @@ pub struct GlobalArgs {
     pub color: Color,
 }
 
+/// Exit code of a command that ran to the end and found problems in what it checks
+/// (`annotations validate` errors, a `release verify` mismatch, corrupt model files).
+/// The others: 0 success, 1 the command failed (bad input, I/O; the message says why),
+/// 2 a usage error (clap's).
+pub const EXIT_PROBLEMS_FOUND: u8 = 3;
+
+/// The exit code for "checked, and found problems".
+#[must_use]
+pub fn problems_found() -> ExitCode {
+    ExitCode::from(EXIT_PROBLEMS_FOUND)
+}
+
 /// Colour choice.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Color {
-    /// Colour when writing to a terminal.
+    /// Colour when writing to a terminal and `NO_COLOR` is unset or empty.
     Auto,
     /// Always colour.
     Always,
     /// Never colour.
     Never,
+}
+
+impl Color {
+    /// Whether to colour a stream that is (`tty`) or is not a terminal. `auto` follows
+    /// <https://no-color.org>: a non-empty `NO_COLOR` turns colour off.
+    #[must_use]
+    pub fn enabled(self, tty: bool) -> bool {
+        match self {
+            Self::Always => true,
+            Self::Never => false,
+            Self::Auto => tty && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty()),
+        }
+    }
 }
 
 #[derive(Debug, Subcommand)]
@@ -77,6 +102,10 @@ pub enum Command {
     Train(commands::train::TrainArgs),
     /// Turn IMU streams into motion-token sequences with a trained tokenizer.
     Tokenize(commands::tokenize::TokenizeArgs),
+    /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
+    Completions(commands::completions::CompletionsArgs),
+    /// Write man pages for narrated and every command.
+    Man(commands::man::ManArgs),
 }
 
 impl Cli {
@@ -99,6 +128,8 @@ impl Cli {
             Command::Models(args) => args.run(&out),
             Command::Train(args) => args.run(self.global.quiet, &out),
             Command::Tokenize(args) => args.run(self.global.quiet, &out),
+            Command::Completions(args) => args.run(&out).map(|()| ExitCode::SUCCESS),
+            Command::Man(args) => args.run(&out).map(|()| ExitCode::SUCCESS),
         }
     }
 }

@@ -7,6 +7,15 @@ use std::path::Path;
 
 /// Reads one `T` per non-empty line of `path` (`-` is stdin).
 pub fn read_jsonl<T: DeserializeOwned>(path: &Path) -> anyhow::Result<Vec<T>> {
+    read_jsonl_checked(path, |_: &T| Ok(()))
+}
+
+/// [`read_jsonl`], refusing any line that `check` rejects (its message names what is wrong)
+/// with the file and line.
+pub fn read_jsonl_checked<T: DeserializeOwned>(
+    path: &Path,
+    check: impl Fn(&T) -> Result<(), String>,
+) -> anyhow::Result<Vec<T>> {
     let reader: Box<dyn std::io::BufRead> = if path.as_os_str() == "-" {
         Box::new(std::io::BufReader::new(std::io::stdin()))
     } else {
@@ -22,6 +31,11 @@ pub fn read_jsonl<T: DeserializeOwned>(path: &Path) -> anyhow::Result<Vec<T>> {
             path: path.to_owned(),
             line: i + 1,
             message: e.to_string(),
+        })?;
+        check(&value).map_err(|message| narrated_model::Error::Input {
+            path: path.to_owned(),
+            line: i + 1,
+            message,
         })?;
         out.push(value);
     }

@@ -1,6 +1,6 @@
 //! The tracing subscriber, set up once. Logs go to stderr; stdout is for results.
 
-use crate::cli::{Color, GlobalArgs};
+use crate::cli::GlobalArgs;
 use std::io::IsTerminal as _;
 use tracing_subscriber::EnvFilter;
 
@@ -14,11 +14,7 @@ pub fn init(args: &GlobalArgs) {
     };
     // RUST_LOG, when set, wins (fine-grained per-module filters for debugging).
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(default));
-    let ansi = match args.color {
-        Color::Always => true,
-        Color::Never => false,
-        Color::Auto => std::io::stderr().is_terminal(),
-    };
+    let ansi = args.color.enabled(std::io::stderr().is_terminal());
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_ansi(ansi)

@@ -9,14 +9,9 @@ pub struct Output {
 
 impl Output {
     pub fn new(color: Color) -> Self {
-        let color = match color {
-            Color::Always => true,
-            Color::Never => false,
-            Color::Auto => {
-                std::io::stdout().is_terminal() && std::env::var_os("NO_COLOR").is_none()
-            }
-        };
-        Self { color }
+        Self {
+            color: color.enabled(std::io::stdout().is_terminal()),
+        }
     }
 
     /// Prints a line (propagating broken pipes so `main` can exit quietly).
@@ -24,6 +19,15 @@ impl Output {
     pub fn line(&self, text: &str) -> anyhow::Result<()> {
         let mut out = std::io::stdout().lock();
         writeln!(out, "{text}")?;
+        Ok(())
+    }
+
+    /// Writes bytes as they are (a generated script or page).
+    #[allow(clippy::unused_self)] // a method, so every write goes through the one sink
+    pub fn raw(&self, bytes: &[u8]) -> anyhow::Result<()> {
+        let mut out = std::io::stdout().lock();
+        out.write_all(bytes)?;
+        out.flush()?;
         Ok(())
     }
 

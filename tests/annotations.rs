@@ -213,7 +213,7 @@ fn validate_exits_nonzero_on_errors() {
         bad.path().to_str().unwrap(),
         "--json",
     ]);
-    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(out.status.code(), Some(3), "validation problems exit 3");
     let kinds: Vec<String> = String::from_utf8_lossy(&out.stdout)
         .lines()
         .map(|l| {
@@ -286,5 +286,185 @@ fn agreement_matches_scikit_learn_kappa() {
     assert_eq!(
         (d[0]["a"].as_str(), d[0]["b"].as_str()),
         (Some("walk"), Some("sit"))
+    );
+}
+
+/// An ELAN file from another lab: its own tier names, a controlled vocabulary on the class
+/// tier, a dependent (symbolic) tier, character references — read, not silently empty.
+const FOREIGN_EAF: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
+<ANNOTATION_DOCUMENT AUTHOR="other lab" FORMAT="3.0" VERSION="3.0">
+  <HEADER MEDIA_FILE="" TIME_UNITS="milliseconds"/>
+  <TIME_ORDER>
+    <TIME_SLOT TIME_SLOT_ID="ts1" TIME_VALUE="1000"/>
+    <TIME_SLOT TIME_SLOT_ID="ts2" TIME_VALUE="4500"/>
+    <TIME_SLOT TIME_SLOT_ID="ts3" TIME_VALUE="6000"/>
+    <TIME_SLOT TIME_SLOT_ID="ts4" TIME_VALUE="9000"/>
+  </TIME_ORDER>
+  <TIER LINGUISTIC_TYPE_REF="free" TIER_ID="expert-narration" PARTICIPANT="A&amp;B">
+    <ANNOTATION><ALIGNABLE_ANNOTATION ANNOTATION_ID="a1" TIME_SLOT_REF1="ts1" TIME_SLOT_REF2="ts2">
+      <ANNOTATION_VALUE>walking to the caf&#233; &amp; back</ANNOTATION_VALUE></ALIGNABLE_ANNOTATION></ANNOTATION>
+    <ANNOTATION><ALIGNABLE_ANNOTATION ANNOTATION_ID="a2" TIME_SLOT_REF1="ts3" TIME_SLOT_REF2="ts4">
+      <ANNOTATION_VALUE>picking up a cup</ANNOTATION_VALUE></ALIGNABLE_ANNOTATION></ANNOTATION>
+  </TIER>
+  <TIER LINGUISTIC_TYPE_REF="activity" PARENT_REF="expert-narration" TIER_ID="expert-class">
+    <ANNOTATION><REF_ANNOTATION ANNOTATION_ID="a3" ANNOTATION_REF="a1"><ANNOTATION_VALUE>walk</ANNOTATION_VALUE></REF_ANNOTATION></ANNOTATION>
+    <ANNOTATION><REF_ANNOTATION ANNOTATION_ID="a4" ANNOTATION_REF="a2"><ANNOTATION_VALUE>pick</ANNOTATION_VALUE></REF_ANNOTATION></ANNOTATION>
+  </TIER>
+  <LINGUISTIC_TYPE LINGUISTIC_TYPE_ID="free" TIME_ALIGNABLE="true" GRAPHIC_REFERENCES="false"/>
+  <LINGUISTIC_TYPE LINGUISTIC_TYPE_ID="activity" CONSTRAINTS="Symbolic_Association" CONTROLLED_VOCABULARY_REF="acts" TIME_ALIGNABLE="false"/>
+  <CONTROLLED_VOCABULARY CV_ID="acts"><CV_ENTRY_ML CVE_ID="c1"><CVE_VALUE LANG_REF="und">walk</CVE_VALUE></CV_ENTRY_ML></CONTROLLED_VOCABULARY>
+</ANNOTATION_DOCUMENT>
+"#;
+
+#[test]
+#[allow(clippy::too_many_lines)] // detection, naming, then the empty-import error
+fn another_tools_elan_tiers_are_detected_or_named_and_an_empty_import_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("store");
+    let s = session(&store, "S1", &[iv(1, 1.0, 2.0, &["x"], "walk")]);
+    let path = s.path().to_str().unwrap().to_owned();
+    let eaf = dir.path().join("other.eaf");
+    fs_err::write(&eaf, FOREIGN_EAF).unwrap();
+    let import = |extra: &[&str]| {
+        let mut args = vec![
+            "annotations",
+            "import",
+            &path,
+            "--format",
+            "eaf",
+            eaf.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        run(&args)
+    };
+    let out = import(&[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows = SessionDir::open(s.path())
+        .unwrap()
+        .read_intervals()
+        .unwrap();
+    assert_eq!(
+        essentials(&rows),
+        vec![
+            (
+                1_000_000_000,
+                4_500_000_000,
+                vec!["walking to the café & back".to_owned()],
+                Some("walk".to_owned())
+            ),
+            (
+                6_000_000_000,
+                9_000_000_000,
+                vec!["picking up a cup".to_owned()],
+                Some("pick".to_owned())
+            ),
+        ]
+    );
+    // Named explicitly, the same; a tier that does not exist is named in the error.
+    assert!(
+        import(&[
+            "--narration-tier",
+            "expert-narration",
+            "--class-tier",
+            "expert-class"
+        ])
+        .status
+        .success()
+    );
+    let out = import(&["--narration-tier", "speech"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("`speech`") && err.contains("expert-narration"),
+        "{err}"
+    );
+    // Only a class tier named as narration-free: classes without narrations still import.
+    assert!(
+        import(&[
+            "--class-tier",
+            "expert-class",
+            "--narration-tier",
+            "expert-class"
+        ])
+        .status
+        .success()
+    );
+
+    // Tiers that give nothing, from a file with annotations: an error listing the file's
+    // tiers, exit 1, and the session's intervals untouched.
+    let odd = FOREIGN_EAF.replace(
+        "  <LINGUISTIC_TYPE LINGUISTIC_TYPE_ID=\"free\"",
+        "  <TIER LINGUISTIC_TYPE_REF=\"free\" TIER_ID=\"notes\"/>\n  <LINGUISTIC_TYPE LINGUISTIC_TYPE_ID=\"free\"",
+    );
+    let eaf2 = dir.path().join("odd.eaf");
+    fs_err::write(&eaf2, odd).unwrap();
+    let before = SessionDir::open(s.path())
+        .unwrap()
+        .read_intervals()
+        .unwrap();
+    let out = run(&[
+        "annotations",
+        "import",
+        &path,
+        "--format",
+        "eaf",
+        eaf2.to_str().unwrap(),
+        "--narration-tier",
+        "notes",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("odd.eaf")
+            && err.contains("no intervals")
+            && err.contains("`expert-class` (2 annotations, controlled vocabulary)")
+            && err.contains("`notes` (0"),
+        "{err}"
+    );
+    assert_eq!(
+        SessionDir::open(s.path())
+            .unwrap()
+            .read_intervals()
+            .unwrap(),
+        before
+    );
+}
+
+#[test]
+fn eaf_export_links_the_sessions_audio() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("store");
+    let s = session(&store, "S1", &[iv(1, 1.0, 2.0, &["walking"], "walk")]);
+    fs_err::write(
+        s.path().join("audio.wav"),
+        narrated_dataset::wav::encode_pcm16(&[0; 1600], 16_000),
+    )
+    .unwrap();
+    let out = dir.path().join("a.eaf");
+    run_ok(&[
+        "annotations",
+        "export",
+        s.path().to_str().unwrap(),
+        "--format",
+        "eaf",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let text = fs_err::read_to_string(&out).unwrap();
+    assert!(
+        text.contains("<MEDIA_DESCRIPTOR MEDIA_URL=\"file:///")
+            && text.contains("audio.wav\" MIME_TYPE=\"audio/x-wav\""),
+        "{text}"
+    );
+    // pympi (an independent EAF reader) sees the link.
+    let read: Value =
+        serde_json::from_str(&python("read_interchange.py", &[out.to_str().unwrap()], "")).unwrap();
+    assert!(
+        read["media"][0].as_str().unwrap().ends_with("audio.wav"),
+        "{read}"
     );
 }

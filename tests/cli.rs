@@ -176,6 +176,26 @@ fn bad_input_names_file_and_line_and_exits_nonzero() {
     assert!(err.contains("gt.jsonl:2:"), "{err}");
     assert!(out.stdout.is_empty());
 
+    // A prediction that ends before it starts is refused, not scored as a miss.
+    let pred = write(
+        dir.path(),
+        "pred.jsonl",
+        "{\"session\":\"a\",\"start\":0,\"end\":10,\"score\":0.9}\n{\"session\":\"a\",\"start\":12,\"end\":4,\"score\":0.5}\n",
+    );
+    let good_gt = write(
+        dir.path(),
+        "gt1.jsonl",
+        "{\"session\":\"a\",\"start\":0,\"end\":10}\n",
+    );
+    let out = run(&["eval", "detection", "--gt", &good_gt, "--pred", &pred]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("pred.jsonl:2:") && err.contains("after end"),
+        "{err}"
+    );
+    assert!(out.stdout.is_empty());
+
     let out = run(&[
         "eval",
         "detection",
@@ -406,4 +426,30 @@ fn captions_are_scored_on_one_to_one_matches() {
     ]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("tokenizer.json"));
+}
+
+#[test]
+fn completions_and_man_pages_come_from_the_command_definitions() {
+    let bash = run_ok(&["completions", "bash"]);
+    assert!(
+        bash.contains("narrated") && bash.contains("ingest") && bash.contains("--truth-from"),
+        "{bash}"
+    );
+    let fish = run_ok(&["completions", "fish"]);
+    assert!(fish.contains("complete -c narrated"), "{fish}");
+    let page = run_ok(&["man"]);
+    assert!(page.contains(".TH narrated"), "{page}");
+    let dir = tempfile::tempdir().unwrap();
+    let written = run_ok(&["man", "--out", dir.path().to_str().unwrap()]);
+    assert!(written.lines().count() > 10, "{written}");
+    let ingest = fs_err::read_to_string(dir.path().join("narrated-ingest.1")).unwrap();
+    assert!(
+        ingest.contains("drift\\-bound") || ingest.contains("drift-bound"),
+        "{ingest}"
+    );
+    assert_eq!(
+        run(&["completions", "tcsh"]).status.code(),
+        Some(2),
+        "usage errors exit 2"
+    );
 }

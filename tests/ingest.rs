@@ -542,3 +542,105 @@ fn a_silent_camera_is_synchronized_by_its_motion() {
     // Its frames are indexed on the session clock like any camera's.
     assert!(session.join("video.json").is_file());
 }
+
+/// Seeds (3 participants × 4 min) on which the first method (trunk-only matches at the
+/// sync gestures, least squares over them) left sessions out of target: seed 106 all three
+/// (worst stream 250 ms off at its worst instant), seed 107 two (347 ms).
+const SEEDS_THE_FIRST_METHOD_FAILED: [&str; 2] = ["106", "107"];
+
+/// Sync on sessions the first method (trunk-only matches at the opening and closing
+/// gestures and every 4 minutes) got wrong, judged by `--truth-from`: no stream is more
+/// than a sample off at its worst instant (33 ms) unless its report says so, and none is
+/// off by more than 15 ms at the median — and the report's true errors are this file's own
+/// computation (`sync_errors_ms`), not a second opinion. The sweep over 90 sessions, with
+/// the full target (median < 10 ms too), is `make bench-sync`.
+#[test]
+fn sync_holds_where_the_first_method_failed_and_flags_what_it_cannot_trust() {
+    let dir = tempfile::tempdir().unwrap();
+    for seed in SEEDS_THE_FIRST_METHOD_FAILED {
+        let raw = dir.path().join(format!("raw-{seed}"));
+        let store = dir.path().join(format!("store-{seed}"));
+        let printed = common::simulate(
+            &raw,
+            &[
+                "--participants",
+                "3",
+                "--minutes",
+                "4",
+                "--seed",
+                seed,
+                "--no-video",
+            ],
+        );
+        let mut args = vec!["ingest", "--no-transcribe"];
+        let sessions: Vec<&str> = printed.lines().collect();
+        args.extend(&sessions);
+        let (store_s, raw_s) = (store.to_str().unwrap(), raw.to_str().unwrap());
+        args.extend(["--out", store_s, "--truth-from", raw_s]);
+        let summary = run_ok(&args);
+        assert!(
+            summary.contains("±ms typ/max") && summary.contains("true max"),
+            "{summary}"
+        );
+        for session in &sessions {
+            let id = Path::new(session).file_name().unwrap().to_str().unwrap();
+            let report = json(&store.join(id).join("report/quality.json"));
+            let truth = json(&Path::new(session).join("truth.json"));
+            let sync = json(&store.join(id).join("sync.json"));
+            let ours: Vec<(String, f64, f64)> = sync_errors_ms(&truth, &sync, &report);
+            let worst = ours.iter().map(|e| e.2).fold(0.0, f64::max);
+            for s in report["streams"].as_array().unwrap() {
+                let pos = s["position"].as_str().unwrap();
+                let e = &s["true_error_ms"];
+                let (median, max) = (
+                    e["median_ms"].as_f64().unwrap(),
+                    e["max_ms"].as_f64().unwrap(),
+                );
+                let flagged = s["sync_flagged"].as_bool().unwrap();
+                assert!(
+                    max < 33.0 || flagged,
+                    "seed {seed} {id} {pos}: max {max:.1} ms, not flagged"
+                );
+                assert!(
+                    median < 15.0,
+                    "seed {seed} {id} {pos}: median {median:.1} ms"
+                );
+                assert!(s["uncertainty_ms"].as_f64().unwrap() > 0.0);
+                // With no stream far off, the report's map is this file's plain fit.
+                if worst < 33.0 {
+                    let (_, m, x) = ours.iter().find(|(p, ..)| p == pos).unwrap();
+                    assert!((m - median).abs() < 1e-6 && (x - max).abs() < 1e-6, "{pos}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn truth_from_a_file_that_is_not_truth_names_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let raw = dir.path().join("raw");
+    let printed = common::simulate(
+        &raw,
+        &["--minutes", "2", "--seed", "3", "--no-video", "--no-audio"],
+    );
+    let bad = dir.path().join("truth.json");
+    fs_err::write(&bad, "{\"duration_s\": 1}\n").unwrap();
+    let store = dir.path().join("store");
+    let out = run(&[
+        "ingest",
+        printed.trim(),
+        "--no-transcribe",
+        "--out",
+        store.to_str().unwrap(),
+        "--truth-from",
+        bad.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("truth.json") && err.contains("streams"),
+        "{err}"
+    );
+    assert!(!store.join("P01_s1").exists(), "nothing half-written");
+}

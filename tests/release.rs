@@ -249,7 +249,7 @@ fn releases_are_private_checksummed_and_reproducible() {
     fs_err::write(&manifest_path, manifest.replace(&old, &new)).unwrap();
     let out = run(&["release", "verify", a.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(out.status.code(), Some(3), "verification problems exit 3");
     assert!(
         text.contains("in both train and test") && text.contains("differs from the splits"),
         "{text}"
@@ -262,7 +262,7 @@ fn releases_are_private_checksummed_and_reproducible() {
     fs_err::write(a.join("notes.txt"), "x").unwrap();
     let out = run(&["release", "verify", a.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(out.status.code(), Some(3), "verification problems exit 3");
     assert!(
         text.contains("data/intervals/all-00000-of-00001.parquet: checksum mismatch")
             && text.contains("notes.txt: not in the manifest"),
@@ -303,4 +303,21 @@ fn releases_are_private_checksummed_and_reproducible() {
         media_dir.to_str().unwrap(),
     ]);
     assert!(!out.status.success());
+    // A date that does not exist is refused, naming the field, and nothing is written.
+    let out = run(&[
+        "release",
+        shards.to_str().unwrap(),
+        "--version",
+        "1.0.0",
+        "--date",
+        "2026-13-45",
+        "--out",
+        dir.path().join("y").to_str().unwrap(),
+        "--pseudonym-key",
+        key.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("date") && err.contains("2026-13-45"), "{err}");
+    assert!(!dir.path().join("y").exists());
 }

@@ -30,6 +30,31 @@ pub fn today_utc() -> String {
     format!("{y:04}-{m:02}-{d:02}")
 }
 
+/// Checks that `date` is a real calendar day written `YYYY-MM-DD` (`2026-13-45` is not).
+pub fn check_date(date: &str) -> Result<(), String> {
+    let parts: Vec<&str> = date.split('-').collect();
+    let shaped = date.len() == 10
+        && parts.iter().map(|p| p.len()).eq([4, 2, 2])
+        && parts.iter().all(|p| p.bytes().all(|b| b.is_ascii_digit()));
+    if !shaped {
+        return Err(format!("`{date}` is not YYYY-MM-DD"));
+    }
+    let n = |i: usize| parts[i].parse::<u32>().unwrap_or(0);
+    let (y, m, d) = (n(0), n(1), n(2));
+    let leap = (y % 4 == 0 && y % 100 != 0) || y % 400 == 0;
+    let days = match m {
+        1 | 3 | 5 | 7 | 8 | 10 | 12 => 31,
+        4 | 6 | 9 | 11 => 30,
+        2 if leap => 29,
+        2 => 28,
+        _ => return Err(format!("`{date}`: month {m} does not exist")),
+    };
+    if d == 0 || d > days {
+        return Err(format!("`{date}`: day {d} does not exist in month {m}"));
+    }
+    Ok(())
+}
+
 /// A Unix time as RFC 3339 UTC, `YYYY-MM-DDTHH:MM:SSZ`.
 #[must_use]
 pub fn rfc3339(secs: i64) -> String {
@@ -51,6 +76,24 @@ pub fn now_rfc3339() -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn dates_must_exist() {
+        assert!(check_date("2026-12-16").is_ok());
+        assert!(check_date("2024-02-29").is_ok());
+        assert!(check_date("2000-02-29").is_ok());
+        for bad in [
+            "2026-13-45",
+            "2026-02-29",
+            "1900-02-29",
+            "2026-04-31",
+            "2026-00-10",
+            "2026-1-01",
+            "2026-+1-01",
+        ] {
+            assert!(check_date(bad).is_err(), "{bad}");
+        }
+    }
 
     #[test]
     fn known_instants() {

@@ -8,7 +8,7 @@
 
 use narrated_dataset::{BodyPosition, ChannelGroup, Sensor};
 use narrated_ingest::formats::dot_csv;
-use narrated_ingest::sync::imu::{Aligner, reference_model};
+use narrated_ingest::sync::imu::{SyncOptions, align_all, reference_model};
 use narrated_ingest::sync::resample::resample;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -48,6 +48,7 @@ fn main() {
     }
     let dir = session_dir(args.into_iter().next());
     let imu = dir.join("imu");
+    let map = narrated_dataset::SensorMap::load(&dir.join("sensors.toml")).unwrap();
     let mut files: Vec<PathBuf> = fs_err::read_dir(&imu)
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -94,24 +95,33 @@ fn main() {
         raws.sort_by_key(|(i, _)| *i);
         let raws: Vec<narrated_ingest::RawImu> = raws.into_iter().map(|(_, r)| r).collect();
         let parsed_at = t.elapsed().as_secs_f64();
-        let reference = &raws[2];
-        let aligner = Aligner::new(reference);
-        let model = reference_model(reference);
-        let duration = model.to_session(*reference.device_time_s.last().unwrap());
+        let reference = 2;
+        let model = reference_model(&raws[reference]);
+        let duration = model.to_session(*raws[reference].device_time_s.last().unwrap());
         let grid: Vec<f64> = (0..=(duration * 30.0) as usize)
             .map(|k| k as f64 / 30.0)
+            .collect();
+        // Synchronization uses every core itself; resampling is split over two.
+        let views: Vec<(BodyPosition, &narrated_ingest::RawImu)> = raws
+            .iter()
+            .map(|r| (map.lookup(&r.device).unwrap().position, r))
+            .collect();
+        let syncs: Vec<_> = align_all(&views, reference, &SyncOptions::default())
+            .into_iter()
+            .map(Result::unwrap)
             .collect();
         let out: Vec<_> = std::thread::scope(|s| {
             let half = raws.len().div_ceil(2);
             let hs: Vec<_> = raws
                 .chunks(half)
-                .map(|chunk| {
-                    let (grid, aligner) = (&grid, &aligner);
+                .zip(syncs.chunks(half))
+                .map(|(chunk, syncs)| {
+                    let grid = &grid;
                     s.spawn(move || {
                         chunk
                             .iter()
-                            .map(|r| {
-                                let sync = aligner.align(r).unwrap();
+                            .zip(syncs)
+                            .map(|(r, sync)| {
                                 let sensor = Sensor {
                                     device_tag: r.device.clone(),
                                     mac: None,

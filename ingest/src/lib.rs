@@ -6,6 +6,7 @@
 mod error;
 pub mod formats;
 pub mod media;
+pub mod par;
 mod raw;
 pub mod report;
 pub mod session;

@@ -43,8 +43,15 @@ pub struct StreamReport {
     pub sync_events: (usize, usize),
     /// RMS and maximum sync residual, milliseconds.
     pub residual_ms: Option<(f64, f64)>,
-    /// 0–1 confidence in the clock model.
-    pub confidence: f64,
+    /// Stated bound on its typical (median over the recording) sync error, milliseconds,
+    /// from the evidence: anchor residual spread and count, the fit's leverage.
+    pub uncertainty_ms: Option<f64>,
+    /// Stated bound on its sync error at the recording's worst instant, milliseconds.
+    pub uncertainty_max_ms: Option<f64>,
+    /// Its true error (`--truth-from`, simulated sessions only).
+    pub true_error_ms: Option<crate::sync::truth::TrueError>,
+    /// Whether a warning names its synchronization as doubtful (or it was left out).
+    pub sync_flagged: bool,
     /// Gaps as (session start, session end), seconds, for the timeline.
     #[serde(skip)]
     pub gap_spans: Vec<(f64, f64)>,
@@ -98,7 +105,10 @@ impl StreamReport {
             drift_ppm: model.map(|m| m.drift_ppm()),
             sync_events: sync.map_or((0, 0), |s| (s.fit.events, s.fit.rejected)),
             residual_ms,
-            confidence: sync.map_or(0.0, |s| s.confidence),
+            uncertainty_ms: sync.map(|s| s.uncertainty_ms),
+            uncertainty_max_ms: sync.map(|s| s.uncertainty_max_ms),
+            true_error_ms: None,
+            sync_flagged: sync.is_none_or(|s| !s.notes.is_empty()),
             gap_spans,
         }
     }
@@ -126,6 +136,14 @@ pub struct MediaReport {
     pub residual_ms: Option<(f64, f64)>,
     /// How it was synchronized: `claps` (its sound) or `motion` (a silent camera).
     pub sync_method: Option<&'static str>,
+    /// Stated bound on its typical sync error, milliseconds.
+    pub uncertainty_ms: Option<f64>,
+    /// Stated bound on its sync error at the worst instant, milliseconds.
+    pub uncertainty_max_ms: Option<f64>,
+    /// Its true error (`--truth-from`, simulated sessions only).
+    pub true_error_ms: Option<crate::sync::truth::TrueError>,
+    /// Whether a warning names its synchronization as doubtful (or it is not synchronized).
+    pub sync_flagged: bool,
 }
 
 /// The whole session's report.
@@ -147,6 +165,10 @@ pub struct IngestReport {
     pub media: Vec<MediaReport>,
     /// Every recoverable oddity.
     pub warnings: Vec<Warning>,
+    /// The warnings the terminal summary repeats: doubts about a stream's clock or
+    /// coverage (also in `warnings`).
+    #[serde(skip)]
+    pub highlights: Vec<String>,
 }
 
 impl IngestReport {
@@ -160,37 +182,59 @@ impl IngestReport {
             self.reference,
             self.streams.len()
         );
-        s += "  position     rate(Hz) gaps dropped dup  drift(ppm) events  resid rms/max (ms) conf\n";
+        let truth = self.streams.iter().any(|r| r.true_error_ms.is_some());
+        let true_max = |e: Option<crate::sync::truth::TrueError>| {
+            if truth {
+                e.map_or_else(|| "  -".into(), |e| format!(" {:>6.1}", e.max_ms))
+            } else {
+                String::new()
+            }
+        };
+        s += "  position     rate(Hz) gaps dropped dup  covers (s)     drift(ppm) anchors resid rms/max (ms) ±ms typ/max";
+        s += if truth { "  true max (ms)\n" } else { "\n" };
+        let pm = |t: Option<f64>, w: Option<f64>| match (t, w) {
+            (Some(t), Some(w)) => format!("{t:.1}/{w:.0}"),
+            _ => "-".into(),
+        };
         for r in &self.streams {
             let _ = writeln!(
                 s,
-                "  {:<12} {:>7}  {:>4} {:>7} {:>3}  {:>10} {:>6}  {:>18} {:>4.2}",
+                "  {:<12} {:>7}  {:>4} {:>7} {:>3}  {:>13} {:>10} {:>7}  {:>18} {:>12}{}",
                 r.position.code(),
                 r.measured_rate_hz.map_or("-".into(), |v| format!("{v:.2}")),
                 r.gaps,
                 r.dropped_packets,
                 r.duplicates,
+                r.coverage_s
+                    .map_or("-".into(), |(a, b)| format!("{a:.0}–{b:.0}")),
                 r.drift_ppm
                     .map_or("not synced".into(), |v| format!("{v:+.1}")),
                 format!("{}/{}", r.sync_events.0, r.sync_events.1),
                 r.residual_ms
                     .map_or("-".into(), |(a, b)| format!("{a:.1} / {b:.1}")),
-                r.confidence
+                pm(r.uncertainty_ms, r.uncertainty_max_ms),
+                true_max(r.true_error_ms),
             );
         }
         for m in &self.media {
             let _ = writeln!(
                 s,
-                "  {:<12} {:>7.1} s {}  {:>10} {:>6}  {:>18}",
+                "  {:<12} {:>7.1} s {}  {:>13} {:>10} {:>7}  {:>18} {:>12}{}",
                 m.kind,
                 m.duration_s,
                 m.frames.map_or(String::new(), |f| format!("{f} frames")),
+                "",
                 m.drift_ppm
                     .map_or("not synced".into(), |v| format!("{v:+.1}")),
                 format!("{}/0", m.sync_events),
                 m.residual_ms
                     .map_or("-".into(), |(a, b)| format!("{a:.1} / {b:.1}")),
+                pm(m.uncertainty_ms, m.uncertainty_max_ms),
+                true_max(m.true_error_ms),
             );
+        }
+        for h in &self.highlights {
+            let _ = writeln!(s, "  ! {h}");
         }
         let _ = writeln!(s, "  {} warnings", self.warnings.len());
         s

@@ -13,7 +13,7 @@
 use crate::formats::dot_csv;
 use crate::raw::{RawImu, Warning};
 use crate::report::{IngestReport, StreamReport};
-use crate::sync::imu::{Aligner, StreamSync, reference_model};
+use crate::sync::imu::{StreamSync, SyncOptions, align_all, reference_model};
 use crate::sync::resample::resample;
 use crate::{Error, Result};
 use narrated_dataset::{
@@ -30,11 +30,21 @@ pub const GRID_HZ: f64 = 30.0;
 pub struct IngestOptions {
     /// Longest gap between two samples that is still interpolated across, seconds.
     pub max_gap_s: f64,
+    /// How synchronization judges its evidence.
+    pub sync: SyncOptions,
+    /// Simulated sessions: a `truth.json`, or a folder holding `<raw folder
+    /// name>/truth.json`, whose true clocks add every stream's true sync error to the
+    /// report.
+    pub truth_from: Option<PathBuf>,
 }
 
 impl Default for IngestOptions {
     fn default() -> Self {
-        Self { max_gap_s: 0.1 }
+        Self {
+            max_gap_s: 0.1,
+            sync: SyncOptions::default(),
+            truth_from: None,
+        }
     }
 }
 
@@ -105,41 +115,9 @@ fn read_exports(raw_dir: &Path) -> Result<Vec<RawImu>> {
             .collect();
     }
     // A shared queue of files (not fixed halves), so both cores stay busy to the end.
-    let threads = std::thread::available_parallelism()
-        .map_or(1, std::num::NonZero::get)
-        .min(files.len());
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let mut results: Vec<(usize, Result<RawImu>)> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads)
-            .map(|_| {
-                scope.spawn(|| {
-                    let mut done = Vec::new();
-                    loop {
-                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        let Some(f) = files.get(i) else { break };
-                        done.push((i, dot_csv::read(f)));
-                    }
-                    done
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| {
-                h.join().unwrap_or_else(|_| {
-                    vec![(
-                        usize::MAX,
-                        Err(Error::File {
-                            path: PathBuf::new(),
-                            message: "reader thread panicked".into(),
-                        }),
-                    )]
-                })
-            })
-            .collect()
-    });
-    results.sort_by_key(|(i, _)| *i);
-    results.into_iter().map(|(_, r)| r).collect()
+    crate::par::parallel(None, files.len(), |i| dot_csv::read(&files[i]))
+        .into_iter()
+        .collect()
 }
 
 /// Ingests `raw_dir` into `store`; returns the session directory and its report.
@@ -199,7 +177,9 @@ pub fn ingest(
         }
     }
     streams.sort_by_key(|(p, _)| *p);
-    // The reference: the trunk sees every jump most clearly.
+    // The reference: the trunk sees every jump most clearly — among the streams that cover
+    // the session (the session clock and length are the reference's: a trunk sensor that
+    // died after two minutes must not cut the session to two).
     let priority = [
         BodyPosition::Pelvis,
         BodyPosition::Chest,
@@ -207,16 +187,38 @@ pub fn ingest(
         BodyPosition::ThighRight,
         BodyPosition::Head,
     ];
+    let span = |r: &RawImu| {
+        r.device_time_s.last().copied().unwrap_or(0.0)
+            - r.device_time_s.first().copied().unwrap_or(0.0)
+    };
+    let longest = streams.iter().map(|(_, r)| span(r)).fold(0.0, f64::max);
+    let covers = |i: usize| span(&streams[i].1) >= 0.9 * longest;
     let ref_idx = priority
         .iter()
-        .find_map(|p| streams.iter().position(|(q, _)| q == p))
+        .find_map(|p| {
+            streams
+                .iter()
+                .position(|(q, _)| q == p)
+                .filter(|&i| covers(i))
+        })
+        .or_else(|| (0..streams.len()).find(|&i| covers(i)))
         .unwrap_or(0);
     let reference = &streams[ref_idx].1;
-    let aligner = Aligner::new(reference);
+    // What the terminal summary repeats: every doubt about a stream's clock or coverage.
+    let mut highlights: Vec<String> = Vec::new();
+    let views: Vec<(BodyPosition, &RawImu)> = streams.iter().map(|(p, r)| (*p, r)).collect();
     let mut syncs: Vec<Option<StreamSync>> = Vec::new();
-    for (pos, raw) in &streams {
-        match aligner.align(raw) {
-            Ok(s) => syncs.push(Some(s)),
+    for ((pos, raw), result) in streams.iter().zip(align_all(&views, ref_idx, &opts.sync)) {
+        match result {
+            Ok(s) => {
+                highlights.extend(s.notes.iter().cloned());
+                warnings.extend(s.notes.iter().map(|n| Warning {
+                    file: raw.source.display().to_string(),
+                    line: None,
+                    message: n.clone(),
+                }));
+                syncs.push(Some(s));
+            }
             Err(message) if std::ptr::eq(raw, reference) => {
                 return Err(Error::Sync {
                     session: raw_dir.to_owned(),
@@ -224,6 +226,7 @@ pub fn ingest(
                 });
             }
             Err(message) => {
+                highlights.push(format!("{pos} left out: {message}"));
                 warnings.push(Warning {
                     file: raw.source.display().to_string(),
                     line: None,
@@ -265,6 +268,8 @@ pub fn ingest(
         ));
         sensors.push(sensor);
     }
+    let before = warnings.len();
+    coverage_warnings(&reports, &mut warnings);
     let meta = SessionMeta {
         format_version: FORMAT_VERSION,
         session_id: session_id.clone(),
@@ -315,7 +320,7 @@ pub fn ingest(
         .collect();
     let mut body: Option<crate::sync::xcorr::Envelope<'static>> = None;
     for (file, kind) in media_files(raw_dir)? {
-        match media_stream(&file, kind, &claps) {
+        match media_stream(&file, kind, &claps, opts.sync.drift_bound_ppm) {
             Ok((mut report, audio, frames)) => {
                 // A camera without sound (or whose claps were not heard): by its motion.
                 if report.model.is_none()
@@ -324,8 +329,16 @@ pub fn ingest(
                     let env = body.get_or_insert_with(|| {
                         crate::sync::video::session_envelope(&synced, duration)
                     });
-                    match crate::sync::video::align(env, times, energy, duration) {
-                        Ok(f) => {
+                    match crate::sync::video::align(
+                        env,
+                        times,
+                        energy,
+                        duration,
+                        opts.sync.drift_bound_ppm,
+                    ) {
+                        Ok((f, u)) => {
+                            report.uncertainty_ms = Some(u.typical_s * 1e3);
+                            report.uncertainty_max_ms = Some(u.worst_s * 1e3);
                             report.model = Some(f.model);
                             report.drift_ppm = Some(f.model.drift_ppm());
                             report.sync_events = f.events;
@@ -368,6 +381,28 @@ pub fn ingest(
             }),
         }
     }
+    media_warnings(&mut media, &opts.sync, &mut warnings);
+    highlights.extend(
+        warnings[before..]
+            .iter()
+            .filter(|w| w.line.is_none())
+            .map(|w| w.message.clone()),
+    );
+    if let Some(truth) = truth_for(raw_dir, opts)? {
+        let imu: Vec<_> = streams
+            .iter()
+            .zip(&syncs)
+            .map(|((p, _), s)| (*p, s.as_ref().map(|s| s.fit.model)))
+            .collect();
+        let kinds: Vec<_> = media.iter().map(|m| (m.kind, m.model)).collect();
+        let (imu_errors, media_errors) = crate::sync::truth::errors(&truth, &imu, &kinds);
+        for (r, e) in reports.iter_mut().zip(imu_errors) {
+            r.true_error_ms = e;
+        }
+        for (m, e) in media.iter_mut().zip(media_errors) {
+            m.true_error_ms = e;
+        }
+    }
     let report = IngestReport {
         media,
         session: session_id.to_string(),
@@ -377,6 +412,7 @@ pub fn ingest(
         duration_s: duration,
         streams: reports,
         warnings,
+        highlights,
     };
 
     // Assemble beside the store, then move into place.
@@ -458,6 +494,97 @@ pub fn ingest(
     Ok((target, report))
 }
 
+/// A stream that starts this much later or ends this much earlier than the session's
+/// others is reported: a sensor that died, was switched on late, or an export cut short.
+const SHORT_COVERAGE_S: f64 = 10.0;
+
+/// Warnings for streams that cover much less of the session than the others.
+fn coverage_warnings(reports: &[crate::report::StreamReport], warnings: &mut Vec<Warning>) {
+    let spans: Vec<(f64, f64)> = reports.iter().filter_map(|r| r.coverage_s).collect();
+    let (Some(first), Some(last)) = (
+        spans.iter().map(|s| s.0).min_by(f64::total_cmp),
+        spans.iter().map(|s| s.1).max_by(f64::total_cmp),
+    ) else {
+        return;
+    };
+    for r in reports {
+        let Some((a, b)) = r.coverage_s else { continue };
+        let (late, early) = (a - first, last - b);
+        if late > SHORT_COVERAGE_S || early > SHORT_COVERAGE_S {
+            let mut what = Vec::new();
+            if late > SHORT_COVERAGE_S {
+                what.push(format!("starts {late:.1} s late"));
+            }
+            if early > SHORT_COVERAGE_S {
+                what.push(format!("ends {early:.1} s early"));
+            }
+            warnings.push(Warning {
+                file: r.file.clone(),
+                line: None,
+                message: format!(
+                    "{}: covers {a:.1}–{b:.1} s of the session's {first:.1}–{last:.1} s: {}",
+                    r.position,
+                    what.join(" and ")
+                ),
+            });
+        }
+    }
+}
+
+/// Warnings for media whose synchronization is less certain than the threshold or whose
+/// drift is not physical.
+fn media_warnings(
+    media: &mut [crate::report::MediaReport],
+    sync: &SyncOptions,
+    warnings: &mut Vec<Warning>,
+) {
+    for m in media {
+        let before = warnings.len();
+        let warn = |message: String| Warning {
+            file: m.file.clone(),
+            line: None,
+            message,
+        };
+        if let Some(d) = m.drift_ppm
+            && d.abs() > sync.drift_bound_ppm
+        {
+            warnings.push(warn(format!(
+                "{}: clock drift {d:+.0} ppm is outside ±{:.0} ppm",
+                m.kind, sync.drift_bound_ppm
+            )));
+        }
+        if let (Some(t), Some(w)) = (m.uncertainty_ms, m.uncertainty_max_ms)
+            && let Some(note) = crate::sync::imu::uncertainty_note(m.kind, t, w, sync)
+        {
+            warnings.push(warn(note));
+        }
+        m.sync_flagged = m.model.is_none() || warnings.len() > before;
+    }
+}
+
+/// The true clocks to judge this session against, when asked for.
+fn truth_for(
+    raw_dir: &Path,
+    opts: &IngestOptions,
+) -> Result<Option<crate::sync::truth::TrueClocks>> {
+    let Some(from) = &opts.truth_from else {
+        return Ok(None);
+    };
+    let file = if from.is_dir() {
+        let name = raw_dir.file_name().unwrap_or(raw_dir.as_os_str());
+        [from.join(name).join("truth.json"), from.join("truth.json")]
+            .into_iter()
+            .find(|p| p.is_file())
+            .ok_or_else(|| Error::File {
+                path: from.join(name).join("truth.json"),
+                message: "no truth file for this session (--truth-from)".into(),
+            })?
+    } else {
+        from.clone()
+    };
+    crate::sync::truth::TrueClocks::read(&file).map(Some)
+}
+
 fn to_json(v: &impl serde::Serialize) -> Result<Vec<u8>> {
     let mut b = serde_json::to_vec_pretty(v).map_err(|e| Error::File {
         path: PathBuf::from("<json>"),
@@ -494,7 +621,12 @@ type MediaOutcome = (
 
 /// Decodes one media file's sound, synchronizes it through the claps, and (video) indexes
 /// its frame times and motion energy.
-fn media_stream(file: &Path, kind: &'static str, claps: &[f64]) -> Result<MediaOutcome> {
+fn media_stream(
+    file: &Path,
+    kind: &'static str,
+    claps: &[f64],
+    drift_bound_ppm: f64,
+) -> Result<MediaOutcome> {
     let audio = crate::media::decode_audio(file)?;
     let frames = if kind == "video" {
         Some(crate::media::video_motion(file)?)
@@ -503,7 +635,8 @@ fn media_stream(file: &Path, kind: &'static str, claps: &[f64]) -> Result<MediaO
     };
     let fit = audio
         .as_ref()
-        .and_then(|a| crate::sync::audio::align(a, claps).ok());
+        .and_then(|a| crate::sync::audio::align(a, claps, drift_bound_ppm).ok());
+    let (fit, uncertainty) = (fit.as_ref().map(|f| f.0.clone()), fit.map(|f| f.1));
     let duration_s = audio.as_ref().map_or(0.0, |a| {
         a.samples.len() as f64 / f64::from(crate::media::AUDIO_RATE)
     });
@@ -517,6 +650,10 @@ fn media_stream(file: &Path, kind: &'static str, claps: &[f64]) -> Result<MediaO
         sync_events: fit.as_ref().map_or(0, |f| f.events),
         residual_ms: fit.as_ref().and_then(residual_ms),
         sync_method: fit.as_ref().map(|_| "claps"),
+        uncertainty_ms: uncertainty.map(|u| u.typical_s * 1e3),
+        uncertainty_max_ms: uncertainty.map(|u| u.worst_s * 1e3),
+        true_error_ms: None,
+        sync_flagged: false,
     };
     Ok((report, audio, frames))
 }

@@ -90,7 +90,29 @@ enum Action {
         /// Author recorded on imported narrations.
         #[arg(long, default_value = "import")]
         annotator: String,
+        /// EAF/TextGrid tier whose annotations are narrations (repeat for several; default:
+        /// this tool's `narration` tiers, else every free-text tier).
+        #[arg(long, value_name = "TIER")]
+        narration_tier: Vec<String>,
+        /// EAF/TextGrid tier whose annotations are the classes (default: `class`, else a
+        /// tier on a controlled vocabulary or named like a class).
+        #[arg(long, value_name = "TIER")]
+        class_tier: Option<String>,
     },
+}
+
+/// The session's media for an EAF export: its audio on the session clock.
+fn media_links(dir: &SessionDir) -> anyhow::Result<Vec<eaf::MediaLink>> {
+    let audio = dir.path().join("audio.wav");
+    if !audio.is_file() {
+        return Ok(Vec::new());
+    }
+    let abs = std::path::absolute(&audio)?;
+    Ok(vec![eaf::MediaLink {
+        url: format!("file://{}", abs.display()),
+        mime: "audio/x-wav".into(),
+        origin_ms: 0,
+    }])
 }
 
 impl AnnotationsArgs {
@@ -130,7 +152,7 @@ impl AnnotationsArgs {
                 Ok(if errors == 0 {
                     ExitCode::SUCCESS
                 } else {
-                    ExitCode::FAILURE
+                    crate::cli::problems_found()
                 })
             }
             Action::Agreement { a, b, fps, json } => agreement(a, b, *fps, *json, out),
@@ -142,7 +164,7 @@ impl AnnotationsArgs {
                 let dir = SessionDir::open(session)?;
                 let rows = dir.read_intervals()?;
                 let text = match format {
-                    Format::Eaf => eaf::write(&rows, &taxonomy, "narrated"),
+                    Format::Eaf => eaf::write(&rows, &taxonomy, "narrated", &media_links(&dir)?),
                     Format::Textgrid => {
                         textgrid::write(&rows, dir.meta().duration_ns.as_secs_f64())
                     }
@@ -159,18 +181,23 @@ impl AnnotationsArgs {
                 format,
                 file,
                 annotator,
+                narration_tier,
+                class_tier,
             } => {
                 let dir = SessionDir::open(session)?;
                 let bytes = fs_err::read(file)?;
+                let choice = narrated_annotate::interchange::tiers::TierChoice {
+                    narration: narration_tier.clone(),
+                    class: class_tier.clone(),
+                };
                 let text = || {
                     String::from_utf8(bytes.clone())
                         .with_context(|| format!("{}: not UTF-8", file.display()))
                 };
                 let rows = match format {
-                    Format::Eaf => eaf::read(&text()?, annotator),
-                    Format::Textgrid => {
-                        textgrid::decode(&bytes).and_then(|t| textgrid::read(&t, annotator))
-                    }
+                    Format::Eaf => eaf::read(&text()?, annotator, &choice),
+                    Format::Textgrid => textgrid::decode(&bytes)
+                        .and_then(|t| textgrid::read(&t, annotator, &choice)),
                     Format::Csv => table::read_csv(&text()?, annotator),
                     Format::Jsonl => table::read_jsonl(&text()?),
                     Format::Truth => {

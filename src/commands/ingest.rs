@@ -18,10 +18,16 @@ use std::process::ExitCode;
 /// When a Whisper model is available (installed, in the settings, or --whisper-model),
 /// every ingested session with audio is then transcribed as by `narrated transcribe`.
 ///
+/// Synchronization states its own uncertainty per stream (±ms in the summary and
+/// report/quality.json) and warns, naming the stream, when anchors disagree, when the
+/// fitted drift leaves --drift-bound, or when the uncertainty exceeds --uncertainty-warn.
+/// With --truth-from (simulated sessions) the report adds every stream's true error.
+///
 /// Examples:
 ///   narrated ingest raw/P01_s1 --out store/
 ///   narrated ingest raw/* --out store/ --max-gap 0.2
 ///   narrated ingest raw/* --out store/ --no-transcribe
+///   narrated ingest raw/* --out store/ --truth-from raw/
 #[derive(Debug, Args)]
 #[command(verbatim_doc_comment)]
 pub struct IngestArgs {
@@ -34,6 +40,23 @@ pub struct IngestArgs {
     /// Longest gap that is interpolated across, seconds.
     #[arg(long, default_value_t = 0.1)]
     max_gap: f64,
+    /// Largest clock drift accepted as physical, ppm; anchors implying more are clamped
+    /// to it, with a warning.
+    #[arg(long, value_name = "PPM", default_value_t = 200.0)]
+    drift_bound: f64,
+    /// Warn about every stream whose stated typical sync error may exceed this, ms.
+    #[arg(long, value_name = "MS", default_value_t = 10.0)]
+    uncertainty_warn: f64,
+    /// Warn about every stream whose stated worst-instant sync error may exceed this, ms.
+    #[arg(long, value_name = "MS", default_value_t = 33.0)]
+    uncertainty_max_warn: f64,
+    /// Align against the reference only, not along the body graph as well.
+    #[arg(long)]
+    no_body_graph: bool,
+    /// Simulated sessions: a truth.json, or a folder holding <raw folder>/truth.json;
+    /// the report adds every stream's true sync error.
+    #[arg(long, value_name = "PATH")]
+    truth_from: Option<PathBuf>,
     /// Sessions ingested at once (default: the number of cores).
     #[arg(long)]
     jobs: Option<usize>,
@@ -56,8 +79,20 @@ impl IngestArgs {
         quiet: bool,
         out: &Output,
     ) -> anyhow::Result<ExitCode> {
+        anyhow::ensure!(
+            self.drift_bound > 0.0 && self.drift_bound < 1e5,
+            "--drift-bound {} must lie in (0, 100000) ppm",
+            self.drift_bound
+        );
         let opts = IngestOptions {
             max_gap_s: self.max_gap,
+            sync: narrated_ingest::sync::imu::SyncOptions {
+                drift_bound_ppm: self.drift_bound,
+                uncertainty_warn_ms: self.uncertainty_warn,
+                uncertainty_max_warn_ms: self.uncertainty_max_warn,
+                body_graph: !self.no_body_graph,
+            },
+            truth_from: self.truth_from.clone(),
         };
         let jobs = self
             .jobs
@@ -65,28 +100,12 @@ impl IngestArgs {
                 std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
             })
             .max(1);
-        let next = std::sync::atomic::AtomicUsize::new(0);
-        let results: Vec<(usize, Outcome)> = std::thread::scope(|scope| {
-            let workers: Vec<_> = (0..jobs.min(self.raw.len()))
-                .map(|_| {
-                    scope.spawn(|| {
-                        let mut done = Vec::new();
-                        loop {
-                            let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                            let Some(raw) = self.raw.get(i) else { break };
-                            done.push((i, ingest(raw, &self.out, &opts)));
-                        }
-                        done
-                    })
-                })
-                .collect();
-            workers
-                .into_iter()
-                .flat_map(|w| w.join().unwrap_or_default())
-                .collect()
-        });
-        let mut results = results;
-        results.sort_by_key(|(i, _)| *i);
+        let results: Vec<(usize, Outcome)> =
+            narrated_ingest::par::parallel(Some(jobs), self.raw.len(), |i| {
+                (i, ingest(&self.raw[i], &self.out, &opts))
+            })
+            .into_iter()
+            .collect();
         let mut failed = 0;
         let mut ingested = Vec::new();
         for (i, r) in results {

@@ -2,10 +2,12 @@
 
 pub mod annotate;
 pub mod annotations;
+pub mod completions;
 pub mod eval;
 pub mod export;
 pub mod info;
 pub mod ingest;
+pub mod man;
 pub mod model_data;
 pub mod models;
 pub mod release;

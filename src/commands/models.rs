@@ -139,7 +139,7 @@ impl ModelsArgs {
                     }
                 }
                 if failed {
-                    return Ok(ExitCode::FAILURE);
+                    return Ok(crate::cli::problems_found());
                 }
             }
         }

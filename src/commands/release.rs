@@ -87,7 +87,7 @@ impl ReleaseArgs {
             return Ok(if problems.is_empty() {
                 ExitCode::SUCCESS
             } else {
-                ExitCode::FAILURE
+                crate::cli::problems_found()
             });
         }
         let shards = self

@@ -1,9 +1,8 @@
 //! ELAN EAF 3.0 export and import.
 
+use super::tiers::{Tier, TierChoice, intervals};
 use super::{lanes, narration_tier};
-use narrated_dataset::{
-    AnnotatedInterval, Interval, Narration, NarrationSource, ReviewState, Taxonomy, Timestamp,
-};
+use narrated_dataset::{AnnotatedInterval, Taxonomy};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
@@ -17,10 +16,27 @@ fn esc(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
-/// Renders intervals as an EAF 3.0 document (times in ms on the session clock).
+/// A media file the EAF document links, so that ELAN opens it beside the tiers.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct MediaLink {
+    /// Absolute `file://` URL.
+    pub url: String,
+    /// MIME type (`audio/x-wav`, `video/mp4`).
+    pub mime: String,
+    /// The media time (ms) at session time 0 (ELAN's `TIME_ORIGIN`).
+    pub origin_ms: i64,
+}
+
+/// Renders intervals as an EAF 3.0 document (times in ms on the session clock), linking
+/// `media`.
 #[must_use]
 #[allow(clippy::too_many_lines)] // one document, section by section
-pub fn write(intervals: &[AnnotatedInterval], taxonomy: &Taxonomy, author: &str) -> String {
+pub fn write(
+    intervals: &[AnnotatedInterval],
+    taxonomy: &Taxonomy,
+    author: &str,
+    media: &[MediaLink],
+) -> String {
     let mut sorted: Vec<&AnnotatedInterval> = intervals.iter().collect();
     sorted.sort_by_key(|iv| (iv.interval.start, iv.interval.end, iv.id));
     let lane = lanes(&sorted);
@@ -81,7 +97,28 @@ pub fn write(intervals: &[AnnotatedInterval], taxonomy: &Taxonomy, author: &str)
         "<ANNOTATION_DOCUMENT AUTHOR=\"{}\" DATE=\"1970-01-01T00:00:00Z\" FORMAT=\"3.0\" VERSION=\"3.0\" xmlns:xsi=\"http://www.w3.org/2001/XMLSchema-instance\" xsi:noNamespaceSchemaLocation=\"http://www.mpi.nl/tools/elan/EAFv3.0.xsd\">",
         esc(author)
     );
-    x.push_str("    <HEADER MEDIA_FILE=\"\" TIME_UNITS=\"milliseconds\"/>\n    <TIME_ORDER>\n");
+    if media.is_empty() {
+        x.push_str("    <HEADER MEDIA_FILE=\"\" TIME_UNITS=\"milliseconds\"/>\n");
+    } else {
+        x.push_str("    <HEADER MEDIA_FILE=\"\" TIME_UNITS=\"milliseconds\">\n");
+    }
+    for m in media {
+        let origin = if m.origin_ms == 0 {
+            String::new()
+        } else {
+            format!(" TIME_ORIGIN=\"{}\"", m.origin_ms)
+        };
+        let _ = writeln!(
+            x,
+            "        <MEDIA_DESCRIPTOR MEDIA_URL=\"{}\" MIME_TYPE=\"{}\"{origin}/>",
+            esc(&m.url),
+            esc(&m.mime)
+        );
+    }
+    if !media.is_empty() {
+        x.push_str("    </HEADER>\n");
+    }
+    x.push_str("    <TIME_ORDER>\n");
     for (i, ms) in slots.iter().enumerate() {
         let _ = writeln!(
             x,
@@ -138,46 +175,42 @@ pub fn write(intervals: &[AnnotatedInterval], taxonomy: &Taxonomy, author: &str)
     x
 }
 
-/// The lane of a `narration`/`class` tier: `narration` → 0, `narration 3` → 2.
-fn lane(tier: &str, prefix: &str) -> Option<usize> {
-    let rest = tier.strip_prefix(prefix)?.trim();
-    if rest.is_empty() {
-        Some(0)
-    } else {
-        rest.parse::<usize>().ok().filter(|l| *l > 0).map(|l| l - 1)
-    }
-}
+/// Where an annotation's time comes from: its two time slots, or (a symbolic
+/// `REF_ANNOTATION`) the annotation it refers to.
+type Reference = Result<(String, String), String>;
+/// An annotation as read: tier, annotation id, time reference, value.
+type Raw = (String, String, Reference, String);
 
-/// The lane of a paraphrase tier: `paraphrase 2` → 0, `paraphrase 2 / 3` → 2.
-fn paraphrase_lane(tier: &str) -> usize {
-    tier.split(" / ")
-        .nth(1)
-        .and_then(|l| l.trim().parse::<usize>().ok())
-        .map_or(0, |l| l.saturating_sub(1))
-}
-
-/// Reads intervals from an EAF document: `narration*` tiers give intervals (with the
-/// `paraphrase*` and `class*` annotations of the same span attached); every time is
-/// shifted by the media descriptor's `TIME_ORIGIN`. `author` tags the narrations.
-#[allow(clippy::too_many_lines)] // an XML event loop, then assembly of the intervals
-pub fn read(xml: &str, author: &str) -> Result<Vec<AnnotatedInterval>, String> {
+/// The tiers of a document, with every time resolved (`TIME_ORIGIN` applied; symbolic
+/// `REF_ANNOTATION`s take the span of the annotation they refer to).
+#[allow(clippy::too_many_lines)] // an XML event loop, then resolution of the references
+fn tiers(xml: &str) -> Result<Vec<Tier>, String> {
     use quick_xml::events::Event;
     let mut reader = quick_xml::Reader::from_str(xml);
     let (mut slots, mut origin) = (BTreeMap::<String, i64>::new(), 0i64);
+    let mut controlled_types: Vec<String> = Vec::new();
+    let mut tier_types: Vec<(String, String)> = Vec::new();
+    let mut raw: Vec<Raw> = Vec::new();
     let mut tier = String::new();
-    let mut current: Option<(String, String)> = None; // (ref1, ref2)
+    let mut current: Option<(String, Reference)> = None;
     let mut in_value = false;
     let mut value = String::new();
-    let mut spans: Vec<(String, String, String, String)> = Vec::new(); // tier, ref1, ref2, value
+    let xml_err = |e: &dyn std::fmt::Display, at: u64| format!("XML error at byte {at}: {e}");
     loop {
+        let at = reader.buffer_position();
         match reader.read_event() {
-            Ok(Event::Start(e) | Event::Empty(e)) => {
-                let attr = |k: &[u8]| {
-                    e.attributes()
-                        .flatten()
-                        .find(|a| a.key.as_ref() == k)
-                        .map(|a| String::from_utf8_lossy(&a.value).into_owned())
+            Ok(event @ (Event::Start(_) | Event::Empty(_))) => {
+                let empty = matches!(event, Event::Empty(_));
+                let (Event::Start(e) | Event::Empty(e)) = event else {
+                    continue;
                 };
+                let mut attrs: BTreeMap<Vec<u8>, String> = BTreeMap::new();
+                for a in e.attributes() {
+                    let a = a.map_err(|e| xml_err(&e, at))?;
+                    let v = a.unescape_value().map_err(|e| xml_err(&e, at))?;
+                    attrs.insert(a.key.as_ref().to_vec(), v.into_owned());
+                }
+                let attr = |k: &[u8]| attrs.get(k).cloned();
                 match e.name().as_ref() {
                     b"TIME_SLOT" => {
                         if let (Some(id), Some(v)) = (attr(b"TIME_SLOT_ID"), attr(b"TIME_VALUE")) {
@@ -193,91 +226,121 @@ pub fn read(xml: &str, author: &str) -> Result<Vec<AnnotatedInterval>, String> {
                             .and_then(|o| o.parse().ok())
                             .unwrap_or(0);
                     }
-                    b"TIER" => tier = attr(b"TIER_ID").unwrap_or_default(),
+                    b"LINGUISTIC_TYPE" => {
+                        if let (Some(id), Some(_)) = (
+                            attr(b"LINGUISTIC_TYPE_ID"),
+                            attr(b"CONTROLLED_VOCABULARY_REF"),
+                        ) {
+                            controlled_types.push(id);
+                        }
+                    }
+                    b"TIER" => {
+                        tier = attr(b"TIER_ID").unwrap_or_default();
+                        tier_types.push((
+                            tier.clone(),
+                            attr(b"LINGUISTIC_TYPE_REF").unwrap_or_default(),
+                        ));
+                    }
                     b"ALIGNABLE_ANNOTATION" => {
-                        current = attr(b"TIME_SLOT_REF1").zip(attr(b"TIME_SLOT_REF2"));
+                        current = attr(b"TIME_SLOT_REF1")
+                            .zip(attr(b"TIME_SLOT_REF2"))
+                            .map(|r| (attr(b"ANNOTATION_ID").unwrap_or_default(), Ok(r)));
+                    }
+                    b"REF_ANNOTATION" => {
+                        current = attr(b"ANNOTATION_REF")
+                            .map(|r| (attr(b"ANNOTATION_ID").unwrap_or_default(), Err(r)));
                     }
                     b"ANNOTATION_VALUE" => {
-                        in_value = true;
                         value.clear();
+                        in_value = !empty;
+                        // `<ANNOTATION_VALUE/>`: an annotation with no text.
+                        if empty && let Some((id, r)) = current.take() {
+                            raw.push((tier.clone(), id, r, String::new()));
+                        }
                     }
                     _ => {}
                 }
             }
             Ok(Event::Text(t)) if in_value => {
-                value.push_str(&t.xml_content().map_err(|e| e.to_string())?);
+                value.push_str(&t.xml_content().map_err(|e| xml_err(&e, at))?);
             }
             Ok(Event::GeneralRef(r)) if in_value => {
-                let name = String::from_utf8_lossy(r.as_ref()).into_owned();
-                value.push_str(match name.as_str() {
-                    "amp" => "&",
-                    "lt" => "<",
-                    "gt" => ">",
-                    "quot" => "\"",
-                    "apos" => "'",
-                    _ => "",
-                });
+                // Numeric character references (`&#233;`, `&#xE9;`) and the predefined
+                // entities; anything else is not XML ELAN writes.
+                if let Some(c) = r.resolve_char_ref().map_err(|e| xml_err(&e, at))? {
+                    value.push(c);
+                } else {
+                    let name = String::from_utf8_lossy(r.as_ref()).into_owned();
+                    value.push_str(match name.as_str() {
+                        "amp" => "&",
+                        "lt" => "<",
+                        "gt" => ">",
+                        "quot" => "\"",
+                        "apos" => "'",
+                        other => return Err(format!("unknown entity `&{other};` at byte {at}")),
+                    });
+                }
             }
             Ok(Event::End(e)) if e.name().as_ref() == b"ANNOTATION_VALUE" => {
                 in_value = false;
-                if let Some((a, b)) = current.take() {
-                    spans.push((tier.clone(), a, b, value.trim().to_owned()));
+                if let Some((id, r)) = current.take() {
+                    raw.push((tier.clone(), id, r, value.trim().to_owned()));
                 }
             }
             Ok(Event::Eof) => break,
-            Err(e) => {
-                return Err(format!(
-                    "XML error at byte {}: {e}",
-                    reader.buffer_position()
-                ));
-            }
+            Err(e) => return Err(xml_err(&e, reader.buffer_position())),
             _ => {}
         }
     }
     let time = |id: &str| {
         slots
             .get(id)
-            .map(|ms| Timestamp::from_ns((ms + origin) * 1_000_000))
+            .map(|ms| (ms + origin) * 1_000_000)
             .ok_or_else(|| format!("unknown time slot `{id}`"))
     };
-    let mut out: Vec<AnnotatedInterval> = Vec::new();
-    let mut index: BTreeMap<(i64, i64, usize), usize> = BTreeMap::new();
-    for (t, a, b, v) in &spans {
-        if let Some(l) = lane(t, "narration") {
-            let interval = Interval::new(time(a)?, time(b)?);
-            index.insert((interval.start.ns(), interval.end.ns(), l), out.len());
-            out.push(AnnotatedInterval {
-                id: out.len() as u64 + 1,
-                interval,
-                narrations: vec![Narration::expert(v.clone(), author)],
-                root: None,
-                class_key: None,
-                class_override: true,
-                review: ReviewState::None,
-                note: None,
-            });
+    // Alignable spans first; references resolved through them (chains included).
+    let mut span_of: BTreeMap<String, (i64, i64)> = BTreeMap::new();
+    for (_, id, r, _) in &raw {
+        if let Ok((a, b)) = r {
+            span_of.insert(id.clone(), (time(a)?, time(b)?));
         }
     }
-    for (t, a, b, v) in &spans {
-        let key = |l: usize| -> Result<Option<usize>, String> {
-            Ok(index.get(&(time(a)?.ns(), time(b)?.ns(), l)).copied())
-        };
-        if let Some(l) = lane(t, "class") {
-            if let Some(i) = key(l)? {
-                out[i].class_key = Some(v.clone());
-                out[i].root = Some(v.clone());
+    for _ in 0..8 {
+        for (_, id, r, _) in &raw {
+            if let Err(parent) = r
+                && let Some(s) = span_of.get(parent).copied()
+            {
+                span_of.insert(id.clone(), s);
             }
-        } else if t.starts_with("paraphrase ") {
-            let l = paraphrase_lane(t);
-            if let Some(i) = key(l)? {
-                out[i].narrations.push(Narration {
-                    text: v.clone(),
-                    source: NarrationSource::Expert,
-                    author: Some(author.to_owned()),
-                    confidence: None,
-                });
-            }
+        }
+    }
+    let mut out: Vec<Tier> = tier_types
+        .iter()
+        .map(|(id, t)| Tier {
+            id: id.clone(),
+            controlled: controlled_types.contains(t),
+            spans: Vec::new(),
+        })
+        .collect();
+    for (t, id, r, v) in raw {
+        let (a, b) = span_of.get(&id).copied().ok_or_else(|| match &r {
+            Err(parent) => format!("annotation `{id}` refers to unknown annotation `{parent}`"),
+            Ok(_) => format!("annotation `{id}` has no time"),
+        })?;
+        if let Some(tier) = out.iter_mut().find(|x| x.id == t) {
+            tier.spans.push((a, b, v));
         }
     }
     Ok(out)
+}
+
+/// Reads intervals from an EAF document (times shifted by the media descriptor's
+/// `TIME_ORIGIN`), by the rules of [`super::tiers::intervals`]. `author` tags the
+/// narrations.
+pub fn read(
+    xml: &str,
+    author: &str,
+    choice: &TierChoice,
+) -> Result<Vec<AnnotatedInterval>, String> {
+    intervals(&tiers(xml)?, author, choice)
 }

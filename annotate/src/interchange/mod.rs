@@ -10,6 +10,7 @@
 pub mod eaf;
 pub mod table;
 pub mod textgrid;
+pub mod tiers;
 pub mod truth;
 
 use narrated_dataset::AnnotatedInterval;

@@ -1,8 +1,10 @@
-//! Praat TextGrid (long text format): gap-filled interval tiers. Reading accepts UTF-8 and
-//! UTF-16 (LE/BE, with byte-order mark), as Praat writes either.
+//! Praat TextGrid: written in the long text format (gap-filled interval tiers); read in the
+//! long and the short text format, UTF-8 or UTF-16 (LE/BE, with byte-order mark), as
+//! Praat writes all of them.
 
+use super::tiers::{Tier, TierChoice, intervals};
 use super::{lanes, narration_tier};
-use narrated_dataset::{AnnotatedInterval, Interval, Narration, ReviewState, Timestamp};
+use narrated_dataset::AnnotatedInterval;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
@@ -108,87 +110,197 @@ pub fn decode(bytes: &[u8]) -> Result<String, String> {
     }
 }
 
-/// Reads intervals from a long-format TextGrid: non-empty intervals of `narration*` tiers,
-/// with the `class*` tier's label of the same span.
-pub fn read(text: &str, author: &str) -> Result<Vec<AnnotatedInterval>, String> {
-    let mut tier = String::new();
-    let (mut xmin, mut xmax): (Option<f64>, Option<f64>) = (None, None);
-    let mut spans: Vec<(String, f64, f64, String)> = Vec::new();
-    let mut in_interval = false;
-    for (n, raw) in text.lines().enumerate() {
-        let line = raw.trim();
-        let value = |l: &str| {
-            l.split_once('=')
-                .map(|(_, v)| v.trim().to_owned())
-                .unwrap_or_default()
-        };
-        if line.starts_with("name =") {
-            tier = value(line).trim_matches('"').replace("\"\"", "\"");
-            in_interval = false;
-        } else if line.starts_with("intervals [") {
-            in_interval = true;
-            xmin = None;
-            xmax = None;
-        } else if in_interval && line.starts_with("xmin =") {
-            xmin = Some(
-                value(line)
-                    .parse()
-                    .map_err(|_| format!("line {}: xmin is not a number", n + 1))?,
-            );
-        } else if in_interval && line.starts_with("xmax =") {
-            xmax = Some(
-                value(line)
-                    .parse()
-                    .map_err(|_| format!("line {}: xmax is not a number", n + 1))?,
-            );
-        } else if in_interval && line.starts_with("text =") {
-            let v = value(line);
-            let t = v
-                .strip_prefix('"')
-                .and_then(|v| v.strip_suffix('"'))
-                .ok_or_else(|| format!("line {}: text is not quoted", n + 1))?
-                .replace("\"\"", "\"");
-            let (Some(a), Some(b)) = (xmin, xmax) else {
-                return Err(format!("line {}: text before xmin/xmax", n + 1));
-            };
-            if !t.is_empty() {
-                spans.push((tier.clone(), a, b, t));
+/// One value of a TextGrid text file and the line it starts on.
+#[derive(Clone, Debug, PartialEq)]
+enum Token {
+    Text(String),
+    Number(f64),
+    Flag,
+}
+
+/// The values of a TextGrid text file, long or short format: quoted strings (`""` is a
+/// quote; a string may span lines), numbers and the `<exists>` flag. Everything else —
+/// `xmin =`, `item [1]:`, `intervals: size =` — is a label, and `!` starts a comment: this
+/// is how Praat itself reads both formats.
+fn tokens(text: &str) -> Result<Vec<(usize, Token)>, String> {
+    let mut out = Vec::new();
+    let mut chars = text.char_indices().peekable();
+    let mut line = 1;
+    while let Some((_, c)) = chars.next() {
+        match c {
+            '\n' => line += 1,
+            c if c.is_whitespace() => {}
+            '!' => {
+                for (_, c) in chars.by_ref() {
+                    if c == '\n' {
+                        line += 1;
+                        break;
+                    }
+                }
+            }
+            '"' => {
+                let start = line;
+                let mut s = String::new();
+                loop {
+                    match chars.next() {
+                        Some((_, '"')) if chars.peek().map(|p| p.1) == Some('"') => {
+                            chars.next();
+                            s.push('"');
+                        }
+                        Some((_, '"')) => break,
+                        Some((_, c)) => {
+                            if c == '\n' {
+                                line += 1;
+                            }
+                            s.push(c);
+                        }
+                        None => return Err(format!("line {start}: string never closed")),
+                    }
+                }
+                out.push((start, Token::Text(s)));
+            }
+            _ => {
+                let mut word = String::from(c);
+                while let Some(&(_, c)) = chars.peek() {
+                    if c.is_whitespace() {
+                        break;
+                    }
+                    word.push(c);
+                    chars.next();
+                }
+                if word == "<exists>" {
+                    out.push((line, Token::Flag));
+                } else if let Ok(v) = word.parse::<f64>() {
+                    out.push((line, Token::Number(v)));
+                }
             }
         }
     }
-    let mut out: Vec<AnnotatedInterval> = Vec::new();
-    let lane = |t: &str, p: &str| -> Option<usize> {
-        let rest = t.strip_prefix(p)?.trim();
-        if rest.is_empty() {
-            Some(0)
-        } else {
-            rest.parse::<usize>().ok().map(|l| l - 1)
-        }
+    Ok(out)
+}
+
+/// The tiers of a TextGrid (long or short text format): interval tiers with their
+/// non-empty intervals, point tiers with their marks as zero-length spans.
+pub fn tiers(text: &str) -> Result<Vec<Tier>, String> {
+    let tokens = tokens(text)?;
+    let mut it = tokens.iter();
+    let last_line = tokens.last().map_or(1, |t| t.0);
+    let mut next = |what: &str| {
+        it.next()
+            .ok_or_else(|| format!("line {last_line}: the file ends where {what} was expected"))
     };
-    let mut by_span: BTreeMap<(i64, i64, usize), usize> = BTreeMap::new();
-    let ms = |s: f64| (s * 1000.0).round() as i64;
-    for (t, a, b, v) in &spans {
-        if let Some(l) = lane(t, "narration") {
-            by_span.insert((ms(*a), ms(*b), l), out.len());
-            out.push(AnnotatedInterval {
-                id: out.len() as u64 + 1,
-                interval: Interval::new(Timestamp::from_secs_f64(*a), Timestamp::from_secs_f64(*b)),
-                narrations: vec![Narration::expert(v.clone(), author)],
-                root: None,
-                class_key: None,
-                class_override: true,
-                review: ReviewState::None,
-                note: None,
-            });
-        }
+    let text_of = |t: &(usize, Token), what: &str| match &t.1 {
+        Token::Text(s) => Ok(s.clone()),
+        _ => Err(format!("line {}: expected {what} (a quoted string)", t.0)),
+    };
+    let number = |t: &(usize, Token), what: &str| match t.1 {
+        Token::Number(v) if v.is_finite() => Ok(v),
+        _ => Err(format!("line {}: expected {what} (a number)", t.0)),
+    };
+    let count = |t: &(usize, Token), what: &str| {
+        let v = number(t, what)?;
+        (v >= 0.0 && v.fract() == 0.0 && v < 1e7)
+            .then_some(v as usize)
+            .ok_or_else(|| format!("line {}: {what} {v} is not a count", t.0))
+    };
+    let (kind, class) = (next("the file type")?, next("the object class")?);
+    if text_of(kind, "\"ooTextFile\"")? != "ooTextFile"
+        || text_of(class, "\"TextGrid\"")? != "TextGrid"
+    {
+        return Err(format!("line {}: not a TextGrid text file", kind.0));
     }
-    for (t, a, b, v) in &spans {
-        if let Some(l) = lane(t, "class")
-            && let Some(&i) = by_span.get(&(ms(*a), ms(*b), l))
-        {
-            out[i].class_key = Some(v.clone());
-            out[i].root = Some(v.clone());
+    number(next("xmin")?, "xmin")?;
+    number(next("xmax")?, "xmax")?;
+    let flag = next("<exists>")?;
+    if flag.1 != Token::Flag {
+        return Err(format!("line {}: a TextGrid without tiers", flag.0));
+    }
+    let n = count(next("the number of tiers")?, "tier count")?;
+    let ns = |s: f64| (s * 1e9).round() as i64;
+    let mut out = Vec::with_capacity(n);
+    for _ in 0..n {
+        let class = text_of(next("a tier class")?, "a tier class")?;
+        let id = text_of(next("a tier name")?, "a tier name")?;
+        number(next("the tier's xmin")?, "xmin")?;
+        number(next("the tier's xmax")?, "xmax")?;
+        let items = count(next("the tier's size")?, "interval count")?;
+        let mut spans = Vec::new();
+        for _ in 0..items {
+            let (a, b) = if class == "IntervalTier" {
+                let a = number(next("an interval's xmin")?, "xmin")?;
+                (a, number(next("an interval's xmax")?, "xmax")?)
+            } else if class == "TextTier" {
+                let t = number(next("a point's time")?, "time")?;
+                (t, t)
+            } else {
+                return Err(format!("tier `{id}`: unknown class `{class}`"));
+            };
+            let v = next("a label")?;
+            let label = text_of(v, "a label")?;
+            if b < a {
+                return Err(format!(
+                    "line {}: tier `{id}`: interval ends at {b} before it starts at {a}",
+                    v.0
+                ));
+            }
+            if !label.trim().is_empty() {
+                spans.push((ns(a), ns(b), label.trim().to_owned()));
+            }
         }
+        out.push(Tier {
+            id,
+            controlled: false,
+            spans,
+        });
     }
     Ok(out)
+}
+
+/// Reads intervals from a TextGrid (long or short text format) by the rules of
+/// [`super::tiers::intervals`].
+pub fn read(
+    text: &str,
+    author: &str,
+    choice: &TierChoice,
+) -> Result<Vec<AnnotatedInterval>, String> {
+    intervals(&tiers(text)?, author, choice)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SHORT: &str = "File type = \"ooTextFile\"\nObject class = \"TextGrid\"\n\n0\n4\n<exists>\n2\n\"IntervalTier\"\n\"narration 0\"\n0\n4\n2\n0\n2.5\n\"lifting a \"\"heavy\"\"\nbox\"\n2.5\n4\n\"\"\n\"TextTier\"\n\"events\"\n0\n4\n1\n3.25\n\"clap\"\n";
+
+    #[test]
+    fn the_short_format_multi_line_labels_and_point_tiers_read() {
+        let t = tiers(SHORT).unwrap();
+        assert_eq!(t.len(), 2);
+        assert_eq!(t[0].id, "narration 0");
+        assert_eq!(
+            t[0].spans,
+            vec![(0, 2_500_000_000, "lifting a \"heavy\"\nbox".to_owned())]
+        );
+        assert_eq!(
+            t[1].spans,
+            vec![(3_250_000_000, 3_250_000_000, "clap".to_owned())]
+        );
+        // `narration 0` is not this tool's layout (lanes count from 1): a foreign free-text
+        // tier, read without a panic.
+        let rows = read(SHORT, "x", &TierChoice::default()).unwrap();
+        assert_eq!(rows.len(), 2, "{rows:?}");
+    }
+
+    #[test]
+    fn broken_files_name_the_line() {
+        let cut = &SHORT[..SHORT.find("\"clap").unwrap()];
+        let e = tiers(cut).unwrap_err();
+        assert!(e.contains("ends where a label was expected"), "{e}");
+        let e = tiers(&SHORT.replace("2.5\n4", "2.5\nx")).unwrap_err();
+        assert!(e.starts_with("line "), "{e}");
+        let e =
+            tiers("File type = \"ooTextFile\"\nObject class = \"TextGrid\"\nxmin = 0\nxmax = \"")
+                .unwrap_err();
+        assert!(e.contains("never closed"), "{e}");
+    }
 }

@@ -176,7 +176,7 @@ pub(crate) fn document(
         "rai:dataPreprocessingProtocol": "Per-stream clock models fitted from the sync gestures; resampling onto a common 30 Hz session grid; gyroscopes in rad/s; gaps longer than the limit masked (validity columns), never interpolated.",
         "rai:dataAnnotationProtocol": format!("Experts mark time intervals over the synchronized signals and write one or more free-text narrations per interval; each interval is mapped to a class of the taxonomy (version {taxonomy_version}) by the head verb's lemma and a synonym table, with `other` intervals reviewed. Participant self-narration (transcribed) and automatic weak labels are kept as separate, lower-confidence sources."),
         "rai:dataAnnotationPlatform": "narrated (terminal annotation UI and interchange with ELAN EAF / Praat TextGrid)",
-        "rai:personalSensitiveInformation": privacy,
+        "rai:personalSensitiveInformation": format!("{privacy} Pseudonym scheme: {}.", super::privacy::PSEUDONYM_SCHEME),
         "rai:dataLimitations": "Semi-naturalistic indoor sessions of a small cohort; sensor placement, firmware and clocks vary; some sensors fail or drop packets (see validity columns); narrations are open-vocabulary and uneven in detail; the closed-set taxonomy is a diagnostic, not the primary target.",
         "rai:dataUseCases": "Temporal localization, dense captioning, sensor-language retrieval, closed-set diagnostics, held-out activity generalization and timeline QA under the cross-subject, cross-position and missing-sensor protocols in splits/.",
         "rai:dataBiases": "Activities and their wording reflect the participants recruited and the home-like settings used.",

@@ -98,16 +98,7 @@ fn check_options(out: &Path, opts: &ReleaseOptions, taxonomy: &crate::Taxonomy) 
             format!("`{}` is not X.Y.Z", opts.version),
         ));
     }
-    let date_ok = opts.date.len() == 10
-        && opts.date.split('-').map(str::len).eq([4, 2, 2])
-        && opts.date.split('-').all(|p| p.parse::<u16>().is_ok());
-    if !date_ok {
-        return Err(Error::invalid(
-            out,
-            "date",
-            format!("`{}` is not YYYY-MM-DD", opts.date),
-        ));
-    }
+    crate::clock::check_date(&opts.date).map_err(|m| Error::invalid(out, "date", m))?;
     if opts.pseudonym_key.len() < 16 {
         return Err(Error::invalid(
             out,

@@ -2,11 +2,13 @@
 //!
 //! A participant who withdrew consent loses every session, even one recorded before the
 //! withdrawal; transcripts leave only where the session's consent allows it. Session and
-//! participant ids become keyed pseudonyms, `sha256(key ‖ kind ‖ 0 ‖ id)` cut to 10 hex
-//! digits: stable across releases made with the same key, and irreversible without it.
+//! participant ids become keyed pseudonyms, `HMAC-SHA256(key, kind ‖ 0 ‖ id)` cut to 10 hex
+//! digits ([`PSEUDONYM_SCHEME`], recorded in the release metadata): stable across releases
+//! made with the same key, and irreversible without it. HMAC rather than a hash of the key
+//! and id concatenated: a keyed hash built that way is open to length extension, and HMAC
+//! is the construction whose keyed-pseudorandomness is proven.
 
 use super::input::{Input, arrow_err, strings};
-use crate::export::sha256_hex;
 use crate::{Error, Result};
 use arrow_array::{Array, ArrayRef, BooleanArray, RecordBatch, StringArray};
 use arrow_schema::Schema;
@@ -89,13 +91,29 @@ impl Consent {
     }
 }
 
+/// How ids become pseudonyms; a release records it so that pseudonyms of releases made
+/// under another scheme (version 1 hashed `key ‖ kind ‖ 0 ‖ id` with SHA-256) are never
+/// mistaken for the same participants.
+pub const PSEUDONYM_SCHEME: &str = "hmac-sha256/2";
+
 /// The keyed pseudonym of an id; `kind` is `participant` or `session`.
 pub(crate) fn pseudonym(key: &[u8], kind: &str, id: &str) -> String {
-    let mut data = key.to_vec();
-    data.extend_from_slice(kind.as_bytes());
-    data.push(0);
-    data.extend_from_slice(id.as_bytes());
-    let h = sha256_hex(&data);
+    use hmac::Mac as _;
+    // HMAC accepts keys of any length; the release refuses keys under 16 bytes.
+    let mut mac = hmac::Hmac::<sha2::Sha256>::new_from_slice(key)
+        .unwrap_or_else(|_| unreachable!("HMAC takes keys of any length"));
+    mac.update(kind.as_bytes());
+    mac.update(&[0]);
+    mac.update(id.as_bytes());
+    let h = mac
+        .finalize()
+        .into_bytes()
+        .iter()
+        .fold(String::new(), |mut s, b| {
+            use std::fmt::Write as _;
+            let _ = write!(s, "{b:02x}");
+            s
+        });
     format!(
         "{}{}",
         if kind == "participant" { "p" } else { "s" },
@@ -138,4 +156,17 @@ pub(crate) fn pseudonymize(b: &RecordBatch, table: &str, key: &[u8]) -> Result<R
         columns,
     )
     .map_err(arrow_err(Path::new(table)))
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn pseudonyms_are_hmac_sha256() {
+        // Python: hmac.new(key, b"participant\0P01", hashlib.sha256).hexdigest()[:10];
+        // the old sha256(key ‖ …) scheme gave p3f81a7f78b.
+        assert_eq!(
+            super::pseudonym(b"0123456789abcdef0123", "participant", "P01"),
+            "p0dd22cb373"
+        );
+    }
 }

@@ -129,13 +129,32 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
             message: "header lacks SampleTimeFine".into(),
         });
     };
+    let euler = ["Euler_X", "Euler_Y", "Euler_Z"];
     let mut slots = vec![Slot::Ignore; names.len()];
     slots[col("PacketCounter").unwrap_or_default()] = Slot::Counter;
     slots[col("SampleTimeFine").unwrap_or_default()] = Slot::Time;
     let mut n_values = 0;
     let quat = ["Quat_W", "Quat_X", "Quat_Y", "Quat_Z"];
-    let euler = ["Euler_X", "Euler_Y", "Euler_Z"];
     let mut euler_at = None;
+    // A group with some of its columns is not read; say which column is missing.
+    let partial = |cols: &[&str]| -> Option<String> {
+        let missing: Vec<&str> = cols.iter().copied().filter(|c| col(c).is_none()).collect();
+        (!missing.is_empty() && missing.len() < cols.len()).then(|| missing.join(", "))
+    };
+    for (group, cols) in GROUPS.iter().chain(std::iter::once(&(
+        ChannelGroup::Quat,
+        &["Quat_W", "Quat_X", "Quat_Y", "Quat_Z"][..],
+    ))) {
+        if let Some(missing) = partial(cols)
+            && !(*group == ChannelGroup::Quat && euler.iter().all(|c| col(c).is_some()))
+        {
+            raw.warnings.push(Warning {
+                file: file.clone(),
+                line: Some(header.0),
+                message: format!("the header lacks {missing}: the {group} columns are not read"),
+            });
+        }
+    }
     for (group, cols) in GROUPS.iter().take(3) {
         if let Some(idx) = cols.iter().map(|c| col(c)).collect::<Option<Vec<_>>>() {
             raw.groups.push(*group);
@@ -205,6 +224,8 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
     let mut row_vals = vec![0f32; n_values];
     let mut eul = [0f32; 3];
     let total_lines = memchr::memchr_iter(b'\n', bytes).count() + 1;
+    let mut resent: Option<Resent> = None;
+    let mut resent_blocks: Vec<(usize, usize, usize)> = Vec::new();
     for (n, line) in it {
         if line.is_empty() || line.iter().all(u8::is_ascii_whitespace) {
             continue;
@@ -256,16 +277,23 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
                 }
             }
         }
-        let last_line = n >= total_lines - 1 && !bytes.ends_with(b"\n");
-        if fields < names.len() || bad.is_some() || counter.is_none() || time.is_none() {
-            if last_line {
-                raw.warnings.push(Warning {
-                    file: file.clone(),
-                    line: Some(n),
-                    message: "truncated last row dropped".into(),
-                });
-                break;
-            }
+        let last_line = n == total_lines && !bytes.ends_with(b"\n");
+        let unparsed = fields < names.len() || bad.is_some() || counter.is_none() || time.is_none();
+        if last_line {
+            // The DOT app ends every row; a last row without its line end was cut short
+            // (an interrupted copy), even when what is left of it still parses.
+            raw.warnings.push(Warning {
+                file: file.clone(),
+                line: Some(n),
+                message: if unparsed {
+                    "truncated last row dropped".into()
+                } else {
+                    "last row has no line end (the file was cut short?): dropped".into()
+                },
+            });
+            break;
+        }
+        if unparsed {
             let message = if fields < names.len() {
                 format!("expected {} fields, found {fields}", names.len())
             } else if let Some(b) = bad {
@@ -289,10 +317,42 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
             });
             continue;
         }
+        if let Some(at) = euler_at {
+            let q = euler_to_quat(eul);
+            row_vals[at..at + 4].copy_from_slice(&q);
+        }
+        // Inside a re-sent block: rows that repeat the ones read after its first row.
+        if let Some(block) = &mut resent {
+            if block.next < raw.counter.len() && same_row(&raw, &flat, block.next, c, t, &row_vals)
+            {
+                block.next += 1;
+                block.rows += 1;
+                block.last_line = n;
+                continue;
+            }
+            resent_blocks.push(
+                resent
+                    .take()
+                    .map(|b| (b.first_line, b.last_line, b.rows))
+                    .unwrap_or_default(),
+            );
+        }
         if let (Some(pc), Some(pt)) = (prev_counter, prev_time) {
             let dc = (c.wrapping_sub(pc)) & 0xFFFF;
             let dt = (t.wrapping_sub(pt)) & 0xFFFF_FFFF;
             if dt >= 1 << 31 {
+                // A Bluetooth re-send writes a block of packets again: the same counter,
+                // time and values as a row already read. Anything else going back is a
+                // clock reset or reordered rows.
+                if let Some(k) = repeated_row(&raw, &flat, c, t, &row_vals) {
+                    resent = Some(Resent {
+                        next: k + 1,
+                        first_line: n,
+                        last_line: n,
+                        rows: 1,
+                    });
+                    continue;
+                }
                 return Err(Error::Line {
                     path: path.to_owned(),
                     line: n,
@@ -334,10 +394,6 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
         }
         prev_counter = Some(c);
         prev_time = Some(t);
-        if let Some(at) = euler_at {
-            let q = euler_to_quat(eul);
-            row_vals[at..at + 4].copy_from_slice(&q);
-        }
         if non_finite {
             raw.stats.non_finite_rows += 1;
         }
@@ -362,6 +418,17 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
             file: file.clone(),
             line: None,
             message: format!("{} duplicated packets dropped", raw.stats.duplicates),
+        });
+    }
+    resent_blocks.extend(resent.map(|b| (b.first_line, b.last_line, b.rows)));
+    for (first, last, rows) in resent_blocks {
+        raw.stats.duplicates += rows;
+        raw.warnings.push(Warning {
+            file: file.clone(),
+            line: Some(first),
+            message: format!(
+                "lines {first}–{last} repeat {rows} packets already read (a re-sent block): dropped"
+            ),
         });
     }
     if raw.is_empty() {
@@ -400,6 +467,37 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<RawImu> {
     raw.columns = order.into_iter().flat_map(|(_, c)| c).collect();
     raw.measure_rate();
     Ok(raw)
+}
+
+/// A block of rows being read a second time.
+struct Resent {
+    /// Index of the stored row the next repeated row would match.
+    next: usize,
+    first_line: usize,
+    last_line: usize,
+    rows: usize,
+}
+
+/// How far back a re-sent block may start, rows.
+const RESEND_LOOKBACK: usize = 4096;
+
+/// Whether stored row `k` has the wrapped counter `c`, time `t` and `values`.
+fn same_row(raw: &RawImu, flat: &[f32], k: usize, c: u64, t: u64, values: &[f32]) -> bool {
+    let n = values.len();
+    raw.counter[k] & 0xFFFF == c
+        && ((raw.device_time_s[k] * 1e6).round() as u64) & 0xFFFF_FFFF == t
+        && flat[k * n..(k + 1) * n]
+            .iter()
+            .zip(values)
+            .all(|(a, b)| a.to_bits() == b.to_bits())
+}
+
+/// The stored row (among the last [`RESEND_LOOKBACK`]) that this row repeats exactly.
+fn repeated_row(raw: &RawImu, flat: &[f32], c: u64, t: u64, values: &[f32]) -> Option<usize> {
+    let rows = raw.counter.len();
+    (rows.saturating_sub(RESEND_LOOKBACK)..rows)
+        .rev()
+        .find(|&k| same_row(raw, flat, k, c, t, values))
 }
 
 const INV_POW10: [f64; 19] = [

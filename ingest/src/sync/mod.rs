@@ -1,9 +1,12 @@
 //! Synchronization: sync events, clock models, alignment, resampling onto one grid.
 
+pub mod anchors;
 pub mod audio;
 pub mod events;
+pub mod graph;
 pub mod imu;
 pub mod model;
 pub mod resample;
+pub mod truth;
 pub mod video;
 pub mod xcorr;

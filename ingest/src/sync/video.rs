@@ -9,6 +9,7 @@
 //! offset only. This is coarser than clap onsets (1 ms): expect errors of a fraction of
 //! a frame, and a report that says the camera was synchronized by motion.
 
+use super::anchors::{Prior, Uncertainty, line_uncertainty};
 use super::model::{ClockModel, Fit, fit};
 use super::xcorr::{Envelope, best_shift};
 use crate::RawImu;
@@ -39,13 +40,23 @@ pub fn session_envelope(streams: &[(&RawImu, ClockModel)], duration: f64) -> Env
     Envelope::from_series((0..n).map(|k| k as f64 * BIN_S).collect(), v)
 }
 
-/// The camera's clock model from its frame times (media clock) and motion energy.
+/// How motion anchors of a camera err: a frame is 40 ms, and motion energy is a frame
+/// difference smeared over the movement (calibrated on seeds 200–204 like the others:
+/// silent cameras were 15–75 ms off at the median there).
+const MOTION_PRIOR: Prior = Prior {
+    anchor_sd_s: 0.045,
+    floor_s: 0.01,
+};
+
+/// The camera's clock model from its frame times (media clock) and motion energy, with
+/// its stated uncertainty (seconds).
 pub fn align(
     session: &Envelope<'_>,
     frame_times: &[f64],
     energy: &[f32],
     duration: f64,
-) -> Result<Fit, String> {
+    drift_bound_ppm: f64,
+) -> Result<(Fit, Uncertainty), String> {
     // Frame k's energy is the change since frame k − 1: it belongs to the middle of the
     // interval between them, half a frame before frame k's time.
     let half = frame_times.windows(2).map(|w| w[1] - w[0]).sum::<f64>()
@@ -56,19 +67,32 @@ pub fn align(
     );
     let window = WINDOW_S.min(duration);
     // `best_shift` finds δ with camera time = session time + δ over a session window.
-    let (first, c1) = best_shift(session, &camera, 0.0, window, 0.0, 30.0)
+    let opening = best_shift(session, &camera, 0.0, window, 0.0, 30.0)
         .ok_or("the camera's motion does not overlap the opening sync gestures")?;
+    let (first, c1) = (opening.shift_s, opening.corr);
     if c1 < 0.3 {
         return Err(format!("motion correlation {c1:.2} is too weak to trust"));
     }
     let mut pairs = vec![(window / 2.0 + first, window / 2.0)];
     if duration > 3.0 * window
-        && let Some((last, c2)) =
-            best_shift(session, &camera, duration - window, duration, first, 0.5)
-        && c2 >= 0.3
+        && let Some(closing) = best_shift(session, &camera, duration - window, duration, first, 0.5)
+        && closing.corr >= 0.3
     {
         let s = duration - window / 2.0;
-        pairs.push((s + last, s));
+        pairs.push((s + closing.shift_s, s));
     }
-    fit(&pairs, 0.05).ok_or_else(|| "no clock model from the motion anchors".into())
+    let f = fit(&pairs, 0.05).ok_or("no clock model from the motion anchors")?;
+    let span = (
+        frame_times.first().copied().unwrap_or(0.0),
+        frame_times.last().copied().unwrap_or(0.0),
+    );
+    let u = line_uncertainty(
+        &pairs,
+        &f.model,
+        pairs.len() < 2,
+        MOTION_PRIOR,
+        span,
+        drift_bound_ppm,
+    );
+    Ok((f, u))
 }

@@ -3,11 +3,12 @@
 //!
 //! Body-worn sensors move together — every step, sit-down and jump shows in all of them at
 //! once, with different amplitudes — so the normalized cross-correlation of their motion
-//! envelopes peaks at the clock offset. The envelope is `||acc| − g|` (or `|free acc|`),
-//! clipped so single impacts do not dominate.
+//! envelopes peaks at the clock offset. The envelope is the change per sample of
+//! `||acc| − g|` (or `|free acc|`), clipped so single impacts do not dominate.
 
 use super::events::deviation;
 use crate::RawImu;
+use serde::Serialize;
 
 /// A stream's motion envelope and its device times.
 pub struct Envelope<'a> {
@@ -21,7 +22,7 @@ impl<'a> Envelope<'a> {
     pub fn new(raw: &'a RawImu) -> Self {
         Self {
             t: std::borrow::Cow::Borrowed(&raw.device_time_s),
-            v: deviation(raw).into_iter().map(|d| d.min(25.0)).collect(),
+            v: change_per_sample(&deviation(raw)),
         }
     }
 
@@ -42,6 +43,24 @@ impl<'a> Envelope<'a> {
         (self.t[lo..hi].to_vec(), self.v[lo..hi].to_vec())
     }
 }
+
+/// The change per sample of the motion deviation, clipped: impacts, steps and the jerks of
+/// every movement reach all segments at once, while the slow rise and fall of a posture
+/// change leads or lags by segment. Chosen over the deviation itself on the calibration
+/// seeds 200–204 (4 and 10 min): p95 of the per-stream max error 8.8 ms against 10.9 ms,
+/// median error p95 4.6 against 5.8 ms; a 1 s high-pass of the deviation was worse than
+/// either (two sessions out of target).
+fn change_per_sample(d: &[f32]) -> Vec<f32> {
+    let mut out = vec![0.0; d.len()];
+    for k in 1..d.len() {
+        out[k] = (d[k] - d[k - 1]).abs().min(CLIP);
+    }
+    out
+}
+
+/// Envelope values are clipped here (m/s² per sample) so that single impacts do not
+/// dominate a window.
+const CLIP: f32 = 25.0;
 
 fn ncc(rt: &[f64], rv: &[f32], s: &Envelope<'_>, shift: f64) -> Option<f64> {
     // The window's times increase: walk the stream with one pointer instead of searching,
@@ -83,10 +102,45 @@ fn ncc(rt: &[f64], rv: &[f32], s: &Envelope<'_>, shift: f64) -> Option<f64> {
     (vx > 0.0 && vy > 0.0).then(|| cov / (vx * vy).sqrt())
 }
 
+/// A correlation peak and how far it can be trusted.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Peak {
+    /// The shift `δ`, seconds: stream time = reference time + δ.
+    pub shift_s: f64,
+    /// Normalized correlation at the peak (−1…1).
+    pub corr: f64,
+    /// The best correlation at least [`SECOND_PEAK_GAP_S`] away from the peak, divided by
+    /// the peak's (0 when nothing else in the search range correlates positively). Near 1
+    /// the window is ambiguous: periodic gait matches at every step.
+    pub second_ratio: f64,
+    /// Curvature of the correlation at the peak, 1/s²: a sharp peak (a jump, a sit-down)
+    /// locates the shift far better than the broad hump of slow movement.
+    pub sharpness: f64,
+}
+
+impl Peak {
+    /// Whether the peak is clear enough to be evidence: correlated, unambiguous, sharp.
+    #[must_use]
+    pub fn is_clear(&self) -> bool {
+        self.corr >= MIN_CORR
+            && self.second_ratio <= MAX_SECOND_RATIO
+            && self.sharpness >= MIN_SHARPNESS
+    }
+}
+
+/// Peaks weaker than this are not evidence.
+pub const MIN_CORR: f64 = 0.3;
+/// Peaks whose runner-up reaches this fraction of them are ambiguous.
+pub const MAX_SECOND_RATIO: f64 = 0.9;
+/// Flatter peaks (1/s²) do not locate a shift to a sample.
+pub const MIN_SHARPNESS: f64 = 10.0;
+/// How far a runner-up must lie from the peak to count as a second peak, seconds.
+pub const SECOND_PEAK_GAP_S: f64 = 0.15;
+
 /// The shift `δ` (seconds) such that the reference window `[from, to)` (reference device
 /// time) best matches the stream at reference time + `δ`, searched within `guess ± half`:
 /// first at the stream's sample spacing, then finer around the peak, then a parabola
-/// through the best three. Returns the shift and its correlation.
+/// through the best three. Returns the peak with its quality.
 #[must_use]
 pub fn best_shift(
     reference: &Envelope<'_>,
@@ -95,36 +149,53 @@ pub fn best_shift(
     to: f64,
     guess: f64,
     half: f64,
-) -> Option<(f64, f64)> {
+) -> Option<Peak> {
     let (rt, rv) = reference.window(from, to);
     if rt.len() < 60 {
         return None;
     }
-    let search = |center: f64, half: f64, step: f64| -> Option<(f64, f64)> {
+    let scan = |center: f64, half: f64, step: f64| -> Vec<(f64, f64)> {
         let n = (half / step).ceil() as i64;
-        let mut best: Option<(f64, f64)> = None;
-        for i in -n..=n {
-            let shift = center + i as f64 * step;
-            if let Some(c) = ncc(&rt, &rv, stream, shift)
-                && best.is_none_or(|(_, b)| c > b)
-            {
-                best = Some((shift, c));
-            }
-        }
-        best
+        (-n..=n)
+            .filter_map(|i| {
+                let shift = center + i as f64 * step;
+                ncc(&rt, &rv, stream, shift).map(|c| (shift, c))
+            })
+            .collect()
     };
-    let (coarse, _) = search(guess, half, 1.0 / 30.0)?;
-    let (fine, c) = search(coarse, 2.0 / 30.0, 1.0 / 300.0)?;
+    let best = |v: &[(f64, f64)]| -> Option<(f64, f64)> {
+        v.iter().copied().fold(None, |b: Option<(f64, f64)>, p| {
+            if b.is_none_or(|(_, c)| p.1 > c) {
+                Some(p)
+            } else {
+                b
+            }
+        })
+    };
+    let coarse_scan = scan(guess, half, 1.0 / 30.0);
+    let (coarse, _) = best(&coarse_scan)?;
+    let (fine, c) = best(&scan(coarse, 2.0 / 30.0, 1.0 / 300.0))?;
     let step = 1.0 / 300.0;
     let (cm, cp) = (
         ncc(&rt, &rv, stream, fine - step),
         ncc(&rt, &rv, stream, fine + step),
     );
-    let refined = match (cm, cp) {
-        (Some(a), Some(b)) if a + b - 2.0 * c < 0.0 => {
-            fine + 0.5 * step * (a - b) / (a + b - 2.0 * c)
-        }
-        _ => fine,
+    let (refined, sharpness) = match (cm, cp) {
+        (Some(a), Some(b)) if a + b - 2.0 * c < 0.0 => (
+            fine + 0.5 * step * (a - b) / (a + b - 2.0 * c),
+            -(a + b - 2.0 * c) / (step * step),
+        ),
+        _ => (fine, 0.0),
     };
-    Some((refined, c))
+    let second = coarse_scan
+        .iter()
+        .filter(|(s, _)| (s - fine).abs() >= SECOND_PEAK_GAP_S)
+        .map(|(_, c)| *c)
+        .fold(0.0f64, f64::max);
+    Some(Peak {
+        shift_s: refined,
+        corr: c,
+        second_ratio: if c > 0.0 { second / c } else { 1.0 },
+        sharpness,
+    })
 }

@@ -3,7 +3,9 @@
 //! (rank order) and `tokenizer.ggml.token_type` (3 = control tokens such as
 //! `<|im_start|>`, matched whole). Pre-tokenization follows `tokenizer.ggml.pre`:
 //! `smollm` splits every digit apart before GPT-2's byte-level regex (as SmolLM2's own
-//! `tokenizer.json` does); `gpt2` and `llama-bpe`-style files use the byte-level regex alone.
+//! `tokenizer.json` does); `gpt2` (and a file without the key, as llama.cpp reads it) uses
+//! the byte-level regex alone. Any other value (llama3's `llama-bpe`, `qwen2`, …) splits
+//! text differently, so it is refused with its name rather than tokenized wrongly.
 
 use super::gguf::{Gguf, Value};
 use crate::{Error, Result};
@@ -21,6 +23,18 @@ pub struct BpeTokenizer {
     pub bos: Option<u32>,
     /// End-of-sequence id (generation stops there).
     pub eos: Option<u32>,
+}
+
+/// The pre-tokenizer a `tokenizer.ggml.pre` value names, or why it is not supported.
+fn pre_tokenizer(pre: &str) -> std::result::Result<PreTokenizerWrapper, String> {
+    let byte_level: PreTokenizerWrapper = ByteLevel::new(false, true, true).into();
+    match pre {
+        "gpt2" | "default" => Ok(byte_level),
+        "smollm" => Ok(Sequence::new(vec![Digits::new(true).into(), byte_level]).into()),
+        other => Err(format!(
+            "tokenizer.ggml.pre `{other}` is not supported (known: gpt2, default, smollm): its pre-tokenizer splits text differently"
+        )),
+    }
 }
 
 fn strings(g: &Gguf, key: &str) -> Result<Vec<String>> {
@@ -68,17 +82,12 @@ impl BpeTokenizer {
             .build()
             .map_err(|e| err(format!("BPE: {e}")))?;
         let mut inner = Tokenizer::new(bpe);
-        let byte_level: PreTokenizerWrapper = ByteLevel::new(false, true, true).into();
         let pre = g
             .metadata
             .get("tokenizer.ggml.pre")
             .and_then(Value::as_str)
             .unwrap_or("gpt2");
-        let pre_tokenizer = if pre == "smollm" {
-            Sequence::new(vec![Digits::new(true).into(), byte_level]).into()
-        } else {
-            byte_level
-        };
+        let pre_tokenizer = pre_tokenizer(pre).map_err(err)?;
         inner.with_pre_tokenizer(Some::<PreTokenizerWrapper>(pre_tokenizer));
         inner.with_decoder(Some(ByteLevelDecoder::default()));
         let types: Vec<u64> = g
@@ -130,5 +139,16 @@ impl BpeTokenizer {
         format!(
             "<|im_start|>system\n{system}<|im_end|>\n<|im_start|>user\n{user}<|im_end|>\n<|im_start|>assistant\n"
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn unknown_pre_tokenizers_are_refused_by_name() {
+        assert!(super::pre_tokenizer("smollm").is_ok());
+        assert!(super::pre_tokenizer("gpt2").is_ok());
+        let e = super::pre_tokenizer("llama-bpe").err().unwrap_or_default();
+        assert!(e.contains("`llama-bpe`"), "{e}");
     }
 }

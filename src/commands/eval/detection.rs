@@ -2,7 +2,7 @@
 
 use super::ReportArgs;
 use super::results::{Bootstrap, ResultsFile, describe_ci};
-use crate::input::read_jsonl;
+use crate::input::read_jsonl_checked;
 use crate::output::{Output, num, pct};
 use crate::settings::Settings;
 use clap::Args;
@@ -34,10 +34,24 @@ pub struct DetectionArgs {
     report: ReportArgs,
 }
 
+/// An event's span must be finite with its start not after its end.
+fn span_ok(start: f64, end: f64) -> Result<(), String> {
+    if !(start.is_finite() && end.is_finite()) {
+        return Err(format!(
+            "start {start} and end {end} must be finite seconds"
+        ));
+    }
+    if start > end {
+        return Err(format!("start {start} is after end {end}"));
+    }
+    Ok(())
+}
+
 impl DetectionArgs {
     pub fn run(&self, settings: &Settings, out: &Output) -> anyhow::Result<()> {
-        let gt: Vec<GtEvent> = read_jsonl(&self.gt)?;
-        let pred: Vec<PredEvent> = read_jsonl(&self.pred)?;
+        let gt: Vec<GtEvent> = read_jsonl_checked(&self.gt, |g: &GtEvent| span_ok(g.start, g.end))?;
+        let pred: Vec<PredEvent> =
+            read_jsonl_checked(&self.pred, |p: &PredEvent| span_ok(p.start, p.end))?;
         let thresholds = self
             .tiou
             .clone()

@@ -143,3 +143,73 @@ fn truncated_last_row_and_nan_are_warnings() {
     );
     assert!(messages.iter().any(|m| m.contains("NaN")), "{messages:?}");
 }
+
+#[test]
+fn a_last_row_without_its_line_end_is_dropped_with_a_warning() {
+    // Cut at the end of the last row: what is left still parses, but may be cut short.
+    let mut text = format!(
+        "{PREAMBLE}{HEADER}{}{}",
+        row(0, 10, 0.0),
+        row(1, 33_343, 0.0)
+    );
+    text += row(2, 66_676, 0.0).trim_end();
+    let raw = parse(text.as_bytes(), Path::new("cut.csv")).unwrap();
+    assert_eq!(raw.len(), 2);
+    let w: Vec<_> = raw
+        .warnings
+        .iter()
+        .filter(|w| w.message.contains("no line end"))
+        .collect();
+    assert_eq!(w.len(), 1, "{:?}", raw.warnings);
+    assert_eq!(w[0].line, Some(9));
+}
+
+#[test]
+fn a_group_missing_one_column_says_which() {
+    let header = HEADER.replace(",Acc_Y", "");
+    let text = format!(
+        "{PREAMBLE}{header}{}",
+        row(0, 10, 0.0).replacen(",0.25", "", 1)
+    );
+    let raw = parse(text.as_bytes(), Path::new("h.csv")).unwrap();
+    assert!(!raw.groups.contains(&ChannelGroup::Acc));
+    let w = raw
+        .warnings
+        .iter()
+        .find(|w| w.message.contains("Acc_Y"))
+        .unwrap_or_else(|| panic!("{:?}", raw.warnings));
+    assert_eq!((w.file.as_str(), w.line), ("h.csv", Some(6)));
+    assert!(w.message.contains("acc"), "{}", w.message);
+}
+
+#[test]
+fn a_resent_block_is_dropped_and_a_real_reset_is_still_an_error() {
+    let rows: Vec<String> = (0..6).map(|k| row(k, 10 + k * 33_333, k as f32)).collect();
+    // Rows 2–4 written again after row 5, as a Bluetooth re-send does; then the stream goes on.
+    let text = format!(
+        "{PREAMBLE}{HEADER}{}{}{}",
+        rows.concat(),
+        rows[2..5].concat(),
+        row(6, 10 + 6 * 33_333, 6.0)
+    );
+    let raw = parse(text.as_bytes(), Path::new("r.csv")).unwrap();
+    assert_eq!(raw.counter, vec![0, 1, 2, 3, 4, 5, 6]);
+    assert_eq!(raw.stats.duplicates, 3);
+    let w = raw
+        .warnings
+        .iter()
+        .find(|w| w.message.contains("re-sent"))
+        .unwrap_or_else(|| panic!("{:?}", raw.warnings));
+    assert_eq!(w.line, Some(13));
+    assert!(w.message.contains("lines 13–15"), "{}", w.message);
+    // Same counters and times but other values: not a re-send.
+    let text = format!(
+        "{PREAMBLE}{HEADER}{}{}",
+        rows.concat(),
+        row(2, 10 + 2 * 33_333, 99.0)
+    );
+    let e = parse(text.as_bytes(), Path::new("r.csv"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("r.csv:13") && e.contains("goes back"), "{e}");
+}
