@@ -79,6 +79,10 @@ fn narrated(args: &[&str]) -> String {
 }
 
 fn main() {
+    // `cargo nextest run --all-targets` lists every target's tests: a bench has none.
+    if std::env::args().any(|a| a == "--list") {
+        return;
+    }
     let args: Vec<String> = std::env::args().skip(1).collect();
     let seeds: Vec<u64> = {
         let s = arg(&args, "--seeds").unwrap_or("100-109");
@@ -137,6 +141,8 @@ fn main() {
                 .unwrap()
                 .map(|e| e.unwrap().path())
                 .filter(|p| p.join("truth.json").is_file())
+                // A session the simulator was stopped while writing is still `.partial`.
+                .filter(|p| !p.file_name().unwrap().to_string_lossy().starts_with('.'))
                 .collect();
             let mut a: Vec<String> = vec!["-q".into(), "ingest".into(), "--no-transcribe".into()];
             a.extend(sessions.iter().map(|s| s.display().to_string()));
