@@ -636,7 +636,7 @@ fn media_stream(
     let fit = audio
         .as_ref()
         .and_then(|a| crate::sync::audio::align(a, claps, drift_bound_ppm).ok());
-    let (fit, uncertainty) = (fit.as_ref().map(|f| f.0.clone()), fit.map(|f| f.1));
+    let (fit, uncertainty) = fit.unzip();
     let duration_s = audio.as_ref().map_or(0.0, |a| {
         a.samples.len() as f64 / f64::from(crate::media::AUDIO_RATE)
     });

@@ -19,7 +19,7 @@
 //!    plus a floor for what residuals cannot see (a sensor whose motion systematically
 //!    leads or lags the trunk's).
 
-use super::model::ClockModel;
+use super::model::{ClockModel, least_squares};
 use serde::Serialize;
 
 /// Anchors further than this from the proposed line are not its support, seconds.
@@ -231,23 +231,6 @@ fn pull(anchors: &[Anchor], model: &ClockModel, span: (f64, f64)) -> f64 {
             .iter()
             .map(|&t| (m.to_session(t) - model.to_session(t)).abs())
             .fold(0.0, f64::max)
-    })
-}
-
-/// The least-squares line through `points` (device, session); `None` without two distinct
-/// device times.
-fn least_squares(points: &[(f64, f64)]) -> Option<ClockModel> {
-    let n = points.len() as f64;
-    let md = points.iter().map(|p| p.0).sum::<f64>() / n;
-    let ms = points.iter().map(|p| p.1).sum::<f64>() / n;
-    let sxx: f64 = points.iter().map(|p| (p.0 - md).powi(2)).sum();
-    let sxy: f64 = points.iter().map(|p| (p.0 - md) * (p.1 - ms)).sum();
-    (sxx > 0.0).then(|| {
-        let rate = sxy / sxx;
-        ClockModel {
-            offset_s: ms - rate * md,
-            rate,
-        }
     })
 }
 

@@ -86,7 +86,9 @@ pub fn fit(pairs: &[(f64, f64)], tolerance_s: f64) -> Option<Fit> {
     }
 }
 
-fn least_squares(pairs: &[(f64, f64)]) -> Option<ClockModel> {
+/// The least-squares line through (device, session) pairs: one pair gives the drift-free
+/// line through it, pairs at one device time their mean offset; `None` without pairs.
+pub(crate) fn least_squares(pairs: &[(f64, f64)]) -> Option<ClockModel> {
     match pairs {
         [] => None,
         [(d, s)] => Some(ClockModel::shift(s - d)),
