@@ -10,13 +10,13 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a benchmark: a panic is its failure report
 
 use narrated_dataset::NoProgress;
-use narrated_ingest::transcribe::{
-    self, TranscribeOptions,
+use narrated_simulate::audio::{AUDIO_RATE, SoundScene, Speech, Voice, speak_words};
+use narrated_simulate::imu::Clock;
+use narrated_transcribe::{
+    self as transcribe, TranscribeOptions,
     decode::{DecodeOptions, Decoder},
     quality::{self, TimedWord},
 };
-use narrated_simulate::audio::{AUDIO_RATE, SoundScene, Speech, Voice, speak_words};
-use narrated_simulate::imu::Clock;
 use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
@@ -40,11 +40,11 @@ fn main() {
     if std::env::args().any(|a| a == "--list") {
         return; // test harness discovery: this benchmark has no tests
     }
-    let cache = narrated_model::registry::default_cache_dir();
-    let model = narrated_model::registry::whisper_ggml(&cache)
+    let cache = narrated_weights::registry::default_cache_dir();
+    let model = narrated_weights::registry::whisper_ggml(&cache)
         .unwrap()
         .expect("run `narrated models install whisper-tiny-en-ct2` first");
-    let ct2 = narrated_model::registry::installed(&cache, "whisper-tiny-en-ct2")
+    let ct2 = narrated_weights::registry::installed(&cache, "whisper-tiny-en-ct2")
         .unwrap()
         .unwrap()
         .dir;

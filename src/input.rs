@@ -27,12 +27,12 @@ pub fn read_jsonl_checked<T: DeserializeOwned>(
         if line.trim().is_empty() {
             continue;
         }
-        let value = serde_json::from_str(&line).map_err(|e| narrated_model::Error::Input {
+        let value = serde_json::from_str(&line).map_err(|e| narrated_eval::Error::Input {
             path: path.to_owned(),
             line: i + 1,
             message: e.to_string(),
         })?;
-        check(&value).map_err(|message| narrated_model::Error::Input {
+        check(&value).map_err(|message| narrated_eval::Error::Input {
             path: path.to_owned(),
             line: i + 1,
             message,
@@ -46,7 +46,7 @@ pub fn read_jsonl_checked<T: DeserializeOwned>(
 pub fn read_json<T: DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
     let text = fs_err::read_to_string(path)?;
     serde_json::from_str(&text).map_err(|e| {
-        anyhow::Error::new(narrated_model::Error::Input {
+        anyhow::Error::new(narrated_eval::Error::Input {
             path: path.to_owned(),
             line: e.line(),
             message: e.to_string(),

@@ -2,8 +2,8 @@
 //! commands read them (one place per setting: `flag.or(settings.x)`).
 
 use anyhow::Context as _;
-use narrated_model::metrics::detection::DEFAULT_TIOU;
-use narrated_model::metrics::qa::DEFAULT_TIME_TOLERANCE_S;
+use narrated_eval::metrics::detection::DEFAULT_TIOU;
+use narrated_eval::metrics::qa::DEFAULT_TIME_TOLERANCE_S;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 

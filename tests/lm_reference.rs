@@ -11,7 +11,7 @@ mod common;
 
 use narrated_model::lm::LanguageModel;
 use narrated_model::lm::bpe::BpeTokenizer;
-use narrated_model::registry;
+use narrated_weights::registry;
 use serde_json::json;
 use tch::{Device, Kind};
 

@@ -6,10 +6,10 @@
 mod common;
 
 use common::{Rng, python};
-use narrated_model::metrics::classification::{evaluate as classes, evaluate_held_out};
-use narrated_model::metrics::detection::{GtEvent, PredEvent, evaluate as detection};
-use narrated_model::metrics::matching::linear_sum_assignment;
-use narrated_model::metrics::representation::js_divergence;
+use narrated_eval::metrics::classification::{evaluate as classes, evaluate_held_out};
+use narrated_eval::metrics::detection::{GtEvent, PredEvent, evaluate as detection};
+use narrated_eval::metrics::matching::linear_sum_assignment;
+use narrated_eval::metrics::representation::js_divergence;
 use serde_json::{Value, json};
 
 const TIOU: [f64; 5] = [0.1, 0.3, 0.5, 0.7, 0.95];

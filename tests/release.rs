@@ -243,8 +243,8 @@ fn releases_are_private_checksummed_and_reproducible() {
     let bytes = serde_json::to_vec_pretty(&xs).unwrap();
     let manifest_path = a.join("manifest-sha256.txt");
     let manifest = fs_err::read_to_string(&manifest_path).unwrap();
-    let old = narrated_dataset::export::sha256_hex(&fs_err::read(&split).unwrap());
-    let new = narrated_dataset::export::sha256_hex(&bytes);
+    let old = narrated_release::export::sha256_hex(&fs_err::read(&split).unwrap());
+    let new = narrated_release::export::sha256_hex(&bytes);
     fs_err::write(&split, &bytes).unwrap();
     fs_err::write(&manifest_path, manifest.replace(&old, &new)).unwrap();
     let out = run(&["release", "verify", a.to_str().unwrap()]);

@@ -6,9 +6,9 @@
 
 mod common;
 
-use narrated_model::metrics::bertscore::BertScorer;
-use narrated_model::registry;
-use narrated_model::text::{TextEncoder, cosine};
+use narrated_eval::metrics::bertscore::BertScorer;
+use narrated_eval::text::{TextEncoder, cosine};
+use narrated_weights::registry;
 use serde_json::{Value, json};
 
 fn run_reference(request: &Value) -> Value {

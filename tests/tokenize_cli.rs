@@ -69,7 +69,7 @@ fn simulated_sessions_train_a_tokenizer_and_tokenize_with_gaps_kept() {
     let dir = tempfile::tempdir().unwrap();
     let shards = simulated_shards(dir.path());
     // The tokenizer reads two of the export's tables, and only those.
-    let read = narrated_dataset::release::Shards::read_tables(&shards, &["imu"]).unwrap();
+    let read = narrated_release::Shards::read_tables(&shards, &["imu"]).unwrap();
     assert_eq!(
         read.tables.keys().collect::<Vec<_>>(),
         ["imu", "sessions"],

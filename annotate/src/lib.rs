@@ -1,8 +1,9 @@
 //! Expert annotation of interval narrations and their 23-class mapping.
 //!
-//! Today this crate holds the annotation [`validate`] rules — the checks the annotation
-//! UI's validation panel lists and that export applies before a store may be shared — and
-//! the [`interchange`] formats (ELAN EAF, Praat TextGrid, CSV, JSON lines).
+//! The annotation [`validate`] rules — the checks the annotation UI's validation panel
+//! lists and that export applies before a store may be shared —, the [`interchange`]
+//! formats (ELAN EAF, Praat TextGrid, CSV, JSON lines, the simulator's truth), inter-rater
+//! [`agreement`], the crash-safe [`editor`] core and the terminal UI ([`tui`]).
 //!
 //! ```
 //! use narrated_annotate::{validate, Severity};
@@ -19,9 +20,11 @@
 
 mod agreement;
 pub mod editor;
+mod error;
 pub mod interchange;
 pub mod tui;
 mod validation;
 
 pub use agreement::{Agreement, Disagreement, agreement, frame_labels};
+pub use error::{At, Error, FormatError, Result};
 pub use validation::{Issue, IssueKind, Severity, validate};

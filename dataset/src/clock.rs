@@ -30,14 +30,28 @@ pub fn today_utc() -> String {
     format!("{y:04}-{m:02}-{d:02}")
 }
 
+/// A date that is not a calendar day written `YYYY-MM-DD`.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("`{date}` {problem}")]
+pub struct InvalidDate {
+    /// The date as given.
+    pub date: String,
+    /// What is wrong with it.
+    pub problem: String,
+}
+
 /// Checks that `date` is a real calendar day written `YYYY-MM-DD` (`2026-13-45` is not).
-pub fn check_date(date: &str) -> Result<(), String> {
+pub fn check_date(date: &str) -> Result<(), InvalidDate> {
+    let bad = |problem: String| InvalidDate {
+        date: date.to_owned(),
+        problem,
+    };
     let parts: Vec<&str> = date.split('-').collect();
     let shaped = date.len() == 10
         && parts.iter().map(|p| p.len()).eq([4, 2, 2])
         && parts.iter().all(|p| p.bytes().all(|b| b.is_ascii_digit()));
     if !shaped {
-        return Err(format!("`{date}` is not YYYY-MM-DD"));
+        return Err(bad("is not YYYY-MM-DD".into()));
     }
     let n = |i: usize| parts[i].parse::<u32>().unwrap_or(0);
     let (y, m, d) = (n(0), n(1), n(2));
@@ -47,10 +61,10 @@ pub fn check_date(date: &str) -> Result<(), String> {
         4 | 6 | 9 | 11 => 30,
         2 if leap => 29,
         2 => 28,
-        _ => return Err(format!("`{date}`: month {m} does not exist")),
+        _ => return Err(bad(format!("has no month {m}"))),
     };
     if d == 0 || d > days {
-        return Err(format!("`{date}`: day {d} does not exist in month {m}"));
+        return Err(bad(format!("has no day {d} in month {m}")));
     }
     Ok(())
 }

@@ -27,7 +27,8 @@ pub const SCHEMA_VERSION: &str = "1";
 
 /// The metadata of a shard or release table: its name, the schema version, the taxonomy
 /// version its class keys refer to.
-pub(crate) fn table_metadata(table: &str, taxonomy_version: &str) -> HashMap<String, String> {
+#[must_use]
+pub fn table_metadata(table: &str, taxonomy_version: &str) -> HashMap<String, String> {
     HashMap::from([
         (META_TABLE.to_owned(), table.to_owned()),
         (META_SCHEMA_VERSION.to_owned(), SCHEMA_VERSION.to_owned()),

@@ -161,32 +161,37 @@ impl SensorMap {
     }
 }
 
+/// Reads a `tag,position[,mac]` table (RFC 4180 quoting, `#` comment lines).
 fn parse_csv(text: &str, path: &Path) -> Result<Vec<SensorMapEntry>> {
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
-    let Some((_, header)) = lines.next() else {
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .comment(Some(b'#'))
+        .from_reader(text.as_bytes());
+    let line_of = |p: Option<&csv::Position>| format!("line {}", p.map_or(1, csv::Position::line));
+    let mut records = reader
+        .records()
+        .map(|r| r.map_err(|e| Error::invalid(path, line_of(e.position()), e.to_string())))
+        .filter(|r| r.as_ref().map_or(true, |r| r.iter().any(|c| !c.is_empty())));
+    let Some(header) = records.next().transpose()? else {
         return Ok(Vec::new());
     };
-    let cols: Vec<String> = header
-        .split(',')
-        .map(|c| c.trim().to_ascii_lowercase())
-        .collect();
+    let cols: Vec<String> = header.iter().map(str::to_ascii_lowercase).collect();
     let col = |name: &str| cols.iter().position(|c| c == name);
     let (Some(tag), Some(position)) = (col("tag"), col("position")) else {
         return Err(Error::invalid(
             path,
-            "line 1",
+            line_of(header.position()),
             "header must name the columns `tag` and `position` (and optionally `mac`)",
         ));
     };
     let mac = col("mac");
-    lines
-        .map(|(i, line)| {
-            let cells: Vec<&str> = line.split(',').map(str::trim).collect();
-            let field = |k: usize| cells.get(k).copied().unwrap_or("");
-            let at = format!("line {}", i + 1);
+    records
+        .map(|record| {
+            let record = record?;
+            let field = |k: usize| record.get(k).unwrap_or("");
+            let at = line_of(record.position());
             Ok(SensorMapEntry {
                 tag: field(tag).to_owned(),
                 mac: mac.map(field).filter(|m| !m.is_empty()).map(str::to_owned),
@@ -240,6 +245,16 @@ mod tests {
             "tag,mac,position\nA,,head\nB,00:11,chest\n",
         );
         assert_eq!(SensorMap::load(&csv).unwrap().entries().len(), 2);
+        // Quoted cells (a tag holding the delimiter), comment lines, blank lines.
+        let quoted = write(
+            dir.path(),
+            "quoted.csv",
+            "# lab A, 2026\n\"tag\",\"position\"\n\"DOT, spare\",head\n\nC,\"chest\"\n",
+        );
+        let entries = SensorMap::load(&quoted).unwrap().entries().to_vec();
+        assert_eq!(entries.len(), 2);
+        assert_eq!(entries[0].tag, "DOT, spare");
+        assert_eq!(entries[1].position, BodyPosition::Chest);
         let bad = write(dir.path(), "bad.csv", "tag,position\nA,head\nB,elbow\n");
         let err = SensorMap::load(&bad).unwrap_err().to_string();
         assert!(

@@ -1,5 +1,8 @@
 //! 16-bit PCM mono WAV, the audio format of raw recorders and of the session store.
 
+/// The rate a session store keeps its `audio.wav` at (what speech recognition expects), Hz.
+pub const SESSION_AUDIO_RATE: u32 = 16_000;
+
 /// Encodes 16-bit PCM mono samples as a WAV file.
 #[must_use]
 pub fn encode_pcm16(samples: &[i16], rate: u32) -> Vec<u8> {

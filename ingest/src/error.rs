@@ -31,12 +31,13 @@ pub enum Error {
         message: String,
     },
     /// The session cannot be synchronized (no sync events, inconsistent clocks).
-    #[error("{session}: synchronization failed: {message}")]
+    #[error("{}: synchronization failed: {reason}", session.display())]
     Sync {
         /// The raw session folder.
         session: PathBuf,
         /// Why.
-        message: String,
+        #[source]
+        reason: crate::sync::Unaligned,
     },
     /// An error from the dataset crate (sensor map, store).
     #[error(transparent)]

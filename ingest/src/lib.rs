@@ -11,8 +11,6 @@ mod raw;
 pub mod report;
 pub mod session;
 pub mod sync;
-pub mod transcribe;
-pub mod weak;
 
 pub use error::{Error, Result};
 pub use raw::{Gap, RawImu, RawStats, Warning};

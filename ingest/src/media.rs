@@ -5,8 +5,8 @@ use crate::{Error, Result};
 use ffmpeg_next as ff;
 use std::path::{Path, PathBuf};
 
-/// The rate audio is kept at (what speech recognition expects), Hz.
-pub const AUDIO_RATE: u32 = 16_000;
+/// The rate audio is decoded and kept at: the store's.
+pub use narrated_dataset::wav::SESSION_AUDIO_RATE as AUDIO_RATE;
 
 /// A decoded audio stream on its own (media) clock.
 #[derive(Clone, Debug)]

@@ -16,6 +16,7 @@ use crate::report::{IngestReport, StreamReport};
 use crate::sync::imu::{StreamSync, SyncOptions, align_all, reference_model};
 use crate::sync::resample::resample;
 use crate::{Error, Result};
+use narrated_dataset::sync::{SyncEntry, SyncRecord, VideoIndex};
 use narrated_dataset::{
     BodyPosition, Duration, FORMAT_VERSION, ImuTable, ParticipantId, Provenance, Sensor, SensorMap,
     SessionDir, SessionId, SessionMeta, write_atomic,
@@ -219,10 +220,10 @@ pub fn ingest(
                 }));
                 syncs.push(Some(s));
             }
-            Err(message) if std::ptr::eq(raw, reference) => {
+            Err(reason) if std::ptr::eq(raw, reference) => {
                 return Err(Error::Sync {
                     session: raw_dir.to_owned(),
-                    message,
+                    reason,
                 });
             }
             Err(message) => {
@@ -312,7 +313,7 @@ pub fn ingest(
     let claps = crate::sync::audio::imu_claps(&arms, duration);
     let mut media = Vec::new();
     let mut recorder: Option<(crate::media::Audio, crate::sync::model::ClockModel)> = None;
-    let mut video_index: Option<serde_json::Value> = None;
+    let mut video_index: Option<VideoIndex> = None;
     let synced: Vec<(&RawImu, crate::sync::model::ClockModel)> = streams
         .iter()
         .zip(&syncs)
@@ -359,11 +360,12 @@ pub fn ingest(
                     recorder = Some((a, m));
                 }
                 if let (Some(frames), Some(m)) = (frames, report.model) {
-                    video_index = Some(serde_json::json!({
-                        "file": file.strip_prefix(raw_dir).unwrap_or(&file), "clock": m,
-                        "frame_times_s": frames.0.iter().map(|t| m.to_session(*t)).collect::<Vec<_>>(),
-                        "motion_energy": frames.1,
-                    }));
+                    video_index = Some(VideoIndex {
+                        file: file.strip_prefix(raw_dir).unwrap_or(&file).to_owned(),
+                        clock: m,
+                        frame_times_s: frames.0.iter().map(|t| m.to_session(*t)).collect(),
+                        motion_energy: frames.1.iter().map(|&e| f64::from(e)).collect(),
+                    });
                 }
                 if report.model.is_none() {
                     warnings.push(Warning {
@@ -435,12 +437,16 @@ pub fn ingest(
             t_ns: grid.iter().map(|t| (t * 1e9).round() as i64).collect(),
             positions,
         })?;
-        let sync_json: Vec<_> = streams
-            .iter()
-            .zip(&syncs)
-            .map(|((p, _), s)| serde_json::json!({ "position": p, "sync": s }))
-            .collect();
-        write_atomic(dir.path().join("sync.json"), &to_json(&sync_json)?)?;
+        dir.write_sync(&SyncRecord {
+            streams: streams
+                .iter()
+                .zip(&syncs)
+                .map(|((p, _), s)| SyncEntry {
+                    position: *p,
+                    sync: s.clone(),
+                })
+                .collect(),
+        })?;
         fs_err::create_dir_all(dir.path().join("report"))?;
         write_atomic(dir.path().join("report/quality.json"), &to_json(&report)?)?;
         write_atomic(
@@ -481,7 +487,7 @@ pub fn ingest(
             )?;
         }
         if let Some(v) = &video_index {
-            write_atomic(dir.path().join("video.json"), &to_json(v)?)?;
+            dir.write_video_index(v)?;
         }
         Ok(())
     })();

@@ -40,7 +40,12 @@ pub enum Error {
     #[error("libtorch: {0}")]
     Torch(#[from] tch::TchError),
 
-    /// An error from the dataset crate.
+    /// An error from a measure.
+    #[error(transparent)]
+    Eval(#[from] narrated_eval::Error),
+
+    /// An error from the dataset or release crate (the release reports in the
+    /// vocabulary's error: shards, splits, stores).
     #[error(transparent)]
     Dataset(#[from] narrated_dataset::Error),
 }

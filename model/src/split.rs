@@ -9,8 +9,8 @@
 //! - `none` — everything trains, validation as for `test=`, no test.
 
 use crate::{Error, Result};
-use narrated_dataset::export::sha256_hex;
-use narrated_dataset::release::splits::SplitData;
+use narrated_release::export::sha256_hex;
+use narrated_release::splits::SplitData;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;

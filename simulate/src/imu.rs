@@ -27,28 +27,8 @@ pub const G: f64 = 9.81;
 /// Output rate of every simulated sensor, Hz (a Movella DOT rate).
 pub const RATE_HZ: f64 = 30.0;
 
-/// A device clock: `device = offset + session · (1 + drift)`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct Clock {
-    /// Device time at session time 0, seconds.
-    pub offset_s: f64,
-    /// Rate error, parts per million.
-    pub drift_ppm: f64,
-}
-
-impl Clock {
-    /// Device time of a session instant.
-    #[must_use]
-    pub fn device(&self, t: f64) -> f64 {
-        self.offset_s + t * (1.0 + self.drift_ppm * 1e-6)
-    }
-
-    /// Session time of a device instant.
-    #[must_use]
-    pub fn session(&self, device: f64) -> f64 {
-        (device - self.offset_s) / (1.0 + self.drift_ppm * 1e-6)
-    }
-}
+/// A device clock: `device = offset + session · (1 + drift)` (the truth file's schema).
+pub use narrated_dataset::truth::TrueClock as Clock;
 
 /// How imperfect the hardware is.
 #[derive(Clone, Debug, PartialEq, Serialize)]

@@ -1,13 +1,12 @@
 //! `truth.json`: everything the simulator knows and ingest must recover — never read by
-//! ingest, only by tests and evaluations.
+//! ingest's pipeline, only by tests, evaluations and `--truth-from`. The parts readers use
+//! (clocks, events, narrations) are the vocabulary's types (`narrated_dataset::truth`);
+//! the rest (placements, biases, losses) is written here for inspection.
 
 use crate::imu::{Clock, Recording, SensorSpec};
 use crate::participant::Participant;
 use crate::script::Script;
 use serde::Serialize;
-
-/// Format tag of truth files.
-pub const TRUTH_FORMAT: &str = "narrated.truth/1";
 
 /// The whole truth of one session.
 #[derive(Debug, Serialize)]
@@ -76,50 +75,9 @@ pub struct MediaTruth {
     pub rate: f64,
 }
 
-/// One activity event.
-#[derive(Debug, Serialize)]
-pub struct Event {
-    /// Start, session seconds.
-    pub start: f64,
-    /// End, session seconds.
-    pub end: f64,
-    /// Motion program.
-    pub activity: String,
-    /// Action root (= taxonomy class key).
-    pub root: &'static str,
-    /// Class id in the default taxonomy.
-    pub class_id: u16,
-    /// Expert paraphrases.
-    pub paraphrases: Vec<String>,
-    /// Story index.
-    pub story: Option<usize>,
-    /// Whether this event overlaps another (gesturing while walking).
-    pub overlay: bool,
-}
-
-/// One spoken narration.
-#[derive(Debug, Serialize)]
-pub struct SpokenNarration {
-    /// Speech start, session seconds.
-    pub start: f64,
-    /// Speech end, session seconds.
-    pub end: f64,
-    /// The words.
-    pub text: String,
-    /// Every word's audible span on the session clock.
-    pub words: Vec<SpokenWord>,
-}
-
-/// One spoken word.
-#[derive(Debug, Serialize)]
-pub struct SpokenWord {
-    /// Onset, session seconds.
-    pub start: f64,
-    /// Offset, session seconds.
-    pub end: f64,
-    /// The word as written in the script.
-    pub text: String,
-}
+pub use narrated_dataset::truth::{
+    TRUTH_FORMAT, TrueEvent as Event, TrueNarration as SpokenNarration, TrueWord as SpokenWord,
+};
 
 /// Sync gesture instants.
 #[derive(Debug, Serialize)]
@@ -141,7 +99,7 @@ pub fn events(script: &Script) -> Vec<Event> {
             start: seg.start,
             end: seg.end(),
             activity: format!("{:?}", seg.kind).to_lowercase(),
-            root,
+            root: root.into(),
             class_id: taxonomy.id_of(root).unwrap_or(taxonomy.fallback().id),
             paraphrases: seg.paraphrases.clone(),
             story: seg.story,
@@ -152,7 +110,7 @@ pub fn events(script: &Script) -> Vec<Event> {
                 start: seg.start + a,
                 end: seg.start + b,
                 activity: "gesture".into(),
-                root: "gesture",
+                root: "gesture".into(),
                 class_id: taxonomy.id_of("gesture").unwrap_or(taxonomy.fallback().id),
                 paraphrases: vec![
                     "gesturing while walking".into(),

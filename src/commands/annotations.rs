@@ -2,9 +2,8 @@
 
 use crate::output::Output;
 use crate::settings::Settings;
-use anyhow::Context as _;
 use clap::{Args, Subcommand, ValueEnum};
-use narrated_annotate::interchange::{eaf, table, textgrid, truth};
+use narrated_annotate::interchange::{ImportFormat, eaf, import, table, textgrid};
 use narrated_annotate::{Severity, validate};
 use narrated_dataset::{Interval, SessionDir, Timestamp, write_atomic};
 use std::path::PathBuf;
@@ -185,29 +184,18 @@ impl AnnotationsArgs {
                 class_tier,
             } => {
                 let dir = SessionDir::open(session)?;
-                let bytes = fs_err::read(file)?;
                 let choice = narrated_annotate::interchange::tiers::TierChoice {
                     narration: narration_tier.clone(),
                     class: class_tier.clone(),
                 };
-                let text = || {
-                    String::from_utf8(bytes.clone())
-                        .with_context(|| format!("{}: not UTF-8", file.display()))
+                let format = match format {
+                    Format::Eaf => ImportFormat::Eaf,
+                    Format::Textgrid => ImportFormat::TextGrid,
+                    Format::Csv => ImportFormat::Csv,
+                    Format::Jsonl => ImportFormat::JsonLines,
+                    Format::Truth => ImportFormat::Truth,
                 };
-                let rows = match format {
-                    Format::Eaf => eaf::read(&text()?, annotator, &choice),
-                    Format::Textgrid => textgrid::decode(&bytes)
-                        .and_then(|t| textgrid::read(&t, annotator, &choice)),
-                    Format::Csv => table::read_csv(&text()?, annotator),
-                    Format::Jsonl => table::read_jsonl(&text()?),
-                    Format::Truth => {
-                        let sync = dir.path().join("sync.json");
-                        let sync = fs_err::read_to_string(&sync)
-                            .with_context(|| "truth import needs the store's sync.json")?;
-                        truth::read(&text()?, &sync, annotator)
-                    }
-                }
-                .map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+                let rows = import(file, format, &dir, annotator, &choice)?;
                 dir.write_intervals(&rows, Some(taxonomy.version()))?;
                 out.line(&format!("{} intervals ← {}", rows.len(), file.display()))?;
                 Ok(ExitCode::SUCCESS)

@@ -4,8 +4,8 @@ use crate::output::Output;
 use crate::settings::Settings;
 use clap::Args;
 use narrated_annotate::{Severity, validate};
-use narrated_dataset::export::{ExportOptions, collect_sessions, export};
 use narrated_dataset::{Interval, Timestamp};
+use narrated_release::export::{ExportOptions, collect_sessions, export};
 use std::path::PathBuf;
 use std::process::ExitCode;
 

@@ -150,7 +150,7 @@ impl IngestArgs {
         use crate::commands::transcribe::{resolve_model, transcribe_one};
         let with_audio: Vec<&PathBuf> = dirs
             .iter()
-            .filter(|d| d.join(narrated_ingest::transcribe::AUDIO_FILE).is_file())
+            .filter(|d| d.join(narrated_transcribe::AUDIO_FILE).is_file())
             .collect();
         if with_audio.is_empty() {
             return Ok(());
@@ -161,8 +161,8 @@ impl IngestArgs {
             );
             return Ok(());
         };
-        let decoder = narrated_ingest::transcribe::decode::Decoder::load(&model)?;
-        let opts = narrated_ingest::transcribe::TranscribeOptions::default();
+        let decoder = narrated_transcribe::decode::Decoder::load(&model)?;
+        let opts = narrated_transcribe::TranscribeOptions::default();
         let bars = crate::progress::Bars::new(quiet);
         for dir in with_audio {
             let dir = narrated_dataset::SessionDir::open(dir)?;

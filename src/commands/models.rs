@@ -2,7 +2,7 @@
 
 use crate::output::Output;
 use clap::{Args, Subcommand};
-use narrated_model::registry::{self, MODELS};
+use narrated_weights::registry::{self, MODELS};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -85,10 +85,10 @@ impl ModelsArgs {
                     }
                 };
                 let precision = match precision {
-                    WeightPrecision::F16 => narrated_model::whisper_ggml::Precision::F16,
-                    WeightPrecision::Q8_0 => narrated_model::whisper_ggml::Precision::Q8_0,
+                    WeightPrecision::F16 => narrated_weights::whisper_ggml::Precision::F16,
+                    WeightPrecision::Q8_0 => narrated_weights::whisper_ggml::Precision::Q8_0,
                 };
-                narrated_model::whisper_ggml::convert(&dir, file, precision)?;
+                narrated_weights::whisper_ggml::convert(&dir, file, precision)?;
                 out.line(&format!("{} → {}", dir.display(), file.display()))?;
             }
             Action::Install { names, force } => {

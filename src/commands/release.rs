@@ -3,7 +3,7 @@
 use crate::output::Output;
 use anyhow::Context as _;
 use clap::{Args, Subcommand};
-use narrated_dataset::release::{ReleaseOptions, build, verify};
+use narrated_release::{ReleaseOptions, build, verify};
 use std::io::Read as _;
 use std::path::PathBuf;
 use std::process::ExitCode;

@@ -7,12 +7,13 @@ use anyhow::Context as _;
 use clap::Args;
 use narrated_annotate::interchange::truth;
 use narrated_dataset::SessionDir;
-use narrated_ingest::transcribe::{
-    self, TranscribeOptions,
+use narrated_dataset::truth::Truth;
+use narrated_transcribe::{
+    self as transcribe, TranscribeOptions,
     decode::{DecodeOptions, Decoder},
     quality::{self, TimedWord},
 };
-use narrated_model::registry;
+use narrated_weights::registry;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -165,11 +166,10 @@ fn score(
     truth_path: &Path,
     rows: &[narrated_dataset::TranscriptEntry],
 ) -> anyhow::Result<quality::Quality> {
-    let truth_text = fs_err::read_to_string(truth_path)?;
-    let sync = fs_err::read_to_string(dir.path().join("sync.json"))
-        .context("the store has no sync.json to map truth times")?;
-    let reference: Vec<TimedWord> = truth::spoken_words(&truth_text, &sync)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", truth_path.display()))?
+    let truth = Truth::read(truth_path)?;
+    let sync = dir.require_sync("scoring maps the truth's times through it")?;
+    let reference: Vec<TimedWord> = truth::spoken_words(&truth, &sync)
+        .with_context(|| truth_path.display().to_string())?
         .into_iter()
         .map(|(start_s, text)| TimedWord { start_s, text })
         .collect();

@@ -5,11 +5,13 @@ use crate::settings::Settings;
 use anyhow::Context as _;
 use clap::Args;
 use narrated_annotate::interchange::truth;
+use narrated_dataset::sync::VideoIndex;
+use narrated_dataset::truth::Truth;
 use narrated_dataset::{Interval, SessionDir, Taxonomy, WeakLabel, write_atomic};
-use narrated_ingest::weak::{self, external, score, transcript::ClassEmbedder};
-use narrated_model::registry;
-use narrated_model::text::{TextEncoder, cosine};
-use serde_json::{Value, json};
+use narrated_eval::text::{TextEncoder, cosine};
+use narrated_weak::{self as weak, external, score, transcript::ClassEmbedder};
+use narrated_weights::registry;
+use serde_json::json;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -26,7 +28,7 @@ use std::process::ExitCode;
 /// class, printed and written to the report.
 ///
 /// The external captioner protocol (JSON lines on stdin and stdout) is documented in
-/// ARCHITECTURE.md and the `narrated_ingest::weak::external` module.
+/// ARCHITECTURE.md and the `narrated_weak::external` module.
 ///
 /// Examples:
 ///   narrated weak-label store/P01_s1
@@ -75,13 +77,13 @@ struct Classes {
 }
 
 impl ClassEmbedder for Classes {
-    fn nearest(&self, text: &str) -> Result<(String, f32), String> {
-        let e = self.encoder.embed(text).map_err(|e| e.to_string())?;
+    fn nearest(&self, text: &str) -> Result<(String, f32), narrated_weak::SourceError> {
+        let e = self.encoder.embed(text)?;
         self.classes
             .iter()
             .map(|(k, c)| (k.clone(), cosine(&e, c)))
             .max_by(|a, b| a.1.total_cmp(&b.1))
-            .ok_or_else(|| "no classes".to_owned())
+            .ok_or_else(|| "the taxonomy has no classes".into())
     }
 }
 
@@ -129,18 +131,13 @@ impl WeakLabelArgs {
     fn captioner_requests(
         &self,
         dir: &SessionDir,
-        video: Option<&Value>,
+        video: Option<&VideoIndex>,
     ) -> Vec<external::Request> {
         let id = dir.meta().session_id.to_string();
         let (file, clock) = match (video, &self.video_from) {
             (Some(v), Some(from)) => (
-                v["file"]
-                    .as_str()
-                    .map(|f| from.join(&id).join(f).display().to_string()),
-                Some((
-                    v["clock"]["offset_s"].as_f64().unwrap_or(0.0),
-                    v["clock"]["rate"].as_f64().unwrap_or(1.0),
-                )),
+                Some(from.join(&id).join(&v.file).display().to_string()),
+                Some(v.clock),
             ),
             _ => (None, None),
         };
@@ -150,8 +147,7 @@ impl WeakLabelArgs {
         let mut t = 0.0;
         while t < duration {
             let end = (t + w).min(duration);
-            // session = offset + rate · video  ⇒  video = (session − offset) / rate
-            let to_video = |s: f64| clock.map(|(o, r)| (s - o) / r);
+            let to_video = |s: f64| clock.map(|c| c.to_device(s));
             out.push(external::Request {
                 session: id.clone(),
                 start_s: t,
@@ -174,18 +170,11 @@ impl WeakLabelArgs {
             let id = dir.meta().session_id.to_string();
             let imu = dir.read_imu()?;
             let (mut labels, sensors) = weak::imu::label(&imu);
-            let video = read_json(&dir.path().join("video.json"))?;
+            let video = dir.read_video_index()?;
             if let Some(v) = &video {
-                let floats = |k: &str| -> Vec<f64> {
-                    v[k].as_array()
-                        .into_iter()
-                        .flatten()
-                        .map(|x| x.as_f64().unwrap_or(f64::NAN))
-                        .collect()
-                };
                 labels.extend(weak::video::label(
-                    &floats("frame_times_s"),
-                    &floats("motion_energy"),
+                    &v.frame_times_s,
+                    &v.motion_energy,
                     self.video_threshold,
                 ));
             }
@@ -260,11 +249,9 @@ fn score_against_truth(
     truth_path: &Path,
     labels: &[WeakLabel],
 ) -> anyhow::Result<score::TierScore> {
-    let truth_text = fs_err::read_to_string(truth_path)?;
-    let sync = fs_err::read_to_string(dir.path().join("sync.json"))
-        .context("scoring needs the store's sync.json")?;
-    let events = truth::events(&truth_text, &sync)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", truth_path.display()))?;
+    let truth = Truth::read(truth_path)?;
+    let sync = dir.require_sync("scoring maps the truth's times through it")?;
+    let events = truth::events(&truth, &sync).with_context(|| truth_path.display().to_string())?;
     let reference: Vec<(Interval, String)> = events
         .iter()
         .filter(|e| !e.overlay)
@@ -277,14 +264,4 @@ fn score_against_truth(
         &SCORED,
         dir.meta().duration_ns.as_secs_f64(),
     ))
-}
-
-fn read_json(path: &Path) -> anyhow::Result<Option<Value>> {
-    if !path.is_file() {
-        return Ok(None);
-    }
-    let text = fs_err::read_to_string(path)?;
-    Ok(Some(serde_json::from_str(&text).with_context(|| {
-        format!("{}: not JSON", path.display())
-    })?))
 }

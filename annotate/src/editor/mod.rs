@@ -96,7 +96,7 @@ impl Editor {
         let mut warnings = Vec::new();
         if let Some(h) = &lock.replaced {
             warnings.push(format!(
-                "took over a stale lock of {} (pid {} is gone)",
+                "took over a stale lock of {} (pid {} ended without releasing it)",
                 h.annotator, h.pid
             ));
         }

@@ -232,6 +232,40 @@ fn one_editor_per_session_and_stale_locks_are_taken_over() {
 }
 
 #[test]
+fn of_editors_racing_for_a_stale_lock_exactly_one_wins() {
+    // The pid-file lock let two editors that both saw a stale lock both take it over.
+    let tmp = tempfile::tempdir().unwrap();
+    let path = session(tmp.path());
+    drop(open(&path));
+    for round in 0..5 {
+        let dead = serde_json::json!({"annotator": "cat", "pid": 4_000_000_u32,
+            "host": "h", "since": "2026-01-01T00:00:00Z"});
+        fs_err::write(path.join(LOCK_FILE), dead.to_string()).unwrap();
+        let barrier = std::sync::Barrier::new(6);
+        let locks: Vec<_> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..6)
+                .map(|i| {
+                    let (path, barrier) = (&path, &barrier);
+                    s.spawn(move || {
+                        barrier.wait();
+                        super::lock::SessionLock::acquire(path, &format!("a{i}"))
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        let won: Vec<_> = locks.iter().filter(|l| l.is_ok()).collect();
+        assert_eq!(won.len(), 1, "round {round}: {locks:?}");
+        let refused = locks.iter().filter_map(|l| l.as_ref().err());
+        for e in refused {
+            assert!(matches!(e, EditError::Locked { .. }), "{e}");
+        }
+        drop(locks);
+        assert!(!path.join(LOCK_FILE).exists(), "released on drop");
+    }
+}
+
+#[test]
 fn mapping_edits_preview_apply_undo_and_survive_save_and_reopen() {
     let tmp = tempfile::tempdir().unwrap();
     let path = session(tmp.path());

@@ -2,6 +2,7 @@
 
 use super::tiers::{Tier, TierChoice, intervals};
 use super::{lanes, narration_tier};
+use crate::FormatError;
 use narrated_dataset::{AnnotatedInterval, Taxonomy};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -177,14 +178,14 @@ pub fn write(
 
 /// Where an annotation's time comes from: its two time slots, or (a symbolic
 /// `REF_ANNOTATION`) the annotation it refers to.
-type Reference = Result<(String, String), String>;
+type Reference = std::result::Result<(String, String), String>;
 /// An annotation as read: tier, annotation id, time reference, value.
 type Raw = (String, String, Reference, String);
 
 /// The tiers of a document, with every time resolved (`TIME_ORIGIN` applied; symbolic
 /// `REF_ANNOTATION`s take the span of the annotation they refer to).
 #[allow(clippy::too_many_lines)] // an XML event loop, then resolution of the references
-fn tiers(xml: &str) -> Result<Vec<Tier>, String> {
+fn tiers(xml: &str) -> Result<Vec<Tier>, FormatError> {
     use quick_xml::events::Event;
     let mut reader = quick_xml::Reader::from_str(xml);
     let (mut slots, mut origin) = (BTreeMap::<String, i64>::new(), 0i64);
@@ -195,7 +196,7 @@ fn tiers(xml: &str) -> Result<Vec<Tier>, String> {
     let mut current: Option<(String, Reference)> = None;
     let mut in_value = false;
     let mut value = String::new();
-    let xml_err = |e: &dyn std::fmt::Display, at: u64| format!("XML error at byte {at}: {e}");
+    let xml_err = |e: &dyn std::fmt::Display, at: u64| FormatError::byte(at, format!("XML: {e}"));
     loop {
         let at = reader.buffer_position();
         match reader.read_event() {
@@ -216,8 +217,12 @@ fn tiers(xml: &str) -> Result<Vec<Tier>, String> {
                         if let (Some(id), Some(v)) = (attr(b"TIME_SLOT_ID"), attr(b"TIME_VALUE")) {
                             slots.insert(
                                 id,
-                                v.parse()
-                                    .map_err(|_| format!("TIME_VALUE `{v}` is not a number"))?,
+                                v.parse().map_err(|_| {
+                                    FormatError::byte(
+                                        at,
+                                        format!("TIME_VALUE `{v}` is not a number"),
+                                    )
+                                })?,
                             );
                         }
                     }
@@ -277,7 +282,12 @@ fn tiers(xml: &str) -> Result<Vec<Tier>, String> {
                         "gt" => ">",
                         "quot" => "\"",
                         "apos" => "'",
-                        other => return Err(format!("unknown entity `&{other};` at byte {at}")),
+                        other => {
+                            return Err(FormatError::byte(
+                                at,
+                                format!("unknown entity `&{other};`"),
+                            ));
+                        }
                     });
                 }
             }
@@ -296,7 +306,7 @@ fn tiers(xml: &str) -> Result<Vec<Tier>, String> {
         slots
             .get(id)
             .map(|ms| (ms + origin) * 1_000_000)
-            .ok_or_else(|| format!("unknown time slot `{id}`"))
+            .ok_or_else(|| FormatError::file(format!("unknown time slot `{id}`")))
     };
     // Alignable spans first; references resolved through them (chains included).
     let mut span_of: BTreeMap<String, (i64, i64)> = BTreeMap::new();
@@ -324,8 +334,10 @@ fn tiers(xml: &str) -> Result<Vec<Tier>, String> {
         .collect();
     for (t, id, r, v) in raw {
         let (a, b) = span_of.get(&id).copied().ok_or_else(|| match &r {
-            Err(parent) => format!("annotation `{id}` refers to unknown annotation `{parent}`"),
-            Ok(_) => format!("annotation `{id}` has no time"),
+            Err(parent) => FormatError::file(format!(
+                "annotation `{id}` refers to unknown annotation `{parent}`"
+            )),
+            Ok(_) => FormatError::file(format!("annotation `{id}` has no time")),
         })?;
         if let Some(tier) = out.iter_mut().find(|x| x.id == t) {
             tier.spans.push((a, b, v));
@@ -341,6 +353,6 @@ pub fn read(
     xml: &str,
     author: &str,
     choice: &TierChoice,
-) -> Result<Vec<AnnotatedInterval>, String> {
+) -> Result<Vec<AnnotatedInterval>, FormatError> {
     intervals(&tiers(xml)?, author, choice)
 }

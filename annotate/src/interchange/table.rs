@@ -3,21 +3,25 @@
 //! CSV columns: `id,start_s,end_s,class,narration,paraphrases` (paraphrases joined by ` | `),
 //! quoted as RFC 4180. JSON lines: the [`AnnotatedInterval`] structure itself.
 
+use crate::FormatError;
 use narrated_dataset::{AnnotatedInterval, Interval, Narration, ReviewState};
-use std::fmt::Write as _;
 
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_owned()
-    }
-}
+const HEADER: [&str; 6] = [
+    "id",
+    "start_s",
+    "end_s",
+    "class",
+    "narration",
+    "paraphrases",
+];
 
 /// Intervals as CSV.
 #[must_use]
 pub fn write_csv(intervals: &[AnnotatedInterval]) -> String {
-    let mut out = String::from("id,start_s,end_s,class,narration,paraphrases\n");
+    let mut w = csv::WriterBuilder::new()
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_writer(Vec::new());
+    let mut rows = vec![HEADER.map(str::to_owned)];
     for iv in intervals {
         let first = iv.narrations.first().map_or("", |n| n.text.as_str());
         let rest: Vec<&str> = iv
@@ -26,75 +30,68 @@ pub fn write_csv(intervals: &[AnnotatedInterval]) -> String {
             .skip(1)
             .map(|n| n.text.as_str())
             .collect();
-        let _ = writeln!(
-            out,
-            "{},{},{},{},{},{}",
-            iv.id,
-            iv.interval.start.as_secs_f64(),
-            iv.interval.end.as_secs_f64(),
-            csv_field(iv.class_key.as_deref().unwrap_or("")),
-            csv_field(first),
-            csv_field(&rest.join(" | "))
-        );
+        rows.push([
+            iv.id.to_string(),
+            iv.interval.start.as_secs_f64().to_string(),
+            iv.interval.end.as_secs_f64().to_string(),
+            iv.class_key.clone().unwrap_or_default(),
+            first.to_owned(),
+            rest.join(" | "),
+        ]);
     }
-    out
+    for row in &rows {
+        // Writing to a Vec cannot fail.
+        let _ = w.write_record(row);
+    }
+    w.into_inner()
+        .map(|bytes| String::from_utf8_lossy(&bytes).into_owned())
+        .unwrap_or_default()
 }
 
-/// Splits one CSV record (RFC 4180 quotes; no embedded newlines).
-fn split(line: &str) -> Vec<String> {
-    let (mut out, mut cur, mut quoted, mut chars) =
-        (Vec::new(), String::new(), false, line.chars().peekable());
-    while let Some(c) = chars.next() {
-        match (c, quoted) {
-            ('"', true) if chars.peek() == Some(&'"') => {
-                cur.push('"');
-                chars.next();
-            }
-            ('"', _) => quoted = !quoted,
-            (',', false) => out.push(std::mem::take(&mut cur)),
-            _ => cur.push(c),
-        }
-    }
-    out.push(cur);
-    out
-}
-
-/// Reads intervals from CSV written by [`write_csv`] (or by hand in that layout).
-pub fn read_csv(text: &str, author: &str) -> Result<Vec<AnnotatedInterval>, String> {
+/// Reads intervals from CSV written by [`write_csv`] (or by hand, or by a spreadsheet, in
+/// that layout): RFC 4180, so a quoted narration may hold commas, quotes and line breaks.
+pub fn read_csv(text: &str, author: &str) -> Result<Vec<AnnotatedInterval>, FormatError> {
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .flexible(true)
+        .from_reader(text.as_bytes());
     let mut out = Vec::new();
-    for (n, line) in text.lines().enumerate().skip(1) {
-        if line.trim().is_empty() {
+    for record in reader.records() {
+        let f = record.map_err(|e| match e.position() {
+            Some(p) => FormatError::line(p.line() as usize, e.to_string()),
+            None => FormatError::file(e.to_string()),
+        })?;
+        let line = f.position().map_or(0, |p| p.line() as usize);
+        if f.iter().all(|c| c.trim().is_empty()) {
             continue;
         }
-        let f = split(line);
         if f.len() != 6 {
-            return Err(format!(
-                "line {}: expected 6 fields, found {}",
-                n + 1,
-                f.len()
+            return Err(FormatError::line(
+                line,
+                format!("expected 6 fields, found {}", f.len()),
             ));
         }
         let num = |i: usize, what: &str| {
             f[i].trim()
                 .parse::<f64>()
-                .map_err(|_| format!("line {}: {what} `{}` is not a number", n + 1, f[i]))
+                .map_err(|_| FormatError::line(line, format!("{what} `{}` is not a number", &f[i])))
         };
-        let mut narrations: Vec<Narration> = vec![Narration::expert(f[4].clone(), author)];
+        let mut narrations: Vec<Narration> = vec![Narration::expert(&f[4], author)];
         narrations.extend(
             f[5].split(" | ")
                 .filter(|s| !s.is_empty())
                 .map(|s| Narration::expert(s, author)),
         );
         narrations.retain(|nr| !nr.text.is_empty());
+        let class = f[3].trim();
         out.push(AnnotatedInterval {
-            id: f[0]
-                .trim()
-                .parse()
-                .map_err(|_| format!("line {}: id `{}` is not an integer", n + 1, f[0]))?,
+            id: f[0].trim().parse().map_err(|_| {
+                FormatError::line(line, format!("id `{}` is not an integer", &f[0]))
+            })?,
             interval: Interval::from_secs(num(1, "start_s")?, num(2, "end_s")?),
             narrations,
-            root: (!f[3].is_empty()).then(|| f[3].clone()),
-            class_key: (!f[3].is_empty()).then(|| f[3].clone()),
+            root: (!class.is_empty()).then(|| class.to_owned()),
+            class_key: (!class.is_empty()).then(|| class.to_owned()),
             class_override: true,
             review: ReviewState::None,
             note: None,
@@ -114,10 +111,57 @@ pub fn write_jsonl(intervals: &[AnnotatedInterval]) -> String {
 }
 
 /// Reads JSON lines written by [`write_jsonl`].
-pub fn read_jsonl(text: &str) -> Result<Vec<AnnotatedInterval>, String> {
+pub fn read_jsonl(text: &str) -> Result<Vec<AnnotatedInterval>, FormatError> {
     text.lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty())
-        .map(|(n, l)| serde_json::from_str(l).map_err(|e| format!("line {}: {e}", n + 1)))
+        .map(|(n, l)| serde_json::from_str(l).map_err(|e| FormatError::line(n + 1, e.to_string())))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn interval(id: u64, texts: &[&str]) -> AnnotatedInterval {
+        AnnotatedInterval {
+            id,
+            interval: Interval::from_secs(1.5, 4.25),
+            narrations: texts.iter().map(|t| Narration::expert(*t, "ana")).collect(),
+            root: Some("walk".into()),
+            class_key: Some("walk".into()),
+            class_override: true,
+            review: ReviewState::None,
+            note: None,
+        }
+    }
+
+    #[test]
+    fn narrations_with_commas_quotes_and_line_breaks_survive_the_round_trip() {
+        // The hand-split reader broke on quoted line breaks that the writer produced.
+        let rows = [
+            interval(1, &["walks, then \"stops\"", "line one\nline two"]),
+            interval(2, &["plain"]),
+        ];
+        let text = write_csv(&rows);
+        let back = read_csv(&text, "ana").unwrap();
+        assert_eq!(back.len(), 2);
+        assert_eq!(back[0].narrations[0].text, "walks, then \"stops\"");
+        assert_eq!(back[0].narrations[1].text, "line one\nline two");
+        assert_eq!(back[1].interval, rows[1].interval);
+        assert_eq!(back[1].class_key.as_deref(), Some("walk"));
+    }
+
+    #[test]
+    fn bad_rows_name_their_line() {
+        let text = "id,start_s,end_s,class,narration,paraphrases\n\
+                    1,0,1,walk,\"two\nlines\",\n\
+                    2,zero,1,walk,x,\n";
+        let err = read_csv(text, "a").unwrap_err().to_string();
+        assert!(err.contains("line 4") && err.contains("start_s"), "{err}");
+        let err = read_csv("id,start_s\n1,0,1\n", "a")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("line 2"), "{err}");
+    }
 }

@@ -4,6 +4,7 @@
 
 use super::tiers::{Tier, TierChoice, intervals};
 use super::{lanes, narration_tier};
+use crate::FormatError;
 use narrated_dataset::AnnotatedInterval;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -83,8 +84,8 @@ pub fn write(intervals: &[AnnotatedInterval], duration_s: f64) -> String {
 }
 
 /// Decodes TextGrid bytes (UTF-8, or UTF-16 with a byte-order mark).
-pub fn decode(bytes: &[u8]) -> Result<String, String> {
-    let utf16 = |be: bool| -> Result<String, String> {
+pub fn decode(bytes: &[u8]) -> Result<String, FormatError> {
+    let utf16 = |be: bool| -> Result<String, FormatError> {
         let units: Vec<u16> = bytes[2..]
             .chunks_exact(2)
             .map(|c| {
@@ -95,7 +96,7 @@ pub fn decode(bytes: &[u8]) -> Result<String, String> {
                 }
             })
             .collect();
-        String::from_utf16(&units).map_err(|e| e.to_string())
+        String::from_utf16(&units).map_err(|e| FormatError::file(format!("not UTF-16: {e}")))
     };
     match bytes {
         [0xFF, 0xFE, ..] => utf16(false),
@@ -106,7 +107,7 @@ pub fn decode(bytes: &[u8]) -> Result<String, String> {
                 .unwrap_or(bytes)
                 .to_vec(),
         )
-        .map_err(|e| format!("not UTF-8: {e}")),
+        .map_err(|e| FormatError::file(format!("not UTF-8: {e}"))),
     }
 }
 
@@ -122,7 +123,7 @@ enum Token {
 /// quote; a string may span lines), numbers and the `<exists>` flag. Everything else —
 /// `xmin =`, `item [1]:`, `intervals: size =` — is a label, and `!` starts a comment: this
 /// is how Praat itself reads both formats.
-fn tokens(text: &str) -> Result<Vec<(usize, Token)>, String> {
+fn tokens(text: &str) -> Result<Vec<(usize, Token)>, FormatError> {
     let mut out = Vec::new();
     let mut chars = text.char_indices().peekable();
     let mut line = 1;
@@ -154,7 +155,7 @@ fn tokens(text: &str) -> Result<Vec<(usize, Token)>, String> {
                             }
                             s.push(c);
                         }
-                        None => return Err(format!("line {start}: string never closed")),
+                        None => return Err(FormatError::line(start, "string never closed")),
                     }
                 }
                 out.push((start, Token::Text(s)));
@@ -181,39 +182,49 @@ fn tokens(text: &str) -> Result<Vec<(usize, Token)>, String> {
 
 /// The tiers of a TextGrid (long or short text format): interval tiers with their
 /// non-empty intervals, point tiers with their marks as zero-length spans.
-pub fn tiers(text: &str) -> Result<Vec<Tier>, String> {
+pub fn tiers(text: &str) -> Result<Vec<Tier>, FormatError> {
     let tokens = tokens(text)?;
     let mut it = tokens.iter();
     let last_line = tokens.last().map_or(1, |t| t.0);
     let mut next = |what: &str| {
-        it.next()
-            .ok_or_else(|| format!("line {last_line}: the file ends where {what} was expected"))
+        it.next().ok_or_else(|| {
+            FormatError::line(
+                last_line,
+                format!("the file ends where {what} was expected"),
+            )
+        })
     };
     let text_of = |t: &(usize, Token), what: &str| match &t.1 {
         Token::Text(s) => Ok(s.clone()),
-        _ => Err(format!("line {}: expected {what} (a quoted string)", t.0)),
+        _ => Err(FormatError::line(
+            t.0,
+            format!("expected {what} (a quoted string)"),
+        )),
     };
     let number = |t: &(usize, Token), what: &str| match t.1 {
         Token::Number(v) if v.is_finite() => Ok(v),
-        _ => Err(format!("line {}: expected {what} (a number)", t.0)),
+        _ => Err(FormatError::line(
+            t.0,
+            format!("expected {what} (a number)"),
+        )),
     };
     let count = |t: &(usize, Token), what: &str| {
         let v = number(t, what)?;
         (v >= 0.0 && v.fract() == 0.0 && v < 1e7)
             .then_some(v as usize)
-            .ok_or_else(|| format!("line {}: {what} {v} is not a count", t.0))
+            .ok_or_else(|| FormatError::line(t.0, format!("{what} {v} is not a count")))
     };
     let (kind, class) = (next("the file type")?, next("the object class")?);
     if text_of(kind, "\"ooTextFile\"")? != "ooTextFile"
         || text_of(class, "\"TextGrid\"")? != "TextGrid"
     {
-        return Err(format!("line {}: not a TextGrid text file", kind.0));
+        return Err(FormatError::line(kind.0, "not a TextGrid text file"));
     }
     number(next("xmin")?, "xmin")?;
     number(next("xmax")?, "xmax")?;
     let flag = next("<exists>")?;
     if flag.1 != Token::Flag {
-        return Err(format!("line {}: a TextGrid without tiers", flag.0));
+        return Err(FormatError::line(flag.0, "a TextGrid without tiers"));
     }
     let n = count(next("the number of tiers")?, "tier count")?;
     let ns = |s: f64| (s * 1e9).round() as i64;
@@ -233,14 +244,16 @@ pub fn tiers(text: &str) -> Result<Vec<Tier>, String> {
                 let t = number(next("a point's time")?, "time")?;
                 (t, t)
             } else {
-                return Err(format!("tier `{id}`: unknown class `{class}`"));
+                return Err(FormatError::file(format!(
+                    "tier `{id}`: unknown class `{class}`"
+                )));
             };
             let v = next("a label")?;
             let label = text_of(v, "a label")?;
             if b < a {
-                return Err(format!(
-                    "line {}: tier `{id}`: interval ends at {b} before it starts at {a}",
-                    v.0
+                return Err(FormatError::line(
+                    v.0,
+                    format!("tier `{id}`: interval ends at {b} before it starts at {a}"),
                 ));
             }
             if !label.trim().is_empty() {
@@ -262,7 +275,7 @@ pub fn read(
     text: &str,
     author: &str,
     choice: &TierChoice,
-) -> Result<Vec<AnnotatedInterval>, String> {
+) -> Result<Vec<AnnotatedInterval>, FormatError> {
     intervals(&tiers(text)?, author, choice)
 }
 
@@ -294,13 +307,16 @@ mod tests {
     #[test]
     fn broken_files_name_the_line() {
         let cut = &SHORT[..SHORT.find("\"clap").unwrap()];
-        let e = tiers(cut).unwrap_err();
+        let e = tiers(cut).unwrap_err().to_string();
         assert!(e.contains("ends where a label was expected"), "{e}");
-        let e = tiers(&SHORT.replace("2.5\n4", "2.5\nx")).unwrap_err();
+        let e = tiers(&SHORT.replace("2.5\n4", "2.5\nx"))
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("line "), "{e}");
         let e =
             tiers("File type = \"ooTextFile\"\nObject class = \"TextGrid\"\nxmin = 0\nxmax = \"")
-                .unwrap_err();
+                .unwrap_err()
+                .to_string();
         assert!(e.contains("never closed"), "{e}");
     }
 }

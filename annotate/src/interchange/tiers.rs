@@ -1,6 +1,7 @@
 //! Tiers → intervals, shared by the EAF and TextGrid readers: this tool's own tier layout,
 //! or another tool's tiers, named by the user or detected.
 
+use crate::FormatError;
 use narrated_dataset::{
     AnnotatedInterval, Interval, Narration, NarrationSource, ReviewState, Timestamp,
 };
@@ -66,7 +67,7 @@ pub fn intervals(
     tiers: &[Tier],
     author: &str,
     choice: &TierChoice,
-) -> Result<Vec<AnnotatedInterval>, String> {
+) -> Result<Vec<AnnotatedInterval>, FormatError> {
     let own = choice.narration.is_empty()
         && choice.class.is_none()
         && tiers.iter().any(|t| lane(&t.id, "narration").is_some());
@@ -92,10 +93,10 @@ pub fn intervals(
                 )
             })
             .collect();
-        return Err(format!(
+        return Err(FormatError::file(format!(
             "no intervals read from {annotations} annotations; tiers: {} (name them with --narration-tier / --class-tier)",
             list.join(", ")
-        ));
+        )));
     }
     Ok(out)
 }
@@ -155,11 +156,11 @@ fn read_foreign(
     tiers: &[Tier],
     author: &str,
     choice: &TierChoice,
-) -> Result<Vec<AnnotatedInterval>, String> {
+) -> Result<Vec<AnnotatedInterval>, FormatError> {
     let find = |name: &str| {
         tiers.iter().find(|t| t.id == name).ok_or_else(|| {
             let names: Vec<&str> = tiers.iter().map(|t| t.id.as_str()).collect();
-            format!("no tier `{name}` (tiers: {})", names.join(", "))
+            FormatError::file(format!("no tier `{name}` (tiers: {})", names.join(", ")))
         })
     };
     let class: Option<&Tier> = match &choice.class {

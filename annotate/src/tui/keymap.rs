@@ -505,23 +505,31 @@ fn parse_key(spec: &str) -> Option<(KeyCode, KeyModifiers)> {
 impl Keymap {
     /// The default keymap with the `[keys]` overrides of a TOML file; an unknown action
     /// or key spec is an error naming it.
-    pub fn from_toml(text: &str) -> Result<Self, String> {
+    pub fn from_toml(text: &str) -> Result<Self, crate::FormatError> {
+        use crate::FormatError;
         #[derive(serde::Deserialize)]
         #[serde(deny_unknown_fields)]
         struct File {
             #[serde(default)]
             keys: std::collections::BTreeMap<String, String>,
         }
-        let file: File = toml::from_str(text).map_err(|e| e.to_string())?;
+        let file: File = toml::from_str(text).map_err(|e| {
+            let line = e.span().map(|s| text[..s.start].matches('\n').count() + 1);
+            let message = e.message().to_owned();
+            line.map_or_else(
+                || FormatError::file(&message),
+                |n| FormatError::line(n, &message),
+            )
+        })?;
         let mut map = Self::default();
         for (name, spec) in &file.keys {
-            let (code, mods) =
-                parse_key(spec).ok_or_else(|| format!("keys.{name}: `{spec}` is not a key"))?;
+            let (code, mods) = parse_key(spec)
+                .ok_or_else(|| FormatError::file(format!("keys.{name}: `{spec}` is not a key")))?;
             let binding = map
                 .bindings
                 .iter_mut()
                 .find(|b| b.action.name() == *name)
-                .ok_or_else(|| format!("keys.{name}: no such action"))?;
+                .ok_or_else(|| FormatError::file(format!("keys.{name}: no such action")))?;
             binding.code = code;
             binding.mods = mods;
             binding.shown.clone_from(spec);

@@ -329,9 +329,13 @@ fn keymap_overrides_from_toml() {
     );
     assert!(map.help_lines().iter().any(|l| l.trim() == "z  undo"));
     assert_eq!(keymap::Action::PanLeft.name(), "pan_left");
-    let err = keymap::Keymap::from_toml("[keys]\nteleport = \"t\"\n").unwrap_err();
+    let err = keymap::Keymap::from_toml("[keys]\nteleport = \"t\"\n")
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("keys.teleport"), "{err}");
-    let err = keymap::Keymap::from_toml("[keys]\nundo = \"ctrl-\"\n").unwrap_err();
+    let err = keymap::Keymap::from_toml("[keys]\nundo = \"ctrl-\"\n")
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("not a key"), "{err}");
 }
 

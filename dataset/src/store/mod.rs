@@ -59,7 +59,7 @@ impl TableKind {
 }
 
 /// Name of the metadata file of a session directory.
-pub(crate) const SESSION_FILE: &str = "session.json";
+pub const SESSION_FILE: &str = "session.json";
 
 /// An opened (validated) session directory.
 #[derive(Clone, Debug)]

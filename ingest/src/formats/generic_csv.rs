@@ -17,6 +17,9 @@
 //! ```
 //! The device id is the file stem (map it in `sensors.toml`). Without a packet counter,
 //! repeated times are duplicates (dropped) and intervals over 1.5 sampling periods are gaps.
+//! Cells are read by the `csv` crate (RFC 4180: quoted cells may hold the delimiter,
+//! quotes and line breaks); lines above `header_row` are skipped unread, since exports
+//! often put free-form metadata there.
 
 use super::parse_f32;
 use crate::raw::{Gap, RawImu, Warning};
@@ -98,6 +101,12 @@ impl CsvMapping {
                 ))
             })?;
         }
+        if !m.delimiter.is_ascii() {
+            return Err(bad(format!(
+                "delimiter `{}`: expected one ASCII character",
+                m.delimiter
+            )));
+        }
         if m.header_row == 0 || m.channels.is_empty() {
             return Err(bad(
                 "header_row must be ≥ 1 and at least one channel group mapped".into(),
@@ -129,21 +138,49 @@ fn unit_scale(group: ChannelGroup, unit: &str) -> Option<f32> {
     })
 }
 
+/// The byte offset of 0-based line `skip` of `text` (its length when shorter).
+fn line_offset(text: &str, skip: usize) -> usize {
+    if skip == 0 {
+        return 0;
+    }
+    memchr::memchr_iter(b'\n', text.as_bytes())
+        .nth(skip - 1)
+        .map_or(text.len(), |i| i + 1)
+}
+
 /// Reads one CSV with `mapping`.
 #[allow(clippy::too_many_lines)] // header, rows, then gaps: one pass each
 pub fn read(path: &Path, mapping: &CsvMapping) -> Result<RawImu> {
     let text = fs_err::read_to_string(path)?;
     let file = path.display().to_string();
-    let mut lines = text.lines().enumerate().skip(mapping.header_row - 1);
-    let Some((_, header)) = lines.next() else {
-        return Err(Error::File {
-            path: path.to_owned(),
-            message: format!("no header at line {}", mapping.header_row),
-        });
+    let skip = mapping.header_row - 1;
+    let mut reader = csv::ReaderBuilder::new()
+        .delimiter(mapping.delimiter as u8)
+        .has_headers(false)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(&text.as_bytes()[line_offset(&text, skip)..]);
+    let mut records = reader.byte_records();
+    // 1-based line of a record in the whole file.
+    let line_of = |r: &csv::ByteRecord| skip + r.position().map_or(1, |p| p.line() as usize);
+    let csv_err = |e: csv::Error| Error::Line {
+        path: path.to_owned(),
+        line: skip + e.position().map_or(1, |p| p.line() as usize),
+        message: e.to_string(),
     };
-    let names: Vec<&str> = header
-        .split(mapping.delimiter)
-        .map(|c| c.trim().trim_matches('"'))
+    let header = match records.next() {
+        Some(r) => r.map_err(csv_err)?,
+        None => {
+            return Err(Error::File {
+                path: path.to_owned(),
+                message: format!("no header at line {}", mapping.header_row),
+            });
+        }
+    };
+    let header_line = line_of(&header);
+    let names: Vec<String> = header
+        .iter()
+        .map(|c| String::from_utf8_lossy(c).into_owned())
         .collect();
     let col = |n: &str| {
         names
@@ -151,7 +188,7 @@ pub fn read(path: &Path, mapping: &CsvMapping) -> Result<RawImu> {
             .position(|c| *c == n)
             .ok_or_else(|| Error::Line {
                 path: path.to_owned(),
-                line: mapping.header_row,
+                line: header_line,
                 message: format!("no column `{n}`"),
             })
     };
@@ -184,15 +221,13 @@ pub fn read(path: &Path, mapping: &CsvMapping) -> Result<RawImu> {
     let width: usize = groups.iter().map(|(_, c, _)| c.len()).sum();
     raw.columns = vec![Vec::new(); width];
     let mut prev_t: Option<f64> = None;
-    for (i, line) in lines {
-        let n = i + 1;
-        if line.trim().is_empty() {
+    for record in records {
+        let record = record.map_err(csv_err)?;
+        let n = line_of(&record);
+        if record.iter().all(<[u8]>::is_empty) {
             continue;
         }
-        let cells: Vec<&[u8]> = line
-            .split(mapping.delimiter)
-            .map(|c| c.trim().as_bytes())
-            .collect();
+        let cells: Vec<&[u8]> = record.iter().collect();
         let num = |k: usize, what: &str| -> Result<f32> {
             let cell = cells.get(k).ok_or_else(|| Error::Line {
                 path: path.to_owned(),
@@ -276,4 +311,41 @@ pub fn read(path: &Path, mapping: &CsvMapping) -> Result<RawImu> {
         });
     }
     Ok(raw)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn mapping(delimiter: char, header_row: usize) -> CsvMapping {
+        toml::from_str(&format!(
+            "delimiter = \"{delimiter}\"\nheader_row = {header_row}\ntime_column = \"t, ms\"\n\
+             time_unit = \"ms\"\n[channels.acc]\ncolumns = [\"ax\", \"ay\", \"az\"]\nunit = \"g\"\n"
+        ))
+        .unwrap()
+    }
+
+    #[test]
+    fn quoted_cells_and_metadata_lines_above_the_header() {
+        // Split by hand, the quoted header name holding the delimiter was two columns, and
+        // the metadata line's unbalanced quote would have swallowed the file.
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("wrist.csv");
+        let text = "exported by \"lab tool, v2\nsubject: 7\n\"t, ms\",ax,ay,az,note\n\
+                    0,0,0,1,\"start, sitting\"\n33.3,0,0,1,\"two\nlines\"\n\n66.7,0,0,1,\n";
+        fs_err::write(&path, text).unwrap();
+        let raw = read(&path, &mapping(',', 3)).unwrap();
+        assert_eq!(raw.stats.rows, 3);
+        assert!((raw.device_time_s[2] - 0.0667).abs() < 1e-9);
+        assert!(
+            (raw.columns[2][1] - 9.806_65).abs() < 1e-4,
+            "{:?}",
+            raw.columns
+        );
+
+        let bad = "\"t, ms\";ax;ay;az\n0;0;0;1\n33;0;x;1\n";
+        fs_err::write(&path, bad).unwrap();
+        let err = read(&path, &mapping(';', 1)).unwrap_err().to_string();
+        assert!(err.contains("wrist.csv:3") && err.contains("`x`"), "{err}");
+    }
 }

@@ -20,7 +20,6 @@
 //!    leads or lags the trunk's).
 
 use super::model::{ClockModel, least_squares};
-use serde::Serialize;
 
 /// Anchors further than this from the proposed line are not its support, seconds.
 pub const INLIER_TOLERANCE_S: f64 = 0.015;
@@ -34,18 +33,7 @@ const Z_WORST: f64 = 3.0;
 /// Pseudo-observations of the prior anchor spread in the variance estimate.
 const PRIOR_WEIGHT: f64 = 2.0;
 
-/// One matched instant.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct Anchor {
-    /// On the stream's own clock, seconds.
-    pub device_s: f64,
-    /// On the session clock, seconds.
-    pub session_s: f64,
-    /// Correlation of the match (1 for exact events).
-    pub corr: f64,
-    /// Whether the fit used it (false: it disagreed with the consistent subset).
-    pub used: bool,
-}
+pub use narrated_dataset::sync::Anchor;
 
 /// What the evidence supports, and how well.
 #[derive(Clone, Debug, PartialEq)]

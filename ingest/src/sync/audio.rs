@@ -1,6 +1,7 @@
 //! Aligning audio (the recorder, the camera's microphone) through the sync claps: sharp
 //! onsets in the sound, hand impacts in the arm IMUs.
 
+use super::Unaligned;
 use super::anchors::{Prior, Uncertainty, line_uncertainty};
 use super::events::impacts;
 use super::model::{ClockModel, Fit, fit};
@@ -76,9 +77,9 @@ pub fn align(
     audio: &Audio,
     session_claps: &[f64],
     drift_bound_ppm: f64,
-) -> Result<(Fit, Uncertainty), String> {
+) -> Result<(Fit, Uncertainty), Unaligned> {
     if session_claps.len() < 2 {
-        return Err("no sync claps found in the arm IMUs".into());
+        return Err(Unaligned::NoImuClaps);
     }
     let end = audio.time(audio.samples.len());
     let heard_start = pairs(&onsets(audio, audio.start_s, audio.start_s + 90.0));
@@ -88,10 +89,9 @@ pub fn align(
         matched.push((p.0, session_claps[0]));
         matched.push((p.1, session_claps[1]));
     } else {
-        return Err(format!(
-            "{}: no double clap heard in its first 90 s",
-            audio.source.display()
-        ));
+        return Err(Unaligned::NoOpeningClaps {
+            file: audio.source.clone(),
+        });
     }
     if session_claps.len() >= 4 {
         // The closing pair is looked for where the opening pair says it must be heard,
@@ -126,7 +126,9 @@ pub fn align(
                 .collect(),
         }
     } else {
-        fit(&matched, 0.03).ok_or("no fit")?
+        fit(&matched, 0.03).ok_or_else(|| Unaligned::NoClapFit {
+            file: audio.source.clone(),
+        })?
     };
     // The two claps of a pair share their errors (the same arms, the same instant of the
     // fit): as evidence they are one anchor, at their mean.

@@ -20,11 +20,12 @@
 //!    every way the evidence fell short (anchors left out, drift clamped or unobservable,
 //!    uncertainty above the threshold), which ingest turns into report warnings.
 
+use super::Unaligned;
 use super::anchors::{Anchor, Prior, solve};
 use super::events::impacts;
 use super::graph::{Edge, body_edges};
 use super::model::{ClockModel, Fit};
-use super::xcorr::{Envelope, Peak, best_shift};
+use super::xcorr::{Envelope, Peak, best_shift, is_clear};
 use crate::RawImu;
 use crate::par::parallel;
 use narrated_dataset::BodyPosition;
@@ -73,32 +74,7 @@ impl Default for SyncOptions {
     }
 }
 
-/// One correlation anchor, as evidence in `sync.json`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct AnchorRecord {
-    /// The match.
-    #[serde(flatten)]
-    pub anchor: Anchor,
-    /// Its peak's quality (first pass, against the reference).
-    pub peak: Peak,
-}
-
-/// The synchronization of one stream.
-#[derive(Clone, Debug, Serialize)]
-pub struct StreamSync {
-    /// Device identity.
-    pub device: String,
-    /// The clock model and its residuals.
-    pub fit: Fit,
-    /// Every anchor found, used or not.
-    pub anchors: Vec<AnchorRecord>,
-    /// Stated bound on its typical (median over the recording) error, milliseconds.
-    pub uncertainty_ms: f64,
-    /// Stated bound on its error at the recording's worst instant, milliseconds.
-    pub uncertainty_max_ms: f64,
-    /// Ways the evidence fell short, each a sentence for the report's warnings.
-    pub notes: Vec<String>,
-}
+pub use narrated_dataset::sync::{AnchorRecord, StreamSync};
 
 /// The session clock: the reference stream's device clock, zero at its first sample.
 #[must_use]
@@ -119,7 +95,7 @@ pub fn align_all(
     streams: &[(BodyPosition, &RawImu)],
     reference: usize,
     opts: &SyncOptions,
-) -> Vec<Result<StreamSync, String>> {
+) -> Vec<Result<StreamSync, Unaligned>> {
     let rraw = streams[reference].1;
     let ref_model = reference_model(rraw);
     let (r0, r1) = (
@@ -131,10 +107,9 @@ pub fn align_all(
         .filter(|i| i.after_free_fall)
         .count();
     if jumps == 0 && r1 - r0 < 60.0 {
-        let why = format!(
-            "no sync jump and too little motion in {}",
-            rraw.source.display()
-        );
+        let why = Unaligned::NoReferenceEvidence {
+            file: rraw.source.clone(),
+        };
         // The reference needs no evidence (it is the session clock); the others cannot
         // be aligned to it.
         return (0..streams.len())
@@ -150,18 +125,15 @@ pub fn align_all(
     let envs: Vec<Envelope<'_>> = streams.iter().map(|(_, r)| Envelope::new(r)).collect();
     let windows = windows(r0, r1);
     let starts = initial_offsets(streams, reference, &envs, &windows);
-    let first: Vec<Result<FirstPass, String>> = parallel(None, streams.len(), |i| {
+    let first: Vec<Result<FirstPass, Unaligned>> = parallel(None, streams.len(), |i| {
         if i == reference {
             return Ok(FirstPass {
                 anchors: Vec::new(),
                 model: ref_model,
             });
         }
-        let start = starts[i].ok_or_else(|| {
-            format!(
-                "{}: its motion matches the reference nowhere",
-                streams[i].1.source.display()
-            )
+        let start = starts[i].ok_or_else(|| Unaligned::NoMatch {
+            file: streams[i].1.source.clone(),
         })?;
         first_pass(
             &envs[reference],
@@ -179,7 +151,7 @@ pub fn align_all(
         .collect();
     let graph = (opts.body_graph && models.iter().flatten().count() >= 3)
         .then(|| graph_anchors(streams, reference, &envs, &windows, &models, ref_model));
-    let mut out: Vec<Result<StreamSync, String>> = first
+    let mut out: Vec<Result<StreamSync, Unaligned>> = first
         .into_iter()
         .enumerate()
         .map(|(i, f)| {
@@ -215,7 +187,7 @@ pub fn align_all(
 
 /// Sets the reference's uncertainty from the others' (see the comment inside).
 fn reference_uncertainty(
-    out: &mut [Result<StreamSync, String>],
+    out: &mut [Result<StreamSync, Unaligned>],
     reference: usize,
     position: BodyPosition,
     opts: &SyncOptions,
@@ -343,7 +315,7 @@ fn initial_offsets(
             let (ci, cj) = (coarse[i], coarse[j]);
             if let Some(p) =
                 best_shift(&envs[i], &envs[j], a + ci, b + ci, cj - ci, COARSE_SEARCH_S)
-                && p.is_clear()
+                && is_clear(&p)
             {
                 found.push((0.5 * (a + b), p));
             }
@@ -406,13 +378,13 @@ fn first_pass(
     windows: &[(f64, f64)],
     ref_model: ClockModel,
     opts: &SyncOptions,
-) -> Result<FirstPass, String> {
+) -> Result<FirstPass, Unaligned> {
     let mut anchors: Vec<AnchorRecord> = Vec::new();
     for &(a, b) in windows {
         let mid = 0.5 * (a + b);
         let half = 0.1 + (opts.drift_bound_ppm + 50.0) * 1e-6 * (mid - m0).abs();
         if let Some(p) = best_shift(renv, senv, a, b, x0, half)
-            && p.is_clear()
+            && is_clear(&p)
         {
             anchors.push(AnchorRecord {
                 anchor: Anchor {
@@ -428,10 +400,9 @@ fn first_pass(
     let mut plain: Vec<Anchor> = anchors.iter().map(|a| a.anchor).collect();
     let span = device_span(stream);
     let solved = solve(&mut plain, opts.drift_bound_ppm, span, IMU_PRIOR).ok_or_else(|| {
-        format!(
-            "{}: no clear motion match with the reference",
-            stream.source.display()
-        )
+        Unaligned::NoClearMatch {
+            file: stream.source.clone(),
+        }
     })?;
     for (a, p) in anchors.iter_mut().zip(plain) {
         a.anchor = p;

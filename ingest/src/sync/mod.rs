@@ -8,5 +8,8 @@ pub mod imu;
 pub mod model;
 pub mod resample;
 pub mod truth;
+mod unaligned;
 pub mod video;
 pub mod xcorr;
+
+pub use unaligned::Unaligned;

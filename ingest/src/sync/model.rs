@@ -1,57 +1,6 @@
 //! Clock models: `session = offset + rate · device`, fitted from matched events.
 
-use serde::Serialize;
-
-/// An affine map from a stream's clock to the session clock.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct ClockModel {
-    /// Session time at device time 0, seconds.
-    pub offset_s: f64,
-    /// Session seconds per device second (1 + drift).
-    pub rate: f64,
-}
-
-impl ClockModel {
-    /// The identity shifted by `offset_s`.
-    #[must_use]
-    pub const fn shift(offset_s: f64) -> Self {
-        Self {
-            offset_s,
-            rate: 1.0,
-        }
-    }
-
-    /// Session time of a device instant.
-    #[must_use]
-    pub fn to_session(&self, device: f64) -> f64 {
-        self.offset_s + self.rate * device
-    }
-
-    /// Device time of a session instant.
-    #[must_use]
-    pub fn to_device(&self, session: f64) -> f64 {
-        (session - self.offset_s) / self.rate
-    }
-
-    /// Clock drift of the stream relative to the session clock, parts per million.
-    #[must_use]
-    pub fn drift_ppm(&self) -> f64 {
-        (1.0 / self.rate - 1.0) * 1e6
-    }
-}
-
-/// A least-squares fit and how well it explains its events.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct Fit {
-    /// The model.
-    pub model: ClockModel,
-    /// Events used.
-    pub events: usize,
-    /// Events rejected as outliers.
-    pub rejected: usize,
-    /// Residuals of the used events, seconds (session − model).
-    pub residuals_s: Vec<f64>,
-}
+pub use narrated_dataset::sync::{ClockModel, Fit};
 
 /// Fits `session ≈ offset + rate · device` to pairs, rejecting outliers: pairs whose
 /// residual exceeds `max(3 × MAD, tolerance)` are dropped and the fit repeated. With one

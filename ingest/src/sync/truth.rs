@@ -12,58 +12,12 @@
 //! other stream's.
 
 use super::model::ClockModel;
-use crate::{Error, Result};
+use crate::Result;
 use narrated_dataset::BodyPosition;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::path::{Path, PathBuf};
 
-/// A stream clock as the simulator drew it.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
-pub struct TrueClock {
-    /// Device time at session time 0, seconds.
-    pub offset_s: f64,
-    /// Rate error, ppm.
-    pub drift_ppm: f64,
-}
-
-impl TrueClock {
-    fn device(&self, t: f64) -> f64 {
-        self.offset_s + t * (1.0 + self.drift_ppm * 1e-6)
-    }
-}
-
-/// One IMU's true clock and when it recorded (session seconds).
-#[derive(Clone, Debug, Deserialize)]
-pub struct TrueImu {
-    /// Body position.
-    pub position: BodyPosition,
-    /// Its clock.
-    pub clock: TrueClock,
-    /// First recorded instant.
-    pub start_s: f64,
-    /// Last recorded instant.
-    pub end_s: f64,
-}
-
-/// A recorder's or camera's true clock.
-#[derive(Clone, Debug, Deserialize)]
-pub struct TrueMedia {
-    /// Its clock.
-    pub clock: TrueClock,
-}
-
-#[derive(Debug, Deserialize)]
-struct Streams {
-    imu: Vec<TrueImu>,
-    video: Option<TrueMedia>,
-    audio_recorder: Option<TrueMedia>,
-}
-
-#[derive(Debug, Deserialize)]
-struct TruthFile {
-    duration_s: f64,
-    streams: Streams,
-}
+pub use narrated_dataset::truth::{TrueClock, TrueImu, TrueMedia};
 
 /// The true clocks of one simulated session.
 #[derive(Debug)]
@@ -84,12 +38,7 @@ impl TrueClocks {
     /// Reads the clocks of a `truth.json`; a missing or malformed field is an error
     /// naming the file.
     pub fn read(path: &Path) -> Result<Self> {
-        let text = fs_err::read_to_string(path)?;
-        let t: TruthFile = serde_json::from_str(&text).map_err(|e| Error::Line {
-            path: path.to_owned(),
-            line: e.line(),
-            message: format!("not a simulator truth file: {e}"),
-        })?;
+        let t = narrated_dataset::truth::Truth::read(path)?;
         Ok(Self {
             duration_s: t.duration_s,
             imu: t.streams.imu,

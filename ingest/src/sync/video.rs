@@ -9,6 +9,7 @@
 //! offset only. This is coarser than clap onsets (1 ms): expect errors of a fraction of
 //! a frame, and a report that says the camera was synchronized by motion.
 
+use super::Unaligned;
 use super::anchors::{Prior, Uncertainty, line_uncertainty};
 use super::model::{ClockModel, Fit, fit};
 use super::xcorr::{Envelope, best_shift};
@@ -56,7 +57,7 @@ pub fn align(
     energy: &[f32],
     duration: f64,
     drift_bound_ppm: f64,
-) -> Result<(Fit, Uncertainty), String> {
+) -> Result<(Fit, Uncertainty), Unaligned> {
     // Frame k's energy is the change since frame k − 1: it belongs to the middle of the
     // interval between them, half a frame before frame k's time.
     let half = frame_times.windows(2).map(|w| w[1] - w[0]).sum::<f64>()
@@ -67,11 +68,11 @@ pub fn align(
     );
     let window = WINDOW_S.min(duration);
     // `best_shift` finds δ with camera time = session time + δ over a session window.
-    let opening = best_shift(session, &camera, 0.0, window, 0.0, 30.0)
-        .ok_or("the camera's motion does not overlap the opening sync gestures")?;
+    let opening =
+        best_shift(session, &camera, 0.0, window, 0.0, 30.0).ok_or(Unaligned::NoMotionOverlap)?;
     let (first, c1) = (opening.shift_s, opening.corr);
     if c1 < 0.3 {
-        return Err(format!("motion correlation {c1:.2} is too weak to trust"));
+        return Err(Unaligned::WeakMotion { corr: c1 });
     }
     let mut pairs = vec![(window / 2.0 + first, window / 2.0)];
     if duration > 3.0 * window
@@ -81,7 +82,7 @@ pub fn align(
         let s = duration - window / 2.0;
         pairs.push((s + closing.shift_s, s));
     }
-    let f = fit(&pairs, 0.05).ok_or("no clock model from the motion anchors")?;
+    let f = fit(&pairs, 0.05).ok_or(Unaligned::NoMotionFit)?;
     let span = (
         frame_times.first().copied().unwrap_or(0.0),
         frame_times.last().copied().unwrap_or(0.0),

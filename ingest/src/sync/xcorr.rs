@@ -8,7 +8,6 @@
 
 use super::events::deviation;
 use crate::RawImu;
-use serde::Serialize;
 
 /// A stream's motion envelope and its device times.
 pub struct Envelope<'a> {
@@ -102,30 +101,12 @@ fn ncc(rt: &[f64], rv: &[f32], s: &Envelope<'_>, shift: f64) -> Option<f64> {
     (vx > 0.0 && vy > 0.0).then(|| cov / (vx * vy).sqrt())
 }
 
-/// A correlation peak and how far it can be trusted.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct Peak {
-    /// The shift `δ`, seconds: stream time = reference time + δ.
-    pub shift_s: f64,
-    /// Normalized correlation at the peak (−1…1).
-    pub corr: f64,
-    /// The best correlation at least [`SECOND_PEAK_GAP_S`] away from the peak, divided by
-    /// the peak's (0 when nothing else in the search range correlates positively). Near 1
-    /// the window is ambiguous: periodic gait matches at every step.
-    pub second_ratio: f64,
-    /// Curvature of the correlation at the peak, 1/s²: a sharp peak (a jump, a sit-down)
-    /// locates the shift far better than the broad hump of slow movement.
-    pub sharpness: f64,
-}
+pub use narrated_dataset::sync::Peak;
 
-impl Peak {
-    /// Whether the peak is clear enough to be evidence: correlated, unambiguous, sharp.
-    #[must_use]
-    pub fn is_clear(&self) -> bool {
-        self.corr >= MIN_CORR
-            && self.second_ratio <= MAX_SECOND_RATIO
-            && self.sharpness >= MIN_SHARPNESS
-    }
+/// Whether a peak is clear enough to be evidence: correlated, unambiguous, sharp.
+#[must_use]
+pub fn is_clear(p: &Peak) -> bool {
+    p.corr >= MIN_CORR && p.second_ratio <= MAX_SECOND_RATIO && p.sharpness >= MIN_SHARPNESS
 }
 
 /// Peaks weaker than this are not evidence.

@@ -11,9 +11,9 @@
 
 use crate::{Error, Result};
 use arrow_array::{Array, BooleanArray, Float32Array, Float64Array, StringArray};
-use narrated_dataset::release::Shards;
 use narrated_dataset::schema::{imu_column, imu_valid_column};
 use narrated_dataset::{Axis, BodyPosition, ChannelGroup};
+use narrated_release::Shards;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

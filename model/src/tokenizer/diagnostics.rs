@@ -11,8 +11,10 @@ use super::data::{CHANNELS, Chunks, Normalization};
 use super::model::SpectralVqVae;
 use super::views::ReferenceViews;
 use crate::Result;
-use crate::metrics::representation::{js_divergence, perplexity, sum_abs_diff, token_histogram};
 use crate::nn::tensor::{from_f32, to_f32, to_i64};
+use narrated_eval::metrics::representation::{
+    js_divergence, perplexity, sum_abs_diff, token_histogram,
+};
 use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Tensor};
 
@@ -210,14 +212,17 @@ pub fn diagnose(model: &SpectralVqVae, chunks: &Chunks, enc: &Encoded) -> Result
 
 /// JS divergence between the token histograms of two code lists.
 pub fn js(a: &[u32], b: &[u32], k: usize) -> Result<f64> {
-    js_divergence(&token_histogram(a, k)?, &token_histogram(b, k)?)
+    Ok(js_divergence(
+        &token_histogram(a, k)?,
+        &token_histogram(b, k)?,
+    )?)
 }
 
 /// JS divergence between the token histogram of all of `chunks` and that of each of the
 /// paper's missing-sensor subsets (`release::splits::MISSING_SENSOR_SUBSETS`), for the
 /// subsets with at least one chunk (the full set itself is skipped: its divergence is 0).
 pub fn missing_sensor_js(chunks: &Chunks, codes: &[u32], k: usize) -> Result<Vec<(String, f64)>> {
-    use narrated_dataset::release::splits::MISSING_SENSOR_SUBSETS;
+    use narrated_release::splits::MISSING_SENSOR_SUBSETS;
     let mut out = Vec::new();
     for (name, positions) in MISSING_SENSOR_SUBSETS {
         if positions.len() == narrated_dataset::BodyPosition::ALL.len() {

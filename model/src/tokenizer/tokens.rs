@@ -10,11 +10,11 @@
 use super::Trained;
 use super::data::{ChunkMeta, Source};
 use super::diagnostics;
-use crate::metrics::representation::{perplexity, token_histogram};
 use crate::{Error, Result};
 use arrow_array::{ArrayRef, Int64Array, RecordBatch, StringArray, UInt16Array, UInt32Array};
 use arrow_schema::{DataType, Field, Schema};
 use narrated_dataset::{Progress, StagedDir};
+use narrated_eval::metrics::representation::{perplexity, token_histogram};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

@@ -7,11 +7,11 @@ use crate::output::{Output, num};
 use crate::settings::Settings;
 use anyhow::Context as _;
 use clap::Args;
-use narrated_model::metrics::bertscore::{BertScorer, Prf};
-use narrated_model::metrics::detection::{GtEvent, PredEvent};
-use narrated_model::metrics::matching::match_one_to_one;
-use narrated_model::registry;
-use narrated_model::text::TextEncoder;
+use narrated_eval::metrics::bertscore::{BertScorer, Prf};
+use narrated_eval::metrics::detection::{GtEvent, PredEvent};
+use narrated_eval::metrics::matching::match_one_to_one;
+use narrated_eval::text::TextEncoder;
+use narrated_weights::registry;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -172,10 +172,10 @@ impl CaptionsArgs {
     fn write_results(
         &self,
         path: &std::path::Path,
-        config: &narrated_model::metrics::bertscore::BertScoreConfig,
+        config: &narrated_eval::metrics::bertscore::BertScoreConfig,
         report: serde_json::Value,
         (p, r, f): (Option<f64>, Option<f64>, Option<f64>),
-        ci: Option<narrated_model::metrics::uncertainty::ConfidenceInterval>,
+        ci: Option<narrated_eval::metrics::uncertainty::ConfidenceInterval>,
     ) -> anyhow::Result<()> {
         let inputs = BTreeMap::from([
             ("gt".to_owned(), self.gt.display().to_string()),

@@ -8,10 +8,10 @@ use crate::settings::Settings;
 use anyhow::Context as _;
 use clap::Args;
 use narrated_dataset::Taxonomy;
-use narrated_model::metrics::classification::{
+use narrated_eval::metrics::classification::{
     ClassificationReport, ConfusionMatrix, evaluate, evaluate_held_out,
 };
-use narrated_model::metrics::uncertainty::ConfidenceInterval;
+use narrated_eval::metrics::uncertainty::ConfidenceInterval;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

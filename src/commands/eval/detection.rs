@@ -6,7 +6,7 @@ use crate::input::read_jsonl_checked;
 use crate::output::{Output, num, pct};
 use crate::settings::Settings;
 use clap::Args;
-use narrated_model::metrics::detection::{GtEvent, PredEvent, evaluate};
+use narrated_eval::metrics::detection::{GtEvent, PredEvent, evaluate};
 use std::collections::{BTreeMap, HashMap};
 use std::path::PathBuf;
 

@@ -6,7 +6,7 @@ use crate::input::read_jsonl;
 use crate::output::{Output, pct};
 use crate::settings::Settings;
 use clap::Args;
-use narrated_model::metrics::qa::{QaItem, evaluate};
+use narrated_eval::metrics::qa::{QaItem, evaluate};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 

@@ -1,6 +1,6 @@
 //! The results file: one metric run, machine-readable, from which tables are generated.
 
-use narrated_model::metrics::uncertainty::{ConfidenceInterval, bootstrap_ci};
+use narrated_eval::metrics::uncertainty::{ConfidenceInterval, bootstrap_ci};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;

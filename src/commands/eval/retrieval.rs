@@ -7,7 +7,7 @@ use crate::output::{Output, num, pct};
 use crate::settings::Settings;
 use clap::Args;
 use narrated_dataset::normalize_description;
-use narrated_model::metrics::retrieval::{RetrievalQuery, evaluate};
+use narrated_eval::metrics::retrieval::{RetrievalQuery, evaluate};
 use serde::Deserialize;
 use std::collections::{BTreeMap, HashMap};
 use std::path::PathBuf;

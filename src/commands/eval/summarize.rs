@@ -4,7 +4,7 @@ use super::results::{RESULTS_FORMAT, ResultsFile};
 use crate::input::read_json;
 use crate::output::Output;
 use clap::Args;
-use narrated_model::metrics::uncertainty::summarize_folds;
+use narrated_eval::metrics::uncertainty::summarize_folds;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 

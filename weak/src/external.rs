@@ -19,6 +19,7 @@
 //! `external:<name>` weak label classed by the taxonomy's head-verb mapping. A non-zero
 //! exit, or a line that does not parse, is an error naming the line.
 
+use crate::{Error, Result};
 use narrated_dataset::{Interval, Taxonomy, WeakLabel};
 use serde::{Deserialize, Serialize};
 use std::io::Write as _;
@@ -58,7 +59,16 @@ pub fn run(
     name: &str,
     requests: &[Request],
     taxonomy: &Taxonomy,
-) -> Result<Vec<WeakLabel>, String> {
+) -> Result<Vec<WeakLabel>> {
+    let io = |source: std::io::Error| Error::CaptionerIo {
+        command: command.to_owned(),
+        source,
+    };
+    let bad_line = |line: usize, message: String| Error::CaptionerOutput {
+        command: command.to_owned(),
+        line,
+        message,
+    };
     let mut child = Command::new("sh")
         .arg("-c")
         .arg(command)
@@ -66,24 +76,29 @@ pub fn run(
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
         .spawn()
-        .map_err(|e| format!("captioner `{command}`: {e}"))?;
+        .map_err(io)?;
     let mut input = String::new();
     for r in requests {
-        input.push_str(&serde_json::to_string(r).map_err(|e| e.to_string())?);
+        input.push_str(
+            &serde_json::to_string(r)
+                .map_err(std::io::Error::other)
+                .map_err(io)?,
+        );
         input.push('\n');
     }
-    let mut stdin = child.stdin.take().ok_or("captioner: no stdin")?;
+    let mut stdin = child
+        .stdin
+        .take()
+        .ok_or_else(|| io(std::io::Error::other("no standard input to write to")))?;
     // Written from a thread: a captioner that answers while reading must not deadlock.
     let writer = std::thread::spawn(move || stdin.write_all(input.as_bytes()));
-    let output = child
-        .wait_with_output()
-        .map_err(|e| format!("captioner `{command}`: {e}"))?;
+    let output = child.wait_with_output().map_err(io)?;
     let _ = writer.join();
     if !output.status.success() {
-        return Err(format!(
-            "captioner `{command}` exited with {}",
-            output.status
-        ));
+        return Err(Error::CaptionerFailed {
+            command: command.to_owned(),
+            status: output.status,
+        });
     }
     let text = String::from_utf8_lossy(&output.stdout);
     let mut out = Vec::new();
@@ -91,14 +106,11 @@ pub fn run(
         if line.trim().is_empty() {
             continue;
         }
-        let r: Reply = serde_json::from_str(line)
-            .map_err(|e| format!("captioner output line {}: {e}", n + 1))?;
+        let r: Reply = serde_json::from_str(line).map_err(|e| bad_line(n + 1, e.to_string()))?;
         if r.end_s.partial_cmp(&r.start_s) != Some(std::cmp::Ordering::Greater) {
-            return Err(format!(
-                "captioner output line {}: end_s {} is not after start_s {}",
+            return Err(bad_line(
                 n + 1,
-                r.end_s,
-                r.start_s
+                format!("end_s {} is not after start_s {}", r.end_s, r.start_s),
             ));
         }
         let m = taxonomy.map_narration(&r.caption);

@@ -19,7 +19,8 @@
 
 mod tables;
 
-use crate::{Error, Result, SessionDir, Taxonomy, write_atomic};
+use crate::{Error, Result};
+use narrated_dataset::{SessionDir, Taxonomy, write_atomic};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -107,7 +108,8 @@ pub fn export(
     let mut groups: Vec<Vec<&SessionDir>> = Vec::new();
     let mut size = 0u64;
     for s in sessions {
-        let bytes = fs_err::metadata(s.table_path(crate::TableKind::Imu)).map_or(0, |m| m.len());
+        let bytes =
+            fs_err::metadata(s.table_path(narrated_dataset::TableKind::Imu)).map_or(0, |m| m.len());
         if groups.is_empty() || (size + bytes > opts.max_shard_bytes && size > 0) {
             groups.push(Vec::new());
             size = 0;
@@ -118,7 +120,7 @@ pub fn export(
         }
     }
     // Built beside `out` and renamed into place: no half-written export, no stale shards.
-    let staged = crate::StagedDir::new(out)?;
+    let staged = narrated_dataset::StagedDir::new(out)?;
     let index = write_shards(&groups, taxonomy, invalid, staged.path())?;
     staged.commit()?;
     Ok(index)
@@ -139,7 +141,7 @@ fn write_shards(
         for (table, batch) in tables::build(group, taxonomy)? {
             let rel = format!("{name}/{table}.arrow");
             let path = out.join(&rel);
-            crate::store::write_ipc(&path, &batch)?;
+            narrated_dataset::write_ipc(&path, &batch)?;
             let bytes = fs_err::metadata(&path)?.len();
             tables.insert(
                 table.to_owned(),
@@ -164,7 +166,7 @@ fn write_shards(
     write_atomic(out.join(TAXONOMY_FILE), toml.as_bytes())?;
     let index = ShardIndex {
         format: INDEX_FORMAT.to_owned(),
-        schema_version: crate::schema::SCHEMA_VERSION.to_owned(),
+        schema_version: narrated_dataset::schema::SCHEMA_VERSION.to_owned(),
         taxonomy_version: taxonomy.version().to_owned(),
         taxonomy_file: Some(ShardFile {
             file: TAXONOMY_FILE.to_owned(),
@@ -188,14 +190,14 @@ fn write_shards(
 pub fn collect_sessions(paths: &[PathBuf]) -> Result<Vec<SessionDir>> {
     let mut out = Vec::new();
     for p in paths {
-        if p.join(crate::store::SESSION_FILE).is_file() {
+        if p.join(narrated_dataset::SESSION_FILE).is_file() {
             out.push(SessionDir::open(p)?);
             continue;
         }
         let mut entries: Vec<PathBuf> = fs_err::read_dir(p)?
             .filter_map(std::result::Result::ok)
             .map(|e| e.path())
-            .filter(|d| d.join(crate::store::SESSION_FILE).is_file())
+            .filter(|d| d.join(narrated_dataset::SESSION_FILE).is_file())
             .collect();
         entries.sort();
         if entries.is_empty() {

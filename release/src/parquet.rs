@@ -16,7 +16,7 @@ pub(crate) fn write(path: &Path, batch: &RecordBatch) -> Result<()> {
             parquet::basic::ZstdLevel::try_new(3).map_err(err(path))?,
         ))
         .build();
-    let mut file = crate::AtomicFile::create(path)?;
+    let mut file = narrated_dataset::AtomicFile::create(path)?;
     {
         let mut w = parquet::arrow::ArrowWriter::try_new(&mut file, batch.schema(), Some(props))
             .map_err(err(path))?;

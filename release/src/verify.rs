@@ -11,8 +11,8 @@
 use super::manifest;
 use super::splits::{DEFAULT_HELD_OUT, SplitData, SplitFile, check};
 use crate::Result;
-use crate::schema::{META_SCHEMA_VERSION, META_TABLE, SCHEMA_VERSION};
 use arrow_array::RecordBatch;
+use narrated_dataset::schema::{META_SCHEMA_VERSION, META_TABLE, SCHEMA_VERSION};
 use std::collections::BTreeMap;
 use std::path::Path;
 

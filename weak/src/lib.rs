@@ -8,8 +8,11 @@
 //! - [`external`] — any captioner behind a documented JSON-lines protocol;
 //! - [`score`] — per-class precision/recall/F1 of a tier against reference intervals.
 
+mod error;
 pub mod external;
 pub mod imu;
 pub mod score;
 pub mod transcript;
 pub mod video;
+
+pub use error::{Error, Result, SourceError};

@@ -4,7 +4,7 @@
 
 use super::ReleaseReport;
 use super::splits::SplitFile;
-use crate::Taxonomy;
+use narrated_dataset::Taxonomy;
 use std::fmt::Write as _;
 
 pub(crate) fn render(

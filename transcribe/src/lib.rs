@@ -11,14 +11,17 @@
 //! [`quality`] scores a transcript against known words (simulated sessions).
 
 pub mod decode;
+mod error;
 mod ffi;
 pub mod quality;
 pub mod vad;
 pub mod windows;
 
-use crate::{Error, Result};
+pub use error::{Error, Result};
+
 use decode::{DecodeOptions, Decoder};
 use narrated_dataset::Progress;
+use narrated_dataset::wav::SESSION_AUDIO_RATE;
 use narrated_dataset::{Interval, SessionDir, Timestamp, TranscriptEntry, TranscriptKind};
 use serde::Serialize;
 use std::time::Instant;
@@ -151,13 +154,13 @@ pub fn transcribe_session(
             path: path.clone(),
             message: "not a 16-bit PCM mono WAV".into(),
         })?;
-    if (rate - f64::from(crate::media::AUDIO_RATE)).abs() > 0.5 {
+    if (rate - f64::from(SESSION_AUDIO_RATE)).abs() > 0.5 {
         return Err(Error::File {
             path,
             message: format!("sample rate {rate} Hz; the store keeps audio at 16 kHz"),
         });
     }
-    let t = transcribe(decoder, &samples, crate::media::AUDIO_RATE, opts, progress)?;
+    let t = transcribe(decoder, &samples, SESSION_AUDIO_RATE, opts, progress)?;
     dir.write_transcript(&t.rows)?;
     Ok(Some(t))
 }

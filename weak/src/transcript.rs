@@ -8,6 +8,7 @@
 //! for a verb match and the cosine similarity for an embedding match (below
 //! [`MIN_SIMILARITY`] the segment keeps no class).
 
+use crate::{Error, Result, SourceError};
 use narrated_dataset::{Taxonomy, TranscriptEntry, TranscriptKind, WeakLabel};
 
 /// Least cosine similarity for an embedding match.
@@ -18,8 +19,8 @@ pub trait ClassEmbedder {
     /// The nearest class key and its cosine similarity.
     ///
     /// # Errors
-    /// The embedding model failed (its message).
-    fn nearest(&self, text: &str) -> Result<(String, f32), String>;
+    /// The embedding model failed.
+    fn nearest(&self, text: &str) -> Result<(String, f32), SourceError>;
 }
 
 /// Labels the transcript's segments.
@@ -30,7 +31,7 @@ pub fn label(
     transcript: &[TranscriptEntry],
     taxonomy: &Taxonomy,
     embedder: Option<&dyn ClassEmbedder>,
-) -> Result<Vec<WeakLabel>, String> {
+) -> Result<Vec<WeakLabel>> {
     let mut out = Vec::new();
     for seg in transcript
         .iter()
@@ -40,9 +41,10 @@ pub fn label(
         let (class_key, confidence) = match (&m.root, embedder) {
             (Some(root), _) => (Some(root.clone()), seg.confidence * 0.9),
             (None, Some(e)) => {
-                let (key, sim) = e
-                    .nearest(&seg.text)
-                    .map_err(|err| format!("embedding `{}`: {err}", seg.text))?;
+                let (key, sim) = e.nearest(&seg.text).map_err(|source| Error::Embedding {
+                    text: seg.text.clone(),
+                    source,
+                })?;
                 if sim >= MIN_SIMILARITY {
                     (Some(key), seg.confidence * sim)
                 } else {

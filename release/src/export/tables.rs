@@ -1,14 +1,15 @@
 //! The shard tables: every session of a shard in one record batch per table, with the
 //! session id as the first column.
 
-use crate::schema::{META_UNIT, imu_column, imu_valid_column};
-use crate::tables::{intervals, transcript, weak_labels};
-use crate::{BodyPosition, ChannelGroup, Error, Result, SessionDir, Taxonomy};
+use crate::{Error, Result};
 use arrow_array::{
     Array, ArrayRef, BooleanArray, Float32Array, Float64Array, Int64Array, RecordBatch,
     StringArray, UInt16Array,
 };
 use arrow_schema::{DataType, Field, Schema};
+use narrated_dataset::schema::{META_UNIT, imu_column, imu_valid_column};
+use narrated_dataset::tables::{intervals, transcript, weak_labels};
+use narrated_dataset::{BodyPosition, ChannelGroup, SessionDir, Taxonomy};
 use std::collections::HashMap;
 use std::sync::Arc;
 
@@ -21,7 +22,7 @@ pub const SHARD_GROUPS: [ChannelGroup; 4] = [
 ];
 
 fn meta(table: &str, taxonomy: &Taxonomy) -> HashMap<String, String> {
-    crate::schema::table_metadata(table, taxonomy.version())
+    narrated_dataset::schema::table_metadata(table, taxonomy.version())
 }
 
 /// A column computed from a session's batch (name/type, values).
@@ -250,7 +251,7 @@ pub fn build(
     let mut parts = Vec::new();
     for s in group {
         let rows = s.read_intervals()?;
-        let path = s.table_path(crate::TableKind::Intervals);
+        let path = s.table_path(narrated_dataset::TableKind::Intervals);
         parts.push((
             s.meta().session_id.to_string(),
             intervals::to_batch(&rows, Some(taxonomy.version()), &path)?,

@@ -2,15 +2,16 @@
 //! this release) and `synonyms` (verb lemma or phrasal verb → class key).
 
 use super::input::arrow_err;
-use crate::{Result, Taxonomy};
+use crate::Result;
 use arrow_array::{Array, RecordBatch, StringArray, UInt16Array, UInt64Array};
 use arrow_schema::{DataType, Field, Schema};
+use narrated_dataset::Taxonomy;
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::Arc;
 
 fn meta(table: &str, taxonomy: &Taxonomy) -> HashMap<String, String> {
-    crate::schema::table_metadata(table, taxonomy.version())
+    narrated_dataset::schema::table_metadata(table, taxonomy.version())
 }
 
 /// The `taxonomy` and `synonyms` tables; instances are counted over `intervals` (the

@@ -17,9 +17,15 @@
 //! build that asks for them by name ([`ReleaseOptions::media_from`]), and that build is
 //! marked private in its card, its Croissant description and its report.
 //! Everything is a function of the shards and the options: same input, same bytes.
+//!
+//! [`export`] writes the shards this crate releases: the two stages share the only
+//! Parquet/Arrow-writing code of the workspace and nothing else needs it. Their failures
+//! are the vocabulary's own (a file, a schema, a field), so the crate reports them in the
+//! vocabulary's [`Error`] rather than wrapping each in a second enum.
 
 mod card;
 mod croissant;
+pub mod export;
 mod input;
 pub use input::Input as Shards;
 pub mod manifest;
@@ -32,9 +38,11 @@ mod verify;
 
 pub use verify::verify;
 
-use crate::export::sha256_hex;
-use crate::{Error, Result, write_atomic};
+pub use export::sha256_hex;
+pub use narrated_dataset::{Error, Result};
+
 use arrow_array::RecordBatch;
+use narrated_dataset::write_atomic;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -88,7 +96,11 @@ fn json_bytes(value: &impl Serialize, path: &Path) -> Result<Vec<u8>> {
     Ok(json)
 }
 
-fn check_options(out: &Path, opts: &ReleaseOptions, taxonomy: &crate::Taxonomy) -> Result<()> {
+fn check_options(
+    out: &Path,
+    opts: &ReleaseOptions,
+    taxonomy: &narrated_dataset::Taxonomy,
+) -> Result<()> {
     let version_ok = opts.version.split('.').count() == 3
         && opts.version.split('.').all(|p| p.parse::<u32>().is_ok());
     if !version_ok {
@@ -98,7 +110,8 @@ fn check_options(out: &Path, opts: &ReleaseOptions, taxonomy: &crate::Taxonomy) 
             format!("`{}` is not X.Y.Z", opts.version),
         ));
     }
-    crate::clock::check_date(&opts.date).map_err(|m| Error::invalid(out, "date", m))?;
+    narrated_dataset::clock::check_date(&opts.date)
+        .map_err(|e| Error::invalid(out, "date", e.to_string()))?;
     if opts.pseudonym_key.len() < 16 {
         return Err(Error::invalid(
             out,
@@ -193,7 +206,7 @@ fn plan(input: &input::Input, opts: &ReleaseOptions) -> Result<Plan> {
 }
 
 /// Writes a plan into `root` (the staging folder).
-fn write(plan: &Plan, taxonomy: &crate::Taxonomy, root: &Path) -> Result<()> {
+fn write(plan: &Plan, taxonomy: &narrated_dataset::Taxonomy, root: &Path) -> Result<()> {
     // (path, sha256, MIME) of every described file, for Croissant.
     let mut described: Vec<(String, String, &'static str)> = Vec::new();
     let mut table_files = Vec::new();
@@ -263,7 +276,7 @@ pub fn build(shards: &Path, out: &Path, opts: &ReleaseOptions) -> Result<Release
     let input = input::Input::read(shards)?;
     check_options(out, opts, &input.taxonomy)?;
     let plan = plan(&input, opts)?;
-    let staged = crate::StagedDir::new(out)?;
+    let staged = narrated_dataset::StagedDir::new(out)?;
     write(&plan, &input.taxonomy, staged.path())?;
     staged.commit()?;
     Ok(plan.report)

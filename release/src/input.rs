@@ -2,8 +2,9 @@
 //! and the taxonomy its class ids refer to.
 
 use crate::export::{INDEX_FORMAT, ShardIndex};
-use crate::{Error, Result, Taxonomy};
+use crate::{Error, Result};
 use arrow_array::{RecordBatch, StringArray};
+use narrated_dataset::Taxonomy;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 

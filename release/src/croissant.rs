@@ -89,10 +89,10 @@ fn scalar_type(t: &DataType) -> &'static str {
 
 fn describe(f: &Field) -> String {
     let mut d = format!("`{}`", f.name());
-    if let Some(u) = f.metadata().get(crate::schema::META_UNIT) {
+    if let Some(u) = f.metadata().get(narrated_dataset::schema::META_UNIT) {
         let _ = write!(d, ", unit {u}");
     }
-    if let Some(fr) = f.metadata().get(crate::schema::META_FRAME) {
+    if let Some(fr) = f.metadata().get(narrated_dataset::schema::META_FRAME) {
         let _ = write!(d, ", frame {fr}");
     }
     if f.is_nullable() {

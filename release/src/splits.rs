@@ -20,12 +20,12 @@
 //!   training and validation, and the test restricted to those classes.
 //!
 //! Every fold carries its **candidate pool**: the sorted unique normalized descriptions
-//! ([`crate::normalize_description`]: lower-case, punctuation removed, whitespace
+//! ([`narrated_dataset::normalize_description`]: lower-case, punctuation removed, whitespace
 //! collapsed) of the expert narrations of its test intervals.
 
-use crate::BodyPosition;
 use crate::export::sha256_hex;
 use arrow_array::{Array, ListArray, RecordBatch, StringArray, StructArray};
+use narrated_dataset::BodyPosition;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -222,7 +222,7 @@ impl SplitData {
             pool.extend(
                 texts
                     .iter()
-                    .map(|t| crate::normalize_description(t))
+                    .map(|t| narrated_dataset::normalize_description(t))
                     .filter(|t| !t.is_empty()),
             );
         }
@@ -374,7 +374,7 @@ impl SplitData {
                 .and_then(|c| c.as_any().downcast_ref::<StringArray>())
                 .ok_or_else(|| schema_err(path, "narrations.source"))?;
             let expert = (0..items.len())
-                .filter(|&k| source.value(k) == crate::NarrationSource::Expert.code())
+                .filter(|&k| source.value(k) == narrated_dataset::NarrationSource::Expert.code())
                 .map(|k| text.value(k).to_owned())
                 .collect();
             out.intervals.push((
