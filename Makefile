@@ -6,7 +6,7 @@
 
 CARGO := scripts/cargo.sh
 
-.PHONY: demo test setup test-deps build fmt bench-transcribe bench-tokenizer bench-sync
+.PHONY: demo test setup test-deps build fmt bench-transcribe bench-tokenizer bench-sync bench-fuzz
 
 demo: setup build
 	@scripts/demo.sh
@@ -54,3 +54,10 @@ bench-tokenizer: test-deps build
 # into target/bench-data/sync/ (~30 min on 2 cores), later runs only ingest (~10 min).
 bench-sync: setup build
 	$(CARGO) bench --bench sync --profile dev --locked
+
+# A million mutated inputs across every reader of outside and store files (DOT CSV,
+# generic CSV, MCAP, EAF, TextGrid, interval CSV and JSON lines, truth, session.json,
+# sync.json, imu.arrow, taxonomy, sensor maps): parsed or refused naming the file, never a
+# panic or a hang. The test suite runs 4,000 of the same cases.
+bench-fuzz: test-deps build
+	$(CARGO) bench --bench fuzz --profile dev --locked

@@ -27,21 +27,17 @@ fn script(dir: &Path, n: usize, seed: u64) -> Vec<String> {
         .path()
         .to_owned();
     let mut e = Editor::open(&path, "ana", Taxonomy::default_v1()).unwrap();
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     let mut lines = Vec::new();
     while lines.len() < n {
         let ids: Vec<u64> = e.intervals().iter().map(|i| i.id).collect();
-        let pick = |rng: &mut Rng| ids[rng.below(ids.len() as u64) as usize];
+        let pick = |rng: &mut Rng| ids[rng.below(ids.len())];
         let line = match (ids.is_empty(), rng.below(12)) {
             (true, _) | (_, 0..=2) => {
                 let a = rng.unit() * 580.0;
                 format!("create {a:.3} {:.3}", a + 1.0 + rng.unit() * 15.0)
             }
-            (_, 3..=4) => format!(
-                "narrate {} 0 {}",
-                pick(&mut rng),
-                NARRATIONS[rng.below(5) as usize]
-            ),
+            (_, 3..=4) => format!("narrate {} 0 {}", pick(&mut rng), NARRATIONS[rng.below(5)]),
             (_, 5) => format!("narrate {} 1 a paraphrase", pick(&mut rng)),
             (_, 6) => format!("class {} drink", pick(&mut rng)),
             (_, 7) => {

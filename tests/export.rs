@@ -78,6 +78,7 @@ fn shards_read_back_in_pyarrow_and_are_deterministic() {
     let read: Value =
         serde_json::from_str(&python("read_shards.py", &[a.to_str().unwrap()], "")).unwrap();
     assert_eq!(read["sha_ok"], true);
+    polars_agrees(&read);
     let ingested = SessionDir::open(&store.join("P01_s1")).unwrap();
     let grid_rows = ingested.read_imu().unwrap().t_ns.len();
     assert_eq!(
@@ -159,4 +160,11 @@ fn invalid_annotations_are_refused_unless_allowed() {
         index["invalid_sessions_allowed"],
         serde_json::json!([["S_bad", 1]])
     );
+}
+
+/// polars reads every shard table with its own IPC reader, to pyarrow's row counts.
+fn polars_agrees(read: &Value) {
+    for (name, t) in read["tables"].as_object().unwrap() {
+        assert_eq!(read["polars_rows"][name], t["rows"], "{name}");
+    }
 }

@@ -23,7 +23,7 @@ fn detection_case(rng: &mut Rng) -> (Vec<GtEvent>, Vec<PredEvent>) {
         let start = rng.below(40) as f64 * 0.5;
         let len = rng.below(12) as f64 * 0.5;
         gt.push(GtEvent {
-            session: sessions[rng.below(2) as usize].into(),
+            session: sessions[rng.below(2)].into(),
             start,
             end: start + len,
         });
@@ -34,7 +34,7 @@ fn detection_case(rng: &mut Rng) -> (Vec<GtEvent>, Vec<PredEvent>) {
         let len = rng.below(12) as f64 * 0.5;
         let score = (rng.below(8) as f64) / 8.0;
         pred.push(PredEvent {
-            session: sessions[rng.below(3) as usize].into(),
+            session: sessions[rng.below(3)].into(),
             start,
             end: start + len,
             score,
@@ -49,12 +49,12 @@ fn detection_case(rng: &mut Rng) -> (Vec<GtEvent>, Vec<PredEvent>) {
 #[test]
 #[allow(clippy::too_many_lines)] // one reference run, then one block of checks per metric
 fn metrics_agree_with_python_references() {
-    let mut rng = Rng(20_261_213);
+    let mut rng = Rng::new(20_261_213);
     let det: Vec<(Vec<GtEvent>, Vec<PredEvent>)> =
         (0..60).map(|_| detection_case(&mut rng)).collect();
     let costs: Vec<Vec<Vec<f64>>> = (0..30)
         .map(|_| {
-            let (n, m) = (rng.below(7) as usize + 1, rng.below(7) as usize + 1);
+            let (n, m) = (rng.below(7) + 1, rng.below(7) + 1);
             (0..n)
                 .map(|_| {
                     (0..m)
@@ -66,7 +66,7 @@ fn metrics_agree_with_python_references() {
         .collect();
     let js: Vec<(Vec<f64>, Vec<f64>)> = (0..30)
         .map(|_| {
-            let k = rng.below(128) as usize + 2;
+            let k = rng.below(128) + 2;
             let mut draw = || {
                 (0..k)
                     .map(|_| {
@@ -84,7 +84,7 @@ fn metrics_agree_with_python_references() {
     let held_out = [7u16, 16, 21];
     let f1: Vec<(Vec<u16>, Vec<u16>)> = (0..30)
         .map(|_| {
-            let n = rng.below(200) as usize + 10;
+            let n = rng.below(200) + 10;
             let truth: Vec<u16> = (0..n)
                 .map(|i| {
                     if i < 3 {

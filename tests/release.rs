@@ -175,6 +175,22 @@ fn releases_are_private_checksummed_and_reproducible() {
         .map(|v| v.as_u64().unwrap())
         .sum();
     assert_eq!(by_duckdb, kept_rows);
+    // Hugging Face `datasets` loads every config of the card: one split, `train`, with the
+    // table's rows (the card used to declare `split: all`, which `datasets` refuses).
+    let hf = read["hf"].as_object().unwrap();
+    let with_rows = tables
+        .as_object()
+        .unwrap()
+        .values()
+        .filter(|t| t["rows"] != 0);
+    assert_eq!(hf.len(), with_rows.count(), "{hf:?}");
+    for (config, splits) in hf {
+        assert_eq!(
+            splits,
+            &serde_json::json!({ "train": tables[config]["rows"] }),
+            "{config}"
+        );
+    }
     assert_eq!(read["croissant_issues"], serde_json::json!([]));
     assert_eq!(read["croissant_warnings"], serde_json::json!([]));
     assert_eq!(
@@ -212,7 +228,7 @@ fn releases_are_private_checksummed_and_reproducible() {
     assert!(
         card.starts_with("---\n")
             && card.contains("config_name: taxonomy")
-            && card.contains("path: data/imu/all-*.parquet")
+            && card.contains("path: data/imu/train-*.parquet")
             && card.contains("splits/xsp.json")
             && !card.contains("PRIVATE")
     );
@@ -254,7 +270,7 @@ fn releases_are_private_checksummed_and_reproducible() {
         text.contains("in both train and test") && text.contains("differs from the splits"),
         "{text}"
     );
-    let victim = a.join("data/intervals/all-00000-of-00001.parquet");
+    let victim = a.join("data/intervals/train-00000-of-00001.parquet");
     let mut bytes = fs_err::read(&victim).unwrap();
     let mid = bytes.len() / 2;
     bytes[mid] ^= 1;
@@ -264,7 +280,7 @@ fn releases_are_private_checksummed_and_reproducible() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(3), "verification problems exit 3");
     assert!(
-        text.contains("data/intervals/all-00000-of-00001.parquet: checksum mismatch")
+        text.contains("data/intervals/train-00000-of-00001.parquet: checksum mismatch")
             && text.contains("notes.txt: not in the manifest"),
         "{text}"
     );

@@ -3,6 +3,7 @@
 //! made, what privacy filtering did, the taxonomy, the protocols and how to cite.
 
 use super::ReleaseReport;
+use super::SPLIT;
 use super::splits::SplitFile;
 use narrated_dataset::Taxonomy;
 use std::fmt::Write as _;
@@ -15,10 +16,12 @@ pub(crate) fn render(
 ) -> String {
     let mut s = String::from("---\nlicense: other\npretty_name: ActivityNarrated\n");
     s.push_str("tags:\n- human-activity-recognition\n- imu\n- dense-captioning\nconfigs:\n");
-    for name in report.rows.keys() {
+    // A config without rows is left out of the YAML: `datasets` cannot load an empty
+    // split ("corresponds to no data"); its Parquet file stays, and the card says so.
+    for name in report.rows.iter().filter(|(_, n)| **n > 0).map(|(t, _)| t) {
         let _ = write!(
             s,
-            "- config_name: {name}\n  data_files:\n  - split: all\n    path: data/{name}/all-*.parquet\n"
+            "- config_name: {name}\n  data_files:\n  - split: {SPLIT}\n    path: data/{name}/{SPLIT}-*.parquet\n"
         );
     }
     s.push_str("---\n\n");
@@ -49,6 +52,19 @@ pub(crate) fn render(
             .collect::<Vec<_>>()
             .join("\n")
     );
+    let empty: Vec<&str> = report
+        .rows
+        .iter()
+        .filter(|(_, n)| **n == 0)
+        .map(|(t, _)| t.as_str())
+        .collect();
+    if !empty.is_empty() {
+        let _ = write!(
+            s,
+            "\nWithout rows in this release (files present, no `datasets` config): {}.\n",
+            empty.join(", ")
+        );
+    }
     s.push_str("\n## Taxonomy\n\n| id | key | description | intervals |\n|---|---|---|---|\n");
     for (c, (_, n)) in taxonomy.classes().iter().zip(instances) {
         let _ = writeln!(s, "| {} | {} | {} | {n} |", c.id, c.key, c.description);

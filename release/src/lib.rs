@@ -2,7 +2,7 @@
 //! Hugging Face layout, described in Croissant, with the paper's protocols.
 //!
 //! ```text
-//! RELEASE/data/<table>/all-00000-of-00001.parquet   zstd Parquet, one config per table:
+//! RELEASE/data/<table>/train-00000-of-00001.parquet zstd Parquet, one config per table:
 //!                                                   sessions imu intervals transcript
 //!                                                   weak_labels taxonomy synonyms
 //! RELEASE/splits/{xs,xsp,missing_sensor,held_out_classes}.json   protocols and pools
@@ -46,6 +46,12 @@ use narrated_dataset::write_atomic;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+/// The one Hugging Face split every config has. The protocols' folds are in `splits/`
+/// (they select sessions, positions and classes, which a split name cannot express);
+/// `train` is the hub's name for the whole of a single-split dataset, and `all` is
+/// reserved by `datasets` (the union of splits) and refused as a split name.
+pub const SPLIT: &str = "train";
 
 /// What to build.
 #[derive(Clone, Debug)]
@@ -211,7 +217,7 @@ fn write(plan: &Plan, taxonomy: &narrated_dataset::Taxonomy, root: &Path) -> Res
     let mut described: Vec<(String, String, &'static str)> = Vec::new();
     let mut table_files = Vec::new();
     for (name, batch) in &plan.tables {
-        let rel = format!("data/{name}/all-00000-of-00001.parquet");
+        let rel = format!("data/{name}/{SPLIT}-00000-of-00001.parquet");
         let path = root.join(&rel);
         fs_err::create_dir_all(path.parent().unwrap_or(root))?;
         parquet::write(&path, batch)?;

@@ -206,17 +206,9 @@ pub fn write_session(s: &SimulatedSession, opts: &Options, out: &Path) -> Result
             message: "already exists; choose another --out or remove it".into(),
         });
     }
-    let tmp = out.join(format!(".{}.partial-{}", s.id, std::process::id()));
-    if tmp.exists() {
-        fs_err::remove_dir_all(&tmp)?;
-    }
-    fs_err::create_dir_all(&tmp)?;
-    let result = write_contents(s, opts, &tmp);
-    if let Err(e) = result {
-        let _ = fs_err::remove_dir_all(&tmp);
-        return Err(e);
-    }
-    fs_err::rename(&tmp, &target)?;
+    let staged = narrated_dataset::StagedDir::new(&target)?;
+    write_contents(s, opts, staged.path())?;
+    staged.commit()?;
     Ok(target)
 }
 

@@ -11,7 +11,7 @@ use std::process::ExitCode;
 /// Build a public release from shards, or verify one.
 ///
 /// The release is zstd Parquet in the Hugging Face datasets layout
-/// (data/<table>/all-00000-of-00001.parquet, tables sessions imu intervals transcript
+/// (data/<table>/train-00000-of-00001.parquet, tables sessions imu intervals transcript
 /// weak_labels taxonomy synonyms), the paper's protocols in splits/ (xs, xsp,
 /// missing_sensor, held_out_classes, each fold with its candidate pool), a dataset card
 /// (README.md), croissant.json (Croissant 1.0 with Responsible-AI fields), a release report

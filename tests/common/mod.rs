@@ -57,24 +57,9 @@ pub fn python(script: &str, args: &[&str], stdin: &str) -> String {
     String::from_utf8(out.stdout).expect("utf-8")
 }
 
-/// A deterministic generator for test cases.
-pub struct Rng(pub u64);
-
-impl Rng {
-    pub fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    pub fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    pub fn below(&mut self, n: u64) -> u64 {
-        self.next() % n
-    }
-}
+/// The deterministic generator of test cases: the crate's own.
+#[allow(unused_imports)] // not every test binary draws cases
+pub use narrated_dataset::rng::SplitMix64 as Rng;
 
 /// A session with one accelerometer on the right wrist, `seconds` long at 30 Hz (gravity
 /// only), and the given intervals.

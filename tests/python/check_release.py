@@ -1,6 +1,7 @@
 """Reads a release with independent tools and prints what they see, as JSON.
 
 pyarrow: every Parquet file's rows and columns; DuckDB: the IMU rows per session by glob;
+Hugging Face `datasets`: every config of the card loaded with `load_dataset` (splits, rows);
 mlcroissant: validation of croissant.json and records of two record sets; the candidate
 pools of splits/xs.json recomputed from the intervals with our own normalization.
 """
@@ -18,7 +19,7 @@ out = {"tables": {}}
 for p in sorted(root.glob("data/*/*.parquet")):
     t = pq.read_table(p)
     out["tables"][p.parent.name] = {"rows": t.num_rows, "columns": t.column_names}
-sessions = pq.read_table(root / "data/sessions/all-00000-of-00001.parquet")
+sessions = pq.read_table(root / "data/sessions/train-00000-of-00001.parquet")
 out["participants"] = sessions.column("participant").to_pylist()
 
 con = duckdb.connect()
@@ -30,6 +31,20 @@ out["duckdb_imu_rows"] = dict(
 )
 
 warnings.simplefilter("ignore")
+import os  # noqa: E402
+
+os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+import datasets  # noqa: E402
+
+datasets.disable_progress_bars()
+out["hf"] = {}
+for config in datasets.get_dataset_config_names(str(root)):
+    try:
+        d = datasets.load_dataset(str(root), config, cache_dir=str(root.parent / ".hf-cache"))
+    except ValueError as e:
+        raise SystemExit(f"load_dataset({root}, {config}): {e}")
+    out["hf"][config] = {split: d[split].num_rows for split in d}
 import mlcroissant as mlc  # noqa: E402  (slow import, after the fast checks)
 
 ds = mlc.Dataset(jsonld=str(root / "croissant.json"))
@@ -47,7 +62,7 @@ def normalize(s):
     return " ".join(s.split())
 
 
-intervals = pq.read_table(root / "data/intervals/all-00000-of-00001.parquet").to_pylist()
+intervals = pq.read_table(root / "data/intervals/train-00000-of-00001.parquet").to_pylist()
 xs = json.loads((root / "splits/xs.json").read_text())
 out["pools_match"] = all(
     f["candidate_pool"]

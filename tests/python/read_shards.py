@@ -1,10 +1,12 @@
 """Reads an export with pyarrow: every table of every shard listed in index.json, checking
-sha256 with hashlib, and prints JSON with row counts, schemas and a few values."""
+sha256 with hashlib, and prints JSON with row counts, schemas and a few values; polars
+reads the same files (its own IPC reader) for the row counts."""
 import hashlib
 import json
 import pathlib
 import sys
 
+import polars as pl
 import pyarrow as pa
 import pyarrow.ipc as ipc
 
@@ -28,6 +30,11 @@ def main():
             if name == "imu":
                 t["wrist_r_valid_true"] = t.get("wrist_r_valid_true", 0) + sum(table.column("wrist_r.valid").to_pylist())
                 t["head_acc_x_nulls"] = t.get("head_acc_x_nulls", 0) + table.column("head.acc_x").null_count
+    out["polars_rows"] = {}
+    for shard in index["shards"]:
+        for name, f in shard["tables"].items():
+            rows = pl.read_ipc(root / f["file"]).height
+            out["polars_rows"][name] = out["polars_rows"].get(name, 0) + rows
     json.dump(out, sys.stdout)
 
 

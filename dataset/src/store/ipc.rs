@@ -24,13 +24,57 @@ pub fn write_batch(path: &Path, batch: &RecordBatch) -> Result<()> {
     file.commit()
 }
 
+/// Checks the blocks the footer lists (record batches, dictionaries) lie inside the file:
+/// arrow-ipc 60 unwraps a negative block length and panics (found by the mutation fuzzing
+/// of `tests/fuzz_readers.rs`). A footer that does not parse is left to arrow to report.
+fn check_blocks(path: &Path, file: &mut fs_err::File) -> Result<()> {
+    use std::io::{Read as _, Seek as _, SeekFrom};
+    let len = file.metadata()?.len();
+    let mut tail = [0u8; 10];
+    if len < 16 || file.seek(SeekFrom::End(-10)).is_err() || file.read_exact(&mut tail).is_err() {
+        file.rewind()?;
+        return Ok(());
+    }
+    let footer_len = u64::from(u32::from_le_bytes([tail[0], tail[1], tail[2], tail[3]]));
+    let mut footer = Vec::new();
+    if footer_len + 10 <= len {
+        file.seek(SeekFrom::End(-10 - footer_len as i64))?;
+        footer.resize(footer_len as usize, 0);
+        file.read_exact(&mut footer)?;
+    }
+    file.rewind()?;
+    let Ok(f) = arrow_ipc::root_as_footer(&footer) else {
+        return Ok(());
+    };
+    let blocks = f.recordBatches().into_iter().flatten();
+    let dictionaries = f.dictionaries().into_iter().flatten();
+    for (k, b) in blocks.chain(dictionaries).enumerate() {
+        let end = b
+            .offset()
+            .checked_add(i64::from(b.metaDataLength()))
+            .and_then(|e| e.checked_add(b.bodyLength()));
+        let inside = b.offset() >= 0
+            && b.metaDataLength() >= 0
+            && b.bodyLength() >= 0
+            && end.is_some_and(|e| e <= len as i64);
+        if !inside {
+            return Err(Error::Schema {
+                path: path.to_owned(),
+                detail: format!("footer block {k} lies outside the file (corrupt footer)"),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// Reads an Arrow IPC file into one batch, checking its schema against `expected`.
 pub(crate) fn read_batch(path: &Path, expected: &Schema) -> Result<RecordBatch> {
     let arrow_err = |source| Error::Arrow {
         path: path.to_owned(),
         source,
     };
-    let file = fs_err::File::open(path)?;
+    let mut file = fs_err::File::open(path)?;
+    check_blocks(path, &mut file)?;
     let reader = FileReader::try_new(std::io::BufReader::new(file), None).map_err(arrow_err)?;
     let schema = reader.schema();
     if let Some(detail) = schema_difference(expected, &schema) {
@@ -58,6 +102,7 @@ pub(crate) fn read_schema(path: &Path) -> Result<Schema> {
         });
     }
     std::io::Seek::rewind(&mut file)?;
+    check_blocks(path, &mut file)?;
     let reader = FileReader::try_new(std::io::BufReader::new(file), None).map_err(|source| {
         Error::Arrow {
             path: path.to_owned(),

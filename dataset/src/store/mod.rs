@@ -71,7 +71,13 @@ pub struct SessionDir {
 impl SessionDir {
     /// Creates `store/<session_id>/` with its `session.json`; refuses an existing session.
     pub fn create(store: &Path, meta: SessionMeta) -> Result<Self> {
-        let path = store.join(meta.session_id.as_str());
+        Self::create_at(&store.join(meta.session_id.as_str()), meta)
+    }
+
+    /// Creates a session directory at `path` (a staged folder that is renamed to
+    /// `<session_id>` when complete, see `StagedDir`); refuses an existing session.
+    pub fn create_at(path: &Path, meta: SessionMeta) -> Result<Self> {
+        let path = path.to_owned();
         meta.validate(&path.join(SESSION_FILE))?;
         if path.join(SESSION_FILE).exists() {
             return Err(Error::invalid(
@@ -137,6 +143,13 @@ impl SessionDir {
             if file.exists() {
                 let found = ipc::read_schema(&file)?;
                 if let Some(detail) = schema_difference(&dir.expected_schema(kind), &found) {
+                    // The IMU table's columns follow the sensors session.json lists: either
+                    // file may be the one that is wrong.
+                    let detail = if kind == TableKind::Imu {
+                        format!("{detail} (for the sensors {SESSION_FILE} lists)")
+                    } else {
+                        detail
+                    };
                     return Err(Error::Schema { path: file, detail });
                 }
             }

@@ -65,23 +65,25 @@ impl<'a> BertScorer<'a> {
                 encoder.num_layers()
             )));
         }
-        let idf = idf_references.map(|refs| {
-            let mut df: HashMap<u32, usize> = HashMap::new();
-            for r in refs {
-                let mut ids = encoder.tokenizer().encode(r.trim(), 512);
-                ids.sort_unstable();
-                ids.dedup();
-                for id in ids {
-                    *df.entry(id).or_default() += 1;
+        let idf = idf_references
+            .map(|refs| -> Result<_> {
+                let mut df: HashMap<u32, usize> = HashMap::new();
+                for r in refs {
+                    let mut ids = encoder.tokenizer().encode(r.trim(), 512)?;
+                    ids.sort_unstable();
+                    ids.dedup();
+                    for id in ids {
+                        *df.entry(id).or_default() += 1;
+                    }
                 }
-            }
-            let m = refs.len() as f64;
-            let table = df
-                .into_iter()
-                .map(|(id, c)| (id, ((m + 1.0) / (c as f64 + 1.0)).ln()))
-                .collect();
-            (table, (m + 1.0).ln())
-        });
+                let m = refs.len() as f64;
+                let table = df
+                    .into_iter()
+                    .map(|(id, c)| (id, ((m + 1.0) / (c as f64 + 1.0)).ln()))
+                    .collect();
+                Ok((table, (m + 1.0).ln()))
+            })
+            .transpose()?;
         let config = BertScoreConfig {
             model: encoder.dir().display().to_string(),
             layer,

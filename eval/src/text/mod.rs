@@ -2,7 +2,8 @@
 //! API, shared by weak labels (nearest class description), retrieval and BERTScore.
 //!
 //! The model directory is a Hugging Face layout: `config.json`, `model.safetensors`,
-//! `tokenizer.json` (WordPiece).
+//! `tokenizer.json` (WordPiece, run by Hugging Face `tokenizers`), weights read with the
+//! `safetensors` crate.
 
 mod bert;
 pub mod safetensors;
@@ -70,7 +71,7 @@ impl TextEncoder {
         }
         let ids = self
             .tokenizer
-            .encode(text.trim(), self.model.config().max_position_embeddings);
+            .encode(text.trim(), self.model.config().max_position_embeddings)?;
         let mut states = self.model.hidden_states(&ids)?;
         Ok(TokenEmbeddings {
             ids,
@@ -83,7 +84,7 @@ impl TextEncoder {
     /// mean of the last layer's token vectors (special tokens included), L2-normalized.
     /// Inputs longer than 256 word pieces are truncated, as `max_seq_length` says.
     pub fn embed(&self, text: &str) -> Result<Vec<f32>> {
-        let ids = self.tokenizer.encode(text, 256);
+        let ids = self.tokenizer.encode(text, 256)?;
         let states = self.model.hidden_states(&ids)?;
         let last = &states[states.len() - 1];
         let dim = self.model.config().hidden_size;

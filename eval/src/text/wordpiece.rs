@@ -1,24 +1,27 @@
-//! BERT's tokenizer: the `BertNormalizer` (clean text, pad CJK characters, strip accents,
-//! lower-case), the `BertPreTokenizer` (split on whitespace and punctuation) and greedy
-//! longest-match-first WordPiece, reading the vocabulary from a `tokenizer.json`.
+//! BERT's tokenizer from the model's own `tokenizer.json`, run by Hugging Face
+//! `tokenizers` (normalizer, pre-tokenizer and WordPiece exactly as the file declares);
+//! `[CLS]` … `[SEP]` are added here so that truncation always keeps `[SEP]`, as BERT's
+//! own truncation does.
 
 use crate::{Error, Result};
-use std::collections::HashMap;
-use std::path::Path;
-use unicode_normalization::UnicodeNormalization as _;
-use unicode_properties::{GeneralCategoryGroup, UnicodeGeneralCategory as _};
+use std::path::{Path, PathBuf};
+use tokenizers::Tokenizer;
 
-/// A WordPiece tokenizer for uncased BERT models.
-#[derive(Clone, Debug)]
+/// A WordPiece tokenizer of a BERT-family model.
+#[derive(Clone)]
 pub struct WordPiece {
-    vocab: HashMap<String, u32>,
-    unk: u32,
+    tokenizer: Tokenizer,
     cls: u32,
     sep: u32,
-    lowercase: bool,
-    strip_accents: bool,
-    max_chars_per_word: usize,
-    prefix: String,
+    path: PathBuf,
+}
+
+impl std::fmt::Debug for WordPiece {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("WordPiece")
+            .field("path", &self.path)
+            .finish_non_exhaustive()
+    }
 }
 
 impl WordPiece {
@@ -28,39 +31,25 @@ impl WordPiece {
             path: path.to_owned(),
             message,
         };
-        let json: serde_json::Value = serde_json::from_str(&fs_err::read_to_string(path)?)
-            .map_err(|e| bad(format!("not JSON: {e}")))?;
-        let model = &json["model"];
-        if model["type"] != "WordPiece" {
-            return Err(bad(format!(
-                "model type {} is not WordPiece",
-                model["type"]
-            )));
-        }
-        let vocab: HashMap<String, u32> = serde_json::from_value(model["vocab"].clone())
-            .map_err(|e| bad(format!("model.vocab: {e}")))?;
+        let text = fs_err::read_to_string(path)?;
+        let mut tokenizer: Tokenizer = text
+            .parse()
+            .map_err(|e| bad(format!("not a tokenizer.json: {e}")))?;
+        // Specials and the length limit are the caller's (see `encode`).
+        tokenizer.with_padding(None);
+        tokenizer
+            .with_truncation(None)
+            .map_err(|e| bad(e.to_string()))?;
         let id = |token: &str| {
-            vocab
-                .get(token)
-                .copied()
+            tokenizer
+                .token_to_id(token)
                 .ok_or_else(|| bad(format!("vocabulary lacks `{token}`")))
         };
-        let normalizer = &json["normalizer"];
-        let lowercase = normalizer["lowercase"].as_bool().unwrap_or(true);
-        // BERT semantics: strip_accents = null follows lowercase.
-        let strip_accents = normalizer["strip_accents"].as_bool().unwrap_or(lowercase);
         Ok(Self {
-            unk: id(model["unk_token"].as_str().unwrap_or("[UNK]"))?,
             cls: id("[CLS]")?,
             sep: id("[SEP]")?,
-            lowercase,
-            strip_accents,
-            max_chars_per_word: model["max_input_chars_per_word"].as_u64().unwrap_or(100) as usize,
-            prefix: model["continuing_subword_prefix"]
-                .as_str()
-                .unwrap_or("##")
-                .to_owned(),
-            vocab,
+            tokenizer,
+            path: path.to_owned(),
         })
     }
 
@@ -77,159 +66,88 @@ impl WordPiece {
     }
 
     /// Token ids of `text` with `[CLS]` … `[SEP]`, truncated to `max_len` tokens in all.
-    #[must_use]
-    pub fn encode(&self, text: &str, max_len: usize) -> Vec<u32> {
-        let mut ids = vec![self.cls];
-        for word in Self::pre_tokenize(&self.normalize(text)) {
-            ids.extend(self.word_pieces(&word));
-        }
-        ids.truncate(max_len.saturating_sub(1).max(1));
+    pub fn encode(&self, text: &str, max_len: usize) -> Result<Vec<u32>> {
+        let pieces = self
+            .tokenizer
+            .encode(text, false)
+            .map_err(|e| Error::Model {
+                path: self.path.clone(),
+                message: format!("tokenizing `{text}`: {e}"),
+            })?;
+        let keep = max_len.saturating_sub(2);
+        let mut ids = Vec::with_capacity(keep.min(pieces.len()) + 2);
+        ids.push(self.cls);
+        ids.extend(pieces.get_ids().iter().take(keep));
         ids.push(self.sep);
-        ids
+        Ok(ids)
     }
-
-    fn normalize(&self, text: &str) -> String {
-        let mut out = String::with_capacity(text.len());
-        for c in text.chars() {
-            if c == '\0' || c == '\u{fffd}' || (is_control(c) && !c.is_whitespace()) {
-                continue;
-            }
-            if is_cjk(c) {
-                out.push(' ');
-                out.push(c);
-                out.push(' ');
-            } else if c.is_whitespace() {
-                out.push(' ');
-            } else {
-                out.push(c);
-            }
-        }
-        let out = if self.strip_accents {
-            out.nfd()
-                .filter(|c| {
-                    c.general_category() != unicode_properties::GeneralCategory::NonspacingMark
-                })
-                .collect()
-        } else {
-            out
-        };
-        if self.lowercase {
-            out.to_lowercase()
-        } else {
-            out
-        }
-    }
-
-    fn pre_tokenize(text: &str) -> Vec<String> {
-        let mut words = Vec::new();
-        let mut current = String::new();
-        for c in text.chars() {
-            if c.is_whitespace() {
-                if !current.is_empty() {
-                    words.push(std::mem::take(&mut current));
-                }
-            } else if is_punctuation(c) {
-                if !current.is_empty() {
-                    words.push(std::mem::take(&mut current));
-                }
-                words.push(c.to_string());
-            } else {
-                current.push(c);
-            }
-        }
-        if !current.is_empty() {
-            words.push(current);
-        }
-        words
-    }
-
-    fn word_pieces(&self, word: &str) -> Vec<u32> {
-        let chars: Vec<char> = word.chars().collect();
-        if chars.len() > self.max_chars_per_word {
-            return vec![self.unk];
-        }
-        let mut pieces = Vec::new();
-        let mut start = 0;
-        while start < chars.len() {
-            let mut end = chars.len();
-            let mut found = None;
-            while start < end {
-                let mut piece: String = chars[start..end].iter().collect();
-                if start > 0 {
-                    piece.insert_str(0, &self.prefix);
-                }
-                if let Some(&id) = self.vocab.get(&piece) {
-                    found = Some(id);
-                    break;
-                }
-                end -= 1;
-            }
-            match found {
-                Some(id) => pieces.push(id),
-                None => return vec![self.unk],
-            }
-            start = end;
-        }
-        pieces
-    }
-}
-
-fn is_control(c: char) -> bool {
-    !matches!(c, '\t' | '\n' | '\r') && c.general_category_group() == GeneralCategoryGroup::Other
-}
-
-/// BERT's punctuation: all non-alphanumeric ASCII symbols, and Unicode category P*.
-fn is_punctuation(c: char) -> bool {
-    (c.is_ascii() && (c.is_ascii_punctuation()))
-        || c.general_category_group() == GeneralCategoryGroup::Punctuation
-}
-
-/// The CJK Unified Ideographs blocks BERT pads with spaces.
-fn is_cjk(c: char) -> bool {
-    matches!(c as u32,
-        0x4E00..=0x9FFF | 0x3400..=0x4DBF | 0x20000..=0x2A6DF | 0x2A700..=0x2B73F
-        | 0x2B740..=0x2B81F | 0x2B820..=0x2CEAF | 0xF900..=0xFAFF | 0x2F800..=0x2FA1F)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn tiny() -> WordPiece {
-        let vocab: HashMap<String, u32> = [
+    fn tiny() -> (tempfile::TempDir, WordPiece) {
+        let vocab: Vec<String> = [
             "[PAD]", "[UNK]", "[CLS]", "[SEP]", "pick", "##ing", "up", "the", "cup", ",", "cafe",
-            "un", "##aff", "##able",
+            "un", "##aff", "##able", "-", "a", "b", "c",
         ]
         .iter()
         .enumerate()
-        .map(|(i, t)| ((*t).to_owned(), i as u32))
+        .map(|(i, t)| format!("\"{t}\": {i}"))
         .collect();
-        WordPiece {
-            vocab,
-            unk: 1,
-            cls: 2,
-            sep: 3,
-            lowercase: true,
-            strip_accents: true,
-            max_chars_per_word: 100,
-            prefix: "##".into(),
-        }
+        let json = format!(
+            r###"{{"version": "1.0", "truncation": {{"direction": "Right", "max_length": 4,
+                "strategy": "LongestFirst", "stride": 0}}, "padding": null, "added_tokens": [],
+              "normalizer": {{"type": "BertNormalizer", "clean_text": true,
+                "handle_chinese_chars": true, "strip_accents": null, "lowercase": true}},
+              "pre_tokenizer": {{"type": "BertPreTokenizer"}}, "post_processor": null,
+              "decoder": null,
+              "model": {{"type": "WordPiece", "unk_token": "[UNK]",
+                "continuing_subword_prefix": "##", "max_input_chars_per_word": 100,
+                "vocab": {{{}}}}}}}"###,
+            vocab.join(", ")
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("tokenizer.json");
+        fs_err::write(&path, json).unwrap();
+        let t = WordPiece::from_tokenizer_json(&path).unwrap();
+        (dir, t)
     }
 
     #[test]
     fn bert_tokenization_rules() {
-        let t = tiny();
+        let (_dir, t) = tiny();
         assert_eq!(
-            t.encode("Picking UP the cup,", 512),
-            vec![2, 4, 5, 6, 7, 8, 9, 3]
+            t.encode("Picking UP the cup,", 512).unwrap(),
+            vec![2, 4, 5, 6, 7, 8, 9, 3],
+            "the file's own truncation (4) is not applied"
         );
-        assert_eq!(t.encode("Café unaffable", 512), vec![2, 10, 11, 12, 13, 3]);
-        assert_eq!(t.encode("xyz", 512), vec![2, 1, 3], "unknown word → [UNK]");
         assert_eq!(
-            t.encode("pick up the cup", 3),
+            t.encode("Café unaffable", 512).unwrap(),
+            vec![2, 10, 11, 12, 13, 3]
+        );
+        assert_eq!(
+            t.encode("xyz", 512).unwrap(),
+            vec![2, 1, 3],
+            "unknown word → [UNK]"
+        );
+        assert_eq!(
+            t.encode("pick up the cup", 3).unwrap(),
             vec![2, 4, 3],
             "truncation keeps [SEP]"
         );
-        assert_eq!(WordPiece::pre_tokenize("a-b  c"), vec!["a", "-", "b", "c"]);
+        assert_eq!(t.encode("a-b  c", 512).unwrap(), vec![2, 15, 14, 16, 17, 3]);
+    }
+
+    #[test]
+    fn a_file_that_is_not_a_tokenizer_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("tokenizer.json");
+        fs_err::write(&path, "{\"model\": {\"type\": \"Unigram\"}}").unwrap();
+        let err = WordPiece::from_tokenizer_json(&path)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("tokenizer.json"), "{err}");
     }
 }

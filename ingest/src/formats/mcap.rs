@@ -4,6 +4,11 @@
 //! A covariance whose first element is −1 marks its field as absent (REP 145), so such a
 //! group is left out rather than filled with zeros. Times are message log times, on the
 //! recording device's clock; sequence numbers play the role of packet counters.
+//!
+//! Before the mcap crate sees the bytes, every chunk's sizes are checked (`check_chunks`):
+//! the crate reserves buffers from sizes it has not yet checked, and corrupt ones made it
+//! panic or abort on allocation — found by the mutation fuzzing of
+//! `tests/fuzz_readers.rs`. A panic the checks miss is caught and reported as the file's.
 
 use crate::raw::{Gap, RawImu, Warning};
 use crate::{Error, Result};
@@ -145,10 +150,107 @@ struct Topic {
 /// the jitter of a multi-threaded writer (which sorting by log time absorbs), seconds.
 const RESET_S: f64 = 1.0;
 
+/// Largest ratio of a chunk's declared uncompressed size to its compressed size accepted
+/// (zstd and lz4 on IMU messages stay near 5–10; uncompressed chunks are 1).
+pub const MAX_CHUNK_RATIO: u64 = 1024;
+
+/// Walks the top-level records (`opcode u8, length u64, content`) and checks every chunk
+/// (opcode 0x06): its declared uncompressed size against its compressed size, then — zstd
+/// chunks decompressed into at most that size — that every record inside fits the chunk.
+/// The mcap crate reserves buffers from both numbers before it checks them, so a corrupt
+/// header or record length made it panic or abort on allocation (found by the mutation
+/// fuzzing of `tests/fuzz_readers.rs`). `Err((offset, why))` for the first bad chunk; a
+/// file cut short ends the walk (the mcap crate reports it).
+fn check_chunks(bytes: &[u8]) -> std::result::Result<(), (usize, String)> {
+    const MAGIC: usize = 8;
+    let mut at = MAGIC;
+    while let (Some(&op), Some(len)) = (bytes.get(at), u64_at(bytes, at + 1)) {
+        let content = at + 9;
+        let Some(end) = usize::try_from(len)
+            .ok()
+            .and_then(|l| content.checked_add(l))
+        else {
+            return Err((at, format!("record length {len} is beyond the file")));
+        };
+        if op == 0x06 {
+            check_chunk(bytes.get(content..end.min(bytes.len())).unwrap_or_default())
+                .map_err(|why| (at, why))?;
+        }
+        at = end;
+    }
+    Ok(())
+}
+
+fn u64_at(b: &[u8], at: usize) -> Option<u64> {
+    let s = b.get(at..at.checked_add(8)?)?;
+    Some(u64::from_le_bytes(s.try_into().ok()?))
+}
+
+fn u32_at(b: &[u8], at: usize) -> Option<u32> {
+    let s = b.get(at..at.checked_add(4)?)?;
+    Some(u32::from_le_bytes(s.try_into().ok()?))
+}
+
+/// One chunk's content: start u64, end u64, uncompressed size u64, crc u32, compression
+/// (u32 length + name), records (u64 length + bytes). A chunk cut short passes (the mcap
+/// crate reports it).
+fn check_chunk(c: &[u8]) -> std::result::Result<(), String> {
+    let (Some(size), Some(name_len)) = (u64_at(c, 16), u32_at(c, 28)) else {
+        return Ok(());
+    };
+    let name_end = 32 + name_len as usize;
+    let (Some(name), Some(records_len)) = (c.get(32..name_end), u64_at(c, name_end)) else {
+        return Ok(());
+    };
+    if size > records_len.max(1).saturating_mul(MAX_CHUNK_RATIO) {
+        return Err(format!(
+            "declares {size} uncompressed bytes for {records_len} compressed: a corrupt chunk \
+             header"
+        ));
+    }
+    let records = c.get(name_end + 8..).unwrap_or_default();
+    let records = &records[..records.len().min(records_len as usize)];
+    let plain;
+    let inner: &[u8] = match name {
+        b"" => records,
+        b"zstd" => {
+            plain = zstd::bulk::decompress(records, size as usize)
+                .map_err(|e| format!("zstd data does not decompress to its {size} bytes: {e}"))?;
+            &plain
+        }
+        _ => return Ok(()), // the crate refuses what it cannot decompress
+    };
+    let mut at = 0;
+    while at < inner.len() {
+        let Some(len) = u64_at(inner, at + 1) else {
+            return Err(format!(
+                "a record cut short at byte {at} of the chunk's data"
+            ));
+        };
+        match usize::try_from(len)
+            .ok()
+            .and_then(|l| (at + 9).checked_add(l))
+        {
+            Some(end) if end <= inner.len() => at = end,
+            _ => {
+                return Err(format!(
+                    "a record at byte {at} of the chunk's data claims {len} bytes, more than \
+                     the chunk holds"
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Reads every IMU topic of an MCAP file, one [`RawImu`] per topic.
 #[allow(clippy::too_many_lines)] // read (indexed or streamed), then assemble each topic
 pub fn read(path: &Path) -> Result<Vec<RawImu>> {
     let bytes = fs_err::read(path)?;
+    check_chunks(&bytes).map_err(|(offset, message)| Error::File {
+        path: path.to_owned(),
+        message: format!("chunk at byte offset {offset}: {message}"),
+    })?;
     let file = path.display().to_string();
     let mut topics: BTreeMap<String, Topic> = BTreeMap::new();
     let mut skipped: BTreeMap<String, String> = BTreeMap::new();
@@ -175,32 +277,43 @@ pub fn read(path: &Path) -> Result<Vec<RawImu>> {
             None => t.undecodable += 1,
         }
     };
-    let summary = Summary::read(&bytes)
-        .ok()
-        .flatten()
-        .filter(|s| !s.chunk_indexes.is_empty());
-    if let Some(summary) = &summary {
-        for index in &summary.chunk_indexes {
-            let chunk_err = |e: mcap::McapError| Error::File {
+    // The mcap crate can panic on a corrupt compressed chunk (a reservation computed
+    // from a size the data contradicts); that is this file's defect, reported as such.
+    let walked = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> Result<bool> {
+        let summary = Summary::read(&bytes)
+            .ok()
+            .flatten()
+            .filter(|s| !s.chunk_indexes.is_empty());
+        if let Some(summary) = &summary {
+            for index in &summary.chunk_indexes {
+                let chunk_err = |e: mcap::McapError| Error::File {
+                    path: path.to_owned(),
+                    message: format!("chunk at byte offset {}: {e}", index.chunk_start_offset),
+                };
+                for m in summary.stream_chunk(&bytes, index).map_err(chunk_err)? {
+                    visit(m.map_err(chunk_err)?);
+                }
+            }
+        } else {
+            let stream = MessageStream::new(&bytes).map_err(|e| Error::File {
                 path: path.to_owned(),
-                message: format!("chunk at byte offset {}: {e}", index.chunk_start_offset),
-            };
-            for m in summary.stream_chunk(&bytes, index).map_err(chunk_err)? {
-                visit(m.map_err(chunk_err)?);
+                message: format!("not an MCAP file: {e}"),
+            })?;
+            for m in stream {
+                visit(m.map_err(|e| Error::File {
+                    path: path.to_owned(),
+                    message: format!("corrupt record: {e}"),
+                })?);
             }
         }
-    } else {
-        let stream = MessageStream::new(&bytes).map_err(|e| Error::File {
+        Ok(summary.is_some())
+    }));
+    let indexed = walked.unwrap_or_else(|_| {
+        Err(Error::File {
             path: path.to_owned(),
-            message: format!("not an MCAP file: {e}"),
-        })?;
-        for m in stream {
-            visit(m.map_err(|e| Error::File {
-                path: path.to_owned(),
-                message: format!("corrupt record: {e}"),
-            })?);
-        }
-    }
+            message: "a corrupt record made the MCAP decoder fail".into(),
+        })
+    })?;
     if topics.is_empty() {
         return Err(Error::File {
             path: path.to_owned(),
@@ -219,7 +332,7 @@ pub fn read(path: &Path) -> Result<Vec<RawImu>> {
             .insert("message_encoding".into(), t.encoding.clone());
         raw.metadata.insert(
             "index".into(),
-            if summary.is_some() {
+            if indexed {
                 "summary".into()
             } else {
                 "streamed".into()

@@ -18,6 +18,7 @@ pub mod data;
 pub mod diagnostics;
 pub mod model;
 pub mod probe;
+mod run;
 pub mod tokens;
 pub mod train;
 pub mod views;

@@ -1,6 +1,6 @@
 //! Export: session directories → size-bounded Arrow IPC shards with an `index.json`, the
 //! contract between the dataset and everything that learns from it (our trainer, pyarrow,
-//! polars, DuckDB, Hugging Face `datasets`).
+//! polars; DuckDB and Hugging Face `datasets` read the release's Parquet instead).
 //!
 //! ```text
 //! SHARDS/index.json                      shards, sessions, row counts, sha256 of every file
