@@ -158,6 +158,10 @@ pub fn mutate(seed: &[u8], rng: &mut SplitMix64) -> Vec<u8> {
 pub struct Workspace {
     pub root: tempfile::TempDir,
     pub session: PathBuf,
+    /// The session, opened once (the truth import maps through its `sync.json`).
+    pub dir: SessionDir,
+    /// The generic CSV seed's column mapping, parsed once.
+    pub mapping: generic_csv::CsvMapping,
 }
 
 fn interval(id: u64, a: f64, b: f64, text: &str, class: &str) -> AnnotatedInterval {
@@ -250,7 +254,7 @@ pub fn seeds() -> (Workspace, Vec<Seed>) {
         .into_iter()
         .find(|p| !p.ends_with("sensors.csv"))
         .unwrap();
-    let out = vec![
+    let mut out = vec![
         Seed {
             reader: Reader::DotCsv,
             name: "dot.csv".into(),
@@ -302,21 +306,6 @@ pub fn seeds() -> (Workspace, Vec<Seed>) {
             bytes: fs_err::read(raw.join("truth.json")).unwrap(),
         },
         Seed {
-            reader: Reader::SessionJson,
-            name: "session.json".into(),
-            bytes: fs_err::read(dir.path().join("session.json")).unwrap(),
-        },
-        Seed {
-            reader: Reader::SyncJson,
-            name: "sync.json".into(),
-            bytes: fs_err::read(dir.path().join("sync.json")).unwrap(),
-        },
-        Seed {
-            reader: Reader::ImuArrow,
-            name: "imu.arrow".into(),
-            bytes: fs_err::read(dir.path().join("imu.arrow")).unwrap(),
-        },
-        Seed {
             reader: Reader::Taxonomy,
             name: "taxonomy.toml".into(),
             bytes: taxonomy.to_toml_string().into_bytes(),
@@ -332,7 +321,22 @@ pub fn seeds() -> (Workspace, Vec<Seed>) {
             bytes: fs_err::read(raw.join("sensors.toml")).unwrap(),
         },
     ];
-    let ws = Workspace { root, session };
+    let store_files = [
+        (Reader::SessionJson, "session.json"),
+        (Reader::SyncJson, "sync.json"),
+        (Reader::ImuArrow, "imu.arrow"),
+    ];
+    out.extend(store_files.map(|(reader, name)| Seed {
+        reader,
+        name: name.into(),
+        bytes: fs_err::read(dir.path().join(name)).unwrap(),
+    }));
+    let ws = Workspace {
+        root,
+        session,
+        dir,
+        mapping: toml::from_str(GENERIC_MAPPING).unwrap(),
+    };
     (ws, out)
 }
 
@@ -363,14 +367,12 @@ fn read(ws: &Workspace, seed: &Seed, bytes: &[u8]) -> Result<(), String> {
             Err(format!("error does not name {name}: {e}"))
         }
     };
-    let dir = SessionDir::open(&ws.session).unwrap();
     #[rustfmt::skip]
     let r = match seed.reader {
         Reader::DotCsv => { write(&path); dot_csv::read(&path).map(drop).map_err(|e| e.to_string()) }
         Reader::GenericCsv => {
             write(&path);
-            let mapping: generic_csv::CsvMapping = toml::from_str(GENERIC_MAPPING).unwrap();
-            generic_csv::read(&path, &mapping).map(drop).map_err(|e| e.to_string())
+            generic_csv::read(&path, &ws.mapping).map(drop).map_err(|e| e.to_string())
         }
         Reader::Mcap => { write(&path); mcap::read(&path).map(drop).map_err(|e| e.to_string()) }
         Reader::Eaf | Reader::TextGrid | Reader::IntervalCsv | Reader::IntervalJsonl | Reader::Truth => {
@@ -382,7 +384,7 @@ fn read(ws: &Workspace, seed: &Seed, bytes: &[u8]) -> Result<(), String> {
                 Reader::IntervalJsonl => ImportFormat::JsonLines,
                 _ => ImportFormat::Truth,
             };
-            import(&path, format, &dir, "ana", &TierChoice::default()).map(drop).map_err(|e| e.to_string())
+            import(&path, format, &ws.dir, "ana", &TierChoice::default()).map(drop).map_err(|e| e.to_string())
         }
         Reader::SessionJson | Reader::SyncJson | Reader::ImuArrow => {
             // The copy of the session (see `prepare`) with the one file replaced, then
