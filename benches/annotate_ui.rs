@@ -10,9 +10,8 @@
 
 use narrated_annotate::tui;
 use narrated_dataset::{
-    AnnotatedInterval, BodyPosition, ChannelGroup, Duration, FORMAT_VERSION, ImuTable, Interval,
-    Narration, ParticipantId, PositionChannels, Provenance, ReviewState, Sensor, SessionDir,
-    SessionId, SessionMeta, Taxonomy,
+    AnnotatedInterval, BodyPosition, ChannelGroup, Duration, ImuTable, Interval, Narration,
+    ParticipantId, ReviewState, Sensor, SessionDir, SessionId, SessionMeta, Taxonomy,
 };
 use ratatui::Terminal;
 use ratatui::backend::TestBackend;
@@ -35,48 +34,20 @@ fn build(store: &Path) {
             channels: groups.clone(),
         })
         .collect();
-    let meta = SessionMeta {
-        format_version: FORMAT_VERSION,
-        session_id: SessionId::new("hour").unwrap(),
-        participant: ParticipantId::new("P01").unwrap(),
-        date: None,
-        sample_rate_hz: RATE,
-        duration_ns: Duration::from_secs_f64(n as f64 / RATE),
-        sensors: sensors.clone(),
-        provenance: Provenance::default(),
-        consent: None,
-    };
+    let meta = SessionMeta::new(
+        SessionId::new("hour").unwrap(),
+        ParticipantId::new("P01").unwrap(),
+        RATE,
+        Duration::from_secs_f64(n as f64 / RATE),
+        sensors.clone(),
+    );
     let dir = SessionDir::create(store, meta).unwrap();
-    let positions = sensors
-        .into_iter()
-        .enumerate()
-        .map(|(k, sensor)| {
-            let columns = (0..9)
-                .map(|axis| {
-                    (0..n)
-                        .map(|i| {
-                            let t = i as f32 / RATE as f32;
-                            let g = if axis == 2 { 9.81 } else { 0.0 };
-                            g + 3.0 * ((t * (1.0 + k as f32 * 0.1)) + axis as f32).sin()
-                        })
-                        .collect()
-                })
-                .collect();
-            PositionChannels {
-                sensor,
-                columns,
-                valid: vec![true; n],
-            }
-        })
-        .collect();
-    dir.write_imu(&ImuTable {
-        sample_rate_hz: RATE,
-        t_ns: (0..n as i64)
-            .map(|i| (i as f64 * 1e9 / RATE) as i64)
-            .collect(),
-        positions,
-    })
-    .unwrap();
+    let imu = ImuTable::from_fn(RATE, n, &sensors, |k, axis, i| {
+        let t = i as f32 / RATE as f32;
+        let g = if axis == 2 { 9.81 } else { 0.0 };
+        g + 3.0 * ((t * (1.0 + k as f32 * 0.1)) + axis as f32).sin()
+    });
+    dir.write_imu(&imu).unwrap();
     // An annotated hour: an interval every 6 s.
     let intervals: Vec<AnnotatedInterval> = (0..(MINUTES * 10) as u64)
         .map(|i| AnnotatedInterval {
@@ -136,7 +107,7 @@ fn main() {
     let pct = |p: f64| times[((times.len() - 1) as f64 * p).round() as usize];
     println!(
         "session: {MINUTES} min, 15 sensors × 9 channels at {RATE} Hz, {} intervals",
-        app.editor.intervals().len()
+        app.editor().intervals().len()
     );
     println!(
         "startup (load + first draw) {:.0} ms   [budget 1000 ms: {}]",

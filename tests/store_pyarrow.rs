@@ -4,9 +4,9 @@
 mod common;
 
 use narrated_dataset::{
-    AnnotatedInterval, BodyPosition, ChannelGroup, Duration, FORMAT_VERSION, ImuTable, Interval,
-    Narration, ParticipantId, PositionChannels, Provenance, ReviewState, Sensor, SessionDir,
-    SessionId, SessionMeta, WeakLabel,
+    AnnotatedInterval, BodyPosition, ChannelGroup, Duration, ImuTable, Interval, Narration,
+    ParticipantId, PositionChannels, Provenance, ReviewState, Sensor, SessionDir, SessionId,
+    SessionMeta, WeakLabel,
 };
 use serde_json::{Value, json};
 
@@ -29,18 +29,17 @@ fn pyarrow_reads_what_the_store_writes() {
         },
     ];
     let meta = SessionMeta {
-        format_version: FORMAT_VERSION,
-        session_id: SessionId::new("P02_s1").unwrap(),
-        participant: ParticipantId::new("P02").unwrap(),
-        date: None,
-        sample_rate_hz: 30.0,
-        duration_ns: Duration::from_ms(100),
-        sensors: sensors.clone(),
         provenance: Provenance {
             tool: "test".into(),
             ..Provenance::default()
         },
-        consent: None,
+        ..SessionMeta::new(
+            SessionId::new("P02_s1").unwrap(),
+            ParticipantId::new("P02").unwrap(),
+            30.0,
+            Duration::from_ms(100),
+            sensors.clone(),
+        )
     };
     let dir = SessionDir::create(store.path(), meta).unwrap();
     let chest = PositionChannels {

@@ -1,27 +1,27 @@
 //! IMU channel groups, their axes, frames and units.
 
-use crate::Error;
 use serde::{Deserialize, Serialize};
-use std::fmt;
-use std::str::FromStr;
 
-/// A group of channels measured together by one sensor.
-///
-/// A stream may lack groups (an accelerometer-only watch has only [`ChannelGroup::Acc`]);
-/// what a sensor provides is listed on its [`crate::Sensor`], never implied by zeros.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ChannelGroup {
-    /// Specific force in the sensor frame, gravity included (m/s²); what an accelerometer reads.
-    Acc,
-    /// Linear ("free") acceleration in the earth frame, gravity removed (m/s²).
-    FreeAcc,
-    /// Angular velocity in the sensor frame (rad/s).
-    Gyr,
-    /// Orientation quaternion sensor → earth, Hamilton convention, (w, x, y, z), unitless.
-    Quat,
-    /// Magnetic field in the sensor frame, normalised to the local field (a.u.).
-    Mag,
+crate::coded_enum! {
+    /// A group of channels measured together by one sensor.
+    ///
+    /// A stream may lack groups (an accelerometer-only watch has only [`ChannelGroup::Acc`]);
+    /// what a sensor provides is listed on its [`crate::Sensor`], never implied by zeros.
+    /// The code names Arrow columns, e.g. `free_acc`; canonical column order is `ALL`'s.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum ChannelGroup: "channel group" {
+        /// Specific force in the sensor frame, gravity included (m/s²); what an accelerometer reads.
+        Acc = "acc",
+        /// Linear ("free") acceleration in the earth frame, gravity removed (m/s²).
+        FreeAcc = "free_acc",
+        /// Angular velocity in the sensor frame (rad/s).
+        Gyr = "gyr",
+        /// Orientation quaternion sensor → earth, Hamilton convention, (w, x, y, z), unitless.
+        Quat = "quat",
+        /// Magnetic field in the sensor frame, normalised to the local field (a.u.).
+        Mag = "mag",
+    }
 }
 
 /// One axis of a channel group.
@@ -49,23 +49,8 @@ impl Axis {
 }
 
 impl ChannelGroup {
-    /// All groups in canonical column order.
-    pub const ALL: [ChannelGroup; 5] = [Self::Acc, Self::FreeAcc, Self::Gyr, Self::Quat, Self::Mag];
-
     /// The three groups the paper's tokenizer consumes (9 channels).
     pub const MOTION: [ChannelGroup; 3] = [Self::Acc, Self::FreeAcc, Self::Gyr];
-
-    /// Stable code used in column names, e.g. `free_acc`.
-    #[must_use]
-    pub const fn code(self) -> &'static str {
-        match self {
-            Self::Acc => "acc",
-            Self::FreeAcc => "free_acc",
-            Self::Gyr => "gyr",
-            Self::Quat => "quat",
-            Self::Mag => "mag",
-        }
-    }
 
     /// Unit string stored in Arrow field metadata (UCUM-like ASCII).
     #[must_use]
@@ -95,28 +80,6 @@ impl ChannelGroup {
             Self::Quat => &[Axis::W, Axis::X, Axis::Y, Axis::Z],
             _ => &[Axis::X, Axis::Y, Axis::Z],
         }
-    }
-}
-
-impl fmt::Display for ChannelGroup {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.code())
-    }
-}
-
-impl FromStr for ChannelGroup {
-    type Err = Error;
-
-    fn from_str(s: &str) -> Result<Self, Error> {
-        let wanted = s.trim().to_ascii_lowercase();
-        Self::ALL
-            .into_iter()
-            .find(|g| g.code() == wanted)
-            .ok_or_else(|| Error::UnknownName {
-                kind: "channel group",
-                value: s.to_owned(),
-                expected: Self::ALL.map(ChannelGroup::code).join(", "),
-            })
     }
 }
 

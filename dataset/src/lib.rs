@@ -20,6 +20,7 @@
 mod atomic;
 mod channel;
 pub mod clock;
+mod coded;
 mod error;
 mod ids;
 mod narration;
@@ -31,6 +32,7 @@ mod sensor;
 mod sensor_map;
 mod session;
 mod store;
+pub mod svg;
 pub mod sync;
 pub mod tables;
 mod taxonomy;

@@ -1,58 +1,21 @@
 //! Intervals and their natural-language narrations.
 
-use crate::{Error, Interval};
+use crate::Interval;
 use serde::{Deserialize, Serialize};
-use std::fmt;
-use std::str::FromStr;
 
-/// Who produced a narration.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum NarrationSource {
-    /// An expert annotator (the reference labels).
-    Expert,
-    /// The participant's own spoken self-narration (transcribed).
-    Participant,
-    /// An automatic weak label (rules, embeddings, an external captioner).
-    Weak,
-    /// A model prediction.
-    Model,
-}
-
-impl NarrationSource {
-    /// All sources, in canonical order.
-    pub const ALL: [NarrationSource; 4] =
-        [Self::Expert, Self::Participant, Self::Weak, Self::Model];
-
-    /// Stable code used in files.
-    #[must_use]
-    pub const fn code(self) -> &'static str {
-        match self {
-            Self::Expert => "expert",
-            Self::Participant => "participant",
-            Self::Weak => "weak",
-            Self::Model => "model",
-        }
-    }
-}
-
-impl fmt::Display for NarrationSource {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.code())
-    }
-}
-
-impl FromStr for NarrationSource {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self, Error> {
-        Self::ALL
-            .into_iter()
-            .find(|v| v.code() == s)
-            .ok_or_else(|| Error::UnknownName {
-                kind: "narration source",
-                value: s.to_owned(),
-                expected: Self::ALL.map(Self::code).join(", "),
-            })
+crate::coded_enum! {
+    /// Who produced a narration.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum NarrationSource: "narration source" {
+        /// An expert annotator (the reference labels).
+        Expert = "expert",
+        /// The participant's own spoken self-narration (transcribed).
+        Participant = "participant",
+        /// An automatic weak label (rules, embeddings, an external captioner).
+        Weak = "weak",
+        /// A model prediction.
+        Model = "model",
     }
 }
 
@@ -84,45 +47,18 @@ impl Narration {
     }
 }
 
-/// Review state of an interval.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ReviewState {
-    /// Nobody asked for a review.
-    #[default]
-    None,
-    /// Needs a second look (e.g. mapped to `other`, or flagged by an annotator).
-    Flagged,
-    /// Reviewed and accepted.
-    Reviewed,
-}
-
-impl ReviewState {
-    /// All states, in canonical order.
-    pub const ALL: [ReviewState; 3] = [Self::None, Self::Flagged, Self::Reviewed];
-
-    /// Stable code used in files.
-    #[must_use]
-    pub const fn code(self) -> &'static str {
-        match self {
-            Self::None => "none",
-            Self::Flagged => "flagged",
-            Self::Reviewed => "reviewed",
-        }
-    }
-}
-
-impl FromStr for ReviewState {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self, Error> {
-        Self::ALL
-            .into_iter()
-            .find(|v| v.code() == s)
-            .ok_or_else(|| Error::UnknownName {
-                kind: "review state",
-                value: s.to_owned(),
-                expected: Self::ALL.map(Self::code).join(", "),
-            })
+crate::coded_enum! {
+    /// Review state of an interval.
+    #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum ReviewState: "review state" {
+        /// Nobody asked for a review.
+        #[default]
+        None = "none",
+        /// Needs a second look (e.g. mapped to `other`, or flagged by an annotator).
+        Flagged = "flagged",
+        /// Reviewed and accepted.
+        Reviewed = "reviewed",
     }
 }
 

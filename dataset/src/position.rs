@@ -2,89 +2,49 @@
 
 use crate::Error;
 use serde::{Deserialize, Serialize};
-use std::fmt;
 use std::str::FromStr;
 
-/// A sensor placement on the body. Sessions may have any subset of the 15.
-///
-/// The `code` is stable (it names Arrow columns and appears in every file); the
-/// display name is for people.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-#[allow(missing_docs)] // the variants are the body parts their names say
-pub enum BodyPosition {
-    Head,
-    Chest,
-    Pelvis,
-    #[serde(rename = "upper_arm_l")]
-    UpperArmLeft,
-    #[serde(rename = "upper_arm_r")]
-    UpperArmRight,
-    #[serde(rename = "forearm_l")]
-    ForearmLeft,
-    #[serde(rename = "forearm_r")]
-    ForearmRight,
-    #[serde(rename = "wrist_l")]
-    WristLeft,
-    #[serde(rename = "wrist_r")]
-    WristRight,
-    #[serde(rename = "thigh_l")]
-    ThighLeft,
-    #[serde(rename = "thigh_r")]
-    ThighRight,
-    #[serde(rename = "shin_l")]
-    ShinLeft,
-    #[serde(rename = "shin_r")]
-    ShinRight,
-    #[serde(rename = "foot_l")]
-    FootLeft,
-    #[serde(rename = "foot_r")]
-    FootRight,
+crate::coded_enum! {
+    /// A sensor placement on the body. Sessions may have any subset of the 15.
+    ///
+    /// The `code` is stable (it names Arrow columns and appears in every file); the
+    /// display name is for people. `ALL` is the canonical order (top to bottom, left
+    /// before right); Arrow columns follow it.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    #[allow(missing_docs)] // the variants are the body parts their names say
+    pub enum BodyPosition {
+        Head = "head",
+        Chest = "chest",
+        Pelvis = "pelvis",
+        #[serde(rename = "upper_arm_l")]
+        UpperArmLeft = "upper_arm_l",
+        #[serde(rename = "upper_arm_r")]
+        UpperArmRight = "upper_arm_r",
+        #[serde(rename = "forearm_l")]
+        ForearmLeft = "forearm_l",
+        #[serde(rename = "forearm_r")]
+        ForearmRight = "forearm_r",
+        #[serde(rename = "wrist_l")]
+        WristLeft = "wrist_l",
+        #[serde(rename = "wrist_r")]
+        WristRight = "wrist_r",
+        #[serde(rename = "thigh_l")]
+        ThighLeft = "thigh_l",
+        #[serde(rename = "thigh_r")]
+        ThighRight = "thigh_r",
+        #[serde(rename = "shin_l")]
+        ShinLeft = "shin_l",
+        #[serde(rename = "shin_r")]
+        ShinRight = "shin_r",
+        #[serde(rename = "foot_l")]
+        FootLeft = "foot_l",
+        #[serde(rename = "foot_r")]
+        FootRight = "foot_r",
+    }
 }
 
 impl BodyPosition {
-    /// All positions in canonical order (top to bottom, left before right); Arrow
-    /// columns follow this order.
-    pub const ALL: [BodyPosition; 15] = [
-        Self::Head,
-        Self::Chest,
-        Self::Pelvis,
-        Self::UpperArmLeft,
-        Self::UpperArmRight,
-        Self::ForearmLeft,
-        Self::ForearmRight,
-        Self::WristLeft,
-        Self::WristRight,
-        Self::ThighLeft,
-        Self::ThighRight,
-        Self::ShinLeft,
-        Self::ShinRight,
-        Self::FootLeft,
-        Self::FootRight,
-    ];
-
-    /// The stable machine code, e.g. `wrist_r`.
-    #[must_use]
-    pub const fn code(self) -> &'static str {
-        match self {
-            Self::Head => "head",
-            Self::Chest => "chest",
-            Self::Pelvis => "pelvis",
-            Self::UpperArmLeft => "upper_arm_l",
-            Self::UpperArmRight => "upper_arm_r",
-            Self::ForearmLeft => "forearm_l",
-            Self::ForearmRight => "forearm_r",
-            Self::WristLeft => "wrist_l",
-            Self::WristRight => "wrist_r",
-            Self::ThighLeft => "thigh_l",
-            Self::ThighRight => "thigh_r",
-            Self::ShinLeft => "shin_l",
-            Self::ShinRight => "shin_r",
-            Self::FootLeft => "foot_l",
-            Self::FootRight => "foot_r",
-        }
-    }
-
     /// The name people read, e.g. `wrist (right)`; the paper writes `wrist(r)`.
     #[must_use]
     pub const fn display_name(self) -> &'static str {
@@ -111,12 +71,6 @@ impl BodyPosition {
     #[must_use]
     pub const fn index(self) -> usize {
         self as usize
-    }
-}
-
-impl fmt::Display for BodyPosition {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.code())
     }
 }
 

@@ -80,6 +80,29 @@ pub struct Provenance {
 }
 
 impl SessionMeta {
+    /// The metadata of a new session in the current format: no date, consent or
+    /// provenance yet (set the fields that apply).
+    #[must_use]
+    pub fn new(
+        session_id: SessionId,
+        participant: ParticipantId,
+        sample_rate_hz: f64,
+        duration: Duration,
+        sensors: Vec<Sensor>,
+    ) -> Self {
+        Self {
+            format_version: FORMAT_VERSION,
+            session_id,
+            participant,
+            date: None,
+            sample_rate_hz,
+            duration_ns: duration,
+            sensors,
+            provenance: Provenance::default(),
+            consent: None,
+        }
+    }
+
     /// Body positions present, in canonical order.
     #[must_use]
     pub fn positions(&self) -> Vec<BodyPosition> {

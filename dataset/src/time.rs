@@ -121,6 +121,13 @@ impl Add for Duration {
     }
 }
 
+impl Sub for Duration {
+    type Output = Duration;
+    fn sub(self, rhs: Duration) -> Duration {
+        Duration(self.0 - rhs.0)
+    }
+}
+
 impl fmt::Display for Timestamp {
     /// `h:mm:ss.mmm`, the way annotators read session time.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {

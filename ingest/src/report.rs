@@ -5,6 +5,7 @@ use crate::raw::{RawImu, Warning};
 use crate::sync::imu::StreamSync;
 use crate::sync::model::ClockModel;
 use narrated_dataset::BodyPosition;
+use narrated_dataset::svg::Svg;
 use serde::Serialize;
 use std::fmt::Write as _;
 
@@ -246,45 +247,34 @@ impl IngestReport {
         let (w, row, left) = (900.0, 18.0, 110.0);
         let h = row * (self.streams.len() as f64 + 2.0);
         let x = |t: f64| left + (w - left - 10.0) * (t / self.duration_s.max(1e-9)).clamp(0.0, 1.0);
-        let mut svg = format!(
-            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"11\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"4\" y=\"13\">{} — sensor availability ({:.0} s)</text>\n",
-            self.session, self.duration_s
+        let mut svg = Svg::new(w, h, 11);
+        svg.text(
+            4.0,
+            13.0,
+            "",
+            &format!(
+                "{} — sensor availability ({:.0} s)",
+                self.session, self.duration_s
+            ),
         );
         for (i, r) in self.streams.iter().enumerate() {
             let y = row * (i as f64 + 1.2);
-            let _ = writeln!(
-                svg,
-                "<text x=\"4\" y=\"{:.1}\">{}</text>",
-                y + 12.0,
-                r.position.code()
-            );
+            svg.text(4.0, y + 12.0, "", r.position.code());
             if let Some((a, b)) = r.coverage_s {
-                let _ = writeln!(
-                    svg,
-                    "<rect x=\"{:.1}\" y=\"{y:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"#4a8\"/>",
-                    x(a),
-                    x(b) - x(a),
-                    row - 4.0
-                );
+                svg.rect((x(a), y), (x(b) - x(a), row - 4.0), "fill=\"#4a8\"", None);
                 for (ga, gb) in &r.gap_spans {
-                    let _ = writeln!(
-                        svg,
-                        "<rect x=\"{:.1}\" y=\"{y:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"#d33\"><title>gap {ga:.2}–{gb:.2} s</title></rect>",
-                        x(*ga),
-                        (x(*gb) - x(*ga)).max(1.0),
-                        row - 4.0
+                    svg.rect(
+                        (x(*ga), y),
+                        ((x(*gb) - x(*ga)).max(1.0), row - 4.0),
+                        "fill=\"#d33\"",
+                        Some(&format!("gap {ga:.2}–{gb:.2} s")),
                     );
                 }
             } else {
-                let _ = writeln!(
-                    svg,
-                    "<text x=\"{left}\" y=\"{:.1}\" fill=\"#d33\">not synchronized</text>",
-                    y + 12.0
-                );
+                svg.text(left, y + 12.0, "fill=\"#d33\"", "not synchronized");
             }
         }
-        svg.push_str("</svg>\n");
-        svg
+        svg.finish()
     }
 }
 
@@ -300,19 +290,23 @@ pub fn sync_svg(
 ) -> String {
     let (panel_w, row, left, span) = (430.0, 16.0, 90.0, 14.0);
     let h = row * (streams.len() as f64 + 3.0);
-    let mut svg = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"10\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"4\" y=\"12\">{session} — opening sync gestures (motion envelope), first {span} s</text>\n<text x=\"{left}\" y=\"28\">before: first samples aligned</text>\n<text x=\"{}\" y=\"28\">after: clock models applied</text>\n",
-        left + 2.0 * panel_w + 20.0,
-        left + panel_w + 10.0
+    let mut svg = Svg::new(left + 2.0 * panel_w + 20.0, h, 10);
+    svg.text(
+        4.0,
+        12.0,
+        "",
+        &format!("{session} — opening sync gestures (motion envelope), first {span} s"),
+    )
+    .text(left, 28.0, "", "before: first samples aligned")
+    .text(
+        left + panel_w + 10.0,
+        28.0,
+        "",
+        "after: clock models applied",
     );
     for (i, (pos, raw, model)) in streams.iter().enumerate() {
         let y0 = row * (i as f64 + 2.0) + 4.0;
-        let _ = writeln!(
-            svg,
-            "<text x=\"4\" y=\"{:.1}\">{}</text>",
-            y0 + row * 0.7,
-            pos.code()
-        );
+        svg.text(4.0, y0 + row * 0.7, "", pos.code());
         let dev = crate::sync::events::deviation(raw);
         let peak = dev.iter().take(600).fold(1e-6f32, |m, v| m.max(*v));
         for (panel, to_session) in [
@@ -321,26 +315,22 @@ pub fn sync_svg(
         ] {
             let Some(m) = to_session else { continue };
             let x0 = left + f64::from(panel) * (panel_w + 10.0);
-            let mut path = String::new();
-            for (t, d) in raw.device_time_s.iter().zip(&dev) {
-                let ts = m.to_session(*t) + if panel == 0 { 0.0 } else { reference_start };
-                if !(0.0..span).contains(&ts) {
-                    continue;
-                }
-                let x = x0 + panel_w * ts / span;
-                let y = y0 + row * (1.0 - f64::from(d / peak).min(1.0)) * 0.9;
-                let _ = write!(
-                    path,
-                    "{}{x:.1},{y:.1} ",
-                    if path.is_empty() { "M" } else { "L" }
-                );
-            }
-            let _ = writeln!(
-                svg,
-                "<path d=\"{path}\" fill=\"none\" stroke=\"#246\" stroke-width=\"0.8\"/>"
-            );
+            let points: Vec<(f64, f64)> = raw
+                .device_time_s
+                .iter()
+                .zip(&dev)
+                .filter_map(|(t, d)| {
+                    let ts = m.to_session(*t) + if panel == 0 { 0.0 } else { reference_start };
+                    (0.0..span).contains(&ts).then(|| {
+                        (
+                            x0 + panel_w * ts / span,
+                            y0 + row * (1.0 - f64::from(d / peak).min(1.0)) * 0.9,
+                        )
+                    })
+                })
+                .collect();
+            svg.polyline(&points, "stroke=\"#246\" stroke-width=\"0.8\"");
         }
     }
-    svg.push_str("</svg>\n");
-    svg
+    svg.finish()
 }

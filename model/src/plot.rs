@@ -1,7 +1,6 @@
-//! Minimal SVG line charts (loss curves): a dependency-free writer, because the charts
-//! are few and simple and a plotting crate would add minutes to a cold build.
+//! SVG line charts (loss curves), on the vocabulary's SVG writer.
 
-use std::fmt::Write as _;
+use narrated_dataset::svg::Svg;
 
 /// One named series of (x, y) points.
 pub struct Series<'a> {
@@ -36,67 +35,60 @@ pub fn line_chart(title: &str, x_label: &str, y_label: &str, series: &[Series<'_
     }
     let px = |x: f64| left + (x - x0) / (x1 - x0) * (w - left - right);
     let py = |y: f64| top + (1.0 - (y - y0) / (y1 - y0)) * (h - top - bottom);
-    let mut svg = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"11\">\n\
-         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
-         <text x=\"{left}\" y=\"18\" font-size=\"13\">{}</text>\n\
-         <line x1=\"{left}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"black\"/>\n\
-         <line x1=\"{left}\" y1=\"{top}\" x2=\"{left}\" y2=\"{}\" stroke=\"black\"/>\n\
-         <text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>\n\
-         <text x=\"14\" y=\"{}\" transform=\"rotate(-90 14 {})\" text-anchor=\"middle\">{}</text>\n",
-        escape(title),
-        h - bottom,
-        w - right,
-        h - bottom,
-        h - bottom,
-        (left + w - right) / 2.0,
-        h - 8.0,
-        escape(x_label),
-        h / 2.0,
-        h / 2.0,
-        escape(y_label),
-    );
+    let mut svg = Svg::new(w, h, 11);
+    svg.text(left, 18.0, "font-size=\"13\"", title)
+        .line(
+            (left, h - bottom),
+            (w - right, h - bottom),
+            "stroke=\"black\"",
+        )
+        .line((left, top), (left, h - bottom), "stroke=\"black\"")
+        .text(
+            (left + w - right) / 2.0,
+            h - 8.0,
+            "text-anchor=\"middle\"",
+            x_label,
+        )
+        .text(
+            14.0,
+            h / 2.0,
+            &format!(
+                "transform=\"rotate(-90 14 {})\" text-anchor=\"middle\"",
+                h / 2.0
+            ),
+            y_label,
+        );
     for v in [y0, f64::midpoint(y0, y1), y1] {
-        let _ = writeln!(
-            svg,
-            "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{v:.3}</text>",
+        svg.text(
             left - 4.0,
-            py(v) + 4.0
+            py(v) + 4.0,
+            "text-anchor=\"end\"",
+            &format!("{v:.3}"),
         );
     }
     for v in [x0, x1] {
-        let _ = writeln!(
-            svg,
-            "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{v:.0}</text>",
+        svg.text(
             px(v),
-            h - bottom + 14.0
+            h - bottom + 14.0,
+            "text-anchor=\"middle\"",
+            &format!("{v:.0}"),
         );
     }
     for (k, s) in series.iter().enumerate() {
-        let pts: Vec<String> = s
+        let pts: Vec<(f64, f64)> = s
             .points
             .iter()
             .filter(|(x, y)| x.is_finite() && y.is_finite())
-            .map(|&(x, y)| format!("{:.1},{:.1}", px(x), py(y)))
+            .map(|&(x, y)| (px(x), py(y)))
             .collect();
-        let _ = writeln!(
-            svg,
-            "<polyline fill=\"none\" stroke=\"{}\" stroke-width=\"1.5\" points=\"{}\"/>\n\
-             <text x=\"{}\" y=\"{}\" fill=\"{}\">{}</text>",
-            s.colour,
-            pts.join(" "),
-            w - right - 120.0,
-            top + 14.0 * (k as f64 + 1.0),
-            s.colour,
-            escape(s.label)
-        );
+        let colour = narrated_dataset::svg::escape(s.colour);
+        svg.polyline(&pts, &format!("stroke=\"{colour}\" stroke-width=\"1.5\""))
+            .text(
+                w - right - 120.0,
+                top + 14.0 * (k as f64 + 1.0),
+                &format!("fill=\"{colour}\""),
+                s.label,
+            );
     }
-    svg.push_str("</svg>\n");
-    svg
-}
-
-fn escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
+    svg.finish()
 }

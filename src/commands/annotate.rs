@@ -67,13 +67,14 @@ impl AnnotateArgs {
             let mut app = narrated_annotate::tui::load(&self.session, &self.annotator, taxonomy)?;
             if let Some(path) = self.keymap.as_ref().or(settings.annotate.keymap.as_ref()) {
                 let text = fs_err::read_to_string(path)?;
-                app.keymap =
+                let keymap =
                     narrated_annotate::tui::keymap::Keymap::from_toml(&text).map_err(|source| {
                         narrated_annotate::Error::Format {
                             path: path.clone(),
                             source,
                         }
                     })?;
+                app.set_keymap(keymap);
             }
             narrated_annotate::tui::run(app)?;
             return Ok(ExitCode::SUCCESS);

@@ -1,7 +1,9 @@
 //! `narrated ingest`: raw session folders → synchronized session stores.
 
+use crate::commands::defaults::{help, set};
 use crate::output::Output;
 use clap::Args;
+use narrated_ingest::sync::imu::SyncOptions;
 use narrated_ingest::{IngestOptions, ingest};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -37,19 +39,14 @@ pub struct IngestArgs {
     /// The session store (created if missing).
     #[arg(long)]
     out: PathBuf,
-    /// Longest gap that is interpolated across, seconds.
-    #[arg(long, default_value_t = 0.1)]
-    max_gap: f64,
-    /// Largest clock drift accepted as physical, ppm; anchors implying more are clamped
-    /// to it, with a warning.
-    #[arg(long, value_name = "PPM", default_value_t = 200.0)]
-    drift_bound: f64,
-    /// Warn about every stream whose stated typical sync error may exceed this, ms.
-    #[arg(long, value_name = "MS", default_value_t = 10.0)]
-    uncertainty_warn: f64,
-    /// Warn about every stream whose stated worst-instant sync error may exceed this, ms.
-    #[arg(long, value_name = "MS", default_value_t = 33.0)]
-    uncertainty_max_warn: f64,
+    #[arg(long, value_name = "S", help = help("Longest gap that is interpolated across, seconds.", IngestOptions::default().max_gap_s))]
+    max_gap: Option<f64>,
+    #[arg(long, value_name = "PPM", help = help("Largest clock drift accepted as physical, ppm; anchors implying more are clamped to it, with a warning.", SyncOptions::default().drift_bound_ppm))]
+    drift_bound: Option<f64>,
+    #[arg(long, value_name = "MS", help = help("Warn about every stream whose stated typical sync error may exceed this, ms.", SyncOptions::default().uncertainty_warn_ms))]
+    uncertainty_warn: Option<f64>,
+    #[arg(long, value_name = "MS", help = help("Warn about every stream whose stated worst-instant sync error may exceed this, ms.", SyncOptions::default().uncertainty_max_warn_ms))]
+    uncertainty_max_warn: Option<f64>,
     /// Align against the reference only, not along the body graph as well.
     #[arg(long)]
     no_body_graph: bool,
@@ -79,21 +76,23 @@ impl IngestArgs {
         quiet: bool,
         out: &Output,
     ) -> anyhow::Result<ExitCode> {
-        anyhow::ensure!(
-            self.drift_bound > 0.0 && self.drift_bound < 1e5,
-            "--drift-bound {} must lie in (0, 100000) ppm",
-            self.drift_bound
-        );
-        let opts = IngestOptions {
-            max_gap_s: self.max_gap,
-            sync: narrated_ingest::sync::imu::SyncOptions {
-                drift_bound_ppm: self.drift_bound,
-                uncertainty_warn_ms: self.uncertainty_warn,
-                uncertainty_max_warn_ms: self.uncertainty_max_warn,
-                body_graph: !self.no_body_graph,
-            },
+        let mut opts = IngestOptions {
             truth_from: self.truth_from.clone(),
+            ..IngestOptions::default()
         };
+        set(&mut opts.max_gap_s, self.max_gap);
+        set(&mut opts.sync.drift_bound_ppm, self.drift_bound);
+        set(&mut opts.sync.uncertainty_warn_ms, self.uncertainty_warn);
+        set(
+            &mut opts.sync.uncertainty_max_warn_ms,
+            self.uncertainty_max_warn,
+        );
+        opts.sync.body_graph &= !self.no_body_graph;
+        anyhow::ensure!(
+            opts.sync.drift_bound_ppm > 0.0 && opts.sync.drift_bound_ppm < 1e5,
+            "--drift-bound {} must lie in (0, 100000) ppm",
+            opts.sync.drift_bound_ppm
+        );
         let jobs = self
             .jobs
             .unwrap_or_else(|| {

@@ -3,6 +3,7 @@
 pub mod annotate;
 pub mod annotations;
 pub mod completions;
+pub mod defaults;
 pub mod eval;
 pub mod export;
 pub mod info;

@@ -1,5 +1,6 @@
 //! `narrated transcribe`: the participant's spoken self-narration as a transcript table.
 
+use crate::commands::defaults::{help, set};
 use crate::output::Output;
 use crate::progress::Bars;
 use crate::settings::Settings;
@@ -44,19 +45,16 @@ pub struct TranscribeArgs {
     /// Decoder threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
-    /// Beam width (1 = greedy with temperature fallback).
-    #[arg(long, default_value_t = 1)]
-    beam: usize,
-    /// Spoken language code (`auto` to detect; multilingual models only).
-    #[arg(long, default_value = "en")]
-    language: String,
+    #[arg(long, help = help("Beam width (1 = greedy with temperature fallback).", DecodeOptions::default().beam))]
+    beam: Option<usize>,
+    #[arg(long, help = help("Spoken language code (`auto` to detect; multilingual models only).", DecodeOptions::default().language.as_deref().unwrap_or("auto")))]
+    language: Option<String>,
     /// Encode every window in a full 30 s context, padded with silence (whisper.cpp's
     /// default), instead of one fitted to the window: about 1.4x slower, for comparison.
     #[arg(long)]
     full_context: bool,
-    /// VAD: energy above the noise floor that counts as speech, dB.
-    #[arg(long, default_value_t = transcribe::vad::VadParams::default().threshold_db)]
-    vad_threshold_db: f64,
+    #[arg(long, help = help("VAD: energy above the noise floor that counts as speech, dB.", transcribe::vad::VadParams::default().threshold_db))]
+    vad_threshold_db: Option<f64>,
     /// Folder holding `<session id>/truth.json` (simulated sessions): score the transcript.
     #[arg(long, value_name = "DIR")]
     truth_from: Option<PathBuf>,
@@ -79,21 +77,20 @@ impl TranscribeArgs {
         })?;
         let decoder = Decoder::load(&model)?;
         let mut decode = DecodeOptions {
-            beam: self.beam.max(1),
-            language: (self.language != "auto").then(|| self.language.clone()),
             fit_context: !self.full_context,
             ..DecodeOptions::default()
         };
-        if let Some(t) = self.threads {
-            decode.threads = t.max(1);
-        }
-        let opts = TranscribeOptions {
-            decode,
-            vad: transcribe::vad::VadParams {
-                threshold_db: self.vad_threshold_db,
-                ..transcribe::vad::VadParams::default()
-            },
-        };
+        set(
+            &mut decode.language,
+            self.language
+                .as_ref()
+                .map(|l| (l != "auto").then(|| l.clone())),
+        );
+        set(&mut decode.beam, self.beam.map(|b| b.max(1)));
+        set(&mut decode.threads, self.threads.map(|t| t.max(1)));
+        let mut vad = transcribe::vad::VadParams::default();
+        set(&mut vad.threshold_db, self.vad_threshold_db);
+        let opts = TranscribeOptions { decode, vad };
         let bars = Bars::new(quiet);
         for path in &self.sessions {
             let dir = SessionDir::open(path)?;

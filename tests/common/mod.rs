@@ -70,38 +70,27 @@ pub fn wrist_session(
     intervals: &[narrated_dataset::AnnotatedInterval],
 ) -> narrated_dataset::SessionDir {
     use narrated_dataset::{
-        BodyPosition, ChannelGroup, Duration, FORMAT_VERSION, ImuTable, ParticipantId,
-        PositionChannels, Provenance, Sensor, SessionDir, SessionId, SessionMeta,
+        BodyPosition, ChannelGroup, Duration, ImuTable, ParticipantId, Sensor, SessionDir,
+        SessionId, SessionMeta,
     };
-    let sensor = Sensor {
+    let sensors = [Sensor {
         device_tag: "w".into(),
         mac: None,
         position: BodyPosition::WristRight,
         channels: vec![ChannelGroup::Acc],
-    };
-    let meta = SessionMeta {
-        format_version: FORMAT_VERSION,
-        session_id: SessionId::new(id).unwrap(),
-        participant: ParticipantId::new("P09").unwrap(),
-        date: None,
-        sample_rate_hz: 30.0,
-        duration_ns: Duration::from_secs_f64(seconds),
-        sensors: vec![sensor.clone()],
-        provenance: Provenance::default(),
-        consent: None,
-    };
+    }];
+    let meta = SessionMeta::new(
+        SessionId::new(id).unwrap(),
+        ParticipantId::new("P09").unwrap(),
+        30.0,
+        Duration::from_secs_f64(seconds),
+        sensors.to_vec(),
+    );
     let dir = SessionDir::create(store, meta).unwrap();
     let n = (seconds * 30.0) as usize;
-    dir.write_imu(&ImuTable {
-        sample_rate_hz: 30.0,
-        t_ns: (0..n as i64).map(|i| i * 33_333_333).collect(),
-        positions: vec![PositionChannels {
-            sensor,
-            columns: vec![vec![0.0; n], vec![0.0; n], vec![9.81; n]],
-            valid: vec![true; n],
-        }],
-    })
-    .unwrap();
+    // Still, gravity on z.
+    let imu = ImuTable::from_fn(30.0, n, &sensors, |_, c, _| if c == 2 { 9.81 } else { 0.0 });
+    dir.write_imu(&imu).unwrap();
     dir.write_intervals(intervals, Some("1.0.0")).unwrap();
     dir
 }

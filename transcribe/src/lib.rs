@@ -177,6 +177,25 @@ pub fn timed_words(rows: &[TranscriptEntry]) -> Vec<quality::TimedWord> {
         .collect()
 }
 
+/// The quality report as this stage writes it: its own `transcript` section, typed, and
+/// the sections other stages wrote (ingest's counts, sync and warnings), passed through
+/// as they are: each stage owns its section, and none rewrites another's.
+#[derive(Serialize)]
+struct QualityReport<'a> {
+    #[serde(flatten)]
+    others: serde_json::Map<String, serde_json::Value>,
+    transcript: TranscriptSection<'a>,
+}
+
+/// The `transcript` section: what the run did and, when scored, how well.
+#[derive(Serialize)]
+struct TranscriptSection<'a> {
+    #[serde(flatten)]
+    stats: &'a Stats,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    quality: Option<&'a quality::Quality>,
+}
+
 /// Records the transcription (and its quality when known) under `transcript` in the
 /// session's `report/quality.json`, leaving the rest of the report as ingest wrote it.
 pub fn update_quality_report(
@@ -185,29 +204,21 @@ pub fn update_quality_report(
     quality: Option<&quality::Quality>,
 ) -> Result<()> {
     let path = dir.path().join("report/quality.json");
-    let mut report: serde_json::Value = if path.is_file() {
-        serde_json::from_slice(&fs_err::read(&path)?).map_err(|e| Error::File {
-            path: path.clone(),
-            message: e.to_string(),
-        })?
-    } else {
-        serde_json::json!({})
+    let invalid = |e: serde_json::Error| Error::File {
+        path: path.clone(),
+        message: e.to_string(),
     };
-    let mut entry = serde_json::to_value(stats).map_err(|e| Error::File {
-        path: path.clone(),
-        message: e.to_string(),
-    })?;
-    if let Some(q) = quality {
-        entry["quality"] = serde_json::to_value(q).map_err(|e| Error::File {
-            path: path.clone(),
-            message: e.to_string(),
-        })?;
-    }
-    report["transcript"] = entry;
-    let mut text = serde_json::to_vec_pretty(&report).map_err(|e| Error::File {
-        path: path.clone(),
-        message: e.to_string(),
-    })?;
+    let mut others: serde_json::Map<String, serde_json::Value> = if path.is_file() {
+        serde_json::from_slice(&fs_err::read(&path)?).map_err(invalid)?
+    } else {
+        serde_json::Map::new()
+    };
+    others.remove("transcript");
+    let report = QualityReport {
+        others,
+        transcript: TranscriptSection { stats, quality },
+    };
+    let mut text = serde_json::to_vec_pretty(&report).map_err(invalid)?;
     text.push(b'\n');
     fs_err::create_dir_all(dir.path().join("report"))?;
     narrated_dataset::write_atomic(&path, &text)?;

@@ -4,22 +4,16 @@ use super::journal::JOURNAL_FILE;
 use super::lock::LOCK_FILE;
 use super::script::run_line;
 use super::*;
-use narrated_dataset::{
-    Duration, FORMAT_VERSION, ParticipantId, Provenance, SessionId, SessionMeta,
-};
+use narrated_dataset::{Duration, ParticipantId, SessionId, SessionMeta};
 
 fn session(dir: &Path) -> PathBuf {
-    let meta = SessionMeta {
-        format_version: FORMAT_VERSION,
-        session_id: SessionId::new("S1").unwrap(),
-        participant: ParticipantId::new("P01").unwrap(),
-        date: None,
-        sample_rate_hz: 30.0,
-        duration_ns: Duration::from_secs_f64(120.0),
-        sensors: Vec::new(),
-        provenance: Provenance::default(),
-        consent: None,
-    };
+    let meta = SessionMeta::new(
+        SessionId::new("S1").unwrap(),
+        ParticipantId::new("P01").unwrap(),
+        30.0,
+        Duration::from_secs_f64(120.0),
+        Vec::new(),
+    );
     SessionDir::create(dir, meta).unwrap().path().to_owned()
 }
 

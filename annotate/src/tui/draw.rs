@@ -1,8 +1,10 @@
-//! Rendering: signals, time ruler, tiers, the selected interval's details, the status line,
-//! and the overlays (help, class picker). Pure functions of the [`App`] state, so the
-//! screen can be snapshot-tested on ratatui's `TestBackend`.
+//! Rendering of the base screen (signals, time ruler, tiers, the selected interval's
+//! details, the status line) and the panel helpers the modes draw their overlays with.
+//! Pure functions of the [`App`] state, so the screen can be snapshot-tested on
+//! ratatui's `TestBackend`.
 
-use super::app::{App, Mode};
+use super::app::App;
+use super::state::State;
 use narrated_dataset::{ReviewState, TranscriptKind};
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
@@ -38,48 +40,52 @@ impl Geometry {
     }
 }
 
-/// Draws the whole screen.
+/// Draws the whole screen: the base, then the active mode's overlay.
 pub fn draw(frame: &mut Frame, app: &mut App) {
     let area = frame.area();
-    let shown = app
+    let st = &mut app.state;
+    let shown = st
         .signals
         .tracks
         .iter()
-        .filter(|t| t.group == app.group && !app.hidden.contains(&t.label))
+        .filter(|t| t.group == st.group && !st.hidden.contains(&t.label))
         .count();
     let tracks = shown.min(15) as u16;
     let [signals, ruler, tiers, detail, status] = Layout::vertical([
         Constraint::Length(tracks),
         Constraint::Length(1),
-        Constraint::Length(2 + app.weak_tiers().len() as u16),
+        Constraint::Length(2 + st.weak_tiers().len() as u16),
         Constraint::Min(4),
         Constraint::Length(1),
     ])
     .areas(area);
-    app.columns = area.width.saturating_sub(LABEL as u16).max(1);
-    let cols = usize::from(app.columns);
+    st.view.columns = area.width.saturating_sub(LABEL as u16).max(1);
+    let cols = usize::from(st.view.columns);
+    let (start, span) = (st.view.start.as_secs_f64(), st.view.span.as_secs_f64());
     let g = Geometry {
         cols,
-        start: app.view_start,
-        span: app.view_span,
-        cursor_col: ((app.cursor - app.view_start) / app.view_span * cols as f64).floor() as i64,
+        start,
+        span,
+        cursor_col: ((st.view.cursor.as_secs_f64() - start) / span * cols as f64).floor() as i64,
     };
-    draw_signals(frame, app, g, signals, usize::from(tracks));
+    let st = &app.state;
+    let mode = app.mode.component();
+    draw_signals(frame, st, g, signals, usize::from(tracks));
     draw_ruler(frame, g, ruler);
-    draw_tiers(frame, app, g, tiers);
-    draw_detail(frame, app, detail);
-    draw_status(frame, app, status);
-    draw_overlay(frame, app, area);
+    draw_tiers(frame, st, g, tiers);
+    draw_detail(frame, st, mode.detail(), detail);
+    draw_status(frame, st, mode.name(), status);
+    mode.draw(frame, area, st);
 }
 
 /// One row of min/max blocks per position.
-fn draw_signals(frame: &mut Frame, app: &App, g: Geometry, area: Rect, tracks: usize) {
-    let rate = app.signals.rate;
-    let lines: Vec<Line> = app
+fn draw_signals(frame: &mut Frame, st: &State, g: Geometry, area: Rect, tracks: usize) {
+    let rate = st.signals.rate;
+    let lines: Vec<Line> = st
         .signals
         .tracks
         .iter()
-        .filter(|t| t.group == app.group && !app.hidden.contains(&t.label))
+        .filter(|t| t.group == st.group && !st.hidden.contains(&t.label))
         .take(tracks)
         .map(|t| {
             let mut spans = vec![Span::raw(format!(
@@ -90,7 +96,7 @@ fn draw_signals(frame: &mut Frame, app: &App, g: Geometry, area: Rect, tracks: u
                 let a = (g.time(c) * rate).max(0.0) as usize;
                 let b = ((g.time(c + 1) * rate) as usize)
                     .max(a + 1)
-                    .min(app.signals.len);
+                    .min(st.signals.len);
                 let ch = match t.range(a, b) {
                     Some((_, hi)) => BLOCKS[((hi / FULL_SCALE).clamp(0.0, 0.999) * 8.0) as usize],
                     None => '·',
@@ -118,11 +124,11 @@ fn draw_ruler(frame: &mut Frame, g: Geometry, area: Rect) {
 }
 
 /// Expert intervals, transcript words, every weak-label tier.
-fn draw_tiers(frame: &mut Frame, app: &App, g: Geometry, area: Rect) {
+fn draw_tiers(frame: &mut Frame, st: &State, g: Geometry, area: Rect) {
     let covering = |c: usize| {
         let t =
             narrated_dataset::Timestamp::from_secs_f64(g.time(c) + g.span / g.cols as f64 / 2.0);
-        app.editor
+        st.editor
             .intervals()
             .iter()
             .find(|i| i.interval.contains(t))
@@ -145,7 +151,7 @@ fn draw_tiers(frame: &mut Frame, app: &App, g: Geometry, area: Rect) {
             .chain(std::iter::repeat('='))
             .take(c - start)
             .collect();
-        let style = if Some(iv.id) == app.selected {
+        let style = if Some(iv.id) == st.selected {
             Style::default().add_modifier(Modifier::BOLD | Modifier::UNDERLINED)
         } else {
             Style::default()
@@ -154,7 +160,7 @@ fn draw_tiers(frame: &mut Frame, app: &App, g: Geometry, area: Rect) {
     }
     let word_at = |c: usize| {
         let (a, b) = (g.time(c), g.time(c + 1));
-        app.transcript.iter().any(|w| {
+        st.transcript.iter().any(|w| {
             w.kind == TranscriptKind::Word
                 && w.interval.start.as_secs_f64() < b
                 && w.interval.end.as_secs_f64() > a
@@ -168,11 +174,11 @@ fn draw_tiers(frame: &mut Frame, app: &App, g: Geometry, area: Rect) {
         Line::from(format!("{:<LABEL$}{transcript}", "speech")),
     ];
     // One row per weak-label source: the first letter of the label in force.
-    for tier in app.weak_tiers() {
+    for tier in st.weak_tiers() {
         let row: String = (0..g.cols)
             .map(|c| {
                 let t = g.time(c);
-                app.weak
+                st.weak
                     .iter()
                     .filter(|w| w.source == tier)
                     .find(|w| {
@@ -192,33 +198,23 @@ fn draw_tiers(frame: &mut Frame, app: &App, g: Geometry, area: Rect) {
 }
 
 /// Time, zoom, mode, annotator, journal state, undo/redo, the last message.
-fn draw_status(frame: &mut Frame, app: &App, area: Rect) {
-    let (undo, redo) = app.editor.can_undo();
-    let saved = match app.editor.unsaved() {
+fn draw_status(frame: &mut Frame, st: &State, mode: &str, area: Rect) {
+    let (undo, redo) = st.editor.can_undo();
+    let saved = match st.editor.unsaved() {
         0 => "snapshot current".to_owned(),
         n => format!("{n} journaled"),
     };
-    let mode = match app.mode {
-        Mode::Normal => "NORMAL",
-        Mode::Text { .. } => "TEXT",
-        Mode::Class { .. } => "CLASS",
-        Mode::Help => "HELP",
-        Mode::Prompt { .. } => "PROMPT",
-        Mode::Preview(_) => "PREVIEW",
-        Mode::Positions { .. } => "POSITIONS",
-        Mode::Validation { .. } => "CHECK",
-    };
-    let issues = app.issues().len();
+    let issues = st.issues().len();
     let text = format!(
         " {:.2}s | view {:.1}–{:.1}s | step {} | {mode} | {} | {saved}{}{} | {issues} to check | {} ",
-        app.cursor,
-        app.view_start,
-        app.view_start + app.view_span,
-        app.step.name(),
-        app.editor.author(),
+        st.view.cursor.as_secs_f64(),
+        st.view.start.as_secs_f64(),
+        st.view.end().as_secs_f64(),
+        st.step.name(),
+        st.editor.author(),
         if undo { " | u" } else { "" },
         if redo { " ^R" } else { "" },
-        app.message
+        st.message
     );
     frame.render_widget(
         Paragraph::new(text).style(Style::default().add_modifier(Modifier::REVERSED)),
@@ -226,101 +222,9 @@ fn draw_status(frame: &mut Frame, app: &App, area: Rect) {
     );
 }
 
-/// The help overlay and the class picker.
-fn draw_overlay(frame: &mut Frame, app: &App, area: Rect) {
-    match &app.mode {
-        Mode::Help => {
-            // Two columns, so every binding fits a 24-line terminal.
-            let help = app.keymap.help_lines();
-            let half = help.len().div_ceil(2);
-            let lines: Vec<Line> = (0..half)
-                .map(|i| {
-                    let right = help.get(i + half).map_or("", String::as_str);
-                    Line::from(format!("{:<34}{right}", help[i]))
-                })
-                .collect();
-            panel(frame, area, 72, " keys (any key closes) ", lines);
-        }
-        Mode::Class { filter, row } => {
-            let lines = highlighted(
-                app.class_choices(filter)
-                    .iter()
-                    .map(|(k, d)| format!("{k:<10} {}", truncate(d, 40))),
-                *row,
-            );
-            panel(frame, area, 56, format!(" class: {filter}_ "), lines);
-        }
-        Mode::Prompt { kind, buffer } => draw_prompt(frame, app, *kind, buffer, area),
-        Mode::Validation { row } => {
-            let issues = app.issues();
-            let mut lines = highlighted(
-                issues.iter().map(|x| {
-                    format!(
-                        "#{:<4} {:?}: {}",
-                        x.interval_id,
-                        x.severity,
-                        truncate(&x.message, 60)
-                    )
-                }),
-                *row,
-            );
-            if lines.is_empty() {
-                lines.push(Line::from("no findings"));
-            }
-            panel(
-                frame,
-                area,
-                80,
-                format!(" validation: {} findings (Enter jumps) ", issues.len()),
-                lines,
-            );
-        }
-        Mode::Preview(p) => {
-            let mut lines: Vec<Line> = p
-                .changes
-                .iter()
-                .map(|(id, from, to)| {
-                    Line::from(format!(
-                        "#{id:<5} {} → {}",
-                        from.as_deref().unwrap_or("–"),
-                        to.as_deref().unwrap_or("–")
-                    ))
-                })
-                .collect();
-            if lines.is_empty() {
-                lines.push(Line::from("no interval changes class"));
-            }
-            lines.push(Line::from("y accept · n discard"));
-            panel(
-                frame,
-                area,
-                64,
-                format!(
-                    " taxonomy {} → {}: {} intervals change class ",
-                    app.editor.taxonomy().version(),
-                    p.taxonomy.version(),
-                    p.changes.len()
-                ),
-                lines,
-            );
-        }
-        Mode::Positions { row } => {
-            let labels = app.position_labels();
-            let lines = highlighted(
-                labels
-                    .iter()
-                    .map(|l| format!("[{}] {l}", if app.hidden.contains(l) { ' ' } else { 'x' })),
-                *row,
-            );
-            panel(frame, area, 30, " positions (space) ", lines);
-        }
-        Mode::Normal | Mode::Text { .. } => {}
-    }
-}
-
-fn draw_detail(frame: &mut Frame, app: &App, area: Rect) {
+fn draw_detail(frame: &mut Frame, st: &State, typing: Option<Line<'static>>, area: Rect) {
     let mut lines = Vec::new();
-    match app.selected.and_then(|id| app.editor.get(id)) {
+    match st.selected.and_then(|id| st.editor.get(id)) {
         Some(iv) => {
             let (a, b) = (
                 iv.interval.start.as_secs_f64(),
@@ -355,89 +259,15 @@ fn draw_detail(frame: &mut Frame, app: &App, area: Rect) {
             "no interval selected — n creates one at the cursor, Tab selects",
         )),
     }
-    if let Mode::Text {
-        index,
-        buffer,
-        cursor,
-    } = &app.mode
-    {
-        let (before, after): (String, String) = (
-            buffer.chars().take(*cursor).collect(),
-            buffer.chars().skip(*cursor).collect(),
-        );
-        lines.push(Line::from(vec![
-            Span::raw(format!("narration {}> {before}", index + 1)),
-            Span::styled("▏", Style::default().add_modifier(Modifier::SLOW_BLINK)),
-            Span::raw(after),
-        ]));
-    }
+    lines.extend(typing);
     frame.render_widget(
         Paragraph::new(lines).block(Block::default().borders(Borders::TOP).title(" interval ")),
         area,
     );
 }
 
-/// The prompt line (search, go-to, mapping), with the mapping table above a mapping
-/// command.
-fn draw_prompt(
-    frame: &mut Frame,
-    app: &App,
-    kind: super::app::PromptKind,
-    buffer: &str,
-    area: Rect,
-) {
-    let r = Rect::new(area.x, area.bottom().saturating_sub(2), area.width, 1);
-    let what = match kind {
-        super::app::PromptKind::Search => "search /",
-        super::app::PromptKind::GoTo => "go to (s or m:ss) ",
-        super::app::PromptKind::Mapping => {
-            "mapping (map CLASS VERB | unmap VERB | addclass | renameclass | describe) "
-        }
-    };
-    if kind == super::app::PromptKind::Mapping {
-        draw_mapping_table(frame, app, buffer, area);
-    }
-    frame.render_widget(Clear, r);
-    frame.render_widget(Paragraph::new(format!("{what}{buffer}_")), r);
-}
-
-/// The mapping being edited: synonyms (verb → class) and classes whose verb, key or
-/// description contains a word typed so far (all of them before anything is typed).
-fn draw_mapping_table(frame: &mut Frame, app: &App, typed: &str, area: Rect) {
-    let taxonomy = app.editor.taxonomy();
-    let words: Vec<String> = typed
-        .split_whitespace()
-        .skip(1)
-        .map(str::to_lowercase)
-        .collect();
-    let hit = |text: &str| words.is_empty() || words.iter().any(|w| text.contains(w.as_str()));
-    let rows = area.height.saturating_sub(6) as usize;
-    let mut lines: Vec<Line<'static>> = taxonomy
-        .synonyms()
-        .iter()
-        .filter(|(verb, class)| hit(verb) || hit(class))
-        .map(|(verb, class)| Line::from(format!("{verb:>14} → {class}")))
-        .take(rows / 2)
-        .collect();
-    lines.extend(
-        taxonomy
-            .classes()
-            .iter()
-            .filter(|c| hit(&c.key) || hit(&c.description))
-            .take(rows - lines.len().min(rows))
-            .map(|c| Line::from(format!("{:>14} : {}", c.key, truncate(&c.description, 40)))),
-    );
-    let title = format!(
-        " taxonomy {} — {} classes, {} synonyms ",
-        taxonomy.version(),
-        taxonomy.len(),
-        taxonomy.synonyms().len()
-    );
-    panel(frame, area, 64, title, lines);
-}
-
 /// A bordered, titled box of `lines`, `width` wide, centred over whatever is below.
-fn panel(
+pub(crate) fn panel(
     frame: &mut Frame,
     area: Rect,
     width: u16,
@@ -454,7 +284,7 @@ fn panel(
 }
 
 /// List rows with row `row` highlighted.
-fn highlighted(rows: impl Iterator<Item = String>, row: usize) -> Vec<Line<'static>> {
+pub(crate) fn highlighted(rows: impl Iterator<Item = String>, row: usize) -> Vec<Line<'static>> {
     rows.enumerate()
         .map(|(i, text)| {
             if i == row {
@@ -469,7 +299,7 @@ fn highlighted(rows: impl Iterator<Item = String>, row: usize) -> Vec<Line<'stat
         .collect()
 }
 
-fn truncate(s: &str, n: usize) -> String {
+pub(crate) fn truncate(s: &str, n: usize) -> String {
     s.chars().take(n).collect()
 }
 

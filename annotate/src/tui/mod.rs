@@ -2,9 +2,14 @@
 //! the crash-safe [`crate::editor::Editor`]. Keyboard first; `?` shows the keymap.
 
 pub mod app;
+mod audio;
+pub mod component;
 pub mod draw;
 pub mod keymap;
+pub mod modes;
 pub mod signals;
+pub mod state;
+pub mod view;
 
 use crate::editor::{Editor, Result};
 use app::App;
@@ -18,15 +23,15 @@ pub fn load(session: &Path, annotator: &str, taxonomy: Taxonomy) -> Result<App> 
     let editor = Editor::open(session, annotator, taxonomy)?;
     let dir = editor.session().clone();
     let imu = dir.read_imu()?;
-    let duration_s = dir.meta().duration_ns.as_secs_f64();
-    let mut app = App::new(
+    let duration = dir.meta().duration_ns;
+    let mut app = App::new(state::State::new(
         editor,
         signals::Signals::from_imu(&imu),
         dir.read_transcript()?,
         dir.read_weak_labels()?,
-        duration_s,
-    );
-    app.audio = Some(session.join("audio.wav"));
+        duration,
+    ));
+    app.set_audio(session.join("audio.wav"));
     Ok(app)
 }
 
@@ -40,7 +45,7 @@ pub fn run(mut app: App) -> std::io::Result<()> {
         ratatui::crossterm::event::EnableBracketedPaste
     );
     let result = (|| {
-        while !app.quit {
+        while !app.quit() {
             terminal.draw(|f| draw::draw(f, &mut app))?;
             match event::read()? {
                 Event::Key(k) if k.kind == KeyEventKind::Press => app.key(k),

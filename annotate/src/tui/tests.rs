@@ -4,8 +4,7 @@
 use super::*;
 use narrated_dataset::SessionDir;
 use narrated_dataset::{
-    BodyPosition, ChannelGroup, Duration, FORMAT_VERSION, ImuTable, ParticipantId,
-    PositionChannels, Provenance, Sensor, SessionId, SessionMeta,
+    BodyPosition, ChannelGroup, Duration, ImuTable, ParticipantId, Sensor, SessionId, SessionMeta,
 };
 use ratatui::Terminal;
 use ratatui::backend::TestBackend;
@@ -13,45 +12,30 @@ use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 
 /// A 60 s session: a walking-like wrist signal for the first half, still after.
 fn session(dir: &Path) -> std::path::PathBuf {
-    let sensor = Sensor {
+    let sensors = [Sensor {
         device_tag: "w".into(),
         mac: None,
         position: BodyPosition::WristRight,
         channels: vec![ChannelGroup::Acc],
-    };
-    let meta = SessionMeta {
-        format_version: FORMAT_VERSION,
-        session_id: SessionId::new("S1").unwrap(),
-        participant: ParticipantId::new("P01").unwrap(),
-        date: None,
-        sample_rate_hz: 30.0,
-        duration_ns: Duration::from_secs_f64(60.0),
-        sensors: vec![sensor.clone()],
-        provenance: Provenance::default(),
-        consent: None,
-    };
+    }];
+    let meta = SessionMeta::new(
+        SessionId::new("S1").unwrap(),
+        ParticipantId::new("P01").unwrap(),
+        30.0,
+        Duration::from_secs_f64(60.0),
+        sensors.to_vec(),
+    );
     let d = SessionDir::create(dir, meta).unwrap();
-    let n = 1800;
-    let z: Vec<f32> = (0..n)
-        .map(|i| {
-            let t = i as f32 / 30.0;
-            if t < 30.0 {
-                9.81 + 6.0 * (t * 6.0).sin()
-            } else {
-                9.81
-            }
-        })
-        .collect();
-    d.write_imu(&ImuTable {
-        sample_rate_hz: 30.0,
-        t_ns: (0..n as i64).map(|i| i * 33_333_333).collect(),
-        positions: vec![PositionChannels {
-            sensor,
-            columns: vec![vec![0.0; n], vec![0.0; n], z],
-            valid: (0..n).map(|i| !(900..960).contains(&i)).collect(),
-        }],
-    })
-    .unwrap();
+    let mut imu = ImuTable::from_fn(30.0, 1800, &sensors, |_, c, i| {
+        let t = i as f32 / 30.0;
+        match c {
+            2 if t < 30.0 => 9.81 + 6.0 * (t * 6.0).sin(),
+            2 => 9.81,
+            _ => 0.0,
+        }
+    });
+    imu.positions[0].valid = (0..1800).map(|i| !(900..960).contains(&i)).collect();
+    d.write_imu(&imu).unwrap();
     d.path().to_owned()
 }
 
@@ -104,7 +88,7 @@ fn create_narrate_remap_undo_redo() {
     insta::assert_snapshot!("typing", screen(&mut app));
     code(&mut app, KeyCode::Enter);
     insta::assert_snapshot!("narrated", screen(&mut app));
-    let iv = app.editor.intervals()[0].clone();
+    let iv = app.editor().intervals()[0].clone();
     assert_eq!(iv.narrations[0].text, "now I'm pouring water — café");
     assert_eq!(
         iv.class_key.as_deref(),
@@ -118,22 +102,25 @@ fn create_narrate_remap_undo_redo() {
     insta::assert_snapshot!("picker", screen(&mut app));
     code(&mut app, KeyCode::Enter);
     assert_eq!(
-        app.editor.intervals()[0].class_key.as_deref(),
+        app.editor().intervals()[0].class_key.as_deref(),
         Some("drink")
     );
-    assert!(app.editor.intervals()[0].class_override);
+    assert!(app.editor().intervals()[0].class_override);
 
     press(&mut app, "u");
-    assert_eq!(app.editor.intervals()[0].class_key.as_deref(), Some("pour"));
+    assert_eq!(
+        app.editor().intervals()[0].class_key.as_deref(),
+        Some("pour")
+    );
     app.key(KeyEvent::new(KeyCode::Char('r'), KeyModifiers::CONTROL));
     assert_eq!(
-        app.editor.intervals()[0].class_key.as_deref(),
+        app.editor().intervals()[0].class_key.as_deref(),
         Some("drink")
     );
     insta::assert_snapshot!("redone", screen(&mut app));
 
     // Everything shown is on disk: a fresh editor (after this one lets go) replays it.
-    let shown = app.editor.intervals().to_vec();
+    let shown = app.editor().intervals().to_vec();
     drop(app);
     let again = Editor::open(&path, "ana", Taxonomy::default_v1()).unwrap();
     assert_eq!(again.intervals(), &shown[..]);
@@ -186,9 +173,9 @@ fn drafts_from_speech_snapping_nudging_search_and_validation() {
     // Go to 20.3 s, turn the speech segment into an interval in one key.
     press(&mut app, "g20.3");
     code(&mut app, KeyCode::Enter);
-    assert!((app.cursor - 20.3).abs() < 1e-9);
+    assert!((app.state.view.cursor.as_secs_f64() - 20.3).abs() < 1e-9);
     press(&mut app, "T");
-    let iv = app.editor.intervals()[0].clone();
+    let iv = app.editor().intervals()[0].clone();
     assert_eq!(iv.narrations[0].text, "picking up the cup");
     assert_eq!(
         iv.narrations[0].source,
@@ -199,15 +186,15 @@ fn drafts_from_speech_snapping_nudging_search_and_validation() {
     // Nudge the end out by a 1 s step, then snap both ends back to word boundaries.
     press(&mut app, "t>");
     assert_eq!(
-        app.editor.intervals()[0].interval.end,
+        app.editor().intervals()[0].interval.end,
         narrated_dataset::Timestamp::from_secs_f64(22.6)
     );
     press(&mut app, "t,"); // step: 1 s → 1 sample; start one sample earlier
-    let start = app.editor.intervals()[0].interval.start.as_secs_f64();
+    let start = app.editor().intervals()[0].interval.start.as_secs_f64();
     assert!((start - (20.0 - 1.0 / 30.0)).abs() < 1e-6, "{start}");
     press(&mut app, "b");
     assert_eq!(
-        app.editor.intervals()[0].interval,
+        app.editor().intervals()[0].interval,
         Interval::from_secs(20.0, 21.6),
         "snapped to the words' onset and offset"
     );
@@ -222,25 +209,34 @@ fn drafts_from_speech_snapping_nudging_search_and_validation() {
     insta::assert_snapshot!("validation", screen(&mut app));
     code(&mut app, KeyCode::Down);
     code(&mut app, KeyCode::Enter);
-    assert!((app.cursor - 40.0).abs() < 1e-9, "{}", app.cursor);
+    let cursor = app.state.view.cursor.as_secs_f64();
+    assert!((cursor - 40.0).abs() < 1e-9, "{cursor}");
 
     // Regex search over narrations and speech, case-insensitive.
     press(&mut app, "/CUP$");
     code(&mut app, KeyCode::Enter);
-    assert!((app.cursor - 20.0).abs() < 1e-9);
-    assert!(app.message.contains("2 matches"), "{}", app.message);
+    assert!((app.state.view.cursor.as_secs_f64() - 20.0).abs() < 1e-9);
+    assert!(
+        app.state.message.contains("2 matches"),
+        "{}",
+        app.state.message
+    );
     press(&mut app, "/(");
     code(&mut app, KeyCode::Enter);
-    assert!(app.message.starts_with("bad regex"), "{}", app.message);
+    assert!(
+        app.state.message.starts_with("bad regex"),
+        "{}",
+        app.state.message
+    );
 
     // Playing with no audio says so instead of failing.
     press(&mut app, "p");
-    assert_eq!(app.message, "this session has no audio");
+    assert_eq!(app.state.message, "this session has no audio");
     // Next to review: the unnarrated interval.
     press(&mut app, "g0");
     code(&mut app, KeyCode::Enter);
     press(&mut app, "F");
-    assert!((app.cursor - 40.0).abs() < 1e-9);
+    assert!((app.state.view.cursor.as_secs_f64() - 40.0).abs() < 1e-9);
 }
 
 #[test]
@@ -252,7 +248,10 @@ fn the_mapping_editor_previews_before_it_applies() {
     press(&mut app, "ne");
     press(&mut app, "wandering to the window");
     code(&mut app, KeyCode::Enter);
-    assert_eq!(app.editor.intervals()[0].class_key.as_deref(), Some("walk"));
+    assert_eq!(
+        app.editor().intervals()[0].class_key.as_deref(),
+        Some("walk")
+    );
     press(&mut app, "Mmap run wander");
     let table = screen(&mut app);
     assert!(
@@ -264,25 +263,31 @@ fn the_mapping_editor_previews_before_it_applies() {
     insta::assert_snapshot!("mapping_preview", screen(&mut app));
     press(&mut app, "n");
     assert_eq!(
-        app.editor.intervals()[0].class_key.as_deref(),
+        app.editor().intervals()[0].class_key.as_deref(),
         Some("walk"),
         "discarded"
     );
     press(&mut app, "Mmap run wander");
     code(&mut app, KeyCode::Enter);
     press(&mut app, "y");
-    assert_eq!(app.editor.intervals()[0].class_key.as_deref(), Some("run"));
-    assert_eq!(app.editor.taxonomy().version(), "1.0.1");
-    press(&mut app, "u");
-    assert_eq!(app.editor.intervals()[0].class_key.as_deref(), Some("walk"));
     assert_eq!(
-        app.editor.taxonomy().version(),
+        app.editor().intervals()[0].class_key.as_deref(),
+        Some("run")
+    );
+    assert_eq!(app.editor().taxonomy().version(), "1.0.1");
+    press(&mut app, "u");
+    assert_eq!(
+        app.editor().intervals()[0].class_key.as_deref(),
+        Some("walk")
+    );
+    assert_eq!(
+        app.editor().taxonomy().version(),
         "1.0.0",
         "undo includes the mapping"
     );
     press(&mut app, "Mmap fly wander");
     code(&mut app, KeyCode::Enter);
-    assert!(app.message.contains("fly"), "{}", app.message);
+    assert!(app.state.message.contains("fly"), "{}", app.state.message);
 }
 
 #[test]
@@ -298,19 +303,19 @@ fn marks_while_scrolling_and_signal_choices() {
     code(&mut app, KeyCode::Enter);
     press(&mut app, "k");
     assert_eq!(
-        app.editor.intervals()[0].interval,
+        app.editor().intervals()[0].interval,
         narrated_dataset::Interval::from_secs(5.0, 8.5)
     );
     // Only an accelerometer here: the gyro view has no rows; hiding the wrist empties
     // the acc view too.
     press(&mut app, "GG");
-    assert_eq!(app.group, ChannelGroup::Gyr);
+    assert_eq!(app.state.group, ChannelGroup::Gyr);
     assert!(!screen(&mut app).contains("wrist_r  "), "no gyro row");
     press(&mut app, "G");
     assert!(screen(&mut app).contains("wrist_r  "));
     press(&mut app, "P ");
     code(&mut app, KeyCode::Esc);
-    assert!(app.hidden.contains("wrist_r"));
+    assert!(app.state.hidden.contains("wrist_r"));
     assert!(!screen(&mut app).contains("wrist_r  "));
 }
 
@@ -371,14 +376,14 @@ fn paraphrases_paste_fuzzy_classes_and_every_weak_tier() {
     press(&mut app, "a");
     press(&mut app, "sitting down");
     code(&mut app, KeyCode::Enter);
-    let iv = app.editor.intervals()[0].clone();
+    let iv = app.editor().intervals()[0].clone();
     assert_eq!(
         iv.narrations[0].text, "walking tothe door",
         "control characters dropped"
     );
     assert_eq!(iv.class_key.as_deref(), Some("walk"));
     press(&mut app, "R");
-    let iv = app.editor.intervals()[0].clone();
+    let iv = app.editor().intervals()[0].clone();
     assert_eq!(iv.narrations[0].text, "sitting down");
     assert_eq!(
         iv.class_key.as_deref(),
@@ -386,8 +391,9 @@ fn paraphrases_paste_fuzzy_classes_and_every_weak_tier() {
         "class follows the new primary"
     );
     press(&mut app, "X");
-    assert_eq!(app.editor.intervals()[0].narrations.len(), 1);
+    assert_eq!(app.editor().intervals()[0].narrations.len(), 1);
     // Fuzzy picker: "drk" finds drink first.
-    assert_eq!(app.class_choices("drk")[0].0, "drink");
-    assert_eq!(app.class_choices("").len(), 23);
+    let taxonomy = app.editor().taxonomy();
+    assert_eq!(modes::class::choices(taxonomy, "drk")[0].0, "drink");
+    assert_eq!(modes::class::choices(taxonomy, "").len(), 23);
 }

@@ -5,33 +5,34 @@ use crate::{
 };
 
 fn meta() -> SessionMeta {
+    let sensors = vec![
+        Sensor {
+            device_tag: "WATCH".into(),
+            mac: None,
+            position: BodyPosition::Head,
+            channels: vec![ChannelGroup::Acc],
+        },
+        Sensor {
+            device_tag: "DOT-R".into(),
+            mac: Some("D4:22:CD:00:00:01".into()),
+            position: BodyPosition::WristRight,
+            channels: vec![ChannelGroup::Acc, ChannelGroup::FreeAcc, ChannelGroup::Gyr],
+        },
+    ];
     SessionMeta {
-        format_version: crate::FORMAT_VERSION,
-        session_id: SessionId::new("P01_s1").unwrap(),
-        participant: ParticipantId::new("P01").unwrap(),
         date: Some("2026-12-13".into()),
-        sample_rate_hz: 30.0,
-        duration_ns: Duration::from_secs_f64(0.2),
-        sensors: vec![
-            Sensor {
-                device_tag: "WATCH".into(),
-                mac: None,
-                position: BodyPosition::Head,
-                channels: vec![ChannelGroup::Acc],
-            },
-            Sensor {
-                device_tag: "DOT-R".into(),
-                mac: Some("D4:22:CD:00:00:01".into()),
-                position: BodyPosition::WristRight,
-                channels: vec![ChannelGroup::Acc, ChannelGroup::FreeAcc, ChannelGroup::Gyr],
-            },
-        ],
         provenance: Provenance {
             tool: "test".into(),
             command: "unit test".into(),
             sources: vec![],
         },
-        consent: None,
+        ..SessionMeta::new(
+            SessionId::new("P01_s1").unwrap(),
+            ParticipantId::new("P01").unwrap(),
+            30.0,
+            Duration::from_secs_f64(0.2),
+            sensors,
+        )
     }
 }
 

@@ -51,6 +51,39 @@ pub struct ImuTable {
 }
 
 impl ImuTable {
+    /// A fully valid table of `n` samples at `rate_hz` from t = 0, every sensor's
+    /// columns from `value(sensor index, column, sample)`: fixtures, examples and
+    /// benchmarks, where the signal is a formula.
+    #[must_use]
+    pub fn from_fn(
+        rate_hz: f64,
+        n: usize,
+        sensors: &[Sensor],
+        value: impl Fn(usize, usize, usize) -> f32,
+    ) -> Self {
+        let positions = sensors
+            .iter()
+            .enumerate()
+            .map(|(k, sensor)| {
+                let width: usize = sensor.channels.iter().map(|g| g.axes().len()).sum();
+                PositionChannels {
+                    sensor: sensor.clone(),
+                    columns: (0..width)
+                        .map(|c| (0..n).map(|i| value(k, c, i)).collect())
+                        .collect(),
+                    valid: vec![true; n],
+                }
+            })
+            .collect();
+        Self {
+            sample_rate_hz: rate_hz,
+            t_ns: (0..n)
+                .map(|i| (i as f64 * 1e9 / rate_hz).round() as i64)
+                .collect(),
+            positions,
+        }
+    }
+
     /// The sensors of the table.
     #[must_use]
     pub fn sensors(&self) -> Vec<Sensor> {

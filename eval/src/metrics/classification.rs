@@ -1,6 +1,7 @@
 //! Closed-set diagnostics: accuracy, per-class precision/recall/F1, Macro-F1 over all
 //! classes of the taxonomy, the held-out variants, and the confusion matrix.
 
+use narrated_dataset::svg::Svg;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 
@@ -133,28 +134,27 @@ impl ConfusionMatrix {
     /// The matrix as an SVG heat map (rows normalized by support), readable in any browser.
     #[must_use]
     pub fn to_svg(&self, names: &[String]) -> String {
-        let cell = 24;
-        let label = 90;
-        let size = label + cell * self.n_classes + 10;
-        let name = |i: usize| xml_escape(&names.get(i).cloned().unwrap_or_else(|| i.to_string()));
-        let mut svg = format!(
-            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{size}\" height=\"{size}\" font-family=\"sans-serif\" font-size=\"10\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
-        );
+        let (cell, label) = (24.0, 90.0);
+        let size = label + cell * self.n_classes as f64 + 10.0;
+        let name = |i: usize| names.get(i).cloned().unwrap_or_else(|| i.to_string());
+        let mut svg = Svg::new(size, size, 10);
         for i in 0..self.n_classes {
-            let y = label + i * cell;
-            let _ = writeln!(
-                svg,
-                "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text>",
-                label - 4,
-                y + cell / 2 + 3,
-                name(i)
-            );
-            let _ = writeln!(
-                svg,
-                "<text transform=\"translate({},{}) rotate(-60)\">{}</text>",
-                label + i * cell + cell / 2,
-                label - 4,
-                name(i)
+            let y = label + i as f64 * cell;
+            let x = label + i as f64 * cell + cell / 2.0;
+            svg.text(
+                label - 4.0,
+                y + cell / 2.0 + 3.0,
+                "text-anchor=\"end\"",
+                &name(i),
+            )
+            .text(
+                0.0,
+                0.0,
+                &format!(
+                    "transform=\"translate({x:.1},{:.1}) rotate(-60)\"",
+                    label - 4.0
+                ),
+                &name(i),
             );
             let support: u64 = self.counts[i].iter().sum();
             for j in 0..self.n_classes {
@@ -165,33 +165,25 @@ impl ConfusionMatrix {
                     v as f64 / support as f64
                 };
                 let shade = 255 - (frac * 200.0).round() as u8;
-                let _ = writeln!(
-                    svg,
-                    "<rect x=\"{}\" y=\"{y}\" width=\"{cell}\" height=\"{cell}\" fill=\"rgb({shade},{shade},255)\" stroke=\"#ddd\"><title>{} → {}: {v}</title></rect>",
-                    label + j * cell,
-                    name(i),
-                    name(j)
+                let x = label + j as f64 * cell;
+                svg.rect(
+                    (x, y),
+                    (cell, cell),
+                    &format!("fill=\"rgb({shade},{shade},255)\" stroke=\"#ddd\""),
+                    Some(&format!("{} → {}: {v}", name(i), name(j))),
                 );
                 if v > 0 {
-                    let _ = writeln!(
-                        svg,
-                        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{v}</text>",
-                        label + j * cell + cell / 2,
-                        y + cell / 2 + 3
+                    svg.text(
+                        x + cell / 2.0,
+                        y + cell / 2.0 + 3.0,
+                        "text-anchor=\"middle\"",
+                        &v.to_string(),
                     );
                 }
             }
         }
-        svg.push_str("</svg>\n");
-        svg
+        svg.finish()
     }
-}
-
-fn xml_escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
 }
 
 /// Accuracy and Macro-F1 over all `n_classes` classes (a class absent from both truth and

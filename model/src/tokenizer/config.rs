@@ -3,29 +3,27 @@
 
 use super::views::ViewConfig;
 use serde::{Deserialize, Serialize};
-use std::str::FromStr;
 
-/// Which views the encoder sees and which spectral losses train it (paper Table 3).
-///
-/// Every variant reconstructs the time signal (its Time ℓ1 is always measured); the
-/// spectral variants also see their spectral view and are trained on its magnitude.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Variant {
-    /// Time-domain encoder, time loss.
-    Raw,
-    /// STFT encoder, time + STFT losses.
-    Stft,
-    /// CWT encoder, time + CWT losses.
-    Wavelet,
-    /// All three encoders fused, all three losses (the paper's Spectral VQ-VAE).
-    Spectral,
+narrated_dataset::coded_enum! {
+    /// Which views the encoder sees and which spectral losses train it (paper Table 3).
+    ///
+    /// Every variant reconstructs the time signal (its Time ℓ1 is always measured); the
+    /// spectral variants also see their spectral view and are trained on its magnitude.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum Variant: "tokenizer variant" {
+        /// Time-domain encoder, time loss.
+        Raw = "raw",
+        /// STFT encoder, time + STFT losses.
+        Stft = "stft",
+        /// CWT encoder, time + CWT losses.
+        Wavelet = "wavelet",
+        /// All three encoders fused, all three losses (the paper's Spectral VQ-VAE).
+        Spectral = "spectral",
+    }
 }
 
 impl Variant {
-    /// Every variant, in the paper's table order.
-    pub const ALL: [Self; 4] = [Self::Raw, Self::Stft, Self::Wavelet, Self::Spectral];
-
     /// (time, stft, cwt) encoders used.
     #[must_use]
     pub fn views(self) -> [bool; 3] {
@@ -46,32 +44,6 @@ impl Variant {
             Self::Wavelet => "Wavelet VQ-VAE",
             Self::Spectral => "Spectral VQ-VAE",
         }
-    }
-
-    /// The command-line name.
-    #[must_use]
-    pub fn code(self) -> &'static str {
-        match self {
-            Self::Raw => "raw",
-            Self::Stft => "stft",
-            Self::Wavelet => "wavelet",
-            Self::Spectral => "spectral",
-        }
-    }
-}
-
-impl FromStr for Variant {
-    type Err = crate::Error;
-
-    fn from_str(s: &str) -> crate::Result<Self> {
-        Self::ALL
-            .into_iter()
-            .find(|v| v.code() == s)
-            .ok_or_else(|| {
-                crate::Error::Invalid(format!(
-                    "variant `{s}`: expected raw, stft, wavelet or spectral"
-                ))
-            })
     }
 }
 

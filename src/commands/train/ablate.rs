@@ -1,5 +1,6 @@
 //! `narrated train tokenizer-ablation`.
 
+use crate::commands::defaults::{help, set};
 use crate::commands::model_data::{DataArgs, DeviceArgs};
 use crate::output::Output;
 use crate::progress::Bars;
@@ -45,26 +46,27 @@ pub struct AblateArgs {
     /// Chunk lengths in seconds, comma-separated.
     #[arg(long, default_value = "2", value_delimiter = ',')]
     chunks: Vec<f64>,
-    /// Epoch limit per cell.
-    #[arg(long, default_value_t = 300)]
-    epochs: usize,
-    /// Train every cell briefly (at most 8 epochs).
+    #[arg(long, help = help("Epoch limit per cell.", TokenizerConfig::default().max_epochs))]
+    epochs: Option<usize>,
+    /// Train every cell briefly (at most 8 epochs unless --epochs is given).
     #[arg(long)]
     quick: bool,
-    /// Seed.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
+    #[arg(long, help = help("Seed.", TokenizerConfig::default().seed))]
+    seed: Option<u64>,
     #[command(flatten)]
     device: DeviceArgs,
 }
 
 impl AblateArgs {
     pub fn run(&self, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
-        let base = TokenizerConfig {
-            max_epochs: self.epochs,
-            seed: self.seed,
-            ..TokenizerConfig::default()
+        let defaults = TokenizerConfig::default();
+        let mut base = if self.quick {
+            defaults.quick()
+        } else {
+            defaults
         };
+        set(&mut base.max_epochs, self.epochs);
+        set(&mut base.seed, self.seed);
         let grid = Grid {
             variants: self
                 .variants
@@ -73,7 +75,7 @@ impl AblateArgs {
                 .collect::<Result<_, _>>()?,
             codebooks: self.codebooks.clone(),
             chunks_s: self.chunks.clone(),
-            base: if self.quick { base.quick() } else { base },
+            base,
         };
         let rows = run(
             &grid,

@@ -1,5 +1,6 @@
 //! `narrated train tokenizer`.
 
+use crate::commands::defaults::{help, set};
 use crate::commands::model_data::{DataArgs, DeviceArgs};
 use crate::output::Output;
 use crate::progress::Bars;
@@ -38,46 +39,34 @@ pub struct TokenizerArgs {
     /// Continue the run in --out (settings must match; --epochs may grow).
     #[arg(long)]
     resume: bool,
-    /// Train briefly (at most 8 epochs, patience 3): tests and smoke runs.
+    /// Train briefly (at most 8 epochs, patience 3; --epochs and --patience still win):
+    /// tests and smoke runs.
     #[arg(long)]
     quick: bool,
-    /// Views and losses: raw, stft, wavelet or spectral.
-    #[arg(long, default_value = "spectral")]
-    variant: String,
-    /// Codebook size K.
-    #[arg(long, default_value_t = 128)]
-    codebook: usize,
-    /// Chunk (token) duration, s.
-    #[arg(long, default_value_t = 2.0)]
-    chunk_s: f64,
-    /// Epoch limit.
-    #[arg(long, default_value_t = 300)]
-    epochs: usize,
-    /// Early-stopping patience, epochs.
-    #[arg(long, default_value_t = 10)]
-    patience: usize,
-    /// Chunks per batch.
-    #[arg(long, default_value_t = 64)]
-    batch: usize,
-    /// Learning rate.
-    #[arg(long, default_value_t = 1e-3)]
-    lr: f64,
-    /// Multiply the learning rate by this after every --lr-patience epochs without a
-    /// better validation loss (PyTorch's ReduceLROnPlateau); 1 keeps it constant.
-    #[arg(long, default_value_t = 1.0)]
-    lr_factor: f64,
-    /// Epochs without improvement before each learning-rate reduction.
-    #[arg(long, default_value_t = 3)]
-    lr_patience: usize,
-    /// Seed of initialisation, shuffling and restarts.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Weight of the |STFT| reconstruction loss (variants that see the STFT).
-    #[arg(long, default_value_t = 1.0)]
-    lambda_stft: f64,
-    /// Weight of the |CWT| reconstruction loss (variants that see the CWT).
-    #[arg(long, default_value_t = 1.0)]
-    lambda_cwt: f64,
+    #[arg(long, help = help("Views and losses: raw, stft, wavelet or spectral.", TokenizerConfig::default().variant))]
+    variant: Option<Variant>,
+    #[arg(long, help = help("Codebook size K.", TokenizerConfig::default().codebook))]
+    codebook: Option<usize>,
+    #[arg(long, help = help("Chunk (token) duration, s.", TokenizerConfig::default().chunk_s))]
+    chunk_s: Option<f64>,
+    #[arg(long, help = help("Epoch limit.", TokenizerConfig::default().max_epochs))]
+    epochs: Option<usize>,
+    #[arg(long, help = help("Early-stopping patience, epochs.", TokenizerConfig::default().patience))]
+    patience: Option<usize>,
+    #[arg(long, help = help("Chunks per batch.", TokenizerConfig::default().batch))]
+    batch: Option<usize>,
+    #[arg(long, help = help("Learning rate.", TokenizerConfig::default().lr))]
+    lr: Option<f64>,
+    #[arg(long, help = help("Multiply the learning rate by this after every --lr-patience epochs without a better validation loss (PyTorch's ReduceLROnPlateau); 1 keeps it constant.", TokenizerConfig::default().lr_factor))]
+    lr_factor: Option<f64>,
+    #[arg(long, help = help("Epochs without improvement before each learning-rate reduction.", TokenizerConfig::default().lr_patience))]
+    lr_patience: Option<usize>,
+    #[arg(long, help = help("Seed of initialisation, shuffling and restarts.", TokenizerConfig::default().seed))]
+    seed: Option<u64>,
+    #[arg(long, help = help("Weight of the |STFT| reconstruction loss (variants that see the STFT).", TokenizerConfig::default().lambda_stft))]
+    lambda_stft: Option<f64>,
+    #[arg(long, help = help("Weight of the |CWT| reconstruction loss (variants that see the CWT).", TokenizerConfig::default().lambda_cwt))]
+    lambda_cwt: Option<f64>,
     #[command(flatten)]
     device: DeviceArgs,
     /// Print the report as JSON.
@@ -86,28 +75,32 @@ pub struct TokenizerArgs {
 }
 
 impl TokenizerArgs {
-    pub fn config(&self) -> anyhow::Result<TokenizerConfig> {
-        let config = TokenizerConfig {
-            variant: self.variant.parse::<Variant>()?,
-            chunk_s: self.chunk_s,
-            codebook: self.codebook,
-            batch: self.batch,
-            max_epochs: self.epochs,
-            patience: self.patience,
-            lr: self.lr,
-            lr_factor: self.lr_factor,
-            lr_patience: self.lr_patience,
-            seed: self.seed,
-            lambda_stft: self.lambda_stft,
-            lambda_cwt: self.lambda_cwt,
-            ..TokenizerConfig::default()
+    /// The library's defaults, then `--quick`, then every flag given.
+    pub fn config(&self) -> TokenizerConfig {
+        let defaults = TokenizerConfig::default();
+        let mut c = if self.quick {
+            defaults.quick()
+        } else {
+            defaults
         };
-        Ok(if self.quick { config.quick() } else { config })
+        set(&mut c.variant, self.variant);
+        set(&mut c.chunk_s, self.chunk_s);
+        set(&mut c.codebook, self.codebook);
+        set(&mut c.batch, self.batch);
+        set(&mut c.max_epochs, self.epochs);
+        set(&mut c.patience, self.patience);
+        set(&mut c.lr, self.lr);
+        set(&mut c.lr_factor, self.lr_factor);
+        set(&mut c.lr_patience, self.lr_patience);
+        set(&mut c.seed, self.seed);
+        set(&mut c.lambda_stft, self.lambda_stft);
+        set(&mut c.lambda_cwt, self.lambda_cwt);
+        c
     }
 
     pub fn run(&self, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
         let opts = TrainOptions {
-            config: self.config()?,
+            config: self.config(),
             source: self.data.source()?,
             split: self.split.parse::<SplitSpec>()?,
             out: self.out.clone(),
