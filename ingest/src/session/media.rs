@@ -31,15 +31,7 @@ pub(super) fn sync_media(
     let arms: Vec<(&RawImu, crate::sync::model::ClockModel)> = streams
         .iter()
         .zip(syncs)
-        .filter(|((p, _), _)| {
-            matches!(
-                p,
-                BodyPosition::WristLeft
-                    | BodyPosition::WristRight
-                    | BodyPosition::ForearmLeft
-                    | BodyPosition::ForearmRight
-            )
-        })
+        .filter(|((p, _), _)| crate::sync::gestures::ARMS.contains(p))
         .filter_map(|((_, r), s)| s.as_ref().map(|s| (r, s.fit.model)))
         .collect();
     let claps = crate::sync::audio::imu_claps(&arms, duration);

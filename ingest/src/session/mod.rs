@@ -157,8 +157,12 @@ pub fn ingest(
     // What the terminal summary repeats: every doubt about a stream's clock or coverage.
     let mut highlights: Vec<String> = Vec::new();
     let views: Vec<(BodyPosition, &RawImu)> = streams.iter().map(|(p, r)| (*p, r)).collect();
+    let ref_model = reference_model(reference);
+    let duration = ref_model.to_session(*reference.device_time_s.last().unwrap_or(&0.0));
+    let mut aligned = align_all(&views, ref_idx, &opts.sync);
+    crate::sync::gestures::cross_check(&views, &mut aligned, duration, &opts.sync);
     let mut syncs: Vec<Option<StreamSync>> = Vec::new();
-    for ((pos, raw), result) in streams.iter().zip(align_all(&views, ref_idx, &opts.sync)) {
+    for ((pos, raw), result) in streams.iter().zip(aligned) {
         match result {
             Ok(s) => {
                 highlights.extend(s.notes.iter().cloned());
@@ -186,8 +190,6 @@ pub fn ingest(
             }
         }
     }
-    let ref_model = reference_model(reference);
-    let duration = ref_model.to_session(*reference.device_time_s.last().unwrap_or(&0.0));
     let n = (duration * GRID_HZ).floor() as usize + 1;
     let grid: Vec<f64> = (0..n).map(|k| k as f64 / GRID_HZ).collect();
     let mut positions = Vec::new();

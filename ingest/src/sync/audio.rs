@@ -3,59 +3,30 @@
 
 use super::Unaligned;
 use super::anchors::{Prior, Uncertainty, line_uncertainty};
-use super::events::impacts;
+use super::gestures::{arm_claps, pairs};
 use super::model::{ClockModel, Fit, fit};
 use crate::RawImu;
 use crate::media::{Audio, onsets};
 
-/// First and last clap pairs (0.3–0.5 s apart) among event times.
-fn pairs(times: &[f64]) -> Vec<(f64, f64)> {
-    times
-        .windows(2)
-        .filter(|w| (0.3..=0.5).contains(&(w[1] - w[0])))
-        .map(|w| (w[0], w[1]))
-        .collect()
-}
-
-/// The sync claps on the session clock, from every synchronized arm IMU (averaged over
-/// the arms that saw them): the first pair in the first 90 s, the last pair in the last 90 s.
+/// The sync claps on the session clock, from every synchronized arm IMU: the opening and
+/// closing double claps ([`arm_claps`]), each instant the median over the arms that felt
+/// it (one arm whose clock is off — [`super::gestures::cross_check`] says which — moves a
+/// median of three or more not at all, where it moved a mean by a share of its error).
 #[must_use]
 pub fn imu_claps(arms: &[(&RawImu, ClockModel)], duration: f64) -> Vec<f64> {
-    let mut starts: Vec<(f64, f64)> = Vec::new();
-    let mut ends: Vec<(f64, f64)> = Vec::new();
-    for (raw, model) in arms {
-        let times: Vec<f64> = impacts(raw, 20.0, 0.15)
-            .iter()
-            .map(|i| model.to_session(i.t))
-            .collect();
-        let early: Vec<f64> = times.iter().copied().filter(|t| *t < 90.0).collect();
-        let late: Vec<f64> = times
-            .iter()
-            .copied()
-            .filter(|t| *t > duration - 90.0)
-            .collect();
-        if let Some(p) = pairs(&early).first() {
-            starts.push(*p);
-        }
-        if let Some(p) = pairs(&late).last() {
-            ends.push(*p);
-        }
-    }
-    let mean = |v: &[(f64, f64)]| -> Option<(f64, f64)> {
-        // Arms agree to a sample; drop any arm far from the others' median.
-        let mut a: Vec<f64> = v.iter().map(|p| p.0).collect();
-        a.sort_by(f64::total_cmp);
-        let med = *a.get(a.len() / 2)?;
-        let keep: Vec<&(f64, f64)> = v.iter().filter(|p| (p.0 - med).abs() < 0.1).collect();
-        let n = keep.len() as f64;
-        Some((
-            keep.iter().map(|p| p.0).sum::<f64>() / n,
-            keep.iter().map(|p| p.1).sum::<f64>() / n,
-        ))
+    let felt = arm_claps(arms, duration);
+    let median = |mut v: Vec<f64>| -> f64 {
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        0.5 * (v[(n - 1) / 2] + v[n / 2])
     };
     let mut out = Vec::new();
-    for p in [mean(&starts), mean(&ends)].into_iter().flatten() {
-        out.extend([p.0, p.1]);
+    for block in 0..2 {
+        let seen: Vec<(f64, f64)> = felt.iter().filter_map(|c| c[block]).collect();
+        if !seen.is_empty() {
+            out.push(median(seen.iter().map(|p| p.0).collect()));
+            out.push(median(seen.iter().map(|p| p.1).collect()));
+        }
     }
     out
 }

@@ -3,6 +3,7 @@
 pub mod anchors;
 pub mod audio;
 pub mod events;
+pub mod gestures;
 pub mod graph;
 pub mod imu;
 pub mod model;
