@@ -3,7 +3,7 @@
 
 use super::Unaligned;
 use super::anchors::{Prior, Uncertainty, line_uncertainty};
-use super::gestures::{arm_claps, pairs};
+use super::gestures::{arm_claps, median, pairs};
 use super::model::{ClockModel, Fit, fit};
 use crate::RawImu;
 use crate::media::{Audio, onsets};
@@ -15,11 +15,6 @@ use crate::media::{Audio, onsets};
 #[must_use]
 pub fn imu_claps(arms: &[(&RawImu, ClockModel)], duration: f64) -> Vec<f64> {
     let felt = arm_claps(arms, duration);
-    let median = |mut v: Vec<f64>| -> f64 {
-        v.sort_by(f64::total_cmp);
-        let n = v.len();
-        0.5 * (v[(n - 1) / 2] + v[n / 2])
-    };
     let mut out = Vec::new();
     for block in 0..2 {
         let seen: Vec<(f64, f64)> = felt.iter().filter_map(|c| c[block]).collect();

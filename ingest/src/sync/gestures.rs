@@ -61,6 +61,13 @@ pub fn pairs(times: &[f64]) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// The median of a non-empty set (the mean of the middle two for an even count).
+pub(super) fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let m = v.len();
+    0.5 * (v[(m - 1) / 2] + v[m / 2])
+}
+
 /// Event times split into those in the recording's first and last 90 s.
 fn blocks(times: &[f64], duration: f64) -> [Vec<f64>; 2] {
     [
@@ -186,11 +193,6 @@ pub fn cross_check(
             if seen.len() < 2 {
                 continue;
             }
-            let median = |mut v: Vec<f64>| -> f64 {
-                v.sort_by(f64::total_cmp);
-                let m = v.len();
-                0.5 * (v[(m - 1) / 2] + v[m / 2])
-            };
             for (n, &(i, t)) in seen.iter().enumerate() {
                 // Each against the others' median: a consensus it is no part of.
                 let others = |v: &dyn Fn(usize) -> f64| -> f64 {
