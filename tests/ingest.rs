@@ -551,9 +551,11 @@ const SEEDS_THE_FIRST_METHOD_FAILED: [&str; 2] = ["106", "107"];
 /// Sync on sessions the first method (trunk-only matches at the opening and closing
 /// gestures and every 4 minutes) got wrong, judged by `--truth-from`: no stream is more
 /// than a sample off at its worst instant (33 ms) unless its report says so, and none is
-/// off by more than 15 ms at the median — and the report's true errors are this file's own
-/// computation (`sync_errors_ms`), not a second opinion. The sweep over 90 sessions, with
-/// the full target (median < 10 ms too), is `make bench-sync`.
+/// 10 ms off or more at the median — and the report's true errors are this file's own
+/// computation (`sync_errors_ms`), not a second opinion. Seed 106 is also one where an
+/// arm's window anchors agreed on a wrong line (P01's right wrist, 10.5 ms median) until
+/// the arms were put on their claps: every session has at least two arms corrected, each
+/// recorded in `sync.json`. The sweep over 90 sessions is `make bench-sync`.
 #[test]
 fn sync_holds_where_the_first_method_failed_and_flags_what_it_cannot_trust() {
     let dir = tempfile::tempdir().unwrap();
@@ -589,6 +591,21 @@ fn sync_holds_where_the_first_method_failed_and_flags_what_it_cannot_trust() {
             let sync = json(&store.join(id).join("sync.json"));
             let ours: Vec<(String, f64, f64)> = sync_errors_ms(&truth, &sync, &report);
             let worst = ours.iter().map(|e| e.2).fold(0.0, f64::max);
+            let corrected: Vec<&Value> = sync
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter_map(|e| {
+                    e["sync"]["correction"]
+                        .as_object()
+                        .map(|_| &e["sync"]["correction"])
+                })
+                .collect();
+            assert!(corrected.len() >= 2, "seed {seed} {id}: {sync}");
+            for c in &corrected {
+                assert_eq!(c["gesture"], "claps", "{c}");
+                assert!(c["felt_by"][0].as_u64().unwrap() >= 3, "{c}");
+            }
             for s in report["streams"].as_array().unwrap() {
                 let pos = s["position"].as_str().unwrap();
                 let e = &s["true_error_ms"];
@@ -602,7 +619,7 @@ fn sync_holds_where_the_first_method_failed_and_flags_what_it_cannot_trust() {
                     "seed {seed} {id} {pos}: max {max:.1} ms, not flagged"
                 );
                 assert!(
-                    median < 15.0,
+                    median < 10.0,
                     "seed {seed} {id} {pos}: median {median:.1} ms"
                 );
                 assert!(s["uncertainty_ms"].as_f64().unwrap() > 0.0);

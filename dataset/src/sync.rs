@@ -120,6 +120,27 @@ pub struct StreamSync {
     pub uncertainty_max_ms: f64,
     /// Ways the evidence fell short, each a sentence for the report's warnings.
     pub notes: Vec<String>,
+    /// Where the clock was put on a gesture other streams felt with it, how far off its
+    /// own anchors had it. Absent in stores written before ingest made corrections: none
+    /// was made there, which is what the default says.
+    #[serde(default)]
+    pub correction: Option<GestureCorrection>,
+}
+
+/// A stream's clock moved onto a sync gesture that other streams felt at the same
+/// instant (the arms' claps): the line through its own timings of the opening and closing
+/// gesture, mapped onto the median timing of every stream that felt it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GestureCorrection {
+    /// The gesture (`claps`).
+    pub gesture: String,
+    /// The median session time of the opening and the closing gesture, seconds.
+    pub session_s: [f64; 2],
+    /// How far its own clock had put each from that, milliseconds (its − median).
+    pub offsets_ms: [f64; 2],
+    /// How many streams felt each (itself included).
+    pub felt_by: [usize; 2],
 }
 
 /// One IMU stream of the session: its position and, when it could be aligned, how.

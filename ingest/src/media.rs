@@ -112,10 +112,20 @@ pub fn decode_audio(path: &Path) -> Result<Option<Audio>> {
     }))
 }
 
-/// Sharp onsets (claps): instants where the signal jumps from quiet to loud within a
-/// millisecond, at least 0.1 s apart. Returns media times.
+/// Sharp onsets (claps): instants where the signal jumps from quiet to loud, at least
+/// 0.1 s apart. Returns media times.
+///
+/// The envelope is the peak per millisecond. An onset is a millisecond at least
+/// [`ONSET_LEVEL`] loud and [`ONSET_JUMP`] times louder than anything 20–50 ms before it:
+/// the 20 ms gap admits an attack smeared backwards, as AAC's pre-echo smears a clap
+/// over up to a frame's transform window (a camera's track: with a 3 ms gap, one clap in
+/// six was missed there, and the camera fell back to its motion). Its time is the first
+/// sample at half the peak of the 10 ms that follow, looked for from 20 ms before: the
+/// steep front of the clap, not the pre-echo's ramp nor the first loud bin.
 #[must_use]
 pub fn onsets(audio: &Audio, from_s: f64, to_s: f64) -> Vec<f64> {
+    const GAP: usize = 20;
+    const QUIET: usize = 50;
     let bin = (AUDIO_RATE / 1000) as usize; // 1 ms
     let env: Vec<f32> = audio
         .samples
@@ -123,25 +133,35 @@ pub fn onsets(audio: &Audio, from_s: f64, to_s: f64) -> Vec<f64> {
         .map(|c| c.iter().fold(0.0f32, |m, v| m.max(v.abs())))
         .collect();
     let mut out: Vec<f64> = Vec::new();
-    for k in 50..env.len() {
+    for k in QUIET..env.len() {
         let t = audio.time(k * bin);
-        if t < from_s || t > to_s || env[k] < 0.2 {
+        if t < from_s || t > to_s || env[k] < ONSET_LEVEL {
             continue;
         }
-        let before = env[k - 50..k - 3].iter().fold(0.0f32, |m, v| m.max(*v));
-        if env[k] > 6.0 * before && out.last().is_none_or(|l| t - l > 0.1) {
-            // First sample above half the bin's peak.
-            let start = k * bin;
-            let half = env[k] * 0.5;
-            let i = audio.samples[start..(start + bin).min(audio.samples.len())]
-                .iter()
-                .position(|v| v.abs() >= half)
-                .unwrap_or(0);
-            out.push(audio.time(start + i));
+        let before = env[k - QUIET..k - GAP]
+            .iter()
+            .fold(0.0f32, |m, v| m.max(*v));
+        if env[k] <= ONSET_JUMP * before || out.last().is_some_and(|l| t - l <= 0.1) {
+            continue;
         }
+        let peak = env[k..(k + 10).min(env.len())]
+            .iter()
+            .fold(0.0f32, |m, v| m.max(*v));
+        let from = (k - GAP) * bin;
+        let to = ((k + 10) * bin).min(audio.samples.len());
+        let i = audio.samples[from..to]
+            .iter()
+            .position(|v| v.abs() >= 0.5 * peak)
+            .unwrap_or(0);
+        out.push(audio.time(from + i));
     }
     out
 }
+
+/// An onset is at least this loud (full scale 1)…
+const ONSET_LEVEL: f32 = 0.2;
+/// …and this many times louder than the quiet before it.
+const ONSET_JUMP: f32 = 6.0;
 
 /// Every video frame's presentation time (media seconds) and its motion energy: the mean
 /// absolute difference, in [0, 1], between the frame's luma and the previous frame's, at a
@@ -211,4 +231,57 @@ pub fn video_motion(path: &Path) -> Result<(Vec<f64>, Vec<f32>)> {
     decoder.send_eof().map_err(err)?;
     take(&mut decoder, &mut times, &mut energy, &mut prev);
     Ok((times, energy))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two seconds of faint noise with sounds added: `(start s, rise s, peak)`, each
+    /// rising linearly to its peak and decaying over 30 ms.
+    fn audio(sounds: &[(f64, f64, f32)]) -> Audio {
+        let rate = f64::from(AUDIO_RATE);
+        let n = (3.0 * rate) as usize;
+        let samples = (0..n)
+            .map(|k| {
+                let t = k as f64 / rate;
+                let noise = 0.01 * ((k * 7919 % 97) as f32 / 97.0 - 0.5);
+                let sound: f32 = sounds
+                    .iter()
+                    .map(|&(at, rise, peak)| {
+                        let top = at + rise;
+                        let gain = if t < at {
+                            0.0
+                        } else if t < top {
+                            (t - at) / rise.max(1e-9)
+                        } else {
+                            (-(t - top) / 0.03).exp()
+                        };
+                        peak * gain as f32
+                    })
+                    .sum();
+                // A tone under the envelope, as a clap's sound is not a DC step.
+                noise + sound * if k % 2 == 0 { 1.0 } else { -1.0 }
+            })
+            .collect();
+        Audio {
+            source: "test.wav".into(),
+            start_s: 10.0,
+            samples,
+        }
+    }
+
+    #[test]
+    fn sharp_and_pre_echoed_claps_are_onsets_and_a_slow_swell_is_not() {
+        // A sharp clap, one whose attack the codec smeared over 12 ms, a swelling vowel.
+        let a = audio(&[(0.5, 0.0005, 0.6), (0.9, 0.012, 0.6), (1.8, 0.2, 0.6)]);
+        let found = onsets(&a, 10.0, 13.0);
+        assert_eq!(found.len(), 2, "{found:?}");
+        // Each at its steep front: the sharp one where it starts, the smeared one where
+        // it passes half its peak.
+        assert!((found[0] - 10.5).abs() < 0.001, "{found:?}");
+        assert!((found[1] - 10.906).abs() < 0.001, "{found:?}");
+        // The window is honoured.
+        assert_eq!(onsets(&a, 10.7, 13.0).len(), 1);
+    }
 }

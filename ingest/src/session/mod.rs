@@ -160,6 +160,7 @@ pub fn ingest(
     let ref_model = reference_model(reference);
     let duration = ref_model.to_session(*reference.device_time_s.last().unwrap_or(&0.0));
     let mut aligned = align_all(&views, ref_idx, &opts.sync);
+    crate::sync::gestures::correct_arms(&views, &mut aligned, ref_idx, duration, &opts.sync);
     crate::sync::gestures::cross_check(&views, &mut aligned, duration, &opts.sync);
     let mut syncs: Vec<Option<StreamSync>> = Vec::new();
     for ((pos, raw), result) in streams.iter().zip(aligned) {

@@ -75,6 +75,8 @@ pub fn align(
         {
             matched.push((p.0, session_claps[2]));
             matched.push((p.1, session_claps[3]));
+        } else {
+            tracing::debug!(file = %audio.source.display(), expected, band, spacing, end, heard = ?heard_end, onsets = ?onsets(audio, end - 90.0, end), "closing claps not heard");
         }
     }
     let offset_only = matched.len() < 4;

@@ -177,6 +177,7 @@ pub fn align_all(
                     uncertainty_ms: f64::INFINITY,
                     uncertainty_max_ms: f64::INFINITY,
                     notes: vec![format!("{}: no anchor survived", streams[i].0)],
+                    correction: None,
                 }),
             )
         })
@@ -239,6 +240,7 @@ fn reference_sync(raw: &RawImu, model: ClockModel) -> StreamSync {
         uncertainty_ms: IMU_PRIOR.floor_s * 1e3,
         uncertainty_max_ms: IMU_PRIOR.floor_s * 1e3,
         notes: Vec::new(),
+        correction: None,
     }
 }
 
@@ -607,6 +609,7 @@ fn finish(
         uncertainty_ms,
         uncertainty_max_ms,
         notes,
+        correction: None,
     })
 }
 
