@@ -2,6 +2,7 @@
 //!
 //! - [`nn`]: the libtorch (`tch`) foundation — devices, resumable Adam, checkpoints;
 //! - [`tokenizer`]: stage 1, the Spectral VQ-VAE IMU tokenizer (train, tokenize, diagnose);
+//! - [`segmenter`]: stage 2, dense event segmentation (windows, targets, matching);
 //! - [`lm`]: the frozen small language model (GGUF reader, llama forward, BPE tokenizer);
 //! - [`split`]: the `--split` protocols (the release's folds) a training run uses.
 //!
@@ -11,6 +12,7 @@ mod error;
 pub mod lm;
 pub mod nn;
 mod plot;
+pub mod segmenter;
 pub mod split;
 pub mod tokenizer;
 

@@ -10,9 +10,11 @@
 //!   gradient, as `torch.optim.Adam(weight_decay=…)`), whose moments are saved with the
 //!   checkpoint so a resumed run continues bit for bit;
 //! - [`checkpoint`]: safetensors + JSON written atomically (temp file, fsync, rename);
-//! - [`tensor`]: conversions between tensors and Rust vectors.
+//! - [`tensor`]: conversions between tensors and Rust vectors;
+//! - [`attention`]: multi-head attention and the pre-norm encoder and decoder layers.
 
 pub mod adam;
+pub mod attention;
 pub mod checkpoint;
 pub mod device;
 pub mod tensor;

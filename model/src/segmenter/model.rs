@@ -1,0 +1,171 @@
+//! The stage-2 network: a multi-position timeline encoder and an event-query decoder.
+//!
+//! Every observed position's stage-1 tokens of a window are embedded as token + body
+//! position + time (chunk index), concatenated into one timeline (`P·N` entries) and
+//! encoded with self-attention; masked chunks and absent positions are key padding, so any
+//! subset of the 15 positions may be present. `Q` learned queries then attend to each
+//! other and to the timeline; after every decoder layer the same heads read each query:
+//! a confidence logit, a centre and duration in `[0, 1]` of the window (sigmoids, so
+//! boundaries are continuous), and a unit identity embedding. The heads of every layer are
+//! returned: the last is the prediction, the others train as DETR's auxiliary losses.
+
+use crate::nn::attention::{DecoderLayer, EncoderLayer, Width};
+use tch::nn::{self, Module};
+use tch::{Kind, Tensor};
+
+/// The network's sizes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SegmenterConfig {
+    /// Stage-1 codebook size `K` (token ids `0..K`; `K` is the masked-chunk id).
+    pub codebook: i64,
+    /// Body positions the position embedding knows (15).
+    pub positions: i64,
+    /// Chunks per window per position (`T_ctx / chunk`, 10 for 20 s of 2 s chunks).
+    pub chunks: i64,
+    /// Transformer width.
+    pub width: Width,
+    /// Encoder layers.
+    pub encoder_layers: usize,
+    /// Decoder layers.
+    pub decoder_layers: usize,
+    /// Event queries `Q`.
+    pub queries: i64,
+    /// Identity embedding size.
+    pub identity_dim: i64,
+}
+
+/// One batch of windows.
+#[derive(Debug)]
+pub struct Batch {
+    /// `[B, P, N]` token ids, the masked-chunk id `K` where a chunk had a sensor gap.
+    pub tokens: Tensor,
+    /// `[B, P]` body-position index of each slot.
+    pub body: Tensor,
+    /// `[B, P, N]` true where the entry is no evidence (masked chunk or absent position).
+    pub padding: Tensor,
+}
+
+/// What the heads read from the queries after one decoder layer.
+#[derive(Debug)]
+pub struct Heads {
+    /// `[B, Q]` confidence logits (`p̂ = σ(logit)`).
+    pub logit: Tensor,
+    /// `[B, Q]` centre in `[0, 1]` of the window.
+    pub center: Tensor,
+    /// `[B, Q]` duration in `[0, 1]` of the window.
+    pub duration: Tensor,
+    /// `[B, Q, E]` unit identity embeddings.
+    pub identity: Tensor,
+}
+
+impl Heads {
+    /// `[B, Q]` start and end as output, `ŝ = max(0, ĉ − d̂/2)`, `ê = min(1, ĉ + d̂/2)`.
+    pub fn bounds(&self) -> (Tensor, Tensor) {
+        let (s, e) = self.unclamped_bounds();
+        (s.clamp_min(0.0), e.clamp_max(1.0))
+    }
+
+    /// `[B, Q]` `ĉ ∓ d̂/2` before the clamp to the window: what the boundary losses
+    /// train, since a clamped boundary passes no gradient — a proposal reaching past the
+    /// window's start while its target starts inside would never be pulled back.
+    pub fn unclamped_bounds(&self) -> (Tensor, Tensor) {
+        let half = &self.duration * 0.5;
+        (&self.center - &half, &self.center + &half)
+    }
+}
+
+/// The stage-2 network.
+#[derive(Debug)]
+pub struct Segmenter {
+    cfg: SegmenterConfig,
+    token: nn::Embedding,
+    body: nn::Embedding,
+    time: nn::Embedding,
+    encoder: Vec<EncoderLayer>,
+    queries: Tensor,
+    decoder: Vec<DecoderLayer>,
+    norm: nn::LayerNorm,
+    confidence: nn::Linear,
+    span: nn::Sequential,
+    identity: nn::Linear,
+}
+
+impl Segmenter {
+    /// A freshly initialised network under `p`.
+    #[must_use]
+    pub fn new(p: &nn::Path<'_>, cfg: SegmenterConfig) -> Self {
+        let d = cfg.width.d_model;
+        let emb =
+            |name: &str, n: i64| nn::embedding(p / name, n, d, nn::EmbeddingConfig::default());
+        let lin = nn::LinearConfig::default();
+        Self {
+            cfg,
+            token: emb("token", cfg.codebook + 1),
+            body: emb("body", cfg.positions),
+            time: emb("time", cfg.chunks),
+            encoder: (0..cfg.encoder_layers)
+                .map(|l| EncoderLayer::new(&(p / "encoder" / l), cfg.width))
+                .collect(),
+            queries: p.randn("queries", &[cfg.queries, d], 0.0, 1.0),
+            decoder: (0..cfg.decoder_layers)
+                .map(|l| DecoderLayer::new(&(p / "decoder" / l), cfg.width))
+                .collect(),
+            norm: nn::layer_norm(p / "norm", vec![d], nn::LayerNormConfig::default()),
+            confidence: nn::linear(p / "confidence", d, 1, lin),
+            span: nn::seq()
+                .add(nn::linear(p / "span" / 0, d, d, lin))
+                .add_fn(Tensor::relu)
+                .add(nn::linear(p / "span" / 1, d, 2, lin)),
+            identity: nn::linear(p / "identity", d, cfg.identity_dim, lin),
+        }
+    }
+
+    /// Its sizes.
+    #[must_use]
+    pub const fn config(&self) -> &SegmenterConfig {
+        &self.cfg
+    }
+
+    /// The heads after every decoder layer (the last is the prediction).
+    #[must_use]
+    pub fn forward(&self, batch: &Batch, train: bool) -> Vec<Heads> {
+        let size = batch.tokens.size();
+        let (b, p, n) = (size[0], size[1], size[2]);
+        let d = self.cfg.width.d_model;
+        let time = Tensor::arange(n, (Kind::Int64, batch.tokens.device()));
+        let x = batch.tokens.apply(&self.token)
+            + batch.body.apply(&self.body).unsqueeze(2)
+            + time.apply(&self.time).view([1, 1, n, d]);
+        let padding = batch.padding.view([b, p * n]);
+        let mut memory = x.view([b, p * n, d]).dropout(self.cfg.width.dropout, train);
+        for layer in &self.encoder {
+            memory = layer.forward(&memory, Some(&padding), train);
+        }
+        let mut q = self
+            .queries
+            .unsqueeze(0)
+            .expand([b, self.cfg.queries, d], true);
+        let mut out = Vec::with_capacity(self.decoder.len());
+        for layer in &self.decoder {
+            q = layer.forward(&q, &memory, Some(&padding), train);
+            out.push(self.heads(&q.apply(&self.norm)));
+        }
+        out
+    }
+
+    fn heads(&self, h: &Tensor) -> Heads {
+        let span = self.span.forward(h).sigmoid();
+        let identity = h.apply(&self.identity);
+        let norm = identity
+            .pow_tensor_scalar(2)
+            .sum_dim_intlist(-1, true, Kind::Float)
+            .sqrt()
+            .clamp_min(1e-6);
+        Heads {
+            logit: h.apply(&self.confidence).squeeze_dim(-1),
+            center: span.select(-1, 0),
+            duration: span.select(-1, 1),
+            identity: identity / norm,
+        }
+    }
+}
