@@ -118,8 +118,9 @@ pub fn decode_audio(path: &Path) -> Result<Option<Audio>> {
 /// The envelope is the peak per millisecond. An onset is a millisecond at least
 /// [`ONSET_LEVEL`] loud and [`ONSET_JUMP`] times louder than anything 20–50 ms before it:
 /// the 20 ms gap admits an attack smeared backwards, as AAC's pre-echo smears a clap
-/// over up to a frame's transform window (a camera's track: with a 3 ms gap, one clap in
-/// six was missed there, and the camera fell back to its motion). Its time is the first
+/// over up to a frame's transform window (with a 3 ms gap, a third of the simulated
+/// cameras with sound missed a clap and fell back to their motion, and a tenth of the rest
+/// to offset only: `docs/notes/experiments.md`). Its time is the first
 /// sample at half the peak of the 10 ms that follow, looked for from 20 ms before: the
 /// steep front of the clap, not the pre-echo's ramp nor the first loud bin.
 #[must_use]
@@ -237,7 +238,7 @@ pub fn video_motion(path: &Path) -> Result<(Vec<f64>, Vec<f32>)> {
 mod tests {
     use super::*;
 
-    /// Two seconds of faint noise with sounds added: `(start s, rise s, peak)`, each
+    /// Three seconds of faint noise with sounds added: `(start s, rise s, peak)`, each
     /// rising linearly to its peak and decaying over 30 ms.
     fn audio(sounds: &[(f64, f64, f32)]) -> Audio {
         let rate = f64::from(AUDIO_RATE);
