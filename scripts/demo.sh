@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The bundled default job, end to end: simulate, ingest, transcribe, weak-label and export
 # sessions, build a session store from real smart-watch recordings, train the stage-1
-# tokenizer and tokenize, release, map narrations through the taxonomy, and run every
-# benchmark metric on the example predictions. Outputs go to out/demo/.
+# tokenizer and tokenize, train the stage-2 segmenter and segment, release, map narrations
+# through the taxonomy, and run every benchmark metric on the example predictions. Outputs
+# go to out/demo/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=target/debug/narrated
@@ -46,6 +47,12 @@ rm -rf "$out/shards-30hz" "$out/tokenizer" "$out/tokens"
 "$bin" train tokenizer --data "$out/shards-30hz" --split none --epochs 4 --out "$out/tokenizer"
 "$bin" tokenize --model "$out/tokenizer" --data "$out/shards-30hz" --out "$out/tokens"
 
+echo; echo "== ActNarrator stage 2: train the event segmenter on the tokens and the experts' intervals, segment"
+rm -rf "$out/segmenter" "$out/segments"
+"$bin" train segmenter --tokens "$out/tokens" --data "$out/shards-30hz" --split none --quick --out "$out/segmenter"
+"$bin" segment --model "$out/segmenter" --tokens "$out/tokens" --out "$out/segments"
+head -3 "$out/segments/P01_s1.jsonl" | cut -c1-120
+
 echo; echo "== a public release of those shards, then its verification"
 rm -rf "$out/release"
 mkdir -p "$out/lab"
@@ -78,3 +85,5 @@ echo "  results (JSON)     $out/results/{detection,classes,captions,retrieval,qa
 echo "  confusion matrix   $out/results/confusion.{csv,svg}"
 echo "  tokenizer run      $out/tokenizer (model.safetensors, config.json, metrics.jsonl, loss_curve.svg, report.json)"
 echo "  motion tokens      $out/tokens/tokens.arrow (one token per 2 s chunk per position)"
+echo "  segmenter run      $out/segmenter (model.safetensors, config.json, metrics.jsonl, loss_curve.svg, map_curve.svg, report.json)"
+echo "  event timelines    $out/segments/<session>.jsonl (start, end, score, identity; eval detection reads them)"

@@ -98,10 +98,12 @@ pub enum Command {
     Models(commands::models::ModelsArgs),
     /// Compute the benchmark's metrics from JSON-lines predictions and ground truth.
     Eval(commands::eval::EvalArgs),
-    /// Train ActNarrator's stages (stage 1: the Spectral VQ-VAE tokenizer) and ablations.
+    /// Train ActNarrator's stages (the Spectral VQ-VAE tokenizer, the segmenter) and ablations.
     Train(commands::train::TrainArgs),
     /// Turn IMU streams into motion-token sequences with a trained tokenizer.
     Tokenize(commands::tokenize::TokenizeArgs),
+    /// Find the activity events of every session with a trained segmenter.
+    Segment(commands::segment::SegmentArgs),
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
     Completions(commands::completions::CompletionsArgs),
     /// Write man pages for narrated and every command.
@@ -128,6 +130,7 @@ impl Cli {
             Command::Models(args) => args.run(&out),
             Command::Train(args) => args.run(self.global.quiet, &out),
             Command::Tokenize(args) => args.run(self.global.quiet, &out),
+            Command::Segment(args) => args.run(self.global.quiet, &out),
             Command::Completions(args) => args.run(&out).map(|()| ExitCode::SUCCESS),
             Command::Man(args) => args.run(&out).map(|()| ExitCode::SUCCESS),
         }

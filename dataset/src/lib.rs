@@ -51,7 +51,7 @@ pub use progress::{NoProgress, Progress};
 pub use sensor::Sensor;
 pub use sensor_map::{SensorMap, SensorMapEntry};
 pub use session::{Consent, FORMAT_VERSION, Provenance, SessionMeta};
-pub use store::{SESSION_FILE, SessionDir, TableKind, write_ipc};
+pub use store::{SESSION_FILE, SessionDir, TableKind, read_ipc, write_ipc};
 pub use sync::ClockModel;
 pub use tables::imu::{ImuTable, PositionChannels};
 pub use tables::transcript::{TranscriptEntry, TranscriptKind};

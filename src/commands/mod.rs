@@ -12,6 +12,7 @@ pub mod man;
 pub mod model_data;
 pub mod models;
 pub mod release;
+pub mod segment;
 pub mod simulate;
 pub mod taxonomy;
 pub mod tokenize;

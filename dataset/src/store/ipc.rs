@@ -69,6 +69,19 @@ fn check_blocks(path: &Path, file: &mut fs_err::File) -> Result<()> {
 
 /// Reads an Arrow IPC file into one batch, checking its schema against `expected`.
 pub(crate) fn read_batch(path: &Path, expected: &Schema) -> Result<RecordBatch> {
+    let batch = read_any(path)?;
+    if let Some(detail) = schema_difference(expected, &batch.schema()) {
+        return Err(Error::Schema {
+            path: path.to_owned(),
+            detail,
+        });
+    }
+    Ok(batch)
+}
+
+/// Reads any Arrow IPC file into one batch (tables this crate does not define: a
+/// consumer checks the columns it needs, naming the file).
+pub fn read_any(path: &Path) -> Result<RecordBatch> {
     let arrow_err = |source| Error::Arrow {
         path: path.to_owned(),
         source,
@@ -77,12 +90,6 @@ pub(crate) fn read_batch(path: &Path, expected: &Schema) -> Result<RecordBatch> 
     check_blocks(path, &mut file)?;
     let reader = FileReader::try_new(std::io::BufReader::new(file), None).map_err(arrow_err)?;
     let schema = reader.schema();
-    if let Some(detail) = schema_difference(expected, &schema) {
-        return Err(Error::Schema {
-            path: path.to_owned(),
-            detail,
-        });
-    }
     let batches = reader.collect::<Result<Vec<_>, _>>().map_err(arrow_err)?;
     arrow_select_concat(&schema, &batches).map_err(arrow_err)
 }

@@ -13,6 +13,7 @@
 
 mod ipc;
 
+pub use ipc::read_any as read_ipc;
 pub use ipc::write_batch as write_ipc;
 
 use crate::schema::{intervals_schema, schema_difference, transcript_schema, weak_labels_schema};

@@ -13,7 +13,7 @@ use tch::Tensor;
 use tch::nn;
 
 /// Sizes of a transformer stack.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Width {
     /// Model width `d`.
     pub d_model: i64,

@@ -10,6 +10,7 @@
 //!   gradient, as `torch.optim.Adam(weight_decay=…)`), whose moments are saved with the
 //!   checkpoint so a resumed run continues bit for bit;
 //! - [`checkpoint`]: safetensors + JSON written atomically (temp file, fsync, rename);
+//! - [`run`]: the resumable run folder (config, best weights, last checkpoint, state, log);
 //! - [`tensor`]: conversions between tensors and Rust vectors;
 //! - [`attention`]: multi-head attention and the pre-norm encoder and decoder layers.
 
@@ -17,6 +18,7 @@ pub mod adam;
 pub mod attention;
 pub mod checkpoint;
 pub mod device;
+pub mod run;
 pub mod tensor;
 
 pub use adam::Adam;

@@ -10,8 +10,16 @@
 //!   and `1 − GIoU` in one dimension (×2, `giou_loss_coef`): the generalized overlap has a
 //!   gradient even where a proposal does not overlap its target yet, which plain tIoU lacks.
 //!
-//! Each term is divided by the number of targets in the batch (DETR's `num_boxes`), so
-//! the loss does not grow with the number of events.
+//! - **identity** (last layer): the unit identity embeddings of the queries matched to
+//!   the *same* expert interval in different windows of the batch are pulled together
+//!   (`1 − cos`), those of different intervals pushed below a cosine margin
+//!   (`max(0, cos − m)`), each averaged over its pairs — what lets inference tell a
+//!   duplicate or a fragment of one event from a neighbouring event. The paper names the
+//!   loss but not its form; this is the contrastive cosine loss (Hadsell et al. 2006) on
+//!   unit vectors, weight 1 and margin 0.2 by default.
+//!
+//! Each set term is divided by the number of targets in the batch (DETR's `num_boxes`),
+//! so the loss does not grow with the number of events.
 
 use super::matcher::{MatchWeights, Proposal, assign};
 use super::model::Heads;
@@ -21,7 +29,7 @@ use crate::{Error, Result};
 use tch::{Kind, Reduction, Tensor};
 
 /// Weights of the loss terms.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LossWeights {
     /// Weight of the no-event class in the confidence loss.
     pub no_event: f64,
@@ -29,6 +37,20 @@ pub struct LossWeights {
     pub l1: f64,
     /// `1 − GIoU`.
     pub giou: f64,
+    /// The identity term.
+    #[serde(default = "one")]
+    pub identity: f64,
+    /// Cosine below which embeddings of different events need not be pushed further.
+    #[serde(default = "margin")]
+    pub identity_margin: f64,
+}
+
+const fn one() -> f64 {
+    1.0
+}
+
+const fn margin() -> f64 {
+    0.2
 }
 
 impl Default for LossWeights {
@@ -37,6 +59,8 @@ impl Default for LossWeights {
             no_event: 0.1,
             l1: 5.0,
             giou: 2.0,
+            identity: one(),
+            identity_margin: margin(),
         }
     }
 }
@@ -52,6 +76,8 @@ pub struct SetLoss {
     pub l1: f64,
     /// `1 − GIoU` term.
     pub giou: f64,
+    /// Identity term (0 when the batch has no pair to compare).
+    pub identity: f64,
     /// The last layer's `(window, query, target)` assignment.
     pub matched: Vec<(usize, usize, usize)>,
 }
@@ -80,10 +106,12 @@ pub fn proposals(heads: &Heads) -> Result<Vec<Vec<Proposal>>> {
 }
 
 /// The set loss of `layers` (one [`Heads`] per decoder layer) against each window's
-/// `targets`.
+/// `targets`; `sessions[b]` names window `b`'s session, so that a target's identity is
+/// (session, event) across the batch (`None`: no identity term).
 pub fn set_loss(
     layers: &[Heads],
     targets: &[Vec<Target>],
+    sessions: Option<&[usize]>,
     matching: &MatchWeights,
     w: &LossWeights,
 ) -> Result<SetLoss> {
@@ -155,14 +183,79 @@ pub fn set_loss(
             None => layer,
         });
     }
-    let total = total.ok_or_else(|| Error::Invalid("set loss of no decoder layer".into()))?;
+    let mut total = total.ok_or_else(|| Error::Invalid("set loss of no decoder layer".into()))?;
+    let mut identity = 0.0;
+    if let (Some(sessions), Some(last)) = (sessions, layers.last())
+        && w.identity > 0.0
+    {
+        let keys: Vec<(usize, usize, usize)> = matched
+            .iter()
+            .map(|&(b, _, k)| (sessions[b], targets[b][k].event, b))
+            .collect();
+        if let Some(term) = identity_loss(&last.identity, &matched, &keys, w.identity_margin) {
+            identity = f64::try_from(&term).unwrap_or(f64::NAN);
+            total += term * w.identity;
+        }
+    }
     Ok(SetLoss {
         total,
         confidence: conf_sum,
         l1: l1_sum,
         giou: giou_sum,
+        identity,
         matched,
     })
+}
+
+/// The contrastive identity term over the matched queries: `keys[i]` is match `i`'s
+/// (session, event, window). Positive pairs are the same event in different windows,
+/// negative pairs different events; `None` when the batch has neither.
+fn identity_loss(
+    identity: &Tensor,
+    matched: &[(usize, usize, usize)],
+    keys: &[(usize, usize, usize)],
+    margin: f64,
+) -> Option<Tensor> {
+    let m = matched.len();
+    if m < 2 {
+        return None;
+    }
+    let device = identity.device();
+    let idx = |f: fn(&(usize, usize, usize)) -> usize| {
+        Tensor::from_slice(&matched.iter().map(|x| f(x) as i64).collect::<Vec<_>>())
+            .to_device(device)
+    };
+    let v = identity.index(&[Some(idx(|x| x.0)), Some(idx(|x| x.1))]);
+    let sim = v.matmul(&v.transpose(0, 1));
+    let (mut pos, mut neg) = (vec![0f32; m * m], vec![0f32; m * m]);
+    for i in 0..m {
+        for j in 0..m {
+            let (a, b) = (keys[i], keys[j]);
+            if (a.0, a.1) == (b.0, b.1) {
+                if a.2 != b.2 {
+                    pos[i * m + j] = 1.0;
+                }
+            } else {
+                neg[i * m + j] = 1.0;
+            }
+        }
+    }
+    let (n_pos, n_neg) = (pos.iter().sum::<f32>(), neg.iter().sum::<f32>());
+    let mask = |v: &[f32]| {
+        Tensor::from_slice(v)
+            .view([m as i64, m as i64])
+            .to_device(device)
+    };
+    let mut terms = Vec::new();
+    if n_pos > 0.0 {
+        terms.push((sim.neg().g_add_scalar(1.0) * mask(&pos)).sum(Kind::Float) / f64::from(n_pos));
+    }
+    if n_neg > 0.0 {
+        terms.push(
+            ((&sim - margin).clamp_min(0.0) * mask(&neg)).sum(Kind::Float) / f64::from(n_neg),
+        );
+    }
+    terms.into_iter().reduce(|a, b| a + b)
 }
 
 /// Generalized overlap of 1-D spans, element-wise: `IoU − (hull − union) / hull`.
@@ -265,19 +358,19 @@ mod tests {
         let (batch, targets) = toy();
         let (m, w) = (MatchWeights::default(), LossWeights::default());
         let first = f64::try_from(
-            &set_loss(&model.forward(&batch, true), &targets, &m, &w)
+            &set_loss(&model.forward(&batch, true), &targets, None, &m, &w)
                 .unwrap()
                 .total,
         )
         .unwrap();
         for _ in 0..600 {
             adam.zero_grad();
-            let loss = set_loss(&model.forward(&batch, true), &targets, &m, &w).unwrap();
+            let loss = set_loss(&model.forward(&batch, true), &targets, None, &m, &w).unwrap();
             loss.total.backward();
             adam.step();
         }
         let heads = model.forward(&batch, false);
-        let last = set_loss(&heads, &targets, &m, &w).unwrap();
+        let last = set_loss(&heads, &targets, None, &m, &w).unwrap();
         assert!(
             f64::try_from(&last.total).unwrap() < 0.1 * first,
             "{first} → {:?}",

@@ -17,7 +17,7 @@ use narrated_eval::metrics::tiou::{Span, tiou};
 const MIN_CONFIDENCE: f64 = 1e-6;
 
 /// Weights of the matching cost.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MatchWeights {
     /// λconf, on `−log p̂`.
     pub confidence: f64,

@@ -14,7 +14,7 @@ use tch::nn::{self, Module};
 use tch::{Kind, Tensor};
 
 /// The network's sizes.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SegmenterConfig {
     /// Stage-1 codebook size `K` (token ids `0..K`; `K` is the masked-chunk id).
     pub codebook: i64,

@@ -28,7 +28,7 @@ pub struct Event {
 }
 
 /// How windows are laid over a session.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct WindowSpec {
     /// Context length `T_ctx`, seconds (paper: 20 s).
     pub context_s: f64,

@@ -5,14 +5,14 @@
 use super::config::TokenizerConfig;
 use super::data::{Normalization, Source};
 use super::train::{LossValues, TrainOptions};
+use crate::Result;
 use crate::nn::adam::Adam;
-use crate::nn::checkpoint::{load_json, load_tensors, save_json, save_tensors};
+use crate::nn::run::EpochLine;
+pub use crate::nn::run::load_into;
 use crate::split::SplitSpec;
-use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-use tch::{Tensor, nn::VarStore};
+use std::path::Path;
+use tch::nn::VarStore;
 
 /// Format tag of a run's `config.json`.
 pub const RUN_FORMAT: &str = "narrated.tokenizer-run/1";
@@ -79,37 +79,10 @@ pub struct EpochMetrics {
     pub seconds: f64,
 }
 
-pub(super) fn open_log(path: &Path, epochs_done: usize) -> Result<Vec<EpochMetrics>> {
-    if !path.exists() {
-        return Ok(Vec::new());
+impl EpochLine for EpochMetrics {
+    fn epoch(&self) -> usize {
+        self.epoch
     }
-    let text = fs_err::read_to_string(path)?;
-    let mut out = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let m: EpochMetrics = serde_json::from_str(line).map_err(|e| Error::Input {
-            path: path.to_owned(),
-            line: i + 1,
-            message: e.to_string(),
-        })?;
-        // Lines past the last completed checkpoint belong to an epoch being redone.
-        if m.epoch <= epochs_done {
-            out.push(m);
-        }
-    }
-    Ok(out)
-}
-
-pub(super) fn write_log(path: &Path, log: &[EpochMetrics]) -> Result<()> {
-    let mut bytes = Vec::new();
-    for m in log {
-        serde_json::to_writer(&mut bytes, m).map_err(|e| Error::Invalid(e.to_string()))?;
-        bytes.push(b'\n');
-    }
-    narrated_dataset::write_atomic(path, &bytes)?;
-    Ok(())
 }
 
 fn loss_curve(log: &[EpochMetrics]) -> String {
@@ -133,39 +106,16 @@ fn loss_curve(log: &[EpochMetrics]) -> String {
     )
 }
 
-/// Creates the run folder, or checks that the one there is this run, and returns its state.
+/// Creates the run folder, or checks that the one there is this run, and returns its state
+/// (a resumed run may change how long it trains: epochs and patience).
 pub(super) fn open_run(opts: &TrainOptions, run: &RunConfig) -> Result<TrainState> {
-    fs_err::create_dir_all(&opts.out)?;
-    let config_path = opts.out.join("config.json");
-    let state_path = opts.out.join("train_state.json");
-    let state = if state_path.exists() {
-        if !opts.resume {
-            return Err(Error::Invalid(format!(
-                "{} holds a training run; pass --resume to continue it, or choose another --out",
-                opts.out.display()
-            )));
-        }
-        let mut saved: RunConfig = load_json(&config_path)?;
-        // How long to train may change between invocations (a run can be extended).
-        saved.tokenizer.max_epochs = run.tokenizer.max_epochs;
-        saved.tokenizer.patience = run.tokenizer.patience;
-        if &saved != run {
-            return Err(Error::Invalid(format!(
-                "{}: the run was started with other settings or data; resume needs the same \
-                 (only --epochs and --patience may change)",
-                config_path.display()
-            )));
-        }
-        save_json(&config_path, run)?;
-        load_json::<TrainState>(&state_path)?
-    } else {
-        save_json(&config_path, run)?;
-        TrainState::default()
-    };
-    Ok(state)
+    crate::nn::run::open(&opts.out, opts.resume, run, |saved, new| {
+        saved.tokenizer.max_epochs = new.tokenizer.max_epochs;
+        saved.tokenizer.patience = new.tokenizer.patience;
+    })
 }
 
-/// Writes the epoch's checkpoint, log, curve and state (see the module docs for the order).
+/// Writes the epoch's checkpoint, log, curve and state (in the order of [`crate::nn::run`]).
 pub(super) fn save_epoch(
     out: &Path,
     vs: &VarStore,
@@ -173,60 +123,15 @@ pub(super) fn save_epoch(
     state: &TrainState,
     log: &[EpochMetrics],
 ) -> Result<()> {
-    let epoch = state.epochs;
-    // This epoch's weights and moments under new names, then the state that points
-    // at them, then the previous epoch's files go: a kill at any instant leaves a
-    // state whose checkpoint exists.
-    let (weights, moments) = checkpoint_paths(out, epoch);
-    save_tensors(&weights, &named(vs))?;
-    save_tensors(&moments, &adam.state())?;
-    write_log(&out.join("metrics.jsonl"), log)?;
-    narrated_dataset::write_atomic(out.join("loss_curve.svg"), loss_curve(log).as_bytes())?;
-    save_json(&out.join("train_state.json"), state)?;
-    if epoch > 1 {
-        let (w, m) = checkpoint_paths(out, epoch - 1);
-        for old in [w, m] {
-            if old.exists() {
-                fs_err::remove_file(old)?;
-            }
-        }
-    }
-    Ok(())
-}
-
-/// The resume checkpoint of `epoch`: weights and Adam moments.
-pub(super) fn checkpoint_paths(run: &Path, epoch: usize) -> (PathBuf, PathBuf) {
-    (
-        run.join(format!("last-{epoch:04}.safetensors")),
-        run.join(format!("optimizer-{epoch:04}.safetensors")),
+    crate::nn::run::save_epoch(
+        out,
+        state.epochs,
+        vs,
+        adam,
+        state,
+        &[
+            ("metrics.jsonl", crate::nn::run::log_bytes(log)?),
+            ("loss_curve.svg", loss_curve(log).into_bytes()),
+        ],
     )
-}
-
-pub(super) fn named(vs: &VarStore) -> Vec<(String, Tensor)> {
-    let mut v: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
-    v.sort_by(|a, b| a.0.cmp(&b.0));
-    v
-}
-
-/// Copies saved weights into `vs`'s variables (same names and shapes).
-pub fn load_into(vs: &mut VarStore, path: &Path) -> Result<()> {
-    let saved: BTreeMap<String, Tensor> = load_tensors(path)?.into_iter().collect();
-    for (name, mut var) in vs.variables() {
-        let src = saved.get(&name).ok_or_else(|| Error::Model {
-            path: path.to_owned(),
-            message: format!("no tensor `{name}`"),
-        })?;
-        if src.size() != var.size() {
-            return Err(Error::Model {
-                path: path.to_owned(),
-                message: format!(
-                    "`{name}` has shape {:?}, the model {:?}",
-                    src.size(),
-                    var.size()
-                ),
-            });
-        }
-        tch::no_grad(|| var.copy_(src));
-    }
-    Ok(())
 }

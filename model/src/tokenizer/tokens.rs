@@ -11,7 +11,9 @@ use super::Trained;
 use super::data::{ChunkMeta, Source};
 use super::diagnostics;
 use crate::{Error, Result};
-use arrow_array::{ArrayRef, Int64Array, RecordBatch, StringArray, UInt16Array, UInt32Array};
+use arrow_array::{
+    Array, ArrayRef, Int64Array, RecordBatch, StringArray, UInt16Array, UInt32Array,
+};
 use arrow_schema::{DataType, Field, Schema};
 use narrated_dataset::{Progress, StagedDir};
 use narrated_eval::metrics::representation::{perplexity, token_histogram};
@@ -149,4 +151,78 @@ pub fn write(
     staged.commit()?;
     progress.finish();
     Ok(meta)
+}
+
+/// Reads a `narrated tokenize` folder: `DIR/tokens.json` and the rows of
+/// `DIR/tokens.arrow`, in table order. A missing or mistyped column is an error naming
+/// the file and the column.
+pub fn read(dir: &Path) -> Result<(TokenRows, TokensMeta)> {
+    let meta: TokensMeta = crate::nn::checkpoint::load_json(&dir.join("tokens.json"))?;
+    let path = dir.join("tokens.arrow");
+    let b = narrated_dataset::read_ipc(&path)?;
+    let column = |name: &str| {
+        b.column_by_name(name).ok_or_else(|| Error::Model {
+            path: path.clone(),
+            message: format!("no column `{name}`"),
+        })
+    };
+    let typed = |name: &str, what: &str| Error::Model {
+        path: path.clone(),
+        message: format!("column `{name}` is not {what}"),
+    };
+    let string = |name: &str| {
+        column(name)?
+            .as_any()
+            .downcast_ref::<StringArray>()
+            .ok_or_else(|| typed(name, "utf8"))
+    };
+    let (session, participant, position) = (
+        string("session")?,
+        string("participant")?,
+        string("position")?,
+    );
+    let chunk = column("chunk")?
+        .as_any()
+        .downcast_ref::<UInt32Array>()
+        .ok_or_else(|| typed("chunk", "uint32"))?;
+    let start = column("start_ns")?
+        .as_any()
+        .downcast_ref::<Int64Array>()
+        .ok_or_else(|| typed("start_ns", "int64"))?;
+    let token = column("token")?
+        .as_any()
+        .downcast_ref::<UInt16Array>()
+        .ok_or_else(|| typed("token", "uint16"))?;
+    let label = b
+        .column_by_name("label")
+        .and_then(|c| c.as_any().downcast_ref::<StringArray>());
+    let n = b.num_rows();
+    let mut rows = TokenRows {
+        meta: Vec::with_capacity(n),
+        token: Vec::with_capacity(n),
+    };
+    for i in 0..n {
+        let t = token.is_valid(i).then(|| token.value(i));
+        if let Some(t) = t
+            && usize::from(t) >= meta.codebook
+        {
+            return Err(Error::Model {
+                path: path.clone(),
+                message: format!(
+                    "row {i}: token {t} outside the codebook of {} (tokens.json)",
+                    meta.codebook
+                ),
+            });
+        }
+        rows.meta.push(ChunkMeta {
+            session: session.value(i).to_owned(),
+            participant: participant.value(i).to_owned(),
+            position: position.value(i).to_owned(),
+            index: chunk.value(i),
+            start_ns: start.value(i),
+            label: label.and_then(|l| l.is_valid(i).then(|| l.value(i).to_owned())),
+        });
+        rows.token.push(t);
+    }
+    Ok((rows, meta))
 }

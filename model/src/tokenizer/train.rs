@@ -22,9 +22,10 @@ use super::data::{CHANNELS, Chunks, Normalization, Source};
 use super::diagnostics::{self, Diagnostics};
 use super::model::SpectralVqVae;
 pub use super::run::{EpochMetrics, RUN_FORMAT, RunConfig, TrainState, load_into};
-use super::run::{checkpoint_paths, named, open_log, open_run, save_epoch};
+use super::run::{open_run, save_epoch};
 use crate::nn::adam::{Adam, AdamConfig};
-use crate::nn::checkpoint::{load_tensors, save_json, save_tensors};
+use crate::nn::checkpoint::{save_json, save_tensors};
+use crate::nn::run::{named, open_log};
 use crate::nn::tensor::{from_f32, scalar, to_i64};
 use crate::nn::{DeviceChoice, device};
 use crate::split::{self, SplitParts, SplitSpec};
@@ -279,9 +280,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
     let metrics_path = opts.out.join("metrics.jsonl");
     let mut log = open_log(&metrics_path, state.epochs)?;
     if state.epochs > 0 {
-        let (weights, moments) = checkpoint_paths(&opts.out, state.epochs);
-        load_into(&mut vs, &weights)?;
-        adam.load_state(&load_tensors(&moments)?, state.steps)?;
+        crate::nn::run::resume(&opts.out, state.epochs, &mut vs, &mut adam, state.steps)?;
     } else {
         init_codebook(&mut model, &train_set, cfg);
     }

@@ -1,6 +1,7 @@
-//! `narrated train`: the ActNarrator stages, one subcommand each (stage 1 today).
+//! `narrated train`: the ActNarrator stages, one subcommand each.
 
 mod ablate;
+mod segmenter;
 mod tokenizer;
 
 use crate::output::Output;
@@ -20,6 +21,9 @@ enum Stage {
     Tokenizer(tokenizer::TokenizerArgs),
     /// The tokenizer ablation grid (views × codebook sizes × chunk lengths) as a table.
     TokenizerAblation(ablate::AblateArgs),
+    /// Stage 2: dense event segmentation over the token timeline (event queries, Hungarian
+    /// matching, identity embeddings).
+    Segmenter(segmenter::SegmenterArgs),
 }
 
 impl TrainArgs {
@@ -27,6 +31,7 @@ impl TrainArgs {
         match &self.stage {
             Stage::Tokenizer(a) => a.run(quiet, out),
             Stage::TokenizerAblation(a) => a.run(quiet, out),
+            Stage::Segmenter(a) => a.run(quiet, out),
         }
     }
 }

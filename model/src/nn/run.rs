@@ -1,0 +1,179 @@
+//! The resumable run folder every trainer writes (stage 1's tokenizer, stage 2's
+//! segmenter), so that a run killed at any instant resumes from its last completed epoch:
+//!
+//! ```text
+//! RUN/config.json                 what the run is: settings, data, split (checked on resume)
+//! RUN/model.safetensors           the best weights so far (by the validation criterion)
+//! RUN/last-NNNN.safetensors       the last epoch's weights ┐ resume
+//! RUN/optimizer-NNNN.safetensors  Adam's moments           │ (`--resume`)
+//! RUN/train_state.json            epoch, steps, best, ...  ┘
+//! RUN/metrics.jsonl               one line per completed epoch
+//! ```
+//!
+//! Each file is replaced atomically; an epoch's checkpoint is written under new names
+//! before the state that points at it, and the previous epoch's files go only after, so
+//! the state on disk always names a checkpoint that exists. Log lines past the state's
+//! epoch (an epoch that was being written when the run died) are dropped on resume.
+
+use crate::nn::adam::Adam;
+use crate::nn::checkpoint::{load_json, load_tensors, save_json, save_tensors};
+use crate::{Error, Result};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use tch::{Tensor, nn::VarStore};
+
+/// A line of `metrics.jsonl`: it knows its (1-based) epoch.
+pub trait EpochLine: Serialize + DeserializeOwned {
+    /// The epoch this line reports.
+    fn epoch(&self) -> usize;
+}
+
+/// Creates the run folder with `config`, or, with `resume`, checks that the folder's
+/// config is this one — after `relax` has copied onto the saved config the settings a
+/// resumed run may change (how long to train) — and returns the saved state.
+pub fn open<C, S>(out: &Path, resume: bool, config: &C, relax: impl Fn(&mut C, &C)) -> Result<S>
+where
+    C: Serialize + DeserializeOwned + PartialEq,
+    S: Default + DeserializeOwned,
+{
+    fs_err::create_dir_all(out)?;
+    let config_path = out.join("config.json");
+    let state_path = out.join("train_state.json");
+    if !state_path.exists() {
+        save_json(&config_path, config)?;
+        return Ok(S::default());
+    }
+    if !resume {
+        return Err(Error::Invalid(format!(
+            "{} holds a training run; pass --resume to continue it, or choose another --out",
+            out.display()
+        )));
+    }
+    let mut saved: C = load_json(&config_path)?;
+    relax(&mut saved, config);
+    if &saved != config {
+        return Err(Error::Invalid(format!(
+            "{}: the run was started with other settings or data; resume needs the same \
+             (only how long it trains may change)",
+            config_path.display()
+        )));
+    }
+    save_json(&config_path, config)?;
+    load_json(&state_path)
+}
+
+/// The completed epochs' lines of `metrics.jsonl` (none when the file is absent).
+pub fn open_log<T: EpochLine>(path: &Path, epochs_done: usize) -> Result<Vec<T>> {
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let text = fs_err::read_to_string(path)?;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let m: T = serde_json::from_str(line).map_err(|e| Error::Input {
+            path: path.to_owned(),
+            line: i + 1,
+            message: e.to_string(),
+        })?;
+        if m.epoch() <= epochs_done {
+            out.push(m);
+        }
+    }
+    Ok(out)
+}
+
+/// `log` as the bytes of `metrics.jsonl`.
+pub fn log_bytes<T: Serialize>(log: &[T]) -> Result<Vec<u8>> {
+    let mut bytes = Vec::new();
+    for m in log {
+        serde_json::to_writer(&mut bytes, m).map_err(|e| Error::Invalid(e.to_string()))?;
+        bytes.push(b'\n');
+    }
+    Ok(bytes)
+}
+
+/// The resume checkpoint of `epoch`: weights and Adam moments.
+#[must_use]
+pub fn checkpoint_paths(run: &Path, epoch: usize) -> (PathBuf, PathBuf) {
+    (
+        run.join(format!("last-{epoch:04}.safetensors")),
+        run.join(format!("optimizer-{epoch:04}.safetensors")),
+    )
+}
+
+/// Writes the checkpoint of `epoch` (weights, moments), then `extra` files (the log, its
+/// curves), then the state, then removes the previous epoch's checkpoint.
+pub fn save_epoch<S: Serialize>(
+    out: &Path,
+    epoch: usize,
+    vs: &VarStore,
+    adam: &Adam,
+    state: &S,
+    extra: &[(&str, Vec<u8>)],
+) -> Result<()> {
+    let (weights, moments) = checkpoint_paths(out, epoch);
+    save_tensors(&weights, &named(vs))?;
+    save_tensors(&moments, &adam.state())?;
+    for (name, bytes) in extra {
+        narrated_dataset::write_atomic(out.join(name), bytes)?;
+    }
+    save_json(&out.join("train_state.json"), state)?;
+    if epoch > 1 {
+        let (w, m) = checkpoint_paths(out, epoch - 1);
+        for old in [w, m] {
+            if old.exists() {
+                fs_err::remove_file(old)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Restores the checkpoint of `epoch` into `vs` and `adam` (`steps`: Adam's step count).
+pub fn resume(
+    out: &Path,
+    epoch: usize,
+    vs: &mut VarStore,
+    adam: &mut Adam,
+    steps: u64,
+) -> Result<()> {
+    let (weights, moments) = checkpoint_paths(out, epoch);
+    load_into(vs, &weights)?;
+    adam.load_state(&load_tensors(&moments)?, steps)
+}
+
+/// `vs`'s variables by name, sorted (what a weights file holds).
+#[must_use]
+pub fn named(vs: &VarStore) -> Vec<(String, Tensor)> {
+    let mut v: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v
+}
+
+/// Copies saved weights into `vs`'s variables (same names and shapes).
+pub fn load_into(vs: &mut VarStore, path: &Path) -> Result<()> {
+    let saved: BTreeMap<String, Tensor> = load_tensors(path)?.into_iter().collect();
+    for (name, mut var) in vs.variables() {
+        let src = saved.get(&name).ok_or_else(|| Error::Model {
+            path: path.to_owned(),
+            message: format!("no tensor `{name}`"),
+        })?;
+        if src.size() != var.size() {
+            return Err(Error::Model {
+                path: path.to_owned(),
+                message: format!(
+                    "`{name}` has shape {:?}, the model {:?}",
+                    src.size(),
+                    var.size()
+                ),
+            });
+        }
+        tch::no_grad(|| var.copy_(src));
+    }
+    Ok(())
+}

@@ -1,0 +1,149 @@
+//! Stage 2's settings: the network, the windows, the loss, the augmentations, the
+//! optimisation and the inference post-processing — all in the run's `config.json`.
+//!
+//! Where the defaults come from: Adam lr 1e-3, weight decay 1e-4, batch 64, patience 10
+//! (the and the paper's training recipe); 2 encoder + 2 decoder layers (PDVC's
+//! `anet_c3d_pdvcl.yml`); matching and loss weights from DETR (see [`super::matcher`]
+//! and [`super::loss`]). Width 128 with 4 heads keeps an epoch of the 22-participant set
+//! under two minutes on 2 cores. `Q` = 16 event queries: on the simulated 22-participant
+//! set (seed 42) a 20 s window holds 3.9 expert intervals on average, 9 at the 99th
+//! percentile and 11 at most (`report.json` prints the distribution of the data trained on), and DETR's
+//! lesson is that queries must exceed the most objects a sample holds.
+
+use super::augment::AugmentConfig;
+use super::loss::LossWeights;
+use super::matcher::MatchWeights;
+use super::windows::WindowSpec;
+use crate::nn::attention::Width;
+use serde::{Deserialize, Serialize};
+
+/// How proposals become a timeline.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct InferenceConfig {
+    /// Window stride over a session, s (a whole number of chunks).
+    pub stride_s: f64,
+    /// Proposals below this confidence are dropped before post-processing.
+    pub floor: f64,
+    /// tIoU above which the weaker of two proposals is a duplicate candidate.
+    pub nms_tiou: f64,
+    /// Identity-aware NMS: a duplicate must also have an identity cosine ≥ `nms_identity`
+    /// (off: plain temporal NMS).
+    pub identity_nms: bool,
+    /// Identity cosine of duplicates.
+    pub nms_identity: f64,
+    /// Fragment fusion: proposals of different windows that touch or overlap, one of them
+    /// at its window's edge, with identity cosine ≥ `fuse_identity`, become one.
+    pub fuse: bool,
+    /// Identity cosine of fragments of one event.
+    pub fuse_identity: f64,
+    /// Largest gap between fragments, s.
+    pub fuse_gap_s: f64,
+    /// A boundary this close to its window's edge touches the edge, s.
+    pub edge_s: f64,
+}
+
+impl Default for InferenceConfig {
+    fn default() -> Self {
+        Self {
+            stride_s: 10.0,
+            floor: 0.01,
+            nms_tiou: 0.5,
+            identity_nms: true,
+            nms_identity: 0.5,
+            fuse: true,
+            fuse_identity: 0.5,
+            fuse_gap_s: 1.0,
+            edge_s: 1.0,
+        }
+    }
+}
+
+/// Everything a stage-2 run is trained with.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SegmenterTrainConfig {
+    /// Context windows (`T_ctx`, the inference stride is in `inference`).
+    pub windows: WindowSpec,
+    /// Window stride of training, s: every chunk offset by default, so an event is seen
+    /// at every place in the window.
+    pub train_stride_s: f64,
+    /// Transformer width.
+    pub width: Width,
+    /// Encoder layers.
+    pub encoder_layers: usize,
+    /// Decoder layers.
+    pub decoder_layers: usize,
+    /// Event queries `Q`.
+    pub queries: usize,
+    /// Identity embedding size.
+    pub identity_dim: usize,
+    /// Matching cost.
+    pub matching: MatchWeights,
+    /// Loss weights.
+    pub loss: LossWeights,
+    /// Token augmentations (training only).
+    pub augment: AugmentConfig,
+    /// Adam learning rate.
+    pub lr: f64,
+    /// L2 weight decay.
+    pub weight_decay: f64,
+    /// Windows per batch.
+    pub batch: usize,
+    /// Consecutive windows of one session kept together in a batch, so that the identity
+    /// loss sees one event from several windows.
+    pub block: usize,
+    /// Epoch limit.
+    pub max_epochs: usize,
+    /// Epochs without a better validation mAP before stopping.
+    pub patience: usize,
+    /// Seed of initialisation, shuffling and augmentation.
+    pub seed: u64,
+    /// Post-processing.
+    pub inference: InferenceConfig,
+}
+
+impl Default for SegmenterTrainConfig {
+    fn default() -> Self {
+        Self {
+            windows: WindowSpec::default(),
+            train_stride_s: 2.0,
+            width: Width {
+                d_model: 128,
+                heads: 4,
+                ffn: 256,
+                dropout: 0.1,
+            },
+            encoder_layers: 2,
+            decoder_layers: 2,
+            queries: 16,
+            identity_dim: 32,
+            matching: MatchWeights::default(),
+            loss: LossWeights::default(),
+            augment: AugmentConfig::default(),
+            lr: 1e-3,
+            weight_decay: 1e-4,
+            batch: 64,
+            block: 4,
+            max_epochs: 100,
+            patience: 10,
+            seed: 0,
+            inference: InferenceConfig::default(),
+        }
+    }
+}
+
+impl SegmenterTrainConfig {
+    /// The `--quick` settings: a small network for a few epochs (tests, the demo).
+    #[must_use]
+    pub fn quick(mut self) -> Self {
+        self.width = Width {
+            d_model: 64,
+            heads: 4,
+            ffn: 128,
+            dropout: 0.1,
+        };
+        self.train_stride_s = 4.0;
+        self.max_epochs = self.max_epochs.min(6);
+        self.patience = self.patience.min(3);
+        self
+    }
+}

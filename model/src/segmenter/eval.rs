@@ -1,0 +1,136 @@
+//! Scoring segmentation against the expert intervals with the benchmark's detection
+//! measures (`narrated eval detection`: class-agnostic, ActivityNet greedy matching),
+//! and the choice of the output threshold on the validation split.
+
+use super::config::SegmenterTrainConfig;
+use super::data::Batcher;
+use super::infer::{Proposal, choose_threshold, postprocess, propose};
+use super::model::Segmenter;
+use crate::Result;
+use narrated_eval::metrics::detection::{GtEvent, PredEvent, evaluate, recall_at};
+use serde::{Deserialize, Serialize};
+
+/// The tIoU thresholds of mAP (the paper's and `narrated eval detection`'s default).
+pub const TIOU: [f64; 3] = [0.3, 0.5, 0.7];
+
+/// Detection scores of a set of sessions.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Scores {
+    /// Sessions scored.
+    pub sessions: usize,
+    /// Expert intervals.
+    pub n_gt: usize,
+    /// Proposals output.
+    pub n_pred: usize,
+    /// Confidence threshold applied.
+    pub threshold: f64,
+    /// mAP over [`TIOU`], percent.
+    pub map: f64,
+    /// AP per threshold of [`TIOU`], percent.
+    pub ap: Vec<f64>,
+    /// Recall@0.5, percent.
+    pub recall_05: f64,
+    /// Mean boundary error of the tIoU-0.5 matches, s.
+    pub boundary_error_s: Option<f64>,
+    /// Expert intervals longer than the context window.
+    pub n_long: usize,
+    /// Recall@0.5 of those, percent (what fragment fusion is for).
+    pub recall_05_long: Option<f64>,
+}
+
+/// `props` (session name, proposals) as the metrics' predictions.
+#[must_use]
+pub fn as_pred(session: &str, props: &[Proposal]) -> Vec<PredEvent> {
+    props
+        .iter()
+        .map(|p| PredEvent {
+            session: session.to_owned(),
+            start: p.start_s,
+            end: p.end_s,
+            score: p.score,
+        })
+        .collect()
+}
+
+/// The scores of `pred` against `gt`, with events longer than `context_s` counted apart.
+#[must_use]
+pub fn scores(gt: &[GtEvent], pred: &[PredEvent], context_s: f64, threshold: f64) -> Scores {
+    let r = evaluate(gt, pred, &TIOU);
+    let at05 = r.thresholds.iter().find(|t| (t.tiou - 0.5).abs() < 1e-9);
+    let long: Vec<GtEvent> = gt
+        .iter()
+        .filter(|g| g.end - g.start > context_s)
+        .cloned()
+        .collect();
+    let mut sessions: Vec<&str> = gt.iter().map(|g| g.session.as_str()).collect();
+    sessions.sort_unstable();
+    sessions.dedup();
+    Scores {
+        sessions: sessions.len(),
+        n_gt: gt.len(),
+        n_pred: pred.len(),
+        threshold,
+        map: 100.0 * r.map.unwrap_or(0.0),
+        ap: r
+            .thresholds
+            .iter()
+            .map(|t| 100.0 * t.ap.unwrap_or(0.0))
+            .collect(),
+        recall_05: 100.0 * at05.and_then(|t| t.recall).unwrap_or(0.0),
+        boundary_error_s: at05.and_then(|t| t.boundary_error_s),
+        n_long: long.len(),
+        recall_05_long: recall_at(&long, pred, 0.5).map(|r| 100.0 * r),
+    }
+}
+
+/// The expert intervals and the post-processed proposals (confidence ≥ `threshold`) of
+/// the sessions `which`.
+pub fn segment_sessions(
+    model: &Segmenter,
+    batcher: &Batcher<'_>,
+    cfg: &SegmenterTrainConfig,
+    which: &[usize],
+    threshold: f64,
+) -> Result<(Vec<GtEvent>, Vec<PredEvent>)> {
+    let (mut gt, mut pred) = (Vec::new(), Vec::new());
+    for &s in which {
+        let tl = &batcher.timelines[s];
+        gt.extend(tl.events.iter().map(|e| GtEvent {
+            session: tl.session.clone(),
+            start: e.start_s,
+            end: e.end_s,
+        }));
+        let props: Vec<Proposal> = postprocess(
+            propose(model, batcher, &cfg.windows, &cfg.inference, s)?,
+            &cfg.inference,
+        )
+        .into_iter()
+        .filter(|p| p.score >= threshold)
+        .collect();
+        pred.extend(as_pred(&tl.session, &props));
+    }
+    Ok((gt, pred))
+}
+
+/// Segments and scores the sessions `which` at `threshold`.
+pub fn score_sessions(
+    model: &Segmenter,
+    batcher: &Batcher<'_>,
+    cfg: &SegmenterTrainConfig,
+    which: &[usize],
+    threshold: f64,
+) -> Result<Scores> {
+    let (gt, pred) = segment_sessions(model, batcher, cfg, which, threshold)?;
+    Ok(scores(&gt, &pred, cfg.windows.context_s, threshold))
+}
+
+/// The output threshold of maximal F1 at tIoU 0.5 on the validation sessions, and that F1.
+pub fn validation_threshold(
+    model: &Segmenter,
+    batcher: &Batcher<'_>,
+    cfg: &SegmenterTrainConfig,
+    validation: &[usize],
+) -> Result<(f64, f64)> {
+    let (gt, pred) = segment_sessions(model, batcher, cfg, validation, 0.0)?;
+    Ok(choose_threshold(&gt, &pred))
+}

@@ -1,0 +1,75 @@
+//! `narrated segment`.
+
+use crate::commands::model_data::DeviceArgs;
+use crate::output::Output;
+use crate::progress::Bars;
+use clap::Args;
+use std::collections::BTreeSet;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Find the activity events of every session with a trained segmenter (stage 2).
+///
+/// Writes OUT/<session>.jsonl — the proposals above the run's threshold (chosen on the
+/// validation split at training), sorted by start: session, start, end (session-clock
+/// seconds), score, identity, window, fragments; `narrated eval detection --pred` reads
+/// it — and OUT/summary.json. The tokens must come from the tokenizer run the segmenter
+/// was trained on. The folder appears whole or not at all.
+///
+/// Examples:
+///   narrated segment --model runs/seg --tokens tokens/ --out pred/
+///   narrated segment --model runs/seg --tokens tokens/ --positions wrist_r,pelvis --out pred/
+#[derive(Debug, Args)]
+#[command(verbatim_doc_comment)]
+pub struct SegmentArgs {
+    /// A run folder of `narrated train segmenter`.
+    #[arg(long, value_name = "RUN")]
+    model: PathBuf,
+    /// A `narrated tokenize` folder.
+    #[arg(long, value_name = "TOKENS")]
+    tokens: PathBuf,
+    /// Use only these body positions, comma-separated (the missing-sensor protocol).
+    #[arg(long, value_delimiter = ',')]
+    positions: Option<Vec<String>>,
+    /// Output folder (must not exist or be empty).
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    device: DeviceArgs,
+}
+
+/// `--positions` codes, checked.
+pub fn positions(codes: &[String]) -> anyhow::Result<BTreeSet<String>> {
+    codes
+        .iter()
+        .map(|c| {
+            c.parse::<narrated_dataset::BodyPosition>()
+                .map(|p| p.code().to_owned())
+                .map_err(|e| anyhow::anyhow!("--positions: {e}"))
+        })
+        .collect()
+}
+
+impl SegmentArgs {
+    pub fn run(&self, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
+        let keep = self.positions.as_deref().map(positions).transpose()?;
+        let device = self.device.choice()?.resolve()?;
+        let summary = narrated_model::segmenter::segment::write(
+            &self.model,
+            &self.tokens,
+            keep.as_ref(),
+            &self.out,
+            device,
+            &Bars::new(quiet),
+        )?;
+        let total: usize = summary.sessions.values().sum();
+        out.line(&format!(
+            "{}: {total} events in {} sessions (threshold {:.3}, from the run's validation split), {:.2} s",
+            self.out.display(),
+            summary.sessions.len(),
+            summary.threshold,
+            summary.seconds
+        ))?;
+        Ok(ExitCode::SUCCESS)
+    }
+}

@@ -1,0 +1,271 @@
+//! `narrated train segmenter` and `narrated segment` end to end on simulated sessions
+//! (simulate → ingest → import the script as expert intervals → export → tokenizer →
+//! tokens → segmenter → timelines), the output scored by `narrated eval detection`
+//! against an independent pyarrow reading of the intervals; and the errors on inputs
+//! the segmenter cannot use.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the failure report
+
+mod common;
+
+use common::{python, run, run_ok};
+use std::path::{Path, PathBuf};
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Three simulated 2-minute participants: `(shards without intervals, shards with)`.
+fn simulated(dir: &Path) -> (PathBuf, PathBuf) {
+    let (raw, store) = (dir.join("raw"), dir.join("store"));
+    let printed = common::simulate(
+        &raw,
+        &[
+            "--participants",
+            "3",
+            "--minutes",
+            "2",
+            "--no-video",
+            "--no-audio",
+            "--seed",
+            "5",
+        ],
+    );
+    let sessions: Vec<&str> = printed.lines().map(str::trim).collect();
+    let mut args = vec!["ingest"];
+    args.extend(&sessions);
+    args.extend(["--out", s(&store)]);
+    run_ok(&args);
+    let bare = dir.join("shards-bare");
+    run_ok(&["export", s(&store), "--out", s(&bare)]);
+    for raw_session in &sessions {
+        let name = Path::new(raw_session).file_name().unwrap();
+        let truth = Path::new(raw_session).join("truth.json");
+        run_ok(&[
+            "annotations",
+            "import",
+            "--format",
+            "truth",
+            "--annotator",
+            "simulator",
+            s(&store.join(name)),
+            s(&truth),
+        ]);
+    }
+    let shards = dir.join("shards");
+    run_ok(&["export", s(&store), "--out", s(&shards)]);
+    (bare, shards)
+}
+
+/// Every position but the head: the segmenter trains on 14.
+const POSITIONS: &str = "pelvis,chest,upper_arm_l,upper_arm_r,forearm_l,forearm_r,wrist_l,\
+wrist_r,thigh_l,thigh_r,shin_l,shin_r,foot_l,foot_r";
+
+fn train_args<'a>(tokens: &'a Path, shards: &'a Path, out: &'a Path) -> Vec<&'a str> {
+    vec![
+        "train",
+        "segmenter",
+        "--tokens",
+        s(tokens),
+        "--data",
+        s(shards),
+        "--split",
+        "xs:fold=P03",
+        "--positions",
+        POSITIONS,
+        "--out",
+        s(out),
+        "--quick",
+        "--threads",
+        "2",
+    ]
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&fs_err::read_to_string(path).unwrap()).unwrap()
+}
+
+/// The run folder's report, log and curves; returns the report and its threshold.
+fn check_run(seg: &Path) -> (serde_json::Value, f64) {
+    let report = json(&seg.join("report.json"));
+    assert_eq!(report["threshold_from"], "validation");
+    let threshold = report["threshold"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&threshold), "{report}");
+    let epochs = report["epochs"].as_u64().unwrap();
+    assert!((1..=6).contains(&epochs), "--quick: {report}");
+    let metrics = fs_err::read_to_string(seg.join("metrics.jsonl")).unwrap();
+    assert_eq!(metrics.lines().count() as u64, epochs);
+    for svg in ["loss_curve.svg", "map_curve.svg"] {
+        assert!(
+            fs_err::read_to_string(seg.join(svg))
+                .unwrap()
+                .contains("<polyline")
+        );
+    }
+    (report, threshold)
+}
+
+/// A session's timeline: sorted by start, above the threshold, unit identities.
+fn check_timeline(path: &Path, threshold: f64) {
+    let lines: Vec<serde_json::Value> = fs_err::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert!(!lines.is_empty());
+    for w in lines.windows(2) {
+        assert!(
+            w[0]["start"].as_f64() <= w[1]["start"].as_f64(),
+            "sorted by start"
+        );
+    }
+    for l in &lines {
+        assert!(l["score"].as_f64().unwrap() >= threshold);
+        assert!(l["end"].as_f64() > l["start"].as_f64());
+        let id: Vec<f64> = l["identity"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert!(
+            (id.iter().map(|v| v * v).sum::<f64>() - 1.0).abs() < 1e-3,
+            "unit identity"
+        );
+    }
+}
+
+/// A tokenizer trained briefly on `shards`, and its tokens: `<dir>/tokens`.
+fn stage_one(dir: &Path, shards: &Path) -> PathBuf {
+    let tok = dir.join("tok");
+    run_ok(&[
+        "train",
+        "tokenizer",
+        "--data",
+        s(shards),
+        "--split",
+        "none",
+        "--out",
+        s(&tok),
+        "--epochs",
+        "2",
+    ]);
+    let tokens = dir.join("tokens");
+    run_ok(&[
+        "tokenize",
+        "--model",
+        s(&tok),
+        "--data",
+        s(shards),
+        "--out",
+        s(&tokens),
+    ]);
+
+    tokens
+}
+
+/// `narrated ARGS` fails with a message holding every needle.
+fn refused(args: &[&str], needles: &[&str]) {
+    let o = run(args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{args:?} succeeded");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: `{n}` not in {err}");
+    }
+}
+
+#[test]
+fn simulated_sessions_train_a_segmenter_whose_timelines_the_benchmark_scores() {
+    let dir = tempfile::tempdir().unwrap();
+    let (bare, shards) = simulated(dir.path());
+    let tokens = stage_one(dir.path(), &shards);
+
+    // Sessions without intervals cannot train: an error that says so.
+    let refused_run = dir.path().join("refused");
+    refused(
+        &train_args(&tokens, &bare, &refused_run),
+        &["without intervals"],
+    );
+
+    let seg = dir.path().join("seg");
+    let text = run_ok(&train_args(&tokens, &shards, &seg));
+    assert!(
+        text.contains("threshold") && text.contains("test"),
+        "{text}"
+    );
+    let (report, threshold) = check_run(&seg);
+    // A finished run is not restarted over.
+    refused(&train_args(&tokens, &shards, &seg), &["--resume"]);
+
+    // The head was never seen: segmenting it is refused, by name; without it, it runs.
+    let pred = dir.path().join("pred");
+    let segment = |tokens: &Path, out: &Path, positions: &[&str]| {
+        let mut a = vec!["segment", "--model", s(&seg), "--tokens", s(tokens)];
+        a.extend(positions);
+        a.extend(["--out", s(out)]);
+        run(&a)
+    };
+    let o = segment(&tokens, &pred, &[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("never saw") && err.contains("head"),
+        "{err}"
+    );
+    assert!(!pred.exists(), "nothing written on refusal");
+    let fourteen = ["--positions", POSITIONS];
+    assert!(segment(&tokens, &pred, &fourteen).status.success());
+    let summary = json(&pred.join("summary.json"));
+    assert_eq!(summary["threshold"].as_f64().unwrap(), threshold);
+    let test = pred.join("P03_s1.jsonl");
+    check_timeline(&test, threshold);
+
+    // The benchmark's own scorer, on an independent reading of the test subject's
+    // intervals, gives the mAP the run reported for its test part: the output is on the
+    // session clock, the same proposals, the same threshold.
+    let gt = dir.path().join("gt.jsonl");
+    fs_err::write(&gt, python("intervals_gt.py", &[s(&shards), "P03_s1"], "")).unwrap();
+    let results = dir.path().join("detection.json");
+    run_ok(&[
+        "eval",
+        "detection",
+        "--gt",
+        s(&gt),
+        "--pred",
+        s(&test),
+        "--results",
+        s(&results),
+    ]);
+    let map = json(&results)["metrics"]["map"].as_f64().unwrap();
+    let reported = report["test"]["map"].as_f64().unwrap();
+    assert!(
+        (map - reported).abs() < 1e-6,
+        "eval {map} vs report {reported}"
+    );
+
+    // Same run, same tokens: same bytes.
+    let pred2 = dir.path().join("pred2");
+    assert!(segment(&tokens, &pred2, &fourteen).status.success());
+    assert_eq!(
+        fs_err::read(&test).unwrap(),
+        fs_err::read(pred2.join("P03_s1.jsonl")).unwrap()
+    );
+
+    // Tokens of another tokenizer, or of another codebook, are refused by name.
+    let other = dir.path().join("other-tokens");
+    fs_err::create_dir(&other).unwrap();
+    fs_err::copy(tokens.join("tokens.arrow"), other.join("tokens.arrow")).unwrap();
+    let meta = json(&tokens.join("tokens.json"));
+    for (field, value, needle) in [
+        ("run", serde_json::json!("/elsewhere/tok"), "/elsewhere/tok"),
+        ("codebook", serde_json::json!(256), "codebook 256"),
+    ] {
+        let mut m = meta.clone();
+        m[field] = value;
+        fs_err::write(other.join("tokens.json"), m.to_string()).unwrap();
+        let o = segment(&other, &dir.path().join("p3"), &fourteen);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success() && err.contains(needle) && err.contains("tokens.json"),
+            "{err}"
+        );
+    }
+}
