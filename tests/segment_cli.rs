@@ -173,6 +173,31 @@ fn refused(args: &[&str], needles: &[&str]) {
     }
 }
 
+/// `train segmenter-baseline` on the same data: scored on the same test intervals.
+fn check_baseline(tokens: &Path, shards: &Path, sw: &Path, report: &serde_json::Value) {
+    let text = run_ok(&[
+        "train",
+        "segmenter-baseline",
+        "--tokens",
+        s(tokens),
+        "--data",
+        s(shards),
+        "--split",
+        "xs:fold=P03",
+        "--out",
+        s(sw),
+        "--epochs",
+        "5",
+    ]);
+    assert!(text.contains("test"), "{text}");
+    let sw_report = json(&sw.join("report.json"));
+    assert_eq!(
+        sw_report["test"]["n_gt"], report["test"]["n_gt"],
+        "{sw_report}"
+    );
+    assert!(sw_report["test"]["map"].as_f64().is_some());
+}
+
 #[test]
 fn simulated_sessions_train_a_segmenter_whose_timelines_the_benchmark_scores() {
     let dir = tempfile::tempdir().unwrap();
@@ -240,6 +265,10 @@ fn simulated_sessions_train_a_segmenter_whose_timelines_the_benchmark_scores() {
         (map - reported).abs() < 1e-6,
         "eval {map} vs report {reported}"
     );
+
+    // The sliding-window baseline trains on the same tokens, split and intervals, and is
+    // scored the same way.
+    check_baseline(&tokens, &shards, &dir.path().join("sw"), &report);
 
     // Same run, same tokens: same bytes.
     let pred2 = dir.path().join("pred2");

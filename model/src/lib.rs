@@ -2,12 +2,14 @@
 //!
 //! - [`nn`]: the libtorch (`tch`) foundation — devices, resumable Adam, checkpoints;
 //! - [`tokenizer`]: stage 1, the Spectral VQ-VAE IMU tokenizer (train, tokenize, diagnose);
-//! - [`segmenter`]: stage 2, dense event segmentation (windows, targets, matching);
+//! - [`segmenter`]: stage 2, dense event segmentation (data, training, inference);
+//! - [`baselines`]: the conventional methods the stages are compared with;
 //! - [`lm`]: the frozen small language model (GGUF reader, llama forward, BPE tokenizer);
 //! - [`split`]: the `--split` protocols (the release's folds) a training run uses.
 //!
 //! The measures live in `narrated-eval`, the weights registry in `narrated-weights`.
 
+pub mod baselines;
 mod error;
 pub mod lm;
 pub mod nn;

@@ -76,6 +76,10 @@ pub struct SegmenterTrainConfig {
     pub queries: usize,
     /// Identity embedding size.
     pub identity_dim: usize,
+    /// The auxiliary class head: matched queries also predict their interval's taxonomy
+    /// class (cost and loss terms, DETR's); the output stays class-agnostic.
+    #[serde(default)]
+    pub class_head: bool,
     /// Matching cost.
     pub matching: MatchWeights,
     /// Loss weights.
@@ -116,6 +120,7 @@ impl Default for SegmenterTrainConfig {
             decoder_layers: 2,
             queries: 16,
             identity_dim: 32,
+            class_head: true,
             matching: MatchWeights::default(),
             loss: LossWeights::default(),
             augment: AugmentConfig::default(),

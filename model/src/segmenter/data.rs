@@ -55,6 +55,8 @@ pub struct Timelines {
     pub meta: TokensMeta,
     /// Sessions, by id.
     pub sessions: Vec<Timeline>,
+    /// The taxonomy classes (`class_key`) of the intervals, sorted; events index it.
+    pub classes: Vec<String>,
 }
 
 impl Timelines {
@@ -139,12 +141,14 @@ impl Timelines {
                 },
             });
         }
-        if let Some(shards) = shards {
-            attach_intervals(shards, &mut by_session)?;
-        }
+        let classes = match shards {
+            Some(shards) => attach_intervals(shards, &mut by_session)?,
+            None => Vec::new(),
+        };
         Ok(Self {
             meta,
             sessions: by_session.into_values().collect(),
+            classes,
         })
     }
 
@@ -158,11 +162,15 @@ impl Timelines {
     }
 }
 
-fn attach_intervals(shards: &Path, sessions: &mut BTreeMap<String, Timeline>) -> Result<()> {
+/// Attaches each session's intervals; returns the sorted class keys they use.
+fn attach_intervals(
+    shards: &Path,
+    sessions: &mut BTreeMap<String, Timeline>,
+) -> Result<Vec<String>> {
     let input = Shards::read_tables(shards, &["intervals"])?;
     let path = shards.join("intervals.arrow");
     let Some(b) = input.tables.get("intervals") else {
-        return Ok(());
+        return Ok(Vec::new());
     };
     let bad = |c: &str| Error::Model {
         path: path.clone(),
@@ -182,6 +190,16 @@ fn attach_intervals(shards: &Path, sessions: &mut BTreeMap<String, Timeline>) ->
             .ok_or_else(|| bad(c))
     });
     let (start, end) = (start?, end?);
+    let class = b
+        .column_by_name("class_key")
+        .and_then(|c| c.as_any().downcast_ref::<StringArray>())
+        .ok_or_else(|| bad("class_key"))?;
+    let classes: Vec<String> = (0..b.num_rows())
+        .filter(|&i| class.is_valid(i))
+        .map(|i| class.value(i).to_owned())
+        .collect::<BTreeSet<_>>()
+        .into_iter()
+        .collect();
     for i in 0..b.num_rows() {
         let Some(tl) = sessions.get_mut(sid.value(i)) else {
             continue;
@@ -198,13 +216,21 @@ fn attach_intervals(shards: &Path, sessions: &mut BTreeMap<String, Timeline>) ->
             id: usize::try_from(id.value(i)).unwrap_or(usize::MAX),
             start_s: s,
             end_s: e,
+            class: class
+                .is_valid(i)
+                .then(|| {
+                    classes
+                        .binary_search_by(|c| c.as_str().cmp(class.value(i)))
+                        .ok()
+                })
+                .flatten(),
         });
     }
     for tl in sessions.values_mut() {
         tl.events
             .sort_by(|a, b| a.start_s.total_cmp(&b.start_s).then(a.id.cmp(&b.id)));
     }
-    Ok(())
+    Ok(classes)
 }
 
 /// Window geometry on the chunk grid.
@@ -392,6 +418,7 @@ mod tests {
                 id: 7,
                 start_s: 3.0,
                 end_s: 30.5,
+                class: None,
             }],
         }
     }

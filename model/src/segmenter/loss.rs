@@ -18,10 +18,15 @@
 //!   loss but not its form; this is the contrastive cosine loss (Hadsell et al. 2006) on
 //!   unit vectors, weight 1 and margin 0.2 by default.
 //!
+//! - **class** (where the network has the auxiliary class head): cross-entropy of the
+//!   matched queries' taxonomy class, every layer, and `−log p̂(class)` in the matching
+//!   cost — DETR's class term. The output stays class-agnostic; the classes teach the
+//!   queries where one activity ends and the next begins (weight 1, DETR's).
+//!
 //! Each set term is divided by the number of targets in the batch (DETR's `num_boxes`),
 //! so the loss does not grow with the number of events.
 
-use super::matcher::{MatchWeights, Proposal, assign};
+use super::matcher::{MatchWeights, Proposal, assign_with};
 use super::model::Heads;
 use super::windows::Target;
 use crate::nn::tensor::to_f32;
@@ -43,6 +48,9 @@ pub struct LossWeights {
     /// Cosine below which embeddings of different events need not be pushed further.
     #[serde(default = "margin")]
     pub identity_margin: f64,
+    /// Cross-entropy of the matched queries' class head (where there is one).
+    #[serde(default = "one")]
+    pub class: f64,
 }
 
 const fn one() -> f64 {
@@ -61,6 +69,7 @@ impl Default for LossWeights {
             giou: 2.0,
             identity: one(),
             identity_margin: margin(),
+            class: one(),
         }
     }
 }
@@ -78,6 +87,8 @@ pub struct SetLoss {
     pub giou: f64,
     /// Identity term (0 when the batch has no pair to compare).
     pub identity: f64,
+    /// Class term (0 without a class head).
+    pub class: f64,
     /// The last layer's `(window, query, target)` assignment.
     pub matched: Vec<(usize, usize, usize)>,
 }
@@ -117,20 +128,11 @@ pub fn set_loss(
 ) -> Result<SetLoss> {
     let n_targets = targets.iter().map(Vec::len).sum::<usize>().max(1) as f64;
     let mut total: Option<Tensor> = None;
-    let (mut conf_sum, mut l1_sum, mut giou_sum) = (0.0, 0.0, 0.0);
+    let (mut conf_sum, mut l1_sum, mut giou_sum, mut class_sum) = (0.0, 0.0, 0.0, 0.0);
     let mut matched = Vec::new();
     for heads in layers {
         let props = proposals(heads)?;
-        matched = props
-            .iter()
-            .zip(targets)
-            .enumerate()
-            .flat_map(|(b, (p, t))| {
-                assign(p, t, matching)
-                    .into_iter()
-                    .map(move |(q, k)| (b, q, k))
-            })
-            .collect();
+        matched = match_layer(&props, class_log_probs(heads)?.as_ref(), targets, matching);
         let device = heads.logit.device();
         let mut labels = vec![0f32; heads.logit.numel()];
         let queries = usize::try_from(heads.logit.size()[1]).unwrap_or(0);
@@ -177,6 +179,12 @@ pub fn set_loss(
             l1_sum += f64::try_from(&l1).unwrap_or(f64::NAN);
             giou_sum += f64::try_from(&giou).unwrap_or(f64::NAN);
             layer = layer + l1 * w.l1 + giou * w.giou;
+            if let Some(ce) = class_term(heads, &matched, targets, (&bi, &qi), n_targets)
+                && w.class > 0.0
+            {
+                class_sum += f64::try_from(&ce).unwrap_or(f64::NAN);
+                layer += ce * w.class;
+            }
         }
         total = Some(match total {
             Some(t) => t + layer,
@@ -203,8 +211,72 @@ pub fn set_loss(
         l1: l1_sum,
         giou: giou_sum,
         identity,
+        class: class_sum,
         matched,
     })
+}
+
+/// The matching of one decoder layer: `(window, query, target)` triples.
+fn match_layer(
+    props: &[Vec<Proposal>],
+    class_logp: Option<&(Vec<f64>, usize)>,
+    targets: &[Vec<Target>],
+    matching: &MatchWeights,
+) -> Vec<(usize, usize, usize)> {
+    props
+        .iter()
+        .zip(targets)
+        .enumerate()
+        .flat_map(|(b, (p, t))| {
+            let extra = |q: usize, k: usize| {
+                class_logp.map_or(0.0, |(lp, c)| {
+                    -matching.class * lp[(b * p.len() + q) * c + class_index(&t[k], *c)]
+                })
+            };
+            assign_with(p, t, matching, extra)
+                .into_iter()
+                .map(move |(q, k)| (b, q, k))
+        })
+        .collect()
+}
+
+/// The class head's cross-entropy over the matched queries (`index`: their windows and
+/// queries), per target; `None` without a class head.
+fn class_term(
+    heads: &Heads,
+    matched: &[(usize, usize, usize)],
+    targets: &[Vec<Target>],
+    index: (&Tensor, &Tensor),
+    n_targets: f64,
+) -> Option<Tensor> {
+    let logits = heads.class.as_ref()?;
+    let c = usize::try_from(logits.size()[2]).unwrap_or(1);
+    let y: Vec<i64> = matched
+        .iter()
+        .map(|&(b, _, k)| class_index(&targets[b][k], c) as i64)
+        .collect();
+    let y = Tensor::from_slice(&y).to_device(logits.device());
+    Some(
+        logits
+            .index(&[Some(index.0), Some(index.1)])
+            .cross_entropy_loss::<Tensor>(&y, None, Reduction::Sum, -100, 0.0)
+            / n_targets,
+    )
+}
+
+/// The class output of `target` among `c` (the last: an interval without a class).
+fn class_index(target: &Target, c: usize) -> usize {
+    target.class.filter(|&k| k + 1 < c).unwrap_or(c - 1)
+}
+
+/// `(log-probabilities [B·Q·C], C)` of the class head, when there is one (values).
+fn class_log_probs(heads: &Heads) -> Result<Option<(Vec<f64>, usize)>> {
+    let Some(logits) = &heads.class else {
+        return Ok(None);
+    };
+    let c = usize::try_from(logits.size()[2]).unwrap_or(1);
+    let lp = to_f32(&logits.log_softmax(-1, Kind::Float))?;
+    Ok(Some((lp.into_iter().map(f64::from).collect(), c)))
 }
 
 /// The contrastive identity term over the matched queries: `keys[i]` is match `i`'s
@@ -271,6 +343,7 @@ mod tests {
     use super::*;
     use crate::nn::adam::{Adam, AdamConfig};
     use crate::nn::attention::Width;
+    use crate::segmenter::matcher::assign;
     use crate::segmenter::model::{Batch, Segmenter, SegmenterConfig};
     use narrated_eval::metrics::tiou::tiou;
     use tch::{Device, nn::VarStore};
@@ -313,6 +386,7 @@ mod tests {
                         end: b as f64 / 10.0,
                         cut_start: a == 0,
                         cut_end: b == 10,
+                        class: None,
                     })
                     .collect(),
             );
@@ -346,6 +420,7 @@ mod tests {
             decoder_layers: 2,
             queries: 4,
             identity_dim: 8,
+            classes: 0,
         };
         let model = Segmenter::new(&vs.root(), cfg);
         let mut adam = Adam::new(

@@ -25,6 +25,13 @@ pub struct MatchWeights {
     pub l1: f64,
     /// λtiou, on `1 − tIoU`.
     pub tiou: f64,
+    /// λclass, on `−log p̂(class)` where the network has a class head.
+    #[serde(default = "one")]
+    pub class: f64,
+}
+
+const fn one() -> f64 {
+    1.0
 }
 
 impl Default for MatchWeights {
@@ -33,6 +40,7 @@ impl Default for MatchWeights {
             confidence: 1.0,
             l1: 5.0,
             tiou: 2.0,
+            class: 1.0,
         }
     }
 }
@@ -79,9 +87,28 @@ pub fn cost(p: &Proposal, target: &Target, w: &MatchWeights) -> f64 {
 /// targets than queries, the queries each get one and the rest go unmatched.
 #[must_use]
 pub fn assign(proposals: &[Proposal], targets: &[Target], w: &MatchWeights) -> Vec<(usize, usize)> {
+    assign_with(proposals, targets, w, |_, _| 0.0)
+}
+
+/// [`assign`] with `extra(query, target)` added to every cost (the class term of a run
+/// with a class head).
+#[must_use]
+pub fn assign_with(
+    proposals: &[Proposal],
+    targets: &[Target],
+    w: &MatchWeights,
+    extra: impl Fn(usize, usize) -> f64,
+) -> Vec<(usize, usize)> {
     let costs: Vec<Vec<f64>> = proposals
         .iter()
-        .map(|p| targets.iter().map(|t| cost(p, t, w)).collect())
+        .enumerate()
+        .map(|(q, p)| {
+            targets
+                .iter()
+                .enumerate()
+                .map(|(k, t)| cost(p, t, w) + extra(q, k))
+                .collect()
+        })
         .collect();
     let mut pairs = linear_sum_assignment(&costs);
     pairs.sort_unstable();
@@ -99,6 +126,7 @@ mod tests {
             end,
             cut_start: false,
             cut_end: false,
+            class: None,
         }
     }
 

@@ -32,6 +32,10 @@ pub struct SegmenterConfig {
     pub queries: i64,
     /// Identity embedding size.
     pub identity_dim: i64,
+    /// Outputs of the auxiliary class head (the taxonomy classes of the training
+    /// intervals and one for intervals without a class); 0: no class head.
+    #[serde(default)]
+    pub classes: i64,
 }
 
 /// One batch of windows.
@@ -56,6 +60,8 @@ pub struct Heads {
     pub duration: Tensor,
     /// `[B, Q, E]` unit identity embeddings.
     pub identity: Tensor,
+    /// `[B, Q, C]` class logits, where the network has a class head.
+    pub class: Option<Tensor>,
 }
 
 impl Heads {
@@ -88,6 +94,7 @@ pub struct Segmenter {
     confidence: nn::Linear,
     span: nn::Sequential,
     identity: nn::Linear,
+    class: Option<nn::Linear>,
 }
 
 impl Segmenter {
@@ -117,6 +124,7 @@ impl Segmenter {
                 .add_fn(Tensor::relu)
                 .add(nn::linear(p / "span" / 1, d, 2, lin)),
             identity: nn::linear(p / "identity", d, cfg.identity_dim, lin),
+            class: (cfg.classes > 0).then(|| nn::linear(p / "class", d, cfg.classes, lin)),
         }
     }
 
@@ -166,6 +174,7 @@ impl Segmenter {
             center: span.select(-1, 0),
             duration: span.select(-1, 1),
             identity: identity / norm,
+            class: self.class.as_ref().map(|c| h.apply(c)),
         }
     }
 }

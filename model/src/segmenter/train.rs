@@ -106,8 +106,8 @@ pub struct EpochMetrics {
     pub epoch: usize,
     /// Mean training loss (all terms, all layers).
     pub loss: f64,
-    /// Its confidence, ℓ1, `GIoU` and identity parts.
-    pub parts: [f64; 4],
+    /// Its confidence, ℓ1, `GIoU`, identity and class parts.
+    pub parts: Vec<f64>,
     /// Validation mAP (tIoU 0.3, 0.5, 0.7) at threshold 0.
     pub val_map: f64,
     /// Validation Recall@0.5 at threshold 0.
@@ -304,6 +304,11 @@ fn run_config(opts: &TrainOptions, data: &Timelines, parts: &Parts) -> Result<(G
         decoder_layers: cfg.decoder_layers,
         queries: cfg.queries as i64,
         identity_dim: cfg.identity_dim as i64,
+        classes: if cfg.class_head {
+            data.classes.len() as i64 + 1
+        } else {
+            0
+        },
     };
     let run = RunConfig {
         format: RUN_FORMAT.to_owned(),
@@ -400,7 +405,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         log.push(EpochMetrics {
             epoch,
             loss,
-            parts: parts_sum,
+            parts: parts_sum.to_vec(),
             val_map,
             val_recall: val.recall_05,
             windows: train_windows.len(),
@@ -507,7 +512,8 @@ fn post_variants(
     Ok(out)
 }
 
-/// One epoch; returns the mean loss and its confidence, ℓ1, `GIoU` and identity parts.
+/// One epoch; returns the mean loss and its confidence, ℓ1, `GIoU`, identity and class
+/// parts.
 fn run_epoch(
     model: &Segmenter,
     adam: &mut Adam,
@@ -516,7 +522,7 @@ fn run_epoch(
     augment: &Augment,
     cfg: &SegmenterTrainConfig,
     epoch: usize,
-) -> Result<(f64, [f64; 4])> {
+) -> Result<(f64, [f64; 5])> {
     device::seed(cfg.seed.wrapping_add(epoch as u64));
     let mut rng = SplitMix64::new(cfg.seed).fork(epoch as u64);
     // Blocks of consecutive windows of one session, shuffled.
@@ -531,7 +537,7 @@ fn run_epoch(
         blocks.swap(i, rng.below(i + 1));
     }
     let flat: Vec<&Window> = blocks.into_iter().flatten().collect();
-    let (mut total, mut parts, mut n) = (0.0, [0.0; 4], 0usize);
+    let (mut total, mut parts, mut n) = (0.0, [0.0; 5], 0usize);
     let mut aug_rng = rng.fork(1);
     for batch in flat.chunks(cfg.batch.max(1)) {
         let aug = (!augment.config.is_off()).then_some((augment, &mut aug_rng));
@@ -545,10 +551,13 @@ fn run_epoch(
         adam.step();
         let k = batch.len() as f64;
         total += f64::try_from(&loss.total).unwrap_or(f64::NAN) * k;
-        for (acc, v) in parts
-            .iter_mut()
-            .zip([loss.confidence, loss.l1, loss.giou, loss.identity])
-        {
+        for (acc, v) in parts.iter_mut().zip([
+            loss.confidence,
+            loss.l1,
+            loss.giou,
+            loss.identity,
+            loss.class,
+        ]) {
             *acc += v * k;
         }
         n += batch.len();

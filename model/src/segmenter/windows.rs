@@ -25,6 +25,9 @@ pub struct Event {
     pub start_s: f64,
     /// End, session seconds.
     pub end_s: f64,
+    /// Its taxonomy class, as an index into the data's class list (the segmenter's
+    /// auxiliary class head and the closed-set baselines read it).
+    pub class: Option<usize>,
 }
 
 /// How windows are laid over a session.
@@ -62,6 +65,8 @@ pub struct Target {
     pub cut_start: bool,
     /// Whether the window's end cut the interval (it goes on after).
     pub cut_end: bool,
+    /// The event's taxonomy class (index into the data's class list).
+    pub class: Option<usize>,
 }
 
 impl Target {
@@ -101,6 +106,7 @@ impl WindowSpec {
                 end: (e.end_s.min(end_s) - start_s) / self.context_s,
                 cut_start: e.start_s < start_s,
                 cut_end: e.end_s > end_s,
+                class: e.class,
             })
             .collect();
         out.sort_by(|a, b| a.start.total_cmp(&b.start).then(a.end.total_cmp(&b.end)));
@@ -135,22 +141,26 @@ mod tests {
                 id: 0,
                 start_s: 2.0,
                 end_s: 11.0,
+                class: None,
             },
             Event {
                 id: 1,
                 start_s: 11.0,
                 end_s: 14.0,
+                class: None,
             },
             Event {
                 id: 2,
                 start_s: 14.0,
                 end_s: 95.0,
+                class: None,
             },
             // 0.3 s inside the window: a sliver, no target.
             Event {
                 id: 3,
                 start_s: 29.7,
                 end_s: 40.0,
+                class: None,
             },
         ];
         let t = spec.targets(&events, 10.0);

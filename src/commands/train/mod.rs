@@ -1,6 +1,7 @@
 //! `narrated train`: the ActNarrator stages, one subcommand each.
 
 mod ablate;
+mod baseline;
 mod segmenter;
 mod tokenizer;
 
@@ -24,6 +25,8 @@ enum Stage {
     /// Stage 2: dense event segmentation over the token timeline (event queries, Hungarian
     /// matching, identity embeddings).
     Segmenter(segmenter::SegmenterArgs),
+    /// The sliding-window segmentation baseline (a classifier on 2 s windows of tokens).
+    SegmenterBaseline(baseline::BaselineArgs),
 }
 
 impl TrainArgs {
@@ -32,6 +35,7 @@ impl TrainArgs {
             Stage::Tokenizer(a) => a.run(quiet, out),
             Stage::TokenizerAblation(a) => a.run(quiet, out),
             Stage::Segmenter(a) => a.run(quiet, out),
+            Stage::SegmenterBaseline(a) => a.run(quiet, out),
         }
     }
 }

@@ -65,6 +65,9 @@ pub struct SegmenterArgs {
     /// Token augmentations in training: on (the configured probabilities) or off.
     #[arg(long, value_enum, default_value_t = Toggle::On)]
     augment: Toggle,
+    /// The auxiliary class head (matched queries predict their interval's taxonomy class).
+    #[arg(long, value_enum, default_value_t = Toggle::On)]
+    class_head: Toggle,
     #[command(flatten)]
     device: DeviceArgs,
     /// Print the report as JSON.
@@ -94,6 +97,7 @@ impl SegmenterArgs {
         set(&mut c.batch, self.batch);
         set(&mut c.lr, self.lr);
         set(&mut c.seed, self.seed);
+        c.class_head = self.class_head == Toggle::On;
         if self.augment == Toggle::Off {
             c.augment = narrated_model::segmenter::augment::AugmentConfig::off();
         }
@@ -177,7 +181,7 @@ fn print_report(r: &TrainReport, run: &std::path::Path, out: &Output) -> anyhow:
     Ok(())
 }
 
-fn score_line(name: &str, s: &Scores) -> String {
+pub fn score_line(name: &str, s: &Scores) -> String {
     let opt = |v: Option<f64>, p: usize| v.map_or_else(|| "-".to_owned(), |v| format!("{v:.p$}"));
     format!(
         "{name:<10} {:>9} {:>7} {:>10} {:>5.1} {:>6.1} {:>13} {:>9} of {}",

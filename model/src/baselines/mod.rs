@@ -1,0 +1,7 @@
+//! The conventional baselines ActNarrator's stages are compared with, trained and scored
+//! with the same data, splits and measures.
+//!
+//! - [`sliding_window`]: segmentation by classifying 2 s windows of the stage-1 tokens
+//!   and merging runs of one class (the baseline of stage 2).
+
+pub mod sliding_window;
