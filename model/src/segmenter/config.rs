@@ -80,6 +80,9 @@ pub struct SegmenterTrainConfig {
     /// class (cost and loss terms, DETR's); the output stays class-agnostic.
     #[serde(default)]
     pub class_head: bool,
+    /// The dense auxiliary head: per-chunk background-or-class supervision of the encoder.
+    #[serde(default)]
+    pub dense_head: bool,
     /// Matching cost.
     pub matching: MatchWeights,
     /// Loss weights.
@@ -121,6 +124,7 @@ impl Default for SegmenterTrainConfig {
             queries: 16,
             identity_dim: 32,
             class_head: true,
+            dense_head: false,
             matching: MatchWeights::default(),
             loss: LossWeights::default(),
             augment: AugmentConfig::default(),

@@ -23,6 +23,10 @@
 //!   cost — DETR's class term. The output stays class-agnostic; the classes teach the
 //!   queries where one activity ends and the next begins (weight 1, DETR's).
 //!
+//! - **dense** (where the network has the dense head): per-chunk cross-entropy of
+//!   background or the covering interval's class on the encoder's output ([`dense_loss`]),
+//!   the frame-level supervision temporal detectors add to a set loss.
+//!
 //! Each set term is divided by the number of targets in the batch (DETR's `num_boxes`),
 //! so the loss does not grow with the number of events.
 
@@ -51,6 +55,9 @@ pub struct LossWeights {
     /// Cross-entropy of the matched queries' class head (where there is one).
     #[serde(default = "one")]
     pub class: f64,
+    /// Cross-entropy of the dense per-chunk head (where there is one).
+    #[serde(default = "one")]
+    pub dense: f64,
 }
 
 const fn one() -> f64 {
@@ -70,6 +77,7 @@ impl Default for LossWeights {
             identity: one(),
             identity_margin: margin(),
             class: one(),
+            dense: one(),
         }
     }
 }
@@ -238,6 +246,45 @@ fn match_layer(
                 .map(move |(q, k)| (b, q, k))
         })
         .collect()
+}
+
+/// The dense head's cross-entropy: chunk `k` of window `b` is labelled 0 (background)
+/// or `1 +` the class output of the target covering at least half of it; chunks without a
+/// token (`padding` `[B, P, N]` everywhere) are left out. Mean over the labelled chunks.
+pub fn dense_loss(logits: &Tensor, targets: &[Vec<Target>], padding: &Tensor) -> Result<Tensor> {
+    let size = logits.size();
+    let (n, c) = (
+        usize::try_from(size[1]).unwrap_or(1),
+        usize::try_from(size[2]).unwrap_or(2),
+    );
+    let empty = crate::nn::tensor::to_i64(
+        &padding
+            .logical_not()
+            .sum_dim_intlist(1, false, Kind::Int64)
+            .eq(0)
+            .to_kind(Kind::Int64),
+    )?;
+    let mut y = Vec::with_capacity(targets.len() * n);
+    for (b, t) in targets.iter().enumerate() {
+        for k in 0..n {
+            let (a, e) = (k as f64 / n as f64, (k + 1) as f64 / n as f64);
+            let label = t
+                .iter()
+                .map(|x| (x.end.min(e) - x.start.max(a), x))
+                .filter(|(o, _)| *o >= 0.5 / n as f64)
+                .max_by(|x, y| x.0.total_cmp(&y.0))
+                .map_or(0, |(_, x)| 1 + class_index(x, c - 1) as i64);
+            y.push(if empty[b * n + k] != 0 { -100 } else { label });
+        }
+    }
+    let y = Tensor::from_slice(&y).to_device(logits.device());
+    Ok(logits.view([-1, size[2]]).cross_entropy_loss::<Tensor>(
+        &y,
+        None,
+        Reduction::Mean,
+        -100,
+        0.0,
+    ))
 }
 
 /// The class head's cross-entropy over the matched queries (`index`: their windows and
@@ -421,6 +468,7 @@ mod tests {
             queries: 4,
             identity_dim: 8,
             classes: 0,
+            dense: false,
         };
         let model = Segmenter::new(&vs.root(), cfg);
         let mut adam = Adam::new(

@@ -36,6 +36,10 @@ pub struct SegmenterConfig {
     /// intervals and one for intervals without a class); 0: no class head.
     #[serde(default)]
     pub classes: i64,
+    /// The dense auxiliary head: every chunk of the encoded timeline (pooled over
+    /// positions) predicts background or its interval's class, `classes + 1` outputs.
+    #[serde(default)]
+    pub dense: bool,
 }
 
 /// One batch of windows.
@@ -95,6 +99,7 @@ pub struct Segmenter {
     span: nn::Sequential,
     identity: nn::Linear,
     class: Option<nn::Linear>,
+    dense: Option<nn::Linear>,
 }
 
 impl Segmenter {
@@ -125,6 +130,8 @@ impl Segmenter {
                 .add(nn::linear(p / "span" / 1, d, 2, lin)),
             identity: nn::linear(p / "identity", d, cfg.identity_dim, lin),
             class: (cfg.classes > 0).then(|| nn::linear(p / "class", d, cfg.classes, lin)),
+            dense: (cfg.dense && cfg.classes > 0)
+                .then(|| nn::linear(p / "dense", d, cfg.classes + 1, lin)),
         }
     }
 
@@ -137,6 +144,13 @@ impl Segmenter {
     /// The heads after every decoder layer (the last is the prediction).
     #[must_use]
     pub fn forward(&self, batch: &Batch, train: bool) -> Vec<Heads> {
+        self.forward_dense(batch, train).0
+    }
+
+    /// [`forward`](Self::forward), and the dense head's `[B, N, classes + 1]` logits per
+    /// chunk where the network has one (chunks without any token get zero features).
+    #[must_use]
+    pub fn forward_dense(&self, batch: &Batch, train: bool) -> (Vec<Heads>, Option<Tensor>) {
         let size = batch.tokens.size();
         let (b, p, n) = (size[0], size[1], size[2]);
         let d = self.cfg.width.d_model;
@@ -158,7 +172,18 @@ impl Segmenter {
             q = layer.forward(&q, &memory, Some(&padding), train);
             out.push(self.heads(&q.apply(&self.norm)));
         }
-        out
+        let dense = self.dense.as_ref().map(|head| {
+            let keep = batch
+                .padding
+                .logical_not()
+                .to_kind(Kind::Float)
+                .unsqueeze(-1);
+            let per_chunk =
+                (memory.view([b, p, n, d]) * &keep).sum_dim_intlist(1, false, Kind::Float)
+                    / keep.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
+            per_chunk.apply(head)
+        });
+        (out, dense)
     }
 
     fn heads(&self, h: &Tensor) -> Heads {

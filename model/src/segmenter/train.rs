@@ -106,7 +106,7 @@ pub struct EpochMetrics {
     pub epoch: usize,
     /// Mean training loss (all terms, all layers).
     pub loss: f64,
-    /// Its confidence, ℓ1, `GIoU`, identity and class parts.
+    /// Its confidence, ℓ1, `GIoU`, identity, class and dense parts.
     pub parts: Vec<f64>,
     /// Validation mAP (tIoU 0.3, 0.5, 0.7) at threshold 0.
     pub val_map: f64,
@@ -304,7 +304,8 @@ fn run_config(opts: &TrainOptions, data: &Timelines, parts: &Parts) -> Result<(G
         decoder_layers: cfg.decoder_layers,
         queries: cfg.queries as i64,
         identity_dim: cfg.identity_dim as i64,
-        classes: if cfg.class_head {
+        dense: cfg.dense_head,
+        classes: if cfg.class_head || cfg.dense_head {
             data.classes.len() as i64 + 1
         } else {
             0
@@ -512,8 +513,8 @@ fn post_variants(
     Ok(out)
 }
 
-/// One epoch; returns the mean loss and its confidence, ℓ1, `GIoU`, identity and class
-/// parts.
+/// One epoch; returns the mean loss and its confidence, ℓ1, `GIoU`, identity, class and
+/// dense parts.
 fn run_epoch(
     model: &Segmenter,
     adam: &mut Adam,
@@ -522,7 +523,7 @@ fn run_epoch(
     augment: &Augment,
     cfg: &SegmenterTrainConfig,
     epoch: usize,
-) -> Result<(f64, [f64; 5])> {
+) -> Result<(f64, [f64; 6])> {
     device::seed(cfg.seed.wrapping_add(epoch as u64));
     let mut rng = SplitMix64::new(cfg.seed).fork(epoch as u64);
     // Blocks of consecutive windows of one session, shuffled.
@@ -537,15 +538,21 @@ fn run_epoch(
         blocks.swap(i, rng.below(i + 1));
     }
     let flat: Vec<&Window> = blocks.into_iter().flatten().collect();
-    let (mut total, mut parts, mut n) = (0.0, [0.0; 5], 0usize);
+    let (mut total, mut parts, mut n) = (0.0, [0.0; 6], 0usize);
     let mut aug_rng = rng.fork(1);
     for batch in flat.chunks(cfg.batch.max(1)) {
         let aug = (!augment.config.is_off()).then_some((augment, &mut aug_rng));
         let b = batcher.batch(batch, aug);
         let targets: Vec<_> = batch.iter().map(|w| w.targets.clone()).collect();
         let sessions: Vec<usize> = batch.iter().map(|w| w.session).collect();
-        let heads = model.forward(&b, true);
-        let loss = set_loss(&heads, &targets, Some(&sessions), &cfg.matching, &cfg.loss)?;
+        let (heads, dense) = model.forward_dense(&b, true);
+        let mut loss = set_loss(&heads, &targets, Some(&sessions), &cfg.matching, &cfg.loss)?;
+        let mut dense_value = 0.0;
+        if let Some(logits) = dense {
+            let term = super::loss::dense_loss(&logits, &targets, &b.padding)?;
+            dense_value = f64::try_from(&term).unwrap_or(f64::NAN);
+            loss.total += term * cfg.loss.dense;
+        }
         adam.zero_grad();
         loss.total.backward();
         adam.step();
@@ -557,6 +564,7 @@ fn run_epoch(
             loss.giou,
             loss.identity,
             loss.class,
+            dense_value,
         ]) {
             *acc += v * k;
         }

@@ -68,6 +68,9 @@ pub struct SegmenterArgs {
     /// The auxiliary class head (matched queries predict their interval's taxonomy class).
     #[arg(long, value_enum, default_value_t = Toggle::On)]
     class_head: Toggle,
+    /// The dense auxiliary head (every chunk predicts background or its interval's class).
+    #[arg(long, value_enum, default_value_t = Toggle::Off)]
+    dense_head: Toggle,
     #[command(flatten)]
     device: DeviceArgs,
     /// Print the report as JSON.
@@ -98,6 +101,7 @@ impl SegmenterArgs {
         set(&mut c.lr, self.lr);
         set(&mut c.seed, self.seed);
         c.class_head = self.class_head == Toggle::On;
+        c.dense_head = self.dense_head == Toggle::On;
         if self.augment == Toggle::Off {
             c.augment = narrated_model::segmenter::augment::AugmentConfig::off();
         }
