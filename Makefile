@@ -6,7 +6,7 @@
 
 CARGO := scripts/cargo.sh
 
-.PHONY: demo test setup test-deps build fmt bench-transcribe bench-tokenizer bench-sync bench-fuzz
+.PHONY: demo test setup test-deps build fmt bench-transcribe bench-tokenizer bench-segmenter bench-sync bench-fuzz
 
 demo: setup build
 	@scripts/demo.sh
@@ -47,6 +47,11 @@ bench-transcribe: setup build
 # (the reference venv's torch 2.13.0, set up by test-deps).
 bench-tokenizer: test-deps build
 	$(CARGO) bench --bench tokenizer --profile dev --locked
+
+# A stage-2 training step against the same architecture and set loss in PyTorch 2.13
+# (benches/segmenter_peer.py, the reference venv set up by test-deps).
+bench-segmenter: test-deps build
+	$(CARGO) bench --bench segmenter --profile dev --locked
 
 # Synchronization accuracy against the simulator's truth over 90 sessions (seeds 100–109 at
 # 4, 10 and 30 minutes, 3 participants each): error distributions, sessions in target,

@@ -1,0 +1,158 @@
+//! Stage-2 training speed on 2 cores, side by side with the same architecture in PyTorch
+//! (`benches/segmenter_peer.py`, run with the reference venv's torch 2.13.0).
+//!
+//! `cargo bench --bench segmenter --profile dev` (or `make bench-segmenter`). One
+//! training step — forward through every decoder layer, Hungarian matching per window,
+//! the set loss with class and identity terms, backward, Adam — of the default
+//! configuration on one deterministic batch of 64 windows × 15 positions × 10 tokens with
+//! 4 targets each, both sides building the same batch by the same formula. The issue's
+//! bound: within 1.2× of PyTorch.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a benchmark: a panic is its failure report
+
+use narrated_model::nn::adam::AdamConfig;
+use narrated_model::nn::{Adam, attention::Width};
+use narrated_model::segmenter::loss::{LossWeights, set_loss};
+use narrated_model::segmenter::matcher::MatchWeights;
+use narrated_model::segmenter::model::{Batch, Segmenter, SegmenterConfig};
+use narrated_model::segmenter::windows::Target;
+use std::process::Command;
+use std::time::Instant;
+use tch::{Device, Kind, Tensor, nn};
+
+const THREADS: i32 = 2;
+/// Windows, positions, tokens per position, codebook, class outputs, targets per window.
+const B: i64 = 64;
+const P: i64 = 15;
+const N: i64 = 10;
+const K: i64 = 128;
+const CLASSES: i64 = 24;
+const TARGETS: usize = 4;
+
+/// The batch `segmenter_peer.py` builds: tokens `(b·31 + p·7 + n·3) mod K`, every position
+/// present, target `k` of window `b` starting at `((7b + 13k) mod 17) / 20`.
+fn batch() -> (Batch, Vec<Vec<Target>>, Vec<usize>) {
+    let mut tokens = Vec::new();
+    for b in 0..B {
+        for p in 0..P {
+            for n in 0..N {
+                tokens.push((b * 31 + p * 7 + n * 3) % K);
+            }
+        }
+    }
+    let body: Vec<i64> = (0..B).flat_map(|_| 0..P).collect();
+    let targets = (0..B as usize)
+        .map(|w| {
+            (0..TARGETS)
+                .map(|k| {
+                    let start = ((w * 7 + k * 13) % 17) as f64 / 20.0;
+                    Target {
+                        event: k,
+                        start,
+                        end: (start + 0.1 + ((w + k) % 5) as f64 * 0.05).min(1.0),
+                        cut_start: false,
+                        cut_end: false,
+                        class: Some((w + k) % (CLASSES as usize - 1)),
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let sessions = (0..B as usize).map(|w| w / 4).collect();
+    (
+        Batch {
+            tokens: Tensor::from_slice(&tokens).view([B, P, N]),
+            body: Tensor::from_slice(&body).view([B, P]),
+            padding: Tensor::zeros([B, P, N], (Kind::Bool, Device::Cpu)),
+        },
+        targets,
+        sessions,
+    )
+}
+
+fn rust_step_ms(steps: usize) -> f64 {
+    let vs = nn::VarStore::new(Device::Cpu);
+    tch::manual_seed(0);
+    let model = Segmenter::new(
+        &vs.root(),
+        SegmenterConfig {
+            codebook: K,
+            positions: 15,
+            chunks: N,
+            width: Width {
+                d_model: 128,
+                heads: 4,
+                ffn: 256,
+                dropout: 0.1,
+            },
+            encoder_layers: 2,
+            decoder_layers: 2,
+            queries: 16,
+            identity_dim: 32,
+            classes: CLASSES,
+            dense: false,
+        },
+    );
+    let mut adam = Adam::new(
+        &vs,
+        AdamConfig {
+            lr: 1e-3,
+            weight_decay: 1e-4,
+            ..AdamConfig::default()
+        },
+    );
+    let (b, targets, sessions) = batch();
+    let (m, w) = (MatchWeights::default(), LossWeights::default());
+    let mut step = || {
+        let loss = set_loss(&model.forward(&b, true), &targets, Some(&sessions), &m, &w).unwrap();
+        adam.zero_grad();
+        loss.total.backward();
+        adam.step();
+    };
+    for _ in 0..3 {
+        step();
+    }
+    let t0 = Instant::now();
+    for _ in 0..steps {
+        step();
+    }
+    t0.elapsed().as_secs_f64() / steps as f64 * 1e3
+}
+
+fn peer_step_ms(steps: usize) -> Option<f64> {
+    let venv = std::env::var("NARRATED_REF_VENV").unwrap_or_else(|_| {
+        format!(
+            "{}/.cache/narrated/ref-venv",
+            std::env::var("HOME").unwrap_or_default()
+        )
+    });
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/segmenter_peer.py");
+    let out = Command::new(format!("{venv}/bin/python"))
+        .arg(script)
+        .args([steps.to_string(), THREADS.to_string()])
+        .output()
+        .ok()?;
+    if !out.status.success() {
+        eprintln!("peer failed: {}", String::from_utf8_lossy(&out.stderr));
+        return None;
+    }
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).ok()?;
+    v["step_ms"].as_f64()
+}
+
+fn main() {
+    tch::set_num_threads(THREADS);
+    let steps: usize = std::env::var("NARRATED_BENCH_STEPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(20);
+    let ours = rust_step_ms(steps);
+    let theirs = peer_step_ms(steps);
+    println!(
+        "segmenter training step, 64 windows × 15 positions × 10 tokens, {THREADS} threads, {steps} steps"
+    );
+    println!("  narrated (tch)  {ours:8.1} ms");
+    match theirs {
+        Some(t) => println!("  PyTorch         {t:8.1} ms   ratio {:.2}", ours / t),
+        None => println!("  PyTorch         (peer unavailable: run `make test-deps`)"),
+    }
+}
