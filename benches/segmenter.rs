@@ -9,13 +9,15 @@
 //! bound: within 1.2× of PyTorch.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a benchmark: a panic is its failure report
 
+#[path = "common/peer.rs"]
+mod peer;
+
 use narrated_model::nn::adam::AdamConfig;
 use narrated_model::nn::{Adam, attention::Width};
 use narrated_model::segmenter::loss::{LossWeights, set_loss};
 use narrated_model::segmenter::matcher::MatchWeights;
 use narrated_model::segmenter::model::{Batch, Segmenter, SegmenterConfig};
 use narrated_model::segmenter::windows::Target;
-use std::process::Command;
 use std::time::Instant;
 use tch::{Device, Kind, Tensor, nn};
 
@@ -119,24 +121,11 @@ fn rust_step_ms(steps: usize) -> f64 {
 }
 
 fn peer_step_ms(steps: usize) -> Option<f64> {
-    let venv = std::env::var("NARRATED_REF_VENV").unwrap_or_else(|_| {
-        format!(
-            "{}/.cache/narrated/ref-venv",
-            std::env::var("HOME").unwrap_or_default()
-        )
-    });
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/segmenter_peer.py");
-    let out = Command::new(format!("{venv}/bin/python"))
-        .arg(script)
-        .args([steps.to_string(), THREADS.to_string()])
-        .output()
-        .ok()?;
-    if !out.status.success() {
-        eprintln!("peer failed: {}", String::from_utf8_lossy(&out.stderr));
-        return None;
-    }
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).ok()?;
-    v["step_ms"].as_f64()
+    peer::run(
+        "segmenter_peer.py",
+        &[&steps.to_string(), &THREADS.to_string()],
+    )?["step_ms"]
+        .as_f64()
 }
 
 fn main() {

@@ -11,6 +11,9 @@
 //! once under `target/bench-data/tokenizer/`.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a benchmark: a panic is its failure report
 
+#[path = "common/peer.rs"]
+mod peer;
+
 use narrated_dataset::NoProgress;
 use narrated_model::nn::adam::AdamConfig;
 use narrated_model::nn::{Adam, DeviceChoice};
@@ -74,23 +77,7 @@ fn rust_side(variant: Variant, steps: usize) -> (f64, f64) {
 
 /// Runs `tokenizer_peer.py ARGS…` with the reference venv's PyTorch; its JSON output.
 fn run_peer(args: &[&str]) -> Option<serde_json::Value> {
-    let venv = std::env::var("NARRATED_REF_VENV").unwrap_or_else(|_| {
-        format!(
-            "{}/.cache/narrated/ref-venv",
-            std::env::var("HOME").unwrap_or_default()
-        )
-    });
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/tokenizer_peer.py");
-    let out = Command::new(format!("{venv}/bin/python"))
-        .arg(script)
-        .args(args)
-        .output()
-        .ok()?;
-    if !out.status.success() {
-        eprintln!("peer failed: {}", String::from_utf8_lossy(&out.stderr));
-        return None;
-    }
-    serde_json::from_slice(&out.stdout).ok()
+    peer::run("tokenizer_peer.py", args)
 }
 
 fn peer(variant: Variant, steps: usize) -> Option<(f64, f64)> {

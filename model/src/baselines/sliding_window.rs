@@ -16,9 +16,9 @@ use crate::nn::checkpoint::{save_json, save_tensors};
 use crate::nn::run::{EpochLine, log_bytes, named, open_log};
 use crate::nn::{DeviceChoice, device};
 use crate::segmenter::data::{Batcher, Grid, Timeline, Timelines, Window};
-use crate::segmenter::eval::{Scores, scores};
+use crate::segmenter::eval::{Scores, gt_events, scores};
 use crate::segmenter::infer::choose_threshold;
-use crate::segmenter::train::{Parts, split_parts};
+use crate::segmenter::train::{Parts, TrainState as BaselineState, split_parts};
 use crate::split::SplitSpec;
 use crate::{Error, Result};
 use narrated_dataset::Progress;
@@ -99,21 +99,6 @@ pub struct BaselineRun {
     pub split: SplitSpec,
     /// Output classes: background, the taxonomy classes, unclassified.
     pub classes: Vec<String>,
-}
-
-/// `RUN/train_state.json`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct BaselineState {
-    /// Epochs completed.
-    pub epochs: usize,
-    /// Adam steps.
-    pub steps: u64,
-    /// Best validation mAP.
-    pub best_map: Option<f64>,
-    /// Its epoch.
-    pub best_epoch: usize,
-    /// Epochs since.
-    pub bad_epochs: usize,
 }
 
 /// One line of `metrics.jsonl`.
@@ -281,11 +266,7 @@ fn segment_all(
     let (mut gt, mut pred) = (Vec::new(), Vec::new());
     for &s in which {
         let tl = &batcher.timelines[s];
-        gt.extend(tl.events.iter().map(|e| GtEvent {
-            session: tl.session.clone(),
-            start: e.start_s,
-            end: e.end_s,
-        }));
+        gt.extend(gt_events(tl));
         let probs = probabilities(model, batcher, s)?;
         pred.extend(intervals(&probs, batcher.grid.chunk_s, &tl.session));
     }

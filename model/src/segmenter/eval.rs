@@ -3,7 +3,7 @@
 //! and the choice of the output threshold on the validation split.
 
 use super::config::SegmenterTrainConfig;
-use super::data::Batcher;
+use super::data::{Batcher, Timeline};
 use super::infer::{Proposal, choose_threshold, postprocess, propose};
 use super::model::Segmenter;
 use crate::Result;
@@ -83,6 +83,15 @@ pub fn scores(gt: &[GtEvent], pred: &[PredEvent], context_s: f64, threshold: f64
     }
 }
 
+/// A session's expert intervals as the metrics' ground truth (timeline seconds).
+pub fn gt_events(tl: &Timeline) -> impl Iterator<Item = GtEvent> + '_ {
+    tl.events.iter().map(|e| GtEvent {
+        session: tl.session.clone(),
+        start: e.start_s,
+        end: e.end_s,
+    })
+}
+
 /// The expert intervals and the post-processed proposals (confidence ≥ `threshold`) of
 /// the sessions `which`.
 pub fn segment_sessions(
@@ -95,11 +104,7 @@ pub fn segment_sessions(
     let (mut gt, mut pred) = (Vec::new(), Vec::new());
     for &s in which {
         let tl = &batcher.timelines[s];
-        gt.extend(tl.events.iter().map(|e| GtEvent {
-            session: tl.session.clone(),
-            start: e.start_s,
-            end: e.end_s,
-        }));
+        gt.extend(gt_events(tl));
         let props: Vec<Proposal> = postprocess(
             propose(model, batcher, &cfg.windows, &cfg.inference, s)?,
             &cfg.inference,

@@ -1,0 +1,26 @@
+//! Running a benchmark's PyTorch peer with the reference venv's Python (`make test-deps`
+//! creates it; `NARRATED_REF_VENV` names another).
+
+use std::process::Command;
+
+/// Runs `benches/SCRIPT ARGS…`; its stdout as JSON, or `None` (with the peer's stderr
+/// printed) when it cannot run.
+pub fn run(script: &str, args: &[&str]) -> Option<serde_json::Value> {
+    let venv = std::env::var("NARRATED_REF_VENV").unwrap_or_else(|_| {
+        format!(
+            "{}/.cache/narrated/ref-venv",
+            std::env::var("HOME").unwrap_or_default()
+        )
+    });
+    let path = format!("{}/benches/{script}", env!("CARGO_MANIFEST_DIR"));
+    let out = Command::new(format!("{venv}/bin/python"))
+        .arg(path)
+        .args(args)
+        .output()
+        .ok()?;
+    if !out.status.success() {
+        eprintln!("peer failed: {}", String::from_utf8_lossy(&out.stderr));
+        return None;
+    }
+    serde_json::from_slice(&out.stdout).ok()
+}
