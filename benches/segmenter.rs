@@ -129,6 +129,10 @@ fn peer_step_ms(steps: usize) -> Option<f64> {
 }
 
 fn main() {
+    // `cargo nextest run --all-targets` lists every target's tests: a bench has none.
+    if std::env::args().any(|a| a == "--list") {
+        return;
+    }
     tch::set_num_threads(THREADS);
     let steps: usize = std::env::var("NARRATED_BENCH_STEPS")
         .ok()
