@@ -92,6 +92,7 @@ fn rust_step_ms(steps: usize) -> f64 {
             identity_dim: 32,
             classes: CLASSES,
             dense: false,
+            refine: false,
         },
     );
     let mut adam = Adam::new(

@@ -198,6 +198,79 @@ fn check_baseline(tokens: &Path, shards: &Path, sw: &Path, report: &serde_json::
     assert!(sw_report["test"]["map"].as_f64().is_some());
 }
 
+/// `train segmenter-ablation` on one fold with the tokens given: every row, the full row
+/// the same run as `train segmenter` with the same settings, the post-processing rows that
+/// run's re-scored variants, and a second invocation reads every cell back.
+fn check_ablation(dir: &Path, tokens: &Path, shards: &Path) {
+    let out = dir.join("ablation");
+    fs_err::create_dir(&out).unwrap();
+    let given = out.join("tokens-spectral-P03");
+    fs_err::create_dir(&given).unwrap();
+    for f in ["tokens.arrow", "tokens.json"] {
+        fs_err::copy(tokens.join(f), given.join(f)).unwrap();
+    }
+    let args = [
+        "train",
+        "segmenter-ablation",
+        "--data",
+        s(shards),
+        "--folds",
+        "P03",
+        "--out",
+        s(&out),
+        "--quick",
+        "--tokenizer-epochs",
+        "1",
+        "--threads",
+        "2",
+    ];
+    let text = run_ok(&args);
+    assert!(text.contains("| stage 2 (full) | 1 |"), "{text}");
+    let cells: Vec<serde_json::Value> =
+        serde_json::from_value(json(&out.join("cells.json"))).unwrap();
+    let rows: Vec<&str> = cells.iter().map(|c| c["row"].as_str().unwrap()).collect();
+    assert_eq!(rows.len(), 7, "{rows:?}");
+    for needle in [
+        "plain NMS",
+        "no fragment fusion",
+        "Raw-tokenizer",
+        "no augmentations",
+        "baseline",
+    ] {
+        assert!(
+            rows.iter().any(|r| r.contains(needle)),
+            "{needle} in {rows:?}"
+        );
+    }
+    // The full row is `train segmenter` with the same settings, to the last digit.
+    let alone = dir.join("seg-all");
+    let mut a = train_args(tokens, shards, &alone);
+    a.retain(|&x| x != "--positions" && x != POSITIONS);
+    run_ok(&a);
+    let report = json(&alone.join("report.json"));
+    let full = &cells[0];
+    assert_eq!(full["test"]["map"], report["test"]["map"], "{full}");
+    let plain = cells
+        .iter()
+        .find(|c| c["row"].as_str().unwrap().contains("plain NMS"))
+        .unwrap();
+    let variant = report["postprocessing"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|v| v["fuse"] == true && v["identity_nms"] == false)
+        .unwrap();
+    assert_eq!(plain["test"]["map"], variant["test"]["map"]);
+    // The Raw row trained its own tokenizer; run again, every cell is read back.
+    assert!(out.join("tokenizer-raw-P03").join("report.json").is_file());
+    let table = fs_err::read(out.join("table.md")).unwrap();
+    let log = out.join("full-P03-s0").join("metrics.jsonl");
+    let before = fs_err::read(&log).unwrap();
+    run_ok(&args);
+    assert_eq!(fs_err::read(&log).unwrap(), before);
+    assert_eq!(fs_err::read(out.join("table.md")).unwrap(), table);
+}
+
 #[test]
 fn simulated_sessions_train_a_segmenter_whose_timelines_the_benchmark_scores() {
     let dir = tempfile::tempdir().unwrap();
@@ -269,6 +342,7 @@ fn simulated_sessions_train_a_segmenter_whose_timelines_the_benchmark_scores() {
     // The sliding-window baseline trains on the same tokens, split and intervals, and is
     // scored the same way.
     check_baseline(&tokens, &shards, &dir.path().join("sw"), &report);
+    check_ablation(dir.path(), &tokens, &shards);
 
     // Same run, same tokens: same bytes.
     let pred2 = dir.path().join("pred2");

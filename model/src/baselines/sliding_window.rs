@@ -280,7 +280,6 @@ fn scored(
     threshold: f64,
 ) -> Result<Scores> {
     let (gt, pred) = segment_all(model, batcher, which)?;
-    let pred: Vec<PredEvent> = pred.into_iter().filter(|p| p.score >= threshold).collect();
     Ok(scores(
         &gt,
         &pred,

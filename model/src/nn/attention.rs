@@ -53,13 +53,26 @@ impl Attention {
     /// `queries` `[B, Lq, d]` attending to `keys` `[B, Lk, d]`; `padding` `[B, Lk]` (true:
     /// not a key) leaves keys out.
     pub fn forward(&self, queries: &Tensor, keys: &Tensor, padding: Option<&Tensor>) -> Tensor {
+        self.forward_kv(queries, keys, keys, padding)
+    }
+
+    /// [`forward`](Self::forward) with values apart from keys (`[B, Lk, d]` both): where
+    /// a positional embedding is added to queries and keys but must not travel in the
+    /// values (DETR's positional queries and keys).
+    pub fn forward_kv(
+        &self,
+        queries: &Tensor,
+        keys: &Tensor,
+        values: &Tensor,
+        padding: Option<&Tensor>,
+    ) -> Tensor {
         let size = queries.size();
         let (b, lq, d) = (size[0], size[1], size[2]);
         let lk = keys.size()[1];
         let split = |x: Tensor, l: i64| x.view([b, l, self.heads, d / self.heads]).transpose(1, 2);
         let q = split(queries.apply(&self.q), lq);
         let k = split(keys.apply(&self.k), lk);
-        let v = split(keys.apply(&self.v), lk);
+        let v = split(values.apply(&self.v), lk);
         let mask = padding.map(|pad| {
             let take = pad.logical_not();
             // Rows with no key at all attend to every key rather than to none.
@@ -139,6 +152,17 @@ impl EncoderLayer {
     }
 }
 
+/// Positional embeddings of a decoder layer's attention (each broadcast onto its operand).
+#[derive(Debug)]
+pub struct Positions {
+    /// Added to the queries and keys of the self-attention among queries, `[B, Q, d]`.
+    pub query: Tensor,
+    /// Added to the queries of the cross-attention, `[B, Q, d]`.
+    pub cross: Tensor,
+    /// Added to the memory as keys of the cross-attention, `[1 or B, L, d]`.
+    pub memory: Tensor,
+}
+
 /// Self-attention among queries, cross-attention to a memory, feed-forward.
 #[derive(Debug)]
 pub struct DecoderLayer {
@@ -174,17 +198,40 @@ impl DecoderLayer {
         padding: Option<&Tensor>,
         train: bool,
     ) -> Tensor {
+        self.forward_with(x, memory, padding, None, train)
+    }
+
+    /// [`forward`](Self::forward) with positional embeddings added to the attention
+    /// queries and keys, never to the values or the residual stream (DETR's and
+    /// Conditional DETR's decoder): the content of a query and where it looks stay apart.
+    pub fn forward_with(
+        &self,
+        x: &Tensor,
+        memory: &Tensor,
+        padding: Option<&Tensor>,
+        pos: Option<&Positions>,
+        train: bool,
+    ) -> Tensor {
         let h = x.apply(&self.norm1);
-        let x = x + self
-            .self_attn
-            .forward(&h, &h, None)
-            .dropout(self.dropout, train);
+        let attended = match pos {
+            Some(pos) => {
+                let qk = &h + &pos.query;
+                self.self_attn.forward_kv(&qk, &qk, &h, None)
+            }
+            None => self.self_attn.forward(&h, &h, None),
+        };
+        let x = x + attended.dropout(self.dropout, train);
         let h = x.apply(&self.norm2);
-        let x = &x
-            + self
-                .cross_attn
-                .forward(&h, memory, padding)
-                .dropout(self.dropout, train);
+        let attended = match pos {
+            Some(pos) => self.cross_attn.forward_kv(
+                &(&h + &pos.cross),
+                &(memory + &pos.memory),
+                memory,
+                padding,
+            ),
+            None => self.cross_attn.forward(&h, memory, padding),
+        };
+        let x = &x + attended.dropout(self.dropout, train);
         let h = x.apply(&self.norm3);
         &x + self
             .ffn

@@ -3,12 +3,14 @@
 //!
 //! Where the defaults come from: Adam lr 1e-3, weight decay 1e-4, batch 64, patience 10
 //! (the and the paper's training recipe); 2 encoder + 2 decoder layers (PDVC's
-//! `anet_c3d_pdvcl.yml`); matching and loss weights from DETR (see [`super::matcher`]
-//! and [`super::loss`]). Width 128 with 4 heads keeps an epoch of the 22-participant set
-//! under two minutes on 2 cores. `Q` = 16 event queries: on the simulated 22-participant
-//! set (seed 42) a 20 s window holds 3.9 expert intervals on average, 9 at the 99th
-//! percentile and 11 at most (`report.json` prints the distribution of the data trained on), and DETR's
-//! lesson is that queries must exceed the most objects a sample holds.
+//! `anet_c3d_pdvcl.yml`); anchored queries with layer-by-layer refinement (Deformable
+//! DETR's `with_box_refine`, DAB-DETR's anchors); matching and loss weights from DETR
+//! (see [`super::matcher`] and [`super::loss`]). Width 128 with 4 heads keeps an epoch of
+//! the 22-participant set under two minutes on 2 cores. `Q` = 16 event queries: on the
+//! simulated 22-participant set (seed 42) a 20 s window holds 3.9 expert intervals on
+//! average, 9 at the 99th percentile and 11 at most (`report.json` prints the
+//! distribution of the data trained on), and DETR's lesson is that queries must exceed
+//! the most objects a sample holds.
 
 use super::augment::AugmentConfig;
 use super::loss::LossWeights;
@@ -83,6 +85,13 @@ pub struct SegmenterTrainConfig {
     /// The dense auxiliary head: per-chunk background-or-class supervision of the encoder.
     #[serde(default)]
     pub dense_head: bool,
+    /// Anchored queries refined layer by layer (see [`super::model::SegmenterConfig`]);
+    /// on by default: on fold P03 of the simulated 22-participant set its validation mAP
+    /// was ahead of free queries' at 76 of the 83 epochs both ran from the 10th, by 6.1
+    /// points on average, and its best was higher (see `docs/notes/experiments.md`).
+    /// Runs saved before it existed read as off.
+    #[serde(default)]
+    pub refine: bool,
     /// Matching cost.
     pub matching: MatchWeights,
     /// Loss weights.
@@ -125,6 +134,7 @@ impl Default for SegmenterTrainConfig {
             identity_dim: 32,
             class_head: true,
             dense_head: false,
+            refine: true,
             matching: MatchWeights::default(),
             loss: LossWeights::default(),
             augment: AugmentConfig::default(),

@@ -24,8 +24,14 @@ pub struct Scores {
     pub n_pred: usize,
     /// Confidence threshold applied.
     pub threshold: f64,
-    /// mAP over [`TIOU`], percent.
+    /// mAP over [`TIOU`] of the output (proposals at or above the threshold), percent:
+    /// what `narrated eval detection` gives on the written timeline.
     pub map: f64,
+    /// mAP over [`TIOU`] of every ranked proposal, no threshold (ActivityNet's way: a
+    /// ranking measure loses recall, never precision, from low-confidence proposals;
+    /// the threshold cuts that tail and with it some of the mAP), percent.
+    #[serde(default)]
+    pub map_ranked: f64,
     /// AP per threshold of [`TIOU`], percent.
     pub ap: Vec<f64>,
     /// Recall@0.5, percent.
@@ -52,10 +58,22 @@ pub fn as_pred(session: &str, props: &[Proposal]) -> Vec<PredEvent> {
         .collect()
 }
 
-/// The scores of `pred` against `gt`, with events longer than `context_s` counted apart.
+/// The scores against `gt` of the `ranked` proposals at or above `threshold` (and, for
+/// [`Scores::map_ranked`], of all of them), events longer than `context_s` counted apart.
 #[must_use]
-pub fn scores(gt: &[GtEvent], pred: &[PredEvent], context_s: f64, threshold: f64) -> Scores {
+pub fn scores(gt: &[GtEvent], ranked: &[PredEvent], context_s: f64, threshold: f64) -> Scores {
+    let pred: Vec<PredEvent> = ranked
+        .iter()
+        .filter(|p| p.score >= threshold)
+        .cloned()
+        .collect();
+    let pred = pred.as_slice();
     let r = evaluate(gt, pred, &TIOU);
+    let map_ranked = if pred.len() == ranked.len() {
+        r.map
+    } else {
+        evaluate(gt, ranked, &TIOU).map
+    };
     let at05 = r.thresholds.iter().find(|t| (t.tiou - 0.5).abs() < 1e-9);
     let long: Vec<GtEvent> = gt
         .iter()
@@ -71,6 +89,7 @@ pub fn scores(gt: &[GtEvent], pred: &[PredEvent], context_s: f64, threshold: f64
         n_pred: pred.len(),
         threshold,
         map: 100.0 * r.map.unwrap_or(0.0),
+        map_ranked: 100.0 * map_ranked.unwrap_or(0.0),
         ap: r
             .thresholds
             .iter()
@@ -125,8 +144,8 @@ pub fn score_sessions(
     which: &[usize],
     threshold: f64,
 ) -> Result<Scores> {
-    let (gt, pred) = segment_sessions(model, batcher, cfg, which, threshold)?;
-    Ok(scores(&gt, &pred, cfg.windows.context_s, threshold))
+    let (gt, ranked) = segment_sessions(model, batcher, cfg, which, 0.0)?;
+    Ok(scores(&gt, &ranked, cfg.windows.context_s, threshold))
 }
 
 /// The output threshold of maximal F1 at tIoU 0.5 on the validation sessions, and that F1.

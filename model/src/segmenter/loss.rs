@@ -446,11 +446,21 @@ mod tests {
         (batch, targets)
     }
 
-    /// Seeds 11–18 gave, after 600 steps, a worst target's tIoU of 0.876–0.964, a mean of
-    /// 0.945–0.978, matched confidences ≥ 0.994 and every unmatched query ≥ 0.94 below
-    /// them (the test runs seed 11, the first tried).
+    /// Free queries: seeds 11–18 gave, after 600 steps, a worst target's tIoU of
+    /// 0.876–0.964, a mean of 0.945–0.978, matched confidences ≥ 0.994 and every unmatched
+    /// query ≥ 0.94 below them (the test runs seed 11, the first tried).
     #[test]
     fn a_handful_of_windows_is_overfit_to_near_perfect_matching() {
+        overfit(false);
+    }
+
+    /// The same with anchored, refined queries (the default).
+    #[test]
+    fn anchored_queries_overfit_a_handful_of_windows_too() {
+        overfit(true);
+    }
+
+    fn overfit(refine: bool) {
         tch::manual_seed(11);
         let vs = VarStore::new(Device::Cpu);
         let cfg = SegmenterConfig {
@@ -469,6 +479,7 @@ mod tests {
             identity_dim: 8,
             classes: 0,
             dense: false,
+            refine,
         };
         let model = Segmenter::new(&vs.root(), cfg);
         let mut adam = Adam::new(

@@ -21,8 +21,10 @@
 //! - [`train`]: the resumable training run, early-stopped on validation mAP;
 //! - [`infer`]: proposals → timeline (fragment fusion, identity-aware NMS, threshold);
 //! - [`eval`]: detection scores and the validation-chosen threshold;
-//! - [`segment`]: a trained run applied to a token folder (`narrated segment`).
+//! - [`segment`]: a trained run applied to a token folder (`narrated segment`);
+//! - [`ablation`]: the ablation rows over folds and seeds, as one table.
 
+pub mod ablation;
 pub mod augment;
 pub mod config;
 pub mod data;

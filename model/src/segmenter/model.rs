@@ -9,7 +9,7 @@
 //! boundaries are continuous), and a unit identity embedding. The heads of every layer are
 //! returned: the last is the prediction, the others train as DETR's auxiliary losses.
 
-use crate::nn::attention::{DecoderLayer, EncoderLayer, Width};
+use crate::nn::attention::{DecoderLayer, EncoderLayer, Positions, Width};
 use tch::nn::{self, Module};
 use tch::{Kind, Tensor};
 
@@ -40,6 +40,13 @@ pub struct SegmenterConfig {
     /// positions) predicts background or its interval's class, `classes + 1` outputs.
     #[serde(default)]
     pub dense: bool,
+    /// Anchored queries with iterative refinement (Deformable DETR's box refinement,
+    /// DAB-DETR's anchors, in one dimension): every query owns a learned reference
+    /// `(c, d)`, attends from its sine embedding (keys carry the sine embedding of their
+    /// chunk's time), and each decoder layer predicts a correction of the reference in
+    /// logit space; false: DETR's free queries and one span head.
+    #[serde(default)]
+    pub refine: bool,
 }
 
 /// One batch of windows.
@@ -100,6 +107,18 @@ pub struct Segmenter {
     identity: nn::Linear,
     class: Option<nn::Linear>,
     dense: Option<nn::Linear>,
+    anchors: Option<Anchors>,
+}
+
+/// The reference points of anchored queries and what reads them.
+#[derive(Debug)]
+struct Anchors {
+    /// `[Q, 2]` each query's initial centre and duration, in logit space.
+    reference: Tensor,
+    /// Sine embedding of a reference `(c, d)` → the query's positional embedding.
+    position: nn::Sequential,
+    /// One correction head per decoder layer, `d → 2` logit offsets.
+    refine: Vec<nn::Sequential>,
 }
 
 impl Segmenter {
@@ -132,6 +151,7 @@ impl Segmenter {
             class: (cfg.classes > 0).then(|| nn::linear(p / "class", d, cfg.classes, lin)),
             dense: (cfg.dense && cfg.classes > 0)
                 .then(|| nn::linear(p / "dense", d, cfg.classes + 1, lin)),
+            anchors: cfg.refine.then(|| Anchors::new(&(p / "anchors"), &cfg)),
         }
     }
 
@@ -168,9 +188,35 @@ impl Segmenter {
             .unsqueeze(0)
             .expand([b, self.cfg.queries, d], true);
         let mut out = Vec::with_capacity(self.decoder.len());
-        for layer in &self.decoder {
-            q = layer.forward(&q, &memory, Some(&padding), train);
-            out.push(self.heads(&q.apply(&self.norm)));
+        match &self.anchors {
+            None => {
+                for layer in &self.decoder {
+                    q = layer.forward(&q, &memory, Some(&padding), train);
+                    let h = q.apply(&self.norm);
+                    let span = self.span.forward(&h).sigmoid();
+                    out.push(self.heads(&h, &span));
+                }
+            }
+            Some(anchors) => {
+                let memory_pos = sine(&chunk_centres(n, batch.tokens.device()), d)
+                    .view([1, 1, n, d])
+                    .expand([1, p, n, d], true)
+                    .reshape([1, p * n, d]);
+                let mut reference = anchors
+                    .reference
+                    .unsqueeze(0)
+                    .expand([b, self.cfg.queries, 2], true);
+                for (layer, refine) in self.decoder.iter().zip(&anchors.refine) {
+                    let pos = anchors.positions(&reference.sigmoid(), &memory_pos, d);
+                    q = layer.forward_with(&q, &memory, Some(&padding), Some(&pos), train);
+                    let h = q.apply(&self.norm);
+                    let logits = &reference + refine.forward(&h);
+                    out.push(self.heads(&h, &logits.sigmoid()));
+                    // Each layer corrects the previous one's span; the gradient of a
+                    // layer's span stops at its reference (Deformable DETR).
+                    reference = logits.detach();
+                }
+            }
         }
         let dense = self.dense.as_ref().map(|head| {
             let keep = batch
@@ -186,8 +232,9 @@ impl Segmenter {
         (out, dense)
     }
 
-    fn heads(&self, h: &Tensor) -> Heads {
-        let span = self.span.forward(h).sigmoid();
+    /// The heads of normalized query features `h`, `span` `[B, Q, 2]` the centre and
+    /// duration already read.
+    fn heads(&self, h: &Tensor, span: &Tensor) -> Heads {
         let identity = h.apply(&self.identity);
         let norm = identity
             .pow_tensor_scalar(2)
@@ -202,4 +249,89 @@ impl Segmenter {
             class: self.class.as_ref().map(|c| h.apply(c)),
         }
     }
+}
+
+impl Anchors {
+    fn new(p: &nn::Path<'_>, cfg: &SegmenterConfig) -> Self {
+        let d = cfg.width.d_model;
+        let lin = nn::LinearConfig::default();
+        // Centres spread evenly over the window, durations cycling through 2, 4 and 8 s
+        // of a 20 s window (the intervals' median is 2.4 s): every query starts somewhere
+        // else, as DAB-DETR's uniformly spread anchors do.
+        let q = cfg.queries;
+        let mut init = Vec::with_capacity(2 * q as usize);
+        for i in 0..q {
+            let centre = (i as f64 + 0.5) / q as f64;
+            let duration = [0.1, 0.2, 0.4][i as usize % 3];
+            init.extend([logit(centre), logit(duration)]);
+        }
+        let reference = p.var_copy(
+            "reference",
+            &Tensor::from_slice(&init).view([q, 2]).to_kind(Kind::Float),
+        );
+        let position = nn::seq()
+            .add(nn::linear(p / "position" / 0, d, d, lin))
+            .add_fn(Tensor::relu)
+            .add(nn::linear(p / "position" / 1, d, d, lin));
+        let refine = (0..cfg.decoder_layers)
+            .map(|l| {
+                let p = p / "refine" / l;
+                // The last layer starts at zero, so the first predictions are the anchors
+                // (Deformable DETR's initialisation of its box-refinement heads).
+                let zero = nn::LinearConfig {
+                    ws_init: nn::Init::Const(0.0),
+                    bs_init: Some(nn::Init::Const(0.0)),
+                    bias: true,
+                };
+                nn::seq()
+                    .add(nn::linear(&p / 0, d, d, lin))
+                    .add_fn(Tensor::relu)
+                    .add(nn::linear(&p / 1, d, 2, zero))
+            })
+            .collect();
+        Self {
+            reference,
+            position,
+            refine,
+        }
+    }
+
+    /// The attention positions of queries at `span` `[B, Q, 2]` (centre, duration in
+    /// `[0, 1]`): self-attention from the embedding of both, cross-attention from the
+    /// centre's sine embedding, which meets the keys' (`memory`) in the same space, so a
+    /// query's dot product with a chunk peaks where its centre is (Conditional DETR).
+    fn positions(&self, span: &Tensor, memory: &Tensor, d: i64) -> Positions {
+        let half = d / 2;
+        let both = Tensor::cat(
+            &[
+                sine(&span.select(-1, 0), half),
+                sine(&span.select(-1, 1), half),
+            ],
+            -1,
+        );
+        Positions {
+            query: self.position.forward(&both),
+            cross: sine(&span.select(-1, 0), d),
+            memory: memory.shallow_clone(),
+        }
+    }
+}
+
+/// `[N]` the centre of every chunk of a window, in `[0, 1]`.
+fn chunk_centres(n: i64, device: tch::Device) -> Tensor {
+    (Tensor::arange(n, (Kind::Float, device)) + 0.5) / n as f64
+}
+
+/// The sine embedding of positions `x` in `[0, 1]` (any shape) into `dim` features (even):
+/// `sin` and `cos` of `2π·x / 10000^(2i/dim)`, the transformer's and DETR's.
+fn sine(x: &Tensor, dim: i64) -> Tensor {
+    let half = dim / 2;
+    let i = Tensor::arange(half, (Kind::Float, x.device()));
+    let freq = (i * (-2.0 * 10_000f64.ln() / dim as f64)).exp();
+    let phase = (x * (2.0 * std::f64::consts::PI)).unsqueeze(-1) * freq;
+    Tensor::cat(&[phase.sin(), phase.cos()], -1)
+}
+
+fn logit(p: f64) -> f64 {
+    (p / (1.0 - p)).ln()
 }

@@ -305,6 +305,7 @@ fn run_config(opts: &TrainOptions, data: &Timelines, parts: &Parts) -> Result<(G
         queries: cfg.queries as i64,
         identity_dim: cfg.identity_dim as i64,
         dense: cfg.dense_head,
+        refine: cfg.refine,
         classes: if cfg.class_head || cfg.dense_head {
             data.classes.len() as i64 + 1
         } else {

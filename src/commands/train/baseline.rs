@@ -70,7 +70,7 @@ impl BaselineArgs {
             r.threshold
         ))?;
         out.line(
-            "part        sessions  events  proposals   mAP  R@0.5  boundary (s)  R@0.5 > T_ctx",
+            "part        sessions  events  proposals   mAP  ranked  R@0.5  boundary (s)  R@0.5 > T_ctx",
         )?;
         out.line(&score_line("validation", &r.validation))?;
         if let Some(t) = &r.test {

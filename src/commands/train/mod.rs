@@ -3,6 +3,7 @@
 mod ablate;
 mod baseline;
 mod segmenter;
+mod segmenter_ablation;
 mod tokenizer;
 
 use crate::output::Output;
@@ -27,6 +28,8 @@ enum Stage {
     Segmenter(segmenter::SegmenterArgs),
     /// The sliding-window segmentation baseline (a classifier on 2 s windows of tokens).
     SegmenterBaseline(baseline::BaselineArgs),
+    /// The stage-2 ablation over XS folds and seeds (paper Table 4's segmentation rows).
+    SegmenterAblation(segmenter_ablation::SegmenterAblationArgs),
 }
 
 impl TrainArgs {
@@ -36,6 +39,7 @@ impl TrainArgs {
             Stage::TokenizerAblation(a) => a.run(quiet, out),
             Stage::Segmenter(a) => a.run(quiet, out),
             Stage::SegmenterBaseline(a) => a.run(quiet, out),
+            Stage::SegmenterAblation(a) => a.run(quiet, out),
         }
     }
 }

@@ -46,6 +46,26 @@ pub struct SegmenterArgs {
     /// Continue the run in --out (settings must match; --epochs and --patience may change).
     #[arg(long)]
     resume: bool,
+    #[command(flatten)]
+    settings: SegmenterSettings,
+    #[command(flatten)]
+    device: DeviceArgs,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// A setting that is on or off.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Toggle {
+    On,
+    Off,
+}
+
+/// The settings of a segmenter run (shared by `train segmenter` and
+/// `train segmenter-ablation`): the library's defaults, then `--quick`, then every flag.
+#[derive(Debug, Args)]
+pub struct SegmenterSettings {
     /// A small network for a few epochs (width 64, stride 4 s, at most 6 epochs): tests
     /// and the demo.
     #[arg(long)]
@@ -71,23 +91,17 @@ pub struct SegmenterArgs {
     /// The dense auxiliary head (every chunk predicts background or its interval's class).
     #[arg(long, value_enum, default_value_t = Toggle::Off)]
     dense_head: Toggle,
-    #[command(flatten)]
-    device: DeviceArgs,
-    /// Print the report as JSON.
-    #[arg(long)]
-    json: bool,
+    #[arg(long, value_enum, help = help(
+        "Anchored event queries refined layer by layer (Deformable DETR's box refinement); \
+         off: DETR's free queries.",
+        if SegmenterTrainConfig::default().refine { "on" } else { "off" },
+    ))]
+    refine: Option<Toggle>,
 }
 
-/// A setting that is on or off.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-enum Toggle {
-    On,
-    Off,
-}
-
-impl SegmenterArgs {
+impl SegmenterSettings {
     /// The library's defaults, then `--quick`, then every flag given.
-    fn config(&self) -> SegmenterTrainConfig {
+    pub fn config(&self) -> SegmenterTrainConfig {
         let defaults = SegmenterTrainConfig::default();
         let mut c = if self.quick {
             defaults.quick()
@@ -102,12 +116,22 @@ impl SegmenterArgs {
         set(&mut c.seed, self.seed);
         c.class_head = self.class_head == Toggle::On;
         c.dense_head = self.dense_head == Toggle::On;
+        if let Some(refine) = self.refine {
+            c.refine = refine == Toggle::On;
+        }
         if self.augment == Toggle::Off {
             c.augment = narrated_model::segmenter::augment::AugmentConfig::off();
         }
         c
     }
 
+    /// Whether `--quick` was given.
+    pub const fn quick(&self) -> bool {
+        self.quick
+    }
+}
+
+impl SegmenterArgs {
     pub fn run(&self, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
         let positions = self
             .positions
@@ -115,7 +139,7 @@ impl SegmenterArgs {
             .map(|p| crate::commands::segment::positions(p))
             .transpose()?;
         let opts = TrainOptions {
-            config: self.config(),
+            config: self.settings.config(),
             tokens: self.tokens.clone(),
             shards: self.data.clone(),
             split: self.split.parse::<SplitSpec>()?,
@@ -146,7 +170,9 @@ fn print_report(r: &TrainReport, run: &std::path::Path, out: &Output) -> anyhow:
         r.val_f1,
         r.seconds
     ))?;
-    out.line("part        sessions  events  proposals   mAP  R@0.5  boundary (s)  R@0.5 > T_ctx")?;
+    out.line(
+        "part        sessions  events  proposals   mAP  ranked  R@0.5  boundary (s)  R@0.5 > T_ctx",
+    )?;
     for (name, s) in [
         ("validation", Some(&r.validation)),
         ("test", r.test.as_ref()),
@@ -188,11 +214,12 @@ fn print_report(r: &TrainReport, run: &std::path::Path, out: &Output) -> anyhow:
 pub fn score_line(name: &str, s: &Scores) -> String {
     let opt = |v: Option<f64>, p: usize| v.map_or_else(|| "-".to_owned(), |v| format!("{v:.p$}"));
     format!(
-        "{name:<10} {:>9} {:>7} {:>10} {:>5.1} {:>6.1} {:>13} {:>9} of {}",
+        "{name:<10} {:>9} {:>7} {:>10} {:>5.1} {:>7.1} {:>6.1} {:>13} {:>9} of {}",
         s.sessions,
         s.n_gt,
         s.n_pred,
         s.map,
+        s.map_ranked,
         s.recall_05,
         opt(s.boundary_error_s, 2),
         opt(s.recall_05_long, 1),

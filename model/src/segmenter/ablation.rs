@@ -1,0 +1,477 @@
+//! The stage-2 ablation (the rows of paper Table 4 that need no captioning), over XS folds
+//! and seeds, written as `table.md` and `table.csv` with mean ± standard deviation.
+//!
+//! Per fold, a Spectral and (where a row needs it) a Raw tokenizer are trained on the
+//! fold's training part and tokenize the export; then, per seed, the full segmenter, the
+//! segmenter on Raw tokens, the segmenter without augmentations and the sliding-window
+//! baseline train on the fold. The post-processing rows (identity-aware NMS off, fragment
+//! fusion off, both off) are the full run's weights re-scored with each post-processing,
+//! the threshold re-chosen on validation (`report.json`'s `postprocessing`), so they
+//! cost no training and differ from the full row in nothing else.
+//!
+//! Every cell is a run folder under `OUT/` that resumes where it stopped; a finished cell
+//! is resumed too, which checks its settings against the ablation's, trains no epoch and
+//! scores its kept weights again (seconds), so an interrupted ablation continues where it
+//! stopped and a changed setting is refused rather than mixed into the table.
+//! Tokenizers do not vary with the seed (one per fold and variant): the spread over seeds
+//! is the segmenter's, the spread over folds everything's.
+
+use super::config::SegmenterTrainConfig;
+use super::eval::Scores;
+use super::train::{TrainOptions, TrainReport, train};
+use crate::baselines::sliding_window::{self, BaselineOptions, SlidingWindowConfig};
+use crate::nn::DeviceChoice;
+use crate::split::SplitSpec;
+use crate::tokenizer::{self, Source, TokenizerConfig, Variant};
+use crate::{Error, Result};
+use narrated_dataset::Progress;
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// A row of the table that needs its own training.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Trained {
+    /// The full stage 2 on Spectral tokens (its post-processing rows come with it).
+    Full,
+    /// The same segmenter on Raw-tokenizer tokens.
+    RawTokens,
+    /// The same segmenter without token augmentations.
+    NoAugment,
+    /// The sliding-window classifier on the Spectral tokens.
+    Baseline,
+}
+
+impl Trained {
+    /// Every trained row, in table order.
+    pub const ALL: [Self; 4] = [Self::Full, Self::RawTokens, Self::NoAugment, Self::Baseline];
+
+    /// Its name on the command line and in cell folders.
+    #[must_use]
+    pub const fn code(self) -> &'static str {
+        match self {
+            Self::Full => "full",
+            Self::RawTokens => "raw-tokens",
+            Self::NoAugment => "no-augment",
+            Self::Baseline => "baseline",
+        }
+    }
+}
+
+impl std::str::FromStr for Trained {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|t| t.code() == s)
+            .ok_or_else(|| {
+                let all: Vec<_> = Self::ALL.iter().map(|t| t.code()).collect();
+                Error::Invalid(format!(
+                    "unknown ablation row {s:?} (expected one of {})",
+                    all.join(", ")
+                ))
+            })
+    }
+}
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct Ablation {
+    /// The export (shards with expert intervals).
+    pub shards: PathBuf,
+    /// XS folds: held-out participant ids.
+    pub folds: Vec<String>,
+    /// Segmenter and baseline seeds.
+    pub seeds: Vec<u64>,
+    /// Rows that train.
+    pub rows: Vec<Trained>,
+    /// Tokenizer settings (the variant is the row's).
+    pub tokenizer: TokenizerConfig,
+    /// Segmenter settings of the full row.
+    pub segmenter: SegmenterTrainConfig,
+    /// Baseline settings (its seed is the cell's).
+    pub baseline: SlidingWindowConfig,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Device.
+    pub device: DeviceChoice,
+}
+
+/// One cell's test scores: a (row, fold, seed).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Cell {
+    /// Row label.
+    pub row: String,
+    /// Held-out participant.
+    pub fold: String,
+    /// Seed.
+    pub seed: u64,
+    /// Validation mAP with the row's validation-chosen threshold.
+    pub val_map: f64,
+    /// Test scores with that threshold.
+    pub test: Scores,
+    /// The run folder.
+    pub run: PathBuf,
+}
+
+/// Row labels, in table order.
+const FULL: &str = "stage 2 (full)";
+const POST: [(bool, bool, &str); 3] = [
+    (true, false, "  plain NMS (no identity)"),
+    (false, true, "  no fragment fusion"),
+    (false, false, "  no fusion, plain NMS"),
+];
+const RAW: &str = "Raw-tokenizer tokens";
+const NO_AUGMENT: &str = "no augmentations";
+const BASELINE: &str = "sliding-window baseline (2 s)";
+
+/// Runs every cell (resuming or reading back finished ones) and writes `OUT/table.md`,
+/// `OUT/table.csv` (mean ± std per row) and `OUT/cells.csv` / `OUT/cells.json` (every
+/// fold and seed).
+pub fn run(ab: &Ablation, progress: &dyn Progress) -> Result<Vec<Cell>> {
+    if ab.folds.is_empty() || ab.seeds.is_empty() || ab.rows.is_empty() {
+        return Err(Error::Invalid(
+            "the ablation needs at least one fold, one seed and one row".into(),
+        ));
+    }
+    let mut cells = Vec::new();
+    for fold in &ab.folds {
+        let split = SplitSpec::Xs { fold: fold.clone() };
+        let spectral = tokens(ab, Variant::Spectral, fold, &split, progress)?;
+        let raw = if ab.rows.contains(&Trained::RawTokens) {
+            Some(tokens(ab, Variant::Raw, fold, &split, progress)?)
+        } else {
+            None
+        };
+        for &seed in &ab.seeds {
+            for &row in &ab.rows {
+                let dir = ab.out.join(format!("{}-{fold}-s{seed}", row.code()));
+                let cell = |label: &str, val_map: f64, test: &Option<Scores>| {
+                    test.clone()
+                        .map(|test| Cell {
+                            row: label.to_owned(),
+                            fold: fold.clone(),
+                            seed,
+                            val_map,
+                            test,
+                            run: dir.clone(),
+                        })
+                        .ok_or_else(|| Error::Invalid(format!("{}: no test part", dir.display())))
+                };
+                match row {
+                    Trained::Baseline => {
+                        let r = baseline(ab, &spectral, &split, seed, &dir, progress)?;
+                        cells.push(cell(BASELINE, r.validation.map, &r.test)?);
+                    }
+                    Trained::Full | Trained::RawTokens | Trained::NoAugment => {
+                        let mut config = SegmenterTrainConfig {
+                            seed,
+                            ..ab.segmenter.clone()
+                        };
+                        if row == Trained::NoAugment {
+                            config.augment = super::augment::AugmentConfig::off();
+                        }
+                        let tokens = match (&raw, row) {
+                            (Some(raw), Trained::RawTokens) => raw,
+                            _ => &spectral,
+                        };
+                        let r = segmenter(ab, config, tokens, &split, &dir, progress)?;
+                        let label = match row {
+                            Trained::RawTokens => RAW,
+                            Trained::NoAugment => NO_AUGMENT,
+                            _ => FULL,
+                        };
+                        cells.push(cell(label, r.validation.map, &r.test)?);
+                        if row == Trained::Full {
+                            for (fuse, identity_nms, label) in POST {
+                                if let Some(v) = r
+                                    .postprocessing
+                                    .iter()
+                                    .find(|v| v.fuse == fuse && v.identity_nms == identity_nms)
+                                {
+                                    cells.push(cell(label, v.validation.map, &v.test)?);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    cells.sort_by_key(|c| order(&c.row));
+    narrated_dataset::write_atomic(ab.out.join("table.md"), markdown(&cells).as_bytes())?;
+    narrated_dataset::write_atomic(ab.out.join("table.csv"), table_csv(&cells).as_bytes())?;
+    narrated_dataset::write_atomic(ab.out.join("cells.csv"), cells_csv(&cells).as_bytes())?;
+    crate::nn::checkpoint::save_json(&ab.out.join("cells.json"), &cells)?;
+    Ok(cells)
+}
+
+fn order(row: &str) -> usize {
+    [
+        FULL, POST[0].2, POST[1].2, POST[2].2, RAW, NO_AUGMENT, BASELINE,
+    ]
+    .iter()
+    .position(|r| *r == row)
+    .unwrap_or(usize::MAX)
+}
+
+/// The fold's tokenizer of `variant` (trained or resumed) and its tokens of the export.
+fn tokens(
+    ab: &Ablation,
+    variant: Variant,
+    fold: &str,
+    split: &SplitSpec,
+    progress: &dyn Progress,
+) -> Result<PathBuf> {
+    let run = ab.out.join(format!("tokenizer-{}-{fold}", variant.code()));
+    let out = ab.out.join(format!("tokens-{}-{fold}", variant.code()));
+    if out.join("tokens.json").is_file() {
+        return Ok(out);
+    }
+    let source = Source::Shards {
+        path: ab.shards.clone(),
+    };
+    if !run.join("report.json").is_file() {
+        tokenizer::train(
+            &tokenizer::TrainOptions {
+                config: TokenizerConfig {
+                    variant,
+                    ..ab.tokenizer.clone()
+                },
+                source: source.clone(),
+                split: split.clone(),
+                out: run.clone(),
+                resume: run.join("config.json").is_file(),
+                device: ab.device,
+            },
+            progress,
+        )?;
+    }
+    tokenizer::tokens::write(&run, &source, &out, ab.device.resolve()?, progress)?;
+    Ok(out)
+}
+
+fn segmenter(
+    ab: &Ablation,
+    config: SegmenterTrainConfig,
+    tokens: &Path,
+    split: &SplitSpec,
+    dir: &Path,
+    progress: &dyn Progress,
+) -> Result<TrainReport> {
+    train(
+        &TrainOptions {
+            config,
+            tokens: tokens.to_owned(),
+            shards: ab.shards.clone(),
+            split: split.clone(),
+            positions: None,
+            out: dir.to_owned(),
+            resume: dir.join("config.json").is_file(),
+            device: ab.device,
+        },
+        progress,
+    )
+}
+
+fn baseline(
+    ab: &Ablation,
+    tokens: &Path,
+    split: &SplitSpec,
+    seed: u64,
+    dir: &Path,
+    progress: &dyn Progress,
+) -> Result<sliding_window::BaselineReport> {
+    sliding_window::train(
+        &BaselineOptions {
+            config: SlidingWindowConfig {
+                seed,
+                ..ab.baseline.clone()
+            },
+            tokens: tokens.to_owned(),
+            shards: ab.shards.clone(),
+            split: split.clone(),
+            out: dir.to_owned(),
+            resume: dir.join("config.json").is_file(),
+            device: ab.device,
+        },
+        progress,
+    )
+}
+
+/// Mean and sample standard deviation (0 for one value).
+fn mean_std(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    if values.len() < 2 {
+        return (mean, 0.0);
+    }
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, var.sqrt())
+}
+
+/// One aggregated row: its label, cells, and mean ± std of each column.
+struct Summary<'a> {
+    row: &'a str,
+    n: usize,
+    columns: [(f64, f64); 7],
+}
+
+fn summaries(cells: &[Cell]) -> Vec<Summary<'_>> {
+    let mut rows: Vec<&str> = cells.iter().map(|c| c.row.as_str()).collect();
+    rows.dedup();
+    rows.into_iter()
+        .map(|row| {
+            let of: Vec<&Cell> = cells.iter().filter(|c| c.row == row).collect();
+            let column = |f: &dyn Fn(&Cell) -> Option<f64>| {
+                let v: Vec<f64> = of.iter().filter_map(|c| f(c)).collect();
+                if v.is_empty() {
+                    (f64::NAN, f64::NAN)
+                } else {
+                    mean_std(&v)
+                }
+            };
+            let ap = |i: usize| move |c: &Cell| c.test.ap.get(i).copied();
+            Summary {
+                row,
+                n: of.len(),
+                columns: [
+                    column(&|c| Some(c.test.map)),
+                    column(&|c| Some(c.test.map_ranked)),
+                    column(&ap(0)),
+                    column(&ap(1)),
+                    column(&ap(2)),
+                    column(&|c| Some(c.test.recall_05)),
+                    column(&|c| c.test.boundary_error_s),
+                ],
+            }
+        })
+        .collect()
+}
+
+/// The table: test mAP of the output and of the ranked proposals, AP per tIoU, Recall@0.5
+/// and boundary error of the output, mean ± std over every fold and seed of the row.
+#[must_use]
+pub fn markdown(cells: &[Cell]) -> String {
+    let mut s = String::from(
+        "| Row | n | mAP ↑ | ranked mAP ↑ | AP@0.3 | AP@0.5 | AP@0.7 | R@0.5 ↑ | Boundary (s) ↓ |\n\
+         |---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for r in summaries(cells) {
+        let _ = write!(s, "| {} | {} |", r.row.trim(), r.n);
+        for (i, (m, sd)) in r.columns.iter().enumerate() {
+            let p = if i == 6 { 2 } else { 1 };
+            let _ = write!(s, " {m:.p$} ± {sd:.p$} |");
+        }
+        s.push('\n');
+    }
+    let mut folds: Vec<&str> = cells.iter().map(|c| c.fold.as_str()).collect();
+    folds.sort_unstable();
+    folds.dedup();
+    let _ = writeln!(
+        s,
+        "\nTest part of XS folds {} (n = folds × seeds); mean ± sample standard deviation. \
+         mAP, AP, R@0.5 and boundary error are the output's (proposals at or above the \
+         threshold chosen on validation); ranked mAP is every proposal's, no threshold. \
+         Thresholds, early stopping and post-processing choices are each run's validation \
+         part's. Rows indented under the full row are its weights with another post-processing.",
+        folds.join(", ")
+    );
+    s
+}
+
+/// The table as CSV (mean and std columns).
+#[must_use]
+pub fn table_csv(cells: &[Cell]) -> String {
+    let mut s = String::from(
+        "row,n,map,map_std,map_ranked,map_ranked_std,ap_03,ap_03_std,ap_05,ap_05_std,ap_07,ap_07_std,recall_05,recall_05_std,boundary_s,boundary_s_std\n",
+    );
+    for r in summaries(cells) {
+        let _ = write!(s, "{:?},{}", r.row.trim(), r.n);
+        for (m, sd) in r.columns {
+            let _ = write!(s, ",{m:.4},{sd:.4}");
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// Every cell as CSV.
+#[must_use]
+pub fn cells_csv(cells: &[Cell]) -> String {
+    let mut s = String::from("row,fold,seed,val_map,map,map_ranked,recall_05,boundary_s,run\n");
+    for c in cells {
+        let _ = writeln!(
+            s,
+            "{:?},{},{},{:.4},{:.4},{:.4},{:.4},{},{:?}",
+            c.row.trim(),
+            c.fold,
+            c.seed,
+            c.val_map,
+            c.test.map,
+            c.test.map_ranked,
+            c.test.recall_05,
+            c.test
+                .boundary_error_s
+                .map_or_else(String::new, |b| format!("{b:.4}")),
+            c.run.display().to_string()
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cell(row: &str, fold: &str, map: f64) -> Cell {
+        Cell {
+            row: row.to_owned(),
+            fold: fold.to_owned(),
+            seed: 0,
+            val_map: map,
+            test: Scores {
+                map,
+                map_ranked: map,
+                ap: vec![map, map, map],
+                recall_05: 50.0,
+                boundary_error_s: Some(1.0),
+                ..Scores::default()
+            },
+            run: PathBuf::from("r"),
+        }
+    }
+
+    #[test]
+    fn rows_aggregate_over_folds_with_the_sample_deviation() {
+        let cells = vec![
+            cell(FULL, "P01", 40.0),
+            cell(FULL, "P02", 50.0),
+            cell(BASELINE, "P01", 30.0),
+        ];
+        let md = markdown(&cells);
+        // mean 45, sample std √50 = 7.07
+        assert!(md.contains("| stage 2 (full) | 2 | 45.0 ± 7.1 |"), "{md}");
+        assert!(
+            md.contains("| sliding-window baseline (2 s) | 1 | 30.0 ± 0.0 |"),
+            "{md}"
+        );
+        assert!(md.contains("XS folds P01, P02"), "{md}");
+        let csv = table_csv(&cells);
+        assert!(
+            csv.lines()
+                .nth(1)
+                .unwrap()
+                .starts_with("\"stage 2 (full)\",2,45.0000,7.0711,45.0000")
+        );
+    }
+
+    #[test]
+    fn rows_parse_by_code_and_unknown_ones_are_named() {
+        assert_eq!("raw-tokens".parse::<Trained>().unwrap(), Trained::RawTokens);
+        let e = "nms".parse::<Trained>().unwrap_err().to_string();
+        assert!(e.contains("\"nms\"") && e.contains("no-augment"), "{e}");
+    }
+}

@@ -1,0 +1,99 @@
+//! `narrated train segmenter-ablation`.
+
+use super::segmenter::SegmenterSettings;
+use crate::commands::defaults::{help, set};
+use crate::commands::model_data::DeviceArgs;
+use crate::output::Output;
+use crate::progress::Bars;
+use clap::Args;
+use narrated_model::baselines::sliding_window::SlidingWindowConfig;
+use narrated_model::segmenter::ablation::{Ablation, Trained, markdown, run};
+use narrated_model::tokenizer::TokenizerConfig;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Run the stage-2 ablation over XS folds and seeds and write its table (paper Table 4's
+/// segmentation rows: Raw vs Spectral tokens, augmentations, identity-aware NMS, fragment
+/// fusion, and the sliding-window baseline).
+///
+/// Per fold it trains a Spectral (and, for the raw-tokens row, a Raw) tokenizer on the
+/// fold's training part and tokenizes the export; per seed, the segmenter rows and the
+/// baseline. The NMS and fusion rows are the full run's weights under the other
+/// post-processing, each with its threshold re-chosen on validation. Every cell is a run
+/// folder in OUT that resumes where it stopped (a finished one is read back), and a
+/// tokens folder put in OUT as tokens-spectral-<FOLD> beforehand is used as it is.
+/// Writes OUT/table.md and OUT/table.csv (test mean ± std over folds × seeds) and
+/// OUT/cells.csv and OUT/cells.json (every fold and seed).
+///
+/// Examples:
+///   narrated train segmenter-ablation --data shards/ --folds P01,P02,P03 --seeds 0,1,2 --out runs/abl
+///   narrated train segmenter-ablation --data shards/ --folds P01,P02 --rows full,baseline --quick --out runs/q
+#[derive(Debug, Args)]
+#[command(verbatim_doc_comment)]
+pub struct SegmenterAblationArgs {
+    /// The export (shards) with expert intervals.
+    #[arg(long, value_name = "SHARDS")]
+    data: PathBuf,
+    /// XS folds (held-out participants), comma-separated.
+    #[arg(long, value_delimiter = ',', required = true)]
+    folds: Vec<String>,
+    /// Seeds of the segmenter and baseline cells, comma-separated (replaces --seed).
+    #[arg(long, value_delimiter = ',', default_value = "0")]
+    seeds: Vec<u64>,
+    /// Rows that train: full, raw-tokens, no-augment, baseline (comma-separated).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "full,raw-tokens,no-augment,baseline"
+    )]
+    rows: Vec<String>,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long, help = help("Tokenizer epoch limit.", TokenizerConfig::default().max_epochs))]
+    tokenizer_epochs: Option<usize>,
+    #[command(flatten)]
+    settings: SegmenterSettings,
+    #[command(flatten)]
+    device: DeviceArgs,
+}
+
+impl SegmenterAblationArgs {
+    pub fn run(&self, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
+        let quick = self.settings.quick();
+        let mut tokenizer = TokenizerConfig::default();
+        if quick {
+            tokenizer = tokenizer.quick();
+        }
+        set(&mut tokenizer.max_epochs, self.tokenizer_epochs);
+        let mut baseline = SlidingWindowConfig::default();
+        if quick {
+            baseline.max_epochs = baseline.max_epochs.min(10);
+        }
+        let ablation = Ablation {
+            shards: self.data.clone(),
+            folds: self.folds.clone(),
+            seeds: self.seeds.clone(),
+            rows: self
+                .rows
+                .iter()
+                .map(|r| r.parse::<Trained>())
+                .collect::<Result<_, _>>()?,
+            tokenizer,
+            segmenter: self.settings.config(),
+            baseline,
+            out: self.out.clone(),
+            device: self.device.choice()?,
+        };
+        let cells = run(&ablation, &Bars::new(quiet))?;
+        out.heading(&format!(
+            "{}: {} cells (table.md, table.csv, cells.csv)",
+            self.out.display(),
+            cells.len()
+        ))?;
+        for line in markdown(&cells).lines() {
+            out.line(line)?;
+        }
+        Ok(ExitCode::SUCCESS)
+    }
+}
