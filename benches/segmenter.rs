@@ -4,7 +4,8 @@
 //! `cargo bench --bench segmenter --profile dev` (or `make bench-segmenter`). One
 //! training step — forward through every decoder layer, Hungarian matching per window,
 //! the set loss with class and identity terms, backward, Adam — of the default
-//! configuration on one deterministic batch of 64 windows × 15 positions × 10 tokens with
+//! configuration (sizes and anchored queries from `SegmenterTrainConfig::default()`; the
+//! peer's sizes are its constants, its refinement a flag) on one deterministic batch of 64 windows × 15 positions × 10 tokens with
 //! 4 targets each, both sides building the same batch by the same formula. The issue's
 //! bound: within 1.2× of PyTorch.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a benchmark: a panic is its failure report
@@ -12,8 +13,9 @@
 #[path = "common/peer.rs"]
 mod peer;
 
+use narrated_model::nn::Adam;
 use narrated_model::nn::adam::AdamConfig;
-use narrated_model::nn::{Adam, attention::Width};
+use narrated_model::segmenter::SegmenterTrainConfig;
 use narrated_model::segmenter::loss::{LossWeights, set_loss};
 use narrated_model::segmenter::matcher::MatchWeights;
 use narrated_model::segmenter::model::{Batch, Segmenter, SegmenterConfig};
@@ -74,25 +76,21 @@ fn batch() -> (Batch, Vec<Vec<Target>>, Vec<usize>) {
 fn rust_step_ms(steps: usize) -> f64 {
     let vs = nn::VarStore::new(Device::Cpu);
     tch::manual_seed(0);
+    let cfg = SegmenterTrainConfig::default();
     let model = Segmenter::new(
         &vs.root(),
         SegmenterConfig {
             codebook: K,
             positions: 15,
             chunks: N,
-            width: Width {
-                d_model: 128,
-                heads: 4,
-                ffn: 256,
-                dropout: 0.1,
-            },
-            encoder_layers: 2,
-            decoder_layers: 2,
-            queries: 16,
-            identity_dim: 32,
+            width: cfg.width,
+            encoder_layers: cfg.encoder_layers,
+            decoder_layers: cfg.decoder_layers,
+            queries: cfg.queries as i64,
+            identity_dim: cfg.identity_dim as i64,
             classes: CLASSES,
-            dense: false,
-            refine: false,
+            dense: cfg.dense_head,
+            refine: cfg.refine,
         },
     );
     let mut adam = Adam::new(
@@ -124,7 +122,15 @@ fn rust_step_ms(steps: usize) -> f64 {
 fn peer_step_ms(steps: usize) -> Option<f64> {
     peer::run(
         "segmenter_peer.py",
-        &[&steps.to_string(), &THREADS.to_string()],
+        &[
+            &steps.to_string(),
+            &THREADS.to_string(),
+            if SegmenterTrainConfig::default().refine {
+                "1"
+            } else {
+                "0"
+            },
+        ],
     )?["step_ms"]
         .as_f64()
 }

@@ -5,9 +5,15 @@ layer), the same set loss (Hungarian matching per window on values with scipy, w
 BCE, ℓ1, 1 − GIoU, class cross-entropy at every layer, the contrastive identity term on
 the last), Adam with L2 weight decay, on the same deterministic batch, timed the same way.
 
-Usage: python segmenter_peer.py STEPS THREADS → JSON {step_ms}
+With REFINE 1 (the default architecture) the queries are anchored and refined layer by
+layer: a learned reference (centre, duration) per query, positional embeddings of its sine
+embedding added to attention queries and keys (never values), the chunks' sine embedding
+on the cross-attention keys, one zero-initialised correction head per decoder layer.
+
+Usage: python segmenter_peer.py STEPS THREADS [REFINE] → JSON {step_ms}
 """
 import json
+import math
 import sys
 import time
 
@@ -26,7 +32,8 @@ class Attention(nn.Module):
         super().__init__()
         self.q, self.k, self.v, self.out = (nn.Linear(D, D) for _ in range(4))
 
-    def forward(self, x, mem, pad=None):
+    def forward(self, x, mem, pad=None, val=None):
+        val = mem if val is None else val
         b, lq, _ = x.shape
         lk = mem.shape[1]
         split = lambda t, l: t.view(b, l, H, D // H).transpose(1, 2)
@@ -36,7 +43,7 @@ class Attention(nn.Module):
             none = ~take.any(-1, keepdim=True)
             mask = (take | none).view(b, 1, 1, lk)
         y = F.scaled_dot_product_attention(
-            split(self.q(x), lq), split(self.k(mem), lk), split(self.v(mem), lk), attn_mask=mask
+            split(self.q(x), lq), split(self.k(mem), lk), split(self.v(val), lk), attn_mask=mask
         )
         return self.out(y.transpose(1, 2).reshape(b, lq, D))
 
@@ -67,16 +74,40 @@ class Decoder(nn.Module):
         self.n1, self.sa, self.n2, self.ca = nn.LayerNorm(D), Attention(), nn.LayerNorm(D), Attention()
         self.n3, self.ffn = nn.LayerNorm(D), FeedForward()
 
-    def forward(self, x, mem, pad):
+    def forward(self, x, mem, pad, pos=None):
         h = self.n1(x)
-        x = x + F.dropout(self.sa(h, h), DROP, self.training)
-        x = x + F.dropout(self.ca(self.n2(x), mem, pad), DROP, self.training)
+        if pos is None:
+            x = x + F.dropout(self.sa(h, h), DROP, self.training)
+            x = x + F.dropout(self.ca(self.n2(x), mem, pad), DROP, self.training)
+        else:
+            qk = h + pos[0]
+            x = x + F.dropout(self.sa(qk, qk, val=h), DROP, self.training)
+            x = x + F.dropout(self.ca(self.n2(x) + pos[1], mem + pos[2], pad, val=mem), DROP, self.training)
         return x + F.dropout(self.ffn(self.n3(x)), DROP, self.training)
 
 
+def sine(x, dim):
+    freq = torch.exp(torch.arange(dim // 2, dtype=torch.float32) * (-2.0 * math.log(10000.0) / dim))
+    phase = (x * 2 * math.pi).unsqueeze(-1) * freq
+    return torch.cat([phase.sin(), phase.cos()], -1)
+
+
+def logit(p):
+    return math.log(p / (1 - p))
+
+
 class Segmenter(nn.Module):
-    def __init__(self):
+    def __init__(self, refine):
         super().__init__()
+        self.refine = refine
+        if refine:
+            init = [[logit((i + 0.5) / Q), logit([0.1, 0.2, 0.4][i % 3])] for i in range(Q)]
+            self.reference = nn.Parameter(torch.tensor(init))
+            self.position = nn.Sequential(nn.Linear(D, D), nn.ReLU(), nn.Linear(D, D))
+            self.heads = nn.ModuleList(nn.Sequential(nn.Linear(D, D), nn.ReLU(), nn.Linear(D, 2)) for _ in range(2))
+            for head in self.heads:
+                nn.init.zeros_(head[2].weight)
+                nn.init.zeros_(head[2].bias)
         self.token, self.body, self.time = nn.Embedding(K + 1, D), nn.Embedding(15, D), nn.Embedding(N, D)
         self.enc = nn.ModuleList(Encoder() for _ in range(2))
         self.queries = nn.Parameter(torch.randn(Q, D))
@@ -95,10 +126,22 @@ class Segmenter(nn.Module):
             mem = layer(mem, padf)
         q = self.queries.unsqueeze(0).expand(b, Q, D)
         out = []
-        for layer in self.dec:
-            q = layer(q, mem, padf)
-            h = self.norm(q)
-            span = self.span(h).sigmoid()
+        if self.refine:
+            mpos = sine((torch.arange(N) + 0.5) / N, D).view(1, 1, N, D).expand(1, P, N, D).reshape(1, P * N, D)
+            ref = self.reference.unsqueeze(0).expand(b, Q, 2)
+        for li, layer in enumerate(self.dec):
+            if self.refine:
+                at = ref.sigmoid()
+                both = torch.cat([sine(at[..., 0], D // 2), sine(at[..., 1], D // 2)], -1)
+                q = layer(q, mem, padf, (self.position(both), sine(at[..., 0], D), mpos))
+                h = self.norm(q)
+                logits = ref + self.heads[li](h)
+                span = logits.sigmoid()
+                ref = logits.detach()
+            else:
+                q = layer(q, mem, padf)
+                h = self.norm(q)
+                span = self.span(h).sigmoid()
             out.append((self.conf(h).squeeze(-1), span[..., 0], span[..., 1], F.normalize(self.ident(h), dim=-1, eps=1e-6), self.cls(h)))
         return out
 
@@ -168,9 +211,10 @@ def set_loss(layers, targets):
 
 def main():
     steps, threads = int(sys.argv[1]), int(sys.argv[2])
+    refine = len(sys.argv) > 3 and sys.argv[3] == "1"
     torch.set_num_threads(threads)
     torch.manual_seed(0)
-    model = Segmenter()
+    model = Segmenter(refine)
     model.train()
     opt = torch.optim.Adam(model.parameters(), lr=1e-3, weight_decay=1e-4)
     tokens, body, pad, targets = batch()
