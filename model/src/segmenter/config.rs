@@ -107,7 +107,9 @@ pub struct SegmenterTrainConfig {
     /// Consecutive windows of one session kept together in a batch, so that the identity
     /// loss sees one event from several windows.
     pub block: usize,
-    /// Epoch limit.
+    /// Epoch limit: 200 by default, a cap rather than the stopping rule (patience is):
+    /// anchored runs on the 22-participant set were still improving at epoch 100 on both
+    /// folds measured, and fold P03 early-stopped at 117 (≈ 23 s an epoch on 2 cores).
     pub max_epochs: usize,
     /// Epochs without a better validation mAP before stopping.
     pub patience: usize,
@@ -142,7 +144,7 @@ impl Default for SegmenterTrainConfig {
             weight_decay: 1e-4,
             batch: 64,
             block: 4,
-            max_epochs: 100,
+            max_epochs: 200,
             patience: 10,
             seed: 0,
             inference: InferenceConfig::default(),
