@@ -3,7 +3,8 @@
 //! `T_ctx` = 20 s, a set of learnable event queries each proposes an interval (a
 //! confidence, a continuous centre and duration) and an identity embedding; training
 //! matches the queries one to one with the window's expert intervals (Hungarian, as DETR
-//! and PDVC do), so the model needs no anchors and no fixed grid.
+//! and PDVC do), so the model needs no hand-set anchors and no fixed grid: the
+//! queries' reference spans are learned and refined layer by layer.
 //!
 //! - [`data`]: token timelines (stage 1's `tokens.arrow`) joined with the export's expert
 //!   intervals, windows on the chunk grid, model batches;

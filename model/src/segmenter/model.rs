@@ -8,6 +8,12 @@
 //! a confidence logit, a centre and duration in `[0, 1]` of the window (sigmoids, so
 //! boundaries are continuous), and a unit identity embedding. The heads of every layer are
 //! returned: the last is the prediction, the others train as DETR's auxiliary losses.
+//!
+//! With `refine` (the default) the queries are anchored: each has a learned reference
+//! span that sets where it attends (sine positional embeddings on attention queries and
+//! keys) and that every layer's own head corrects in logit space, the next layer starting
+//! from the corrected span (Deformable DETR's iterative box refinement, DAB-DETR's
+//! anchors). Without it, one span head reads free queries, as in DETR.
 
 use crate::nn::attention::{DecoderLayer, EncoderLayer, Positions, Width};
 use tch::nn::{self, Module};
