@@ -20,7 +20,6 @@ use narrated_model::segmenter::loss::{LossWeights, set_loss};
 use narrated_model::segmenter::matcher::MatchWeights;
 use narrated_model::segmenter::model::{Batch, Segmenter, SegmenterConfig};
 use narrated_model::segmenter::windows::Target;
-use std::time::Instant;
 use tch::{Device, Kind, Tensor, nn};
 
 const THREADS: i32 = 2;
@@ -103,20 +102,12 @@ fn rust_step_ms(steps: usize) -> f64 {
     );
     let (b, targets, sessions) = batch();
     let (m, w) = (MatchWeights::default(), LossWeights::default());
-    let mut step = || {
+    peer::mean_step_ms(steps, || {
         let loss = set_loss(&model.forward(&b, true), &targets, Some(&sessions), &m, &w).unwrap();
         adam.zero_grad();
         loss.total.backward();
         adam.step();
-    };
-    for _ in 0..3 {
-        step();
-    }
-    let t0 = Instant::now();
-    for _ in 0..steps {
-        step();
-    }
-    t0.elapsed().as_secs_f64() / steps as f64 * 1e3
+    })
 }
 
 fn peer_step_ms(steps: usize) -> Option<f64> {

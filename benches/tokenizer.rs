@@ -46,20 +46,12 @@ fn rust_side(variant: Variant, steps: usize) -> (f64, f64) {
     tch::manual_seed(0);
     let x = Tensor::randn([64, 9, 60], (Kind::Float, Device::Cpu)).cumsum(2, Kind::Float) / 3.0;
     let g = Tensor::ones([64, 3], (Kind::Float, Device::Cpu));
-    let mut step = || {
+    let step_ms = peer::mean_step_ms(steps, || {
         let pass = model.pass(&x, &g);
         adam.zero_grad();
         pass.losses.total.backward();
         adam.step();
-    };
-    for _ in 0..3 {
-        step();
-    }
-    let t0 = Instant::now();
-    for _ in 0..steps {
-        step();
-    }
-    let step_ms = t0.elapsed().as_secs_f64() / steps as f64 * 1e3;
+    });
     let xb = Tensor::randn([512, 9, 60], (Kind::Float, Device::Cpu));
     let gb = Tensor::ones([512, 3], (Kind::Float, Device::Cpu));
     let _guard = tch::no_grad_guard();

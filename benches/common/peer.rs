@@ -24,3 +24,16 @@ pub fn run(script: &str, args: &[&str]) -> Option<serde_json::Value> {
     }
     serde_json::from_slice(&out.stdout).ok()
 }
+
+/// Mean wall time of one call of `step`, ms: three untimed warm-up calls, then `steps`
+/// timed ones — how every benchmark here times a training step on both sides.
+pub fn mean_step_ms(steps: usize, mut step: impl FnMut()) -> f64 {
+    for _ in 0..3 {
+        step();
+    }
+    let t0 = std::time::Instant::now();
+    for _ in 0..steps {
+        step();
+    }
+    t0.elapsed().as_secs_f64() / steps as f64 * 1e3
+}
