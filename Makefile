@@ -15,7 +15,7 @@ test: test-deps
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets --locked -- -D warnings
 	@$(CARGO) build --locked -q
-	@target/debug/narrated -q models install minilm whisper-tiny-en-ct2 smollm2 >/dev/null
+	@target/debug/narrated -q models install minilm whisper-tiny-en-ct2 smollm2 hapt >/dev/null
 	@if command -v cargo-nextest >/dev/null 2>&1; then \
 	  $(CARGO) nextest run --workspace --all-targets --locked --no-tests=fail $${NEXTEST_PROFILE:+--profile $$NEXTEST_PROFILE}; \
 	else \

@@ -271,6 +271,63 @@ fn check_ablation(dir: &Path, tokens: &Path, shards: &Path) {
     assert_eq!(fs_err::read(out.join("table.md")).unwrap(), table);
 }
 
+/// `--store`: each session's timeline becomes its folder's `predictions.arrow`, the same
+/// rows as its JSON lines (read back with pyarrow). A store that lacks one of the
+/// sessions is refused by name before any table is written.
+fn check_store(seg: &Path, tokens: &Path, store: &Path, pred: &Path, threshold: f64) {
+    let segment = |store: &Path| {
+        run(&[
+            "segment",
+            "--model",
+            s(seg),
+            "--tokens",
+            s(tokens),
+            "--positions",
+            POSITIONS,
+            "--store",
+            s(store),
+        ])
+    };
+    let partial = store.with_file_name("store-partial");
+    fs_err::create_dir(&partial).unwrap();
+    for session in ["P01_s1", "P02_s1"] {
+        std::os::unix::fs::symlink(store.join(session), partial.join(session)).unwrap();
+    }
+    let o = segment(&partial);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("P03_s1"), "{err}");
+    assert!(!store.join("P01_s1/predictions.arrow").exists());
+
+    assert!(segment(store).status.success());
+    let read: serde_json::Value =
+        serde_json::from_str(&python("read_store.py", &[s(&store.join("P03_s1"))], "")).unwrap();
+    let table = &read["predictions.arrow"];
+    assert_eq!(
+        table["metadata"]["narrated.threshold"].as_str().unwrap(),
+        threshold.to_string()
+    );
+    let lines: Vec<serde_json::Value> = fs_err::read_to_string(pred.join("P03_s1.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let col = |name: &str| table["columns"][name].as_array().unwrap().clone();
+    assert_eq!(col("score").len(), lines.len());
+    for (i, l) in lines.iter().enumerate() {
+        for (ns, secs) in [("start_ns", "start"), ("end_ns", "end")] {
+            let got = col(ns)[i].as_i64().unwrap();
+            assert!((got as f64 - l[secs].as_f64().unwrap() * 1e9).abs() <= 1.0);
+        }
+        assert_eq!(col("score")[i], l["score"]);
+        assert_eq!(col("window")[i], l["window"]);
+        let (a, b) = (col("identity")[i].clone(), l["identity"].clone());
+        for (x, y) in a.as_array().unwrap().iter().zip(b.as_array().unwrap()) {
+            assert!((x.as_f64().unwrap() - y.as_f64().unwrap()).abs() < 1e-6);
+        }
+        assert!(col("caption")[i].is_null());
+    }
+}
+
 #[test]
 fn simulated_sessions_train_a_segmenter_whose_timelines_the_benchmark_scores() {
     let dir = tempfile::tempdir().unwrap();
@@ -315,6 +372,7 @@ fn simulated_sessions_train_a_segmenter_whose_timelines_the_benchmark_scores() {
     assert_eq!(summary["threshold"].as_f64().unwrap(), threshold);
     let test = pred.join("P03_s1.jsonl");
     check_timeline(&test, threshold);
+    check_store(&seg, &tokens, &dir.path().join("store"), &pred, threshold);
 
     // The benchmark's own scorer, on an independent reading of the test subject's
     // intervals, gives the mAP the run reported for its test part: the output is on the

@@ -54,6 +54,7 @@ pub use session::{Consent, FORMAT_VERSION, Provenance, SessionMeta};
 pub use store::{SESSION_FILE, SessionDir, TableKind, read_ipc, write_ipc};
 pub use sync::ClockModel;
 pub use tables::imu::{ImuTable, PositionChannels};
+pub use tables::predictions::{Prediction, Predictions};
 pub use tables::transcript::{TranscriptEntry, TranscriptKind};
 pub use tables::weak_labels::WeakLabel;
 pub use taxonomy::{NarrationMapping, Taxonomy, TaxonomyClass, TaxonomyEdit};

@@ -190,6 +190,38 @@ pub fn weak_labels_schema() -> Schema {
     )
 }
 
+/// Schema metadata key of the predictions table: the model run that produced them.
+pub const META_MODEL: &str = "narrated.model";
+/// Schema metadata key of the predictions table: the confidence threshold applied.
+pub const META_THRESHOLD: &str = "narrated.threshold";
+
+/// The list item field of the predictions' `identity` column.
+#[must_use]
+pub fn identity_item_field() -> Arc<Field> {
+    Arc::new(Field::new("item", DataType::Float32, false))
+}
+
+/// A model's proposals (`predictions.arrow`), one row per interval, sorted by start: the
+/// segmenter's confidence and identity embedding, and — once a captioner has run — the
+/// caption and its taxonomy class. The model and threshold are schema metadata.
+#[must_use]
+pub fn predictions_schema() -> Schema {
+    table_schema(
+        "predictions",
+        vec![
+            time_field("start_ns"),
+            time_field("end_ns"),
+            Field::new("score", DataType::Float64, false),
+            Field::new("identity", DataType::List(identity_item_field()), false),
+            Field::new("window", DataType::UInt32, false),
+            Field::new("fragments", DataType::UInt32, false),
+            Field::new("caption", DataType::Utf8, true),
+            Field::new("class_key", DataType::Utf8, true),
+        ],
+        &[],
+    )
+}
+
 /// Describes how `found` differs from `expected` (names, types, nullability, table tag),
 /// or `None` when they agree. Extra schema metadata (such as a taxonomy version) is allowed.
 #[must_use]

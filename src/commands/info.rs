@@ -37,6 +37,7 @@ impl InfoArgs {
                 TableKind::Intervals => dir.read_intervals()?.len(),
                 TableKind::Transcript => dir.read_transcript()?.len(),
                 TableKind::WeakLabels => dir.read_weak_labels()?.len(),
+                TableKind::Predictions => dir.read_predictions()?.map_or(0, |p| p.rows.len()),
             }))
         };
         let mut tables = serde_json::Map::new();

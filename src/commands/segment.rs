@@ -4,6 +4,7 @@ use crate::commands::model_data::DeviceArgs;
 use crate::output::Output;
 use crate::progress::Bars;
 use clap::Args;
+use narrated_model::segmenter::segment;
 use std::collections::BTreeSet;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -16,9 +17,16 @@ use std::process::ExitCode;
 /// it — and OUT/summary.json. The tokens must come from the tokenizer run the segmenter
 /// was trained on. The folder appears whole or not at all.
 ///
+/// With --store, each session's timeline also replaces the `predictions.arrow` table of
+/// its folder in the session store (start_ns, end_ns, score, identity, window, fragments;
+/// caption and class_key stay empty until a captioner fills them), which the annotation
+/// editor and stage 3 read. Every session must be in the store; the store is checked
+/// before anything is written.
+///
 /// Examples:
 ///   narrated segment --model runs/seg --tokens tokens/ --out pred/
 ///   narrated segment --model runs/seg --tokens tokens/ --positions wrist_r,pelvis --out pred/
+///   narrated segment --model runs/seg --tokens tokens/ --store store/
 #[derive(Debug, Args)]
 #[command(verbatim_doc_comment)]
 pub struct SegmentArgs {
@@ -32,8 +40,11 @@ pub struct SegmentArgs {
     #[arg(long, value_delimiter = ',')]
     positions: Option<Vec<String>>,
     /// Output folder (must not exist or be empty).
-    #[arg(long)]
-    out: PathBuf,
+    #[arg(long, required_unless_present = "store")]
+    out: Option<PathBuf>,
+    /// A session store: write each timeline as its session's `predictions.arrow`.
+    #[arg(long, value_name = "STORE")]
+    store: Option<PathBuf>,
     #[command(flatten)]
     device: DeviceArgs,
 }
@@ -54,18 +65,33 @@ impl SegmentArgs {
     pub fn run(&self, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
         let keep = self.positions.as_deref().map(positions).transpose()?;
         let device = self.device.choice()?.resolve()?;
-        let summary = narrated_model::segmenter::segment::write(
+        let (sessions, summary) = segment::segment(
             &self.model,
             &self.tokens,
             keep.as_ref(),
-            &self.out,
             device,
             &Bars::new(quiet),
         )?;
+        let dirs = self
+            .store
+            .as_deref()
+            .map(|store| segment::store_sessions(store, &sessions))
+            .transpose()?;
+        if let Some(folder) = &self.out {
+            segment::write_folder(folder, &sessions, &summary)?;
+        }
+        if let Some(dirs) = &dirs {
+            segment::write_store(dirs, &sessions, &summary)?;
+        }
         let total: usize = summary.sessions.values().sum();
+        let wrote: Vec<String> = [&self.out, &self.store]
+            .into_iter()
+            .flatten()
+            .map(|p| p.display().to_string())
+            .collect();
         out.line(&format!(
             "{}: {total} events in {} sessions (threshold {:.3}, from the run's validation split), {:.2} s",
-            self.out.display(),
+            wrote.join(" and "),
             summary.sessions.len(),
             summary.threshold,
             summary.seconds

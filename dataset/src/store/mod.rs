@@ -7,6 +7,7 @@
 //!   annotations/intervals.arrow   annotated intervals (schema::intervals_schema)
 //!   transcript.arrow              transcript segments + words
 //!   weak_labels.arrow             weak labels, one tier per source
+//!   predictions.arrow             a model's proposals (segmenter, then captions)
 //! ```
 //! Every file is replaced atomically. Opening validates the format version and the schema
 //! of every table present, so a newer or damaged store fails at open, naming the file.
@@ -16,7 +17,10 @@ mod ipc;
 pub use ipc::read_any as read_ipc;
 pub use ipc::write_batch as write_ipc;
 
-use crate::schema::{intervals_schema, schema_difference, transcript_schema, weak_labels_schema};
+use crate::schema::{
+    intervals_schema, predictions_schema, schema_difference, transcript_schema, weak_labels_schema,
+};
+use crate::tables::predictions::{self, Predictions};
 use crate::tables::{intervals, transcript, weak_labels};
 use crate::{
     AnnotatedInterval, Error, ImuTable, Result, SessionMeta, TranscriptEntry, WeakLabel,
@@ -36,15 +40,18 @@ pub enum TableKind {
     Transcript,
     /// `weak_labels.arrow`.
     WeakLabels,
+    /// `predictions.arrow`.
+    Predictions,
 }
 
 impl TableKind {
     /// All tables.
-    pub const ALL: [TableKind; 4] = [
+    pub const ALL: [TableKind; 5] = [
         Self::Imu,
         Self::Intervals,
         Self::Transcript,
         Self::WeakLabels,
+        Self::Predictions,
     ];
 
     /// Path of the table inside a session directory.
@@ -55,6 +62,7 @@ impl TableKind {
             Self::Intervals => "annotations/intervals.arrow",
             Self::Transcript => "transcript.arrow",
             Self::WeakLabels => "weak_labels.arrow",
+            Self::Predictions => "predictions.arrow",
         }
     }
 }
@@ -207,6 +215,7 @@ impl SessionDir {
             TableKind::Intervals => intervals_schema(None),
             TableKind::Transcript => transcript_schema(),
             TableKind::WeakLabels => weak_labels_schema(),
+            TableKind::Predictions => predictions_schema(),
         }
     }
 
@@ -287,6 +296,21 @@ impl SessionDir {
         }
         let (path, batch) = self.read(TableKind::WeakLabels)?;
         weak_labels::from_batch(&batch, &path)
+    }
+
+    /// Replaces the model's predictions (a generated table, written whole).
+    pub fn write_predictions(&self, predictions: &Predictions) -> Result<()> {
+        let path = self.table_path(TableKind::Predictions);
+        ipc::write_batch(&path, &predictions::to_batch(predictions, &path)?)
+    }
+
+    /// Reads the model's predictions (`None` when no model has written any).
+    pub fn read_predictions(&self) -> Result<Option<Predictions>> {
+        if !self.has(TableKind::Predictions) {
+            return Ok(None);
+        }
+        let (path, batch) = self.read(TableKind::Predictions)?;
+        predictions::from_batch(&batch, &path).map(Some)
     }
 }
 

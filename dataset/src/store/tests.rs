@@ -1,7 +1,8 @@
 use super::*;
 use crate::{
     BodyPosition, ChannelGroup, Duration, Interval, Narration, NarrationSource, ParticipantId,
-    PositionChannels, Provenance, ReviewState, Sensor, SessionId, Timestamp, TranscriptKind,
+    PositionChannels, Prediction, Predictions, Provenance, ReviewState, Sensor, SessionId,
+    Timestamp, TranscriptKind,
 };
 
 fn meta() -> SessionMeta {
@@ -287,4 +288,44 @@ fn session_meta_rejects_duplicate_positions() {
         .to_string();
     assert!(err.contains("canonical position order"), "{err}");
     let _ = Timestamp::ZERO;
+}
+
+#[test]
+fn predictions_round_trip_with_their_model_and_threshold() {
+    let store = tempfile::tempdir().unwrap();
+    let dir = SessionDir::create(store.path(), meta()).unwrap();
+    assert_eq!(dir.read_predictions().unwrap(), None);
+    let row = |start: f64, end: f64, caption: Option<&str>| Prediction {
+        interval: Interval::from_secs(start, end),
+        score: 0.812_345_678_9,
+        identity: vec![0.6, -0.8],
+        window: 3,
+        fragments: 2,
+        caption: caption.map(str::to_owned),
+        class_key: caption.map(|_| "drink".to_owned()),
+    };
+    let mut predictions = Predictions {
+        model: "runs/seg".into(),
+        threshold: 0.237,
+        rows: vec![
+            row(1.0, 4.5, None),
+            row(2.0, 30.0, Some("drinks from a glass")),
+        ],
+    };
+    predictions.rows[1].identity = vec![0.0, 1.0, 0.0];
+    dir.write_predictions(&predictions).unwrap();
+    let reopened = SessionDir::open(dir.path()).unwrap();
+    assert_eq!(
+        reopened.read_predictions().unwrap(),
+        Some(predictions.clone())
+    );
+
+    // Rows out of order are refused by column and row, and the old table stays.
+    predictions.rows.reverse();
+    let err = dir.write_predictions(&predictions).unwrap_err().to_string();
+    assert!(
+        err.contains("predictions.arrow") && err.contains("start_ns[1]"),
+        "{err}"
+    );
+    assert_eq!(reopened.read_predictions().unwrap().unwrap().rows.len(), 2);
 }

@@ -2,6 +2,7 @@
 
 pub mod imu;
 pub mod intervals;
+pub mod predictions;
 pub mod transcript;
 pub mod weak_labels;
 

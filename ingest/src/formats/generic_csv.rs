@@ -6,6 +6,7 @@
 //! header_row = 1            # 1-based line holding the column names
 //! time_column = "time"      # a column name
 //! time_unit = "ms"          # s | ms | us | ns
+//! # sample_rate_hz = 50.0   # instead of a time column: row k is at k / rate
 //!
 //! [channels.acc]            # acc | free_acc | gyr | mag | quat
 //! columns = ["ax", "ay", "az"]
@@ -17,6 +18,9 @@
 //! ```
 //! The device id is the file stem (map it in `sensors.toml`). Without a packet counter,
 //! repeated times are duplicates (dropped) and intervals over 1.5 sampling periods are gaps.
+//! Files without a time column (UCI HAPT's raw files are such) declare their rate instead:
+//! each data row is one sample, the first at 0 s, so no gap can be detected and none is
+//! reported; a mapping names either a time column and its unit or a rate, never both.
 //! Cells are read by the `csv` crate (RFC 4180: quoted cells may hold the delimiter,
 //! quotes and line breaks); lines above `header_row` are skipped unread, since exports
 //! often put free-form metadata there.
@@ -49,10 +53,15 @@ pub struct CsvMapping {
     /// 1-based line of the header.
     #[serde(default = "one")]
     pub header_row: usize,
-    /// The time column.
-    pub time_column: String,
+    /// The time column (absent when `sample_rate_hz` is declared).
+    #[serde(default)]
+    pub time_column: Option<String>,
     /// Its unit.
-    pub time_unit: String,
+    #[serde(default)]
+    pub time_unit: Option<String>,
+    /// The rate of a file without a time column, Hz.
+    #[serde(default)]
+    pub sample_rate_hz: Option<f64>,
     /// Channel groups by code.
     pub channels: BTreeMap<String, ChannelMap>,
 }
@@ -77,12 +86,24 @@ impl CsvMapping {
             path: path.to_owned(),
             message,
         };
-        time_scale(&m.time_unit).ok_or_else(|| {
-            bad(format!(
-                "time_unit `{}`: expected s, ms, us or ns",
-                m.time_unit
-            ))
-        })?;
+        match (&m.time_column, &m.time_unit, m.sample_rate_hz) {
+            (Some(_), Some(unit), None) => {
+                time_scale(unit)
+                    .ok_or_else(|| bad(format!("time_unit `{unit}`: expected s, ms, us or ns")))?;
+            }
+            (None, None, Some(rate)) if rate.is_finite() && rate > 0.0 => {}
+            (None, None, Some(rate)) => {
+                return Err(bad(format!("sample_rate_hz {rate}: expected a rate > 0")));
+            }
+            (Some(_), None, None) => return Err(bad("time_column needs a time_unit".into())),
+            _ => {
+                return Err(bad(
+                    "name either time_column and time_unit, or sample_rate_hz (a file \
+                     without a time column)"
+                        .into(),
+                ));
+            }
+        }
         for (code, ch) in &m.channels {
             let group: ChannelGroup = code
                 .parse()
@@ -148,6 +169,15 @@ fn line_offset(text: &str, skip: usize) -> usize {
         .map_or(text.len(), |i| i + 1)
 }
 
+/// Where a row's time comes from.
+#[derive(Clone, Copy)]
+enum Time {
+    /// A column (its index) in a unit (seconds per unit).
+    Column(usize, f64),
+    /// The row's index at a declared rate, Hz.
+    Rate(f64),
+}
+
 /// Reads one CSV with `mapping`.
 #[allow(clippy::too_many_lines)] // header, rows, then gaps: one pass each
 pub fn read(path: &Path, mapping: &CsvMapping) -> Result<RawImu> {
@@ -192,8 +222,17 @@ pub fn read(path: &Path, mapping: &CsvMapping) -> Result<RawImu> {
                 message: format!("no column `{n}`"),
             })
     };
-    let time_col = col(&mapping.time_column)?;
-    let time_scale = time_scale(&mapping.time_unit).unwrap_or(1.0);
+    let time = match (&mapping.time_column, mapping.sample_rate_hz) {
+        (Some(name), _) => Time::Column(
+            col(name)?,
+            mapping
+                .time_unit
+                .as_deref()
+                .and_then(time_scale)
+                .unwrap_or(1.0),
+        ),
+        (None, rate) => Time::Rate(rate.unwrap_or(1.0)),
+    };
     let mut groups: Vec<(ChannelGroup, Vec<usize>, f32)> = Vec::new();
     for (code, ch) in &mapping.channels {
         let g: ChannelGroup = code.parse()?;
@@ -214,6 +253,9 @@ pub fn read(path: &Path, mapping: &CsvMapping) -> Result<RawImu> {
         ..RawImu::default()
     };
     raw.groups = groups.iter().map(|(g, _, _)| *g).collect();
+    if let Time::Rate(rate) = time {
+        raw.stats.declared_rate_hz = Some(rate);
+    }
     for (g, _, _) in &groups {
         let unit = &mapping.channels[g.code()].unit;
         raw.source_units.insert(g.code().into(), unit.clone());
@@ -244,16 +286,24 @@ pub fn read(path: &Path, mapping: &CsvMapping) -> Result<RawImu> {
                 ),
             })
         };
-        let t_text = cells.get(time_col).copied().unwrap_or_default();
-        let t = std::str::from_utf8(t_text)
-            .ok()
-            .and_then(|s| s.parse::<f64>().ok())
-            .ok_or_else(|| Error::Line {
-                path: path.to_owned(),
-                line: n,
-                message: format!("time `{}` is not a number", String::from_utf8_lossy(t_text)),
-            })?
-            * time_scale;
+        let t = match time {
+            Time::Column(k, scale) => {
+                let t_text = cells.get(k).copied().unwrap_or_default();
+                std::str::from_utf8(t_text)
+                    .ok()
+                    .and_then(|s| s.parse::<f64>().ok())
+                    .ok_or_else(|| Error::Line {
+                        path: path.to_owned(),
+                        line: n,
+                        message: format!(
+                            "time `{}` is not a number",
+                            String::from_utf8_lossy(t_text)
+                        ),
+                    })?
+                    * scale
+            }
+            Time::Rate(rate) => raw.device_time_s.len() as f64 / rate,
+        };
         if let Some(p) = prev_t {
             if t < p {
                 return Err(Error::Line {
@@ -347,5 +397,42 @@ mod tests {
         fs_err::write(&path, bad).unwrap();
         let err = read(&path, &mapping(';', 1)).unwrap_err().to_string();
         assert!(err.contains("wrist.csv:3") && err.contains("`x`"), "{err}");
+    }
+
+    #[test]
+    fn a_file_without_a_time_column_declares_its_rate() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("phone.csv");
+        fs_err::write(
+            &path,
+            "acc-x,acc-y,acc-z,label\n0.9,-0.1,0.5,-1\n0.9,-0.1,0.5,-1\n1,0,0,5\n",
+        )
+        .unwrap();
+        let mapping_path = dir.path().join("imu_format.toml");
+        let write = |text: &str| fs_err::write(&mapping_path, text).unwrap();
+        let acc = "[channels.acc]\ncolumns = [\"acc-x\", \"acc-y\", \"acc-z\"]\nunit = \"g\"\n";
+        write(&format!("sample_rate_hz = 50.0\n{acc}"));
+        let raw = read(&path, &CsvMapping::load(&mapping_path).unwrap()).unwrap();
+        assert_eq!(raw.device_time_s, vec![0.0, 0.02, 0.04]);
+        assert_eq!(raw.stats.measured_rate_hz.map(f64::round), Some(50.0));
+        assert_eq!(raw.stats.declared_rate_hz, Some(50.0));
+        assert!(raw.stats.gaps.is_empty() && raw.warnings.is_empty());
+
+        for (text, needle) in [
+            (
+                format!("sample_rate_hz = 50.0\ntime_column = \"t\"\ntime_unit = \"s\"\n{acc}"),
+                "either time_column",
+            ),
+            (acc.to_owned(), "either time_column"),
+            (format!("sample_rate_hz = 0.0\n{acc}"), "rate > 0"),
+            (format!("time_column = \"t\"\n{acc}"), "needs a time_unit"),
+        ] {
+            write(&text);
+            let err = CsvMapping::load(&mapping_path).unwrap_err().to_string();
+            assert!(
+                err.contains("imu_format.toml") && err.contains(needle),
+                "{err}"
+            );
+        }
     }
 }

@@ -14,14 +14,18 @@
 //! scores its kept weights again (seconds), so an interrupted ablation continues where it
 //! stopped and a changed setting is refused rather than mixed into the table.
 //! Tokenizers do not vary with the seed (one per fold and variant): the spread over seeds
-//! is the segmenter's, the spread over folds everything's.
+//! is the segmenter's, the spread over folds everything's. The Raw tokenizer takes the
+//! settings of the run that made the fold's Spectral tokens, so the two differ in the
+//! variant only (also when the Spectral tokens were made before and put in `OUT/`).
 
 use super::config::SegmenterTrainConfig;
 use super::eval::Scores;
 use super::train::{TrainOptions, TrainReport, train};
 use crate::baselines::sliding_window::{self, BaselineOptions, SlidingWindowConfig};
 use crate::nn::DeviceChoice;
+use crate::nn::checkpoint::load_json;
 use crate::split::SplitSpec;
+use crate::tokenizer::tokens::TokensMeta;
 use crate::tokenizer::{self, Source, TokenizerConfig, Variant};
 use crate::{Error, Result};
 use narrated_dataset::Progress;
@@ -139,9 +143,17 @@ pub fn run(ab: &Ablation, progress: &dyn Progress) -> Result<Vec<Cell>> {
     let mut cells = Vec::new();
     for fold in &ab.folds {
         let split = SplitSpec::Xs { fold: fold.clone() };
-        let spectral = tokens(ab, Variant::Spectral, fold, &split, progress)?;
+        let config = TokenizerConfig {
+            variant: Variant::Spectral,
+            ..ab.tokenizer.clone()
+        };
+        let spectral = tokens(ab, &config, fold, &split, progress)?;
         let raw = if ab.rows.contains(&Trained::RawTokens) {
-            Some(tokens(ab, Variant::Raw, fold, &split, progress)?)
+            let config = TokenizerConfig {
+                variant: Variant::Raw,
+                ..spectral_settings(ab, &spectral)
+            };
+            Some(tokens(ab, &config, fold, &split, progress)?)
         } else {
             None
         };
@@ -217,16 +229,40 @@ fn order(row: &str) -> usize {
     .unwrap_or(usize::MAX)
 }
 
-/// The fold's tokenizer of `variant` (trained or resumed) and its tokens of the export.
+/// The settings the fold's Spectral tokens were made with — those of the run their
+/// `tokens.json` names, so that the Raw tokenizer differs from it in the variant only,
+/// also when the tokens were put in OUT beforehand — or the ablation's own when that run
+/// folder is not at hand (with a warning).
+fn spectral_settings(ab: &Ablation, spectral_tokens: &Path) -> TokenizerConfig {
+    let run = load_json::<TokensMeta>(&spectral_tokens.join("tokens.json"))
+        .and_then(|meta| load_json::<tokenizer::RunConfig>(&meta.run.join("config.json")));
+    match run {
+        Ok(run) => run.tokenizer,
+        Err(e) => {
+            tracing::warn!(
+                "{}: the run that made these tokens is not readable ({e}); the Raw \
+                 tokenizer gets the ablation's tokenizer settings",
+                spectral_tokens.display()
+            );
+            ab.tokenizer.clone()
+        }
+    }
+}
+
+/// The fold's tokenizer with `config` (trained or resumed) and its tokens of the export.
 fn tokens(
     ab: &Ablation,
-    variant: Variant,
+    config: &TokenizerConfig,
     fold: &str,
     split: &SplitSpec,
     progress: &dyn Progress,
 ) -> Result<PathBuf> {
-    let run = ab.out.join(format!("tokenizer-{}-{fold}", variant.code()));
-    let out = ab.out.join(format!("tokens-{}-{fold}", variant.code()));
+    let run = ab
+        .out
+        .join(format!("tokenizer-{}-{fold}", config.variant.code()));
+    let out = ab
+        .out
+        .join(format!("tokens-{}-{fold}", config.variant.code()));
     if out.join("tokens.json").is_file() {
         return Ok(out);
     }
@@ -236,10 +272,7 @@ fn tokens(
     if !run.join("report.json").is_file() {
         tokenizer::train(
             &tokenizer::TrainOptions {
-                config: TokenizerConfig {
-                    variant,
-                    ..ab.tokenizer.clone()
-                },
+                config: config.clone(),
                 source: source.clone(),
                 split: split.clone(),
                 out: run.clone(),

@@ -7,7 +7,9 @@
 //! seconds), `score` — plus `identity` (the unit embedding) and `window` (the index of
 //! the window whose query gave the score) and `fragments` (proposals fused into it).
 //! `PRED/summary.json` names the run, the threshold and counts per session. The folder
-//! appears whole or not at all.
+//! appears whole or not at all. With a session store, each session's timeline also
+//! becomes its folder's `predictions.arrow` (the same rows, nanoseconds on the session
+//! clock), the table stage 3 and the annotation editor read.
 
 use super::config::SegmenterTrainConfig;
 use super::data::{Batcher, Grid, Timelines};
@@ -16,7 +18,7 @@ use super::model::Segmenter;
 use super::train::{RUN_FORMAT, RunConfig, TrainReport};
 use crate::nn::checkpoint::{load_json, save_json};
 use crate::{Error, Result};
-use narrated_dataset::{Progress, StagedDir};
+use narrated_dataset::{Interval, Prediction, Predictions, Progress, SessionDir, StagedDir};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -231,18 +233,11 @@ pub fn segment(
     Ok((out, summary))
 }
 
-/// `narrated segment`: writes `out/<session>.jsonl` and `out/summary.json` whole or not at all.
-pub fn write(
-    run_dir: &Path,
-    tokens_dir: &Path,
-    keep: Option<&std::collections::BTreeSet<String>>,
-    out: &Path,
-    device: Device,
-    progress: &dyn Progress,
-) -> Result<SegmentSummary> {
-    let (sessions, summary) = segment(run_dir, tokens_dir, keep, device, progress)?;
+/// `narrated segment --out`: writes `out/<session>.jsonl` and `out/summary.json` whole or
+/// not at all.
+pub fn write_folder(out: &Path, sessions: &SessionLines, summary: &SegmentSummary) -> Result<()> {
     let staged = StagedDir::new(out)?;
-    for (session, lines) in &sessions {
+    for (session, lines) in sessions {
         let mut bytes = Vec::new();
         for l in lines {
             serde_json::to_writer(&mut bytes, l).map_err(|e| Error::Invalid(e.to_string()))?;
@@ -250,7 +245,45 @@ pub fn write(
         }
         narrated_dataset::write_atomic(staged.path().join(format!("{session}.jsonl")), &bytes)?;
     }
-    save_json(&staged.path().join("summary.json"), &summary)?;
+    save_json(&staged.path().join("summary.json"), summary)?;
     staged.commit()?;
-    Ok(summary)
+    Ok(())
+}
+
+/// The session folders of `store` the timelines go to, opened (validated) before anything
+/// is written, so a session missing from the store fails with the store untouched.
+pub fn store_sessions(store: &Path, sessions: &SessionLines) -> Result<Vec<SessionDir>> {
+    sessions
+        .iter()
+        .map(|(session, _)| Ok(SessionDir::open(&store.join(session))?))
+        .collect()
+}
+
+/// `narrated segment --store`: each session's timeline as the `predictions` table of its
+/// folder (`dirs`, from [`store_sessions`]), replacing what an earlier run wrote there.
+pub fn write_store(
+    dirs: &[SessionDir],
+    sessions: &SessionLines,
+    summary: &SegmentSummary,
+) -> Result<()> {
+    for (dir, (_, lines)) in dirs.iter().zip(sessions) {
+        let rows = lines
+            .iter()
+            .map(|l| Prediction {
+                interval: Interval::from_secs(l.start, l.end),
+                score: l.score,
+                identity: l.identity.clone(),
+                window: u32::try_from(l.window).unwrap_or(u32::MAX),
+                fragments: u32::try_from(l.fragments).unwrap_or(u32::MAX),
+                caption: None,
+                class_key: None,
+            })
+            .collect();
+        dir.write_predictions(&Predictions {
+            model: summary.model.display().to_string(),
+            threshold: summary.threshold,
+            rows,
+        })?;
+    }
+    Ok(())
 }
