@@ -15,9 +15,10 @@ every value is written as read (`repr`, so the text round-trips to the same floa
 Each session folder holds:
   session.toml      participant P01-P30, session P01_s1 (sessions in the pickle's order)
   sensors.toml      one device, `phone`, at the pelvis (the waist-worn smartphone)
-  imu_format.toml   no time column: 50 Hz declared; acc in g, gyro in rad/s
+  imu_format.toml   no time column: 50 Hz declared; acc in g, gyro in rad/s; the label
+                    column: codes 1-12 named as the dataset names them (lower case),
+                    each with its taxonomy class (CLASSES), -1 unlabelled
   imu/phone.csv     acc-x,acc-y,acc-z,gyro-x,gyro-y,gyro-z,label as in the pickle
-                    (label: the per-sample code, 1-12 as in NAMES, -1 unlabelled)
 
 The `sequence` column is the sample index; it is checked to be 0..n-1 (no dropped
 samples), which is what lets the files go without a time column, as the originals do.
@@ -54,6 +55,11 @@ NAMES = {
     12: "LIE_TO_STAND",
 }
 UNLABELLED = -1
+# The taxonomy class of each activity. The six postural transitions (2-10 s between two
+# postures) have no class of their own in the 23-class taxonomy and would be misread as
+# either posture, so they are `other`; their narrations keep what they are.
+CLASSES = {1: "walk", 2: "walk", 3: "walk", 4: "sit", 5: "stand", 6: "lie"}
+CLASSES.update({code: "other" for code in range(7, 13)})
 
 
 class Bad(Exception):
@@ -182,6 +188,17 @@ unit = "g"
 [channels.gyr]
 columns = ["gyro-x", "gyro-y", "gyro-z"]
 unit = "rad/s"
+
+[labels]
+column = "label"
+unlabelled = ["{unlabelled}"]
+annotator = "UCI HAPT"
+
+[labels.names]
+{names}
+
+[labels.classes]
+{classes}
 """
 
 
@@ -192,7 +209,13 @@ def write_session(folder, participant, sid, cols):
         "# The waist-worn smartphone of UCI HAPT.\n"
         '[[sensor]]\ntag = "phone"\nposition = "pelvis"\n'
     )
-    (folder / "imu_format.toml").write_text(IMU_FORMAT)
+    names = "\n".join(
+        f'{code} = "{name.lower().replace("_", " ")}"' for code, name in NAMES.items()
+    )
+    classes = "\n".join(f'{code} = "{key}"' for code, key in CLASSES.items())
+    (folder / "imu_format.toml").write_text(
+        IMU_FORMAT.format(unlabelled=UNLABELLED, names=names, classes=classes)
+    )
     header = ",".join(CHANNELS + ["label"])
     values = [cols[c] for c in CHANNELS]
     label = cols["label"]

@@ -73,6 +73,17 @@ pub struct RawImu {
     pub stats: RawStats,
     /// Recoverable oddities.
     pub warnings: Vec<Warning>,
+    /// The file's label column, where its mapping names one.
+    pub labels: Option<Labels>,
+}
+
+/// A label column as read: the mapping and the runs of codes on the device clock.
+#[derive(Clone, Debug)]
+pub struct Labels {
+    /// The `[labels]` table it was read with.
+    pub map: crate::formats::labels::LabelMap,
+    /// Runs of equal codes, in time order.
+    pub runs: Vec<crate::formats::labels::LabelRun>,
 }
 
 impl RawImu {

@@ -15,6 +15,8 @@
 //! [channels.gyr]
 //! columns = ["gx", "gy", "gz"]
 //! unit = "deg/s"
+//!
+//! # [labels]: a per-sample label column as expert intervals (see `formats::labels`)
 //! ```
 //! The device id is the file stem (map it in `sensors.toml`). Without a packet counter,
 //! repeated times are duplicates (dropped) and intervals over 1.5 sampling periods are gaps.
@@ -25,10 +27,11 @@
 //! quotes and line breaks); lines above `header_row` are skipped unread, since exports
 //! often put free-form metadata there.
 
+use super::labels::{LabelMap, Runs};
 use super::parse_f32;
-use crate::raw::{Gap, RawImu, Warning};
+use crate::raw::{Gap, Labels, RawImu, Warning};
 use crate::{Error, Result};
-use narrated_dataset::ChannelGroup;
+use narrated_dataset::{ChannelGroup, Taxonomy};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -64,6 +67,9 @@ pub struct CsvMapping {
     pub sample_rate_hz: Option<f64>,
     /// Channel groups by code.
     pub channels: BTreeMap<String, ChannelMap>,
+    /// A per-sample label column.
+    #[serde(default)]
+    pub labels: Option<LabelMap>,
 }
 
 fn comma() -> char {
@@ -127,6 +133,9 @@ impl CsvMapping {
                 "delimiter `{}`: expected one ASCII character",
                 m.delimiter
             )));
+        }
+        if let Some(labels) = &m.labels {
+            labels.check(path, &Taxonomy::default_v1())?;
         }
         if m.header_row == 0 || m.channels.is_empty() {
             return Err(bad(
@@ -244,6 +253,12 @@ pub fn read(path: &Path, mapping: &CsvMapping) -> Result<RawImu> {
         groups.push((g, idx, unit_scale(g, &ch.unit).unwrap_or(1.0)));
     }
     groups.sort_by_key(|(g, _, _)| *g);
+    let label_col = mapping
+        .labels
+        .as_ref()
+        .map(|l| col(&l.column))
+        .transpose()?;
+    let mut runs = Runs::default();
     let mut raw = RawImu {
         source: path.to_owned(),
         device: path
@@ -323,6 +338,20 @@ pub fn read(path: &Path, mapping: &CsvMapping) -> Result<RawImu> {
                 values.push(num(c, "value")? * scale);
             }
         }
+        if let (Some(k), Some(map)) = (label_col, &mapping.labels) {
+            let code = String::from_utf8_lossy(cells.get(k).copied().unwrap_or_default());
+            if !map.knows(&code) {
+                return Err(Error::Line {
+                    path: path.to_owned(),
+                    line: n,
+                    message: format!(
+                        "label (`{}`): code `{code}` is neither in labels.names nor unlabelled",
+                        names[k]
+                    ),
+                });
+            }
+            runs.push(&code, t);
+        }
         let finite = values.iter().all(|v| v.is_finite());
         raw.stats.non_finite_rows += usize::from(!finite);
         for (c, v) in raw.columns.iter_mut().zip(values) {
@@ -341,6 +370,14 @@ pub fn read(path: &Path, mapping: &CsvMapping) -> Result<RawImu> {
         });
     }
     raw.measure_rate();
+    if let Some(map) = &mapping.labels {
+        let last = raw.device_time_s.last().copied().unwrap_or_default();
+        let period = raw.stats.measured_rate_hz.map_or(0.0, |r| 1.0 / r);
+        raw.labels = Some(Labels {
+            map: map.clone(),
+            runs: runs.finish(last + period),
+        });
+    }
     if let Some(rate) = raw.stats.measured_rate_hz {
         for w in raw.device_time_s.clone().windows(2) {
             let missing = ((w[1] - w[0]) * rate).round() as u64;

@@ -2,6 +2,7 @@
 
 pub mod dot_csv;
 pub mod generic_csv;
+pub mod labels;
 pub mod mcap;
 mod number;
 

@@ -22,6 +22,7 @@ use narrated_dataset::{
 };
 use std::path::{Path, PathBuf};
 
+mod labels;
 mod media;
 mod write;
 
@@ -221,6 +222,15 @@ pub fn ingest(
         ));
         sensors.push(sensor);
     }
+    let taxonomy = narrated_dataset::Taxonomy::default_v1();
+    let intervals = labels::intervals(&streams, &syncs, duration, &taxonomy, &mut warnings);
+    if !intervals.is_empty() {
+        highlights.push(format!(
+            "{} expert intervals from the label column (taxonomy {})",
+            intervals.len(),
+            taxonomy.version()
+        ));
+    }
     let before = warnings.len();
     coverage_warnings(&reports, &mut warnings);
     let meta = SessionMeta {
@@ -297,6 +307,7 @@ pub fn ingest(
             recorder: recorder.as_ref(),
             video_index: video_index.as_ref(),
             duration,
+            intervals: (!intervals.is_empty()).then(|| (intervals, taxonomy.version().to_owned())),
         },
     )?;
     Ok((target, report))

@@ -25,6 +25,8 @@ pub(super) struct Assembled<'a> {
     pub(super) recorder: Option<&'a (crate::media::Audio, crate::sync::model::ClockModel)>,
     pub(super) video_index: Option<&'a VideoIndex>,
     pub(super) duration: f64,
+    /// Expert intervals from a label column, and the taxonomy version of their classes.
+    pub(super) intervals: Option<(Vec<narrated_dataset::AnnotatedInterval>, String)>,
 }
 
 /// Writes the session's entry under a staged name beside it and renames it into place:
@@ -46,6 +48,9 @@ pub(super) fn write_store(store: &Path, a: Assembled<'_>) -> Result<PathBuf> {
         t_ns: a.grid.iter().map(|t| (t * 1e9).round() as i64).collect(),
         positions: a.positions,
     })?;
+    if let Some((rows, taxonomy_version)) = &a.intervals {
+        dir.write_intervals(rows, Some(taxonomy_version))?;
+    }
     dir.write_sync(&SyncRecord {
         streams: a
             .streams
