@@ -114,14 +114,47 @@ impl RawImu {
 
     /// Measures the sample rate (median interval) and records it.
     pub fn measure_rate(&mut self) {
-        let mut d: Vec<f64> = self.device_time_s.windows(2).map(|w| w[1] - w[0]).collect();
-        if d.is_empty() {
-            return;
+        let steps: Vec<f64> = self.device_time_s.windows(2).map(|w| w[1] - w[0]).collect();
+        if let Some(rate) = rate_from_steps(&steps) {
+            self.stats.measured_rate_hz = Some(rate);
         }
-        let mid = d.len() / 2;
-        let median = *d.select_nth_unstable_by(mid, f64::total_cmp).1;
-        if median > 0.0 {
-            self.stats.measured_rate_hz = Some(1.0 / median);
-        }
+    }
+}
+
+/// The sampling rate of a clock's steps: samples over span across the regular steps (those
+/// within 1.5 median steps, so a gap does not stretch the span). Timestamps quantized to
+/// a coarser tick than the period (64 Hz in whole milliseconds steps 15, 16, 16, 16 ms)
+/// give the true rate this way, where the median step would give 62.5 Hz.
+#[must_use]
+pub fn rate_from_steps(steps: &[f64]) -> Option<f64> {
+    let mut sorted: Vec<f64> = steps.iter().copied().filter(|d| *d > 0.0).collect();
+    if sorted.is_empty() {
+        return None;
+    }
+    let mid = sorted.len() / 2;
+    let median = *sorted.select_nth_unstable_by(mid, f64::total_cmp).1;
+    let (n, span) = steps
+        .iter()
+        .filter(|d| **d > 0.0 && **d <= 1.5 * median)
+        .fold((0usize, 0.0), |(n, span), d| (n + 1, span + d));
+    (span > 0.0).then(|| n as f64 / span)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::rate_from_steps;
+
+    #[test]
+    fn quantized_timestamps_give_the_true_rate_and_gaps_do_not_lower_it() {
+        // 64 Hz written in whole milliseconds, with one lost sample.
+        let mut t: Vec<f64> = (0..6400)
+            .map(|k| (f64::from(k) * 1000.0 / 64.0).round() / 1000.0)
+            .collect();
+        t.remove(3000);
+        let steps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+        let rate = rate_from_steps(&steps).unwrap();
+        assert!((rate - 64.0).abs() < 0.01, "{rate}");
+        assert_eq!(rate_from_steps(&[]), None);
+        assert_eq!(rate_from_steps(&[0.0, 0.0]), None);
     }
 }

@@ -5,12 +5,13 @@
 //! delimiter = ","           # one character
 //! header_row = 1            # 1-based line holding the column names
 //! time_column = "time"      # a column name
-//! time_unit = "ms"          # s | ms | us | ns
+//! time_unit = "ms"          # s | ms | us | ns | iso8601 ([YYYY-MM-DD[T| ]]hh:mm:ss[.f][Z|±hh:mm])
 //! # sample_rate_hz = 50.0   # instead of a time column: row k is at k / rate
 //!
 //! [channels.acc]            # acc | free_acc | gyr | mag | quat
 //! columns = ["ax", "ay", "az"]
-//! unit = "g"                # acc/free_acc: m/s^2 | g; gyr: rad/s | deg/s; quat: 1 (w, x, y, z)
+//! unit = "g"                # acc/free_acc: m/s^2 | g | mg; gyr: rad/s | deg/s | mdps; quat: 1 (w, x, y, z)
+//! # scale = 0.000244        # optional: values × scale are in `unit` (raw counts, for example)
 //!
 //! [channels.gyr]
 //! columns = ["gx", "gy", "gz"]
@@ -44,6 +45,13 @@ pub struct ChannelMap {
     pub columns: Vec<String>,
     /// Unit of the values.
     pub unit: String,
+    /// Factor the values are multiplied by to be in `unit` (1 by default).
+    #[serde(default = "unit_factor")]
+    pub scale: f32,
+}
+
+fn unit_factor() -> f32 {
+    1.0
 }
 
 /// The mapping of a CSV layout onto channels.
@@ -123,10 +131,17 @@ impl CsvMapping {
             }
             unit_scale(group, &ch.unit).ok_or_else(|| {
                 bad(format!(
-                    "channels.{code}.unit `{}` is not supported",
+                    "channels.{code}.unit `{}` is not supported (acc, free_acc: m/s^2, g, mg; \
+                     gyr: rad/s, deg/s, mdps; mag: any; quat: 1)",
                     ch.unit
                 ))
             })?;
+            if !(ch.scale.is_finite() && ch.scale != 0.0) {
+                return Err(bad(format!(
+                    "channels.{code}.scale {}: expected a finite factor other than 0",
+                    ch.scale
+                )));
+            }
         }
         if !m.delimiter.is_ascii() {
             return Err(bad(format!(
@@ -156,14 +171,21 @@ fn time_scale(unit: &str) -> Option<f64> {
     })
 }
 
+/// `time_unit` of ISO-8601-like datetimes.
+const ISO8601: &str = "iso8601";
+
 fn unit_scale(group: ChannelGroup, unit: &str) -> Option<f32> {
+    const G: f32 = 9.80665;
+    const DEG: f32 = std::f32::consts::PI / 180.0;
     Some(match (group, unit) {
-        (ChannelGroup::Acc | ChannelGroup::FreeAcc, "m/s^2" | "m/s2")
+        (ChannelGroup::Acc | ChannelGroup::FreeAcc, "m/s^2" | "m/s2" | "m/s²")
         | (ChannelGroup::Gyr, "rad/s")
         | (ChannelGroup::Quat, "1")
         | (ChannelGroup::Mag, _) => 1.0,
-        (ChannelGroup::Acc | ChannelGroup::FreeAcc, "g") => 9.80665,
-        (ChannelGroup::Gyr, "deg/s") => std::f32::consts::PI / 180.0,
+        (ChannelGroup::Acc | ChannelGroup::FreeAcc, "g") => G,
+        (ChannelGroup::Acc | ChannelGroup::FreeAcc, "mg") => G * 1e-3,
+        (ChannelGroup::Gyr, "deg/s" | "°/s" | "dps") => DEG,
+        (ChannelGroup::Gyr, "mdps") => DEG * 1e-3,
         _ => return None,
     })
 }
@@ -185,6 +207,64 @@ enum Time {
     Column(usize, f64),
     /// The row's index at a declared rate, Hz.
     Rate(f64),
+    /// A column of ISO-8601-like datetimes (its index).
+    Datetime(usize),
+}
+
+/// Seconds since 1970-01-01 (or since midnight, without a date) of
+/// `[YYYY-MM-DD[T| ]]hh:mm:ss[.fraction][Z|±hh:mm]`; `None` when it is not that.
+fn parse_datetime(text: &str) -> Option<f64> {
+    let text = text.trim();
+    let (date, rest) = match text.find(['T', ' ']) {
+        Some(10) => (Some(&text[..10]), &text[11..]),
+        _ => (None, text),
+    };
+    let days = match date {
+        Some(d) => {
+            let mut parts = d.split('-');
+            let y: i64 = parts.next()?.parse().ok()?;
+            let m: i64 = parts.next()?.parse().ok()?;
+            let day: i64 = parts.next()?.parse().ok()?;
+            if parts.next().is_some() || !(1..=12).contains(&m) || !(1..=31).contains(&day) {
+                return None;
+            }
+            days_from_civil(y, m, day)
+        }
+        None => 0,
+    };
+    let (clock, offset_s) = match rest.find(['Z', '+', '-']) {
+        Some(i) if &rest[i..] == "Z" => (&rest[..i], 0.0),
+        Some(i) => {
+            let sign = if rest.as_bytes()[i] == b'-' {
+                -1.0
+            } else {
+                1.0
+            };
+            let (h, m) = rest[i + 1..].split_once(':')?;
+            let h: f64 = h.parse().ok()?;
+            let m: f64 = m.parse().ok()?;
+            (&rest[..i], sign * (h * 3600.0 + m * 60.0))
+        }
+        None => (rest, 0.0),
+    };
+    let mut hms = clock.split(':');
+    let h: u32 = hms.next()?.parse().ok()?;
+    let m: u32 = hms.next()?.parse().ok()?;
+    let s: f64 = hms.next()?.parse().ok()?;
+    if hms.next().is_some() || h > 23 || m > 59 || !(0.0..61.0).contains(&s) {
+        return None;
+    }
+    Some(days as f64 * 86_400.0 + f64::from(h * 3600 + m * 60) + s - offset_s)
+}
+
+/// Days from 1970-01-01 to a proleptic Gregorian date (Howard Hinnant's algorithm).
+fn days_from_civil(y: i64, m: i64, d: i64) -> i64 {
+    let y = if m <= 2 { y - 1 } else { y };
+    let era = y.div_euclid(400);
+    let yoe = y - era * 400;
+    let doy = (153 * (m + if m > 2 { -3 } else { 9 }) + 2) / 5 + d - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    era * 146_097 + doe - 719_468
 }
 
 /// Reads one CSV with `mapping`.
@@ -232,6 +312,9 @@ pub fn read(path: &Path, mapping: &CsvMapping) -> Result<RawImu> {
             })
     };
     let time = match (&mapping.time_column, mapping.sample_rate_hz) {
+        (Some(name), _) if mapping.time_unit.as_deref() == Some(ISO8601) => {
+            Time::Datetime(col(name)?)
+        }
         (Some(name), _) => Time::Column(
             col(name)?,
             mapping
@@ -250,7 +333,7 @@ pub fn read(path: &Path, mapping: &CsvMapping) -> Result<RawImu> {
             .iter()
             .map(|c| col(c))
             .collect::<Result<Vec<_>>>()?;
-        groups.push((g, idx, unit_scale(g, &ch.unit).unwrap_or(1.0)));
+        groups.push((g, idx, ch.scale * unit_scale(g, &ch.unit).unwrap_or(1.0)));
     }
     groups.sort_by_key(|(g, _, _)| *g);
     let label_col = mapping
@@ -302,20 +385,27 @@ pub fn read(path: &Path, mapping: &CsvMapping) -> Result<RawImu> {
             })
         };
         let t = match time {
-            Time::Column(k, scale) => {
+            Time::Column(k, _) | Time::Datetime(k) => {
                 let t_text = cells.get(k).copied().unwrap_or_default();
-                std::str::from_utf8(t_text)
-                    .ok()
-                    .and_then(|s| s.parse::<f64>().ok())
-                    .ok_or_else(|| Error::Line {
-                        path: path.to_owned(),
-                        line: n,
-                        message: format!(
-                            "time `{}` is not a number",
-                            String::from_utf8_lossy(t_text)
-                        ),
-                    })?
-                    * scale
+                let text = std::str::from_utf8(t_text).unwrap_or_default();
+                let (value, expected) = match time {
+                    Time::Column(_, scale) => {
+                        (text.parse::<f64>().ok().map(|v| v * scale), "a number")
+                    }
+                    _ => (
+                        parse_datetime(text),
+                        "a datetime like 2024-05-01 12:00:00.015",
+                    ),
+                };
+                value.ok_or_else(|| Error::Line {
+                    path: path.to_owned(),
+                    line: n,
+                    message: format!(
+                        "time (`{}`): `{}` is not {expected}",
+                        names[k],
+                        String::from_utf8_lossy(t_text)
+                    ),
+                })?
             }
             Time::Rate(rate) => raw.device_time_s.len() as f64 / rate,
         };
@@ -403,6 +493,7 @@ pub fn read(path: &Path, mapping: &CsvMapping) -> Result<RawImu> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::fmt::Write as _;
 
     fn mapping(delimiter: char, header_row: usize) -> CsvMapping {
         toml::from_str(&format!(
@@ -471,5 +562,70 @@ mod tests {
                 "{err}"
             );
         }
+    }
+
+    #[test]
+    fn datetimes_with_or_without_a_date_and_zone() {
+        let at = |s: &str| parse_datetime(s);
+        assert_eq!(at("1970-01-01 00:04:40.015"), Some(280.015));
+        assert_eq!(at("00:04:40.015"), Some(280.015));
+        assert_eq!(at("1970-01-02T00:00:00Z"), Some(86_400.0));
+        assert_eq!(at("2000-03-01T01:00:00+01:00"), Some(951_868_800.0));
+        assert_eq!(at("2000-03-01 00:00:00"), Some(951_868_800.0));
+        for bad in [
+            "",
+            "12:00",
+            "25:00:00",
+            "2000-13-01 00:00:00",
+            "1.5",
+            "2000-01-01",
+        ] {
+            assert_eq!(at(bad), None, "{bad}");
+        }
+    }
+
+    #[test]
+    fn a_public_layout_reads_as_it_is_milli_g_and_a_datetime_clock() {
+        // 64 Hz with times rounded to the millisecond, values in milli-g: the median step
+        // (16 ms) would say 62.5 Hz.
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("wrist.csv");
+        let mut text = String::from("time,x,y,z\n");
+        for k in 0..640u32 {
+            let ms = (f64::from(k) * 1000.0 / 64.0).round() as u32 + 280_000;
+            let _ = writeln!(
+                text,
+                "1970-01-01 00:{:02}:{:02}.{:03},0,0,1000",
+                ms / 60_000,
+                ms / 1000 % 60,
+                ms % 1000
+            );
+        }
+        fs_err::write(&path, &text).unwrap();
+        let mapping: CsvMapping = toml::from_str(
+            "time_column = \"time\"\ntime_unit = \"iso8601\"\n[channels.acc]\n\
+             columns = [\"x\", \"y\", \"z\"]\nunit = \"mg\"\n",
+        )
+        .unwrap();
+        let raw = read(&path, &mapping).unwrap();
+        assert_eq!(raw.stats.rows, 640);
+        assert!((raw.device_time_s[0] - 280.0).abs() < 1e-9);
+        assert!((raw.stats.measured_rate_hz.unwrap() - 64.0).abs() < 0.05);
+        assert!(raw.stats.gaps.is_empty());
+        assert!((raw.columns[2][0] - 9.806_65).abs() < 1e-4);
+
+        // Raw counts with a scale; a cell that is no datetime names its line and column.
+        let mapping: CsvMapping = toml::from_str(
+            "time_column = \"time\"\ntime_unit = \"iso8601\"\n[channels.acc]\n\
+             columns = [\"x\", \"y\", \"z\"]\nunit = \"g\"\nscale = 0.001\n",
+        )
+        .unwrap();
+        assert!((read(&path, &mapping).unwrap().columns[2][5] - 9.806_65).abs() < 1e-4);
+        fs_err::write(&path, text.replacen("1970-01-01 00:04:40.016", "soon", 1)).unwrap();
+        let err = read(&path, &mapping).unwrap_err().to_string();
+        assert!(
+            err.contains("wrist.csv:3") && err.contains("`soon`"),
+            "{err}"
+        );
     }
 }
