@@ -75,6 +75,9 @@ pub struct RawImu {
     pub warnings: Vec<Warning>,
     /// The file's label column, where its mapping names one.
     pub labels: Option<Labels>,
+    /// The clock the device times come from, where streams share one (the devices of
+    /// one file): streams with the same id are synchronized together, never to each other.
+    pub clock: Option<String>,
 }
 
 /// A label column as read: the mapping and the runs of codes on the device clock.

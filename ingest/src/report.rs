@@ -34,6 +34,9 @@ pub struct StreamReport {
     pub non_finite_rows: usize,
     /// Whether it was synchronized (and so is in `imu.arrow`).
     pub synchronized: bool,
+    /// How its clock was found: `reference`, `motion`, or `shared clock` (a device of a
+    /// file holding several, given that file's one clock model).
+    pub sync_method: Option<&'static str>,
     /// Session time the stream covers, seconds.
     pub coverage_s: Option<(f64, f64)>,
     /// Clock offset: session time at device time 0, seconds.
@@ -96,6 +99,7 @@ impl StreamReport {
             duplicates: raw.stats.duplicates,
             non_finite_rows: raw.stats.non_finite_rows,
             synchronized: sync.is_some(),
+            sync_method: None,
             coverage_s: model.map(|m| {
                 (
                     m.to_session(raw.device_time_s[0]),

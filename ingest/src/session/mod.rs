@@ -116,10 +116,11 @@ fn read_exports(raw_dir: &Path) -> Result<Vec<RawImu>> {
     let mapping_file = raw_dir.join("imu_format.toml");
     if mapping_file.is_file() {
         let mapping = crate::formats::generic_csv::CsvMapping::load(&mapping_file)?;
-        return files
-            .iter()
-            .map(|f| crate::formats::generic_csv::read(f, &mapping))
-            .collect();
+        let mut all = Vec::new();
+        for f in &files {
+            all.extend(crate::formats::generic_csv::read(f, &mapping)?);
+        }
+        return Ok(all);
     }
     // A shared queue of files (not fixed halves), so both cores stay busy to the end.
     crate::par::parallel(None, files.len(), |i| dot_csv::read(&files[i]))
@@ -163,6 +164,7 @@ pub fn ingest(
     let mut aligned = align_all(&views, ref_idx, &opts.sync);
     crate::sync::gestures::correct_arms(&views, &mut aligned, ref_idx, duration, &opts.sync);
     crate::sync::gestures::cross_check(&views, &mut aligned, duration, &opts.sync);
+    let methods = crate::sync::shared::share_clocks(&views, ref_idx, &mut aligned);
     let mut syncs: Vec<Option<StreamSync>> = Vec::new();
     for ((pos, raw), result) in streams.iter().zip(aligned) {
         match result {
@@ -197,7 +199,7 @@ pub fn ingest(
     let mut positions = Vec::new();
     let mut sensors = Vec::new();
     let mut reports = Vec::new();
-    for ((pos, raw), sync) in streams.iter().zip(&syncs) {
+    for (((pos, raw), sync), method) in streams.iter().zip(&syncs).zip(&methods) {
         let entry = lookup(&map, raw)?;
         let sensor = Sensor {
             device_tag: raw.device.clone(),
@@ -205,13 +207,9 @@ pub fn ingest(
             position: *pos,
             channels: raw.groups.clone(),
         };
-        reports.push(StreamReport::new(
-            raw,
-            *pos,
-            sync.as_ref(),
-            &ref_model,
-            duration,
-        ));
+        let mut report = StreamReport::new(raw, *pos, sync.as_ref(), &ref_model, duration);
+        report.sync_method = method.map(crate::sync::shared::SyncMethod::code);
+        reports.push(report);
         let Some(sync) = sync else { continue };
         positions.push(resample(
             raw,

@@ -8,6 +8,7 @@ pub mod graph;
 pub mod imu;
 pub mod model;
 pub mod resample;
+pub mod shared;
 pub mod truth;
 mod unaligned;
 pub mod video;
