@@ -183,3 +183,53 @@ fn bad_model_arguments_are_clear_errors() {
         "nothing written on bad input"
     );
 }
+
+/// The tokenizer grid over two folds and two seeds: a cell per fold and seed, table rows
+/// that are their mean ± std, and a second invocation that trains nothing.
+#[test]
+fn the_tokenizer_grid_spans_folds_and_seeds() {
+    let dir = tempfile::tempdir().unwrap();
+    let shards = simulated_shards(dir.path());
+    let out = dir.path().join("grid");
+    let args = [
+        "train",
+        "tokenizer-ablation",
+        "--data",
+        s(&shards),
+        "--split",
+        "xs:fold=P01,xs:fold=P02",
+        "--seeds",
+        "0,1",
+        "--variants",
+        "raw",
+        "--quick",
+        "--epochs",
+        "2",
+        "--out",
+        s(&out),
+    ];
+    let text = run_ok(&args);
+    assert!(text.contains('±'), "{text}");
+    let cells = fs_err::read_to_string(out.join("cells.csv")).unwrap();
+    assert_eq!(cells.lines().count(), 5, "{cells}");
+    for cell in ["xs-P01-s0", "xs-P01-s1", "xs-P02-s0", "xs-P02-s1"] {
+        assert!(
+            out.join(format!("raw-k128-c2-{cell}/report.json"))
+                .is_file(),
+            "{cell}"
+        );
+    }
+    // Seeds and folds differ, so the cells do: a spread that is not zero.
+    let table = fs_err::read_to_string(out.join("table.csv")).unwrap();
+    let row: Vec<&str> = table.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!(row[4], "4");
+    assert!(row[6].parse::<f64>().unwrap() > 0.0, "{table}");
+    let metrics = out.join("raw-k128-c2-xs-P02-s1/metrics.jsonl");
+    let before = fs_err::read(&metrics).unwrap();
+    run_ok(&args);
+    assert_eq!(fs_err::read(&metrics).unwrap(), before, "nothing retrained");
+    assert_eq!(
+        fs_err::read_to_string(out.join("cells.csv")).unwrap(),
+        cells
+    );
+}
