@@ -271,6 +271,29 @@ fn check_ablation(dir: &Path, tokens: &Path, shards: &Path) {
     assert_eq!(fs_err::read(out.join("table.md")).unwrap(), table);
 }
 
+/// The run knows its data by content: the same tokens at another path resume it (a
+/// finished run trains no epoch and keeps its report's figures).
+fn check_moved_tokens_resume(seg: &Path, tokens: &Path, shards: &Path, dir: &Path) {
+    let moved = dir.join("tokens-moved");
+    fs_err::create_dir(&moved).unwrap();
+    for file in ["tokens.arrow", "tokens.json"] {
+        fs_err::copy(tokens.join(file), moved.join(file)).unwrap();
+    }
+    let report = json(&seg.join("report.json"));
+    let mut args = train_args(&moved, shards, seg);
+    args.push("--resume");
+    run_ok(&args);
+    let config = json(&seg.join("config.json"));
+    assert_eq!(config["tokens"].as_str().unwrap(), s(&moved));
+    assert_eq!(
+        config["inputs"]["tokens_sha256"].as_str().unwrap().len(),
+        64
+    );
+    let again = json(&seg.join("report.json"));
+    assert_eq!(again["test"]["map"], report["test"]["map"]);
+    assert_eq!(again["epochs"], report["epochs"]);
+}
+
 /// `--store`: each session's timeline becomes its folder's `predictions.arrow`, the same
 /// rows as its JSON lines (read back with pyarrow). A store that lacks one of the
 /// sessions is refused by name before any table is written.
@@ -350,6 +373,7 @@ fn simulated_sessions_train_a_segmenter_whose_timelines_the_benchmark_scores() {
     let (report, threshold) = check_run(&seg);
     // A finished run is not restarted over.
     refused(&train_args(&tokens, &shards, &seg), &["--resume"]);
+    check_moved_tokens_resume(&seg, &tokens, &shards, dir.path());
 
     // The head was never seen: segmenting it is refused, by name; without it, it runs.
     let pred = dir.path().join("pred");

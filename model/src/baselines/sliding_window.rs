@@ -95,6 +95,9 @@ pub struct BaselineRun {
     pub tokens: PathBuf,
     /// Export.
     pub shards: PathBuf,
+    /// The tokens' and the export's content digests (empty in runs saved before them).
+    #[serde(default)]
+    pub inputs: crate::nn::inputs::Inputs,
     /// Split.
     pub split: SplitSpec,
     /// Output classes: background, the taxonomy classes, unclassified.
@@ -343,19 +346,28 @@ fn close(
     })
 }
 
+/// What a resumed run may change: how long it trains, and where its data lie.
+fn relax(s: &mut BaselineRun, n: &BaselineRun) {
+    s.config.max_epochs = n.config.max_epochs;
+    s.config.patience = n.config.patience;
+    let moved = [(&mut s.tokens, &n.tokens), (&mut s.shards, &n.shards)];
+    crate::nn::inputs::follow_moves(&mut s.inputs, &n.inputs, moved);
+}
+
 /// `RUN/config.json`: the outputs are background, the intervals' classes, unclassified.
-fn run_config(opts: &BaselineOptions, data_classes: &[String]) -> BaselineRun {
+fn run_config(opts: &BaselineOptions, data_classes: &[String]) -> Result<BaselineRun> {
     let mut classes = vec!["background".to_owned()];
     classes.extend(data_classes.iter().cloned());
     classes.push("unclassified".to_owned());
-    BaselineRun {
+    Ok(BaselineRun {
         format: RUN_FORMAT.to_owned(),
         config: opts.config.clone(),
         tokens: opts.tokens.clone(),
         shards: opts.shards.clone(),
+        inputs: crate::nn::inputs::Inputs::of(&opts.tokens, &opts.shards)?,
         split: opts.split.clone(),
         classes,
-    }
+    })
 }
 
 /// Trains (or resumes) the baseline and scores it.
@@ -370,12 +382,9 @@ pub fn train(opts: &BaselineOptions, progress: &dyn Progress) -> Result<Baseline
             opts.split
         )));
     }
-    let run = run_config(opts, &data.classes);
+    let run = run_config(opts, &data.classes)?;
     let classes = run.classes.clone();
-    let mut state: BaselineState = crate::nn::run::open(&opts.out, opts.resume, &run, |s, n| {
-        s.config.max_epochs = n.config.max_epochs;
-        s.config.patience = n.config.patience;
-    })?;
+    let mut state: BaselineState = crate::nn::run::open(&opts.out, opts.resume, &run, relax)?;
     let grid = Grid {
         chunk_s: data.meta.chunk_s,
         chunks: 1,

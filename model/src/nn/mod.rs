@@ -18,6 +18,7 @@ pub mod adam;
 pub mod attention;
 pub mod checkpoint;
 pub mod device;
+pub mod inputs;
 pub mod run;
 pub mod tensor;
 

@@ -76,6 +76,9 @@ pub struct RunConfig {
     pub chunk_s: f64,
     /// The export of the targets.
     pub shards: PathBuf,
+    /// The tokens' and the export's content digests (empty in runs saved before them).
+    #[serde(default)]
+    pub inputs: crate::nn::inputs::Inputs,
     /// Split.
     pub split: SplitSpec,
     /// Positions trained on, by code.
@@ -320,6 +323,7 @@ fn run_config(opts: &TrainOptions, data: &Timelines, parts: &Parts) -> Result<(G
         tokenizer: data.meta.run.clone(),
         chunk_s: data.meta.chunk_s,
         shards: opts.shards.clone(),
+        inputs: crate::nn::inputs::Inputs::of(&opts.tokens, &opts.shards)?,
         split: opts.split.clone(),
         positions,
         sessions: [parts.train.len(), parts.validation.len(), parts.test.len()],
@@ -343,6 +347,11 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         crate::nn::run::open(&opts.out, opts.resume, &run, |saved, new| {
             saved.segmenter.max_epochs = new.segmenter.max_epochs;
             saved.segmenter.patience = new.segmenter.patience;
+            let moved = [
+                (&mut saved.tokens, &new.tokens),
+                (&mut saved.shards, &new.shards),
+            ];
+            crate::nn::inputs::follow_moves(&mut saved.inputs, &new.inputs, moved);
         })?;
     device::seed(cfg.seed);
     let mut vs = VarStore::new(device);
