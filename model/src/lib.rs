@@ -16,6 +16,7 @@ pub mod nn;
 mod plot;
 pub mod segmenter;
 pub mod split;
+mod stats;
 pub mod tokenizer;
 
 pub use error::{Error, Result};

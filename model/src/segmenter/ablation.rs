@@ -25,6 +25,7 @@ use crate::baselines::sliding_window::{self, BaselineOptions, SlidingWindowConfi
 use crate::nn::DeviceChoice;
 use crate::nn::checkpoint::load_json;
 use crate::split::SplitSpec;
+use crate::stats::mean_std;
 use crate::tokenizer::tokens::TokensMeta;
 use crate::tokenizer::{self, Source, TokenizerConfig, Variant};
 use crate::{Error, Result};
@@ -332,17 +333,6 @@ fn baseline(
         },
         progress,
     )
-}
-
-/// Mean and sample standard deviation (0 for one value).
-fn mean_std(values: &[f64]) -> (f64, f64) {
-    let n = values.len() as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    if values.len() < 2 {
-        return (mean, 0.0);
-    }
-    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    (mean, var.sqrt())
 }
 
 /// One aggregated row: its label, cells, and mean ± std of each column.

@@ -14,6 +14,7 @@ use super::train::{TrainOptions, TrainReport, train};
 use crate::Result;
 use crate::nn::DeviceChoice;
 use crate::split::SplitSpec;
+use crate::stats::mean_std;
 use narrated_dataset::Progress;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
@@ -197,17 +198,6 @@ pub struct Group {
     pub js: (f64, f64),
     /// Active codes.
     pub active_codes: (f64, f64),
-}
-
-/// Mean and sample standard deviation (0 for one value).
-fn mean_std(values: &[f64]) -> (f64, f64) {
-    let n = values.len() as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    if values.len() < 2 {
-        return (mean, 0.0);
-    }
-    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    (mean, var.sqrt())
 }
 
 /// The rows grouped by (setting, variant, K, chunk), in first-seen order.
