@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The bundled default job, end to end: simulate, ingest, transcribe, weak-label and export
 # sessions, build a session store from real smart-watch recordings, train the stage-1
-# tokenizer and tokenize, train the stage-2 segmenter and segment, release, map narrations
+# tokenizer and tokenize, train the stage-2 segmenter and segment, train the stage-3
+# narrator and narrate the recordings (captions and classes per event), release, map narrations
 # through the taxonomy, and run every benchmark metric on the example predictions. Outputs
 # go to out/demo/.
 set -euo pipefail
@@ -53,6 +54,17 @@ rm -rf "$out/segmenter" "$out/segments"
 "$bin" segment --model "$out/segmenter" --tokens "$out/tokens" --out "$out/segments"
 head -3 "$out/segments/P01_s1.jsonl" | cut -c1-120
 
+echo; echo "== ActNarrator stage 3: a Q-Former into frozen SmolLM2-135M captions the events; narrate the recordings"
+"$bin" -q models install smollm2 >/dev/null
+rm -rf "$out/narrator" "$out/narrated"
+"$bin" train narrator --tokens "$out/tokens" --data "$out/shards-30hz" --split none --quick --out "$out/narrator"
+"$bin" narrate --segmenter "$out/segmenter" --narrator "$out/narrator" --tokens "$out/tokens" \
+  --out "$out/narrated" --store "$out/store"
+python3 -c 'import json,sys
+for l in list(open(sys.argv[1]))[:5]:
+    r = json.loads(l); print(f"{r[\"start\"]:7.1f}-{r[\"end\"]:6.1f} s  {r[\"class_key\"]:<8} {r[\"caption\"]}")' \
+  "$out/narrated/P01_s1.jsonl"
+
 echo; echo "== a public release of those shards, then its verification"
 rm -rf "$out/release"
 mkdir -p "$out/lab"
@@ -87,3 +99,5 @@ echo "  tokenizer run      $out/tokenizer (model.safetensors, config.json, metri
 echo "  motion tokens      $out/tokens/tokens.arrow (one token per 2 s chunk per position)"
 echo "  segmenter run      $out/segmenter (model.safetensors, config.json, metrics.jsonl, loss_curve.svg, map_curve.svg, report.json)"
 echo "  event timelines    $out/segments/<session>.jsonl (start, end, score, identity; eval detection reads them)"
+echo "  narrator run       $out/narrator (model.safetensors, config.json, metrics.jsonl, bertscore_curve.svg, report.json)"
+echo "  narrated timelines $out/narrated/<session>.jsonl (events with caption, class_key; predictions.arrow in the store)"

@@ -98,12 +98,14 @@ pub enum Command {
     Models(commands::models::ModelsArgs),
     /// Compute the benchmark's metrics from JSON-lines predictions and ground truth.
     Eval(commands::eval::EvalArgs),
-    /// Train ActNarrator's stages (the Spectral VQ-VAE tokenizer, the segmenter) and ablations.
+    /// Train ActNarrator's stages (the Spectral VQ-VAE tokenizer, the segmenter, the narrator) and ablations.
     Train(commands::train::TrainArgs),
     /// Turn IMU streams into motion-token sequences with a trained tokenizer.
     Tokenize(commands::tokenize::TokenizeArgs),
     /// Find the activity events of every session with a trained segmenter.
     Segment(commands::segment::SegmentArgs),
+    /// Narrate every session: events with captions and classes (stages 2 and 3).
+    Narrate(commands::narrate::NarrateArgs),
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
     Completions(commands::completions::CompletionsArgs),
     /// Write man pages for narrated and every command.
@@ -131,6 +133,7 @@ impl Cli {
             Command::Train(args) => args.run(self.global.quiet, &out),
             Command::Tokenize(args) => args.run(self.global.quiet, &out),
             Command::Segment(args) => args.run(self.global.quiet, &out),
+            Command::Narrate(args) => args.run(self.global.quiet, &out),
             Command::Completions(args) => args.run(&out).map(|()| ExitCode::SUCCESS),
             Command::Man(args) => args.run(&out).map(|()| ExitCode::SUCCESS),
         }

@@ -8,6 +8,9 @@
 mod common;
 
 use common::{python, run, run_ok};
+
+#[path = "segment_cli/narrate.rs"]
+mod narrate;
 use std::path::{Path, PathBuf};
 
 fn s(p: &Path) -> &str {
@@ -397,6 +400,7 @@ fn simulated_sessions_train_a_segmenter_whose_timelines_the_benchmark_scores() {
     let test = pred.join("P03_s1.jsonl");
     check_timeline(&test, threshold);
     check_store(&seg, &tokens, &dir.path().join("store"), &pred, threshold);
+    narrate::check_narrate(dir.path(), &seg, &tokens, &shards, &pred);
 
     // The benchmark's own scorer, on an independent reading of the test subject's
     // intervals, gives the mAP the run reported for its test part: the output is on the

@@ -12,6 +12,7 @@
 pub mod baselines;
 mod error;
 pub mod lm;
+pub mod narrator;
 pub mod nn;
 mod plot;
 pub mod segmenter;

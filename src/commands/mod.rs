@@ -11,6 +11,7 @@ pub mod ingest;
 pub mod man;
 pub mod model_data;
 pub mod models;
+pub mod narrate;
 pub mod release;
 pub mod segment;
 pub mod simulate;

@@ -86,6 +86,25 @@ impl KvCache {
     }
 }
 
+impl LlamaConfig {
+    /// Two blocks of width 32 (4 query heads on 2 K/V heads) over `vocab` ids: the shape
+    /// of [`Llama::random`] in tests.
+    #[must_use]
+    pub fn tiny(vocab: i64) -> Self {
+        Self {
+            n_layer: 2,
+            n_embd: 32,
+            n_head: 4,
+            n_head_kv: 2,
+            n_ff: 48,
+            rope_base: 10_000.0,
+            rms_eps: 1e-5,
+            vocab,
+            context: 256,
+        }
+    }
+}
+
 /// A frozen llama model.
 pub struct Llama {
     /// Hyper-parameters.
@@ -174,6 +193,37 @@ impl Llama {
             blocks,
             device,
         })
+    }
+
+    /// A model of `config` with random weights (normal, σ 0.3; norms around 1) from
+    /// libtorch's generator: what unit tests of the code around the LM run on, where the
+    /// real weights would cost seconds to load and a network to fetch.
+    #[must_use]
+    pub fn random(config: &LlamaConfig, device: Device) -> Self {
+        let r = |shape: &[i64]| Tensor::randn(shape, (Kind::Float, device)) * 0.3;
+        let (d, ff) = (config.n_embd, config.n_ff);
+        let kv = d / config.n_head * config.n_head_kv;
+        let blocks = (0..config.n_layer)
+            .map(|_| Block {
+                attn_norm: r(&[d]) + 1.0,
+                wq: r(&[d, d]),
+                wk: r(&[kv, d]),
+                wv: r(&[kv, d]),
+                wo: r(&[d, d]),
+                ffn_norm: r(&[d]) + 1.0,
+                gate: r(&[ff, d]),
+                up: r(&[ff, d]),
+                down: r(&[d, ff]),
+            })
+            .collect();
+        Self {
+            embed: r(&[config.vocab, d]),
+            output: r(&[config.vocab, d]),
+            norm: r(&[d]) + 1.0,
+            blocks,
+            device,
+            config: config.clone(),
+        }
     }
 
     /// The device the weights live on.
@@ -278,21 +328,31 @@ impl Llama {
         self.hidden(x).matmul(&self.output.tr())
     }
 
+    /// Logits `[.., V]` of final hidden states `[.., D]` (the output projection alone:
+    /// a trainer that scores a few positions of a long sequence projects only those).
+    pub fn project(&self, hidden: &Tensor) -> Tensor {
+        hidden.matmul(&self.output.tr())
+    }
+
     /// Greedy continuation of `prompt` (token ids) by up to `max_new` tokens, stopping at
     /// `eos`: the prompt in one pass, then one token per step against the KV cache.
     #[must_use]
     pub fn generate(&self, prompt: &[u32], max_new: usize, eos: Option<u32>) -> Vec<u32> {
+        self.generate_from(&self.embed(prompt), max_new, eos)
+    }
+
+    /// [`Llama::generate`] from prompt *embeddings* `[1, T, D]` (stage 3's sensor prompt
+    /// and header), without gradients.
+    #[must_use]
+    pub fn generate_from(&self, prompt: &Tensor, max_new: usize, eos: Option<u32>) -> Vec<u32> {
         let _guard = tch::no_grad_guard();
         let mut cache = self.cache();
-        let mut input = self.embed(prompt);
+        let mut input = prompt.shallow_clone();
         let mut out = Vec::new();
         for _ in 0..max_new {
             let h = self.hidden_cached(&input, &mut cache);
             let last = h.select(1, h.size()[1] - 1);
-            let next = last
-                .matmul(&self.output.tr())
-                .argmax(-1, false)
-                .int64_value(&[0]) as u32;
+            let next = self.project(&last).argmax(-1, false).int64_value(&[0]) as u32;
             if Some(next) == eos {
                 break;
             }
@@ -310,40 +370,7 @@ mod tests {
     /// A small llama with random weights (grouped-query: 4 query heads on 2 K/V heads).
     fn tiny() -> Llama {
         tch::manual_seed(3);
-        let config = LlamaConfig {
-            n_layer: 2,
-            n_embd: 32,
-            n_head: 4,
-            n_head_kv: 2,
-            n_ff: 48,
-            rope_base: 10_000.0,
-            rms_eps: 1e-5,
-            vocab: 40,
-            context: 64,
-        };
-        let r = |shape: &[i64]| Tensor::randn(shape, (Kind::Float, Device::Cpu)) * 0.3;
-        let (d, kv, ff) = (config.n_embd, config.n_embd / 2, config.n_ff);
-        let blocks = (0..config.n_layer)
-            .map(|_| Block {
-                attn_norm: r(&[d]) + 1.0,
-                wq: r(&[d, d]),
-                wk: r(&[kv, d]),
-                wv: r(&[kv, d]),
-                wo: r(&[d, d]),
-                ffn_norm: r(&[d]) + 1.0,
-                gate: r(&[ff, d]),
-                up: r(&[ff, d]),
-                down: r(&[d, ff]),
-            })
-            .collect();
-        Llama {
-            embed: r(&[config.vocab, d]),
-            output: r(&[config.vocab, d]),
-            norm: r(&[d]) + 1.0,
-            blocks,
-            device: Device::Cpu,
-            config,
-        }
+        Llama::random(&LlamaConfig::tiny(40), Device::Cpu)
     }
 
     fn max_abs_diff(a: &Tensor, b: &Tensor) -> f64 {

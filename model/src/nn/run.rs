@@ -64,6 +64,38 @@ where
     load_json(&state_path)
 }
 
+/// A finished run's `config.json` (whose `format` must be `format`) and `report.json`
+/// (written when training ends; `command` is how to finish it).
+pub fn load_finished<C, R>(
+    run_dir: &Path,
+    format: &str,
+    format_of: fn(&C) -> &str,
+    command: &str,
+) -> Result<(C, R)>
+where
+    C: DeserializeOwned,
+    R: DeserializeOwned,
+{
+    let config = run_dir.join("config.json");
+    let run: C = load_json(&config)?;
+    if format_of(&run) != format {
+        return Err(Error::Model {
+            path: config,
+            message: format!("format `{}` is not {format}", format_of(&run)),
+        });
+    }
+    let report_path = run_dir.join("report.json");
+    if !report_path.exists() {
+        return Err(Error::Model {
+            path: report_path,
+            message: format!(
+                "missing: the run has not finished training (resume it with `{command} --resume`)"
+            ),
+        });
+    }
+    Ok((run, load_json(&report_path)?))
+}
+
 /// The completed epochs' lines of `metrics.jsonl` (none when the file is absent).
 pub fn open_log<T: EpochLine>(path: &Path, epochs_done: usize) -> Result<Vec<T>> {
     if !path.exists() {

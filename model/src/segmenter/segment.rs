@@ -16,7 +16,7 @@ use super::data::{Batcher, Grid, Timelines};
 use super::infer::{Proposal, postprocess, propose};
 use super::model::Segmenter;
 use super::train::{RUN_FORMAT, RunConfig, TrainReport};
-use crate::nn::checkpoint::{load_json, save_json};
+use crate::nn::checkpoint::save_json;
 use crate::{Error, Result};
 use narrated_dataset::{Interval, Prediction, Predictions, Progress, SessionDir, StagedDir};
 use serde::{Deserialize, Serialize};
@@ -39,24 +39,12 @@ pub struct TrainedSegmenter {
 impl TrainedSegmenter {
     /// Loads `RUN/config.json`, `RUN/report.json` and `RUN/model.safetensors`.
     pub fn load(run_dir: &Path, device: Device) -> Result<Self> {
-        let config = run_dir.join("config.json");
-        let run: RunConfig = load_json(&config)?;
-        if run.format != RUN_FORMAT {
-            return Err(Error::Model {
-                path: config,
-                message: format!("format `{}` is not {RUN_FORMAT}", run.format),
-            });
-        }
-        let report_path = run_dir.join("report.json");
-        if !report_path.exists() {
-            return Err(Error::Model {
-                path: report_path,
-                message: "missing: the run has not finished training (resume it with \
-                          `narrated train segmenter --resume`)"
-                    .into(),
-            });
-        }
-        let report: TrainReport = load_json(&report_path)?;
+        let (run, report): (RunConfig, TrainReport) = crate::nn::run::load_finished(
+            run_dir,
+            RUN_FORMAT,
+            |r: &RunConfig| r.format.as_str(),
+            "narrated train segmenter",
+        )?;
         let mut vs = VarStore::new(device);
         let model = Segmenter::new(&vs.root(), run.network);
         crate::nn::run::load_into(&mut vs, &run_dir.join("model.safetensors"))?;

@@ -2,6 +2,7 @@
 
 mod ablate;
 mod baseline;
+mod narrator;
 mod segmenter;
 mod segmenter_ablation;
 mod tokenizer;
@@ -30,6 +31,8 @@ enum Stage {
     SegmenterBaseline(baseline::BaselineArgs),
     /// The stage-2 ablation over XS folds and seeds (paper Table 4's segmentation rows).
     SegmenterAblation(segmenter_ablation::SegmenterAblationArgs),
+    /// Stage 3: a Q-Former into the frozen language model that captions each event.
+    Narrator(narrator::NarratorArgs),
 }
 
 impl TrainArgs {
@@ -40,6 +43,7 @@ impl TrainArgs {
             Stage::Segmenter(a) => a.run(quiet, out),
             Stage::SegmenterBaseline(a) => a.run(quiet, out),
             Stage::SegmenterAblation(a) => a.run(quiet, out),
+            Stage::Narrator(a) => a.run(quiet, out),
         }
     }
 }

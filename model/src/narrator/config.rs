@@ -1,0 +1,135 @@
+//! Stage 3's settings, all in the run's `config.json`.
+//!
+//! Where the defaults come from:
+//! - the Q-Former: 2 layers with cross-attention in every layer, trained from scratch
+//!   (Video-LLaMA's video Q-Former); width 256 with 4 heads, bridged to the LM's width by
+//!   one linear layer (BLIP-2's bridge);
+//! - the form: [`QFormerForm::Queries`] with 16 learned queries on this machine's
+//!   defaults, because the frozen LM's cost is linear in the prefix length and the
+//!   paper's token-preserving form ([`QFormerForm::Preserve`]) puts `n·p` tokens in it —
+//!   140 for a 20 s event seen by 14 positions, against 16 (measured in
+//!   `docs/notes/experiments.md`); a GPU user turns `--qformer preserve` on;
+//! - Adam lr 1e-3 and weight decay 1e-4 (the paper's recipe for every trained module);
+//!   batch 8 events and 256 events an epoch, so that an epoch of the frozen 135M LM's
+//!   forward and backward stays minutes on 2 cores (the paper's batch is 64);
+//! - early stopping on the validation BERTScore-F1 of greedy captions (the paper's
+//!   captioning metric, here with all-MiniLM-L6-v2), patience 5 epochs of 256 events.
+
+use crate::nn::attention::Width;
+use serde::{Deserialize, Serialize};
+
+/// How the Q-Former turns an event's sensor tokens into the LM's prefix.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum QFormerForm {
+    /// The paper's form: one semantic token per observed sensor token (`n·p`), each input
+    /// token's own output after self-attention over all of them (Video-LLaMA's
+    /// per-frame tokens with a learned position embedding).
+    Preserve,
+    /// BLIP-2's form: a fixed number of learned queries cross-attending to the sensor
+    /// tokens; the prefix length no longer grows with the positions.
+    Queries,
+}
+
+impl std::str::FromStr for QFormerForm {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "preserve" => Ok(Self::Preserve),
+            "queries" => Ok(Self::Queries),
+            _ => Err(format!("Q-Former form `{s}`: expected preserve or queries")),
+        }
+    }
+}
+
+impl std::fmt::Display for QFormerForm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Preserve => "preserve",
+            Self::Queries => "queries",
+        })
+    }
+}
+
+/// Everything a stage-3 run is trained with.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NarratorConfig {
+    /// The Q-Former's form.
+    pub form: QFormerForm,
+    /// Learned queries of [`QFormerForm::Queries`].
+    pub queries: usize,
+    /// The Q-Former's width.
+    pub width: Width,
+    /// Its layers.
+    pub layers: usize,
+    /// Most chunks of an event the Q-Former reads per position (`T_ctx / chunk` = 10):
+    /// a longer expert interval contributes its middle 20 s, as a segmenter proposal
+    /// never spans more than its window.
+    pub max_chunks: usize,
+    /// Most caption tokens decoded (a length cap; expert captions here are under 16).
+    pub max_caption_tokens: usize,
+    /// Adam learning rate.
+    pub lr: f64,
+    /// L2 weight decay.
+    pub weight_decay: f64,
+    /// Events per batch.
+    pub batch: usize,
+    /// Training events drawn per epoch (all when 0): an epoch is a validation interval.
+    pub events_per_epoch: usize,
+    /// Validation events captioned for the early-stopping metric (all when 0).
+    pub val_events: usize,
+    /// Validation and test events captioned for the closing report (all when 0): the
+    /// quick preset's bound on a CPU's decoding time, never a default's.
+    #[serde(default)]
+    pub report_events: usize,
+    /// Epoch limit.
+    pub max_epochs: usize,
+    /// Epochs without a better validation BERTScore before stopping.
+    pub patience: usize,
+    /// Seed of initialisation, event order and caption sampling.
+    pub seed: u64,
+}
+
+impl Default for NarratorConfig {
+    fn default() -> Self {
+        Self {
+            form: QFormerForm::Queries,
+            queries: 16,
+            width: Width {
+                d_model: 256,
+                heads: 4,
+                ffn: 512,
+                dropout: 0.1,
+            },
+            layers: 2,
+            max_chunks: 10,
+            max_caption_tokens: 24,
+            lr: 1e-3,
+            weight_decay: 1e-4,
+            batch: 8,
+            events_per_epoch: 256,
+            val_events: 48,
+            report_events: 0,
+            max_epochs: 40,
+            patience: 5,
+            seed: 0,
+        }
+    }
+}
+
+impl NarratorConfig {
+    /// A few small epochs: tests and the demo.
+    #[must_use]
+    pub fn quick() -> Self {
+        Self {
+            events_per_epoch: 16,
+            val_events: 6,
+            report_events: 8,
+            max_epochs: 2,
+            patience: 2,
+            max_caption_tokens: 12,
+            ..Self::default()
+        }
+    }
+}

@@ -1,0 +1,24 @@
+//! ActNarrator stage 3: captions for events (paper Section 3.3, Appendix B.4–B.6). Each
+//! event's sensor tokens pass through a Q-Former into the embedding space of a frozen
+//! small language model, which, prompted with the paper's header, says what happened;
+//! only the Q-Former and its bridge train, by next-token prediction on the expert
+//! narrations.
+//!
+//! - [`events`]: the events and the tokens each reads;
+//! - [`qformer`]: sensor tokens → semantic tokens (token-preserving or learned queries);
+//! - [`prompt`]: the header and the chat template;
+//! - [`model`]: the caption loss through the frozen LM, greedy decoding;
+//! - [`config`]: every setting of a run, with where its default comes from;
+//! - [`train`]: the resumable training run, early-stopped on validation BERTScore.
+
+pub mod classes;
+pub mod config;
+pub mod events;
+pub mod model;
+pub mod narrate;
+pub mod prompt;
+pub mod qformer;
+pub mod score;
+pub mod train;
+
+pub use config::{NarratorConfig, QFormerForm};

@@ -1,0 +1,237 @@
+//! Stage 3's forward: the Q-Former's semantic tokens between the prompt's text
+//! embeddings, through the frozen LM, scored on the caption tokens only (training), or
+//! continued greedily with the KV cache (inference).
+//!
+//! Sequences of one batch differ in length (the header's positions, the caption, the
+//! `Preserve` form's token count); each is laid out from position 0 and right-padded.
+//! Under causal attention a padded tail cannot reach the positions before it, so no
+//! attention mask is needed, and only the positions that predict a caption token are
+//! projected onto the vocabulary (the output projection of a 49k vocabulary over every
+//! position would cost more than the blocks).
+
+use super::prompt::Prompt;
+use super::qformer::QFormer;
+use crate::lm::llama::Llama;
+use crate::segmenter::model::Batch;
+use tch::{Kind, Tensor};
+
+/// The trainable part of stage 3 (the LM is borrowed, frozen).
+#[derive(Debug)]
+pub struct Narrator {
+    /// The Q-Former and its bridge.
+    pub qformer: QFormer,
+}
+
+/// Each event's input embeddings `[T_i, D]` up to the caption, the Q-Former's tokens in
+/// place, and how many semantic tokens it holds.
+fn inputs(
+    lm: &Llama,
+    sensors: &Batch,
+    prompts: &[Prompt],
+    q: &QFormer,
+    train: bool,
+) -> Vec<(Tensor, i64)> {
+    let prefix = q.forward(sensors, train);
+    let keep = prefix.keep.to_kind(Kind::Int64);
+    prompts
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let i = i as i64;
+            let rows = keep.get(i).nonzero().squeeze_dim(1);
+            let z = prefix.embeds.get(i).index_select(0, &rows);
+            let m = z.size()[0];
+            let x = Tensor::cat(
+                &[
+                    lm.embed(&p.before).squeeze_dim(0),
+                    z,
+                    lm.embed(&p.after).squeeze_dim(0),
+                ],
+                0,
+            );
+            (x, m)
+        })
+        .collect()
+}
+
+impl Narrator {
+    /// Mean next-token loss over the caption tokens of every event (`captions[i]` ends
+    /// with the end-of-turn id), and the batch's semantic tokens per event.
+    pub fn loss(
+        &self,
+        lm: &Llama,
+        sensors: &Batch,
+        prompts: &[Prompt],
+        captions: &[Vec<u32>],
+        train: bool,
+    ) -> (Tensor, f64) {
+        let parts = inputs(lm, sensors, prompts, &self.qformer, train);
+        let mut seqs = Vec::with_capacity(parts.len());
+        let mut at = Vec::new();
+        let mut targets = Vec::new();
+        let mut semantic = 0i64;
+        for ((x, m), caption) in parts.into_iter().zip(captions) {
+            semantic += m;
+            let context = x.size()[0];
+            let shown = &caption[..caption.len().saturating_sub(1)];
+            seqs.push((
+                Tensor::cat(&[x, lm.embed(shown).squeeze_dim(0)], 0),
+                context,
+            ));
+            for (k, &t) in caption.iter().enumerate() {
+                // Position context − 1 + k predicts caption token k.
+                at.push((seqs.len() - 1, context - 1 + k as i64));
+                targets.push(i64::from(t));
+            }
+        }
+        let t_max = seqs.iter().map(|(s, _)| s.size()[0]).max().unwrap_or(1);
+        let d = lm.config.n_embd;
+        let padded: Vec<Tensor> = seqs
+            .iter()
+            .map(|(s, _)| {
+                let pad = t_max - s.size()[0];
+                if pad == 0 {
+                    s.shallow_clone()
+                } else {
+                    Tensor::cat(
+                        &[s, &s.zeros_like().narrow(0, 0, 1).expand([pad, d], true)],
+                        0,
+                    )
+                }
+            })
+            .collect();
+        let hidden = lm.hidden(&Tensor::stack(&padded, 0)).view([-1, d]);
+        let flat: Vec<i64> = at.iter().map(|&(b, t)| b as i64 * t_max + t).collect();
+        let device = hidden.device();
+        let rows = hidden.index_select(0, &Tensor::from_slice(&flat).to_device(device));
+        let logits = lm.project(&rows);
+        let loss = logits.cross_entropy_for_logits(&Tensor::from_slice(&targets).to_device(device));
+        (loss, semantic as f64 / captions.len().max(1) as f64)
+    }
+
+    /// Greedy captions (token ids, the end of turn excluded) of a batch of events.
+    #[must_use]
+    pub fn caption(
+        &self,
+        lm: &Llama,
+        sensors: &Batch,
+        prompts: &[Prompt],
+        max_new: usize,
+        eos: Option<u32>,
+    ) -> Vec<Vec<u32>> {
+        let _guard = tch::no_grad_guard();
+        inputs(lm, sensors, prompts, &self.qformer, false)
+            .into_iter()
+            .map(|(x, _)| lm.generate_from(&x.unsqueeze(0), max_new, eos))
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lm::llama::LlamaConfig;
+    use crate::narrator::config::{NarratorConfig, QFormerForm};
+    use crate::nn::adam::{Adam, AdamConfig};
+    use tch::Device;
+    use tch::nn::VarStore;
+
+    fn sensors(tokens: &[[i64; 3]]) -> Batch {
+        let b = tokens.len() as i64;
+        let flat: Vec<i64> = tokens.iter().flatten().copied().collect();
+        Batch {
+            tokens: Tensor::from_slice(&flat).view([b, 1, 3]),
+            body: Tensor::zeros([b, 1], (Kind::Int64, Device::Cpu)),
+            padding: Tensor::from_slice(&flat).view([b, 1, 3]).eq(8),
+        }
+    }
+
+    /// Two events with the same prompt whose tokens and captions differ, on a random tiny LM:
+    /// a Q-Former that can read the tokens learns to say each one's caption, the LM's
+    /// weights never change, and greedy decoding then says them.
+    fn learns_to_tell_events_apart(form: QFormerForm) {
+        tch::manual_seed(11);
+        let lm = Llama::random(&LlamaConfig::tiny(40), Device::Cpu);
+        let before_lm = lm
+            .project(&lm.embed(&[1, 2, 3]))
+            .sum(Kind::Float)
+            .double_value(&[]);
+        let cfg = NarratorConfig {
+            form,
+            queries: 4,
+            layers: 1,
+            max_chunks: 3,
+            width: crate::nn::attention::Width {
+                d_model: 32,
+                heads: 4,
+                ffn: 64,
+                dropout: 0.0,
+            },
+            ..NarratorConfig::default()
+        };
+        let vs = VarStore::new(Device::Cpu);
+        let narrator = Narrator {
+            qformer: QFormer::new(&vs.root(), &cfg, 8, 15, 32),
+        };
+        let mut adam = Adam::new(
+            &vs,
+            AdamConfig {
+                lr: 3e-3,
+                ..AdamConfig::default()
+            },
+        );
+        // Event 0: tokens 1, 2, masked; event 1: 5, 6, 7.
+        let batch = sensors(&[[1, 2, 8], [5, 6, 7]]);
+        let prompts = vec![
+            Prompt {
+                before: vec![30],
+                after: vec![31, 32],
+            },
+            Prompt {
+                before: vec![30],
+                after: vec![31, 32],
+            },
+        ];
+        let captions = vec![vec![10, 11, 12, 0], vec![20, 21, 22, 0]];
+        let (first, semantic) = narrator.loss(&lm, &batch, &prompts, &captions, true);
+        assert_eq!(
+            semantic,
+            if form == QFormerForm::Preserve {
+                2.5
+            } else {
+                4.0
+            }
+        );
+        let first = first.double_value(&[]);
+        let mut last = first;
+        for _ in 0..200 {
+            adam.zero_grad();
+            let (loss, _) = narrator.loss(&lm, &batch, &prompts, &captions, true);
+            loss.backward();
+            adam.step();
+            last = loss.double_value(&[]);
+        }
+        let said = narrator.caption(&lm, &batch, &prompts, 6, Some(0));
+        assert_eq!(
+            said,
+            [vec![10, 11, 12], vec![20, 21, 22]],
+            "{form}: loss {first} → {last}"
+        );
+        assert!(last < 0.1 * first, "{form}: loss {first} → {last}");
+        let after_lm = lm
+            .project(&lm.embed(&[1, 2, 3]))
+            .sum(Kind::Float)
+            .double_value(&[]);
+        assert_eq!(before_lm.to_bits(), after_lm.to_bits(), "the LM is frozen");
+    }
+
+    #[test]
+    fn the_token_preserving_q_former_learns_captions_through_the_frozen_lm() {
+        learns_to_tell_events_apart(QFormerForm::Preserve);
+    }
+
+    #[test]
+    fn the_query_q_former_learns_captions_through_the_frozen_lm() {
+        learns_to_tell_events_apart(QFormerForm::Queries);
+    }
+}

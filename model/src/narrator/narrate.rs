@@ -1,0 +1,310 @@
+//! `narrated narrate`: the whole model on a token folder — stage 2's timeline, then a
+//! caption and its class for every event of it.
+//!
+//! `OUT/<session>.jsonl` holds one line per event, sorted by start: the segmenter's
+//! fields (`session`, `start`, `end` on the session clock, `score`, `identity`,
+//! `window`, `fragments`), then `caption` and `class_key` with `class_from` (how the
+//! class was found, [`ClassFrom`]); `narrated eval captions --pred` reads it.
+//! `OUT/summary.json` names both runs, the LM and the counts. The folder appears whole or
+//! not at all; with a session store, each timeline also replaces its session's
+//! `predictions.arrow`, captions and classes filled.
+
+use super::classes::{ClassFrom, ClassMapper};
+use super::events::CaptionEvent;
+use super::model::Narrator;
+use super::score::Captioner;
+use super::train::{RUN_FORMAT, RunConfig, TrainReport};
+use crate::lm::LanguageModel;
+use crate::nn::checkpoint::save_json;
+use crate::segmenter::data::Timelines;
+use crate::segmenter::segment::{self, PredictionLine};
+use crate::{Error, Result};
+use narrated_dataset::{
+    Interval, Prediction, Predictions, Progress, SessionDir, StagedDir, Taxonomy,
+};
+use narrated_eval::text::TextEncoder;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use tch::Device;
+use tch::nn::VarStore;
+
+/// A trained narrator loaded from its run folder, with its frozen LM.
+pub struct TrainedNarrator {
+    /// What it was trained with.
+    pub run: RunConfig,
+    /// The Q-Former.
+    pub narrator: Narrator,
+    /// Its variables.
+    pub vs: VarStore,
+    /// The LM it was trained into.
+    pub lm: LanguageModel,
+}
+
+impl TrainedNarrator {
+    /// Loads `RUN/config.json` and `RUN/model.safetensors`, and the LM from `lm` (the
+    /// run's own path when `None`), which must be the file the run was trained with.
+    pub fn load(run_dir: &Path, lm: Option<&Path>, device: Device) -> Result<Self> {
+        let (run, _): (RunConfig, TrainReport) = crate::nn::run::load_finished(
+            run_dir,
+            RUN_FORMAT,
+            |r: &RunConfig| r.format.as_str(),
+            "narrated train narrator",
+        )?;
+        let lm_path = lm.unwrap_or(&run.lm);
+        let digest = narrated_release::sha256_hex(&fs_err::read(lm_path)?);
+        if digest != run.lm_sha256 {
+            return Err(Error::Model {
+                path: lm_path.to_owned(),
+                message: format!(
+                    "not the language model the narrator was trained into (sha256 {digest}, \
+                     the run's {}); pass the run's LM with --lm",
+                    run.lm_sha256
+                ),
+            });
+        }
+        let lm = LanguageModel::open(lm_path, device)?;
+        let mut vs = VarStore::new(device);
+        let narrator = super::train::network(&vs.root(), &run);
+        crate::nn::run::load_into(&mut vs, &run_dir.join("model.safetensors"))?;
+        vs.freeze();
+        Ok(Self {
+            run,
+            narrator,
+            vs,
+            lm,
+        })
+    }
+}
+
+/// One line of `OUT/<session>.jsonl`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NarratedLine {
+    /// The segmenter's event.
+    #[serde(flatten)]
+    pub event: PredictionLine,
+    /// The greedy caption, normalized.
+    pub caption: String,
+    /// Its taxonomy class.
+    pub class_key: String,
+    /// How the class was found.
+    pub class_from: ClassFrom,
+}
+
+/// `OUT/summary.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NarrateSummary {
+    /// The segmenter run.
+    pub segmenter: PathBuf,
+    /// The narrator run.
+    pub narrator: PathBuf,
+    /// The LM file.
+    pub lm: PathBuf,
+    /// The tokens narrated.
+    pub tokens: PathBuf,
+    /// The segmenter's threshold.
+    pub threshold: f64,
+    /// Events per session.
+    pub sessions: BTreeMap<String, usize>,
+    /// Events per class.
+    pub classes: BTreeMap<String, usize>,
+    /// Seconds of segmentation and captioning.
+    pub seconds: f64,
+}
+
+/// What [`narrate`] reads.
+pub struct NarrateOptions<'a> {
+    /// The segmenter run.
+    pub segmenter: &'a Path,
+    /// The narrator run.
+    pub narrator: &'a Path,
+    /// The LM (the narrator run's when `None`).
+    pub lm: Option<&'a Path>,
+    /// The tokens.
+    pub tokens: &'a Path,
+    /// Positions to use (all when `None`).
+    pub positions: Option<&'a BTreeSet<String>>,
+    /// The taxonomy of the closed-set view.
+    pub taxonomy: &'a Taxonomy,
+    /// The sentence encoder of the class fallback (none: the fallback class).
+    pub encoder: Option<&'a TextEncoder>,
+    /// Where tensors go.
+    pub device: Device,
+}
+
+/// Per session, its narrated events.
+pub type NarratedSessions = Vec<(String, Vec<NarratedLine>)>;
+
+/// The tokens must be of the narrator's tokenizer, codebook and chunk.
+fn check_tokens(tokens: &Path, data: &Timelines, run: &RunConfig) -> Result<()> {
+    if data.meta.codebook != run.codebook || (data.meta.chunk_s - run.chunk_s).abs() > 1e-9 {
+        return Err(Error::Model {
+            path: tokens.join("tokens.json"),
+            message: format!(
+                "codebook {} and {} s chunks, the narrator expects {} and {} s",
+                data.meta.codebook, data.meta.chunk_s, run.codebook, run.chunk_s
+            ),
+        });
+    }
+    let same_tokenizer = match (
+        fs_err::canonicalize(&data.meta.run),
+        fs_err::canonicalize(&run.tokenizer),
+    ) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => data.meta.run == run.tokenizer,
+    };
+    if !same_tokenizer {
+        return Err(Error::Model {
+            path: tokens.join("tokens.json"),
+            message: format!(
+                "tokens made by the tokenizer {}, but the narrator was trained on tokens of {}",
+                data.meta.run.display(),
+                run.tokenizer.display()
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Segments and captions every session of the tokens.
+pub fn narrate(
+    opts: &NarrateOptions<'_>,
+    progress: &dyn Progress,
+) -> Result<(NarratedSessions, NarrateSummary)> {
+    let started = std::time::Instant::now();
+    let trained = TrainedNarrator::load(opts.narrator, opts.lm, opts.device)?;
+    let (timelines_lines, seg_summary) = segment::segment(
+        opts.segmenter,
+        opts.tokens,
+        opts.positions,
+        opts.device,
+        progress,
+    )?;
+    let data = Timelines::load(opts.tokens, None, opts.positions)?;
+    check_tokens(opts.tokens, &data, &trained.run)?;
+    let mapper = ClassMapper::new(opts.taxonomy, opts.encoder)?;
+    let index: BTreeMap<&str, usize> = data
+        .sessions
+        .iter()
+        .enumerate()
+        .map(|(i, t)| (t.session.as_str(), i))
+        .collect();
+    let cfg = &trained.run.narrator;
+    let captioner = Captioner {
+        narrator: &trained.narrator,
+        lm: &trained.lm,
+        timelines: &data.sessions,
+        chunk_s: data.meta.chunk_s,
+        max_chunks: cfg.max_chunks,
+        codebook: data.meta.codebook,
+        max_tokens: cfg.max_caption_tokens,
+        batch: cfg.batch,
+        device: opts.device,
+    };
+    let total: usize = timelines_lines.iter().map(|(_, l)| l.len()).sum();
+    progress.start("captioning events", Some(total as u64));
+    let mut out = Vec::with_capacity(timelines_lines.len());
+    let mut classes: BTreeMap<String, usize> = BTreeMap::new();
+    for (session, lines) in timelines_lines {
+        let s = index[session.as_str()];
+        let origin = data.sessions[s].origin_ns as f64 * 1e-9;
+        let events: Vec<CaptionEvent> = lines
+            .iter()
+            .map(|l| CaptionEvent {
+                session: s,
+                start_s: l.start - origin,
+                end_s: l.end - origin,
+                references: Vec::new(),
+                class: None,
+            })
+            .collect();
+        let captions = captioner.caption(&events, progress)?;
+        let mut narrated = Vec::with_capacity(lines.len());
+        for (event, caption) in lines.into_iter().zip(captions) {
+            let class = mapper.map(&caption)?;
+            *classes.entry(class.key.clone()).or_default() += 1;
+            narrated.push(NarratedLine {
+                event,
+                caption,
+                class_key: class.key,
+                class_from: class.from,
+            });
+        }
+        out.push((session, narrated));
+    }
+    progress.finish();
+    let summary = NarrateSummary {
+        segmenter: opts.segmenter.to_owned(),
+        narrator: opts.narrator.to_owned(),
+        lm: opts
+            .lm
+            .map_or_else(|| trained.run.lm.clone(), Path::to_owned),
+        tokens: opts.tokens.to_owned(),
+        threshold: seg_summary.threshold,
+        sessions: out.iter().map(|(s, l)| (s.clone(), l.len())).collect(),
+        classes,
+        seconds: started.elapsed().as_secs_f64(),
+    };
+    Ok((out, summary))
+}
+
+/// `narrated narrate --out`: `out/<session>.jsonl` and `out/summary.json`, whole or not
+/// at all.
+pub fn write_folder(
+    out: &Path,
+    sessions: &NarratedSessions,
+    summary: &NarrateSummary,
+) -> Result<()> {
+    let staged = StagedDir::new(out)?;
+    for (session, lines) in sessions {
+        narrated_dataset::write_atomic(
+            staged.path().join(format!("{session}.jsonl")),
+            &crate::nn::run::log_bytes(lines)?,
+        )?;
+    }
+    save_json(&staged.path().join("summary.json"), summary)?;
+    staged.commit()?;
+    Ok(())
+}
+
+/// The session folders of `store` (opened, so a missing session fails before anything
+/// is written).
+pub fn store_sessions(store: &Path, sessions: &NarratedSessions) -> Result<Vec<SessionDir>> {
+    sessions
+        .iter()
+        .map(|(session, _)| Ok(SessionDir::open(&store.join(session))?))
+        .collect()
+}
+
+/// `narrated narrate --store`: each timeline as its session's `predictions` table, the
+/// captions and classes filled.
+pub fn write_store(
+    dirs: &[SessionDir],
+    sessions: &NarratedSessions,
+    summary: &NarrateSummary,
+) -> Result<()> {
+    for (dir, (_, lines)) in dirs.iter().zip(sessions) {
+        let rows = lines
+            .iter()
+            .map(|l| Prediction {
+                interval: Interval::from_secs(l.event.start, l.event.end),
+                score: l.event.score,
+                identity: l.event.identity.clone(),
+                window: u32::try_from(l.event.window).unwrap_or(u32::MAX),
+                fragments: u32::try_from(l.event.fragments).unwrap_or(u32::MAX),
+                caption: Some(l.caption.clone()),
+                class_key: Some(l.class_key.clone()),
+            })
+            .collect();
+        dir.write_predictions(&Predictions {
+            model: format!(
+                "{} + {}",
+                summary.segmenter.display(),
+                summary.narrator.display()
+            ),
+            threshold: summary.threshold,
+            rows,
+        })?;
+    }
+    Ok(())
+}

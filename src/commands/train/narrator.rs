@@ -1,0 +1,190 @@
+//! `narrated train narrator`.
+
+use crate::commands::defaults::{help, set};
+use crate::commands::model_data::DeviceArgs;
+use crate::output::Output;
+use crate::progress::Bars;
+use anyhow::Context;
+use clap::Args;
+use narrated_model::narrator::train::{TrainOptions, TrainReport, train};
+use narrated_model::narrator::{NarratorConfig, QFormerForm};
+use narrated_model::split::SplitSpec;
+use narrated_weights::registry;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Train stage 3: a Q-Former into a frozen language model that captions each event
+/// (paper Section 3.3).
+///
+/// Reads stage 1's tokens and the narrated expert intervals of the export they came
+/// from. Each interval's sensor tokens pass through the Q-Former into the LM's embedding
+/// space, followed by the paper's header ("Describe the activity between s and e seconds
+/// using IMU evidence from ..."); the Q-Former and its bridge learn by next-token
+/// prediction on one of the interval's narrations per step, the LM stays frozen. Early
+/// stopping on the validation BERTScore-F1 of greedy captions; the test part is then
+/// captioned and scored. The run folder holds model.safetensors, a resumable checkpoint,
+/// metrics.jsonl, loss_curve.svg, bertscore_curve.svg, report.json and captions.jsonl.
+///
+/// The LM defaults to the installed SmolLM2-135M-Instruct (`narrated models install
+/// smollm2`), BERTScore's encoder to all-MiniLM-L6-v2 (`narrated models install minilm`).
+///
+/// Examples:
+///   narrated train narrator --tokens tokens/ --data shards/ --split xs:fold=P03 --out runs/cap
+///   narrated train narrator --tokens tokens/ --data shards/ --split xs:fold=P03 --out runs/cap --resume
+///   narrated train narrator --tokens tokens/ --data shards/ --split xs:fold=P03 --out runs/cap \
+///       --qformer preserve --lm other-llama.gguf
+#[derive(Debug, Args)]
+#[command(verbatim_doc_comment)]
+pub struct NarratorArgs {
+    /// A `narrated tokenize` folder (tokens.arrow, tokens.json).
+    #[arg(long, value_name = "TOKENS")]
+    tokens: PathBuf,
+    /// The export (shards) whose `intervals` table holds the narrated intervals.
+    #[arg(long, value_name = "SHARDS")]
+    data: PathBuf,
+    /// xs:fold=ID | xsp:fold=ID (participant or fold-NN) | none.
+    #[arg(long, default_value = "none")]
+    split: String,
+    /// Body positions to use, comma-separated (default: every position the tokens have).
+    #[arg(long, value_delimiter = ',')]
+    positions: Option<Vec<String>>,
+    /// The frozen LM, a llama-architecture GGUF file (default: the installed SmolLM2).
+    #[arg(long, value_name = "FILE")]
+    lm: Option<PathBuf>,
+    /// BERTScore's encoder folder (default: the installed all-MiniLM-L6-v2).
+    #[arg(long, value_name = "DIR")]
+    text_model: Option<PathBuf>,
+    /// Run folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Continue the run in --out (settings must match; --epochs and --patience may change).
+    #[arg(long)]
+    resume: bool,
+    /// Two epochs of 16 events, 6 validation events: tests and the demo.
+    #[arg(long)]
+    quick: bool,
+    #[arg(long, help = help("Q-Former form: preserve (one semantic token per sensor token, the paper's) or queries (learned queries, BLIP-2's).", NarratorConfig::default().form))]
+    qformer: Option<QFormerForm>,
+    #[arg(long, help = help("Learned queries of --qformer queries.", NarratorConfig::default().queries))]
+    queries: Option<usize>,
+    #[arg(long, help = help("Epoch limit.", NarratorConfig::default().max_epochs))]
+    epochs: Option<usize>,
+    #[arg(long, help = help("Training events per epoch (0: all).", NarratorConfig::default().events_per_epoch))]
+    events_per_epoch: Option<usize>,
+    #[arg(long, help = help("Validation events captioned each epoch (0: all).", NarratorConfig::default().val_events))]
+    val_events: Option<usize>,
+    #[arg(long, help = help("Early-stopping patience, epochs.", NarratorConfig::default().patience))]
+    patience: Option<usize>,
+    #[arg(long, help = help("Events per batch.", NarratorConfig::default().batch))]
+    batch: Option<usize>,
+    #[arg(long, help = help("Learning rate.", NarratorConfig::default().lr))]
+    lr: Option<f64>,
+    #[arg(long, help = help("Seed.", NarratorConfig::default().seed))]
+    seed: Option<u64>,
+    #[command(flatten)]
+    device: DeviceArgs,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// An installed registry model's file or folder, or the path given.
+pub fn installed(given: Option<&Path>, name: &str, file: Option<&str>) -> anyhow::Result<PathBuf> {
+    if let Some(p) = given {
+        return Ok(p.to_owned());
+    }
+    let dir = registry::installed(&registry::default_cache_dir(), name)?
+        .map(|m| m.dir)
+        .with_context(|| {
+            format!("`{name}` is not installed: run `narrated models install {name}`")
+        })?;
+    Ok(file.map_or_else(|| dir.clone(), |f| dir.join(f)))
+}
+
+impl NarratorArgs {
+    fn config(&self) -> NarratorConfig {
+        let mut c = if self.quick {
+            NarratorConfig::quick()
+        } else {
+            NarratorConfig::default()
+        };
+        set(&mut c.form, self.qformer);
+        set(&mut c.queries, self.queries);
+        set(&mut c.max_epochs, self.epochs);
+        set(&mut c.events_per_epoch, self.events_per_epoch);
+        set(&mut c.val_events, self.val_events);
+        set(&mut c.patience, self.patience);
+        set(&mut c.batch, self.batch);
+        set(&mut c.lr, self.lr);
+        set(&mut c.seed, self.seed);
+        c
+    }
+
+    pub fn run(&self, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
+        let positions = self
+            .positions
+            .as_ref()
+            .map(|p| crate::commands::segment::positions(p))
+            .transpose()?;
+        let opts = TrainOptions {
+            config: self.config(),
+            tokens: self.tokens.clone(),
+            shards: self.data.clone(),
+            split: self.split.parse::<SplitSpec>()?,
+            positions,
+            lm: installed(
+                self.lm.as_deref(),
+                "smollm2",
+                Some("SmolLM2-135M-Instruct.Q4_1.gguf"),
+            )?,
+            text_model: installed(self.text_model.as_deref(), "minilm", None)?,
+            out: self.out.clone(),
+            resume: self.resume,
+            device: self.device.choice()?,
+        };
+        let report = train(&opts, &Bars::new(quiet))?;
+        if self.json {
+            out.json(&report)?;
+        } else {
+            print_report(&report, &self.out, out)?;
+        }
+        Ok(ExitCode::SUCCESS)
+    }
+}
+
+fn print_report(r: &TrainReport, run: &Path, out: &Output) -> anyhow::Result<()> {
+    out.heading(&format!(
+        "{}: {} epochs, best validation BERTScore-F1 {:.3} at epoch {} ({:.1} s a step, {:.0} s)",
+        run.display(),
+        r.epochs,
+        r.best_val_bertscore,
+        r.best_epoch,
+        r.step_seconds,
+        r.seconds
+    ))?;
+    out.line(
+        "part        events  BERTScore-F1  exact  distinct captions  class accuracy  macro-F1",
+    )?;
+    for (name, s) in [
+        ("validation", Some(&r.validation)),
+        ("test", r.test.as_ref()),
+    ] {
+        if let Some(s) = s {
+            let (acc, f1) = s.closed_set.as_ref().map_or_else(
+                || ("-".to_owned(), "-".to_owned()),
+                |c| (format!("{:.3}", c.accuracy), format!("{:.3}", c.macro_f1)),
+            );
+            out.line(&format!(
+                "{name:<10} {:>7} {:>13.3} {:>6.2} {:>17} {:>15} {:>9}",
+                s.events, s.bertscore_f1, s.exact, s.distinct, acc, f1
+            ))?;
+        }
+    }
+    if let Some(b) = &r.bertscore {
+        out.line(&format!(
+            "BERTScore: {} layer {}, no idf, no rescaling",
+            b.model, b.layer
+        ))?;
+    }
+    Ok(())
+}

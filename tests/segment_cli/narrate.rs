@@ -1,0 +1,121 @@
+//! Stage 3 on the segmenter test's sessions: `narrated train narrator --quick` on the
+//! same tokens and split, then `narrated narrate` over the trained segmenter and
+//! narrator — the same events as `narrated segment`, each with a caption and a class of
+//! the taxonomy, in the output folder and in the store's `predictions.arrow`.
+
+use super::common::{python, run, run_ok};
+use super::{POSITIONS, json, s};
+use std::path::Path;
+
+fn lines(path: &Path) -> Vec<serde_json::Value> {
+    fs_err::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+/// Trains a quick narrator and narrates the test subject; `pred` is `narrated segment`'s
+/// output of the same segmenter and tokens.
+pub fn check_narrate(dir: &Path, seg: &Path, tokens: &Path, shards: &Path, pred: &Path) {
+    let cap = dir.join("cap");
+    let train = run_ok(&[
+        "train",
+        "narrator",
+        "--tokens",
+        s(tokens),
+        "--data",
+        s(shards),
+        "--split",
+        "xs:fold=P03",
+        "--positions",
+        POSITIONS,
+        "--out",
+        s(&cap),
+        "--quick",
+        "--threads",
+        "2",
+    ]);
+    assert!(train.contains("BERTScore-F1"), "{train}");
+    let report = json(&cap.join("report.json"));
+    let f1 = report["test"]["bertscore_f1"].as_f64().unwrap();
+    assert!(f1.is_finite() && f1.abs() <= 1.0, "{report}");
+    assert_eq!(
+        report["test"]["events"].as_u64().unwrap(),
+        8,
+        "the quick report's cap"
+    );
+    let config = json(&cap.join("config.json"));
+    assert_eq!(config["lm_width"], 576, "SmolLM2-135M's width");
+    for line in lines(&cap.join("captions.jsonl")) {
+        assert_eq!(
+            line["session"], "P03_s1",
+            "test captions are the test subject's"
+        );
+        assert!(!line["references"].as_array().unwrap().is_empty());
+    }
+
+    let narrated = dir.join("narrated");
+    let store = dir.join("store");
+    let args: Vec<&str> = vec![
+        "narrate",
+        "--segmenter",
+        s(seg),
+        "--narrator",
+        s(&cap),
+        "--tokens",
+        s(tokens),
+        "--positions",
+        POSITIONS,
+        "--out",
+        s(&narrated),
+        "--store",
+        s(&store),
+    ];
+    // Another file as the LM is refused, and nothing is written.
+    let foreign = tokens.join("tokens.arrow");
+    let mut wrong_lm = args.clone();
+    wrong_lm.extend(["--lm", s(&foreign)]);
+    let o = run(&wrong_lm);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("not the language model"),
+        "{err}"
+    );
+    assert!(!narrated.exists());
+
+    run_ok(&args);
+    let taxonomy = narrated_dataset::Taxonomy::default_v1();
+    let ours = lines(&narrated.join("P03_s1.jsonl"));
+    let segmented = lines(&pred.join("P03_s1.jsonl"));
+    assert_eq!(ours.len(), segmented.len(), "one caption per event");
+    assert!(!ours.is_empty());
+    for (n, p) in ours.iter().zip(&segmented) {
+        for field in ["session", "start", "end", "score", "window"] {
+            assert_eq!(n[field], p[field], "{field}");
+        }
+        let caption = n["caption"].as_str().unwrap();
+        let key = n["class_key"].as_str().unwrap();
+        assert!(taxonomy.id_of(key).is_some(), "{key} is a class");
+        if n["class_from"] == "rules" {
+            let m = taxonomy.map_narration(caption);
+            assert_eq!(taxonomy.class(m.class_id).unwrap().key, key, "{caption}");
+        } else {
+            assert!(taxonomy.map_narration(caption).needs_review, "{caption}");
+        }
+    }
+    let read: serde_json::Value =
+        serde_json::from_str(&python("read_store.py", &[s(&store.join("P03_s1"))], "")).unwrap();
+    let col = |name: &str| {
+        read["predictions.arrow"]["columns"][name]
+            .as_array()
+            .unwrap()
+            .clone()
+    };
+    let (captions, classes) = (col("caption"), col("class_key"));
+    assert_eq!(captions.len(), ours.len());
+    for (i, n) in ours.iter().enumerate() {
+        assert_eq!(captions[i], n["caption"]);
+        assert_eq!(classes[i], n["class_key"]);
+    }
+}
