@@ -202,6 +202,16 @@ mod tests {
                 4.0
             }
         );
+        // Every Q-Former variable gets a finite gradient, and not zero (the time embedding's
+        // unused row and the masked token's embedding aside: rows, not whole variables).
+        first.backward();
+        for (name, var) in vs.variables() {
+            let g = var.grad();
+            assert!(g.defined(), "{form}: {name} has no gradient");
+            let finite = g.isfinite().all().int64_value(&[]) == 1;
+            let norm = g.abs().sum(Kind::Float).double_value(&[]);
+            assert!(finite && norm > 0.0, "{form}: {name} gradient |g| = {norm}");
+        }
         let first = first.double_value(&[]);
         let mut last = first;
         for _ in 0..200 {
