@@ -33,6 +33,8 @@ pub fn check_narrate(dir: &Path, seg: &Path, tokens: &Path, shards: &Path, pred:
         "--out",
         s(&cap),
         "--quick",
+        "--epochs",
+        "1",
         "--threads",
         "2",
     ]);
