@@ -60,10 +60,12 @@ rm -rf "$out/narrator" "$out/narrated"
 "$bin" train narrator --tokens "$out/tokens" --data "$out/shards-30hz" --split none --quick --out "$out/narrator"
 "$bin" narrate --segmenter "$out/segmenter" --narrator "$out/narrator" --tokens "$out/tokens" \
   --out "$out/narrated" --store "$out/store"
-python3 -c 'import json,sys
-for l in list(open(sys.argv[1]))[:5]:
-    r = json.loads(l); print(f"{r[\"start\"]:7.1f}-{r[\"end\"]:6.1f} s  {r[\"class_key\"]:<8} {r[\"caption\"]}")' \
-  "$out/narrated/P01_s1.jsonl"
+python3 - "$out/narrated/P01_s1.jsonl" <<'PY'
+import json, sys
+for line in list(open(sys.argv[1]))[:5]:
+    r = json.loads(line)
+    print("%7.1f-%6.1f s  %-8s %s" % (r["start"], r["end"], r["class_key"], r["caption"]))
+PY
 
 echo; echo "== a public release of those shards, then its verification"
 rm -rf "$out/release"
