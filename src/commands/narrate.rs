@@ -100,7 +100,7 @@ impl NarrateArgs {
         let dirs = self
             .store
             .as_deref()
-            .map(|store| narrate::store_sessions(store, &sessions))
+            .map(|store| narrated_model::segmenter::segment::store_sessions(store, &sessions))
             .transpose()?;
         if let Some(folder) = &self.out {
             narrate::write_folder(folder, &sessions, &summary)?;

@@ -267,15 +267,6 @@ pub fn write_folder(
     Ok(())
 }
 
-/// The session folders of `store` (opened, so a missing session fails before anything
-/// is written).
-pub fn store_sessions(store: &Path, sessions: &NarratedSessions) -> Result<Vec<SessionDir>> {
-    sessions
-        .iter()
-        .map(|(session, _)| Ok(SessionDir::open(&store.join(session))?))
-        .collect()
-}
-
 /// `narrated narrate --store`: each timeline as its session's `predictions` table, the
 /// captions and classes filled.
 pub fn write_store(

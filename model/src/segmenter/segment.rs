@@ -240,7 +240,7 @@ pub fn write_folder(out: &Path, sessions: &SessionLines, summary: &SegmentSummar
 
 /// The session folders of `store` the timelines go to, opened (validated) before anything
 /// is written, so a session missing from the store fails with the store untouched.
-pub fn store_sessions(store: &Path, sessions: &SessionLines) -> Result<Vec<SessionDir>> {
+pub fn store_sessions<T>(store: &Path, sessions: &[(String, T)]) -> Result<Vec<SessionDir>> {
     sessions
         .iter()
         .map(|(session, _)| Ok(SessionDir::open(&store.join(session))?))
