@@ -6,7 +6,7 @@
 
 CARGO := scripts/cargo.sh
 
-.PHONY: demo test setup test-deps build fmt bench-transcribe bench-tokenizer bench-segmenter bench-sync bench-fuzz
+.PHONY: demo test setup test-deps build fmt bench-transcribe bench-tokenizer bench-segmenter bench-sync bench-fuzz bench-lm-decode
 
 demo: setup build
 	@scripts/demo.sh
@@ -16,10 +16,13 @@ test: test-deps
 	$(CARGO) clippy --workspace --all-targets --locked -- -D warnings
 	@$(CARGO) build --locked -q
 	@target/debug/narrated -q models install minilm whisper-tiny-en-ct2 smollm2 hapt >/dev/null
+	@# nextest runs one test per core; each libtorch test then gets one intra-op thread
+	@# (OMP_NUM_THREADS), since two processes of two spinning OpenMP threads each on two
+	@# cores run over three times slower than one thread each (see docs/notes/experiments.md).
 	@if command -v cargo-nextest >/dev/null 2>&1; then \
-	  $(CARGO) nextest run --workspace --all-targets --locked --no-tests=fail $${NEXTEST_PROFILE:+--profile $$NEXTEST_PROFILE}; \
+	  OMP_NUM_THREADS=$${OMP_NUM_THREADS:-1} $(CARGO) nextest run --workspace --all-targets --locked --no-tests=fail $${NEXTEST_PROFILE:+--profile $$NEXTEST_PROFILE}; \
 	else \
-	  $(CARGO) test --workspace --all-targets --locked; \
+	  OMP_NUM_THREADS=$${OMP_NUM_THREADS:-1} $(CARGO) test --workspace --all-targets --locked; \
 	fi
 	$(CARGO) test --workspace --doc --locked
 
@@ -52,6 +55,11 @@ bench-tokenizer: test-deps build
 # (benches/segmenter_peer.py, the reference venv set up by test-deps).
 bench-segmenter: test-deps build
 	$(CARGO) bench --bench segmenter --profile dev --locked
+
+# Stage 3's caption decoding, one prompt at a time and in left-padded batches, against
+# transformers' generate on the same GGUF (benches/lm_decode_peer.py, the reference venv).
+bench-lm-decode: test-deps build
+	$(CARGO) bench --bench lm_decode --profile dev --locked
 
 # Synchronization accuracy against the simulator's truth over 90 sessions (seeds 100–109 at
 # 4, 10 and 30 minutes, 3 participants each): error distributions, sessions in target,

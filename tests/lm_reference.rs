@@ -25,7 +25,6 @@ fn smollm2() -> std::path::PathBuf {
 
 #[test]
 fn smollm2_matches_transformers_and_answers_fluently() {
-    tch::set_num_threads(2);
     let path = smollm2();
     let lm = LanguageModel::open(&path, Device::Cpu).unwrap();
     let prompt = BpeTokenizer::chat_prompt(
@@ -67,6 +66,16 @@ fn smollm2_matches_transformers_and_answers_fluently() {
     assert_eq!(greedy, ref_greedy);
     let answer = lm.tokenizer.decode(&greedy).unwrap();
     assert!(answer.contains("Paris"), "{answer}");
+
+    // Left-padded batched decoding (stage 3 captions events in batches) answers each
+    // prompt as it answers alone; the shorter prompt is padded by several positions.
+    let other = BpeTokenizer::chat_prompt("You are a helpful assistant.", "Name a fruit.");
+    let other_ids = lm.tokenizer.encode(&other).unwrap();
+    assert_ne!(other_ids.len(), ids.len());
+    let alone = lm.model.generate(&other_ids, 12, lm.tokenizer.eos);
+    let embeds = [&ids, &other_ids].map(|i| lm.model.embed(i).squeeze_dim(0));
+    let batched = lm.model.generate_batch(&embeds, 12, lm.tokenizer.eos);
+    assert_eq!(batched, [greedy.clone(), alone]);
 
     // Gradients flow to the inputs (stage 3's sensor prompts), not into the frozen weights.
     let x = lm.model.embed(&ids).detach().set_requires_grad(true);

@@ -78,8 +78,6 @@ fn train_args<'a>(tokens: &'a Path, shards: &'a Path, out: &'a Path) -> Vec<&'a 
         "--out",
         s(out),
         "--quick",
-        "--threads",
-        "2",
     ]
 }
 
@@ -224,8 +222,6 @@ fn check_ablation(dir: &Path, tokens: &Path, shards: &Path) {
         "--quick",
         "--tokenizer-epochs",
         "1",
-        "--threads",
-        "2",
     ];
     let text = run_ok(&args);
     assert!(text.contains("| stage 2 (full) | 1 |"), "{text}");

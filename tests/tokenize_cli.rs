@@ -76,7 +76,7 @@ fn simulated_sessions_train_a_tokenizer_and_tokenize_with_gaps_kept() {
         "tables read"
     );
     let runs = dir.path().join("run");
-    let text = run_ok(&[train_args(&shards, &runs).as_slice(), &["--threads", "2"]].concat());
+    let text = run_ok(&train_args(&shards, &runs));
     assert!(text.contains("test") && text.contains("JS("), "{text}");
     let report: serde_json::Value =
         serde_json::from_str(&fs_err::read_to_string(runs.join("report.json")).unwrap()).unwrap();

@@ -162,7 +162,6 @@ fn an_interrupted_run_resumes_to_the_same_weights() {
 
 #[test]
 fn basicmotions_tokens_classify_the_four_activities() {
-    tch::set_num_threads(2);
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
     let config = TokenizerConfig {

@@ -1,6 +1,7 @@
 //! `narrated narrate`.
 
 use crate::commands::model_data::DeviceArgs;
+use crate::commands::segment::TokensArgs;
 use crate::output::Output;
 use crate::progress::Bars;
 use clap::Args;
@@ -26,6 +27,7 @@ use std::process::ExitCode;
 /// Examples:
 ///   narrated narrate --segmenter runs/seg --narrator runs/cap --tokens tokens/ --out narrated/
 ///   narrated narrate --segmenter runs/seg --narrator runs/cap --tokens tokens/ --store store/
+///   narrated narrate --segmenter runs/seg --narrator runs/cap --tokens tokens/ --sessions P03_s1 --out n/
 ///   narrated narrate --segmenter runs/seg --narrator runs/cap --tokens tokens/ --out n/ \
 ///       --taxonomy shards/taxonomy.toml --positions wrist_r,pelvis
 #[derive(Debug, Args)]
@@ -37,12 +39,8 @@ pub struct NarrateArgs {
     /// A run folder of `narrated train narrator`.
     #[arg(long, value_name = "RUN")]
     narrator: PathBuf,
-    /// A `narrated tokenize` folder.
-    #[arg(long, value_name = "TOKENS")]
-    tokens: PathBuf,
-    /// Use only these body positions, comma-separated (the missing-sensor protocol).
-    #[arg(long, value_delimiter = ',')]
-    positions: Option<Vec<String>>,
+    #[command(flatten)]
+    input: TokensArgs,
     /// The narrator's LM where it moved (must be the file it was trained with).
     #[arg(long, value_name = "FILE")]
     lm: Option<PathBuf>,
@@ -65,11 +63,6 @@ pub struct NarrateArgs {
 
 impl NarrateArgs {
     pub fn run(&self, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
-        let keep = self
-            .positions
-            .as_deref()
-            .map(crate::commands::segment::positions)
-            .transpose()?;
         let device = self.device.choice()?.resolve()?;
         let taxonomy = match &self.taxonomy {
             Some(p) => Taxonomy::load(p)?,
@@ -90,8 +83,8 @@ impl NarrateArgs {
             segmenter: &self.segmenter,
             narrator: &self.narrator,
             lm: self.lm.as_deref(),
-            tokens: &self.tokens,
-            positions: keep.as_ref(),
+            tokens: &self.input.tokens,
+            data: &self.input.load()?,
             taxonomy: &taxonomy,
             encoder: encoder.as_ref(),
             device,

@@ -4,6 +4,7 @@ use crate::commands::model_data::DeviceArgs;
 use crate::output::Output;
 use crate::progress::Bars;
 use clap::Args;
+use narrated_model::segmenter::data::Timelines;
 use narrated_model::segmenter::segment;
 use std::collections::BTreeSet;
 use std::path::PathBuf;
@@ -26,6 +27,7 @@ use std::process::ExitCode;
 /// Examples:
 ///   narrated segment --model runs/seg --tokens tokens/ --out pred/
 ///   narrated segment --model runs/seg --tokens tokens/ --positions wrist_r,pelvis --out pred/
+///   narrated segment --model runs/seg --tokens tokens/ --sessions P03_s1,P04_s1 --out pred/
 ///   narrated segment --model runs/seg --tokens tokens/ --store store/
 #[derive(Debug, Args)]
 #[command(verbatim_doc_comment)]
@@ -33,12 +35,8 @@ pub struct SegmentArgs {
     /// A run folder of `narrated train segmenter`.
     #[arg(long, value_name = "RUN")]
     model: PathBuf,
-    /// A `narrated tokenize` folder.
-    #[arg(long, value_name = "TOKENS")]
-    tokens: PathBuf,
-    /// Use only these body positions, comma-separated (the missing-sensor protocol).
-    #[arg(long, value_delimiter = ',')]
-    positions: Option<Vec<String>>,
+    #[command(flatten)]
+    input: TokensArgs,
     /// Output folder (must not exist or be empty).
     #[arg(long, required_unless_present = "store")]
     out: Option<PathBuf>,
@@ -47,6 +45,32 @@ pub struct SegmentArgs {
     store: Option<PathBuf>,
     #[command(flatten)]
     device: DeviceArgs,
+}
+
+/// The tokens a trained model reads (`narrated segment`, `narrated narrate`).
+#[derive(Debug, Args)]
+pub struct TokensArgs {
+    /// A `narrated tokenize` folder.
+    #[arg(long, value_name = "TOKENS")]
+    pub tokens: PathBuf,
+    /// Use only these body positions, comma-separated (the missing-sensor protocol).
+    #[arg(long, value_delimiter = ',')]
+    pub positions: Option<Vec<String>>,
+    /// Only these sessions of the tokens, comma-separated (default: every one).
+    #[arg(long, value_delimiter = ',', value_name = "SESSION")]
+    pub sessions: Option<Vec<String>>,
+}
+
+impl TokensArgs {
+    /// The tokens' timelines, of the chosen positions and sessions.
+    pub fn load(&self) -> anyhow::Result<Timelines> {
+        let keep = self.positions.as_deref().map(positions).transpose()?;
+        let mut data = Timelines::load(&self.tokens, None, keep.as_ref())?;
+        if let Some(names) = &self.sessions {
+            data.retain_sessions(&names.iter().cloned().collect(), &self.tokens)?;
+        }
+        Ok(data)
+    }
 }
 
 /// `--positions` codes, checked.
@@ -63,12 +87,12 @@ pub fn positions(codes: &[String]) -> anyhow::Result<BTreeSet<String>> {
 
 impl SegmentArgs {
     pub fn run(&self, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
-        let keep = self.positions.as_deref().map(positions).transpose()?;
         let device = self.device.choice()?.resolve()?;
+        let data = self.input.load()?;
         let (sessions, summary) = segment::segment(
             &self.model,
-            &self.tokens,
-            keep.as_ref(),
+            &self.input.tokens,
+            &data,
             device,
             &Bars::new(quiet),
         )?;

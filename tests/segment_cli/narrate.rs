@@ -1,7 +1,8 @@
 //! Stage 3 on the segmenter test's sessions: `narrated train narrator --quick` on the
-//! same tokens and split, then `narrated narrate` over the trained segmenter and
-//! narrator — the same events as `narrated segment`, each with a caption and a class of
-//! the taxonomy, in the output folder and in the store's `predictions.arrow`.
+//! same tokens and split, then `narrated narrate --sessions` (the test subject only)
+//! over the trained segmenter and narrator — the same events as `narrated segment`, each
+//! with a caption and a class of the taxonomy, in the output folder and in the store's
+//! `predictions.arrow`.
 
 use super::common::{python, run, run_ok};
 use super::{POSITIONS, json, s};
@@ -15,9 +16,8 @@ fn lines(path: &Path) -> Vec<serde_json::Value> {
         .collect()
 }
 
-/// Trains a quick narrator and narrates the test subject; `pred` is `narrated segment`'s
-/// output of the same segmenter and tokens.
-pub fn check_narrate(dir: &Path, seg: &Path, tokens: &Path, shards: &Path, pred: &Path) {
+/// `narrated train narrator --quick` for one epoch; returns the run folder.
+fn train_quick(dir: &Path, tokens: &Path, shards: &Path) -> std::path::PathBuf {
     let cap = dir.join("cap");
     let train = run_ok(&[
         "train",
@@ -35,8 +35,6 @@ pub fn check_narrate(dir: &Path, seg: &Path, tokens: &Path, shards: &Path, pred:
         "--quick",
         "--epochs",
         "1",
-        "--threads",
-        "2",
     ]);
     assert!(train.contains("BERTScore-F1"), "{train}");
     let report = json(&cap.join("report.json"));
@@ -57,6 +55,13 @@ pub fn check_narrate(dir: &Path, seg: &Path, tokens: &Path, shards: &Path, pred:
         assert!(!line["references"].as_array().unwrap().is_empty());
     }
 
+    cap
+}
+
+/// Trains a quick narrator and narrates the test subject; `pred` is `narrated segment`'s
+/// output of the same segmenter and tokens.
+pub fn check_narrate(dir: &Path, seg: &Path, tokens: &Path, shards: &Path, pred: &Path) {
+    let cap = train_quick(dir, tokens, shards);
     let narrated = dir.join("narrated");
     let store = dir.join("store");
     let args: Vec<&str> = vec![
@@ -69,11 +74,22 @@ pub fn check_narrate(dir: &Path, seg: &Path, tokens: &Path, shards: &Path, pred:
         s(tokens),
         "--positions",
         POSITIONS,
+        "--sessions",
+        "P03_s1",
         "--out",
         s(&narrated),
         "--store",
         s(&store),
     ];
+    // A session the tokens do not hold is named, with those they do.
+    let mut unknown = args.clone();
+    unknown.extend(["--sessions", "P09_s1"]);
+    let o = run(&unknown);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("no session `P09_s1`") && err.contains("P03_s1"),
+        "{err}"
+    );
     // Another file as the LM is refused, and nothing is written.
     let foreign = tokens.join("tokens.arrow");
     let mut wrong_lm = args.clone();
@@ -87,6 +103,13 @@ pub fn check_narrate(dir: &Path, seg: &Path, tokens: &Path, shards: &Path, pred:
     assert!(!narrated.exists());
 
     run_ok(&args);
+    let written: Vec<String> = fs_err::read_dir(&narrated)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "jsonl"))
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(written, ["P03_s1.jsonl"], "--sessions narrates only those");
     let taxonomy = narrated_dataset::Taxonomy::default_v1();
     let ours = lines(&narrated.join("P03_s1.jsonl"));
     let segmented = lines(&pred.join("P03_s1.jsonl"));

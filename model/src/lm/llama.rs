@@ -54,10 +54,13 @@ struct Block {
 }
 
 /// Keys (after `RoPE`) and values of every layer for the positions seen so far, before
-/// the grouped-query repeat: `[B, n_head_kv, T, head_dim]` each.
+/// the grouped-query repeat: `[B, n_head_kv, T, head_dim]` each; and, for a batch of
+/// left-padded sequences, which of those positions are padding (`[B, T]`, true there),
+/// keys no real position attends to.
 pub struct KvCache {
     layers: Vec<(Tensor, Tensor)>,
     len: i64,
+    pad: Option<Tensor>,
 }
 
 impl KvCache {
@@ -83,6 +86,39 @@ impl KvCache {
         }
         let (k, v) = &self.layers[layer];
         (k.shallow_clone(), v.shallow_clone())
+    }
+
+    /// Marks the next positions of every row: `pad` is `[B, t]`, true at padding.
+    pub(crate) fn extend_padding(&mut self, pad: &Tensor) {
+        self.pad = Some(match &self.pad {
+            Some(p) => Tensor::cat(&[p, pad], 1),
+            None => pad.shallow_clone(),
+        });
+    }
+
+    /// The attention mask of `t` new queries after `past` cached positions, true where a
+    /// query must not look: the future, and padded keys — but every query sees its own
+    /// key, so that a padded query's softmax stays finite (its output is never read).
+    fn mask(&self, past: i64, t: i64, device: Device) -> Tensor {
+        let causal = Tensor::ones([t, past + t], (Kind::Bool, device)).triu(1 + past);
+        let Some(pad) = &self.pad else {
+            return causal;
+        };
+        let own = Tensor::cat(
+            &[
+                Tensor::zeros([t, past], (Kind::Bool, device)),
+                Tensor::eye(t, (Kind::Bool, device)),
+            ],
+            1,
+        );
+        // [B, 1, t, past + t] against scores [B, H, t, past + t].
+        causal
+            .unsqueeze(0)
+            .logical_or(
+                &pad.unsqueeze(1)
+                    .logical_and(&own.logical_not().unsqueeze(0)),
+            )
+            .unsqueeze(1)
     }
 }
 
@@ -279,6 +315,7 @@ impl Llama {
         KvCache {
             layers: Vec::with_capacity(self.blocks.len()),
             len: 0,
+            pad: None,
         }
     }
 
@@ -289,8 +326,11 @@ impl Llama {
         let hd = c.n_embd / c.n_head;
         let group = c.n_head / c.n_head_kv;
         let (cos, sin) = self.rope_tables(past, t, hd);
-        // Query i (position past + i) sees keys 0..=past + i.
-        let mask = Tensor::ones([t, past + t], (Kind::Bool, self.device)).triu(1 + past);
+        // Query i (position past + i) sees keys 0..=past + i, padding excepted.
+        let mask = match cache.as_deref() {
+            Some(cache) => cache.mask(past, t, self.device),
+            None => Tensor::ones([t, past + t], (Kind::Bool, self.device)).triu(1 + past),
+        };
         let mut h = x.shallow_clone();
         for (layer, blk) in self.blocks.iter().enumerate() {
             let n = rms_norm(&h, &blk.attn_norm, c.rms_eps);
@@ -332,34 +372,6 @@ impl Llama {
     /// a trainer that scores a few positions of a long sequence projects only those).
     pub fn project(&self, hidden: &Tensor) -> Tensor {
         hidden.matmul(&self.output.tr())
-    }
-
-    /// Greedy continuation of `prompt` (token ids) by up to `max_new` tokens, stopping at
-    /// `eos`: the prompt in one pass, then one token per step against the KV cache.
-    #[must_use]
-    pub fn generate(&self, prompt: &[u32], max_new: usize, eos: Option<u32>) -> Vec<u32> {
-        self.generate_from(&self.embed(prompt), max_new, eos)
-    }
-
-    /// [`Llama::generate`] from prompt *embeddings* `[1, T, D]` (stage 3's sensor prompt
-    /// and header), without gradients.
-    #[must_use]
-    pub fn generate_from(&self, prompt: &Tensor, max_new: usize, eos: Option<u32>) -> Vec<u32> {
-        let _guard = tch::no_grad_guard();
-        let mut cache = self.cache();
-        let mut input = prompt.shallow_clone();
-        let mut out = Vec::new();
-        for _ in 0..max_new {
-            let h = self.hidden_cached(&input, &mut cache);
-            let last = h.select(1, h.size()[1] - 1);
-            let next = self.project(&last).argmax(-1, false).int64_value(&[0]) as u32;
-            if Some(next) == eos {
-                break;
-            }
-            out.push(next);
-            input = self.embed(&[next]);
-        }
-        out
     }
 }
 

@@ -11,6 +11,7 @@
 //! ```
 
 pub mod bpe;
+pub mod generate;
 pub mod gguf;
 pub mod llama;
 

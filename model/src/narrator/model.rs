@@ -120,10 +120,11 @@ impl Narrator {
         eos: Option<u32>,
     ) -> Vec<Vec<u32>> {
         let _guard = tch::no_grad_guard();
-        inputs(lm, sensors, prompts, &self.qformer, false)
+        let prompts: Vec<Tensor> = inputs(lm, sensors, prompts, &self.qformer, false)
             .into_iter()
-            .map(|(x, _)| lm.generate_from(&x.unsqueeze(0), max_new, eos))
-            .collect()
+            .map(|(x, _)| x)
+            .collect();
+        lm.generate_batch(&prompts, max_new, eos)
     }
 }
 

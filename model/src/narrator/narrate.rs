@@ -24,7 +24,7 @@ use narrated_dataset::{
 };
 use narrated_eval::text::TextEncoder;
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use tch::Device;
 use tch::nn::VarStore;
@@ -120,10 +120,10 @@ pub struct NarrateOptions<'a> {
     pub narrator: &'a Path,
     /// The LM (the narrator run's when `None`).
     pub lm: Option<&'a Path>,
-    /// The tokens.
+    /// The tokens folder `data` was read from.
     pub tokens: &'a Path,
-    /// Positions to use (all when `None`).
-    pub positions: Option<&'a BTreeSet<String>>,
+    /// Its sessions, of the positions and sessions to narrate.
+    pub data: &'a Timelines,
     /// The taxonomy of the closed-set view.
     pub taxonomy: &'a Taxonomy,
     /// The sentence encoder of the class fallback (none: the fallback class).
@@ -166,22 +166,17 @@ fn check_tokens(tokens: &Path, data: &Timelines, run: &RunConfig) -> Result<()> 
     Ok(())
 }
 
-/// Segments and captions every session of the tokens.
+/// Segments and captions every session of `opts.data`.
 pub fn narrate(
     opts: &NarrateOptions<'_>,
     progress: &dyn Progress,
 ) -> Result<(NarratedSessions, NarrateSummary)> {
     let started = std::time::Instant::now();
     let trained = TrainedNarrator::load(opts.narrator, opts.lm, opts.device)?;
-    let (timelines_lines, seg_summary) = segment::segment(
-        opts.segmenter,
-        opts.tokens,
-        opts.positions,
-        opts.device,
-        progress,
-    )?;
-    let data = Timelines::load(opts.tokens, None, opts.positions)?;
-    check_tokens(opts.tokens, &data, &trained.run)?;
+    let data = opts.data;
+    check_tokens(opts.tokens, data, &trained.run)?;
+    let (timelines_lines, seg_summary) =
+        segment::segment(opts.segmenter, opts.tokens, data, opts.device, progress)?;
     let mapper = ClassMapper::new(opts.taxonomy, opts.encoder)?;
     let index: BTreeMap<&str, usize> = data
         .sessions

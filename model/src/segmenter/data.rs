@@ -152,6 +152,26 @@ impl Timelines {
         })
     }
 
+    /// Keeps only the sessions named (`narrated segment --sessions`); a name the tokens
+    /// do not hold is an error naming `tokens_dir`'s table and the sessions it has.
+    pub fn retain_sessions(&mut self, names: &BTreeSet<String>, tokens_dir: &Path) -> Result<()> {
+        if let Some(missing) = names
+            .iter()
+            .find(|n| !self.sessions.iter().any(|t| &t.session == *n))
+        {
+            let held: Vec<&str> = self.sessions.iter().map(|t| t.session.as_str()).collect();
+            return Err(Error::Model {
+                path: tokens_dir.join("tokens.arrow"),
+                message: format!(
+                    "no session `{missing}` in the tokens (they hold {})",
+                    held.join(", ")
+                ),
+            });
+        }
+        self.sessions.retain(|t| names.contains(&t.session));
+        Ok(())
+    }
+
     /// Session id → participant id.
     #[must_use]
     pub fn participants(&self) -> BTreeMap<String, String> {

@@ -162,18 +162,18 @@ pub struct SegmentSummary {
 /// Per session, its output lines.
 pub type SessionLines = Vec<(String, Vec<PredictionLine>)>;
 
-/// Segments every session of `tokens_dir` with the run in `run_dir` (positions in `keep`
-/// only, when given); returns per session its proposals on the session clock.
+/// Segments every session of `data` (read from `tokens_dir`, checked against the run's
+/// tokenizer here) with the run in `run_dir`; returns per session its proposals on the
+/// session clock.
 pub fn segment(
     run_dir: &Path,
     tokens_dir: &Path,
-    keep: Option<&std::collections::BTreeSet<String>>,
+    data: &Timelines,
     device: Device,
     progress: &dyn Progress,
 ) -> Result<(SessionLines, SegmentSummary)> {
     let trained = TrainedSegmenter::load(run_dir, device)?;
-    let data = Timelines::load(tokens_dir, None, keep)?;
-    trained.check(tokens_dir, &data)?;
+    trained.check(tokens_dir, data)?;
     let cfg = trained.config();
     let grid = Grid::new(&cfg.windows, data.meta.chunk_s, &[cfg.inference.stride_s])?;
     let batcher = Batcher {

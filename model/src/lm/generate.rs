@@ -1,0 +1,124 @@
+//! Greedy decoding with the KV cache: one prompt, or a batch of prompts of different
+//! lengths in one pass per token.
+//!
+//! **Batches are left-padded.** Every prompt ends at the same position, so each step
+//! appends one column for all rows; padded keys are masked out of attention (see
+//! `KvCache::mask`). A row's real tokens then sit at positions `p..` instead of `0..`,
+//! which changes nothing: `RoPE` makes attention depend on position *differences* only.
+//! Batched and one-by-one decoding agree up to float rounding (the test below checks the
+//! tokens); a batch of 16 captions costs little more than one on a CPU, where the
+//! per-token cost is reading the weights.
+
+use super::llama::Llama;
+use tch::{Kind, Tensor};
+
+impl Llama {
+    /// Greedy continuation of `prompt` (token ids) by up to `max_new` tokens, stopping at
+    /// `eos`: the prompt in one pass, then one token per step against the KV cache.
+    #[must_use]
+    pub fn generate(&self, prompt: &[u32], max_new: usize, eos: Option<u32>) -> Vec<u32> {
+        self.generate_from(&self.embed(prompt), max_new, eos)
+    }
+
+    /// [`Llama::generate`] from prompt *embeddings* `[1, T, D]` (stage 3's sensor prompt
+    /// and header), without gradients.
+    #[must_use]
+    pub fn generate_from(&self, prompt: &Tensor, max_new: usize, eos: Option<u32>) -> Vec<u32> {
+        let prompts = [prompt.squeeze_dim(0)];
+        self.generate_batch(&prompts, max_new, eos)
+            .pop()
+            .unwrap_or_default()
+    }
+
+    /// Greedy continuations of several prompt embeddings `[T_i, D]` at once, without
+    /// gradients: row `i` of the result is what [`Llama::generate_from`] gives prompt `i`.
+    #[must_use]
+    pub fn generate_batch(
+        &self,
+        prompts: &[Tensor],
+        max_new: usize,
+        eos: Option<u32>,
+    ) -> Vec<Vec<u32>> {
+        let _guard = tch::no_grad_guard();
+        let mut out = vec![Vec::new(); prompts.len()];
+        let Some(longest) = prompts.iter().map(|p| p.size()[0]).max() else {
+            return out;
+        };
+        let device = self.device();
+        let padded: Vec<Tensor> = prompts
+            .iter()
+            .map(|p| {
+                let (t, d) = (p.size()[0], p.size()[1]);
+                let pad = p
+                    .zeros_like()
+                    .narrow(0, 0, 1)
+                    .expand([longest - t, d], true);
+                Tensor::cat(&[pad, p.shallow_clone()], 0)
+            })
+            .collect();
+        let mut cache = self.cache();
+        if prompts.len() > 1 {
+            let pad: Vec<Tensor> = prompts
+                .iter()
+                .map(|p| Tensor::arange(longest, (Kind::Int64, device)).lt(longest - p.size()[0]))
+                .collect();
+            cache.extend_padding(&Tensor::stack(&pad, 0));
+        }
+        let step_pad = Tensor::zeros([prompts.len() as i64, 1], (Kind::Bool, device));
+        let mut input = Tensor::stack(&padded, 0);
+        let mut done = vec![false; prompts.len()];
+        for _ in 0..max_new {
+            let h = self.hidden_cached(&input, &mut cache);
+            let last = h.select(1, h.size()[1] - 1);
+            let best = self.project(&last).argmax(-1, false).to(tch::Device::Cpu);
+            let next: Vec<i64> = (0..out.len() as i64)
+                .map(|r| best.int64_value(&[r]))
+                .collect();
+            for ((row, &id), stop) in out.iter_mut().zip(&next).zip(done.iter_mut()) {
+                let id = id as u32;
+                *stop |= Some(id) == eos;
+                if !*stop {
+                    row.push(id);
+                }
+            }
+            if done.iter().all(|&d| d) {
+                break;
+            }
+            if prompts.len() > 1 {
+                cache.extend_padding(&step_pad);
+            }
+            let ids: Vec<u32> = next.iter().map(|&i| i as u32).collect();
+            input = self.embed(&ids).transpose(0, 1);
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::lm::llama::{Llama, LlamaConfig};
+    use tch::Device;
+
+    /// Prompts of three lengths decoded together give each one's own greedy tokens, and
+    /// a row that reaches the end token stops while the others go on.
+    #[test]
+    fn a_left_padded_batch_decodes_like_each_prompt_alone() {
+        tch::manual_seed(5);
+        let lm = Llama::random(&LlamaConfig::tiny(40), Device::Cpu);
+        let prompts: [&[u32]; 3] = [&[4, 8, 15], &[16, 23, 2, 7, 1, 30], &[9]];
+        let alone: Vec<Vec<u32>> = prompts.iter().map(|p| lm.generate(p, 8, None)).collect();
+        let embeds: Vec<_> = prompts.iter().map(|p| lm.embed(p).squeeze_dim(0)).collect();
+        assert_eq!(lm.generate_batch(&embeds, 8, None), alone);
+        // The first row's third token as the end token: that row stops before its first
+        // occurrence, and a row that never says it runs to the limit.
+        let eos = alone[0][2];
+        let cut = alone[0].iter().position(|&t| t == eos).unwrap();
+        let with_eos: Vec<Vec<u32>> = prompts
+            .iter()
+            .map(|p| lm.generate(p, 8, Some(eos)))
+            .collect();
+        assert_eq!(with_eos[0], alone[0][..cut]);
+        assert_eq!(lm.generate_batch(&embeds, 8, Some(eos)), with_eos);
+        assert!(lm.generate_batch(&[], 8, None).is_empty());
+    }
+}
