@@ -6,7 +6,7 @@
 
 CARGO := scripts/cargo.sh
 
-.PHONY: demo test setup test-deps build fmt bench-transcribe bench-tokenizer bench-segmenter bench-sync bench-fuzz bench-lm-decode
+.PHONY: demo test setup test-deps build fmt bench-transcribe bench-tokenizer bench-segmenter bench-sync bench-fuzz bench-lm-decode bench-narrate
 
 demo: setup build
 	@scripts/demo.sh
@@ -60,6 +60,11 @@ bench-segmenter: test-deps build
 # transformers' generate on the same GGUF (benches/lm_decode_peer.py, the reference venv).
 bench-lm-decode: test-deps build
 	$(CARGO) bench --bench lm_decode --profile dev --locked
+
+# `narrated narrate` on a simulated 60-minute, 15-sensor session from the store, with the
+# models `make demo` trained (scripts/bench_narrate.sh; the issue's bound: 3 min on 2 cores).
+bench-narrate: setup build
+	@scripts/bench_narrate.sh
 
 # Synchronization accuracy against the simulator's truth over 90 sessions (seeds 100–109 at
 # 4, 10 and 30 minutes, 3 participants each): error distributions, sessions in target,

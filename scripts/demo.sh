@@ -12,13 +12,13 @@ out=out/demo
 mkdir -p "$out/store" "$out/results"
 rm -rf "$out/store/basicmotions_demo"
 
-echo "== simulate two 3-minute raw sessions (15 IMUs, video, audio, truth)"
+echo "== simulate three 3-minute raw sessions (15 IMUs, video, audio, truth); P03 is the new recording narrated at the end"
 rm -rf "$out/raw"
-"$bin" simulate --participants 2 --minutes 3 --seed 7 --format both --out "$out/raw"
+"$bin" simulate --participants 3 --minutes 3 --seed 7 --format both --out "$out/raw"
 
 echo; echo "== ingest them: synchronize every stream, resample onto one 30 Hz grid, transcribe"
 "$bin" -q models install minilm whisper-tiny-en-ct2 >/dev/null
-rm -rf "$out/store/P01_s1" "$out/store/P02_s1"
+rm -rf "$out/store/P01_s1" "$out/store/P02_s1" "$out/store/P03_s1"
 "$bin" ingest "$out/raw/P01_s1" "$out/raw/P02_s1" --out "$out/store"
 "$bin" info "$out/store/P01_s1"
 
@@ -54,13 +54,15 @@ rm -rf "$out/segmenter" "$out/segments"
 "$bin" segment --model "$out/segmenter" --tokens "$out/tokens" --out "$out/segments"
 head -3 "$out/segments/P01_s1.jsonl" | cut -c1-120
 
-echo; echo "== ActNarrator stage 3: a Q-Former into frozen SmolLM2-135M captions the events; narrate the recordings"
+echo; echo "== ActNarrator stage 3: a Q-Former into frozen SmolLM2-135M captions the events"
 "$bin" -q models install smollm2 >/dev/null
 rm -rf "$out/narrator" "$out/narrated"
 "$bin" train narrator --tokens "$out/tokens" --data "$out/shards-30hz" --split none --quick --out "$out/narrator"
-"$bin" narrate --segmenter "$out/segmenter" --narrator "$out/narrator" --tokens "$out/tokens" \
-  --out "$out/narrated" --store "$out/store"
-python3 - "$out/narrated/P01_s1.jsonl" <<'PY'
+
+echo; echo "== narrate the new raw recording P03: ingested into the store, tokenized, segmented, captioned"
+"$bin" narrate "$out/raw/P03_s1" --store "$out/store" --segmenter "$out/segmenter" \
+  --narrator "$out/narrator" --out "$out/narrated"
+python3 - "$out/narrated/P03_s1.jsonl" <<'PY'
 import json, sys
 for line in list(open(sys.argv[1]))[:5]:
     r = json.loads(line)

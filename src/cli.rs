@@ -104,7 +104,7 @@ pub enum Command {
     Tokenize(commands::tokenize::TokenizeArgs),
     /// Find the activity events of every session with a trained segmenter.
     Segment(commands::segment::SegmentArgs),
-    /// Narrate every session: events with captions and classes (stages 2 and 3).
+    /// Narrate recordings: events with captions and classes (stages 2 and 3).
     Narrate(commands::narrate::NarrateArgs),
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
     Completions(commands::completions::CompletionsArgs),
@@ -133,7 +133,7 @@ impl Cli {
             Command::Train(args) => args.run(self.global.quiet, &out),
             Command::Tokenize(args) => args.run(self.global.quiet, &out),
             Command::Segment(args) => args.run(self.global.quiet, &out),
-            Command::Narrate(args) => args.run(self.global.quiet, &out),
+            Command::Narrate(args) => args.run(&settings, self.global.quiet, &out),
             Command::Completions(args) => args.run(&out).map(|()| ExitCode::SUCCESS),
             Command::Man(args) => args.run(&out).map(|()| ExitCode::SUCCESS),
         }

@@ -7,7 +7,7 @@ use clap::Args;
 use narrated_model::segmenter::data::Timelines;
 use narrated_model::segmenter::segment;
 use std::collections::BTreeSet;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Find the activity events of every session with a trained segmenter (stage 2).
@@ -64,13 +64,26 @@ pub struct TokensArgs {
 impl TokensArgs {
     /// The tokens' timelines, of the chosen positions and sessions.
     pub fn load(&self) -> anyhow::Result<Timelines> {
-        let keep = self.positions.as_deref().map(positions).transpose()?;
-        let mut data = Timelines::load(&self.tokens, None, keep.as_ref())?;
-        if let Some(names) = &self.sessions {
-            data.retain_sessions(&names.iter().cloned().collect(), &self.tokens)?;
-        }
-        Ok(data)
+        load_timelines(
+            &self.tokens,
+            self.positions.as_deref(),
+            self.sessions.as_deref(),
+        )
     }
+}
+
+/// The timelines of `tokens`, of the `--positions` and `--sessions` given.
+pub fn load_timelines(
+    tokens: &Path,
+    codes: Option<&[String]>,
+    sessions: Option<&[String]>,
+) -> anyhow::Result<Timelines> {
+    let keep = codes.map(positions).transpose()?;
+    let mut data = Timelines::load(tokens, None, keep.as_ref())?;
+    if let Some(names) = sessions {
+        data.retain_sessions(&names.iter().cloned().collect(), tokens)?;
+    }
+    Ok(data)
 }
 
 /// `--positions` codes, checked.

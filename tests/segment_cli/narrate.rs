@@ -45,6 +45,19 @@ fn train_quick(dir: &Path, tokens: &Path, shards: &Path) -> std::path::PathBuf {
         8,
         "the quick report's cap"
     );
+    // Retrieval against the test subject's candidate pool: every test event whose
+    // description is in the pool is a query, and the ranks are scores in [0, 1].
+    let r = &report["test"]["retrieval"];
+    assert!(r["pool_size"].as_u64().unwrap() > 0, "{report}");
+    assert_eq!(
+        r["n_queries"].as_u64().unwrap() + r["n_excluded"].as_u64().unwrap(),
+        8
+    );
+    for m in ["hit_at_1", "hit_at_5", "mrr", "ndcg_at_5"] {
+        let v = r[m].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&v), "{m} {v}");
+    }
+    assert!(r["hit_at_5"].as_f64() >= r["hit_at_1"].as_f64());
     let config = json(&cap.join("config.json"));
     assert_eq!(config["lm_width"], 576, "SmolLM2-135M's width");
     for line in lines(&cap.join("captions.jsonl")) {
@@ -143,4 +156,60 @@ pub fn check_narrate(dir: &Path, seg: &Path, tokens: &Path, shards: &Path, pred:
         assert_eq!(captions[i], n["caption"]);
         assert_eq!(classes[i], n["class_key"]);
     }
+    check_recordings(dir, seg, &cap, &ours);
+}
+
+/// `narrated narrate RECORDING…` on the test subject, from its store folder and from its
+/// raw folder (ingested into a new store): the narrator's tokenizer makes the tokens
+/// inside, and the timeline is the one `--tokens` gave (`ours`).
+fn check_recordings(dir: &Path, seg: &Path, cap: &Path, ours: &[serde_json::Value]) {
+    let models = [
+        "--segmenter",
+        s(seg),
+        "--narrator",
+        s(cap),
+        "--positions",
+        POSITIONS,
+    ];
+    let raw = dir.join("raw/P03_s1");
+    let o = run(&[&["narrate", s(&raw)], &models[..]].concat());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("a raw recording") && err.contains("--store"),
+        "{err}"
+    );
+    let same = |out: &Path| {
+        let theirs = lines(&out.join("P03_s1.jsonl"));
+        assert_eq!(theirs.len(), ours.len());
+        for (a, b) in theirs.iter().zip(ours) {
+            for field in ["start", "end", "score", "caption", "class_key"] {
+                assert_eq!(a[field], b[field], "{field}");
+            }
+        }
+        let summary = json(&out.join("summary.json"));
+        assert!(summary["tokens"].is_null(), "{summary}");
+    };
+    let from_store = dir.join("narrated-store");
+    let session = dir.join("store/P03_s1");
+    run_ok(
+        &[
+            &["narrate", s(&session), "--out", s(&from_store)],
+            &models[..],
+        ]
+        .concat(),
+    );
+    same(&from_store);
+
+    let (store2, from_raw) = (dir.join("store2"), dir.join("narrated-raw"));
+    let args = [
+        "narrate",
+        s(&raw),
+        "--store",
+        s(&store2),
+        "--out",
+        s(&from_raw),
+    ];
+    run_ok(&[&args[..], &models[..]].concat());
+    same(&from_raw);
+    assert!(store2.join("P03_s1/predictions.arrow").is_file());
 }

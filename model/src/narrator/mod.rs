@@ -9,7 +9,9 @@
 //! - [`prompt`]: the header and the chat template;
 //! - [`model`]: the caption loss through the frozen LM, greedy decoding;
 //! - [`config`]: every setting of a run, with where its default comes from;
-//! - [`train`]: the resumable training run, early-stopped on validation BERTScore.
+//! - [`train`]: the resumable training run, early-stopped on validation BERTScore;
+//! - [`score`], [`retrieval`], [`classes`]: captions scored by BERTScore, by retrieval
+//!   against the part's candidate pool, and through the taxonomy's classes.
 
 pub mod classes;
 pub mod config;
@@ -18,6 +20,7 @@ pub mod model;
 pub mod narrate;
 pub mod prompt;
 pub mod qformer;
+pub mod retrieval;
 pub mod score;
 pub mod train;
 

@@ -41,16 +41,22 @@ pub struct TrainedNarrator {
     pub lm: LanguageModel,
 }
 
+/// The finished narrator run's configuration (`RUN/config.json`, checked).
+pub fn run_config(run_dir: &Path) -> Result<RunConfig> {
+    let (run, _): (RunConfig, TrainReport) = crate::nn::run::load_finished(
+        run_dir,
+        RUN_FORMAT,
+        |r: &RunConfig| r.format.as_str(),
+        "narrated train narrator",
+    )?;
+    Ok(run)
+}
+
 impl TrainedNarrator {
     /// Loads `RUN/config.json` and `RUN/model.safetensors`, and the LM from `lm` (the
     /// run's own path when `None`), which must be the file the run was trained with.
     pub fn load(run_dir: &Path, lm: Option<&Path>, device: Device) -> Result<Self> {
-        let (run, _): (RunConfig, TrainReport) = crate::nn::run::load_finished(
-            run_dir,
-            RUN_FORMAT,
-            |r: &RunConfig| r.format.as_str(),
-            "narrated train narrator",
-        )?;
+        let run = run_config(run_dir)?;
         let lm_path = lm.unwrap_or(&run.lm);
         let digest = narrated_release::sha256_hex(&fs_err::read(lm_path)?);
         if digest != run.lm_sha256 {
@@ -100,8 +106,11 @@ pub struct NarrateSummary {
     pub narrator: PathBuf,
     /// The LM file.
     pub lm: PathBuf,
-    /// The tokens narrated.
-    pub tokens: PathBuf,
+    /// The tokens narrated (none: made from `recordings` in a scratch folder).
+    pub tokens: Option<PathBuf>,
+    /// The store sessions and raw recordings named, when the tokens were made from them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub recordings: Vec<PathBuf>,
     /// The segmenter's threshold.
     pub threshold: f64,
     /// Events per session.
@@ -234,7 +243,8 @@ pub fn narrate(
         lm: opts
             .lm
             .map_or_else(|| trained.run.lm.clone(), Path::to_owned),
-        tokens: opts.tokens.to_owned(),
+        tokens: Some(opts.tokens.to_owned()),
+        recordings: Vec::new(),
         threshold: seg_summary.threshold,
         sessions: out.iter().map(|(s, l)| (s.clone(), l.len())).collect(),
         classes,

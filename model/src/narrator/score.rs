@@ -17,6 +17,7 @@ use narrated_dataset::Progress;
 use narrated_dataset::Taxonomy;
 use narrated_eval::metrics::bertscore::{BertScoreConfig, BertScorer};
 use narrated_eval::metrics::classification;
+use narrated_eval::metrics::retrieval::RetrievalReport;
 use narrated_eval::text::TextEncoder;
 use serde::{Deserialize, Serialize};
 use tch::Device;
@@ -115,6 +116,9 @@ pub struct CaptionScores {
     /// interval's, over the events with a class.
     #[serde(default)]
     pub closed_set: Option<ClosedSet>,
+    /// Retrieval against the part's candidate pool ([`super::retrieval`]).
+    #[serde(default)]
+    pub retrieval: Option<RetrievalReport>,
 }
 
 /// Accuracy and Macro-F1 of the captions' classes.
@@ -193,6 +197,7 @@ pub fn score(
             exact: exact as f64 / n,
             distinct,
             closed_set: None,
+            retrieval: None,
         },
         scorer.config().clone(),
     ))

@@ -22,6 +22,7 @@ use super::events::{CaptionEvent, caption_events, has_evidence, read_narrations,
 use super::model::Narrator;
 use super::prompt;
 use super::qformer::QFormer;
+use super::retrieval::{candidate_pool, retrieval};
 use super::score::{CaptionScores, Captioner, closed_set, prompts, score, spread};
 use crate::lm::LanguageModel;
 use crate::nn::adam::{Adam, AdamConfig};
@@ -319,6 +320,8 @@ fn close(
     let val_captions = captioner.caption(&val_all, progress)?;
     let (mut validation, bertscore) = score(encoder, &val_all, &val_captions)?;
     validation.closed_set = closed_set(&mapper, &data.taxonomy, &val_all, &val_captions)?;
+    let pool = candidate_pool(&data.parts[1]);
+    validation.retrieval = retrieval(encoder, &pool, &val_all, &val_captions)?;
     let test = if test_all.is_empty() {
         None
     } else {
@@ -326,6 +329,8 @@ fn close(
         write_captions(out, &data.timelines.sessions, &test_all, &captions)?;
         let mut scores = score(encoder, &test_all, &captions)?.0;
         scores.closed_set = closed_set(&mapper, &data.taxonomy, &test_all, &captions)?;
+        let pool = candidate_pool(&data.parts[2]);
+        scores.retrieval = retrieval(encoder, &pool, &test_all, &captions)?;
         Some(scores)
     };
     progress.finish();

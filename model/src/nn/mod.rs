@@ -24,3 +24,5 @@ pub mod tensor;
 
 pub use adam::Adam;
 pub use device::DeviceChoice;
+/// The tensor device type the commands pass around (re-exported so callers need no `tch`).
+pub use tch::Device;

@@ -163,7 +163,8 @@ fn print_report(r: &TrainReport, run: &Path, out: &Output) -> anyhow::Result<()>
         r.seconds
     ))?;
     out.line(
-        "part        events  BERTScore-F1  exact  distinct captions  class accuracy  macro-F1",
+        "part        events  BERTScore-F1  exact  distinct captions  class accuracy  macro-F1  \
+         pool  Hit@1  Hit@5    MRR  nDCG@5",
     )?;
     for (name, s) in [
         ("validation", Some(&r.validation)),
@@ -174,8 +175,23 @@ fn print_report(r: &TrainReport, run: &Path, out: &Output) -> anyhow::Result<()>
                 || ("-".to_owned(), "-".to_owned()),
                 |c| (format!("{:.3}", c.accuracy), format!("{:.3}", c.macro_f1)),
             );
+            let retrieval = s.retrieval.as_ref().map_or_else(
+                || format!("{:>5} {:>6} {:>6} {:>6} {:>7}", "-", "-", "-", "-", "-"),
+                |q| {
+                    let f =
+                        |v: Option<f64>| v.map_or_else(|| "-".to_owned(), |v| format!("{v:.3}"));
+                    format!(
+                        "{:>5} {:>6} {:>6} {:>6} {:>7}",
+                        q.pool_size,
+                        f(q.hit_at_1),
+                        f(q.hit_at_5),
+                        f(q.mrr),
+                        f(q.ndcg_at_5)
+                    )
+                },
+            );
             out.line(&format!(
-                "{name:<10} {:>7} {:>13.3} {:>6.2} {:>17} {:>15} {:>9}",
+                "{name:<10} {:>7} {:>13.3} {:>6.2} {:>17} {:>15} {:>9} {retrieval}",
                 s.events, s.bertscore_f1, s.exact, s.distinct, acc, f1
             ))?;
         }

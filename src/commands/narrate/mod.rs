@@ -1,0 +1,186 @@
+//! `narrated narrate`.
+
+mod recordings;
+
+use crate::commands::model_data::DeviceArgs;
+use crate::commands::segment::load_timelines;
+use crate::output::Output;
+use crate::progress::Bars;
+use crate::settings::Settings;
+use anyhow::Context;
+use clap::Args;
+use narrated_eval::text::TextEncoder;
+use narrated_model::narrator::narrate::{self, NarrateOptions};
+use narrated_weights::registry;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Narrate recordings: the activity events (stage 2) with a caption and its class for
+/// each (stage 3).
+///
+/// RECORDING… are store sessions, stores (every session in them) or raw recording
+/// folders; raw folders are ingested into --store first (as `narrated ingest` does,
+/// without transcription). The sessions are exported and tokenized with the narrator's
+/// tokenizer run in a scratch folder, and each session's `predictions.arrow` in its store
+/// folder is replaced with the narrated timeline — what `narrated annotate` shows as the
+/// model's proposals. With --tokens instead, a `narrated tokenize` folder is narrated as
+/// it is, and the store is written only with --store.
+///
+/// Writes OUT/<session>.jsonl — one line per event, sorted by start: session, start, end
+/// (session-clock seconds), score, identity, window, fragments, caption, class_key and
+/// class_from (rules: the taxonomy's verb rules; embedding: the nearest class
+/// description by MiniLM where the rules find no verb; fallback: neither) — and
+/// OUT/summary.json. Captions are greedy, lowercased and stripped. The tokens must come
+/// from the tokenizer run both models were trained on. The folder appears whole or not
+/// at all.
+///
+/// Examples:
+///   narrated narrate store/P07_s1 --segmenter runs/seg --narrator runs/cap --out narrated/
+///   narrated narrate raw/P09_s1 --store store/ --segmenter runs/seg --narrator runs/cap
+///   narrated narrate --segmenter runs/seg --narrator runs/cap --tokens tokens/ --out narrated/
+///   narrated narrate --segmenter runs/seg --narrator runs/cap --tokens tokens/ --store store/
+///   narrated narrate --segmenter runs/seg --narrator runs/cap --tokens tokens/ --sessions P03_s1 --out n/
+///   narrated narrate --segmenter runs/seg --narrator runs/cap --tokens tokens/ --out n/ \
+///       --taxonomy shards/taxonomy.toml --positions wrist_r,pelvis
+#[derive(Debug, Args)]
+#[command(verbatim_doc_comment)]
+pub struct NarrateArgs {
+    /// Store sessions, stores or raw recording folders to narrate.
+    #[arg(
+        value_name = "RECORDING",
+        required_unless_present = "tokens",
+        conflicts_with = "tokens"
+    )]
+    recordings: Vec<PathBuf>,
+    /// A run folder of `narrated train segmenter`.
+    #[arg(long, value_name = "RUN")]
+    segmenter: PathBuf,
+    /// A run folder of `narrated train narrator`.
+    #[arg(long, value_name = "RUN")]
+    narrator: PathBuf,
+    /// A `narrated tokenize` folder to narrate instead of recordings.
+    #[arg(long, value_name = "TOKENS")]
+    tokens: Option<PathBuf>,
+    /// The tokenizer run for RECORDING… (default: the one the narrator's tokens came
+    /// from, as its config.json records it).
+    #[arg(long, value_name = "RUN", conflicts_with = "tokens")]
+    tokenizer: Option<PathBuf>,
+    /// Use only these body positions, comma-separated (the missing-sensor protocol).
+    #[arg(long, value_delimiter = ',')]
+    positions: Option<Vec<String>>,
+    /// Only these sessions, comma-separated (default: every one).
+    #[arg(long, value_delimiter = ',', value_name = "SESSION")]
+    sessions: Option<Vec<String>>,
+    /// The narrator's LM where it moved (must be the file it was trained with).
+    #[arg(long, value_name = "FILE")]
+    lm: Option<PathBuf>,
+    /// The taxonomy of the classes (default: the settings' or the shipped 23-class one).
+    #[arg(long, value_name = "FILE")]
+    taxonomy: Option<PathBuf>,
+    /// The sentence encoder of the class fallback (default: the installed MiniLM, when
+    /// installed).
+    #[arg(long, value_name = "DIR")]
+    text_model: Option<PathBuf>,
+    /// Output folder (must not exist or be empty).
+    #[arg(long, required_unless_present_any = ["store", "recordings"])]
+    out: Option<PathBuf>,
+    /// A session store: with --tokens, write each timeline as its session's
+    /// `predictions.arrow`; with RECORDING…, where raw recordings are ingested.
+    #[arg(long, value_name = "STORE")]
+    store: Option<PathBuf>,
+    #[command(flatten)]
+    device: DeviceArgs,
+}
+
+impl NarrateArgs {
+    pub fn run(&self, settings: &Settings, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
+        let device = self.device.choice()?.resolve()?;
+        let taxonomy = settings.taxonomy(self.taxonomy.as_deref())?;
+        let encoder = self.encoder()?;
+        let prepared = if self.tokens.is_some() {
+            None
+        } else {
+            let tokenizer = match &self.tokenizer {
+                Some(t) => t.clone(),
+                None => narrate::run_config(&self.narrator)?.tokenizer,
+            };
+            Some(recordings::prepare(
+                &self.recordings,
+                self.store.as_deref(),
+                &tokenizer,
+                &taxonomy,
+                device,
+                quiet,
+                out,
+            )?)
+        };
+        let tokens = match &prepared {
+            Some(p) => p.tokens.as_path(),
+            None => self
+                .tokens
+                .as_deref()
+                .context("name RECORDING… or --tokens")?,
+        };
+        let data = load_timelines(tokens, self.positions.as_deref(), self.sessions.as_deref())?;
+        let opts = NarrateOptions {
+            segmenter: &self.segmenter,
+            narrator: &self.narrator,
+            lm: self.lm.as_deref(),
+            tokens,
+            data: &data,
+            taxonomy: &taxonomy,
+            encoder: encoder.as_ref(),
+            device,
+        };
+        let (sessions, mut summary) = narrate::narrate(&opts, &Bars::new(quiet))?;
+        let dirs = match &prepared {
+            Some(p) => {
+                summary.tokens = None;
+                summary.recordings.clone_from(&self.recordings);
+                Some(sessions.iter().map(|(id, _)| p.dirs[id].clone()).collect())
+            }
+            None => self
+                .store
+                .as_deref()
+                .map(|store| narrated_model::segmenter::segment::store_sessions(store, &sessions))
+                .transpose()?,
+        };
+        if let Some(folder) = &self.out {
+            narrate::write_folder(folder, &sessions, &summary)?;
+        }
+        if let Some(dirs) = &dirs {
+            narrate::write_store(dirs, &sessions, &summary)?;
+        }
+        let total: usize = summary.sessions.values().sum();
+        let mut wrote: Vec<String> = self.out.iter().map(|p| p.display().to_string()).collect();
+        if let Some(dirs) = &dirs {
+            wrote.push(match &prepared {
+                Some(_) => format!("{} session folders", dirs.len()),
+                None => self.store.iter().map(|p| p.display().to_string()).collect(),
+            });
+        }
+        out.line(&format!(
+            "{}: {total} narrated events in {} sessions, {} classes, {:.1} s",
+            wrote.join(" and "),
+            summary.sessions.len(),
+            summary.classes.len(),
+            summary.seconds
+        ))?;
+        Ok(ExitCode::SUCCESS)
+    }
+
+    /// The sentence encoder of the class fallback, when there is one.
+    fn encoder(&self) -> anyhow::Result<Option<TextEncoder>> {
+        let dir = match &self.text_model {
+            Some(p) => Some(p.clone()),
+            None => registry::installed(&registry::default_cache_dir(), "minilm")?.map(|m| m.dir),
+        };
+        if dir.is_none() {
+            tracing::warn!(
+                "no sentence encoder (`narrated models install minilm`): captions the taxonomy's \
+                 rules cannot map get the fallback class"
+            );
+        }
+        Ok(dir.as_deref().map(TextEncoder::load).transpose()?)
+    }
+}
