@@ -20,7 +20,7 @@ use std::process::ExitCode;
 ///
 /// RECORDING… are store sessions, stores (every session in them) or raw recording
 /// folders; raw folders are ingested into --store first (as `narrated ingest` does,
-/// without transcription). The sessions are exported and tokenized with the narrator's
+/// without transcription; later runs name the stored session). The sessions are exported and tokenized with the narrator's
 /// tokenizer run in a scratch folder, and each session's `predictions.arrow` in its store
 /// folder is replaced with the narrated timeline — what `narrated annotate` shows as the
 /// model's proposals. With --tokens instead, a `narrated tokenize` folder is narrated as

@@ -55,6 +55,12 @@ pub fn prepare(
     quiet: bool,
     out: &Output,
 ) -> anyhow::Result<Prepared> {
+    // Before anything is ingested: a failure after would leave the store changed for nothing.
+    anyhow::ensure!(
+        tokenizer.join("config.json").is_file(),
+        "{}: the narrator's tokenizer run is not there (pass --tokenizer RUN where it moved)",
+        tokenizer.display()
+    );
     let mut sessions = Vec::new();
     for path in paths {
         match classify(path)? {
@@ -91,11 +97,6 @@ pub fn prepare(
             );
         }
     }
-    anyhow::ensure!(
-        tokenizer.join("config.json").is_file(),
-        "{}: the narrator's tokenizer run is not there (pass --tokenizer RUN where it moved)",
-        tokenizer.display()
-    );
     let scratch = tempfile::Builder::new().prefix("narrate-").tempdir()?;
     let shards = scratch.path().join("shards");
     export(&sessions, taxonomy, &[], &shards, &ExportOptions::default())?;
