@@ -35,8 +35,11 @@ pub struct SegmentArgs {
     /// A run folder of `narrated train segmenter`.
     #[arg(long, value_name = "RUN")]
     model: PathBuf,
+    /// A `narrated tokenize` folder.
+    #[arg(long, value_name = "TOKENS")]
+    tokens: PathBuf,
     #[command(flatten)]
-    input: TokensArgs,
+    select: SelectionArgs,
     /// Output folder (must not exist or be empty).
     #[arg(long, required_unless_present = "store")]
     out: Option<PathBuf>,
@@ -47,12 +50,10 @@ pub struct SegmentArgs {
     device: DeviceArgs,
 }
 
-/// The tokens a trained model reads (`narrated segment`, `narrated narrate`).
+/// Which positions and sessions of a tokens folder a trained model reads (`narrated
+/// segment`, `narrated narrate`).
 #[derive(Debug, Args)]
-pub struct TokensArgs {
-    /// A `narrated tokenize` folder.
-    #[arg(long, value_name = "TOKENS")]
-    pub tokens: PathBuf,
+pub struct SelectionArgs {
     /// Use only these body positions, comma-separated (the missing-sensor protocol).
     #[arg(long, value_delimiter = ',')]
     pub positions: Option<Vec<String>>,
@@ -61,29 +62,16 @@ pub struct TokensArgs {
     pub sessions: Option<Vec<String>>,
 }
 
-impl TokensArgs {
-    /// The tokens' timelines, of the chosen positions and sessions.
-    pub fn load(&self) -> anyhow::Result<Timelines> {
-        load_timelines(
-            &self.tokens,
-            self.positions.as_deref(),
-            self.sessions.as_deref(),
-        )
+impl SelectionArgs {
+    /// The timelines of `tokens`, of the chosen positions and sessions.
+    pub fn load(&self, tokens: &Path) -> anyhow::Result<Timelines> {
+        let keep = self.positions.as_deref().map(positions).transpose()?;
+        let mut data = Timelines::load(tokens, None, keep.as_ref())?;
+        if let Some(names) = &self.sessions {
+            data.retain_sessions(&names.iter().cloned().collect(), tokens)?;
+        }
+        Ok(data)
     }
-}
-
-/// The timelines of `tokens`, of the `--positions` and `--sessions` given.
-pub fn load_timelines(
-    tokens: &Path,
-    codes: Option<&[String]>,
-    sessions: Option<&[String]>,
-) -> anyhow::Result<Timelines> {
-    let keep = codes.map(positions).transpose()?;
-    let mut data = Timelines::load(tokens, None, keep.as_ref())?;
-    if let Some(names) = sessions {
-        data.retain_sessions(&names.iter().cloned().collect(), tokens)?;
-    }
-    Ok(data)
 }
 
 /// `--positions` codes, checked.
@@ -101,14 +89,9 @@ pub fn positions(codes: &[String]) -> anyhow::Result<BTreeSet<String>> {
 impl SegmentArgs {
     pub fn run(&self, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
         let device = self.device.choice()?.resolve()?;
-        let data = self.input.load()?;
-        let (sessions, summary) = segment::segment(
-            &self.model,
-            &self.input.tokens,
-            &data,
-            device,
-            &Bars::new(quiet),
-        )?;
+        let data = self.select.load(&self.tokens)?;
+        let (sessions, summary) =
+            segment::segment(&self.model, &self.tokens, &data, device, &Bars::new(quiet))?;
         let dirs = self
             .store
             .as_deref()

@@ -3,7 +3,7 @@
 mod recordings;
 
 use crate::commands::model_data::DeviceArgs;
-use crate::commands::segment::load_timelines;
+use crate::commands::segment::SelectionArgs;
 use crate::output::Output;
 use crate::progress::Bars;
 use crate::settings::Settings;
@@ -20,10 +20,10 @@ use std::process::ExitCode;
 ///
 /// RECORDING… are store sessions, stores (every session in them) or raw recording
 /// folders; raw folders are ingested into --store first (as `narrated ingest` does,
-/// without transcription; later runs name the stored session). The sessions are exported and tokenized with the narrator's
-/// tokenizer run in a scratch folder, and each session's `predictions.arrow` in its store
-/// folder is replaced with the narrated timeline — what `narrated annotate` shows as the
-/// model's proposals. With --tokens instead, a `narrated tokenize` folder is narrated as
+/// without transcription; later runs name the stored session). The sessions are
+/// exported and tokenized with the narrator's tokenizer run in a scratch folder, and
+/// each session's `predictions.arrow` in its store folder is replaced with the narrated
+/// timeline (the store's table of model proposals). With --tokens instead, a `narrated tokenize` folder is narrated as
 /// it is, and the store is written only with --store.
 ///
 /// Writes OUT/<session>.jsonl — one line per event, sorted by start: session, start, end
@@ -65,12 +65,8 @@ pub struct NarrateArgs {
     /// from, as its config.json records it).
     #[arg(long, value_name = "RUN", conflicts_with = "tokens")]
     tokenizer: Option<PathBuf>,
-    /// Use only these body positions, comma-separated (the missing-sensor protocol).
-    #[arg(long, value_delimiter = ',')]
-    positions: Option<Vec<String>>,
-    /// Only these sessions, comma-separated (default: every one).
-    #[arg(long, value_delimiter = ',', value_name = "SESSION")]
-    sessions: Option<Vec<String>>,
+    #[command(flatten)]
+    select: SelectionArgs,
     /// The narrator's LM where it moved (must be the file it was trained with).
     #[arg(long, value_name = "FILE")]
     lm: Option<PathBuf>,
@@ -121,7 +117,7 @@ impl NarrateArgs {
                 .as_deref()
                 .context("name RECORDING… or --tokens")?,
         };
-        let data = load_timelines(tokens, self.positions.as_deref(), self.sessions.as_deref())?;
+        let data = self.select.load(tokens)?;
         let opts = NarrateOptions {
             segmenter: &self.segmenter,
             narrator: &self.narrator,
