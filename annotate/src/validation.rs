@@ -1,7 +1,7 @@
 //! Validation of annotated intervals: what must be fixed before a session is exported
 //! (errors) and what an expert should look at (warnings).
 
-use narrated_dataset::{AnnotatedInterval, Interval, ReviewState, Taxonomy};
+use narrated_dataset::{AnnotatedInterval, Interval, NarrationSource, ReviewState, Taxonomy};
 use serde::Serialize;
 
 /// How serious an issue is.
@@ -35,6 +35,9 @@ pub enum IssueKind {
     },
     /// Mapped to the fallback class (`other`) and not yet reviewed.
     OtherToReview,
+    /// A narration is still a model's caption (taken from its proposals) and the
+    /// interval is not yet reviewed: an expert confirms or rewrites it.
+    ModelToReview,
     /// Overlaps another interval (allowed: activities can co-occur; worth a look).
     Overlap {
         /// The other interval's id.
@@ -113,6 +116,19 @@ pub fn validate(
                 "no narration".to_owned(),
             );
         }
+        if iv.review != ReviewState::Reviewed
+            && iv
+                .narrations
+                .iter()
+                .any(|n| n.source == NarrationSource::Model)
+        {
+            push(
+                iv,
+                Severity::Warning,
+                IssueKind::ModelToReview,
+                "a model's caption: confirm it (edit, Enter) or rewrite it".to_owned(),
+            );
+        }
         match &iv.class_key {
             None => push(
                 iv,
@@ -183,6 +199,12 @@ mod tests {
         reviewed_other.review = ReviewState::Reviewed;
         let mut silent = iv(7, 70.0, 71.0, Some("walk"));
         silent.narrations[0].text = "  ".into();
+        let mut drafted = iv(9, 85.0, 86.0, Some("walk"));
+        drafted.narrations[0].source = NarrationSource::Model;
+        let mut confirmed = drafted.clone();
+        confirmed.id = 10;
+        confirmed.interval = Interval::from_secs(87.0, 88.0);
+        confirmed.review = ReviewState::Reviewed;
         let items = vec![
             iv(1, 0.0, 10.0, Some("walk")),
             iv(2, 5.0, 12.0, Some("gesture")),
@@ -193,6 +215,8 @@ mod tests {
             silent,
             iv(8, 95.0, 101.0, None),
             iv(8, 80.0, 81.0, Some("walk")),
+            drafted,
+            confirmed,
         ];
         let issues = validate(&items, &t, rec);
         let kinds: Vec<(u64, &IssueKind)> =
@@ -210,6 +234,7 @@ mod tests {
                 ),
                 (5, &IssueKind::OtherToReview),
                 (7, &IssueKind::NoNarration),
+                (9, &IssueKind::ModelToReview),
                 (8, &IssueKind::DuplicateId),
                 (8, &IssueKind::OutsideRecording),
                 (8, &IssueKind::NoClass),
@@ -220,7 +245,7 @@ mod tests {
                 .iter()
                 .filter(|i| i.severity == Severity::Warning)
                 .count(),
-            2
+            3
         );
         assert!(
             issues[0].message.contains("5.000 s"),

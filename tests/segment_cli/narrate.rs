@@ -2,7 +2,7 @@
 //! same tokens and split, then `narrated narrate --sessions` (the test subject only)
 //! over the trained segmenter and narrator — the same events as `narrated segment`, each
 //! with a caption and a class of the taxonomy, in the output folder and in the store's
-//! `predictions.arrow`.
+//! `predictions.arrow`, which the annotation UI opens as its `model` tier.
 
 use super::common::{python, run, run_ok};
 use super::{POSITIONS, json, s};
@@ -211,5 +211,28 @@ fn check_recordings(dir: &Path, seg: &Path, cap: &Path, ours: &[serde_json::Valu
     ];
     run_ok(&[&args[..], &models[..]].concat());
     same(&from_raw);
-    assert!(store2.join("P03_s1/predictions.arrow").is_file());
+    opens_as_a_tier(&store2.join("P03_s1"), ours);
+}
+
+/// The narrated session opens in the annotation UI with the timeline as its `model`
+/// tier: every event, its caption and class, drawn on the screen.
+fn opens_as_a_tier(session: &Path, ours: &[serde_json::Value]) {
+    use ratatui::{Terminal, backend::TestBackend};
+    let taxonomy = narrated_dataset::Taxonomy::default_v1();
+    let mut app = narrated_annotate::tui::load(session, "reviewer", taxonomy).unwrap();
+    let rows = &app.proposals().expect("predictions.arrow is read").rows;
+    assert_eq!(rows.len(), ours.len());
+    for (p, n) in rows.iter().zip(ours) {
+        assert_eq!(p.caption.as_deref(), n["caption"].as_str());
+        assert_eq!(p.class_key.as_deref(), n["class_key"].as_str());
+    }
+    let mut t = Terminal::new(TestBackend::new(120, 20)).unwrap();
+    t.draw(|f| narrated_annotate::tui::draw::draw(f, &mut app))
+        .unwrap();
+    let buf = t.backend().buffer().clone();
+    let screen: Vec<String> = (0..buf.area.height)
+        .map(|y| (0..buf.area.width).map(|x| buf[(x, y)].symbol()).collect())
+        .collect();
+    let tier = screen.iter().find(|l| l.starts_with("model")).unwrap();
+    assert!(tier.contains('['), "no proposal drawn:\n{}", screen.join("\n"));
 }

@@ -111,6 +111,17 @@ impl App {
         self.state.audio = Some(audio);
     }
 
+    /// A model's proposals to show as a tier (the session's `predictions.arrow`).
+    pub fn set_proposals(&mut self, proposals: Option<narrated_dataset::Predictions>) {
+        self.state.proposals = proposals;
+    }
+
+    /// The model proposals the `model` tier shows.
+    #[must_use]
+    pub fn proposals(&self) -> Option<&narrated_dataset::Predictions> {
+        self.state.proposals.as_ref()
+    }
+
     /// The editing core.
     #[must_use]
     pub fn editor(&self) -> &Editor {

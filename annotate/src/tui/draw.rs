@@ -4,6 +4,7 @@
 //! ratatui's `TestBackend`.
 
 use super::app::App;
+use super::proposals;
 use super::state::State;
 use narrated_dataset::{ReviewState, TranscriptKind};
 use ratatui::Frame;
@@ -54,7 +55,7 @@ pub fn draw(frame: &mut Frame, app: &mut App) {
     let [signals, ruler, tiers, detail, status] = Layout::vertical([
         Constraint::Length(tracks),
         Constraint::Length(1),
-        Constraint::Length(2 + st.weak_tiers().len() as u16),
+        Constraint::Length(2 + st.weak_tiers().len() as u16 + u16::from(st.proposals.is_some())),
         Constraint::Min(4),
         Constraint::Length(1),
     ])
@@ -123,7 +124,7 @@ fn draw_ruler(frame: &mut Frame, g: Geometry, area: Rect) {
     frame.render_widget(Paragraph::new(text.into_iter().collect::<String>()), area);
 }
 
-/// Expert intervals, transcript words, every weak-label tier.
+/// Expert intervals, the model's proposals, transcript words, every weak-label tier.
 fn draw_tiers(frame: &mut Frame, st: &State, g: Geometry, area: Rect) {
     let covering = |c: usize| {
         let t =
@@ -169,10 +170,15 @@ fn draw_tiers(frame: &mut Frame, st: &State, g: Geometry, area: Rect) {
     let transcript: String = (0..g.cols)
         .map(|c| if word_at(c) { '~' } else { ' ' })
         .collect();
-    let mut lines = vec![
-        Line::from(expert),
-        Line::from(format!("{:<LABEL$}{transcript}", "speech")),
-    ];
+    let mut lines = vec![Line::from(expert)];
+    if let Some(ps) = &st.proposals {
+        let middle = |c: usize| {
+            narrated_dataset::Timestamp::from_secs_f64(g.time(c) + g.span / g.cols as f64 / 2.0)
+        };
+        let row = proposals::row(ps, g.cols, middle);
+        lines.push(Line::from(format!("{:<LABEL$}{row}", "model")));
+    }
+    lines.push(Line::from(format!("{:<LABEL$}{transcript}", "speech")));
     // One row per weak-label source: the first letter of the label in force.
     for tier in st.weak_tiers() {
         let row: String = (0..g.cols)
@@ -260,6 +266,13 @@ fn draw_detail(frame: &mut Frame, st: &State, typing: Option<Line<'static>>, are
         )),
     }
     lines.extend(typing);
+    if let Some(p) = st
+        .proposals
+        .as_ref()
+        .and_then(|ps| proposals::at(ps, st.view.cursor))
+    {
+        lines.push(Line::from(proposals::detail(p)));
+    }
     frame.render_widget(
         Paragraph::new(lines).block(Block::default().borders(Borders::TOP).title(" interval ")),
         area,

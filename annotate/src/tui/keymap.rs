@@ -73,7 +73,10 @@ pub enum Action {
     FromTranscript,
     /// New interval from the weak label under the cursor.
     FromWeakLabel,
-    /// Jump to the next interval that is flagged, unnarrated or unclassed.
+    /// New interval from the model's proposal under the cursor (its caption and class).
+    FromProposal,
+    /// Jump to the next interval that is flagged, unnarrated, unclassed or still holds
+    /// an unreviewed model caption.
     NextToReview,
     /// Regex search over narrations and the transcript.
     Search,
@@ -313,6 +316,13 @@ pub const BINDINGS: &[(KeyCode, KeyModifiers, &str, Action, &str)] = &[
         "W",
         Action::FromWeakLabel,
         "interval from weak label",
+    ),
+    (
+        KeyCode::Char('A'),
+        KeyModifiers::NONE,
+        "A",
+        Action::FromProposal,
+        "interval from model proposal",
     ),
     (
         KeyCode::Char('F'),

@@ -7,6 +7,7 @@ pub mod component;
 pub mod draw;
 pub mod keymap;
 pub mod modes;
+pub mod proposals;
 pub mod signals;
 pub mod state;
 pub mod view;
@@ -18,7 +19,8 @@ use ratatui::crossterm::event::{self, Event, KeyEventKind};
 use std::path::Path;
 
 /// Opens `session` for `annotator` (lock, snapshot, journal replay) with everything the
-/// screen shows: the IMU overview, the transcript and the weak labels.
+/// screen shows: the IMU overview, the transcript, the weak labels and the last model
+/// run's proposals.
 pub fn load(session: &Path, annotator: &str, taxonomy: Taxonomy) -> Result<App> {
     let editor = Editor::open(session, annotator, taxonomy)?;
     let dir = editor.session().clone();
@@ -31,6 +33,7 @@ pub fn load(session: &Path, annotator: &str, taxonomy: Taxonomy) -> Result<App> 
         dir.read_weak_labels()?,
         duration,
     ));
+    app.set_proposals(dir.read_predictions()?);
     app.set_audio(session.join("audio.wav"));
     Ok(app)
 }

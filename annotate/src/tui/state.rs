@@ -1,5 +1,5 @@
 //! What every mode of the UI reads and changes: the editing core, what the screen shows
-//! beside the intervals (signals, transcript, weak labels), the view, the selection and
+//! beside the intervals (signals, transcript, weak labels, a model's proposals), the view, the selection and
 //! the status message. The modes ([`super::modes`]) hold only their own input state.
 
 use super::keymap::Keymap;
@@ -7,7 +7,8 @@ use super::signals::Signals;
 use super::view::View;
 use crate::editor::Editor;
 use narrated_dataset::{
-    AnnotatedInterval, ChannelGroup, Duration, Interval, Timestamp, TranscriptEntry, WeakLabel,
+    AnnotatedInterval, ChannelGroup, Duration, Interval, Predictions, Timestamp, TranscriptEntry,
+    WeakLabel,
 };
 use std::collections::BTreeSet;
 use std::path::PathBuf;
@@ -65,6 +66,8 @@ pub struct State {
     pub(crate) transcript: Vec<TranscriptEntry>,
     /// Weak labels, every tier.
     pub(crate) weak: Vec<WeakLabel>,
+    /// The last model run's proposals (`predictions.arrow`), when the session has them.
+    pub(crate) proposals: Option<Predictions>,
     /// The timeline's view and cursor.
     pub(crate) view: View,
     /// Selected interval id.
@@ -105,6 +108,7 @@ impl State {
             signals,
             transcript,
             weak,
+            proposals: None,
             view: View::new(duration),
             quit: false,
             step: Step::Tenth,

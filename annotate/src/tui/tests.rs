@@ -397,3 +397,99 @@ fn paraphrases_paste_fuzzy_classes_and_every_weak_tier() {
     assert_eq!(modes::class::choices(taxonomy, "drk")[0].0, "drink");
     assert_eq!(modes::class::choices(taxonomy, "").len(), 23);
 }
+
+/// A model's `predictions.arrow` shows as the `model` tier; `A` takes the proposal under
+/// the cursor (the most confident of those overlapping) as a new interval whose caption
+/// stays the model's, and flagged for review, until the annotator confirms it.
+#[test]
+fn model_proposals_are_a_tier_and_a_draft_an_expert_confirms() {
+    use narrated_dataset::{Interval, NarrationSource, Prediction, Predictions};
+    let tmp = tempfile::tempdir().unwrap();
+    let path = session(tmp.path());
+    let proposal = |a: f64, b: f64, score: f64, caption: &str, class: Option<&str>| Prediction {
+        interval: Interval::from_secs(a, b),
+        score,
+        identity: vec![1.0, 0.0],
+        window: 0,
+        fragments: 1,
+        caption: Some(caption.into()),
+        class_key: class.map(str::to_owned),
+    };
+    SessionDir::open(&path)
+        .unwrap()
+        .write_predictions(&Predictions {
+            model: "runs/narrator".into(),
+            threshold: 0.3,
+            rows: vec![
+                proposal(2.0, 8.0, 0.9, "a person walks forward", Some("walk")),
+                proposal(5.0, 12.0, 0.4, "sitting down", Some("sit")),
+                proposal(40.0, 50.0, 0.7, "standing still at the counter", None),
+            ],
+        })
+        .unwrap();
+    let mut app = load(&path, "ana", Taxonomy::default_v1()).unwrap();
+    let s = screen(&mut app);
+    let row = s
+        .lines()
+        .find(|l| l.starts_with("model"))
+        .unwrap_or_default();
+    for part in ["[walk===", "[sit=", "[standing==="] {
+        assert!(
+            row.contains(part),
+            "`{part}` missing from the model tier:\n{s}"
+        );
+    }
+    assert!(
+        row.find("[walk") < row.find("[sit") && row.find("[sit") < row.find("[standing"),
+        "{row}"
+    );
+    press(&mut app, "A");
+    assert!(
+        app.editor().intervals().is_empty(),
+        "nothing under the cursor at 0 s"
+    );
+    assert!(s.contains("expert"), "{s}");
+    // To ~5 s: inside both the walk and the sit proposal; walk is more confident.
+    for _ in 0..7 {
+        code(&mut app, KeyCode::Right);
+    }
+    let s = screen(&mut app);
+    assert!(
+        s.contains("model 2.00–8.00 s  score 0.90  class walk  “a person walks forward”"),
+        "{s}"
+    );
+    press(&mut app, "A");
+    let iv = app.editor().intervals()[0].clone();
+    assert_eq!(iv.interval, Interval::from_secs(2.0, 8.0));
+    assert_eq!(iv.class_key.as_deref(), Some("walk"));
+    let n = &iv.narrations[0];
+    assert_eq!(
+        (n.text.as_str(), n.source, n.author.as_deref(), n.confidence),
+        (
+            "a person walks forward",
+            NarrationSource::Model,
+            Some("runs/narrator"),
+            Some(0.9)
+        )
+    );
+    let model_issue = |app: &App| {
+        app.state
+            .issues()
+            .iter()
+            .any(|i| i.kind == crate::IssueKind::ModelToReview)
+    };
+    assert!(model_issue(&app));
+    // Confirming the text (edit, Enter) makes it the annotator's.
+    press(&mut app, "e");
+    code(&mut app, KeyCode::Enter);
+    let n = &app.editor().intervals()[0].narrations[0];
+    assert_eq!(
+        (n.text.as_str(), n.source, n.author.as_deref()),
+        (
+            "a person walks forward",
+            NarrationSource::Expert,
+            Some("ana")
+        )
+    );
+    assert!(!model_issue(&app));
+}

@@ -23,8 +23,9 @@ use std::process::ExitCode;
 /// without transcription; later runs name the stored session). The sessions are
 /// exported and tokenized with the narrator's tokenizer run in a scratch folder, and
 /// each session's `predictions.arrow` in its store folder is replaced with the narrated
-/// timeline (the store's table of model proposals). With --tokens instead, a `narrated tokenize` folder is narrated as
-/// it is, and the store is written only with --store.
+/// timeline (the store's table of model proposals, which `narrated annotate` shows as
+/// its model tier). With --tokens instead, a `narrated tokenize` folder is narrated as it
+/// is, and the store is written only with --store.
 ///
 /// Writes OUT/<session>.jsonl — one line per event, sorted by start: session, start, end
 /// (session-clock seconds), score, identity, window, fragments, caption, class_key and

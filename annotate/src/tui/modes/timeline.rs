@@ -84,6 +84,7 @@ fn navigate_or_edit(action: Action, st: &mut State) -> Result<()> {
         }
         Action::FromTranscript => draft_from_transcript(st)?,
         Action::FromWeakLabel => draft_from_weak_label(st)?,
+        Action::FromProposal => crate::tui::proposals::take(st)?,
         Action::NextToReview => next_to_review(st),
         Action::Mark => mark(st)?,
         Action::CycleGroup => {
@@ -296,12 +297,18 @@ fn draft_from_weak_label(st: &mut State) -> Result<()> {
     Ok(())
 }
 
-/// The next interval after the cursor (wrapping around) that is flagged, unnarrated
-/// or unclassed.
+/// The next interval after the cursor (wrapping around) that is flagged, unnarrated,
+/// unclassed or still holds an unreviewed model caption.
 fn next_to_review(st: &mut State) {
     let now = st.view.cursor;
     let pending = |i: &&AnnotatedInterval| {
-        i.review == ReviewState::Flagged || i.narrations.is_empty() || i.class_key.is_none()
+        i.review == ReviewState::Flagged
+            || i.narrations.is_empty()
+            || i.class_key.is_none()
+            || (i.review != ReviewState::Reviewed
+                && i.narrations
+                    .iter()
+                    .any(|n| n.source == NarrationSource::Model))
     };
     let ivs = st.editor.intervals();
     let found = ivs
