@@ -8,6 +8,13 @@
 //! decodes exactly `NEW` tokens per prompt (no end token), so the work is equal; the
 //! figure is milliseconds per prompt. The tokens of every batched row are checked against
 //! the one-at-a-time row, and the peer's against ours.
+//!
+//! A second table has the shape of `narrated narrate`'s prompts in the `positions-first`
+//! layout: a start every event shares (the chat turn's opening and all 15 positions), 16
+//! stand-ins for the semantic tokens, the event's interval, then the caption (12 tokens).
+//! Ours runs the shared start once per batch (`Llama::generate_shared`) and, as a check,
+//! the whole prompts (`generate_batch`); the peer runs transformers' `generate` on the
+//! whole prompts, as a PyTorch user would.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a benchmark: a panic is its failure report
 
 #[path = "common/peer.rs"]
@@ -92,21 +99,99 @@ fn main() {
             prompts.len()
         );
     }
+    compare_peer(&path, &prompts, NEW, &BATCHES, &reference.unwrap(), &ours);
+    narrate_shaped(&lm, &path);
+}
+
+/// Prompts shaped like `narrate`'s (positions-first): 16 events of one session, batch 8.
+fn narrate_shaped(lm: &LanguageModel, path: &std::path::Path) {
+    const CAPTION: usize = 12;
+    const BATCH: usize = 8;
+    let positions: Vec<&str> = narrated_dataset::BodyPosition::ALL
+        .iter()
+        .map(|p| p.code())
+        .collect();
+    let start = lm
+        .tokenizer
+        .encode(&format!(
+            "<|im_start|>user\nUsing IMU evidence from {}:",
+            positions.join(", ")
+        ))
+        .unwrap();
+    let semantic = lm
+        .tokenizer
+        .encode(" the wearer moves an arm while the legs stay still and the trunk is upright now")
+        .unwrap();
+    let semantic = &semantic[..16.min(semantic.len())];
+    let rests: Vec<Vec<u32>> = (0..16)
+        .map(|k| {
+            let a = 3.7 + 211.3 * f64::from(k);
+            let text = format!(
+                " Describe the activity between {a:.1} and {:.1} seconds.<|im_end|>\n<|im_start|>assistant\n",
+                a + 4.2
+            );
+            [semantic, &lm.tokenizer.encode(&text).unwrap()].concat()
+        })
+        .collect();
+    let whole: Vec<Vec<u32>> = rests.iter().map(|r| [&start[..], r].concat()).collect();
+    println!(
+        "narrate-shaped prompts: a shared start of {} tokens, rests of {}–{} tokens, {CAPTION} new tokens each, batch {BATCH}",
+        start.len(),
+        rests.iter().map(Vec::len).min().unwrap(),
+        rests.iter().map(Vec::len).max().unwrap()
+    );
+    let embed = |ids: &[u32]| lm.model.embed(ids).squeeze_dim(0);
+    let start_e = embed(&start);
+    let rest_e: Vec<_> = rests.iter().map(|r| embed(r)).collect();
+    let whole_e: Vec<_> = whole.iter().map(|w| embed(w)).collect();
+    let _ = lm
+        .model
+        .generate_shared(&start_e, &rest_e[..BATCH], 2, None);
+    let t0 = std::time::Instant::now();
+    let shared: Vec<Vec<u32>> = rest_e
+        .chunks(BATCH)
+        .flat_map(|c| lm.model.generate_shared(&start_e, c, CAPTION, None))
+        .collect();
+    let ms_shared = t0.elapsed().as_secs_f64() * 1e3 / rests.len() as f64;
+    let t0 = std::time::Instant::now();
+    let full: Vec<Vec<u32>> = whole_e
+        .chunks(BATCH)
+        .flat_map(|c| lm.model.generate_batch(c, CAPTION, None))
+        .collect();
+    let ms_full = t0.elapsed().as_secs_f64() * 1e3 / rests.len() as f64;
+    let same = shared.iter().zip(&full).filter(|(a, b)| a == b).count();
+    println!("  narrated, shared start once  {ms_shared:8.1} ms an event");
+    println!(
+        "  narrated, whole prompts      {ms_full:8.1} ms an event   same tokens as shared: {same}/{}",
+        rests.len()
+    );
+    compare_peer(path, &whole, CAPTION, &[BATCH], &shared, &[ms_shared]);
+}
+
+/// The transformers peer on `prompts` at `batches`, against our tokens (`reference`) and
+/// milliseconds (`ours`, one a batch size).
+fn compare_peer(
+    path: &std::path::Path,
+    prompts: &[Vec<u32>],
+    new: usize,
+    batches: &[usize],
+    reference: &[Vec<u32>],
+    ours: &[f64],
+) {
     let ids = serde_json::to_string(&prompts).unwrap();
-    let batches: Vec<String> = BATCHES.iter().map(ToString::to_string).collect();
+    let batches_arg: Vec<String> = batches.iter().map(ToString::to_string).collect();
     let args = [
         path.to_str().unwrap(),
         &ids,
-        &NEW.to_string(),
+        &new.to_string(),
         &THREADS.to_string(),
-        &batches.join(","),
+        &batches_arg.join(","),
     ];
     let Some(theirs) = peer::run("lm_decode_peer.py", &args) else {
         println!("  transformers    (peer unavailable: run `make test-deps`)");
         return;
     };
-    let reference = reference.unwrap();
-    for (i, batch) in BATCHES.iter().enumerate() {
+    for (i, batch) in batches.iter().enumerate() {
         let row = &theirs["rows"][i];
         let ms = row["ms"].as_f64().unwrap();
         let tokens: Vec<Vec<u32>> = serde_json::from_value(row["tokens"].clone()).unwrap();

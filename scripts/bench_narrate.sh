@@ -5,6 +5,10 @@
 # quick model costs the same per event as a trained one of the same configuration, except
 # that its captions may stop earlier or later (the cap is the config's). The session is
 # simulated and ingested once into target/bench-data/narrate60/ (timed too).
+#
+# Both prompt layouts, side by side: the demo's narrator (the paper's layout) and one
+# trained the same way with `--prompt positions-first` (trained once into the bench
+# folder), whose shared start — the 15 positions — runs once per batch.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=target/debug/narrated
@@ -21,13 +25,27 @@ fi
 if [ ! -d "$dir/store/P01_s1" ]; then
   /usr/bin/time -f "ingest: %e s wall, %M kB max RSS" "$bin" -q ingest "$dir/raw/P01_s1" --out "$dir/store" --no-transcribe
 fi
-rm -rf "$dir/narrated"
-/usr/bin/time -f "narrate: %e s wall, %M kB max RSS" "$bin" narrate "$dir/store/P01_s1" \
-  --segmenter "$models/segmenter" --narrator "$models/narrator" --out "$dir/narrated"
-python3 - "$dir/narrated/summary.json" <<'PY'
-import json, sys
-s = json.load(open(sys.argv[1]))
+pf="$dir/narrator-positions-first"
+if [ ! -f "$pf/report.json" ]; then
+  rm -rf "$pf"
+  "$bin" -q train narrator --tokens "$models/tokens" --data "$models/shards-30hz" --split none \
+    --quick --prompt positions-first --out "$pf" >/dev/null
+fi
+for layout in paper positions-first; do
+  narrator="$models/narrator"
+  [ "$layout" = paper ] || narrator="$pf"
+  echo "== prompt layout $layout"
+  rm -rf "$dir/narrated-$layout"
+  /usr/bin/time -f "narrate: %e s wall, %M kB max RSS" "$bin" -q narrate "$dir/store/P01_s1" \
+    --segmenter "$models/segmenter" --narrator "$narrator" --out "$dir/narrated-$layout"
+  python3 - "$dir/narrated-$layout" <<'PY'
+import json, sys, pathlib
+d = pathlib.Path(sys.argv[1])
+s = json.load(open(d / "summary.json"))
 events = sum(s["sessions"].values())
-print(f"{events} events; segmentation and captioning {s['seconds']:.1f} s "
-      f"({3600 / s['seconds']:.1f}x real time for the 60-minute session)")
+words = [len(json.loads(l)["caption"].split()) for f in d.glob("*.jsonl") for l in open(f)]
+print(f"{events} events, {sum(words) / max(len(words), 1):.1f} words a caption; segmentation "
+      f"and captioning {s['seconds']:.1f} s ({3600 / s['seconds']:.1f}x real time for the "
+      f"60-minute session)")
 PY
+done

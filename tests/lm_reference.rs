@@ -88,3 +88,53 @@ fn smollm2_matches_transformers_and_answers_fluently() {
     assert!(g.defined() && g.abs().sum(Kind::Float).double_value(&[]) > 0.0);
     assert_eq!(g.isfinite().all().int64_value(&[]), 1);
 }
+
+/// The two prompt layouts on `SmolLM2`'s tokenizer: the same words around the semantic
+/// tokens, and in `positions-first` everything an event's interval changes comes after
+/// them, so a session's events share their whole start (with 15 positions, most of the
+/// prompt).
+#[test]
+fn positions_first_moves_what_events_share_to_the_start() {
+    use narrated_model::narrator::PromptLayout;
+    use narrated_model::narrator::prompt::event;
+    let lm = LanguageModel::open(&smollm2(), Device::Cpu).unwrap();
+    let tok = &lm.tokenizer;
+    let all: Vec<&str> = narrated_dataset::BodyPosition::ALL
+        .iter()
+        .map(|p| p.code())
+        .collect();
+    assert_eq!(all.len(), 15);
+    let words = |p: &narrated_model::narrator::prompt::Prompt| {
+        let text = format!(
+            "{} {}",
+            tok.decode(&p.before).unwrap(),
+            tok.decode(&p.after).unwrap()
+        );
+        let mut w: Vec<String> = text
+            .split(|c: char| !c.is_alphanumeric() && c != '_' && c != '.')
+            .map(|w| w.trim_end_matches('.').to_lowercase())
+            .filter(|w| !w.is_empty())
+            .collect();
+        w.sort();
+        w
+    };
+    let paper = event(tok, PromptLayout::Paper, 12.44, 17.96, &all).unwrap();
+    let first = event(tok, PromptLayout::PositionsFirst, 12.44, 17.96, &all).unwrap();
+    assert_eq!(words(&first), words(&paper));
+    let later = event(tok, PromptLayout::PositionsFirst, 1234.5, 1240.0, &all).unwrap();
+    assert_eq!(
+        later.before, first.before,
+        "the interval is not in the shared start"
+    );
+    let fewer = event(tok, PromptLayout::PositionsFirst, 12.44, 17.96, &all[..2]).unwrap();
+    assert_eq!(
+        fewer.after, first.after,
+        "the positions are not after the tokens"
+    );
+    assert!(
+        first.after.len() * 3 < paper.after.len(),
+        "per-event text: {} tokens against {}",
+        first.after.len(),
+        paper.after.len()
+    );
+}

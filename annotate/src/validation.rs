@@ -129,28 +129,8 @@ pub fn validate(
                 "a model's caption: confirm it (edit, Enter) or rewrite it".to_owned(),
             );
         }
-        match &iv.class_key {
-            None => push(
-                iv,
-                Severity::Error,
-                IssueKind::NoClass,
-                "no class".to_owned(),
-            ),
-            Some(key) if taxonomy.id_of(key).is_none() => push(
-                iv,
-                Severity::Error,
-                IssueKind::UnknownClass { key: key.clone() },
-                format!("class `{key}` is not in taxonomy {}", taxonomy.version()),
-            ),
-            Some(key) if *key == taxonomy.fallback().key && iv.review != ReviewState::Reviewed => {
-                push(
-                    iv,
-                    Severity::Warning,
-                    IssueKind::OtherToReview,
-                    format!("mapped to `{key}`: review the narration or choose a class"),
-                );
-            }
-            Some(_) => {}
+        if let Some((severity, kind, message)) = class_issue(iv, taxonomy) {
+            push(iv, severity, kind, message);
         }
         for other in order.iter().skip(i + 1) {
             if other.interval.start >= span.end {
@@ -171,6 +151,30 @@ pub fn validate(
         }
     }
     issues
+}
+
+/// What is wrong with an interval's class, if anything: none, one the taxonomy lacks, or
+/// the fallback class not yet reviewed.
+fn class_issue(
+    iv: &AnnotatedInterval,
+    taxonomy: &Taxonomy,
+) -> Option<(Severity, IssueKind, String)> {
+    match &iv.class_key {
+        None => Some((Severity::Error, IssueKind::NoClass, "no class".to_owned())),
+        Some(key) if taxonomy.id_of(key).is_none() => Some((
+            Severity::Error,
+            IssueKind::UnknownClass { key: key.clone() },
+            format!("class `{key}` is not in taxonomy {}", taxonomy.version()),
+        )),
+        Some(key) if *key == taxonomy.fallback().key && iv.review != ReviewState::Reviewed => {
+            Some((
+                Severity::Warning,
+                IssueKind::OtherToReview,
+                format!("mapped to `{key}`: review the narration or choose a class"),
+            ))
+        }
+        Some(_) => None,
+    }
 }
 
 #[cfg(test)]

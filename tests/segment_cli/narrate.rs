@@ -234,5 +234,9 @@ fn opens_as_a_tier(session: &Path, ours: &[serde_json::Value]) {
         .map(|y| (0..buf.area.width).map(|x| buf[(x, y)].symbol()).collect())
         .collect();
     let tier = screen.iter().find(|l| l.starts_with("model")).unwrap();
-    assert!(tier.contains('['), "no proposal drawn:\n{}", screen.join("\n"));
+    assert!(
+        tier.contains('['),
+        "no proposal drawn:\n{}",
+        screen.join("\n")
+    );
 }

@@ -8,8 +8,13 @@
 //! Batched and one-by-one decoding agree up to float rounding (the test below checks the
 //! tokens); a batch of 16 captions costs little more than one on a CPU, where the
 //! per-token cost is reading the weights.
+//!
+//! **A shared prompt start is run once.** Stage 3's prompts of one batch begin with the
+//! same text (the chat template's user turn, and the positions where the prompt names
+//! them first); [`Llama::generate_shared`] computes its keys and values once and
+//! continues every row from them.
 
-use super::llama::Llama;
+use super::llama::{KvCache, Llama};
 use tch::{Kind, Tensor};
 
 impl Llama {
@@ -40,22 +45,10 @@ impl Llama {
         eos: Option<u32>,
     ) -> Vec<Vec<u32>> {
         let _guard = tch::no_grad_guard();
-        let mut out = vec![Vec::new(); prompts.len()];
         let Some(longest) = prompts.iter().map(|p| p.size()[0]).max() else {
-            return out;
+            return Vec::new();
         };
         let device = self.device();
-        let padded: Vec<Tensor> = prompts
-            .iter()
-            .map(|p| {
-                let (t, d) = (p.size()[0], p.size()[1]);
-                let pad = p
-                    .zeros_like()
-                    .narrow(0, 0, 1)
-                    .expand([longest - t, d], true);
-                Tensor::cat(&[pad, p.shallow_clone()], 0)
-            })
-            .collect();
         let mut cache = self.cache();
         if prompts.len() > 1 {
             let pad: Vec<Tensor> = prompts
@@ -64,16 +57,59 @@ impl Llama {
                 .collect();
             cache.extend_padding(&Tensor::stack(&pad, 0));
         }
-        let step_pad = Tensor::zeros([prompts.len() as i64, 1], (Kind::Bool, device));
-        let mut input = Tensor::stack(&padded, 0);
-        let mut done = vec![false; prompts.len()];
+        self.decode(left_pad(prompts, longest), cache, max_new, eos)
+    }
+
+    /// Greedy continuations of prompts that all begin with `prefix` `[P, D]` and go on
+    /// with `rests[i]` `[T_i, D]`, without gradients: row `i` is what
+    /// [`Llama::generate_from`] gives prefix + rest `i`. The prefix is run once
+    /// ([`Llama::prefill`]); the rests are left-padded after it, and each row's cached
+    /// prefix keys are moved on by its padding ([`Llama::repeat_shifted`]), so padding
+    /// changes no distance between a rest token and a prefix token.
+    #[must_use]
+    pub fn generate_shared(
+        &self,
+        prefix: &Tensor,
+        rests: &[Tensor],
+        max_new: usize,
+        eos: Option<u32>,
+    ) -> Vec<Vec<u32>> {
+        let _guard = tch::no_grad_guard();
+        let Some(longest) = rests.iter().map(|r| r.size()[0]).max() else {
+            return Vec::new();
+        };
+        let shifts: Vec<i64> = rests.iter().map(|r| longest - r.size()[0]).collect();
+        let mut cache = self.repeat_shifted(&self.prefill(prefix), &shifts);
+        if shifts.iter().any(|&s| s > 0) {
+            let device = self.device();
+            let start = Tensor::zeros([rests.len() as i64, cache.len()], (Kind::Bool, device));
+            let pad: Vec<Tensor> = shifts
+                .iter()
+                .map(|&s| Tensor::arange(longest, (Kind::Int64, device)).lt(s))
+                .collect();
+            cache.extend_padding(&Tensor::cat(&[start, Tensor::stack(&pad, 0)], 1));
+        }
+        self.decode(left_pad(rests, longest), cache, max_new, eos)
+    }
+
+    /// The greedy loop: `input` `[B, T, D]` continues `cache`; one token per row and
+    /// step until every row has said `eos` or `max_new` tokens.
+    fn decode(
+        &self,
+        mut input: Tensor,
+        mut cache: KvCache,
+        max_new: usize,
+        eos: Option<u32>,
+    ) -> Vec<Vec<u32>> {
+        let rows = input.size()[0];
+        let step_pad = Tensor::zeros([rows, 1], (Kind::Bool, self.device()));
+        let mut out = vec![Vec::new(); rows as usize];
+        let mut done = vec![false; rows as usize];
         for _ in 0..max_new {
             let h = self.hidden_cached(&input, &mut cache);
             let last = h.select(1, h.size()[1] - 1);
             let best = self.project(&last).argmax(-1, false).to(tch::Device::Cpu);
-            let next: Vec<i64> = (0..out.len() as i64)
-                .map(|r| best.int64_value(&[r]))
-                .collect();
+            let next: Vec<i64> = (0..rows).map(|r| best.int64_value(&[r])).collect();
             for ((row, &id), stop) in out.iter_mut().zip(&next).zip(done.iter_mut()) {
                 let id = id as u32;
                 *stop |= Some(id) == eos;
@@ -84,7 +120,7 @@ impl Llama {
             if done.iter().all(|&d| d) {
                 break;
             }
-            if prompts.len() > 1 {
+            if cache.is_padded() {
                 cache.extend_padding(&step_pad);
             }
             let ids: Vec<u32> = next.iter().map(|&i| i as u32).collect();
@@ -92,6 +128,22 @@ impl Llama {
         }
         out
     }
+}
+
+/// `[B, longest, D]`: every sequence `[T_i, D]` after `longest − T_i` zero rows.
+fn left_pad(seqs: &[Tensor], longest: i64) -> Tensor {
+    let padded: Vec<Tensor> = seqs
+        .iter()
+        .map(|p| {
+            let (t, d) = (p.size()[0], p.size()[1]);
+            let pad = p
+                .zeros_like()
+                .narrow(0, 0, 1)
+                .expand([longest - t, d], true);
+            Tensor::cat(&[pad, p.shallow_clone()], 0)
+        })
+        .collect();
+    Tensor::stack(&padded, 0)
 }
 
 #[cfg(test)]
@@ -120,5 +172,26 @@ mod tests {
         assert_eq!(with_eos[0], alone[0][..cut]);
         assert_eq!(lm.generate_batch(&embeds, 8, Some(eos)), with_eos);
         assert!(lm.generate_batch(&[], 8, None).is_empty());
+    }
+
+    /// A shared start computed once, then rests of two lengths: each row says what the
+    /// whole prompt alone says.
+    #[test]
+    fn a_shared_prefix_decodes_like_each_whole_prompt() {
+        tch::manual_seed(6);
+        let lm = Llama::random(&LlamaConfig::tiny(40), Device::Cpu);
+        let prefix: &[u32] = &[3, 14, 15, 9];
+        let rests: [&[u32]; 3] = [&[2, 6], &[5, 3, 5, 8], &[9, 7]];
+        let alone: Vec<Vec<u32>> = rests
+            .iter()
+            .map(|r| lm.generate(&[prefix, r].concat(), 8, None))
+            .collect();
+        let embeds: Vec<_> = rests.iter().map(|r| lm.embed(r).squeeze_dim(0)).collect();
+        let shared = lm.generate_shared(&lm.embed(prefix).squeeze_dim(0), &embeds, 8, None);
+        assert_eq!(shared, alone);
+        assert_ne!(
+            alone[0], alone[2],
+            "different rests, different continuations"
+        );
     }
 }

@@ -88,6 +88,31 @@ impl KvCache {
         (k.shallow_clone(), v.shallow_clone())
     }
 
+    /// The cache of one sequence (batch 1) for a batch of `b` rows that all continue it
+    /// (a shared prompt start computed once). Views, not copies: the next append makes
+    /// each row its own.
+    pub(crate) fn repeat(&self, b: i64) -> Self {
+        Self {
+            layers: self
+                .layers
+                .iter()
+                .map(|(k, v)| {
+                    (
+                        k.expand([b, -1, -1, -1], false),
+                        v.expand([b, -1, -1, -1], false),
+                    )
+                })
+                .collect(),
+            len: self.len,
+            pad: self.pad.as_ref().map(|p| p.expand([b, -1], false)),
+        }
+    }
+
+    /// Whether some cached positions are padding.
+    pub(crate) fn is_padded(&self) -> bool {
+        self.pad.is_some()
+    }
+
     /// Marks the next positions of every row: `pad` is `[B, t]`, true at padding.
     pub(crate) fn extend_padding(&mut self, pad: &Tensor) {
         self.pad = Some(match &self.pad {
@@ -279,12 +304,47 @@ impl Llama {
     /// (cos, sin) of the interleaved rotary embedding for positions `start..start + t`,
     /// `[t, d/2]`.
     fn rope_tables(&self, start: i64, t: i64, head_dim: i64) -> (Tensor, Tensor) {
-        let opts = (Kind::Float, self.device);
+        let pos = Tensor::arange_start(start, start + t, (Kind::Double, self.device));
+        self.rope_angles(&pos, head_dim)
+    }
+
+    /// (cos, sin) of the rotary angles of `positions` (`[N]`, double), `[N, d/2]`.
+    fn rope_angles(&self, positions: &Tensor, head_dim: i64) -> (Tensor, Tensor) {
         let i = Tensor::arange(head_dim / 2, (Kind::Double, self.device));
         let inv = (i * (-2.0 / head_dim as f64) * self.config.rope_base.ln()).exp();
-        let pos = Tensor::arange_start(start, start + t, (Kind::Double, self.device));
-        let ang = pos.unsqueeze(1) * inv.unsqueeze(0);
-        (ang.cos().to_kind(opts.0), ang.sin().to_kind(opts.0))
+        let ang = positions.unsqueeze(1) * inv.unsqueeze(0);
+        (
+            ang.cos().to_kind(Kind::Float),
+            ang.sin().to_kind(Kind::Float),
+        )
+    }
+
+    /// A batch-1 cache repeated for `shifts.len()` rows, row `i`'s keys moved on by
+    /// `shifts[i]` positions. Rotary angles add, so rotating a cached key by `δ` makes
+    /// it the key of position `p + δ`: a shared prompt start can then be followed by
+    /// left-padded rests, row `i` padded by `δ_i`, and every rest token still sits at
+    /// its own distance from every start token — as if the row were alone.
+    pub(crate) fn repeat_shifted(&self, cache: &KvCache, shifts: &[i64]) -> KvCache {
+        let b = shifts.len() as i64;
+        let mut out = cache.repeat(b);
+        if shifts.iter().all(|&s| s == 0) {
+            return out;
+        }
+        let hd = self.config.n_embd / self.config.n_head;
+        let delta = Tensor::from_slice(shifts)
+            .to_kind(Kind::Double)
+            .to_device(self.device);
+        let (cos, sin) = self.rope_angles(&delta, hd);
+        let (c, n) = (cos.view([b, 1, 1, hd / 2]), sin.view([b, 1, 1, hd / 2]));
+        for (k, _) in &mut out.layers {
+            let s = k.size();
+            let pairs = k.reshape([s[0], s[1], s[2], s[3] / 2, 2]);
+            let (x0, x1) = (pairs.select(-1, 0), pairs.select(-1, 1));
+            let r0 = &x0 * &c - &x1 * &n;
+            let r1 = &x0 * &n + &x1 * &c;
+            *k = Tensor::stack(&[r0, r1], -1).reshape(s.as_slice());
+        }
+        out
     }
 
     /// Rotates interleaved pairs of `x: [B, H, T, d]`.
@@ -307,6 +367,19 @@ impl Llama {
     /// sequence in `cache` (positions `cache.len()..`); their keys and values are appended.
     pub fn hidden_cached(&self, x: &Tensor, cache: &mut KvCache) -> Tensor {
         self.blocks_forward(x, Some(cache))
+    }
+
+    /// The cache of `prefix` embeddings `[P, D]` (batch 1), computed without gradients:
+    /// a prompt start that every row of a batch shares, and that depends on nothing
+    /// trained, is run once instead of once per row (see [`KvCache::repeat`]).
+    #[must_use]
+    pub fn prefill(&self, prefix: &Tensor) -> KvCache {
+        let _guard = tch::no_grad_guard();
+        let mut cache = self.cache();
+        if prefix.size()[0] > 0 {
+            let _ = self.hidden_cached(&prefix.unsqueeze(0), &mut cache);
+        }
+        cache
     }
 
     /// A cache for [`Llama::hidden_cached`], empty.

@@ -15,6 +15,7 @@
 //! - early stopping on the validation BERTScore-F1 of greedy captions (the paper's
 //!   captioning metric, here with all-MiniLM-L6-v2), patience 5 epochs of 256 events.
 
+pub use super::prompt::PromptLayout;
 use crate::nn::attention::Width;
 use serde::{Deserialize, Serialize};
 
@@ -59,6 +60,9 @@ pub struct NarratorConfig {
     pub form: QFormerForm,
     /// Learned queries of [`QFormerForm::Queries`].
     pub queries: usize,
+    /// Where the prompt names the positions.
+    #[serde(default)]
+    pub prompt: PromptLayout,
     /// The Q-Former's width.
     pub width: Width,
     /// Its layers.
@@ -96,6 +100,7 @@ impl Default for NarratorConfig {
         Self {
             form: QFormerForm::Queries,
             queries: 16,
+            prompt: PromptLayout::Paper,
             width: Width {
                 d_model: 256,
                 heads: 4,

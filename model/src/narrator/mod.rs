@@ -6,7 +6,7 @@
 //!
 //! - [`events`]: the events and the tokens each reads;
 //! - [`qformer`]: sensor tokens → semantic tokens (token-preserving or learned queries);
-//! - [`prompt`]: the header and the chat template;
+//! - [`prompt`]: the header, its layout and the chat template;
 //! - [`model`]: the caption loss through the frozen LM, greedy decoding;
 //! - [`config`]: every setting of a run, with where its default comes from;
 //! - [`train`]: the resumable training run, early-stopped on validation BERTScore;
@@ -24,4 +24,4 @@ pub mod retrieval;
 pub mod score;
 pub mod train;
 
-pub use config::{NarratorConfig, QFormerForm};
+pub use config::{NarratorConfig, PromptLayout, QFormerForm};

@@ -2,8 +2,11 @@
 //! embeddings, through the frozen LM, scored on the caption tokens only (training), or
 //! continued greedily with the KV cache (inference).
 //!
-//! Sequences of one batch differ in length (the header's positions, the caption, the
-//! `Preserve` form's token count); each is laid out from position 0 and right-padded.
+//! The prompt start the events of a batch share (the chat template's user turn, and the
+//! positions where the layout names them first) is run once, without gradients, and
+//! every event continues it from the LM's KV cache. What follows differs in length (the
+//! header, the caption, the `Preserve` form's token count); each event's rest is laid
+//! out from the shared start on and right-padded.
 //! Under causal attention a padded tail cannot reach the positions before it, so no
 //! attention mask is needed, and only the positions that predict a caption token are
 //! projected onto the vocabulary (the output projection of a 49k vocabulary over every
@@ -22,14 +25,24 @@ pub struct Narrator {
     pub qformer: QFormer,
 }
 
+/// The prompt start every event of a batch shares (`before`, when all are equal), which
+/// is then run once, without gradients, instead of once per event: nothing trained
+/// reaches it, and under causal attention it cannot see what follows.
+fn shared_before(prompts: &[Prompt]) -> Option<&[u32]> {
+    let first = &prompts.first()?.before;
+    (!first.is_empty() && prompts.iter().all(|p| p.before == *first)).then_some(first.as_slice())
+}
+
 /// Each event's input embeddings `[T_i, D]` up to the caption, the Q-Former's tokens in
-/// place, and how many semantic tokens it holds.
+/// place, without the shared start `shared` (when given), and how many semantic tokens
+/// it holds.
 fn inputs(
     lm: &Llama,
     sensors: &Batch,
     prompts: &[Prompt],
     q: &QFormer,
     train: bool,
+    shared: bool,
 ) -> Vec<(Tensor, i64)> {
     let prefix = q.forward(sensors, train);
     let keep = prefix.keep.to_kind(Kind::Int64);
@@ -41,15 +54,13 @@ fn inputs(
             let rows = keep.get(i).nonzero().squeeze_dim(1);
             let z = prefix.embeds.get(i).index_select(0, &rows);
             let m = z.size()[0];
-            let x = Tensor::cat(
-                &[
-                    lm.embed(&p.before).squeeze_dim(0),
-                    z,
-                    lm.embed(&p.after).squeeze_dim(0),
-                ],
-                0,
-            );
-            (x, m)
+            let mut parts = Vec::with_capacity(3);
+            if !shared {
+                parts.push(lm.embed(&p.before).squeeze_dim(0));
+            }
+            parts.push(z);
+            parts.push(lm.embed(&p.after).squeeze_dim(0));
+            (Tensor::cat(&parts, 0), m)
         })
         .collect()
 }
@@ -65,7 +76,22 @@ impl Narrator {
         captions: &[Vec<u32>],
         train: bool,
     ) -> (Tensor, f64) {
-        let parts = inputs(lm, sensors, prompts, &self.qformer, train);
+        self.loss_with(lm, sensors, prompts, captions, train, true)
+    }
+
+    /// [`Narrator::loss`], the shared prompt start run once when `share` (the same loss:
+    /// the test below holds the two paths together).
+    fn loss_with(
+        &self,
+        lm: &Llama,
+        sensors: &Batch,
+        prompts: &[Prompt],
+        captions: &[Vec<u32>],
+        train: bool,
+        share: bool,
+    ) -> (Tensor, f64) {
+        let shared = shared_before(prompts).filter(|_| share);
+        let parts = inputs(lm, sensors, prompts, &self.qformer, train, shared.is_some());
         let mut seqs = Vec::with_capacity(parts.len());
         let mut at = Vec::new();
         let mut targets = Vec::new();
@@ -74,21 +100,18 @@ impl Narrator {
             semantic += m;
             let context = x.size()[0];
             let shown = &caption[..caption.len().saturating_sub(1)];
-            seqs.push((
-                Tensor::cat(&[x, lm.embed(shown).squeeze_dim(0)], 0),
-                context,
-            ));
+            seqs.push(Tensor::cat(&[x, lm.embed(shown).squeeze_dim(0)], 0));
             for (k, &t) in caption.iter().enumerate() {
-                // Position context − 1 + k predicts caption token k.
+                // Position context − 1 + k (after the shared start) predicts caption token k.
                 at.push((seqs.len() - 1, context - 1 + k as i64));
                 targets.push(i64::from(t));
             }
         }
-        let t_max = seqs.iter().map(|(s, _)| s.size()[0]).max().unwrap_or(1);
+        let t_max = seqs.iter().map(|s| s.size()[0]).max().unwrap_or(1);
         let d = lm.config.n_embd;
         let padded: Vec<Tensor> = seqs
             .iter()
-            .map(|(s, _)| {
+            .map(|s| {
                 let pad = t_max - s.size()[0];
                 if pad == 0 {
                     s.shallow_clone()
@@ -100,7 +123,17 @@ impl Narrator {
                 }
             })
             .collect();
-        let hidden = lm.hidden(&Tensor::stack(&padded, 0)).view([-1, d]);
+        let x = Tensor::stack(&padded, 0);
+        let hidden = match shared {
+            Some(ids) => {
+                let mut cache = lm
+                    .prefill(&lm.embed(ids).squeeze_dim(0))
+                    .repeat(x.size()[0]);
+                lm.hidden_cached(&x, &mut cache)
+            }
+            None => lm.hidden(&x),
+        }
+        .view([-1, d]);
         let flat: Vec<i64> = at.iter().map(|&(b, t)| b as i64 * t_max + t).collect();
         let device = hidden.device();
         let rows = hidden.index_select(0, &Tensor::from_slice(&flat).to_device(device));
@@ -120,11 +153,16 @@ impl Narrator {
         eos: Option<u32>,
     ) -> Vec<Vec<u32>> {
         let _guard = tch::no_grad_guard();
-        let prompts: Vec<Tensor> = inputs(lm, sensors, prompts, &self.qformer, false)
-            .into_iter()
-            .map(|(x, _)| x)
-            .collect();
-        lm.generate_batch(&prompts, max_new, eos)
+        let shared = shared_before(prompts);
+        let rests: Vec<Tensor> =
+            inputs(lm, sensors, prompts, &self.qformer, false, shared.is_some())
+                .into_iter()
+                .map(|(x, _)| x)
+                .collect();
+        match shared {
+            Some(ids) => lm.generate_shared(&lm.embed(ids).squeeze_dim(0), &rests, max_new, eos),
+            None => lm.generate_batch(&rests, max_new, eos),
+        }
     }
 }
 
@@ -234,6 +272,55 @@ mod tests {
             .sum(Kind::Float)
             .double_value(&[]);
         assert_eq!(before_lm.to_bits(), after_lm.to_bits(), "the LM is frozen");
+    }
+
+    /// Running the shared prompt start once gives the loss and the captions of running
+    /// every event's whole prompt (rests of different lengths, so both padding paths).
+    #[test]
+    fn the_shared_prompt_start_changes_nothing() {
+        tch::manual_seed(12);
+        let lm = Llama::random(&LlamaConfig::tiny(40), Device::Cpu);
+        let cfg = NarratorConfig {
+            queries: 3,
+            layers: 1,
+            max_chunks: 3,
+            width: crate::nn::attention::Width {
+                d_model: 16,
+                heads: 2,
+                ffn: 32,
+                dropout: 0.0,
+            },
+            ..NarratorConfig::default()
+        };
+        let vs = VarStore::new(Device::Cpu);
+        let narrator = Narrator {
+            qformer: QFormer::new(&vs.root(), &cfg, 8, 15, 32),
+        };
+        let batch = sensors(&[[1, 2, 8], [5, 6, 7], [3, 3, 3]]);
+        let prompt = |after: &[u32]| Prompt {
+            before: vec![30, 33, 34],
+            after: after.to_vec(),
+        };
+        let prompts = vec![
+            prompt(&[31, 32]),
+            prompt(&[31, 35, 36, 32]),
+            prompt(&[31, 32]),
+        ];
+        let captions = vec![vec![10, 11, 0], vec![20, 0], vec![12, 13, 14, 0]];
+        let loss = |share| {
+            narrator
+                .loss_with(&lm, &batch, &prompts, &captions, false, share)
+                .0
+                .double_value(&[])
+        };
+        let (shared, whole) = (loss(true), loss(false));
+        assert!((shared - whole).abs() < 1e-5, "{shared} vs {whole}");
+        let full: Vec<Tensor> = inputs(&lm, &batch, &prompts, &narrator.qformer, false, false)
+            .into_iter()
+            .map(|(x, _)| x)
+            .collect();
+        let said = narrator.caption(&lm, &batch, &prompts, 5, None);
+        assert_eq!(said, lm.generate_batch(&full, 5, None));
     }
 
     #[test]

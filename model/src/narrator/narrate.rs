@@ -203,6 +203,7 @@ pub fn narrate(
         codebook: data.meta.codebook,
         max_tokens: cfg.max_caption_tokens,
         batch: cfg.batch,
+        layout: cfg.prompt,
         device: opts.device,
     };
     let total: usize = timelines_lines.iter().map(|(_, l)| l.len()).sum();

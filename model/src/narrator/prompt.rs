@@ -12,9 +12,57 @@
 //! user turn). Times are seconds on the session's token clock, one decimal, as the
 //! paper's header states the interval; positions are body-position codes in body
 //! order.
+//!
+//! That is [`PromptLayout::Paper`]. [`PromptLayout::PositionsFirst`] says the same words
+//! with the positions before the semantic tokens,
+//!
+//! ```text
+//! <|im_start|>user\nUsing IMU evidence from pelvis, wrist_r:  Z'_k  Describe the activity
+//! between 12.4 and 17.9 seconds.<|im_end|>\n<|im_start|>assistant\n  caption <|im_end|>
+//! ```
+//!
+//! so that the part every event of a session shares comes first: the LM runs it once
+//! per batch ([`super::model`]) instead of once per event, and with 15 positions that
+//! part is most of the prompt.
 
 use crate::Result;
 use crate::lm::bpe::BpeTokenizer;
+use serde::{Deserialize, Serialize};
+
+/// Where the prompt names the positions.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PromptLayout {
+    /// The paper's: the semantic tokens, then the header (interval and positions).
+    /// Runs written before the layout was a setting used it.
+    #[default]
+    Paper,
+    /// The positions, the semantic tokens, then the interval.
+    PositionsFirst,
+}
+
+impl std::str::FromStr for PromptLayout {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "paper" => Ok(Self::Paper),
+            "positions-first" => Ok(Self::PositionsFirst),
+            _ => Err(format!(
+                "prompt layout `{s}`: expected paper or positions-first"
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for PromptLayout {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Paper => "paper",
+            Self::PositionsFirst => "positions-first",
+        })
+    }
+}
 
 /// The paper's header for an event of `[start_s, end_s]` seen by `positions`.
 #[must_use]
@@ -42,6 +90,29 @@ pub fn chat(tokenizer: &BpeTokenizer, header: &str) -> Result<Prompt> {
         before: tokenizer.encode("<|im_start|>user\n")?,
         after: tokenizer.encode(&format!(" {header}<|im_end|>\n<|im_start|>assistant\n"))?,
     })
+}
+
+/// The prompt of an event of `[start_s, end_s]` seen by `positions`, in `layout`.
+pub fn event(
+    tokenizer: &BpeTokenizer,
+    layout: PromptLayout,
+    start_s: f64,
+    end_s: f64,
+    positions: &[&str],
+) -> Result<Prompt> {
+    match layout {
+        PromptLayout::Paper => chat(tokenizer, &header(start_s, end_s, positions)),
+        PromptLayout::PositionsFirst => Ok(Prompt {
+            before: tokenizer.encode(&format!(
+                "<|im_start|>user\nUsing IMU evidence from {}:",
+                positions.join(", ")
+            ))?,
+            after: tokenizer.encode(&format!(
+                " Describe the activity between {start_s:.1} and {end_s:.1} seconds.\
+                 <|im_end|>\n<|im_start|>assistant\n"
+            ))?,
+        }),
+    }
 }
 
 /// A caption's training target: its ids and the end of the turn.

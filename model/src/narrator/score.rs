@@ -9,7 +9,7 @@
 use super::classes::{ClassFrom, ClassMapper};
 use super::events::{CaptionEvent, normalize_caption, sensor_batch};
 use super::model::Narrator;
-use super::prompt::{self, Prompt};
+use super::prompt::{self, Prompt, PromptLayout};
 use crate::lm::LanguageModel;
 use crate::segmenter::data::Timeline;
 use crate::{Error, Result};
@@ -22,10 +22,11 @@ use narrated_eval::text::TextEncoder;
 use serde::{Deserialize, Serialize};
 use tch::Device;
 
-/// The prompt of every event: the paper's header over the event's interval and its
-/// session's positions, in the LM's chat template.
+/// The prompt of every event in `layout`: its interval and its session's positions, in
+/// the LM's chat template.
 pub fn prompts(
     lm: &LanguageModel,
+    layout: PromptLayout,
     timelines: &[Timeline],
     events: &[CaptionEvent],
 ) -> Result<Vec<Prompt>> {
@@ -37,10 +38,7 @@ pub fn prompts(
                 .iter()
                 .map(|t| t.position.as_str())
                 .collect();
-            prompt::chat(
-                &lm.tokenizer,
-                &prompt::header(e.start_s, e.end_s, &positions),
-            )
+            prompt::event(&lm.tokenizer, layout, e.start_s, e.end_s, &positions)
         })
         .collect()
 }
@@ -63,6 +61,8 @@ pub struct Captioner<'a> {
     pub max_tokens: usize,
     /// Events per forward.
     pub batch: usize,
+    /// The prompt's layout (the run's).
+    pub layout: PromptLayout,
     /// Where tensors go.
     pub device: Device,
 }
@@ -70,7 +70,7 @@ pub struct Captioner<'a> {
 impl Captioner<'_> {
     /// Greedy captions of `events`, normalized.
     pub fn caption(&self, events: &[CaptionEvent], progress: &dyn Progress) -> Result<Vec<String>> {
-        let prompts = prompts(self.lm, self.timelines, events)?;
+        let prompts = prompts(self.lm, self.layout, self.timelines, events)?;
         let mut out = Vec::with_capacity(events.len());
         for (chunk, ps) in events
             .chunks(self.batch.max(1))

@@ -389,6 +389,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         codebook: run.codebook,
         max_tokens: cfg.max_caption_tokens,
         batch: cfg.batch,
+        layout: cfg.prompt,
         device,
     };
     let val = spread(&data.parts[1], cfg.val_events);
@@ -396,7 +397,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         lm: &lm,
         timelines: &data.timelines.sessions,
         events: &data.parts[0],
-        prompts: prompts(&lm, &data.timelines.sessions, &data.parts[0])?,
+        prompts: prompts(&lm, cfg.prompt, &data.timelines.sessions, &data.parts[0])?,
         run: &run,
         device,
     };

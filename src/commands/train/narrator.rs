@@ -7,7 +7,7 @@ use crate::progress::Bars;
 use anyhow::Context;
 use clap::Args;
 use narrated_model::narrator::train::{TrainOptions, TrainReport, train};
-use narrated_model::narrator::{NarratorConfig, QFormerForm};
+use narrated_model::narrator::{NarratorConfig, PromptLayout, QFormerForm};
 use narrated_model::split::SplitSpec;
 use narrated_weights::registry;
 use std::path::{Path, PathBuf};
@@ -67,6 +67,8 @@ pub struct NarratorArgs {
     qformer: Option<QFormerForm>,
     #[arg(long, help = help("Learned queries of --qformer queries.", NarratorConfig::default().queries))]
     queries: Option<usize>,
+    #[arg(long, help = help("Prompt layout: paper (semantic tokens, then the header with the interval and the positions) or positions-first (the positions, the semantic tokens, the interval: the shared start runs once per batch).", NarratorConfig::default().prompt))]
+    prompt: Option<PromptLayout>,
     #[arg(long, help = help("Epoch limit.", NarratorConfig::default().max_epochs))]
     epochs: Option<usize>,
     #[arg(long, help = help("Training events per epoch (0: all).", NarratorConfig::default().events_per_epoch))]
@@ -110,6 +112,7 @@ impl NarratorArgs {
         };
         set(&mut c.form, self.qformer);
         set(&mut c.queries, self.queries);
+        set(&mut c.prompt, self.prompt);
         set(&mut c.max_epochs, self.epochs);
         set(&mut c.events_per_epoch, self.events_per_epoch);
         set(&mut c.val_events, self.val_events);
