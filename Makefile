@@ -6,7 +6,7 @@
 
 CARGO := scripts/cargo.sh
 
-.PHONY: demo test setup test-deps build fmt bench-transcribe bench-tokenizer bench-segmenter bench-sync bench-fuzz bench-lm-decode bench-narrate
+.PHONY: demo test setup test-deps build fmt bench-transcribe bench-tokenizer bench-segmenter bench-sync bench-fuzz bench-lm-decode bench-narrator-step bench-narrate bench-closed-set
 
 demo: setup build
 	@scripts/demo.sh
@@ -63,6 +63,16 @@ bench-lm-decode: test-deps build
 
 # `narrated narrate` on a simulated 60-minute, 15-sensor session from the store, with the
 # models `make demo` trained (scripts/bench_narrate.sh; the issue's bound: 3 min on 2 cores).
+# One stage-3 training step (Q-Former into frozen SmolLM2-135M, both prompt layouts)
+# against the same model in PyTorch (benches/narrator_step_peer.py, the reference venv).
+bench-narrator-step: test-deps build
+	$(CARGO) bench --bench narrator_step --profile dev --locked
+
+# The closed-set baselines (DeepConvLSTM, TinyHAR) against the same networks in PyTorch
+# (benches/closed_set_peer.py) on the same windows: step time and test Macro-F1.
+bench-closed-set: test-deps build
+	$(CARGO) bench --bench closed_set --profile dev --locked
+
 bench-narrate: setup build
 	@scripts/bench_narrate.sh
 

@@ -106,6 +106,9 @@ pub enum Command {
     Segment(commands::segment::SegmentArgs),
     /// Narrate recordings: events with captions and classes (stages 2 and 3).
     Narrate(commands::narrate::NarrateArgs),
+    /// Run the paper's closed-set comparison (DeepConvLSTM, TinyHAR) over folds, resumably,
+    /// and write its tables.
+    Benchmark(commands::benchmark::BenchmarkArgs),
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
     Completions(commands::completions::CompletionsArgs),
     /// Write man pages for narrated and every command.
@@ -134,6 +137,7 @@ impl Cli {
             Command::Tokenize(args) => args.run(self.global.quiet, &out),
             Command::Segment(args) => args.run(self.global.quiet, &out),
             Command::Narrate(args) => args.run(&settings, self.global.quiet, &out),
+            Command::Benchmark(args) => args.run(self.global.quiet, &out),
             Command::Completions(args) => args.run(&out).map(|()| ExitCode::SUCCESS),
             Command::Man(args) => args.run(&out).map(|()| ExitCode::SUCCESS),
         }

@@ -1,7 +1,7 @@
 //! indicatif progress bars behind the libraries' `Progress` trait; hidden when stderr is
 //! not a terminal (CI logs, pipes) or with `--quiet`.
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use narrated_dataset::Progress;
 use std::io::IsTerminal as _;
 use std::sync::Mutex;
@@ -9,6 +9,8 @@ use std::sync::Mutex;
 pub struct Bars {
     visible: bool,
     bar: Mutex<Option<ProgressBar>>,
+    /// Set for bars drawn together, one above the other (a grid and its current cell).
+    multi: Option<MultiProgress>,
 }
 
 impl Bars {
@@ -16,7 +18,18 @@ impl Bars {
         Self {
             visible: !quiet && std::io::stderr().is_terminal(),
             bar: Mutex::new(None),
+            multi: None,
         }
+    }
+
+    /// Two bars drawn together: the outer (a grid's cells) above the inner (one cell).
+    pub fn pair(quiet: bool) -> (Self, Self) {
+        let multi = MultiProgress::new();
+        let one = || Self {
+            multi: Some(multi.clone()),
+            ..Self::new(quiet)
+        };
+        (one(), one())
     }
 }
 
@@ -26,7 +39,10 @@ impl Progress for Bars {
             Some(n) => ProgressBar::new(n),
             None => ProgressBar::new_spinner(),
         };
-        if self.visible {
+        if let (true, Some(multi)) = (self.visible, &self.multi) {
+            let bar = multi.add(bar.clone());
+            bar.tick();
+        } else if self.visible {
             bar.set_draw_target(ProgressDrawTarget::stderr());
         } else {
             bar.set_draw_target(ProgressDrawTarget::hidden());

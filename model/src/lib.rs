@@ -4,12 +4,14 @@
 //! - [`tokenizer`]: stage 1, the Spectral VQ-VAE IMU tokenizer (train, tokenize, diagnose);
 //! - [`segmenter`]: stage 2, dense event segmentation (data, training, inference);
 //! - [`baselines`]: the conventional methods the stages are compared with;
+//! - [`benchmark`]: the paper's comparison as one resumable grid, written as its tables;
 //! - [`lm`]: the frozen small language model (GGUF reader, llama forward, BPE tokenizer);
 //! - [`split`]: the `--split` protocols (the release's folds) a training run uses.
 //!
 //! The measures live in `narrated-eval`, the weights registry in `narrated-weights`.
 
 pub mod baselines;
+pub mod benchmark;
 mod error;
 pub mod lm;
 pub mod narrator;
@@ -17,7 +19,7 @@ pub mod nn;
 mod plot;
 pub mod segmenter;
 pub mod split;
-mod stats;
+pub mod stats;
 pub mod tokenizer;
 
 pub use error::{Error, Result};

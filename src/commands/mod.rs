@@ -2,6 +2,7 @@
 
 pub mod annotate;
 pub mod annotations;
+pub mod benchmark;
 pub mod completions;
 pub mod defaults;
 pub mod eval;

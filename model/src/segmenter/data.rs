@@ -182,15 +182,29 @@ impl Timelines {
     }
 }
 
-/// Attaches each session's intervals; returns the sorted class keys they use.
-fn attach_intervals(
-    shards: &Path,
-    sessions: &mut BTreeMap<String, Timeline>,
-) -> Result<Vec<String>> {
+/// One row of an export's `intervals` table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IntervalRow {
+    /// Session id.
+    pub session: String,
+    /// Interval id.
+    pub id: u64,
+    /// Start on the session clock, ns.
+    pub start_ns: i64,
+    /// End, ns (after the start).
+    pub end_ns: i64,
+    /// Index into the sorted class keys; `None` for an interval without a class.
+    pub class: Option<usize>,
+}
+
+/// An export's expert intervals: the sorted class keys they use, and the rows in table
+/// order. An export without an `intervals` table has none; a row that ends before it
+/// starts is an error naming the table and the row.
+pub fn read_intervals(shards: &Path) -> Result<(Vec<String>, Vec<IntervalRow>)> {
     let input = Shards::read_tables(shards, &["intervals"])?;
     let path = shards.join("intervals.arrow");
     let Some(b) = input.tables.get("intervals") else {
-        return Ok(Vec::new());
+        return Ok((Vec::new(), Vec::new()));
     };
     let bad = |c: &str| Error::Model {
         path: path.clone(),
@@ -220,22 +234,19 @@ fn attach_intervals(
         .collect::<BTreeSet<_>>()
         .into_iter()
         .collect();
+    let mut rows = Vec::with_capacity(b.num_rows());
     for i in 0..b.num_rows() {
-        let Some(tl) = sessions.get_mut(sid.value(i)) else {
-            continue;
-        };
-        let s = (start.value(i) - tl.origin_ns) as f64 * 1e-9;
-        let e = (end.value(i) - tl.origin_ns) as f64 * 1e-9;
-        if e.partial_cmp(&s) != Some(std::cmp::Ordering::Greater) {
+        if end.value(i) <= start.value(i) {
             return Err(Error::Model {
                 path: path.clone(),
-                message: format!("row {i} (session {}): end is not after start", tl.session),
+                message: format!("row {i} (session {}): end is not after start", sid.value(i)),
             });
         }
-        tl.events.push(Event {
-            id: usize::try_from(id.value(i)).unwrap_or(usize::MAX),
-            start_s: s,
-            end_s: e,
+        rows.push(IntervalRow {
+            session: sid.value(i).to_owned(),
+            id: id.value(i),
+            start_ns: start.value(i),
+            end_ns: end.value(i),
             class: class
                 .is_valid(i)
                 .then(|| {
@@ -244,6 +255,26 @@ fn attach_intervals(
                         .ok()
                 })
                 .flatten(),
+        });
+    }
+    Ok((classes, rows))
+}
+
+/// Attaches each session's intervals; returns the sorted class keys they use.
+fn attach_intervals(
+    shards: &Path,
+    sessions: &mut BTreeMap<String, Timeline>,
+) -> Result<Vec<String>> {
+    let (classes, rows) = read_intervals(shards)?;
+    for r in rows {
+        let Some(tl) = sessions.get_mut(&r.session) else {
+            continue;
+        };
+        tl.events.push(Event {
+            id: usize::try_from(r.id).unwrap_or(usize::MAX),
+            start_s: (r.start_ns - tl.origin_ns) as f64 * 1e-9,
+            end_s: (r.end_ns - tl.origin_ns) as f64 * 1e-9,
+            class: r.class,
         });
     }
     for tl in sessions.values_mut() {

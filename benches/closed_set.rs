@@ -1,0 +1,283 @@
+//! The closed-set baselines against the same networks in PyTorch
+//! (`benches/closed_set_peer.py`), on the same windows, in one run:
+//!
+//! - a training step (64 windows: forward, cross-entropy, backward, Adam) — the issue's
+//!   bound: within 1.2× of PyTorch;
+//! - the test window Macro-F1 after the same budget (EPOCHS epochs, the epoch of best
+//!   validation Macro-F1 kept) over SEEDS — the bound: within 2 points of the peer's.
+//!
+//! `cargo bench --bench closed_set --profile dev` (or `make bench-closed-set`). The data
+//! is the simulated acceptance set (22 participants × 4 min, simulated once into
+//! `target/bench-data/closed-set/`), fold XS P03, 2 s windows. `NARRATED_BENCH_EPOCHS`
+//! and `NARRATED_BENCH_SEEDS` (comma list) change the budget (0 epochs: step times only),
+//! `NARRATED_BENCH_MODELS` (deepconvlstm,tinyhar) the networks.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a benchmark: a panic is its failure report
+
+#[path = "common/peer.rs"]
+mod peer;
+
+use narrated_dataset::NoProgress;
+use narrated_model::baselines::closed_set::train::{
+    ClosedSetOptions, Part, batch, prepare, step, train_on,
+};
+use narrated_model::baselines::closed_set::windows::{Streams, WindowSet};
+use narrated_model::baselines::closed_set::{Arch, ClosedSetConfig, Net};
+use narrated_model::nn::adam::{Adam, AdamConfig};
+use narrated_model::nn::checkpoint::save_tensors;
+use narrated_model::nn::{DeviceChoice, device};
+use narrated_model::split::SplitSpec;
+use narrated_model::stats::mean_std as stats_mean_std;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use tch::{Device, Tensor, nn};
+
+const THREADS: i32 = 2;
+const STEPS: usize = 10;
+const WINDOW_S: f64 = 2.0;
+const FOLD: &str = "P03";
+
+fn narrated(args: &[&str]) {
+    let out = Command::new(env!("CARGO_BIN_EXE_narrated"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "narrated {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// The acceptance set's export with the simulator's script as expert intervals.
+fn shards(root: &Path) -> PathBuf {
+    let shards = root.join("shards");
+    if shards.join("index.json").exists() {
+        return shards;
+    }
+    let (raw, store) = (root.join("raw"), root.join("store"));
+    let s = |p: &Path| p.to_str().unwrap().to_owned();
+    narrated(&[
+        "-q",
+        "simulate",
+        "--participants",
+        "22",
+        "--minutes",
+        "4",
+        "--no-video",
+        "--no-audio",
+        "--seed",
+        "11",
+        "--out",
+        &s(&raw),
+    ]);
+    let sessions: Vec<PathBuf> = fs_err::read_dir(&raw)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.join("truth.json").exists())
+        .collect();
+    let mut args = vec!["-q".to_owned(), "ingest".into()];
+    args.extend(sessions.iter().map(|p| s(p)));
+    args.extend(["--out".into(), s(&store)]);
+    narrated(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    for p in &sessions {
+        let name = p.file_name().unwrap();
+        narrated(&[
+            "-q",
+            "annotations",
+            "import",
+            "--format",
+            "truth",
+            "--annotator",
+            "simulator",
+            &s(&store.join(name)),
+            &s(&p.join("truth.json")),
+        ]);
+    }
+    narrated(&["-q", "export", &s(&store), "--out", &s(&shards)]);
+    shards
+}
+
+fn env_or(name: &str, default: &str) -> String {
+    std::env::var(name).unwrap_or_else(|_| default.to_owned())
+}
+
+/// The fold's windows, as the peer reads them; returns the training tensors.
+fn write_windows(path: &Path, classes: usize, parts: &[Part; 3]) -> (Tensor, Tensor) {
+    let tensor = |set: &WindowSet| {
+        let idx: Vec<usize> = (0..set.len()).collect();
+        (
+            batch(set, &idx, Device::Cpu),
+            Tensor::from_slice(&set.label),
+        )
+    };
+    let [(tx, ty), (vx, vy), (sx, sy)] = [0, 1, 2].map(|i| tensor(&parts[i].set));
+    save_tensors(
+        path,
+        &[
+            ("classes".into(), Tensor::from_slice(&[classes as i64])),
+            ("train_x".into(), tx.shallow_clone()),
+            ("train_y".into(), ty.shallow_clone()),
+            ("val_x".into(), vx),
+            ("val_y".into(), vy),
+            ("test_x".into(), sx),
+            ("test_y".into(), sy),
+        ],
+    )
+    .unwrap();
+    (tx, ty)
+}
+
+/// Our training step on the first 64 training windows, ms.
+fn our_step_ms(cfg: &ClosedSetConfig, streams: &Streams, tx: &Tensor, ty: &Tensor) -> f64 {
+    device::seed(0);
+    let vs = nn::VarStore::new(Device::Cpu);
+    let net = Net::new(
+        &vs.root(),
+        cfg,
+        streams.channels() as i64,
+        streams.classes.len() as i64,
+    );
+    let mut adam = Adam::new(
+        &vs,
+        AdamConfig {
+            lr: cfg.lr,
+            weight_decay: cfg.weight_decay,
+            ..AdamConfig::default()
+        },
+    );
+    let n = 64.min(tx.size()[0]);
+    let (x, y) = (tx.narrow(0, 0, n), ty.narrow(0, 0, n));
+    peer::mean_step_ms(STEPS, || {
+        step(&net, &mut adam, &x, &y);
+    })
+}
+
+/// Our test window Macro-F1 (over the classes present, as the peer computes it) per seed.
+fn our_f1(
+    cfg: &ClosedSetConfig,
+    streams: &Streams,
+    shards: &Path,
+    root: &Path,
+    seeds: &[u64],
+) -> Vec<f64> {
+    seeds
+        .iter()
+        .map(|&seed| {
+            let out = root.join(format!(
+                "run-{}-s{seed}-e{}",
+                cfg.arch.name(),
+                cfg.max_epochs
+            ));
+            let _ = fs_err::remove_dir_all(&out);
+            let opts = ClosedSetOptions {
+                config: ClosedSetConfig {
+                    seed,
+                    ..cfg.clone()
+                },
+                shards: shards.to_owned(),
+                split: SplitSpec::Xs { fold: FOLD.into() },
+                out,
+                resume: false,
+                device: DeviceChoice::Cpu,
+            };
+            let r = train_on(streams, "bench", &opts, &NoProgress).unwrap();
+            100.0 * r.test.unwrap().windows.macro_f1_present
+        })
+        .collect()
+}
+
+fn main() {
+    // `cargo nextest run --all-targets` lists every target's tests: a bench has none.
+    if std::env::args().any(|a| a == "--list") {
+        return;
+    }
+    tch::set_num_threads(THREADS);
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/bench-data/closed-set");
+    fs_err::create_dir_all(&root).unwrap();
+    let shards = shards(&root);
+    let epochs: usize = env_or("NARRATED_BENCH_EPOCHS", "15").parse().unwrap();
+    let seeds: Vec<u64> = env_or("NARRATED_BENCH_SEEDS", "0,1,2")
+        .split(',')
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let archs: Vec<Arch> = env_or("NARRATED_BENCH_MODELS", "deepconvlstm,tinyhar")
+        .split(',')
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let streams = Streams::load(&shards, WINDOW_S).unwrap();
+    let parts = prepare(&streams, &SplitSpec::Xs { fold: FOLD.into() }).unwrap();
+    let windows = root.join(format!("windows-{FOLD}-w{WINDOW_S}.safetensors"));
+    let (tx, ty) = write_windows(&windows, streams.classes.len(), &parts);
+    println!(
+        "XS fold {FOLD}, {WINDOW_S} s windows, {} channels: {} train / {} validation / {} test \
+         windows; {epochs} epochs, seeds {seeds:?}, {THREADS} threads",
+        streams.channels(),
+        parts[0].set.len(),
+        parts[1].set.len(),
+        parts[2].set.len()
+    );
+    println!(
+        "| model | step ms (ours) | step ms (PyTorch) | ratio | test Macro-F1 (ours) | test Macro-F1 (PyTorch) | Δ points |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|---:|");
+    let seed_list = seeds
+        .iter()
+        .map(u64::to_string)
+        .collect::<Vec<_>>()
+        .join(",");
+    for arch in archs {
+        let cfg = ClosedSetConfig {
+            arch,
+            window_s: WINDOW_S,
+            max_epochs: epochs,
+            patience: epochs,
+            ..ClosedSetConfig::default()
+        };
+        let ours_ms = our_step_ms(&cfg, &streams, &tx, &ty);
+        let ours = if epochs > 0 {
+            our_f1(&cfg, &streams, &shards, &root, &seeds)
+        } else {
+            Vec::new()
+        };
+        let args = [
+            windows.to_str().unwrap(),
+            arch.name(),
+            &epochs.to_string(),
+            &seed_list,
+            &THREADS.to_string(),
+            &STEPS.to_string(),
+        ];
+        let Some(p) = peer::run("closed_set_peer.py", &args) else {
+            println!(
+                "| {} | {ours_ms:.1} | — | — | {ours:.1?} | — | — |",
+                arch.title()
+            );
+            continue;
+        };
+        let peer_ms = p["step_ms"].as_f64().unwrap();
+        let theirs: Vec<f64> = p["runs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| 100.0 * r["test_macro_f1"].as_f64().unwrap())
+            .collect();
+        let f1 = |v: &[f64]| {
+            if v.is_empty() {
+                return ("—".to_owned(), f64::NAN);
+            }
+            let (m, sd) = stats_mean_std(v);
+            (format!("{m:.1} ± {sd:.1}"), m)
+        };
+        let ((o, om), (t, tm)) = (f1(&ours), f1(&theirs));
+        println!(
+            "| {} | {ours_ms:.1} | {peer_ms:.1} | {:.2}× | {o} | {t} | {:+.1} |",
+            arch.title(),
+            ours_ms / peer_ms,
+            om - tm
+        );
+        println!(
+            "<!-- {} per seed: ours {ours:.1?}, PyTorch {theirs:.1?} -->",
+            arch.name()
+        );
+    }
+}

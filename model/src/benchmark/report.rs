@@ -1,0 +1,218 @@
+//! The benchmark's tables in the paper's shape: the closed-set comparison (accuracy and
+//! Macro-F1 per window and per expert interval, by model and window length) for each
+//! protocol, as mean ± sample standard deviation over folds and seeds.
+
+use super::{Cell, Protocol};
+use crate::baselines::closed_set::Arch;
+use crate::baselines::closed_set::train::PartScores;
+use crate::stats::mean_std;
+use std::fmt::Write as _;
+
+/// The figures of a cell's part, in column order: per interval (the paper's
+/// comparison) accuracy, Macro-F1 over the taxonomy, Macro-F1 over the classes present;
+/// then the same per window.
+fn figures(t: &PartScores) -> [f64; 6] {
+    [
+        t.intervals.accuracy,
+        t.intervals.macro_f1,
+        t.intervals.macro_f1_present,
+        t.windows.accuracy,
+        t.windows.macro_f1,
+        t.windows.macro_f1_present,
+    ]
+}
+
+/// `(arch, window)` rows of one protocol, each with its cells' test figures.
+fn rows(cells: &[Cell], p: Protocol) -> Vec<(Arch, f64, Vec<[f64; 6]>)> {
+    let mut keys: Vec<(Arch, f64)> = cells
+        .iter()
+        .filter(|c| c.protocol == p)
+        .map(|c| (c.arch, c.window_s))
+        .collect();
+    keys.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    keys.dedup();
+    keys.into_iter()
+        .map(|(arch, w)| {
+            let of: Vec<&Cell> = cells
+                .iter()
+                .filter(|c| c.protocol == p && c.arch == arch && c.window_s == w)
+                .collect();
+            let figs = of
+                .iter()
+                .filter_map(|c| c.report.test.as_ref().map(figures))
+                .collect();
+            (arch, w, figs)
+        })
+        .collect()
+}
+
+/// `report.md`: one closed-set table per protocol, then how the figures were made.
+#[must_use]
+pub fn markdown(
+    cells: &[Cell],
+    protocols: &[Protocol],
+    actnarrator: bool,
+    shards_sha256: &str,
+    command: &str,
+) -> String {
+    let mut s = String::from("# Benchmark\n");
+    for &p in protocols {
+        let title = match p {
+            Protocol::Xs => "Closed-set classification, XS (leave one subject out)",
+            Protocol::Xsp => "Closed-set classification, XSP (subject and positions held out)",
+        };
+        let _ = write!(
+            s,
+            "\n## {title}\n\n\
+             | Model | Window | n | Acc ↑ | Macro-F1 ↑ | Macro-F1 (present) ↑ | Window Acc | Window Macro-F1 | Window Macro-F1 (present) |\n\
+             |---|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+        );
+        for (arch, w, figs) in rows(cells, p) {
+            let _ = write!(s, "| {} | {w} s | {} |", arch.title(), figs.len());
+            for i in 0..6 {
+                let v: Vec<f64> = figs.iter().map(|f| 100.0 * f[i]).collect();
+                if v.is_empty() {
+                    s.push_str(" — |");
+                } else {
+                    let (m, sd) = mean_std(&v);
+                    let _ = write!(s, " {m:.1} ± {sd:.1} |");
+                }
+            }
+            s.push('\n');
+        }
+        if actnarrator {
+            s.push_str(
+                "| ActNarrator (caption → class) | — | 0 | not yet | not yet | not yet | — | — | — |\n",
+            );
+        }
+        let mut folds: Vec<&str> = cells
+            .iter()
+            .filter(|c| c.protocol == p)
+            .map(|c| c.fold.as_str())
+            .collect();
+        folds.sort_unstable();
+        folds.dedup();
+        let _ = writeln!(
+            s,
+            "\nTest parts of folds {} (n = folds × seeds), in percent; mean ± sample standard \
+             deviation. Acc and Macro-F1 are per expert interval (the majority vote of the \
+             windows centred in it: the paper's comparison), then per window (50 % overlap). \
+             Macro-F1 averages over every taxonomy class (absent ones count 0, as the \
+             narrator's closed-set view does); \"present\" over the classes in each test \
+             part's ground truth. Early stopping and model selection used each fold's \
+             validation part only.",
+            folds.join(", ")
+        );
+    }
+    if actnarrator {
+        s.push_str(
+            "\nActNarrator's rows need stage 3's joint model (stages 2 and 3 trained in one run, \
+             `narrated train narrator` with its segmenter); they are left empty, not estimated.\n",
+        );
+    }
+    let _ = write!(
+        s,
+        "\n## Provenance\n\n- command: `{command}`\n- export `index.json` sha256: `{shards_sha256}`\n\
+         - every cell's settings: `cells/<cell>/config.json`; its epochs: `metrics.jsonl`; \
+         its test confusion matrix (per interval): `confusion.csv`, `confusion.svg`\n"
+    );
+    s
+}
+
+/// Every cell's validation and test figures as CSV.
+#[must_use]
+pub fn results_csv(cells: &[Cell]) -> String {
+    let mut s = String::from(
+        "protocol,fold,model,window_s,seed,epochs,best_epoch,part,interval_acc,interval_macro_f1,interval_macro_f1_present,window_acc,window_macro_f1,window_macro_f1_present,run\n",
+    );
+    for c in cells {
+        let parts = [
+            ("validation", Some(&c.report.validation)),
+            ("test", c.report.test.as_ref()),
+        ];
+        for (name, part) in parts {
+            let Some(t) = part else { continue };
+            let f = figures(t);
+            let _ = writeln!(
+                s,
+                "{},{},{},{},{},{},{},{name},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{}",
+                c.protocol.name(),
+                c.fold,
+                c.arch.name(),
+                c.window_s,
+                c.seed,
+                c.report.epochs,
+                c.report.best_epoch,
+                f[0],
+                f[1],
+                f[2],
+                f[3],
+                f[4],
+                f[5],
+                c.run.display()
+            );
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::baselines::closed_set::ClosedSetReport;
+    use crate::baselines::closed_set::train::ClassScores;
+
+    fn cell(fold: &str, arch: Arch, w: f64, f1: f64) -> Cell {
+        let scores = |x: f64| ClassScores {
+            n: 10,
+            accuracy: x,
+            macro_f1: x,
+            macro_f1_present: x,
+            classes: vec!["sit".into()],
+        };
+        let part = PartScores {
+            sessions: 1,
+            windows: scores(f1 / 2.0),
+            intervals: scores(f1),
+        };
+        Cell {
+            protocol: Protocol::Xs,
+            fold: fold.into(),
+            arch,
+            window_s: w,
+            seed: 0,
+            report: ClosedSetReport {
+                epochs: 3,
+                best_epoch: 2,
+                classes: vec!["sit".into(), "other".into()],
+                train_windows: [100, 0],
+                validation: part.clone(),
+                test: Some(part),
+            },
+            run: "cells/x".into(),
+        }
+    }
+
+    #[test]
+    fn rows_aggregate_folds_per_model_and_window() {
+        let cells = vec![
+            cell("P01", Arch::TinyHar, 2.0, 0.5),
+            cell("P02", Arch::TinyHar, 2.0, 0.7),
+            cell("P01", Arch::DeepConvLstm, 1.0, 0.4),
+        ];
+        let md = markdown(&cells, &[Protocol::Xs], true, "ab", "narrated benchmark");
+        assert!(md.contains("| DeepConvLSTM | 1 s | 1 | 40.0 ± 0.0 | 40.0 ± 0.0 | 40.0 ± 0.0 | 20.0 ± 0.0 | 20.0 ± 0.0 | 20.0 ± 0.0 |"), "{md}");
+        assert!(md.contains("| TinyHAR | 2 s | 2 | 60.0 ± 14.1 |"), "{md}");
+        assert!(
+            md.contains("ActNarrator (caption → class) | — | 0 | not yet"),
+            "{md}"
+        );
+        assert!(md.find("DeepConvLSTM").unwrap() < md.find("TinyHAR").unwrap());
+        let csv = results_csv(&cells);
+        assert_eq!(
+            csv.lines().count(),
+            1 + 3 * 2,
+            "validation and test per cell"
+        );
+    }
+}
