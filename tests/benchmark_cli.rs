@@ -7,52 +7,10 @@
 mod common;
 
 use common::{run, run_ok};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
-}
-
-/// Three simulated 2-minute participants: `(shards without intervals, shards with)`.
-fn simulated(dir: &Path) -> (PathBuf, PathBuf) {
-    let (raw, store) = (dir.join("raw"), dir.join("store"));
-    let printed = common::simulate(
-        &raw,
-        &[
-            "--participants",
-            "3",
-            "--minutes",
-            "2",
-            "--no-video",
-            "--no-audio",
-            "--seed",
-            "8",
-        ],
-    );
-    let sessions: Vec<&str> = printed.lines().map(str::trim).collect();
-    let mut args = vec!["ingest"];
-    args.extend(&sessions);
-    args.extend(["--out", s(&store)]);
-    run_ok(&args);
-    let bare = dir.join("shards-bare");
-    run_ok(&["export", s(&store), "--out", s(&bare)]);
-    for raw_session in &sessions {
-        let name = Path::new(raw_session).file_name().unwrap();
-        let truth = Path::new(raw_session).join("truth.json");
-        run_ok(&[
-            "annotations",
-            "import",
-            "--format",
-            "truth",
-            "--annotator",
-            "simulator",
-            s(&store.join(name)),
-            s(&truth),
-        ]);
-    }
-    let shards = dir.join("shards");
-    run_ok(&["export", s(&store), "--out", s(&shards)]);
-    (bare, shards)
 }
 
 fn bench_args<'a>(shards: &'a Path, out: &'a Path) -> Vec<&'a str> {
@@ -78,7 +36,7 @@ fn bench_args<'a>(shards: &'a Path, out: &'a Path) -> Vec<&'a str> {
 #[test]
 fn the_closed_set_grid_trains_scores_resumes_and_refuses_what_it_cannot_use() {
     let dir = tempfile::tempdir().unwrap();
-    let (bare, shards) = simulated(dir.path());
+    let (bare, shards) = common::simulated_shards(dir.path(), 3, 2, 8);
     let bench = dir.path().join("bench");
     let printed = run_ok(&bench_args(&shards, &bench));
     assert!(
@@ -86,6 +44,14 @@ fn the_closed_set_grid_trains_scores_resumes_and_refuses_what_it_cannot_use() {
         "{printed}"
     );
 
+    check_grid(&bench);
+    check_resume(&shards, &bench);
+    check_missing(&shards, &bench);
+    check_refusals(&bare, &shards, dir.path());
+}
+
+/// The XS table's rows, and one cell's run folder.
+fn check_grid(bench: &Path) {
     let report = fs_err::read_to_string(bench.join("report.md")).unwrap();
     for arch in ["DeepConvLSTM", "TinyHAR"] {
         let row = report
@@ -131,11 +97,13 @@ fn the_closed_set_grid_trains_scores_resumes_and_refuses_what_it_cannot_use() {
     assert_eq!(r["test"]["sessions"], 1, "P03's one session: {r}");
     assert!(r["test"]["intervals"]["n"].as_u64().unwrap() > 5, "{r}");
     assert!(cell.join("confusion.svg").exists() && cell.join("confusion.csv").exists());
+}
 
-    // A rerun reads every cell back and writes the same report.
+/// A rerun reads every cell back and writes the same report.
+fn check_resume(shards: &Path, bench: &Path) {
     let before = fs_err::read(bench.join("report.md")).unwrap();
     let results = fs_err::read(bench.join("results.json")).unwrap();
-    run_ok(&bench_args(&shards, &bench));
+    run_ok(&bench_args(shards, bench));
     assert_eq!(fs_err::read(bench.join("report.md")).unwrap(), before);
     assert_eq!(fs_err::read(bench.join("results.json")).unwrap(), results);
     let timings = fs_err::read_to_string(bench.join("timings.csv")).unwrap();
@@ -143,10 +111,64 @@ fn the_closed_set_grid_trains_scores_resumes_and_refuses_what_it_cannot_use() {
         timings.lines().skip(1).all(|l| l.ends_with(",false")),
         "{timings}"
     );
+}
 
-    // Inputs it cannot use: named, non-zero, no report.
-    let empty = dir.path().join("bench-bare");
-    let out = run(&bench_args(&bare, &empty));
+fn check_missing(shards: &Path, bench: &Path) {
+    // The missing-sensor protocol reuses the XS cells (read back) and trains one model per
+    // subset: seven rows, "all" being the XS cell's own test.
+    let mut missing = bench_args(shards, bench);
+    missing[9] = "tinyhar";
+    missing.extend(["--protocol", "missing"]);
+    run_ok(&missing);
+    let report = fs_err::read_to_string(bench.join("report.md")).unwrap();
+    let table = report
+        .split("## Missing sensors, XS — TinyHAR (2 s)")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no missing-sensor table in\n{report}"));
+    let rows: Vec<&str> = table
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| Inference"))
+        .collect();
+    assert_eq!(rows.len(), 7, "{table}");
+    assert!(
+        rows[0].starts_with("| all | 1 |") && rows[1].starts_with("| wrist_r | 1 |"),
+        "{table}"
+    );
+    let cells = |l: &str| {
+        l.split('|')
+            .map(str::trim)
+            .skip(3)
+            .take(4)
+            .map(str::to_owned)
+            .collect::<Vec<_>>()
+    };
+    let all = cells(rows[0]);
+    assert_eq!(
+        all[..2],
+        all[2..],
+        "both conditions of `all` are the XS cell: {}",
+        rows[0]
+    );
+    assert!(
+        bench
+            .join("cells/missing-wrist_r-P03-tinyhar-w2-s0/report.json")
+            .exists()
+    );
+    let sub: serde_json::Value = serde_json::from_slice(
+        &fs_err::read(bench.join("cells/missing-wrist_r-P03-tinyhar-w2-s0/config.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(
+        sub["positions"],
+        serde_json::json!(["wrist_r"]),
+        "a model of the subset's channels"
+    );
+}
+
+/// Inputs it cannot use: named, non-zero, no report, no cell.
+fn check_refusals(bare: &Path, shards: &Path, dir: &Path) {
+    let empty = dir.join("bench-bare");
+    let out = run(&bench_args(bare, &empty));
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
@@ -154,12 +176,12 @@ fn the_closed_set_grid_trains_scores_resumes_and_refuses_what_it_cannot_use() {
         "{err}"
     );
     assert!(!empty.join("report.md").exists());
-    let mut bad = bench_args(&shards, &empty);
+    let mut bad = bench_args(shards, &empty);
     bad[9] = "tinyhar,resnet";
     let out = run(&bad);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("model `resnet`"));
-    let mut short = bench_args(&shards, &empty);
+    let mut short = bench_args(shards, &empty);
     short[7] = "0.7";
     let out = run(&short);
     let err = String::from_utf8_lossy(&out.stderr);

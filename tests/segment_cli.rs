@@ -19,44 +19,7 @@ fn s(p: &Path) -> &str {
 
 /// Three simulated 2-minute participants: `(shards without intervals, shards with)`.
 fn simulated(dir: &Path) -> (PathBuf, PathBuf) {
-    let (raw, store) = (dir.join("raw"), dir.join("store"));
-    let printed = common::simulate(
-        &raw,
-        &[
-            "--participants",
-            "3",
-            "--minutes",
-            "2",
-            "--no-video",
-            "--no-audio",
-            "--seed",
-            "5",
-        ],
-    );
-    let sessions: Vec<&str> = printed.lines().map(str::trim).collect();
-    let mut args = vec!["ingest"];
-    args.extend(&sessions);
-    args.extend(["--out", s(&store)]);
-    run_ok(&args);
-    let bare = dir.join("shards-bare");
-    run_ok(&["export", s(&store), "--out", s(&bare)]);
-    for raw_session in &sessions {
-        let name = Path::new(raw_session).file_name().unwrap();
-        let truth = Path::new(raw_session).join("truth.json");
-        run_ok(&[
-            "annotations",
-            "import",
-            "--format",
-            "truth",
-            "--annotator",
-            "simulator",
-            s(&store.join(name)),
-            s(&truth),
-        ]);
-    }
-    let shards = dir.join("shards");
-    run_ok(&["export", s(&store), "--out", s(&shards)]);
-    (bare, shards)
+    common::simulated_shards(dir, 3, 2, 5)
 }
 
 /// Every position but the head: the segmenter trains on 14.

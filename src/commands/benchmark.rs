@@ -28,7 +28,7 @@ pub struct BenchmarkArgs {
     /// An export (or release shards) with expert intervals.
     #[arg(long, value_name = "SHARDS")]
     data: PathBuf,
-    /// Protocols: xs, xsp.
+    /// Protocols: xs, xsp, missing (XS with the paper's seven sensor subsets).
     #[arg(long, value_delimiter = ',', default_value = "xs")]
     protocol: Vec<String>,
     /// Models: deepconvlstm, tinyhar, actnarrator.
@@ -88,11 +88,12 @@ impl BenchmarkArgs {
             command: std::env::args().collect::<Vec<_>>().join(" "),
         };
         let (grid, cell) = Bars::pair(quiet);
-        let cells = run(&b, &grid, &cell)?;
+        let results = run(&b, &grid, &cell)?;
         out.heading(&format!(
-            "{}: {} cells; report.md, results.csv, timings.csv",
+            "{}: {} cells, {} missing-sensor rows; report.md, results.csv, timings.csv",
             self.out.display(),
-            cells.len()
+            results.cells.len(),
+            results.missing.len()
         ))?;
         let report = fs_err::read_to_string(self.out.join("report.md"))?;
         for line in report

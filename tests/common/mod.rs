@@ -127,6 +127,57 @@ pub fn simulate(out: &Path, args: &[&str]) -> String {
     run_ok(&all)
 }
 
+/// Simulated participants (`--participants N --minutes M --seed S`, no video, no audio)
+/// ingested into `dir/store` and exported twice: `(shards without intervals, shards with
+/// the simulator's script imported as expert intervals)`.
+pub fn simulated_shards(
+    dir: &Path,
+    participants: u32,
+    minutes: u32,
+    seed: u64,
+) -> (PathBuf, PathBuf) {
+    let s = |p: &Path| p.to_str().expect("utf-8 path").to_owned();
+    let (raw, store) = (dir.join("raw"), dir.join("store"));
+    let printed = simulate(
+        &raw,
+        &[
+            "--participants",
+            &participants.to_string(),
+            "--minutes",
+            &minutes.to_string(),
+            "--no-video",
+            "--no-audio",
+            "--seed",
+            &seed.to_string(),
+        ],
+    );
+    let sessions: Vec<&str> = printed.lines().map(str::trim).collect();
+    let store_s = s(&store);
+    let mut args = vec!["ingest"];
+    args.extend(&sessions);
+    args.extend(["--out", &store_s]);
+    run_ok(&args);
+    let bare = dir.join("shards-bare");
+    run_ok(&["export", &store_s, "--out", &s(&bare)]);
+    for raw_session in &sessions {
+        let name = Path::new(raw_session).file_name().unwrap();
+        let truth = Path::new(raw_session).join("truth.json");
+        run_ok(&[
+            "annotations",
+            "import",
+            "--format",
+            "truth",
+            "--annotator",
+            "simulator",
+            &s(&store.join(name)),
+            &s(&truth),
+        ]);
+    }
+    let shards = dir.join("shards");
+    run_ok(&["export", &store_s, "--out", &s(&shards)]);
+    (bare, shards)
+}
+
 /// The reference venv's Python (PyTorch, transformers, ...), set up by `make test-deps`.
 pub fn reference_python() -> PathBuf {
     let venv = std::env::var_os("NARRATED_REF_VENV").map_or_else(

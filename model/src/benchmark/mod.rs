@@ -12,6 +12,7 @@
 //! ActNarrator's rows need stage 3's joint model (stages 2 and 3 in one run); until it
 //! lands the tables say so instead of printing a number.
 
+pub mod missing;
 mod report;
 
 pub use report::{markdown, results_csv};
@@ -25,6 +26,7 @@ use crate::split::SplitSpec;
 use crate::{Error, Result};
 use narrated_dataset::Progress;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -38,6 +40,9 @@ pub enum Protocol {
     Xs,
     /// Leave one subject and one position group out.
     Xsp,
+    /// XS with only a subset of positions: trained on all and tested on the subset, or
+    /// trained on the subset (the paper's seven subsets).
+    Missing,
 }
 
 impl Protocol {
@@ -47,13 +52,14 @@ impl Protocol {
         match self {
             Self::Xs => "xs",
             Self::Xsp => "xsp",
+            Self::Missing => "missing",
         }
     }
 
     fn split(self, fold: &str) -> SplitSpec {
         let fold = fold.to_owned();
         match self {
-            Self::Xs => SplitSpec::Xs { fold },
+            Self::Xs | Self::Missing => SplitSpec::Xs { fold },
             Self::Xsp => SplitSpec::Xsp { fold },
         }
     }
@@ -66,8 +72,9 @@ impl FromStr for Protocol {
         match s {
             "xs" => Ok(Self::Xs),
             "xsp" => Ok(Self::Xsp),
+            "missing" => Ok(Self::Missing),
             _ => Err(Error::Invalid(format!(
-                "protocol `{s}`: expected xs or xsp (missing-sensor and held-out classes are not in the grid yet)"
+                "protocol `{s}`: expected xs, xsp or missing (held-out classes are not in the grid yet)"
             ))),
         }
     }
@@ -142,10 +149,23 @@ pub struct Cell {
     pub run: PathBuf,
 }
 
-/// The grid's closed-set cells, in table order.
-fn grid(b: &Benchmark) -> Vec<(Protocol, String, Arch, f64, u64)> {
+/// A cell's coordinates: protocol, fold, network, window, seed.
+type Key = (Protocol, String, Arch, f64, u64);
+
+/// The grid's closed-set cells, in table order. The missing-sensor protocol's models
+/// trained on all positions are the XS cells, so it adds those when XS is not asked.
+fn grid(b: &Benchmark) -> Vec<Key> {
+    let mut protocols: Vec<Protocol> = b
+        .protocols
+        .iter()
+        .copied()
+        .filter(|p| *p != Protocol::Missing)
+        .collect();
+    if b.protocols.contains(&Protocol::Missing) && !protocols.contains(&Protocol::Xs) {
+        protocols.insert(0, Protocol::Xs);
+    }
     let mut out = Vec::new();
-    for &p in &b.protocols {
+    for p in protocols {
         for fold in &b.folds {
             for m in &b.models {
                 let Model::ClosedSet(arch) = *m else { continue };
@@ -160,95 +180,157 @@ fn grid(b: &Benchmark) -> Vec<(Protocol, String, Arch, f64, u64)> {
     out
 }
 
-fn cell_dir(p: Protocol, fold: &str, arch: Arch, w: f64, seed: u64) -> PathBuf {
-    PathBuf::from("cells").join(format!("{}-{fold}-{}-w{w}-s{seed}", p.name(), arch.name()))
+fn cell_dir(key: &Key, subset: Option<&str>) -> PathBuf {
+    let (p, fold, arch, w, seed) = key;
+    let protocol = subset.map_or_else(|| p.name().to_owned(), |s| format!("missing-{s}"));
+    PathBuf::from("cells").join(format!("{protocol}-{fold}-{}-w{w}-s{seed}", arch.name()))
+}
+
+/// What every cell needs: the settings, each window length's streams (read once), the
+/// export's digest, the wall-time log.
+struct Runner<'a> {
+    b: &'a Benchmark,
+    streams: BTreeMap<String, Streams>,
+    digest: String,
+    timings: String,
+    cell: &'a dyn Progress,
+}
+
+impl Runner<'_> {
+    fn streams(&self, w: f64) -> Result<&Streams> {
+        self.streams
+            .get(&w.to_string())
+            .ok_or_else(|| Error::Invalid(format!("no streams for {w} s windows")))
+    }
+
+    fn options(&self, key: &Key, dir: &Path) -> ClosedSetOptions {
+        let (p, fold, arch, w, seed) = key;
+        ClosedSetOptions {
+            config: ClosedSetConfig {
+                arch: *arch,
+                window_s: *w,
+                seed: *seed,
+                ..self.b.closed_set.clone()
+            },
+            shards: self.b.shards.clone(),
+            split: p.split(fold),
+            resume: dir.join("train_state.json").exists(),
+            out: dir.to_owned(),
+            device: self.b.device,
+        }
+    }
+
+    /// Reads back or trains one cell (on `streams`: the window's, or a subset's).
+    fn cell(
+        &mut self,
+        key: &Key,
+        subset: Option<(&str, &Streams)>,
+    ) -> Result<(ClosedSetReport, PathBuf)> {
+        let rel = cell_dir(key, subset.map(|s| s.0));
+        let dir = self.b.out.join(&rel);
+        let started = Instant::now();
+        let finished = dir.join("report.json").exists();
+        let report = if finished {
+            load_json(&dir.join("report.json"))?
+        } else {
+            let opts = self.options(key, &dir);
+            let streams = match subset {
+                Some((_, st)) => st,
+                None => self.streams(key.3)?,
+            };
+            train_on(streams, &self.digest, &opts, self.cell)?
+        };
+        let _ = writeln!(
+            self.timings,
+            "{},{},{},{},{},{:.1},{}",
+            subset.map_or_else(|| key.0.name().to_owned(), |s| format!("missing-{}", s.0)),
+            key.1,
+            key.2.name(),
+            key.3,
+            key.4,
+            started.elapsed().as_secs_f64(),
+            !finished
+        );
+        Ok((report, rel))
+    }
 }
 
 /// Runs (or reads back) every cell and writes `report.md`, `results.csv`,
 /// `results.json`, `timings.csv` and `provenance.json` into the benchmark folder;
 /// `grid` counts the cells, `cell` follows each cell's training.
-pub fn run(b: &Benchmark, grid_bar: &dyn Progress, cell: &dyn Progress) -> Result<Vec<Cell>> {
+pub fn run(b: &Benchmark, grid_bar: &dyn Progress, cell: &dyn Progress) -> Result<Results> {
     if b.protocols.is_empty() || b.folds.is_empty() || b.models.is_empty() || b.seeds.is_empty() {
         return Err(Error::Invalid(
             "the benchmark needs at least one protocol, fold, model and seed".into(),
         ));
     }
-    let cells_wanted = grid(b);
-    if !cells_wanted.is_empty() && b.windows.is_empty() {
+    let keys = grid(b);
+    if !keys.is_empty() && b.windows.is_empty() {
         return Err(Error::Invalid(
             "the closed-set models need at least one --windows length".into(),
         ));
     }
     // Each window length's streams are read once, and every cell's window checked
     // against its network before anything trains.
-    let digest = narrated_release::sha256_hex(&fs_err::read(b.shards.join("index.json"))?);
-    let mut streams = std::collections::BTreeMap::new();
-    for (i, &w) in b.windows.iter().enumerate() {
-        if cells_wanted.iter().any(|c| c.3 == w) {
+    let mut runner = Runner {
+        b,
+        streams: BTreeMap::new(),
+        digest: narrated_release::sha256_hex(&fs_err::read(b.shards.join("index.json"))?),
+        timings: String::from("protocol,fold,model,window_s,seed,seconds,computed\n"),
+        cell,
+    };
+    for &w in &b.windows {
+        if keys.iter().any(|c| c.3 == w) {
             let st = Streams::load(&b.shards, w)?;
             for m in &b.models {
                 if let Model::ClosedSet(arch) = *m {
                     check_window(&st, arch)?;
                 }
             }
-            streams.insert(i, st);
+            runner.streams.insert(w.to_string(), st);
         }
     }
     fs_err::create_dir_all(b.out.join("cells"))?;
-    grid_bar.start("benchmark cells", Some(cells_wanted.len() as u64));
-    let mut cells = Vec::with_capacity(cells_wanted.len());
-    let mut timings = String::from("protocol,fold,model,window_s,seed,seconds,computed\n");
-    for (p, fold, arch, w, seed) in cells_wanted {
-        let rel = cell_dir(p, &fold, arch, w, seed);
-        let dir = b.out.join(&rel);
-        let started = Instant::now();
-        let finished = dir.join("report.json").exists();
-        let report: ClosedSetReport = if finished {
-            load_json(&dir.join("report.json"))?
-        } else {
-            let opts = ClosedSetOptions {
-                config: ClosedSetConfig {
-                    arch,
-                    window_s: w,
-                    seed,
-                    ..b.closed_set.clone()
-                },
-                shards: b.shards.clone(),
-                split: p.split(&fold),
-                resume: dir.join("train_state.json").exists(),
-                out: dir.clone(),
-                device: b.device,
-            };
-            let st = b
-                .windows
-                .iter()
-                .position(|&x| x == w)
-                .and_then(|i| streams.get(&i))
-                .ok_or_else(|| Error::Invalid(format!("no streams for {w} s windows")))?;
-            train_on(st, &digest, &opts, cell)?
-        };
-        let _ = writeln!(
-            timings,
-            "{},{fold},{},{w},{seed},{:.1},{}",
-            p.name(),
-            arch.name(),
-            started.elapsed().as_secs_f64(),
-            !finished
-        );
-        cells.push(Cell {
+    let missing = b.protocols.contains(&Protocol::Missing);
+    let per_key = if missing { 1 + missing::SUBSETS } else { 1 };
+    let xs_keys = keys.iter().filter(|k| k.0 == Protocol::Xs).count();
+    grid_bar.start(
+        "benchmark cells",
+        Some((keys.len() + if missing { xs_keys * (per_key - 1) } else { 0 }) as u64),
+    );
+    let mut results = Results::default();
+    for key in keys {
+        let (report, run) = runner.cell(&key, None)?;
+        grid_bar.advance(1);
+        let (p, fold, arch, window_s, seed) = key.clone();
+        if missing && p == Protocol::Xs {
+            results
+                .missing
+                .extend(missing::rows(&mut runner, &key, &report, grid_bar)?);
+        }
+        results.cells.push(Cell {
             protocol: p,
             fold,
             arch,
-            window_s: w,
+            window_s,
             seed,
             report,
-            run: rel,
+            run,
         });
-        grid_bar.advance(1);
     }
     grid_bar.finish();
-    write(b, &cells, &timings, &digest)?;
-    Ok(cells)
+    let timings = std::mem::take(&mut runner.timings);
+    write(b, &results, &timings, &runner.digest)?;
+    Ok(results)
+}
+
+/// Everything the grid computed.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Results {
+    /// The XS and XSP cells.
+    pub cells: Vec<Cell>,
+    /// The missing-sensor rows: per XS cell, one per subset.
+    pub missing: Vec<missing::MissingRow>,
 }
 
 /// What produced the figures: enough to rerun any cell.
@@ -262,7 +344,8 @@ struct Provenance<'a> {
     seeds: &'a [u64],
 }
 
-fn write(b: &Benchmark, cells: &[Cell], timings: &str, digest: &str) -> Result<()> {
+fn write(b: &Benchmark, results: &Results, timings: &str, digest: &str) -> Result<()> {
+    let cells = &results.cells;
     let provenance = Provenance {
         command: &b.command,
         version: env!("CARGO_PKG_VERSION"),
@@ -272,16 +355,23 @@ fn write(b: &Benchmark, cells: &[Cell], timings: &str, digest: &str) -> Result<(
         seeds: &b.seeds,
     };
     let actnarrator = b.models.contains(&Model::ActNarrator);
-    let md = markdown(
+    let mut tables: Vec<Protocol> = cells.iter().map(|c| c.protocol).collect();
+    tables.sort_unstable();
+    tables.dedup();
+    let mut md = markdown(
         cells,
-        &b.protocols,
+        &tables,
         actnarrator,
         &provenance.shards_index_sha256,
         &b.command,
     );
+    if b.protocols.contains(&Protocol::Missing) {
+        let at = md.find("\n## Provenance").unwrap_or(md.len());
+        md.insert_str(at, &missing::markdown(&results.missing));
+    }
     narrated_dataset::write_atomic(b.out.join("report.md"), md.as_bytes())?;
     narrated_dataset::write_atomic(b.out.join("results.csv"), results_csv(cells).as_bytes())?;
-    save_json(&b.out.join("results.json"), &cells)?;
+    save_json(&b.out.join("results.json"), results)?;
     save_json(&b.out.join("provenance.json"), &provenance)?;
     narrated_dataset::write_atomic(b.out.join("timings.csv"), timings.as_bytes())?;
     Ok(())

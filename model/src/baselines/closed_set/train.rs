@@ -496,6 +496,41 @@ pub fn train_on(
     Ok(report)
 }
 
+/// A finished run's kept weights scored on the split's test part with only the positions
+/// in `keep` available — the missing-sensor protocol's "train on all, test on a subset":
+/// the test sessions that record every position of `keep`, the others' channels zero,
+/// normalized with the run's own training statistics.
+pub fn evaluate_subset(
+    streams: &Streams,
+    opts: &ClosedSetOptions,
+    keep: &BTreeSet<String>,
+) -> Result<PartScores> {
+    let device = opts.device.resolve()?;
+    let (sp, parts) = parts_of(streams, &opts.split)?;
+    let norm = Normalization::fit(&parts[0].set);
+    let sessions: BTreeSet<String> = sp
+        .test
+        .intersection(&streams.sessions_with(keep))
+        .cloned()
+        .collect();
+    let mut test = part(streams, &sessions, |s, p| {
+        sp.tests(s, p) && keep.contains(p)
+    });
+    norm.apply(&mut test.set);
+    if test.set.is_empty() {
+        return Ok(PartScores::default());
+    }
+    let mut vs = VarStore::new(device);
+    let net = Net::new(
+        &vs.root(),
+        &opts.config,
+        streams.channels() as i64,
+        streams.classes.len() as i64,
+    );
+    crate::nn::run::load_into(&mut vs, &opts.out.join("model.safetensors"))?;
+    Ok(score(&net, &test, &streams.classes, device)?.0)
+}
+
 fn write_confusion(out: &Path, m: &ConfusionMatrix, classes: &[String]) -> Result<()> {
     narrated_dataset::write_atomic(out.join("confusion.csv"), m.to_csv(classes).as_bytes())?;
     narrated_dataset::write_atomic(out.join("confusion.svg"), m.to_svg(classes).as_bytes())?;

@@ -214,6 +214,55 @@ impl Streams {
         }
     }
 
+    /// The same streams with only the positions in `keep` as input (fewer channels):
+    /// what a model trained on a missing-sensor subset reads.
+    #[must_use]
+    pub fn restricted(&self, keep: &BTreeSet<String>) -> Self {
+        let index: BTreeMap<usize, usize> = self
+            .positions
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| keep.contains(*p))
+            .enumerate()
+            .map(|(new, (old, _))| (old, new))
+            .collect();
+        let mut out = self.clone();
+        out.positions.retain(|p| keep.contains(p));
+        for slot in out.slots.values_mut() {
+            *slot = slot
+                .iter()
+                .filter_map(|(p, row)| index.get(p).map(|&n| (n, *row)))
+                .collect();
+        }
+        out
+    }
+
+    /// The sessions that record every position of `positions` (a missing-sensor subset
+    /// is evaluated on those, as the release's `missing_sensor.json` lists them).
+    #[must_use]
+    pub fn sessions_with(&self, positions: &BTreeSet<String>) -> BTreeSet<String> {
+        let want: BTreeSet<usize> = self
+            .positions
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| positions.contains(*p))
+            .map(|(i, _)| i)
+            .collect();
+        if want.len() < positions.len() {
+            return BTreeSet::new();
+        }
+        let mut have: BTreeMap<&str, BTreeSet<usize>> = BTreeMap::new();
+        for ((session, _), slot) in &self.slots {
+            have.entry(session.as_str())
+                .or_default()
+                .extend(slot.keys().copied());
+        }
+        have.into_iter()
+            .filter(|(_, ps)| want.is_subset(ps))
+            .map(|(s, _)| s.to_owned())
+            .collect()
+    }
+
     /// Channels per sample.
     #[must_use]
     pub fn channels(&self) -> usize {
