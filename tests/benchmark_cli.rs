@@ -77,6 +77,28 @@ fn check_grid(bench: &Path) {
         "{report}"
     );
 
+    let loc = report
+        .split("## Temporal localization of the closed-set timelines")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no localization table in\n{report}"));
+    for arch in ["DeepConvLSTM", "TinyHAR"] {
+        let row = loc
+            .lines()
+            .find(|l| l.starts_with(&format!("| xs | {arch} | 2 s | 1 |")))
+            .unwrap_or_else(|| panic!("no {arch} localization row in\n{loc}"));
+        let map: f64 = row
+            .split('|')
+            .nth(5)
+            .unwrap()
+            .split('±')
+            .next()
+            .unwrap()
+            .trim()
+            .parse()
+            .unwrap();
+        assert!((0.0..=100.0).contains(&map), "{row}");
+    }
+
     let csv = fs_err::read_to_string(bench.join("results.csv")).unwrap();
     assert_eq!(
         csv.lines().count(),
@@ -188,6 +210,13 @@ fn check_refusals(bare: &Path, shards: &Path, dir: &Path) {
     assert!(
         !out.status.success() && err.contains("TinyHAR needs at least 25"),
         "checked before any cell trains: {err}"
+    );
+    short[7] = "0.5";
+    let out = run(&short);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("0.5 s windows (read as two 0.25 s halves)"),
+        "{err}"
     );
     assert!(!empty.join("cells").exists());
 }

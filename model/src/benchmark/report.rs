@@ -105,6 +105,7 @@ pub fn markdown(
             folds.join(", ")
         );
     }
+    localization(&mut s, cells, protocols);
     if actnarrator {
         s.push_str(
             "\nActNarrator's rows need stage 3's joint model (stages 2 and 3 trained in one run, \
@@ -118,6 +119,63 @@ pub fn markdown(
          its test confusion matrix (per interval): `confusion.csv`, `confusion.svg`\n"
     );
     s
+}
+
+/// The localization table: each closed-set model's timeline of merged windows against
+/// the expert intervals, with stage 2's measures (test, threshold chosen on validation).
+fn localization(s: &mut String, cells: &[Cell], protocols: &[Protocol]) {
+    let mut keys: Vec<(Protocol, Arch, f64)> = cells
+        .iter()
+        .filter(|c| protocols.contains(&c.protocol))
+        .map(|c| (c.protocol, c.arch, c.window_s))
+        .collect();
+    keys.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.total_cmp(&b.2)));
+    keys.dedup();
+    if keys.is_empty() {
+        return;
+    }
+    s.push_str(
+        "\n## Temporal localization of the closed-set timelines\n\n\
+         | Protocol | Model | Window | n | mAP ↑ | ranked mAP ↑ | R@0.5 ↑ | Boundary (s) ↓ |\n\
+         |---|---|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for (p, arch, w) in keys {
+        let loc: Vec<&crate::segmenter::eval::Scores> = cells
+            .iter()
+            .filter(|c| c.protocol == p && c.arch == arch && c.window_s == w)
+            .filter_map(|c| c.report.test.as_ref().and_then(|t| t.localization.as_ref()))
+            .collect();
+        let _ = write!(
+            s,
+            "| {} | {} | {w} s | {} |",
+            p.name(),
+            arch.title(),
+            loc.len()
+        );
+        let cols: [fn(&crate::segmenter::eval::Scores) -> Option<f64>; 4] = [
+            |l| Some(l.map),
+            |l| Some(l.map_ranked),
+            |l| Some(l.recall_05),
+            |l| l.boundary_error_s,
+        ];
+        for (i, f) in cols.iter().enumerate() {
+            let v: Vec<f64> = loc.iter().filter_map(|l| f(l)).collect();
+            if v.is_empty() {
+                s.push_str(" — |");
+            } else {
+                let (m, sd) = mean_std(&v);
+                let p = if i == 3 { 2 } else { 1 };
+                let _ = write!(s, " {m:.p$} ± {sd:.p$} |");
+            }
+        }
+        s.push('\n');
+    }
+    s.push_str(
+        "\nConsecutive windows of one predicted class (not `other`) merge into an interval \
+         scored by the class's mean probability; class-agnostic ActivityNet matching at tIoU \
+         0.3/0.5/0.7 against the expert intervals, as stage 2's rows (`narrated train \
+         segmenter`) are scored, so the tables compare.\n",
+    );
 }
 
 /// Every cell's validation and test figures as CSV.
@@ -175,6 +233,7 @@ mod tests {
             sessions: 1,
             windows: scores(f1 / 2.0),
             intervals: scores(f1),
+            localization: None,
         };
         Cell {
             protocol: Protocol::Xs,

@@ -4,9 +4,11 @@
 //!
 //! - [`windows`]: the windows, their labels and normalization, cut after the split;
 //! - [`deepconvlstm`], [`tinyhar`]: the two networks, sized as their papers and code;
-//! - [`train`]: the resumable training run and its report.
+//! - [`train`]: the resumable training run and its report;
+//! - [`localize`]: the timeline of merged windows, for the localization table.
 
 pub mod deepconvlstm;
+pub mod localize;
 pub mod tinyhar;
 pub mod train;
 pub mod windows;

@@ -13,17 +13,19 @@
 //! bytes as one that never stopped.
 
 use super::windows::{Interval, Normalization, Streams, WindowSet};
-use super::{ClosedSetConfig, Net, min_samples};
+use super::{ClosedSetConfig, Net, localize, min_samples};
 use crate::nn::adam::{Adam, AdamConfig};
 use crate::nn::checkpoint::{save_json, save_tensors};
 use crate::nn::run::{EpochLine, log_bytes, named, open_log};
 use crate::nn::{DeviceChoice, device};
+use crate::segmenter::infer::choose_threshold;
 use crate::segmenter::train::TrainState;
 use crate::split::{self, SplitParts, SplitSpec};
 use crate::{Error, Result};
 use narrated_dataset::Progress;
 use narrated_dataset::rng::SplitMix64;
 use narrated_eval::metrics::classification::{ClassificationReport, ConfusionMatrix};
+use narrated_eval::metrics::detection::{GtEvent, PredEvent};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -114,6 +116,10 @@ pub struct PartScores {
     pub windows: ClassScores,
     /// Per expert interval (majority vote of its windows).
     pub intervals: ClassScores,
+    /// Temporal localization of the merged windows (class-agnostic, stage 2's measures,
+    /// the threshold chosen on validation); none for a missing-sensor evaluation.
+    #[serde(default)]
+    pub localization: Option<crate::segmenter::eval::Scores>,
 }
 
 /// `RUN/report.json`.
@@ -184,14 +190,19 @@ pub fn batch(set: &WindowSet, idx: &[usize], device: Device) -> Tensor {
     )
 }
 
-/// The predicted class of every window of `set`.
-fn predict(net: &Net, set: &WindowSet, device: Device) -> Result<Vec<i64>> {
+/// The predicted class of every window of `set`, with its probability.
+fn predict(net: &Net, set: &WindowSet, device: Device) -> Result<Vec<(i64, f32)>> {
     let _guard = tch::no_grad_guard();
     let mut out = Vec::with_capacity(set.len());
     let all: Vec<usize> = (0..set.len()).collect();
     for idx in all.chunks(256) {
-        let logits = net.forward_t(&batch(set, idx, device), false);
-        out.extend(crate::nn::tensor::to_i64(&logits.argmax(-1, false))?);
+        let p = net
+            .forward_t(&batch(set, idx, device), false)
+            .softmax(-1, tch::Kind::Float);
+        let (prob, class) = p.max_dim(-1, false);
+        let class = crate::nn::tensor::to_i64(&class)?;
+        let prob = crate::nn::tensor::to_f32(&prob)?;
+        out.extend(class.into_iter().zip(prob));
     }
     Ok(out)
 }
@@ -283,26 +294,48 @@ fn class_scores(
     ))
 }
 
-/// A part's scores, and the interval-level confusion matrix.
-fn score(
-    net: &Net,
-    p: &Part,
-    classes: &[String],
-    device: Device,
-) -> Result<(PartScores, ConfusionMatrix)> {
-    let pred = predict(net, &p.set, device)?;
+/// A part scored: its class scores, the interval-level confusion matrix, and the
+/// timeline's merged intervals beside the expert ones (for localization).
+struct Scored {
+    scores: PartScores,
+    matrix: ConfusionMatrix,
+    gt: Vec<GtEvent>,
+    pred: Vec<PredEvent>,
+}
+
+impl Scored {
+    /// The scores with localization at `threshold` (chosen on validation).
+    fn localized(mut self, threshold: f64) -> (PartScores, ConfusionMatrix) {
+        let context = crate::segmenter::windows::WindowSpec::default().context_s;
+        self.scores.localization = Some(crate::segmenter::eval::scores(
+            &self.gt, &self.pred, context, threshold,
+        ));
+        (self.scores, self.matrix)
+    }
+}
+
+fn score(net: &Net, p: &Part, classes: &[String], device: Device) -> Result<Scored> {
+    let predicted = predict(net, &p.set, device)?;
+    let pred: Vec<i64> = predicted.iter().map(|p| p.0).collect();
     let (windows, _) = class_scores(&p.set.label, &pred, classes)?;
     let truth: Vec<i64> = p.intervals.iter().map(|iv| iv.class as i64).collect();
     let voted = vote(&p.set, &pred, &p.intervals, classes.len());
     let (intervals, matrix) = class_scores(&truth, &voted, classes)?;
-    Ok((
-        PartScores {
+    let other = classes
+        .iter()
+        .position(|c| c == super::windows::OTHER)
+        .unwrap_or(classes.len());
+    Ok(Scored {
+        scores: PartScores {
             sessions: p.sessions.len(),
             windows,
             intervals,
+            localization: None,
         },
         matrix,
-    ))
+        gt: localize::ground_truth(&p.intervals),
+        pred: localize::intervals(&p.set, &predicted, other),
+    })
 }
 
 /// One training step on windows `x` `[B, L, C]` with classes `y`; the mean cross-entropy.
@@ -446,7 +479,7 @@ pub fn train_on(
     while state.epochs < cfg.max_epochs && state.bad_epochs < cfg.patience {
         let epoch = state.epochs + 1;
         let loss = run_epoch(&net, &mut adam, &train.set, cfg, epoch, device);
-        let (val, _) = score(&net, &validation, &streams.classes, device)?;
+        let val = score(&net, &validation, &streams.classes, device)?.scores;
         let f1 = val.windows.macro_f1;
         if state.best_map.is_none_or(|b| f1 > b + 1e-9) {
             state.best_map = Some(f1);
@@ -476,11 +509,13 @@ pub fn train_on(
     }
     progress.finish();
     crate::nn::run::load_into(&mut vs, &opts.out.join("model.safetensors"))?;
-    let (validation_scores, val_matrix) = score(&net, &validation, &streams.classes, device)?;
+    let val = score(&net, &validation, &streams.classes, device)?;
+    let (threshold, _) = choose_threshold(&val.gt, &val.pred);
+    let (validation_scores, val_matrix) = val.localized(threshold);
     let (test_scores, matrix) = if test.set.is_empty() {
         (None, val_matrix)
     } else {
-        let (s, m) = score(&net, &test, &streams.classes, device)?;
+        let (s, m) = score(&net, &test, &streams.classes, device)?.localized(threshold);
         (Some(s), m)
     };
     write_confusion(&opts.out, &matrix, &streams.classes)?;
@@ -528,7 +563,7 @@ pub fn evaluate_subset(
         streams.classes.len() as i64,
     );
     crate::nn::run::load_into(&mut vs, &opts.out.join("model.safetensors"))?;
-    Ok(score(&net, &test, &streams.classes, device)?.0)
+    Ok(score(&net, &test, &streams.classes, device)?.scores)
 }
 
 fn write_confusion(out: &Path, m: &ConfusionMatrix, classes: &[String]) -> Result<()> {

@@ -127,7 +127,14 @@ impl Streams {
         let chunks = Source::Shards {
             path: shards.to_owned(),
         }
-        .load(window_s / 2.0)?;
+        .load(window_s / 2.0)
+        .map_err(|e| match e {
+            Error::Invalid(m) => Error::Invalid(format!(
+                "{window_s} s windows (read as two {} s halves): {m}",
+                window_s / 2.0
+            )),
+            e => e,
+        })?;
         if chunks.is_empty() {
             return Err(Error::Model {
                 path: shards.to_owned(),
