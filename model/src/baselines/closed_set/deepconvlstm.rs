@@ -38,18 +38,14 @@ impl DeepConvLstm {
                 conv_5x1(&(p / format!("conv{i}")), input, s.filters, 1)
             })
             .collect();
-        let cfg = nn::RNNConfig {
-            batch_first: true,
-            ..nn::RNNConfig::default()
-        };
         let lstm = [
-            nn::lstm(p / "lstm0", channels * s.filters, s.units, cfg),
-            nn::lstm(p / "lstm1", s.units, s.units, cfg),
+            super::lstm(p / "lstm0", channels * s.filters, s.units),
+            super::lstm(p / "lstm1", s.units, s.units),
         ];
         Self {
             convs,
             lstm,
-            fc: nn::linear(p / "fc", s.units, classes, nn::LinearConfig::default()),
+            fc: super::linear(p / "fc", s.units, classes, true),
             dropout: s.dropout,
         }
     }

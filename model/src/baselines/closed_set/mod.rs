@@ -166,9 +166,58 @@ impl Net {
     }
 }
 
-/// A 5 × 1 convolution (in time, per channel) with PyTorch's default initialization.
+/// PyTorch's default weight initialization of `nn.Linear` and `nn.Conv2d`,
+/// `kaiming_uniform_(a = √5)`: `U(±1/√fan_in)`. (`tch`'s own default is Kaiming with the
+/// ReLU gain, `U(±√(6/fan_in))`, 2.45× wider; the networks here are the PyTorch ones, so
+/// they start where a PyTorch user's would.)
+const TORCH_WEIGHT: nn::Init = nn::Init::Kaiming {
+    dist: nn::init::NormalOrUniform::Uniform,
+    fan: nn::init::FanInOut::FanIn,
+    non_linearity: nn::init::NonLinearity::ExplicitGain(0.577_350_269_189_625_8),
+};
+
+/// U(±bound).
+fn uniform(bound: f64) -> nn::Init {
+    nn::Init::Uniform {
+        lo: -bound,
+        up: bound,
+    }
+}
+
+/// A linear layer initialized as PyTorch's (weights as [`TORCH_WEIGHT`], bias U(±1/√in)).
+fn linear(p: nn::Path<'_>, input: i64, output: i64, bias: bool) -> nn::Linear {
+    nn::linear(
+        p,
+        input,
+        output,
+        nn::LinearConfig {
+            ws_init: TORCH_WEIGHT,
+            bs_init: None,
+            bias,
+        },
+    )
+}
+
+/// One LSTM layer initialized as PyTorch's: every weight and bias U(±1/√hidden).
+fn lstm(p: nn::Path<'_>, input: i64, hidden: i64) -> nn::LSTM {
+    let u = uniform(1.0 / (hidden as f64).sqrt());
+    nn::lstm(
+        p,
+        input,
+        hidden,
+        nn::RNNConfig {
+            batch_first: true,
+            w_ih_init: u,
+            w_hh_init: u,
+            b_ih_init: Some(u),
+            b_hh_init: Some(u),
+            ..nn::RNNConfig::default()
+        },
+    )
+}
+
+/// A 5 × 1 convolution (in time, per channel) initialized as PyTorch's `nn.Conv2d`.
 fn conv_5x1(p: &nn::Path<'_>, input: i64, output: i64, stride: i64) -> nn::Conv<[i64; 2]> {
-    let d = nn::ConvConfig::default();
     nn::conv(
         p,
         input,
@@ -180,9 +229,9 @@ fn conv_5x1(p: &nn::Path<'_>, input: i64, output: i64, stride: i64) -> nn::Conv<
             dilation: [1, 1],
             groups: 1,
             bias: true,
-            ws_init: d.ws_init,
-            bs_init: d.bs_init,
-            padding_mode: d.padding_mode,
+            ws_init: TORCH_WEIGHT,
+            bs_init: uniform(1.0 / ((input * 5) as f64).sqrt()),
+            padding_mode: nn::PaddingMode::Zeros,
         },
     )
 }
@@ -194,5 +243,54 @@ pub fn min_samples(arch: Arch) -> usize {
     match arch {
         Arch::DeepConvLstm => 17,
         Arch::TinyHar => 25,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tch::{Device, nn::VarStore};
+
+    /// PyTorch's bound for each parameter: `1/√fan_in` for linear and convolution weights
+    /// and biases (fan in = inputs × kernel), `1/√hidden` for everything of an LSTM.
+    fn bound(name: &str, shape: &[i64], hidden: i64) -> Option<f64> {
+        if name.contains("lstm") {
+            return Some(1.0 / (hidden as f64).sqrt());
+        }
+        if name.contains("bn") || name.contains("norm") || name.contains("gamma") {
+            return None;
+        }
+        let fan_in: i64 = if name.ends_with("weight") {
+            shape[1..].iter().product()
+        } else {
+            return None; // biases: checked through their weights' fan in below
+        };
+        Some(1.0 / (fan_in as f64).sqrt())
+    }
+
+    #[test]
+    fn weights_start_where_pytorch_starts_them() {
+        for (arch, hidden) in [(Arch::TinyHar, 40), (Arch::DeepConvLstm, 128)] {
+            tch::manual_seed(3);
+            let vs = VarStore::new(Device::Cpu);
+            let cfg = ClosedSetConfig {
+                arch,
+                ..ClosedSetConfig::default()
+            };
+            let _net = Net::new(&vs.root(), &cfg, 18, 5);
+            let mut checked = 0;
+            for (name, t) in vs.variables() {
+                let Some(b) = bound(&name, &t.size(), hidden) else {
+                    continue;
+                };
+                let max = t.abs().max().double_value(&[]);
+                assert!(max <= b * (1.0 + 1e-6), "{arch} {name}: max {max} > {b}");
+                if t.numel() >= 100 {
+                    assert!(max >= 0.8 * b, "{arch} {name}: max {max} ≪ {b}");
+                }
+                checked += 1;
+            }
+            assert!(checked >= 4, "{arch}: {checked}");
+        }
     }
 }

@@ -55,33 +55,20 @@ impl TinyHar {
                 )
             })
             .collect();
-        let no_bias = nn::LinearConfig {
-            bias: false,
-            ..nn::LinearConfig::default()
-        };
         let inner = HEADS * HEAD_DIM;
         let ln = |name: &str| nn::layer_norm(p / name, vec![f], nn::LayerNormConfig::default());
-        let lin =
-            |name: &str, i: i64, o: i64| nn::linear(p / name, i, o, nn::LinearConfig::default());
+        let lin = |name: &str, i: i64, o: i64| super::linear(p / name, i, o, true);
         Self {
             convs,
             norm_attn: ln("norm_attn"),
-            qkv: nn::linear(p / "qkv", f, 3 * inner, no_bias),
+            qkv: super::linear(p / "qkv", f, 3 * inner, false),
             attn_out: lin("attn_out", inner, f),
             norm_ff: ln("norm_ff"),
             ff: [lin("ff0", f, MLP), lin("ff1", MLP, f)],
             fusion: lin("fusion", channels * f, 2 * f),
-            lstm: nn::lstm(
-                p / "lstm",
-                2 * f,
-                2 * f,
-                nn::RNNConfig {
-                    batch_first: true,
-                    ..nn::RNNConfig::default()
-                },
-            ),
+            lstm: super::lstm(p / "lstm", 2 * f, 2 * f),
             att_proj: lin("att_proj", 2 * f, 2 * f),
-            att_score: nn::linear(p / "att_score", 2 * f, 1, no_bias),
+            att_score: super::linear(p / "att_score", 2 * f, 1, false),
             gamma: p.zeros("gamma", &[1]),
             prediction: lin("prediction", 2 * f, classes),
             dropout,
