@@ -13,6 +13,8 @@
 //! `NARRATED_BENCH_MODELS` (deepconvlstm,tinyhar) the networks.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a benchmark: a panic is its failure report
 
+#[path = "../tests/common/mod.rs"]
+mod common;
 #[path = "common/peer.rs"]
 mod peer;
 
@@ -28,7 +30,6 @@ use narrated_model::nn::{DeviceChoice, device};
 use narrated_model::split::SplitSpec;
 use narrated_model::stats::mean_std as stats_mean_std;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use tch::{Device, Tensor, nn};
 
 const THREADS: i32 = 2;
@@ -36,65 +37,17 @@ const STEPS: usize = 10;
 const WINDOW_S: f64 = 2.0;
 const FOLD: &str = "P03";
 
-fn narrated(args: &[&str]) {
-    let out = Command::new(env!("CARGO_BIN_EXE_narrated"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "narrated {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-/// The acceptance set's export with the simulator's script as expert intervals.
+/// The acceptance set's export with the simulator's script as expert intervals
+/// (simulated once; the tests' helper, so bench and tests build shards the same way).
 fn shards(root: &Path) -> PathBuf {
     let shards = root.join("shards");
     if shards.join("index.json").exists() {
         return shards;
     }
-    let (raw, store) = (root.join("raw"), root.join("store"));
-    let s = |p: &Path| p.to_str().unwrap().to_owned();
-    narrated(&[
-        "-q",
-        "simulate",
-        "--participants",
-        "22",
-        "--minutes",
-        "4",
-        "--no-video",
-        "--no-audio",
-        "--seed",
-        "11",
-        "--out",
-        &s(&raw),
-    ]);
-    let sessions: Vec<PathBuf> = fs_err::read_dir(&raw)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.join("truth.json").exists())
-        .collect();
-    let mut args = vec!["-q".to_owned(), "ingest".into()];
-    args.extend(sessions.iter().map(|p| s(p)));
-    args.extend(["--out".into(), s(&store)]);
-    narrated(&args.iter().map(String::as_str).collect::<Vec<_>>());
-    for p in &sessions {
-        let name = p.file_name().unwrap();
-        narrated(&[
-            "-q",
-            "annotations",
-            "import",
-            "--format",
-            "truth",
-            "--annotator",
-            "simulator",
-            &s(&store.join(name)),
-            &s(&p.join("truth.json")),
-        ]);
+    for stale in ["raw", "store", "shards-bare"] {
+        let _ = fs_err::remove_dir_all(root.join(stale));
     }
-    narrated(&["-q", "export", &s(&store), "--out", &s(&shards)]);
-    shards
+    common::simulated_shards(root, 22, 4, 11).1
 }
 
 fn env_or(name: &str, default: &str) -> String {
