@@ -19,7 +19,7 @@ use narrated_dataset::BodyPosition;
 use narrated_model::lm::LanguageModel;
 use narrated_model::narrator::model::Narrator;
 use narrated_model::narrator::prompt::{self, Prompt};
-use narrated_model::narrator::qformer::QFormer;
+use narrated_model::narrator::qformer::{Input, QFormer};
 use narrated_model::narrator::{NarratorConfig, PromptLayout};
 use narrated_model::nn::Adam;
 use narrated_model::nn::adam::AdamConfig;
@@ -115,7 +115,16 @@ fn main() {
         };
         let vs = nn::VarStore::new(Device::Cpu);
         let narrator = Narrator {
-            qformer: QFormer::new(&vs.root(), &cfg, K, P, lm.model.config.n_embd),
+            qformer: QFormer::new(
+                &vs.root(),
+                &cfg,
+                Input::Tokens {
+                    codebook: K,
+                    positions: P,
+                },
+                lm.model.config.n_embd,
+            ),
+            segmenter: None,
         };
         let mut adam = Adam::new(
             &vs,

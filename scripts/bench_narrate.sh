@@ -6,9 +6,10 @@
 # that its captions may stop earlier or later (the cap is the config's). The session is
 # simulated and ingested once into target/bench-data/narrate60/ (timed too).
 #
-# Both prompt layouts, side by side: the demo's narrator (the paper's layout) and one
-# trained the same way with `--prompt positions-first` (trained once into the bench
-# folder), whose shared start — the 15 positions — runs once per batch.
+# Both prompt layouts, side by side: the demo's model (stages 2 and 3 trained jointly,
+# the paper's layout) and one trained the same way with `--prompt positions-first`
+# (trained once into the bench folder), whose shared start — the 15 positions — runs
+# once per batch.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=target/debug/narrated
@@ -29,7 +30,7 @@ pf="$dir/narrator-positions-first"
 if [ ! -f "$pf/report.json" ]; then
   rm -rf "$pf"
   "$bin" -q train narrator --tokens "$models/tokens" --data "$models/shards-30hz" --split none \
-    --quick --prompt positions-first --out "$pf" >/dev/null
+    --quick --joint "$models/segmenter" --prompt positions-first --out "$pf" >/dev/null
 fi
 for layout in paper positions-first; do
   narrator="$models/narrator"
@@ -37,7 +38,7 @@ for layout in paper positions-first; do
   echo "== prompt layout $layout"
   rm -rf "$dir/narrated-$layout"
   /usr/bin/time -f "narrate: %e s wall, %M kB max RSS" "$bin" -q narrate "$dir/store/P01_s1" \
-    --segmenter "$models/segmenter" --narrator "$narrator" --out "$dir/narrated-$layout"
+    --model "$narrator" --out "$dir/narrated-$layout"
   python3 - "$dir/narrated-$layout" <<'PY'
 import json, sys, pathlib
 d = pathlib.Path(sys.argv[1])

@@ -54,14 +54,14 @@ rm -rf "$out/segmenter" "$out/segments"
 "$bin" segment --model "$out/segmenter" --tokens "$out/tokens" --out "$out/segments"
 head -3 "$out/segments/P01_s1.jsonl" | cut -c1-120
 
-echo; echo "== ActNarrator stage 3: a Q-Former into frozen SmolLM2-135M captions the events"
+echo; echo "== ActNarrator stages 2 + 3 jointly, from that segmenter: a Q-Former on its encoder, into frozen SmolLM2-135M, captions the events"
 "$bin" -q models install smollm2 >/dev/null
 rm -rf "$out/narrator" "$out/narrated"
-"$bin" train narrator --tokens "$out/tokens" --data "$out/shards-30hz" --split none --quick --out "$out/narrator"
+"$bin" train narrator --tokens "$out/tokens" --data "$out/shards-30hz" --split none --quick \
+  --joint "$out/segmenter" --out "$out/narrator"
 
 echo; echo "== narrate the new raw recording P03: ingested into the store, tokenized, segmented, captioned"
-"$bin" narrate "$out/raw/P03_s1" --store "$out/store" --segmenter "$out/segmenter" \
-  --narrator "$out/narrator" --out "$out/narrated"
+"$bin" narrate "$out/raw/P03_s1" --store "$out/store" --model "$out/narrator" --out "$out/narrated"
 python3 - "$out/narrated/P03_s1.jsonl" <<'PY'
 import json, sys
 for line in list(open(sys.argv[1]))[:5]:
@@ -103,5 +103,5 @@ echo "  tokenizer run      $out/tokenizer (model.safetensors, config.json, metri
 echo "  motion tokens      $out/tokens/tokens.arrow (one token per 2 s chunk per position)"
 echo "  segmenter run      $out/segmenter (model.safetensors, config.json, metrics.jsonl, loss_curve.svg, map_curve.svg, report.json)"
 echo "  event timelines    $out/segments/<session>.jsonl (start, end, score, identity; eval detection reads them)"
-echo "  narrator run       $out/narrator (model.safetensors, config.json, metrics.jsonl, bertscore_curve.svg, report.json)"
+echo "  model run          $out/narrator (both stages, trained jointly: model.safetensors, config.json, metrics.jsonl, bertscore_curve.svg, report.json; segmenter/ its stage 2 as a segmenter run)"
 echo "  narrated timelines $out/narrated/<session>.jsonl (events with caption, class_key; predictions.arrow in the store)"

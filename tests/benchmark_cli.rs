@@ -76,9 +76,15 @@ fn check_grid(bench: &Path) {
         report.contains("| ActNarrator (caption → class) | — | 0 | not yet"),
         "{report}"
     );
+    // Without a finished narrator run, the report says how to train the missing one.
+    assert!(
+        report.contains("narrated train narrator")
+            && report.contains("--split xs:fold=P03 --joint"),
+        "{report}"
+    );
 
     let loc = report
-        .split("## Temporal localization of the closed-set timelines")
+        .split("## Temporal localization")
         .nth(1)
         .unwrap_or_else(|| panic!("no localization table in\n{report}"));
     for arch in ["DeepConvLSTM", "TinyHAR"] {

@@ -27,9 +27,19 @@ const POSITIONS: &str = "pelvis,chest,upper_arm_l,upper_arm_r,forearm_l,forearm_
 wrist_r,thigh_l,thigh_r,shin_l,shin_r,foot_l,foot_r";
 
 fn train_args<'a>(tokens: &'a Path, shards: &'a Path, out: &'a Path) -> Vec<&'a str> {
+    stage_args("segmenter", tokens, shards, out)
+}
+
+/// `narrated train STAGE --quick` on the test's tokens, export, fold and positions.
+fn stage_args<'a>(
+    stage: &'a str,
+    tokens: &'a Path,
+    shards: &'a Path,
+    out: &'a Path,
+) -> Vec<&'a str> {
     vec![
         "train",
-        "segmenter",
+        stage,
         "--tokens",
         s(tokens),
         "--data",

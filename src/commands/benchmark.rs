@@ -20,8 +20,14 @@ use std::process::ExitCode;
 /// rewrites the same report. OUT/report.md holds the tables (mean ± std over folds and
 /// seeds), results.csv/json every cell, timings.csv the time per cell.
 ///
-/// Example:
+/// ActNarrator's rows come from finished `narrated train narrator --joint` runs that the
+/// benchmark reads, not trains: --narrators DIR holds one per cell as DIR/<protocol>-<fold>
+/// (each checked: its split must be the cell's, its export this one). The report names
+/// the command for each one missing.
+///
+/// Examples:
 ///   narrated benchmark --data shards/ --folds P01,P02,P03 --out bench/
+///   narrated benchmark --data shards/ --folds P03 --models tinyhar,actnarrator --narrators runs/ --out bench/
 #[derive(Debug, Args)]
 #[command(verbatim_doc_comment)]
 pub struct BenchmarkArgs {
@@ -50,6 +56,9 @@ pub struct BenchmarkArgs {
     /// Benchmark folder.
     #[arg(long)]
     out: PathBuf,
+    /// ActNarrator's finished runs: DIR/<protocol>-<fold> (e.g. runs/xs-P03) per cell.
+    #[arg(long, value_name = "DIR")]
+    narrators: Option<PathBuf>,
     /// Few epochs (3, patience 3): for tests and the demo, not for figures.
     #[arg(long)]
     quick: bool,
@@ -84,16 +93,19 @@ impl BenchmarkArgs {
             seeds: self.seeds.clone(),
             closed_set,
             out: self.out.clone(),
+            narrators: self.narrators.clone(),
             device: self.device.choice()?,
             command: std::env::args().collect::<Vec<_>>().join(" "),
         };
         let (grid, cell) = Bars::pair(quiet);
         let results = run(&b, &grid, &cell)?;
         out.heading(&format!(
-            "{}: {} cells, {} missing-sensor rows; report.md, results.csv, timings.csv",
+            "{}: {} cells, {} missing-sensor rows, {} ActNarrator runs; report.md, results.csv, \
+             timings.csv",
             self.out.display(),
             results.cells.len(),
-            results.missing.len()
+            results.missing.len(),
+            results.actnarrator.len()
         ))?;
         let report = fs_err::read_to_string(self.out.join("report.md"))?;
         for line in report

@@ -5,7 +5,7 @@
 //! `predictions.arrow`, which the annotation UI opens as its `model` tier.
 
 use super::common::{python, run, run_ok};
-use super::{POSITIONS, json, s};
+use super::{POSITIONS, json, s, stage_args};
 use std::path::Path;
 
 fn lines(path: &Path) -> Vec<serde_json::Value> {
@@ -16,26 +16,24 @@ fn lines(path: &Path) -> Vec<serde_json::Value> {
         .collect()
 }
 
+/// The tokens, positions and session (the test subject) every narrate call here reads.
+fn select(tokens: &Path) -> [&str; 6] {
+    [
+        "--tokens",
+        s(tokens),
+        "--positions",
+        POSITIONS,
+        "--sessions",
+        "P03_s1",
+    ]
+}
+
 /// `narrated train narrator --quick` for one epoch; returns the run folder.
 fn train_quick(dir: &Path, tokens: &Path, shards: &Path) -> std::path::PathBuf {
     let cap = dir.join("cap");
-    let train = run_ok(&[
-        "train",
-        "narrator",
-        "--tokens",
-        s(tokens),
-        "--data",
-        s(shards),
-        "--split",
-        "xs:fold=P03",
-        "--positions",
-        POSITIONS,
-        "--out",
-        s(&cap),
-        "--quick",
-        "--epochs",
-        "1",
-    ]);
+    let mut args = stage_args("narrator", tokens, shards, &cap);
+    args.extend(["--epochs", "1"]);
+    let train = run_ok(&args);
     assert!(train.contains("BERTScore-F1"), "{train}");
     let report = json(&cap.join("report.json"));
     let f1 = report["test"]["bertscore_f1"].as_f64().unwrap();
@@ -77,23 +75,12 @@ pub fn check_narrate(dir: &Path, seg: &Path, tokens: &Path, shards: &Path, pred:
     let cap = train_quick(dir, tokens, shards);
     let narrated = dir.join("narrated");
     let store = dir.join("store");
-    let args: Vec<&str> = vec![
-        "narrate",
-        "--segmenter",
-        s(seg),
-        "--narrator",
-        s(&cap),
-        "--tokens",
-        s(tokens),
-        "--positions",
-        POSITIONS,
-        "--sessions",
-        "P03_s1",
-        "--out",
-        s(&narrated),
-        "--store",
-        s(&store),
-    ];
+    let args: Vec<&str> = [
+        &["narrate", "--segmenter", s(seg), "--narrator", s(&cap)][..],
+        &select(tokens),
+        &["--out", s(&narrated), "--store", s(&store)],
+    ]
+    .concat();
     // A session the tokens do not hold is named, with those they do.
     let mut unknown = args.clone();
     unknown.extend(["--sessions", "P09_s1"]);
@@ -157,6 +144,94 @@ pub fn check_narrate(dir: &Path, seg: &Path, tokens: &Path, shards: &Path, pred:
         assert_eq!(classes[i], n["class_key"]);
     }
     check_recordings(dir, seg, &cap, &ours);
+    check_joint(dir, seg, &cap, tokens, shards);
+}
+
+/// `narrated train narrator --joint RUN` trains both stages from that segmenter: the
+/// run holds its own segmenter run folder (`narrated segment` reads it), whose weights
+/// moved away from the start, and `narrated narrate --model` captions exactly the events
+/// that segmenter finds. A narrator trained alone is no `--model`.
+fn check_joint(dir: &Path, seg: &Path, cap: &Path, tokens: &Path, shards: &Path) {
+    let model = dir.join("joint");
+    let mut args = stage_args("narrator", tokens, shards, &model);
+    args.extend([
+        "--epochs",
+        "1",
+        "--held-out",
+        "walk,sit,jump",
+        "--joint",
+        s(seg),
+    ]);
+    let text = run_ok(&args);
+    assert!(text.contains("stage 2 (trained jointly"), "{text}");
+    assert!(text.contains("held-out classes walk, sit, jump"), "{text}");
+    let config = json(&model.join("config.json"));
+    assert_eq!(config["joint"]["from"], s(seg), "{config}");
+    assert_eq!(config["joint"]["caption_weight"], 1.0);
+    let metrics = lines(&model.join("metrics.jsonl"));
+    let detection = metrics[0]["detection_loss"].as_f64().unwrap();
+    assert!(detection.is_finite() && detection > 0.0, "{metrics:?}");
+    assert!(metrics[0]["val_map"].as_f64().is_some());
+    let report = json(&model.join("report.json"));
+    assert_eq!(
+        config["held_out"],
+        serde_json::json!(["walk", "sit", "jump"])
+    );
+    let held = &report["test"]["closed_set"]["held_out"];
+    let n = held["events"].as_u64().unwrap();
+    let accuracy = held["accuracy"].as_f64().unwrap();
+    assert!(n > 0 && (0.0..=1.0).contains(&accuracy), "{held}");
+    // The validation part has no held-out figures: its intervals of those classes went.
+    assert!(
+        report["validation"]["closed_set"]["held_out"].is_null(),
+        "{report}"
+    );
+    let inner = model.join("segmenter");
+    assert_eq!(
+        report["segmenter"]["threshold"],
+        json(&inner.join("report.json"))["threshold"]
+    );
+    assert_ne!(
+        fs_err::read(inner.join("model.safetensors")).unwrap(),
+        fs_err::read(seg.join("model.safetensors")).unwrap(),
+        "the segmenter trained on"
+    );
+
+    let (pred, narrated) = (dir.join("joint-pred"), dir.join("joint-narrated"));
+    let select = select(tokens);
+    run_ok(
+        &[
+            &["segment", "--model", s(&inner)],
+            &select[..],
+            &["--out", s(&pred)],
+        ]
+        .concat(),
+    );
+    run_ok(
+        &[
+            &["narrate", "--model", s(&model)],
+            &select[..],
+            &["--out", s(&narrated)],
+        ]
+        .concat(),
+    );
+    let ours = lines(&narrated.join("P03_s1.jsonl"));
+    let segmented = lines(&pred.join("P03_s1.jsonl"));
+    assert_eq!(ours.len(), segmented.len(), "one caption per event");
+    for (n, p) in ours.iter().zip(&segmented) {
+        for field in ["start", "end", "score"] {
+            assert_eq!(n[field], p[field], "{field}");
+        }
+        assert!(n["caption"].is_string());
+    }
+    let o = run(&[
+        &["narrate", "--model", s(cap)],
+        &select[..],
+        &["--out", s(&dir.join("n3"))],
+    ]
+    .concat());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("not --joint"), "{err}");
 }
 
 /// `narrated narrate RECORDING…` on the test subject, from its store folder and from its

@@ -9,13 +9,16 @@
 //! one's. `report.md`, `results.csv` and `results.json` hold only what the cells
 //! computed; wall-clock times (which differ between runs) go to `timings.csv` alone.
 //!
-//! ActNarrator's rows need stage 3's joint model (stages 2 and 3 in one run); until it
-//! lands the tables say so instead of printing a number.
+//! ActNarrator's rows come from finished narrator runs, one per (protocol, fold), that
+//! the benchmark reads but does not train ([`actnarrator`]); where one is missing, the
+//! tables say so instead of printing a number, and the report gives the command.
 
+pub mod actnarrator;
 pub mod missing;
+mod narrator_tables;
 mod report;
 
-pub use report::{markdown, results_csv};
+pub use report::{ActNarratorRows, markdown, results_csv};
 
 use crate::baselines::closed_set::train::{check_window, train_on};
 use crate::baselines::closed_set::windows::Streams;
@@ -124,6 +127,8 @@ pub struct Benchmark {
     pub closed_set: ClosedSetConfig,
     /// Output folder.
     pub out: PathBuf,
+    /// Where ActNarrator's finished runs are (`<protocol>-<fold>/` under it).
+    pub narrators: Option<PathBuf>,
     /// Device.
     pub device: DeviceChoice,
     /// The command line, for the report's provenance.
@@ -319,6 +324,15 @@ pub fn run(b: &Benchmark, grid_bar: &dyn Progress, cell: &dyn Progress) -> Resul
         });
     }
     grid_bar.finish();
+    if let (true, Some(dir)) = (b.models.contains(&Model::ActNarrator), &b.narrators) {
+        let protocols: Vec<Protocol> = b
+            .protocols
+            .iter()
+            .copied()
+            .filter(|p| *p != Protocol::Missing)
+            .collect();
+        results.actnarrator = actnarrator::load(dir, &protocols, &b.folds, &runner.digest)?;
+    }
     let timings = std::mem::take(&mut runner.timings);
     write(b, &results, &timings, &runner.digest)?;
     Ok(results)
@@ -331,6 +345,30 @@ pub struct Results {
     pub cells: Vec<Cell>,
     /// The missing-sensor rows: per XS cell, one per subset.
     pub missing: Vec<missing::MissingRow>,
+    /// ActNarrator's finished runs.
+    #[serde(default)]
+    pub actnarrator: Vec<actnarrator::NarratorCell>,
+}
+
+/// The commands that train ActNarrator's runs the report lacks.
+fn missing_narrators(b: &Benchmark, results: &Results, protocols: &[Protocol]) -> Vec<String> {
+    let dir = b
+        .narrators
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("NARRATORS"));
+    let mut out = Vec::new();
+    for &p in protocols.iter().filter(|p| **p != Protocol::Missing) {
+        for fold in &b.folds {
+            if !results
+                .actnarrator
+                .iter()
+                .any(|c| c.protocol == p && &c.fold == fold)
+            {
+                out.push(actnarrator::command(&dir, p, fold, &b.shards));
+            }
+        }
+    }
+    out
 }
 
 /// What produced the figures: enough to rerun any cell.
@@ -354,14 +392,22 @@ fn write(b: &Benchmark, results: &Results, timings: &str, digest: &str) -> Resul
         closed_set: &b.closed_set,
         seeds: &b.seeds,
     };
-    let actnarrator = b.models.contains(&Model::ActNarrator);
-    let mut tables: Vec<Protocol> = cells.iter().map(|c| c.protocol).collect();
+    let mut tables: Vec<Protocol> = cells
+        .iter()
+        .map(|c| c.protocol)
+        .chain(results.actnarrator.iter().map(|c| c.protocol))
+        .collect();
     tables.sort_unstable();
     tables.dedup();
+    let missing_runs = missing_narrators(b, results, &tables);
+    let rows = report::ActNarratorRows {
+        cells: &results.actnarrator,
+        missing: &missing_runs,
+    };
     let mut md = markdown(
         cells,
         &tables,
-        actnarrator,
+        b.models.contains(&Model::ActNarrator).then_some(&rows),
         &provenance.shards_index_sha256,
         &b.command,
     );

@@ -2,7 +2,8 @@
 //! Macro-F1 per window and per expert interval, by model and window length) for each
 //! protocol, as mean ± sample standard deviation over folds and seeds.
 
-use super::{Cell, Protocol};
+use super::actnarrator::NarratorCell;
+use super::{Cell, Protocol, narrator_tables};
 use crate::baselines::closed_set::Arch;
 use crate::baselines::closed_set::train::PartScores;
 use crate::stats::mean_std;
@@ -51,7 +52,7 @@ fn rows(cells: &[Cell], p: Protocol) -> Vec<(Arch, f64, Vec<[f64; 6]>)> {
 pub fn markdown(
     cells: &[Cell],
     protocols: &[Protocol],
-    actnarrator: bool,
+    actnarrator: Option<&ActNarratorRows<'_>>,
     shards_sha256: &str,
     command: &str,
 ) -> String {
@@ -81,10 +82,8 @@ pub fn markdown(
             }
             s.push('\n');
         }
-        if actnarrator {
-            s.push_str(
-                "| ActNarrator (caption → class) | — | 0 | not yet | not yet | not yet | — | — | — |\n",
-            );
+        if let Some(a) = actnarrator {
+            narrator_tables::closed_set_row(&mut s, a.cells, p);
         }
         let mut folds: Vec<&str> = cells
             .iter()
@@ -105,12 +104,24 @@ pub fn markdown(
             folds.join(", ")
         );
     }
-    localization(&mut s, cells, protocols);
-    if actnarrator {
-        s.push_str(
-            "\nActNarrator's rows need stage 3's joint model (stages 2 and 3 trained in one run, \
-             `narrated train narrator` with its segmenter); they are left empty, not estimated.\n",
-        );
+    localization(
+        &mut s,
+        cells,
+        protocols,
+        actnarrator.map_or(&[], |a| a.cells),
+    );
+    if let Some(a) = actnarrator {
+        narrator_tables::captioning(&mut s, a.cells, protocols);
+        if !a.missing.is_empty() {
+            s.push_str(
+                "\nActNarrator's missing rows are left empty, not estimated: the grid does not \
+                 train them (a fold's tokenizer and joint model take hours on a CPU). Train \
+                 each into `--narrators` with:\n\n",
+            );
+            for c in a.missing {
+                let _ = writeln!(s, "    {c}");
+            }
+        }
     }
     let _ = write!(
         s,
@@ -121,9 +132,24 @@ pub fn markdown(
     s
 }
 
+/// ActNarrator's part of the report: the finished runs' figures, and the commands that
+/// train the missing ones.
+pub struct ActNarratorRows<'a> {
+    /// The runs found.
+    pub cells: &'a [NarratorCell],
+    /// One command per (protocol, fold) without a run.
+    pub missing: &'a [String],
+}
+
 /// The localization table: each closed-set model's timeline of merged windows against
-/// the expert intervals, with stage 2's measures (test, threshold chosen on validation).
-fn localization(s: &mut String, cells: &[Cell], protocols: &[Protocol]) {
+/// the expert intervals, with stage 2's measures (test, threshold chosen on validation),
+/// and the jointly trained segmenters' rows.
+fn localization(
+    s: &mut String,
+    cells: &[Cell],
+    protocols: &[Protocol],
+    narrators: &[NarratorCell],
+) {
     let mut keys: Vec<(Protocol, Arch, f64)> = cells
         .iter()
         .filter(|c| protocols.contains(&c.protocol))
@@ -131,11 +157,11 @@ fn localization(s: &mut String, cells: &[Cell], protocols: &[Protocol]) {
         .collect();
     keys.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.total_cmp(&b.2)));
     keys.dedup();
-    if keys.is_empty() {
+    if keys.is_empty() && narrators.is_empty() {
         return;
     }
     s.push_str(
-        "\n## Temporal localization of the closed-set timelines\n\n\
+        "\n## Temporal localization\n\n\
          | Protocol | Model | Window | n | mAP ↑ | ranked mAP ↑ | R@0.5 ↑ | Boundary (s) ↓ |\n\
          |---|---|---:|---:|---:|---:|---:|---:|\n",
     );
@@ -170,11 +196,13 @@ fn localization(s: &mut String, cells: &[Cell], protocols: &[Protocol]) {
         }
         s.push('\n');
     }
+    narrator_tables::localization_rows(s, narrators, protocols);
     s.push_str(
-        "\nConsecutive windows of one predicted class (not `other`) merge into an interval \
-         scored by the class's mean probability; class-agnostic ActivityNet matching at tIoU \
-         0.3/0.5/0.7 against the expert intervals, as stage 2's rows (`narrated train \
-         segmenter`) are scored, so the tables compare.\n",
+        "\nClosed-set rows: consecutive windows of one predicted class (not `other`) merge \
+         into an interval scored by the class's mean probability. ActNarrator's: the jointly \
+         trained segmenter's timeline (threshold chosen on validation). Both class-agnostic \
+         ActivityNet matching at tIoU 0.3/0.5/0.7 against the expert intervals, as stage 2's \
+         own runs (`narrated train segmenter`) are scored, so the rows compare.\n",
     );
 }
 
@@ -260,11 +288,25 @@ mod tests {
             cell("P02", Arch::TinyHar, 2.0, 0.7),
             cell("P01", Arch::DeepConvLstm, 1.0, 0.4),
         ];
-        let md = markdown(&cells, &[Protocol::Xs], true, "ab", "narrated benchmark");
+        let rows = ActNarratorRows {
+            cells: &[],
+            missing: &["narrated train narrator ... --out n/xs-P01".to_owned()],
+        };
+        let md = markdown(
+            &cells,
+            &[Protocol::Xs],
+            Some(&rows),
+            "ab",
+            "narrated benchmark",
+        );
         assert!(md.contains("| DeepConvLSTM | 1 s | 1 | 40.0 ± 0.0 | 40.0 ± 0.0 | 40.0 ± 0.0 | 20.0 ± 0.0 | 20.0 ± 0.0 | 20.0 ± 0.0 |"), "{md}");
         assert!(md.contains("| TinyHAR | 2 s | 2 | 60.0 ± 14.1 |"), "{md}");
         assert!(
             md.contains("ActNarrator (caption → class) | — | 0 | not yet"),
+            "{md}"
+        );
+        assert!(
+            md.contains("    narrated train narrator ... --out n/xs-P01"),
             "{md}"
         );
         assert!(md.find("DeepConvLSTM").unwrap() < md.find("TinyHAR").unwrap());

@@ -1,8 +1,8 @@
 //! ActNarrator stage 3: captions for events (paper Section 3.3, Appendix B.4–B.6). Each
 //! event's sensor tokens pass through a Q-Former into the embedding space of a frozen
 //! small language model, which, prompted with the paper's header, says what happened;
-//! only the Q-Former and its bridge train, by next-token prediction on the expert
-//! narrations.
+//! the Q-Former and its bridge train by next-token prediction on the expert narrations
+//! (alone, or jointly with stage 2, whose encoder the Q-Former then reads).
 //!
 //! - [`events`]: the events and the tokens each reads;
 //! - [`qformer`]: sensor tokens → semantic tokens (token-preserving or learned queries);
@@ -10,12 +10,15 @@
 //! - [`model`]: the caption loss through the frozen LM, greedy decoding;
 //! - [`config`]: every setting of a run, with where its default comes from;
 //! - [`train`]: the resumable training run, early-stopped on validation BERTScore;
+//! - [`joint`]: stage 2 trained in the same steps (the paper's full objective), the
+//!   Q-Former reading its encoder;
 //! - [`score`], [`retrieval`], [`classes`]: captions scored by BERTScore, by retrieval
 //!   against the part's candidate pool, and through the taxonomy's classes.
 
 pub mod classes;
 pub mod config;
 pub mod events;
+pub mod joint;
 pub mod model;
 pub mod narrate;
 pub mod prompt;

@@ -13,9 +13,9 @@
 //! position would cost more than the blocks).
 
 use super::prompt::Prompt;
-use super::qformer::QFormer;
+use super::qformer::{Prefix, QFormer};
 use crate::lm::llama::Llama;
-use crate::segmenter::model::Batch;
+use crate::segmenter::model::{Batch, Segmenter};
 use tch::{Kind, Tensor};
 
 /// The trainable part of stage 3 (the LM is borrowed, frozen).
@@ -23,6 +23,25 @@ use tch::{Kind, Tensor};
 pub struct Narrator {
     /// The Q-Former and its bridge.
     pub qformer: QFormer,
+    /// Stage 2, where the two are trained jointly: the Q-Former then reads its encoder's
+    /// output for the event's tokens (and the segmenter's own losses train it beside).
+    pub segmenter: Option<Segmenter>,
+}
+
+impl Narrator {
+    /// The semantic tokens of a batch of events.
+    #[must_use]
+    pub fn prefix(&self, sensors: &Batch, train: bool) -> Prefix {
+        match &self.segmenter {
+            None => self.qformer.forward(sensors, train),
+            Some(seg) => {
+                let size = sensors.tokens.size();
+                let padding = sensors.padding.view([size[0], size[1] * size[2]]);
+                self.qformer
+                    .forward_memory(&seg.encode(sensors, train), &padding, train)
+            }
+        }
+    }
 }
 
 /// The prompt start every event of a batch shares (`before`, when all are equal), which
@@ -40,11 +59,11 @@ fn inputs(
     lm: &Llama,
     sensors: &Batch,
     prompts: &[Prompt],
-    q: &QFormer,
+    narrator: &Narrator,
     train: bool,
     shared: bool,
 ) -> Vec<(Tensor, i64)> {
-    let prefix = q.forward(sensors, train);
+    let prefix = narrator.prefix(sensors, train);
     let keep = prefix.keep.to_kind(Kind::Int64);
     prompts
         .iter()
@@ -91,7 +110,7 @@ impl Narrator {
         share: bool,
     ) -> (Tensor, f64) {
         let shared = shared_before(prompts).filter(|_| share);
-        let parts = inputs(lm, sensors, prompts, &self.qformer, train, shared.is_some());
+        let parts = inputs(lm, sensors, prompts, self, train, shared.is_some());
         let mut seqs = Vec::with_capacity(parts.len());
         let mut at = Vec::new();
         let mut targets = Vec::new();
@@ -154,11 +173,10 @@ impl Narrator {
     ) -> Vec<Vec<u32>> {
         let _guard = tch::no_grad_guard();
         let shared = shared_before(prompts);
-        let rests: Vec<Tensor> =
-            inputs(lm, sensors, prompts, &self.qformer, false, shared.is_some())
-                .into_iter()
-                .map(|(x, _)| x)
-                .collect();
+        let rests: Vec<Tensor> = inputs(lm, sensors, prompts, self, false, shared.is_some())
+            .into_iter()
+            .map(|(x, _)| x)
+            .collect();
         match shared {
             Some(ids) => lm.generate_shared(&lm.embed(ids).squeeze_dim(0), &rests, max_new, eos),
             None => lm.generate_batch(&rests, max_new, eos),
@@ -171,6 +189,7 @@ mod tests {
     use super::*;
     use crate::lm::llama::LlamaConfig;
     use crate::narrator::config::{NarratorConfig, QFormerForm};
+    use crate::narrator::qformer::Input;
     use crate::nn::adam::{Adam, AdamConfig};
     use tch::Device;
     use tch::nn::VarStore;
@@ -185,10 +204,71 @@ mod tests {
         }
     }
 
+    /// The test Q-Former's own token input: a codebook of 8 (id 8 masked), 15 positions.
+    const TOKENS: Input = Input::Tokens {
+        codebook: 8,
+        positions: 15,
+    };
+
+    /// A small stage 2 of that codebook, events of 3 chunks.
+    fn small_segmenter(p: &tch::nn::Path<'_>) -> Segmenter {
+        Segmenter::new(
+            p,
+            crate::segmenter::model::SegmenterConfig {
+                codebook: 8,
+                positions: 15,
+                chunks: 3,
+                width: crate::nn::attention::Width {
+                    d_model: 16,
+                    heads: 2,
+                    ffn: 32,
+                    dropout: 0.0,
+                },
+                encoder_layers: 1,
+                decoder_layers: 1,
+                queries: 2,
+                identity_dim: 4,
+                classes: 0,
+                dense: false,
+                refine: true,
+            },
+        )
+    }
+
+    /// After a backward pass: every Q-Former variable has a finite, non-zero gradient,
+    /// and so does every variable of stage 2's encoder when `joint` (whole variables:
+    /// rows such as the time embedding's unused one may be zero). Stage 2's decoder and
+    /// heads are not on the caption's path: the segmenter's own losses train them.
+    fn check_gradients(vs: &VarStore, form: QFormerForm, joint: bool) {
+        let mut reached = 0;
+        for (name, var) in vs.variables() {
+            let seg = name.strip_prefix("segmenter.");
+            if seg.is_some_and(|n| {
+                !["token.", "body.", "time.", "encoder."]
+                    .iter()
+                    .any(|p| n.starts_with(p))
+            }) {
+                continue;
+            }
+            reached += usize::from(seg.is_some());
+            let g = var.grad();
+            assert!(g.defined(), "{form}: {name} has no gradient");
+            let finite = g.isfinite().all().int64_value(&[]) == 1;
+            let norm = g.abs().sum(Kind::Float).double_value(&[]);
+            assert!(finite && norm > 0.0, "{form}: {name} gradient |g| = {norm}");
+        }
+        assert_eq!(
+            reached > 0,
+            joint,
+            "{form}: the segmenter's encoder is trained"
+        );
+    }
+
     /// Two events with the same prompt whose tokens and captions differ, on a random tiny LM:
     /// a Q-Former that can read the tokens learns to say each one's caption, the LM's
-    /// weights never change, and greedy decoding then says them.
-    fn learns_to_tell_events_apart(form: QFormerForm) {
+    /// weights never change, and greedy decoding then says them. `joint`: the Q-Former
+    /// reads stage 2's encoder, which the caption loss then trains too.
+    fn learns_to_tell_events_apart(form: QFormerForm, joint: bool) {
         tch::manual_seed(11);
         let lm = Llama::random(&LlamaConfig::tiny(40), Device::Cpu);
         let before_lm = lm
@@ -209,8 +289,16 @@ mod tests {
             ..NarratorConfig::default()
         };
         let vs = VarStore::new(Device::Cpu);
-        let narrator = Narrator {
-            qformer: QFormer::new(&vs.root(), &cfg, 8, 15, 32),
+        let narrator = if joint {
+            Narrator {
+                qformer: QFormer::new(&vs.root(), &cfg, Input::Memory { width: 16 }, 32),
+                segmenter: Some(small_segmenter(&(vs.root() / "segmenter"))),
+            }
+        } else {
+            Narrator {
+                qformer: QFormer::new(&vs.root(), &cfg, TOKENS, 32),
+                segmenter: None,
+            }
         };
         let mut adam = Adam::new(
             &vs,
@@ -241,19 +329,13 @@ mod tests {
                 4.0
             }
         );
-        // Every Q-Former variable gets a finite gradient, and not zero (the time embedding's
-        // unused row and the masked token's embedding aside: rows, not whole variables).
         first.backward();
-        for (name, var) in vs.variables() {
-            let g = var.grad();
-            assert!(g.defined(), "{form}: {name} has no gradient");
-            let finite = g.isfinite().all().int64_value(&[]) == 1;
-            let norm = g.abs().sum(Kind::Float).double_value(&[]);
-            assert!(finite && norm > 0.0, "{form}: {name} gradient |g| = {norm}");
-        }
+        check_gradients(&vs, form, joint);
         let first = first.double_value(&[]);
         let mut last = first;
-        for _ in 0..200 {
+        // The joint path starts from an untrained encoder under the Q-Former: more steps.
+        let steps = if joint { 400 } else { 200 };
+        for _ in 0..steps {
             adam.zero_grad();
             let (loss, _) = narrator.loss(&lm, &batch, &prompts, &captions, true);
             loss.backward();
@@ -294,7 +376,8 @@ mod tests {
         };
         let vs = VarStore::new(Device::Cpu);
         let narrator = Narrator {
-            qformer: QFormer::new(&vs.root(), &cfg, 8, 15, 32),
+            qformer: QFormer::new(&vs.root(), &cfg, TOKENS, 32),
+            segmenter: None,
         };
         let batch = sensors(&[[1, 2, 8], [5, 6, 7], [3, 3, 3]]);
         let prompt = |after: &[u32]| Prompt {
@@ -315,7 +398,7 @@ mod tests {
         };
         let (shared, whole) = (loss(true), loss(false));
         assert!((shared - whole).abs() < 1e-5, "{shared} vs {whole}");
-        let full: Vec<Tensor> = inputs(&lm, &batch, &prompts, &narrator.qformer, false, false)
+        let full: Vec<Tensor> = inputs(&lm, &batch, &prompts, &narrator, false, false)
             .into_iter()
             .map(|(x, _)| x)
             .collect();
@@ -325,11 +408,17 @@ mod tests {
 
     #[test]
     fn the_token_preserving_q_former_learns_captions_through_the_frozen_lm() {
-        learns_to_tell_events_apart(QFormerForm::Preserve);
+        learns_to_tell_events_apart(QFormerForm::Preserve, false);
     }
 
     #[test]
     fn the_query_q_former_learns_captions_through_the_frozen_lm() {
-        learns_to_tell_events_apart(QFormerForm::Queries);
+        learns_to_tell_events_apart(QFormerForm::Queries, false);
+    }
+
+    #[test]
+    fn a_q_former_on_stage_2s_encoder_learns_captions_and_trains_the_encoder() {
+        learns_to_tell_events_apart(QFormerForm::Queries, true);
+        learns_to_tell_events_apart(QFormerForm::Preserve, true);
     }
 }

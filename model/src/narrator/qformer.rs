@@ -14,6 +14,11 @@
 //!
 //! A final LayerNorm and one linear layer map the Q-Former's width to the LM's (BLIP-2's
 //! `language_projection`).
+//!
+//! Trained jointly with stage 2 ([`Input::Memory`]), the Q-Former does not embed the
+//! tokens itself: it reads stage 2's timeline encoder's output for the event's tokens
+//! (which already carries token, body position and time), through one linear layer to
+//! its width, so the caption loss reaches the encoder the segmenter shares.
 
 use super::config::{NarratorConfig, QFormerForm};
 use crate::nn::attention::{DecoderLayer, EncoderLayer};
@@ -31,12 +36,39 @@ pub struct Prefix {
     pub keep: Tensor,
 }
 
+/// What the Q-Former reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Input {
+    /// Stage-1 tokens of a codebook of `codebook` (the masked id is `codebook`), from
+    /// `positions` body positions: embedded here.
+    Tokens {
+        /// Codebook size.
+        codebook: i64,
+        /// Body positions the position embedding knows.
+        positions: i64,
+    },
+    /// Stage 2's encoded timeline of the event's tokens, `width` features an entry.
+    Memory {
+        /// The segmenter's width.
+        width: i64,
+    },
+}
+
+/// How input entries become the Q-Former's width.
+#[derive(Debug)]
+enum Embed {
+    Tokens {
+        token: nn::Embedding,
+        body: nn::Embedding,
+        time: nn::Embedding,
+    },
+    Memory(nn::Linear),
+}
+
 /// The network.
 #[derive(Debug)]
 pub struct QFormer {
-    token: nn::Embedding,
-    body: nn::Embedding,
-    time: nn::Embedding,
+    embed: Embed,
     encoder: Vec<EncoderLayer>,
     decoder: Vec<DecoderLayer>,
     queries: Option<Tensor>,
@@ -46,19 +78,29 @@ pub struct QFormer {
 }
 
 impl QFormer {
-    /// A freshly initialised Q-Former under `p` for a codebook of `codebook` tokens (the
-    /// masked id is `codebook`), `positions` body positions, and an LM of width `lm_width`.
+    /// A freshly initialised Q-Former under `p` reading `input`, for an LM of width
+    /// `lm_width`.
     #[must_use]
-    pub fn new(
-        p: &nn::Path<'_>,
-        cfg: &NarratorConfig,
-        codebook: i64,
-        positions: i64,
-        lm_width: i64,
-    ) -> Self {
+    pub fn new(p: &nn::Path<'_>, cfg: &NarratorConfig, input: Input, lm_width: i64) -> Self {
         let d = cfg.width.d_model;
         let emb =
             |name: &str, n: i64| nn::embedding(p / name, n, d, nn::EmbeddingConfig::default());
+        let embed = match input {
+            Input::Tokens {
+                codebook,
+                positions,
+            } => Embed::Tokens {
+                token: emb("token", codebook + 1),
+                body: emb("body", positions),
+                time: emb("time", cfg.max_chunks.max(1) as i64),
+            },
+            Input::Memory { width } => Embed::Memory(nn::linear(
+                p / "input",
+                width,
+                d,
+                nn::LinearConfig::default(),
+            )),
+        };
         let (encoder, decoder, queries) = match cfg.form {
             QFormerForm::Preserve => (
                 (0..cfg.layers)
@@ -76,9 +118,7 @@ impl QFormer {
             ),
         };
         Self {
-            token: emb("token", codebook + 1),
-            body: emb("body", positions),
-            time: emb("time", cfg.max_chunks.max(1) as i64),
+            embed,
             encoder,
             decoder,
             queries,
@@ -88,30 +128,59 @@ impl QFormer {
         }
     }
 
-    /// The semantic tokens of a batch of events.
+    /// The semantic tokens of a batch of events' tokens (the [`Input::Tokens`] form).
+    ///
+    /// # Panics
+    /// On a Q-Former of the [`Input::Memory`] form.
     #[must_use]
     pub fn forward(&self, batch: &Batch, train: bool) -> Prefix {
+        let Embed::Tokens { token, body, time } = &self.embed else {
+            panic!("a Q-Former trained on stage 2's memory reads it, not tokens");
+        };
         let size = batch.tokens.size();
         let (b, p, n) = (size[0], size[1], size[2]);
         let device = batch.tokens.device();
-        let time = Tensor::arange(n, (Kind::Int64, device)).apply(&self.time);
-        let x = batch.tokens.apply(&self.token)
-            + batch.body.apply(&self.body).unsqueeze(2)
-            + time.view([1, 1, n, -1]);
+        let t = Tensor::arange(n, (Kind::Int64, device)).apply(time);
+        let x =
+            batch.tokens.apply(token) + batch.body.apply(body).unsqueeze(2) + t.view([1, 1, n, -1]);
         let d = x.size()[3];
-        let padding = batch.padding.view([b, p * n]);
-        let x = x.view([b, p * n, d]).dropout(self.dropout, train);
+        self.attend(
+            &x.view([b, p * n, d]),
+            &batch.padding.view([b, p * n]),
+            train,
+        )
+    }
+
+    /// The semantic tokens of stage 2's encoded timeline `[B, L, width]` of a batch of
+    /// events, `padding` `[B, L]` (the [`Input::Memory`] form).
+    ///
+    /// # Panics
+    /// On a Q-Former of the [`Input::Tokens`] form.
+    #[must_use]
+    pub fn forward_memory(&self, memory: &Tensor, padding: &Tensor, train: bool) -> Prefix {
+        let Embed::Memory(input) = &self.embed else {
+            panic!("a Q-Former of its own token embeddings reads tokens, not stage 2's memory");
+        };
+        self.attend(&memory.apply(input), padding, train)
+    }
+
+    /// The layers over entries `x` `[B, L, d]`, `padding` `[B, L]`.
+    fn attend(&self, x: &Tensor, padding: &Tensor, train: bool) -> Prefix {
+        let size = x.size();
+        let (b, d) = (size[0], size[2]);
+        let device = x.device();
+        let x = x.dropout(self.dropout, train);
         let (h, keep) = if let Some(queries) = &self.queries {
             let m = queries.size()[0];
             let mut q = queries.unsqueeze(0).expand([b, m, d], true);
             for layer in &self.decoder {
-                q = layer.forward(&q, &x, Some(&padding), train);
+                q = layer.forward(&q, &x, Some(padding), train);
             }
             (q, Tensor::ones([b, m], (Kind::Bool, device)))
         } else {
             let mut h = x;
             for layer in &self.encoder {
-                h = layer.forward(&h, Some(&padding), train);
+                h = layer.forward(&h, Some(padding), train);
             }
             (h, padding.logical_not())
         };

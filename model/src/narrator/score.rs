@@ -131,17 +131,40 @@ pub struct ClosedSet {
     /// Macro-F1 over every class of the taxonomy (absent classes count as 0, as the
     /// paper's closed-set tables do).
     pub macro_f1: f64,
+    /// Macro-F1 over the classes present in the events' expert classes (the issue's
+    /// acceptance figure, and the closed-set baselines' `macro_f1_present`).
+    #[serde(default)]
+    pub macro_f1_present: f64,
     /// Captions the taxonomy's rules mapped (the rest: by embedding or the fallback).
     pub by_rules: f64,
+    /// The held-out-classes protocol's figures, where the run held classes out of
+    /// training.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub held_out: Option<HeldOut>,
 }
 
-/// The closed-set view of `captions`.
-pub fn closed_set(
+/// Held-out accuracy and Macro-F1 (the paper's Table of unseen activities): over the
+/// events whose expert class was held out of training, F1 averaged over those classes.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct HeldOut {
+    /// The held-out class keys.
+    pub classes: Vec<String>,
+    /// Events of those classes scored.
+    pub events: usize,
+    /// Fraction whose caption maps to the expert class.
+    pub accuracy: f64,
+    /// Macro-F1 over the held-out classes.
+    pub macro_f1: f64,
+}
+
+/// The classes of `captions` against the expert classes of `events` (the events
+/// without one left out), as taxonomy ids, and how many captions the rules mapped.
+fn classes_of(
     mapper: &ClassMapper<'_>,
     taxonomy: &Taxonomy,
     events: &[CaptionEvent],
     captions: &[String],
-) -> Result<Option<ClosedSet>> {
+) -> Result<(Vec<u16>, Vec<u16>, usize)> {
     let (mut truth, mut pred, mut rules) = (Vec::new(), Vec::new(), 0usize);
     for (e, c) in events.iter().zip(captions) {
         let Some(t) = e.class.as_deref().and_then(|k| taxonomy.id_of(k)) else {
@@ -156,17 +179,65 @@ pub fn closed_set(
                 .unwrap_or(taxonomy.fallback().id),
         );
     }
+    Ok((truth, pred, rules))
+}
+
+fn scoring(e: &narrated_eval::Error) -> Error {
+    Error::Invalid(format!("closed-set scores: {e}"))
+}
+
+/// The closed-set view of `captions`.
+pub fn closed_set(
+    mapper: &ClassMapper<'_>,
+    taxonomy: &Taxonomy,
+    events: &[CaptionEvent],
+    captions: &[String],
+) -> Result<Option<ClosedSet>> {
+    let (truth, pred, rules) = classes_of(mapper, taxonomy, events, captions)?;
     if truth.is_empty() {
         return Ok(None);
     }
-    let (report, _) = classification::evaluate(&truth, &pred, taxonomy.len())
-        .map_err(|e| Error::Invalid(format!("closed-set scores: {e}")))?;
+    let (report, _) =
+        classification::evaluate(&truth, &pred, taxonomy.len()).map_err(|e| scoring(&e))?;
+    let present: Vec<u16> = truth
+        .iter()
+        .copied()
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    let present_f1 = classification::ConfusionMatrix::new(&truth, &pred, taxonomy.len())
+        .map_err(|e| scoring(&e))?
+        .report(&present)
+        .macro_f1;
     Ok(Some(ClosedSet {
         events: truth.len(),
         accuracy: report.accuracy.unwrap_or(0.0),
         macro_f1: report.macro_f1,
+        macro_f1_present: present_f1,
         by_rules: rules as f64 / truth.len() as f64,
+        held_out: None,
     }))
+}
+
+/// The held-out figures of `captions` of `events`: over those whose expert class is one
+/// of `classes`, F1 averaged over `classes`.
+pub fn held_out(
+    mapper: &ClassMapper<'_>,
+    taxonomy: &Taxonomy,
+    events: &[CaptionEvent],
+    captions: &[String],
+    classes: &[String],
+) -> Result<HeldOut> {
+    let (truth, pred, _) = classes_of(mapper, taxonomy, events, captions)?;
+    let ids: Vec<u16> = classes.iter().filter_map(|k| taxonomy.id_of(k)).collect();
+    let r = classification::evaluate_held_out(&truth, &pred, taxonomy.len(), &ids)
+        .map_err(|e| scoring(&e))?;
+    Ok(HeldOut {
+        classes: classes.to_vec(),
+        events: r.n,
+        accuracy: r.accuracy.unwrap_or(0.0),
+        macro_f1: r.macro_f1,
+    })
 }
 
 /// Scores `captions` of `events` with `encoder`.
@@ -213,4 +284,49 @@ pub fn spread(events: &[CaptionEvent], n: usize) -> Vec<CaptionEvent> {
     (0..n)
         .map(|i| events[i * events.len() / n].clone())
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn event(class: &str) -> CaptionEvent {
+        CaptionEvent {
+            session: 0,
+            start_s: 0.0,
+            end_s: 2.0,
+            references: Vec::new(),
+            class: Some(class.to_owned()),
+        }
+    }
+
+    /// Two classes present, three events: walk right twice, sit called walking. Over the
+    /// present classes walk has F1 0.8 and sit 0, so 0.4; over the 23 classes the same
+    /// sum divides by 23.
+    #[test]
+    fn closed_set_macro_f1_is_given_over_all_classes_and_over_those_present() {
+        let taxonomy = Taxonomy::default_v1();
+        let mapper = ClassMapper::new(&taxonomy, None).unwrap();
+        let events = [event("walk"), event("walk"), event("sit")];
+        let captions =
+            ["walking to the door", "walking slowly", "walking around"].map(String::from);
+        let c = closed_set(&mapper, &taxonomy, &events, &captions)
+            .unwrap()
+            .unwrap();
+        assert_eq!(c.events, 3);
+        assert!((c.accuracy - 2.0 / 3.0).abs() < 1e-12, "{c:?}");
+        assert!((c.macro_f1_present - 0.4).abs() < 1e-12, "{c:?}");
+        assert!((c.macro_f1 - 0.8 / 23.0).abs() < 1e-12, "{c:?}");
+        assert!((c.by_rules - 1.0).abs() < 1e-12, "{c:?}");
+        assert!(c.held_out.is_none());
+        // Sit held out: its one event was called walking; walk (not held out) counts
+        // only as a prediction, so the held-out figures are 0 over one event.
+        let held = ["sit".to_owned(), "jump".to_owned()];
+        let h = held_out(&mapper, &taxonomy, &events, &captions, &held).unwrap();
+        assert_eq!((h.events, h.accuracy, h.macro_f1), (1, 0.0, 0.0), "{h:?}");
+        let right = ["walking", "walking", "sitting down on the sofa"].map(String::from);
+        let h = held_out(&mapper, &taxonomy, &events, &right, &held).unwrap();
+        // Sit right (F1 1), jump absent (0): Macro-F1 over the two held-out classes 0.5.
+        assert_eq!((h.events, h.accuracy, h.macro_f1), (1, 1.0, 0.5), "{h:?}");
+    }
 }

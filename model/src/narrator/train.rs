@@ -15,13 +15,19 @@
 //! fixed, evenly spread subset of the validation events is captioned greedily and scored;
 //! the best epoch's weights are kept and training stops after `patience` epochs without
 //! a better score.
+//!
+//! With [`TrainOptions::joint`], stage 2 trains in the same steps (see [`super::joint`]):
+//! the loss adds the segmenter's terms on a batch of windows, the Q-Former reads the
+//! segmenter's encoder, the log gains the detection loss and validation mAP, and the run
+//! closes by writing `RUN/segmenter/`, the jointly trained segmenter's own run folder.
 
 use super::classes::ClassMapper;
 use super::config::NarratorConfig;
 use super::events::{CaptionEvent, caption_events, has_evidence, read_narrations, sensor_batch};
+use super::joint::{JointOptions, JointRun, SEGMENTER, Stage2};
 use super::model::Narrator;
 use super::prompt;
-use super::qformer::QFormer;
+use super::qformer::{Input, QFormer};
 use super::retrieval::{candidate_pool, retrieval};
 use super::score::{CaptionScores, Captioner, closed_set, prompts, score, spread};
 use crate::lm::LanguageModel;
@@ -30,7 +36,8 @@ use crate::nn::checkpoint::save_json;
 use crate::nn::run::{EpochLine, log_bytes, named, open_log};
 use crate::nn::{DeviceChoice, device};
 use crate::segmenter::data::{Timeline, Timelines};
-use crate::segmenter::train::split_parts;
+use crate::segmenter::model::Segmenter;
+use crate::segmenter::train::{self as seg_train, Parts, split_parts};
 use crate::split::SplitSpec;
 use crate::{Error, Result};
 use narrated_dataset::rng::SplitMix64;
@@ -69,6 +76,12 @@ pub struct TrainOptions {
     pub resume: bool,
     /// Device.
     pub device: DeviceChoice,
+    /// Train stage 2 jointly (the paper's full objective).
+    pub joint: Option<JointOptions>,
+    /// Taxonomy classes held out (the held-out-classes protocol): their intervals are
+    /// removed from the training and validation sessions — no caption, no stage-2
+    /// target — and the test report adds held-out accuracy and Macro-F1.
+    pub held_out: Vec<String>,
 }
 
 /// `RUN/config.json`.
@@ -102,6 +115,12 @@ pub struct RunConfig {
     pub positions: BTreeSet<String>,
     /// Narrated events with evidence per part (train, validation, test).
     pub events: [usize; 3],
+    /// Stage 2, where trained jointly.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint: Option<JointRun>,
+    /// Classes held out of training and validation.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub held_out: Vec<String>,
 }
 
 /// `RUN/train_state.json`.
@@ -152,6 +171,12 @@ pub struct EpochMetrics {
     pub semantic_tokens: f64,
     /// Events trained on.
     pub events: usize,
+    /// Stage 2's mean loss (joint runs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detection_loss: Option<f64>,
+    /// Stage 2's validation mAP (joint runs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub val_map: Option<f64>,
     /// Wall time, s.
     pub seconds: f64,
 }
@@ -177,6 +202,9 @@ pub struct TrainReport {
     pub test: Option<CaptionScores>,
     /// What the BERTScore figures were computed with.
     pub bertscore: Option<BertScoreConfig>,
+    /// The jointly trained stage 2's report (`RUN/segmenter/report.json`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub segmenter: Option<Box<seg_train::TrainReport>>,
     /// Mean seconds of a training step (forward and backward of a batch).
     pub step_seconds: f64,
     /// Seconds of this invocation.
@@ -205,12 +233,23 @@ struct Data {
     /// The export's taxonomy (`SHARDS/taxonomy.toml`; the shipped one where absent).
     taxonomy: Taxonomy,
     parts: [Vec<CaptionEvent>; 3],
+    /// The split's sessions.
+    split: Parts,
     positions: BTreeSet<String>,
+    /// Classes held out of training and validation.
+    held_out: Vec<String>,
 }
 
 fn load_data(opts: &TrainOptions) -> Result<Data> {
     let mut timelines = Timelines::load(&opts.tokens, Some(&opts.shards), opts.positions.as_ref())?;
     let parts = split_parts(&mut timelines, &opts.split)?;
+    let taxonomy_file = opts.shards.join("taxonomy.toml");
+    let taxonomy = if taxonomy_file.exists() {
+        Taxonomy::load(&taxonomy_file)?
+    } else {
+        Taxonomy::default_v1()
+    };
+    hold_out(&mut timelines, &parts, &taxonomy, &opts.held_out)?;
     let narrations = read_narrations(&opts.shards)?;
     let cfg = &opts.config;
     let chunk_s = timelines.meta.chunk_s;
@@ -247,18 +286,47 @@ fn load_data(opts: &TrainOptions) -> Result<Data> {
                 .map(|t| t.position.clone())
         })
         .collect();
-    let taxonomy_file = opts.shards.join("taxonomy.toml");
-    let taxonomy = if taxonomy_file.exists() {
-        Taxonomy::load(&taxonomy_file)?
-    } else {
-        Taxonomy::default_v1()
-    };
     Ok(Data {
         timelines,
         taxonomy,
         parts: parts_events,
+        split: parts,
         positions,
+        held_out: opts.held_out.clone(),
     })
+}
+
+/// Removes the intervals of the `held_out` classes from the training and validation
+/// sessions (the release's held-out-classes split); the test sessions keep theirs.
+fn hold_out(
+    timelines: &mut Timelines,
+    parts: &Parts,
+    taxonomy: &Taxonomy,
+    held_out: &[String],
+) -> Result<()> {
+    let mut ids = Vec::with_capacity(held_out.len());
+    for key in held_out {
+        if taxonomy.id_of(key).is_none() || key == &taxonomy.fallback().key {
+            return Err(Error::Invalid(format!(
+                "held-out class `{key}`: not a class of the taxonomy other than its fallback \
+                 `{}` (classes: {})",
+                taxonomy.fallback().key,
+                taxonomy
+                    .classes()
+                    .iter()
+                    .map(|c| c.key.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        }
+        ids.extend(timelines.classes.iter().position(|c| c == key));
+    }
+    for &s in parts.train.iter().chain(&parts.validation) {
+        timelines.sessions[s]
+            .events
+            .retain(|e| e.class.is_none_or(|c| !ids.contains(&c)));
+    }
+    Ok(())
 }
 
 fn sha256_file(path: &Path) -> Result<String> {
@@ -266,7 +334,12 @@ fn sha256_file(path: &Path) -> Result<String> {
 }
 
 /// `RUN/config.json` of a run on `data` into `lm`.
-fn run_config(opts: &TrainOptions, data: &Data, lm: &LanguageModel) -> Result<RunConfig> {
+fn run_config(
+    opts: &TrainOptions,
+    data: &Data,
+    lm: &LanguageModel,
+    joint: Option<JointRun>,
+) -> Result<RunConfig> {
     Ok(RunConfig {
         format: RUN_FORMAT.to_owned(),
         narrator: opts.config.clone(),
@@ -282,6 +355,8 @@ fn run_config(opts: &TrainOptions, data: &Data, lm: &LanguageModel) -> Result<Ru
         split: opts.split.clone(),
         positions: data.positions.clone(),
         events: data.parts.each_ref().map(Vec::len),
+        joint,
+        held_out: opts.held_out.clone(),
     })
 }
 
@@ -331,6 +406,26 @@ fn close(
         scores.closed_set = closed_set(&mapper, &data.taxonomy, &test_all, &captions)?;
         let pool = candidate_pool(&data.parts[2]);
         scores.retrieval = retrieval(encoder, &pool, &test_all, &captions)?;
+        if let Some(c) = scores
+            .closed_set
+            .as_mut()
+            .filter(|_| !data.held_out.is_empty())
+        {
+            // Every test event of a held-out class, whatever `report_events` spread.
+            let held: Vec<CaptionEvent> = data.parts[2]
+                .iter()
+                .filter(|e| e.class.as_ref().is_some_and(|k| data.held_out.contains(k)))
+                .cloned()
+                .collect();
+            let captions = captioner.caption(&held, progress)?;
+            c.held_out = Some(super::score::held_out(
+                &mapper,
+                &data.taxonomy,
+                &held,
+                &captions,
+                &data.held_out,
+            )?);
+        }
         Some(scores)
     };
     progress.finish();
@@ -341,15 +436,92 @@ fn close(
 /// into it).
 #[must_use]
 pub fn network(p: &tch::nn::Path<'_>, run: &RunConfig) -> Narrator {
-    Narrator {
-        qformer: QFormer::new(
-            p,
-            &run.narrator,
-            run.codebook as i64,
-            narrated_dataset::BodyPosition::ALL.len() as i64,
-            run.lm_width,
-        ),
+    match &run.joint {
+        None => Narrator {
+            qformer: QFormer::new(
+                p,
+                &run.narrator,
+                Input::Tokens {
+                    codebook: run.codebook as i64,
+                    positions: narrated_dataset::BodyPosition::ALL.len() as i64,
+                },
+                run.lm_width,
+            ),
+            segmenter: None,
+        },
+        Some(joint) => Narrator {
+            qformer: QFormer::new(
+                p,
+                &run.narrator,
+                Input::Memory {
+                    width: joint.network.width.d_model,
+                },
+                run.lm_width,
+            ),
+            segmenter: Some(Segmenter::new(&(p / SEGMENTER), joint.network)),
+        },
     }
+}
+
+/// Stage 2 of a joint run over `data`, when asked for.
+fn stage2<'a>(
+    opts: &TrainOptions,
+    data: &'a Data,
+    device: tch::Device,
+) -> Result<Option<Stage2<'a>>> {
+    let Some(joint) = &opts.joint else {
+        return Ok(None);
+    };
+    let stage2 = Stage2::new(
+        joint,
+        &data.timelines,
+        &data.split,
+        &opts.tokens,
+        &opts.shards,
+        &opts.split,
+        &opts.out,
+        device,
+    )?;
+    if opts.config.max_chunks > stage2.batcher.grid.chunks {
+        return Err(Error::Invalid(format!(
+            "an event reads up to {} chunks, more than stage 2's window of {} chunks \
+             (its time embedding): lower max_chunks or widen the segmenter's window",
+            opts.config.max_chunks, stage2.batcher.grid.chunks
+        )));
+    }
+    Ok(Some(stage2))
+}
+
+/// The run's network and optimizer: fresh (stage 2 from `--joint RUN`'s weights where
+/// given) or, after an epoch, resumed.
+fn build(
+    opts: &TrainOptions,
+    run: &RunConfig,
+    state: &TrainState,
+    device: tch::Device,
+) -> Result<(VarStore, Narrator, Adam)> {
+    let cfg = &opts.config;
+    device::seed(cfg.seed);
+    let mut vs = VarStore::new(device);
+    let narrator = network(&vs.root(), run);
+    if let (0, Some(from)) = (
+        state.epochs,
+        opts.joint.as_ref().and_then(|j| j.from.as_ref()),
+    ) {
+        crate::nn::run::load_under(&mut vs, &from.join("model.safetensors"), Some(SEGMENTER))?;
+    }
+    let mut adam = Adam::new(
+        &vs,
+        AdamConfig {
+            lr: cfg.lr,
+            weight_decay: cfg.weight_decay,
+            ..AdamConfig::default()
+        },
+    );
+    if state.epochs > 0 {
+        crate::nn::run::resume(&opts.out, state.epochs, &mut vs, &mut adam, state.steps)?;
+    }
+    Ok((vs, narrator, adam))
 }
 
 /// Trains (or resumes) a narrator run.
@@ -363,22 +535,14 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
     let encoder = TextEncoder::load(&opts.text_model)
         .map_err(|e| Error::Invalid(format!("{}: {e}", opts.text_model.display())))?;
     progress.finish();
-    let run = run_config(opts, &data, &lm)?;
+    let stage2 = stage2(opts, &data, device)?;
+    let joint = match (&stage2, &opts.joint) {
+        (Some(s), Some(j)) => Some(s.joint_run(j)?),
+        _ => None,
+    };
+    let run = run_config(opts, &data, &lm, joint)?;
     let mut state: TrainState = crate::nn::run::open(&opts.out, opts.resume, &run, relax)?;
-    device::seed(cfg.seed);
-    let mut vs = VarStore::new(device);
-    let narrator = network(&vs.root(), &run);
-    let mut adam = Adam::new(
-        &vs,
-        AdamConfig {
-            lr: cfg.lr,
-            weight_decay: cfg.weight_decay,
-            ..AdamConfig::default()
-        },
-    );
-    if state.epochs > 0 {
-        crate::nn::run::resume(&opts.out, state.epochs, &mut vs, &mut adam, state.steps)?;
-    }
+    let (mut vs, narrator, mut adam) = build(opts, &run, &state, device)?;
     let mut log: Vec<EpochMetrics> = open_log(&opts.out.join("metrics.jsonl"), state.epochs)?;
     let captioner = Captioner {
         narrator: &narrator,
@@ -392,48 +556,43 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         layout: cfg.prompt,
         device,
     };
-    let val = spread(&data.parts[1], cfg.val_events);
     let epoch_data = EpochData {
         lm: &lm,
         timelines: &data.timelines.sessions,
         events: &data.parts[0],
         prompts: prompts(&lm, cfg.prompt, &data.timelines.sessions, &data.parts[0])?,
         run: &run,
+        stage2: stage2.as_ref(),
         device,
     };
-    let mut step_time = (0.0, 0usize);
-    progress.start("training narrator", Some(cfg.max_epochs as u64));
-    progress.advance(state.epochs as u64);
-    while state.epochs < cfg.max_epochs && state.bad_epochs < cfg.patience {
-        let epoch = state.epochs + 1;
-        let t0 = Instant::now();
-        let (loss, semantic, steps) = run_epoch(&narrator, &mut adam, &epoch_data, epoch)?;
-        step_time.0 += t0.elapsed().as_secs_f64();
-        step_time.1 += steps;
-        let captions = captioner.caption(&val, &narrated_dataset::NoProgress)?;
-        let (scores, _) = score(&encoder, &val, &captions)?;
-        tracing::info!(epoch, loss, val = scores.bertscore_f1, "narrator epoch");
-        if state.record(epoch, scores.bertscore_f1) {
-            crate::nn::checkpoint::save_tensors(&opts.out.join("model.safetensors"), &named(&vs))?;
-        }
-        state.epochs = epoch;
-        state.steps = adam.steps();
-        log.push(EpochMetrics {
-            epoch,
-            loss,
-            val_bertscore: scores.bertscore_f1,
-            val_exact: scores.exact,
-            val_distinct: scores.distinct,
-            semantic_tokens: semantic,
-            events: steps * cfg.batch,
-            seconds: t0.elapsed().as_secs_f64(),
-        });
-        save_epoch(&opts.out, &vs, &adam, &state, &log)?;
-        progress.advance(1);
-    }
-    progress.finish();
+    let step_seconds = run_epochs(
+        &Epochs {
+            data: &epoch_data,
+            captioner: &captioner,
+            encoder: &encoder,
+            val: spread(&data.parts[1], cfg.val_events),
+            split: &data.split,
+            out: &opts.out,
+        },
+        (&narrator, &vs, &mut adam),
+        &mut state,
+        &mut log,
+        progress,
+    )?;
 
     crate::nn::run::load_into(&mut vs, &opts.out.join("model.safetensors"))?;
+    let segmenter = match (&stage2, &narrator.segmenter) {
+        (Some(stage2), Some(model)) => {
+            progress.start(
+                "the jointly trained segmenter: threshold on validation, scores",
+                None,
+            );
+            let report = close_segmenter(stage2, model, &vs, &data.split, &state, &log, &opts.out)?;
+            progress.finish();
+            Some(Box::new(report))
+        }
+        _ => None,
+    };
     let (validation, test, bertscore) = close(
         &captioner,
         &encoder,
@@ -449,11 +608,102 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         validation,
         test,
         bertscore: Some(bertscore),
-        step_seconds: step_time.0 / step_time.1.max(1) as f64,
+        segmenter,
+        step_seconds,
         seconds: started.elapsed().as_secs_f64(),
     };
     save_json(&opts.out.join("report.json"), &report)?;
     Ok(report)
+}
+
+/// `RUN/segmenter/` of a joint run's kept weights, with stage 2's view of the run's
+/// state (the kept epoch's validation mAP as its best).
+fn close_segmenter(
+    stage2: &Stage2<'_>,
+    model: &Segmenter,
+    vs: &VarStore,
+    split: &Parts,
+    state: &TrainState,
+    log: &[EpochMetrics],
+    out: &Path,
+) -> Result<seg_train::TrainReport> {
+    let seg_state = seg_train::TrainState {
+        epochs: state.epochs,
+        steps: state.steps,
+        best_map: log
+            .get(state.best_epoch.saturating_sub(1))
+            .and_then(|m| m.val_map),
+        best_epoch: state.best_epoch,
+        bad_epochs: state.bad_epochs,
+    };
+    stage2.write_run(model, vs, split, &seg_state, out)
+}
+
+/// What the epochs read besides the network.
+struct Epochs<'a> {
+    data: &'a EpochData<'a>,
+    captioner: &'a Captioner<'a>,
+    encoder: &'a TextEncoder,
+    /// The validation events captioned after every epoch.
+    val: Vec<CaptionEvent>,
+    split: &'a Parts,
+    out: &'a Path,
+}
+
+/// Trains epochs until the limit or the patience is reached, saving each; returns the
+/// mean seconds of a step.
+fn run_epochs(
+    e: &Epochs<'_>,
+    (narrator, vs, adam): (&Narrator, &VarStore, &mut Adam),
+    state: &mut TrainState,
+    log: &mut Vec<EpochMetrics>,
+    progress: &dyn Progress,
+) -> Result<f64> {
+    let cfg = &e.data.run.narrator;
+    let mut step_time = (0.0, 0usize);
+    progress.start("training narrator", Some(cfg.max_epochs as u64));
+    progress.advance(state.epochs as u64);
+    while state.epochs < cfg.max_epochs && state.bad_epochs < cfg.patience {
+        let epoch = state.epochs + 1;
+        let t0 = Instant::now();
+        let out = run_epoch(narrator, adam, e.data, epoch)?;
+        step_time.0 += t0.elapsed().as_secs_f64();
+        step_time.1 += out.steps;
+        let captions = e.captioner.caption(&e.val, &narrated_dataset::NoProgress)?;
+        let (scores, _) = score(e.encoder, &e.val, &captions)?;
+        let val_map = match (e.data.stage2, &narrator.segmenter) {
+            (Some(stage2), Some(model)) => Some(stage2.validation_map(model, e.split)?),
+            _ => None,
+        };
+        tracing::info!(
+            epoch,
+            loss = out.loss,
+            val = scores.bertscore_f1,
+            ?val_map,
+            "narrator epoch"
+        );
+        if state.record(epoch, scores.bertscore_f1) {
+            crate::nn::checkpoint::save_tensors(&e.out.join("model.safetensors"), &named(vs))?;
+        }
+        state.epochs = epoch;
+        state.steps = adam.steps();
+        log.push(EpochMetrics {
+            epoch,
+            loss: out.loss,
+            val_bertscore: scores.bertscore_f1,
+            val_exact: scores.exact,
+            val_distinct: scores.distinct,
+            semantic_tokens: out.semantic,
+            events: out.steps * cfg.batch,
+            detection_loss: out.detection,
+            val_map,
+            seconds: t0.elapsed().as_secs_f64(),
+        });
+        save_epoch(e.out, vs, adam, state, log)?;
+        progress.advance(1);
+    }
+    progress.finish();
+    Ok(step_time.0 / step_time.1.max(1) as f64)
 }
 
 fn write_captions(
@@ -488,37 +738,63 @@ struct EpochData<'a> {
     events: &'a [CaptionEvent],
     prompts: Vec<prompt::Prompt>,
     run: &'a RunConfig,
+    /// Stage 2's windows, where trained jointly.
+    stage2: Option<&'a Stage2<'a>>,
     device: tch::Device,
 }
 
-/// One epoch; returns the mean caption loss, the mean semantic tokens per event and the
-/// steps taken.
+/// What an epoch did.
+struct EpochOut {
+    /// Mean caption loss.
+    loss: f64,
+    /// Mean semantic tokens per event.
+    semantic: f64,
+    /// Stage 2's mean loss (joint runs).
+    detection: Option<f64>,
+    /// Steps taken.
+    steps: usize,
+}
+
+/// This epoch's training events in order: a seeded shuffle, continued by further
+/// shuffles past one pass, cut at `events_per_epoch`.
+fn epoch_order(n: usize, per_epoch: usize, rng: &mut SplitMix64) -> Vec<usize> {
+    let shuffled = |rng: &mut SplitMix64| {
+        let mut v: Vec<usize> = (0..n).collect();
+        for i in (1..v.len()).rev() {
+            v.swap(i, rng.below(i + 1));
+        }
+        v
+    };
+    let mut order = shuffled(rng);
+    if per_epoch > 0 {
+        while order.len() < per_epoch {
+            order.extend(shuffled(rng));
+        }
+        order.truncate(per_epoch);
+    }
+    order
+}
+
+/// One epoch.
 fn run_epoch(
     narrator: &Narrator,
     adam: &mut Adam,
     data: &EpochData<'_>,
     epoch: usize,
-) -> Result<(f64, f64, usize)> {
+) -> Result<EpochOut> {
     let cfg = &data.run.narrator;
     device::seed(cfg.seed.wrapping_add(epoch as u64));
     let mut rng = SplitMix64::new(cfg.seed).fork(epoch as u64);
-    let mut order: Vec<usize> = (0..data.events.len()).collect();
-    for i in (1..order.len()).rev() {
-        order.swap(i, rng.below(i + 1));
-    }
-    if cfg.events_per_epoch > 0 {
-        // Past one pass, the next passes continue in new orders.
-        while order.len() < cfg.events_per_epoch {
-            let mut more: Vec<usize> = (0..data.events.len()).collect();
-            for i in (1..more.len()).rev() {
-                more.swap(i, rng.below(i + 1));
-            }
-            order.extend(more);
-        }
-        order.truncate(cfg.events_per_epoch);
-    }
-    let (mut total, mut semantic, mut steps) = (0.0, 0.0, 0usize);
-    for batch in order.chunks(cfg.batch.max(1)) {
+    let order = epoch_order(data.events.len(), cfg.events_per_epoch, &mut rng);
+    let batches: Vec<&[usize]> = order.chunks(cfg.batch.max(1)).collect();
+    let windows = data
+        .stage2
+        .map(|s| s.epoch_batches(cfg.seed, epoch, batches.len()));
+    // Stage 2's augmentations draw from their own stream: the caption draws stay those
+    // of a run without it.
+    let mut aug_rng = SplitMix64::new(cfg.seed).fork(0xa06).fork(epoch as u64);
+    let (mut total, mut semantic, mut detection, mut steps) = (0.0, 0.0, 0.0, 0usize);
+    for (k, batch) in batches.iter().enumerate() {
         let events: Vec<&CaptionEvent> = batch.iter().map(|&i| &data.events[i]).collect();
         let sensors = sensor_batch(
             data.timelines,
@@ -538,16 +814,30 @@ fn run_epoch(
                 )
             })
             .collect::<Result<Vec<_>>>()?;
-        let (loss, m) = narrator.loss(&data.lm.model, &sensors, &prompts, &captions, true);
+        let (caption_loss, m) = narrator.loss(&data.lm.model, &sensors, &prompts, &captions, true);
+        total += f64::try_from(&caption_loss).unwrap_or(f64::NAN);
+        let loss = match (data.stage2, &narrator.segmenter, &windows) {
+            (Some(stage2), Some(model), Some(windows)) if k < windows.len() => {
+                let (seg_loss, _) = stage2.loss(model, &windows[k], &mut aug_rng)?;
+                detection += f64::try_from(&seg_loss).unwrap_or(f64::NAN);
+                let weight = data.run.joint.as_ref().map_or(1.0, |j| j.caption_weight);
+                seg_loss + caption_loss * weight
+            }
+            _ => caption_loss,
+        };
         adam.zero_grad();
         loss.backward();
         adam.step();
-        total += f64::try_from(&loss).unwrap_or(f64::NAN);
         semantic += m;
         steps += 1;
     }
     let n = steps.max(1) as f64;
-    Ok((total / n, semantic / n, steps))
+    Ok(EpochOut {
+        loss: total / n,
+        semantic: semantic / n,
+        detection: data.stage2.map(|_| detection / n),
+        steps,
+    })
 }
 
 /// The epoch's checkpoint, log, curves and state (in the order of [`crate::nn::run`]).

@@ -187,10 +187,38 @@ pub fn named(vs: &VarStore) -> Vec<(String, Tensor)> {
     v
 }
 
+/// `vs`'s variables under `prefix` (a path such as `segmenter`), named as if `prefix`
+/// were the root, sorted: one module's weights file cut out of a larger model's.
+#[must_use]
+pub fn named_under(vs: &VarStore, prefix: &str) -> Vec<(String, Tensor)> {
+    let dotted = format!("{prefix}.");
+    let mut v: Vec<(String, Tensor)> = vs
+        .variables()
+        .into_iter()
+        .filter_map(|(n, t)| n.strip_prefix(&dotted).map(|n| (n.to_owned(), t)))
+        .collect();
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v
+}
+
 /// Copies saved weights into `vs`'s variables (same names and shapes).
 pub fn load_into(vs: &mut VarStore, path: &Path) -> Result<()> {
+    load_under(vs, path, None)
+}
+
+/// Copies saved weights into `vs`'s variables; with `prefix`, only into those under it,
+/// from a file whose names are relative to it (what [`named_under`] wrote).
+pub fn load_under(vs: &mut VarStore, path: &Path, prefix: Option<&str>) -> Result<()> {
     let saved: BTreeMap<String, Tensor> = load_tensors(path)?.into_iter().collect();
-    for (name, mut var) in vs.variables() {
+    let dotted = prefix.map(|p| format!("{p}."));
+    for (full, mut var) in vs.variables() {
+        let name = match &dotted {
+            None => full,
+            Some(d) => match full.strip_prefix(d.as_str()) {
+                Some(n) => n.to_owned(),
+                None => continue,
+            },
+        };
         let src = saved.get(&name).ok_or_else(|| Error::Model {
             path: path.to_owned(),
             message: format!("no tensor `{name}`"),

@@ -180,15 +180,8 @@ impl Segmenter {
         let size = batch.tokens.size();
         let (b, p, n) = (size[0], size[1], size[2]);
         let d = self.cfg.width.d_model;
-        let time = Tensor::arange(n, (Kind::Int64, batch.tokens.device()));
-        let x = batch.tokens.apply(&self.token)
-            + batch.body.apply(&self.body).unsqueeze(2)
-            + time.apply(&self.time).view([1, 1, n, d]);
         let padding = batch.padding.view([b, p * n]);
-        let mut memory = x.view([b, p * n, d]).dropout(self.cfg.width.dropout, train);
-        for layer in &self.encoder {
-            memory = layer.forward(&memory, Some(&padding), train);
-        }
+        let memory = self.encode(batch, train);
         let mut q = self
             .queries
             .unsqueeze(0)
@@ -236,6 +229,27 @@ impl Segmenter {
             per_chunk.apply(head)
         });
         (out, dense)
+    }
+
+    /// The encoded timeline `[B, P·N, d]` of a batch (entry `p·N + k` is slot `p`'s chunk
+    /// `k`; padded entries are computed but attend to nothing and are attended by
+    /// nothing). Stage 3 reads it when trained jointly: the Q-Former's input is what
+    /// this encoder makes of an event's tokens, so the caption loss trains it too.
+    /// `N` may be fewer than the window's chunks (an event's), never more.
+    pub fn encode(&self, batch: &Batch, train: bool) -> Tensor {
+        let size = batch.tokens.size();
+        let (b, p, n) = (size[0], size[1], size[2]);
+        let d = self.cfg.width.d_model;
+        let time = Tensor::arange(n, (Kind::Int64, batch.tokens.device()));
+        let x = batch.tokens.apply(&self.token)
+            + batch.body.apply(&self.body).unsqueeze(2)
+            + time.apply(&self.time).view([1, 1, n, d]);
+        let padding = batch.padding.view([b, p * n]);
+        let mut memory = x.view([b, p * n, d]).dropout(self.cfg.width.dropout, train);
+        for layer in &self.encoder {
+            memory = layer.forward(&memory, Some(&padding), train);
+        }
+        memory
     }
 
     /// The heads of normalized query features `h`, `span` `[B, Q, 2]` the centre and

@@ -230,7 +230,7 @@ pub fn split_parts(timelines: &mut Timelines, spec: &SplitSpec) -> Result<Parts>
     Ok(out)
 }
 
-fn targets_per_window(wins: &[Window], queries: usize) -> TargetsPerWindow {
+pub(crate) fn targets_per_window(wins: &[Window], queries: usize) -> TargetsPerWindow {
     let mut n: Vec<usize> = wins.iter().map(|w| w.targets.len()).collect();
     n.sort_unstable();
     if n.is_empty() {
@@ -244,7 +244,11 @@ fn targets_per_window(wins: &[Window], queries: usize) -> TargetsPerWindow {
     }
 }
 
-fn check_training_data(timelines: &[Timeline], parts: &Parts, spec: &SplitSpec) -> Result<()> {
+pub(crate) fn check_training_data(
+    timelines: &[Timeline],
+    parts: &Parts,
+    spec: &SplitSpec,
+) -> Result<()> {
     for (name, list) in [
         ("training", &parts.train),
         ("validation", &parts.validation),
@@ -271,7 +275,7 @@ fn check_training_data(timelines: &[Timeline], parts: &Parts, spec: &SplitSpec) 
     Ok(())
 }
 
-fn histogram(timelines: &[Timeline], which: &[usize], codebook: usize) -> Vec<u64> {
+pub(crate) fn histogram(timelines: &[Timeline], which: &[usize], codebook: usize) -> Vec<u64> {
     let mut h = vec![0u64; codebook];
     for &s in which {
         for t in &timelines[s].tracks {
@@ -286,7 +290,11 @@ fn histogram(timelines: &[Timeline], which: &[usize], codebook: usize) -> Vec<u6
 }
 
 /// The window grid and `RUN/config.json` of a run on `data`.
-fn run_config(opts: &TrainOptions, data: &Timelines, parts: &Parts) -> Result<(Grid, RunConfig)> {
+pub(crate) fn run_config(
+    opts: &TrainOptions,
+    data: &Timelines,
+    parts: &Parts,
+) -> Result<(Grid, RunConfig)> {
     let cfg = &opts.config;
     let grid = Grid::new(
         &cfg.windows,
@@ -467,7 +475,7 @@ fn save_epoch(
 
 /// The report of the kept weights: the threshold chosen on validation, the scores of
 /// validation and test with it.
-fn close(
+pub(crate) fn close(
     model: &Segmenter,
     batcher: &Batcher<'_>,
     cfg: &SegmenterTrainConfig,
@@ -536,52 +544,78 @@ fn run_epoch(
 ) -> Result<(f64, [f64; 6])> {
     device::seed(cfg.seed.wrapping_add(epoch as u64));
     let mut rng = SplitMix64::new(cfg.seed).fork(epoch as u64);
-    // Blocks of consecutive windows of one session, shuffled.
-    let mut blocks: Vec<Vec<&Window>> = Vec::new();
-    for w in train {
-        match blocks.last_mut() {
-            Some(b) if b.len() < cfg.block.max(1) && b[0].session == w.session => b.push(w),
-            _ => blocks.push(vec![w]),
-        }
-    }
-    for i in (1..blocks.len()).rev() {
-        blocks.swap(i, rng.below(i + 1));
-    }
-    let flat: Vec<&Window> = blocks.into_iter().flatten().collect();
+    let flat = shuffled(train, cfg.block, &mut rng);
     let (mut total, mut parts, mut n) = (0.0, [0.0; 6], 0usize);
     let mut aug_rng = rng.fork(1);
     for batch in flat.chunks(cfg.batch.max(1)) {
-        let aug = (!augment.config.is_off()).then_some((augment, &mut aug_rng));
-        let b = batcher.batch(batch, aug);
-        let targets: Vec<_> = batch.iter().map(|w| w.targets.clone()).collect();
-        let sessions: Vec<usize> = batch.iter().map(|w| w.session).collect();
-        let (heads, dense) = model.forward_dense(&b, true);
-        let mut loss = set_loss(&heads, &targets, Some(&sessions), &cfg.matching, &cfg.loss)?;
-        let mut dense_value = 0.0;
-        if let Some(logits) = dense {
-            let term = super::loss::dense_loss(&logits, &targets, &b.padding)?;
-            dense_value = f64::try_from(&term).unwrap_or(f64::NAN);
-            loss.total += term * cfg.loss.dense;
-        }
+        let (loss, values) = batch_loss(model, batcher, batch, augment, &mut aug_rng, cfg)?;
         adam.zero_grad();
-        loss.total.backward();
+        loss.backward();
         adam.step();
         let k = batch.len() as f64;
-        total += f64::try_from(&loss.total).unwrap_or(f64::NAN) * k;
-        for (acc, v) in parts.iter_mut().zip([
-            loss.confidence,
-            loss.l1,
-            loss.giou,
-            loss.identity,
-            loss.class,
-            dense_value,
-        ]) {
+        total += f64::try_from(&loss).unwrap_or(f64::NAN) * k;
+        for (acc, v) in parts.iter_mut().zip(values) {
             *acc += v * k;
         }
         n += batch.len();
     }
     let n = n.max(1) as f64;
     Ok((total / n, parts.map(|p| p / n)))
+}
+
+/// `windows` in blocks of up to `block` consecutive windows of one session, the blocks
+/// shuffled by `rng` (an epoch's order).
+pub(crate) fn shuffled<'w>(
+    windows: &'w [Window],
+    block: usize,
+    rng: &mut SplitMix64,
+) -> Vec<&'w Window> {
+    let mut blocks: Vec<Vec<&Window>> = Vec::new();
+    for w in windows {
+        match blocks.last_mut() {
+            Some(b) if b.len() < block.max(1) && b[0].session == w.session => b.push(w),
+            _ => blocks.push(vec![w]),
+        }
+    }
+    for i in (1..blocks.len()).rev() {
+        blocks.swap(i, rng.below(i + 1));
+    }
+    blocks.into_iter().flatten().collect()
+}
+
+/// Stage 2's training loss of one batch of windows (augmented when the configuration
+/// says so, from `rng`), and its confidence, ℓ1, `GIoU`, identity, class and dense parts.
+pub(crate) fn batch_loss(
+    model: &Segmenter,
+    batcher: &Batcher<'_>,
+    batch: &[&Window],
+    augment: &Augment,
+    rng: &mut SplitMix64,
+    cfg: &SegmenterTrainConfig,
+) -> Result<(tch::Tensor, [f64; 6])> {
+    let aug = (!augment.config.is_off()).then_some((augment, rng));
+    let b = batcher.batch(batch, aug);
+    let targets: Vec<_> = batch.iter().map(|w| w.targets.clone()).collect();
+    let sessions: Vec<usize> = batch.iter().map(|w| w.session).collect();
+    let (heads, dense) = model.forward_dense(&b, true);
+    let mut loss = set_loss(&heads, &targets, Some(&sessions), &cfg.matching, &cfg.loss)?;
+    let mut dense_value = 0.0;
+    if let Some(logits) = dense {
+        let term = super::loss::dense_loss(&logits, &targets, &b.padding)?;
+        dense_value = f64::try_from(&term).unwrap_or(f64::NAN);
+        loss.total += term * cfg.loss.dense;
+    }
+    Ok((
+        loss.total,
+        [
+            loss.confidence,
+            loss.l1,
+            loss.giou,
+            loss.identity,
+            loss.class,
+            dense_value,
+        ],
+    ))
 }
 
 fn curve(log: &[EpochMetrics], title: &str, f: fn(&EpochMetrics) -> f64) -> String {

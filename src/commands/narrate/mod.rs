@@ -10,6 +10,7 @@ use crate::settings::Settings;
 use anyhow::Context;
 use clap::Args;
 use narrated_eval::text::TextEncoder;
+use narrated_model::narrator::joint::SEGMENTER as JOINT_SEGMENTER;
 use narrated_model::narrator::narrate::{self, NarrateOptions};
 use narrated_weights::registry;
 use std::path::PathBuf;
@@ -35,7 +36,12 @@ use std::process::ExitCode;
 /// from the tokenizer run both models were trained on. The folder appears whole or not
 /// at all.
 ///
+/// --model RUN names a jointly trained model (`narrated train narrator --joint`): the
+/// narrator in RUN and the segmenter trained with it in RUN/segmenter. --segmenter and
+/// --narrator name two separately trained runs instead.
+///
 /// Examples:
+///   narrated narrate store/P07_s1 --model runs/model --out narrated/
 ///   narrated narrate store/P07_s1 --segmenter runs/seg --narrator runs/cap --out narrated/
 ///   narrated narrate raw/P09_s1 --store store/ --segmenter runs/seg --narrator runs/cap
 ///   narrated narrate --segmenter runs/seg --narrator runs/cap --tokens tokens/ --out narrated/
@@ -53,12 +59,15 @@ pub struct NarrateArgs {
         conflicts_with = "tokens"
     )]
     recordings: Vec<PathBuf>,
+    /// A jointly trained run folder (`narrated train narrator --joint`): both stages.
+    #[arg(long, value_name = "RUN", required_unless_present = "narrator", conflicts_with_all = ["segmenter", "narrator"])]
+    model: Option<PathBuf>,
     /// A run folder of `narrated train segmenter`.
-    #[arg(long, value_name = "RUN")]
-    segmenter: PathBuf,
+    #[arg(long, value_name = "RUN", requires = "narrator")]
+    segmenter: Option<PathBuf>,
     /// A run folder of `narrated train narrator`.
-    #[arg(long, value_name = "RUN")]
-    narrator: PathBuf,
+    #[arg(long, value_name = "RUN", requires = "segmenter")]
+    narrator: Option<PathBuf>,
     /// A `narrated tokenize` folder to narrate instead of recordings.
     #[arg(long, value_name = "TOKENS")]
     tokens: Option<PathBuf>,
@@ -90,7 +99,27 @@ pub struct NarrateArgs {
 }
 
 impl NarrateArgs {
+    /// The segmenter and narrator runs.
+    fn runs(&self) -> anyhow::Result<(PathBuf, PathBuf)> {
+        if let Some(model) = &self.model {
+            let run = narrate::run_config(model)?;
+            anyhow::ensure!(
+                run.joint.is_some(),
+                "{}: a narrator trained without stage 2 (not --joint); name its segmenter \
+                 with --segmenter RUN --narrator {}",
+                model.display(),
+                model.display()
+            );
+            return Ok((model.join(JOINT_SEGMENTER), model.clone()));
+        }
+        match (&self.segmenter, &self.narrator) {
+            (Some(s), Some(n)) => Ok((s.clone(), n.clone())),
+            _ => anyhow::bail!("name --model RUN, or --segmenter RUN and --narrator RUN"),
+        }
+    }
+
     pub fn run(&self, settings: &Settings, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
+        let (segmenter, narrator) = self.runs()?;
         let device = self.device.choice()?.resolve()?;
         let taxonomy = settings.taxonomy(self.taxonomy.as_deref())?;
         let encoder = self.encoder()?;
@@ -99,7 +128,7 @@ impl NarrateArgs {
         } else {
             let tokenizer = match &self.tokenizer {
                 Some(t) => t.clone(),
-                None => narrate::run_config(&self.narrator)?.tokenizer,
+                None => narrate::run_config(&narrator)?.tokenizer,
             };
             Some(recordings::prepare(
                 &self.recordings,
@@ -120,8 +149,8 @@ impl NarrateArgs {
         };
         let data = self.select.load(tokens)?;
         let opts = NarrateOptions {
-            segmenter: &self.segmenter,
-            narrator: &self.narrator,
+            segmenter: &segmenter,
+            narrator: &narrator,
             lm: self.lm.as_deref(),
             tokens,
             data: &data,

@@ -6,8 +6,10 @@ use crate::output::Output;
 use crate::progress::Bars;
 use anyhow::Context;
 use clap::Args;
+use narrated_model::narrator::joint::JointOptions;
 use narrated_model::narrator::train::{TrainOptions, TrainReport, train};
 use narrated_model::narrator::{NarratorConfig, PromptLayout, QFormerForm};
+use narrated_model::segmenter::config::SegmenterTrainConfig;
 use narrated_model::split::SplitSpec;
 use narrated_weights::registry;
 use std::path::{Path, PathBuf};
@@ -25,6 +27,13 @@ use std::process::ExitCode;
 /// captioned and scored. The run folder holds model.safetensors, a resumable checkpoint,
 /// metrics.jsonl, loss_curve.svg, bertscore_curve.svg, report.json and captions.jsonl.
 ///
+/// With --joint (--joint RUN: starting from that trained segmenter), stage 2 trains in
+/// the same steps: the paper's full objective, the segmenter's losses on a
+/// batch of windows plus the caption loss (weighted by --caption-weight), the Q-Former
+/// reading the segmenter's encoder so that captions train it too. The run then also
+/// holds segmenter/, the jointly trained segmenter's own run folder, and `narrated
+/// narrate --model RUN` uses both.
+///
 /// The LM defaults to the installed SmolLM2-135M-Instruct (`narrated models install
 /// smollm2`), BERTScore's encoder to all-MiniLM-L6-v2 (`narrated models install minilm`).
 ///
@@ -33,6 +42,8 @@ use std::process::ExitCode;
 ///   narrated train narrator --tokens tokens/ --data shards/ --split xs:fold=P03 --out runs/cap --resume
 ///   narrated train narrator --tokens tokens/ --data shards/ --split xs:fold=P03 --out runs/cap \
 ///       --qformer preserve --lm other-llama.gguf
+///   narrated train narrator --tokens tokens/ --data shards/ --split xs:fold=P03 --out runs/model \
+///       --joint runs/seg
 #[derive(Debug, Args)]
 #[command(verbatim_doc_comment)]
 pub struct NarratorArgs {
@@ -83,6 +94,20 @@ pub struct NarratorArgs {
     lr: Option<f64>,
     #[arg(long, help = help("Seed.", NarratorConfig::default().seed))]
     seed: Option<u64>,
+    /// Train stage 2 jointly: from this `narrated train segmenter` run (its settings and
+    /// weights), or, with no RUN, from fresh weights with stage 2's default settings
+    /// (the --quick ones with --quick).
+    #[arg(long, value_name = "RUN", num_args = 0..=1)]
+    #[allow(clippy::option_option)]
+    // clap's form of a flag whose value is optional: absent, bare, or RUN
+    joint: Option<Option<PathBuf>>,
+    /// Classes to hold out (the held-out-classes protocol; the paper's: walk,sit,jump):
+    /// their intervals leave the training and validation sessions, and the test report
+    /// adds held-out accuracy and Macro-F1 of the captions' classes.
+    #[arg(long, value_delimiter = ',', value_name = "CLASS")]
+    held_out: Vec<String>,
+    #[arg(long, help = help("The caption loss's weight beside stage 2's terms (λcap) when joint.", 1.0))]
+    caption_weight: Option<f64>,
     #[command(flatten)]
     device: DeviceArgs,
     /// Print the report as JSON.
@@ -123,6 +148,21 @@ impl NarratorArgs {
         c
     }
 
+    fn joint(&self) -> Option<JointOptions> {
+        self.joint.as_ref().map(|from| {
+            let segmenter = SegmenterTrainConfig::default();
+            JointOptions {
+                segmenter: if self.quick {
+                    segmenter.quick()
+                } else {
+                    segmenter
+                },
+                from: from.clone(),
+                caption_weight: self.caption_weight.unwrap_or(1.0),
+            }
+        })
+    }
+
     pub fn run(&self, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
         let positions = self
             .positions
@@ -144,6 +184,8 @@ impl NarratorArgs {
             out: self.out.clone(),
             resume: self.resume,
             device: self.device.choice()?,
+            joint: self.joint(),
+            held_out: self.held_out.clone(),
         };
         let report = train(&opts, &Bars::new(quiet))?;
         if self.json {
@@ -166,8 +208,8 @@ fn print_report(r: &TrainReport, run: &Path, out: &Output) -> anyhow::Result<()>
         r.seconds
     ))?;
     out.line(
-        "part        events  BERTScore-F1  exact  distinct captions  class accuracy  macro-F1  \
-         pool  Hit@1  Hit@5    MRR  nDCG@5",
+        "part        events  BERTScore-F1  exact  distinct captions  class accuracy  \
+         macro-F1 all/present   pool  Hit@1  Hit@5    MRR  nDCG@5",
     )?;
     for (name, s) in [
         ("validation", Some(&r.validation)),
@@ -176,7 +218,12 @@ fn print_report(r: &TrainReport, run: &Path, out: &Output) -> anyhow::Result<()>
         if let Some(s) = s {
             let (acc, f1) = s.closed_set.as_ref().map_or_else(
                 || ("-".to_owned(), "-".to_owned()),
-                |c| (format!("{:.3}", c.accuracy), format!("{:.3}", c.macro_f1)),
+                |c| {
+                    (
+                        format!("{:.3}", c.accuracy),
+                        format!("{:.3}/{:.3}", c.macro_f1, c.macro_f1_present),
+                    )
+                },
             );
             let retrieval = s.retrieval.as_ref().map_or_else(
                 || format!("{:>5} {:>6} {:>6} {:>6} {:>7}", "-", "-", "-", "-", "-"),
@@ -194,10 +241,36 @@ fn print_report(r: &TrainReport, run: &Path, out: &Output) -> anyhow::Result<()>
                 },
             );
             out.line(&format!(
-                "{name:<10} {:>7} {:>13.3} {:>6.2} {:>17} {:>15} {:>9} {retrieval}",
+                "{name:<10} {:>7} {:>13.3} {:>6.2} {:>17} {:>15} {:>21} {retrieval}",
                 s.events, s.bertscore_f1, s.exact, s.distinct, acc, f1
             ))?;
         }
+    }
+    if let Some(h) = r
+        .test
+        .as_ref()
+        .and_then(|t| t.closed_set.as_ref())
+        .and_then(|c| c.held_out.as_ref())
+    {
+        out.line(&format!(
+            "held-out classes {} (never trained on): {} test events, accuracy {:.3}, macro-F1 {:.3}",
+            h.classes.join(", "),
+            h.events,
+            h.accuracy,
+            h.macro_f1
+        ))?;
+    }
+    if let Some(seg) = &r.segmenter {
+        let test = seg
+            .test
+            .as_ref()
+            .map_or_else(String::new, |t| format!(", test mAP {:.1}", t.map));
+        out.line(&format!(
+            "stage 2 (trained jointly, {}/segmenter): threshold {:.2}, validation mAP {:.1}{test}",
+            run.display(),
+            seg.threshold,
+            seg.validation.map
+        ))?;
     }
     if let Some(b) = &r.bertscore {
         out.line(&format!(

@@ -1,0 +1,235 @@
+//! ActNarrator's rows: finished narrator runs, one per (protocol, fold), read from the
+//! folder `--narrators DIR` names: `DIR/<protocol>-<fold>/` (e.g. `DIR/xs-P03`) is a
+//! `narrated train narrator --joint` run of that split on the benchmark's export.
+//!
+//! The grid does not train them itself. A fold's ActNarrator needs its own stage-1
+//! tokenizer, tokens, and then the joint model. On this machine's 2 cores that is hours
+//! of training per fold, against minutes for a closed-set cell. A GPU user trains them
+//! with the commands the report prints, and the benchmark reads them back. Each run is
+//! checked before its figures are used: its split must be the cell's, and its export's
+//! digest the benchmark's (the same check a resume makes). A run trained alone (not
+//! `--joint`) gives the captioning and closed-set rows but no localization row.
+
+use super::Protocol;
+use crate::narrator::score::CaptionScores;
+use crate::narrator::train::{RUN_FORMAT, RunConfig, TrainReport};
+use crate::segmenter::eval::Scores;
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// One finished narrator run's test figures.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NarratorCell {
+    /// Protocol.
+    pub protocol: Protocol,
+    /// Fold.
+    pub fold: String,
+    /// The run folder.
+    pub run: PathBuf,
+    /// Its test captions' scores (BERTScore, retrieval, the closed-set view).
+    pub test: CaptionScores,
+    /// The jointly trained segmenter's test localization, where joint.
+    pub localization: Option<Scores>,
+}
+
+/// The run folder of `(protocol, fold)` under `dir`.
+#[must_use]
+pub fn run_dir(dir: &Path, protocol: Protocol, fold: &str) -> PathBuf {
+    dir.join(format!("{}-{fold}", protocol.name()))
+}
+
+/// The command that trains the missing run of `(protocol, fold)`.
+#[must_use]
+pub fn command(dir: &Path, protocol: Protocol, fold: &str, shards: &Path) -> String {
+    format!(
+        "narrated train narrator --tokens TOKENS_OF_{fold} --data {} --split {}:fold={fold} --joint --out {}",
+        shards.display(),
+        protocol.name(),
+        run_dir(dir, protocol, fold).display()
+    )
+}
+
+/// The finished runs under `dir` for `protocols` × `folds` (absent ones skipped: the
+/// report says how to train them), each checked against the cell it fills.
+pub fn load(
+    dir: &Path,
+    protocols: &[Protocol],
+    folds: &[String],
+    shards_sha256: &str,
+) -> Result<Vec<NarratorCell>> {
+    let mut out = Vec::new();
+    for &protocol in protocols {
+        for fold in folds {
+            let run = run_dir(dir, protocol, fold);
+            if !run.join("report.json").exists() {
+                continue;
+            }
+            let (config, report): (RunConfig, TrainReport) = crate::nn::run::load_finished(
+                &run,
+                RUN_FORMAT,
+                |r: &RunConfig| r.format.as_str(),
+                "narrated train narrator",
+            )?;
+            let config_file = run.join("config.json");
+            if config.split != protocol.split(fold) {
+                return Err(Error::Model {
+                    path: config_file,
+                    message: format!(
+                        "trained on split {}, but it stands in the {} cell of fold {fold}",
+                        config.split,
+                        protocol.name()
+                    ),
+                });
+            }
+            if config.inputs.shards_sha256 != shards_sha256 {
+                return Err(Error::Model {
+                    path: config_file,
+                    message: format!(
+                        "trained on another export (index.json sha256 {}, the benchmark's {shards_sha256})",
+                        config.inputs.shards_sha256
+                    ),
+                });
+            }
+            let Some(test) = report.test else {
+                return Err(Error::Model {
+                    path: run.join("report.json"),
+                    message: "no test part scored".into(),
+                });
+            };
+            out.push(NarratorCell {
+                protocol,
+                fold: fold.clone(),
+                localization: report.segmenter.and_then(|s| s.test),
+                run,
+                test,
+            });
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::narrator::NarratorConfig;
+    use crate::narrator::score::{ClosedSet, HeldOut};
+    use crate::nn::checkpoint::save_json;
+    use crate::split::SplitSpec;
+
+    fn config(fold: &str, shards_sha256: &str) -> RunConfig {
+        RunConfig {
+            format: RUN_FORMAT.to_owned(),
+            narrator: NarratorConfig::default(),
+            lm: "lm.gguf".into(),
+            lm_sha256: "00".into(),
+            lm_width: 576,
+            tokens: "tokens".into(),
+            tokenizer: "tok".into(),
+            chunk_s: 2.0,
+            codebook: 128,
+            shards: "shards".into(),
+            inputs: crate::nn::inputs::Inputs {
+                tokens_sha256: "aa".into(),
+                shards_sha256: shards_sha256.into(),
+            },
+            split: SplitSpec::Xs { fold: fold.into() },
+            positions: std::collections::BTreeSet::new(),
+            events: [10, 5, 5],
+            joint: None,
+            held_out: vec!["walk".into()],
+        }
+    }
+
+    fn report() -> TrainReport {
+        let test = CaptionScores {
+            events: 5,
+            bertscore_f1: 0.6,
+            closed_set: Some(ClosedSet {
+                events: 5,
+                accuracy: 0.5,
+                macro_f1: 0.2,
+                macro_f1_present: 0.4,
+                by_rules: 1.0,
+                held_out: Some(HeldOut {
+                    classes: vec!["walk".into()],
+                    events: 2,
+                    accuracy: 0.5,
+                    macro_f1: 0.25,
+                }),
+            }),
+            ..CaptionScores::default()
+        };
+        TrainReport {
+            epochs: 3,
+            best_epoch: 2,
+            best_val_bertscore: 0.5,
+            validation: CaptionScores::default(),
+            test: Some(test),
+            bertscore: None,
+            segmenter: None,
+            step_seconds: 1.0,
+            seconds: 10.0,
+        }
+    }
+
+    fn write(dir: &Path, name: &str, config: &RunConfig) {
+        let run = dir.join(name);
+        fs_err::create_dir_all(&run).unwrap();
+        save_json(&run.join("config.json"), config).unwrap();
+        save_json(&run.join("report.json"), &report()).unwrap();
+    }
+
+    /// A run stands in its cell only: the right split and the benchmark's export. Its
+    /// figures fill ActNarrator's rows; a fold without a run gets the command instead.
+    #[test]
+    fn finished_runs_fill_their_cells_and_foreign_ones_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        write(dir.path(), "xs-P03", &config("P03", "bb"));
+        let folds = ["P03".to_owned(), "P01".to_owned()];
+        let cells = load(dir.path(), &[Protocol::Xs], &folds, "bb").unwrap();
+        assert_eq!(cells.len(), 1);
+        assert_eq!(
+            (cells[0].protocol, cells[0].fold.as_str()),
+            (Protocol::Xs, "P03")
+        );
+        let missing = vec![command(
+            dir.path(),
+            Protocol::Xs,
+            "P01",
+            Path::new("shards"),
+        )];
+        assert!(
+            missing[0].contains("--split xs:fold=P01 --joint"),
+            "{missing:?}"
+        );
+        let rows = super::super::ActNarratorRows {
+            cells: &cells,
+            missing: &missing,
+        };
+        let md = super::super::markdown(&[], &[Protocol::Xs], Some(&rows), "bb", "b");
+        for want in [
+            "| ActNarrator (caption → class) | — | 1 | 50.0 ± 0.0 | 20.0 ± 0.0 | 40.0 ± 0.0 | — | — | — |",
+            "## Captioning and retrieval (ActNarrator)",
+            "| xs | 1 | 0.600 ± 0.000 |",
+            "## Held-out classes (walk)",
+            "| ActNarrator (caption → class) | 1 | 50.0 ± 0.0 | 25.0 ± 0.0 |",
+            "--split xs:fold=P01 --joint",
+        ] {
+            assert!(md.contains(want), "{want}\n{md}");
+        }
+
+        let err = load(dir.path(), &[Protocol::Xs], &folds, "cc")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("another export") && err.contains("config.json"),
+            "{err}"
+        );
+        write(dir.path(), "xs-P01", &config("P03", "bb"));
+        let err = load(dir.path(), &[Protocol::Xs], &folds, "bb")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("xs-P01") && err.contains("fold P01"), "{err}");
+    }
+}

@@ -1,0 +1,169 @@
+//! ActNarrator's rows of the benchmark's tables, from the finished narrator runs
+//! ([`super::actnarrator`]): the closed-set row (each test interval's caption mapped to
+//! a class), the localization row of the jointly trained segmenter, the captioning and
+//! retrieval table, and the held-out-classes table.
+
+use super::Protocol;
+use super::actnarrator::NarratorCell;
+use crate::stats::mean_std;
+use std::fmt::Write as _;
+
+/// ` m ± sd |` of `values` in percent (`scale` 100) or as they are, ` — |` when empty.
+fn cell(s: &mut String, values: &[f64], scale: f64, digits: usize) {
+    if values.is_empty() {
+        s.push_str(" — |");
+    } else {
+        let v: Vec<f64> = values.iter().map(|x| x * scale).collect();
+        let (m, sd) = mean_std(&v);
+        let _ = write!(s, " {m:.digits$} ± {sd:.digits$} |");
+    }
+}
+
+fn of(cells: &[NarratorCell], p: Protocol) -> Vec<&NarratorCell> {
+    cells.iter().filter(|c| c.protocol == p).collect()
+}
+
+/// The closed-set table's ActNarrator row for protocol `p` (per interval: accuracy,
+/// Macro-F1 over the taxonomy and over the classes present; no windows).
+pub fn closed_set_row(s: &mut String, cells: &[NarratorCell], p: Protocol) {
+    let mine = of(cells, p);
+    let sets: Vec<_> = mine
+        .iter()
+        .filter_map(|c| c.test.closed_set.as_ref())
+        .collect();
+    if sets.is_empty() {
+        s.push_str(
+            "| ActNarrator (caption → class) | — | 0 | not yet | not yet | not yet | — | — | — |\n",
+        );
+        return;
+    }
+    let _ = write!(s, "| ActNarrator (caption → class) | — | {} |", sets.len());
+    let cols: [fn(&crate::narrator::score::ClosedSet) -> f64; 3] =
+        [|c| c.accuracy, |c| c.macro_f1, |c| c.macro_f1_present];
+    for f in cols {
+        cell(s, &sets.iter().map(|c| f(c)).collect::<Vec<_>>(), 100.0, 1);
+    }
+    s.push_str(" — | — | — |\n");
+}
+
+/// The localization table's rows of the jointly trained segmenters, one per protocol.
+pub fn localization_rows(s: &mut String, cells: &[NarratorCell], protocols: &[Protocol]) {
+    for &p in protocols {
+        let loc: Vec<_> = of(cells, p)
+            .into_iter()
+            .filter_map(|c| c.localization.as_ref())
+            .collect();
+        if loc.is_empty() {
+            continue;
+        }
+        let _ = write!(
+            s,
+            "| {} | ActNarrator (stage 2, joint) | — | {} |",
+            p.name(),
+            loc.len()
+        );
+        cell(s, &loc.iter().map(|l| l.map).collect::<Vec<_>>(), 1.0, 1);
+        cell(
+            s,
+            &loc.iter().map(|l| l.map_ranked).collect::<Vec<_>>(),
+            1.0,
+            1,
+        );
+        cell(
+            s,
+            &loc.iter().map(|l| l.recall_05).collect::<Vec<_>>(),
+            1.0,
+            1,
+        );
+        let b: Vec<f64> = loc.iter().filter_map(|l| l.boundary_error_s).collect();
+        cell(s, &b, 1.0, 2);
+        s.push('\n');
+    }
+}
+
+/// The captioning and retrieval table (the paper's Table of dense captioning), and the
+/// held-out-classes table where a run held classes out.
+pub fn captioning(s: &mut String, cells: &[NarratorCell], protocols: &[Protocol]) {
+    if cells.is_empty() {
+        return;
+    }
+    s.push_str(
+        "\n## Captioning and retrieval (ActNarrator)\n\n\
+         | Protocol | n | BERTScore-F1 ↑ | Hit@1 ↑ | Hit@5 ↑ | MRR ↑ | nDCG@5 ↑ |\n\
+         |---|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for &p in protocols {
+        let mine = of(cells, p);
+        if mine.is_empty() {
+            continue;
+        }
+        let _ = write!(s, "| {} | {} |", p.name(), mine.len());
+        cell(
+            s,
+            &mine.iter().map(|c| c.test.bertscore_f1).collect::<Vec<_>>(),
+            1.0,
+            3,
+        );
+        let r: Vec<_> = mine
+            .iter()
+            .filter_map(|c| c.test.retrieval.as_ref())
+            .collect();
+        let cols: [fn(&narrated_eval::metrics::retrieval::RetrievalReport) -> Option<f64>; 4] =
+            [|q| q.hit_at_1, |q| q.hit_at_5, |q| q.mrr, |q| q.ndcg_at_5];
+        for (i, f) in cols.iter().enumerate() {
+            let v: Vec<f64> = r.iter().filter_map(|q| f(q)).collect();
+            if i < 2 {
+                cell(s, &v, 100.0, 1);
+            } else {
+                cell(s, &v, 1.0, 3);
+            }
+        }
+        s.push('\n');
+    }
+    s.push_str(
+        "\nTest events of each fold (the expert intervals, captioned greedily), BERTScore \
+         with each run's encoder (`report.json` names it); retrieval ranks the fold's \
+         candidate pool by the caption's sentence embedding. The paper's XS row: BERTScore \
+         0.734, Hit@1 36.2, nDCG@5 0.65 (roberta-large BERTScore, not comparable in \
+         absolute terms).\n",
+    );
+    let held: Vec<_> = cells
+        .iter()
+        .filter_map(|c| {
+            c.test
+                .closed_set
+                .as_ref()
+                .and_then(|k| k.held_out.as_ref())
+                .map(|h| (c.protocol, h))
+        })
+        .collect();
+    if held.is_empty() {
+        return;
+    }
+    let _ = write!(
+        s,
+        "\n## Held-out classes ({})\n\n\
+         | Model | n | Held-out Acc ↑ | Held-out Macro-F1 ↑ |\n|---|---:|---:|---:|\n\
+         | Closed-set DeepConvLSTM | — | N/A | N/A |\n| Closed-set TinyHAR | — | N/A | N/A |\n",
+        held[0].1.classes.join(", ")
+    );
+    let _ = write!(s, "| ActNarrator (caption → class) | {} |", held.len());
+    cell(
+        s,
+        &held.iter().map(|(_, h)| h.accuracy).collect::<Vec<_>>(),
+        100.0,
+        1,
+    );
+    cell(
+        s,
+        &held.iter().map(|(_, h)| h.macro_f1).collect::<Vec<_>>(),
+        100.0,
+        1,
+    );
+    s.push_str(
+        "\n\nThe classes' intervals were removed from the runs' training and validation \
+         sessions; the figures are over the test events of those classes, F1 averaged over \
+         them. A closed-set classifier has no output for a class it never saw (N/A, as in \
+         the paper).\n",
+    );
+}
