@@ -34,7 +34,9 @@ pub struct BenchmarkArgs {
     /// An export (or release shards) with expert intervals.
     #[arg(long, value_name = "SHARDS")]
     data: PathBuf,
-    /// Protocols: xs, xsp, missing (XS with the paper's seven sensor subsets).
+    /// Protocols: xs, xsp, missing (XS with the paper's seven sensor subsets), held_out
+    /// (XS with walk, sit, jump held out of training: ActNarrator's rows only, the
+    /// closed-set ones are N/A).
     #[arg(long, value_delimiter = ',', default_value = "xs")]
     protocol: Vec<String>,
     /// Models: deepconvlstm, tinyhar, actnarrator.

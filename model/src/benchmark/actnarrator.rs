@@ -1,6 +1,7 @@
 //! ActNarrator's rows: finished narrator runs, one per (protocol, fold), read from the
 //! folder `--narrators DIR` names: `DIR/<protocol>-<fold>/` (e.g. `DIR/xs-P03`) is a
-//! `narrated train narrator --joint` run of that split on the benchmark's export.
+//! `narrated train narrator --joint` run of that split on the benchmark's export
+//! (`DIR/held_out-P03`: the XS split with `--held-out`, the held-out-classes protocol).
 //!
 //! The grid does not train them itself. A fold's ActNarrator needs its own stage-1
 //! tokenizer, tokens, and then the joint model. On this machine's 2 cores that is hours
@@ -42,10 +43,18 @@ pub fn run_dir(dir: &Path, protocol: Protocol, fold: &str) -> PathBuf {
 /// The command that trains the missing run of `(protocol, fold)`.
 #[must_use]
 pub fn command(dir: &Path, protocol: Protocol, fold: &str, shards: &Path) -> String {
+    let held_out = if protocol == Protocol::HeldOut {
+        format!(
+            " --held-out {}",
+            narrated_release::splits::DEFAULT_HELD_OUT.join(",")
+        )
+    } else {
+        String::new()
+    };
     format!(
-        "narrated train narrator --tokens TOKENS_OF_{fold} --data {} --split {}:fold={fold} --joint --out {}",
+        "narrated train narrator --tokens TOKENS_OF_{fold} --data {} --split {}{held_out} --joint --out {}",
         shards.display(),
-        protocol.name(),
+        protocol.split(fold),
         run_dir(dir, protocol, fold).display()
     )
 }
@@ -80,6 +89,20 @@ pub fn load(
                         config.split,
                         protocol.name()
                     ),
+                });
+            }
+            if config.held_out.is_empty() == (protocol == Protocol::HeldOut) {
+                return Err(Error::Model {
+                    path: config_file,
+                    message: if protocol == Protocol::HeldOut {
+                        "trained without --held-out, but it stands in a held-out-classes cell"
+                            .into()
+                    } else {
+                        format!(
+                            "trained with classes held out ({}): it belongs under held_out-{fold}",
+                            config.held_out.join(", ")
+                        )
+                    },
                 });
             }
             if config.inputs.shards_sha256 != shards_sha256 {
@@ -117,7 +140,7 @@ mod tests {
     use crate::nn::checkpoint::save_json;
     use crate::split::SplitSpec;
 
-    fn config(fold: &str, shards_sha256: &str) -> RunConfig {
+    fn config(fold: &str, shards_sha256: &str, held_out: &[&str]) -> RunConfig {
         RunConfig {
             format: RUN_FORMAT.to_owned(),
             narrator: NarratorConfig::default(),
@@ -137,11 +160,11 @@ mod tests {
             positions: std::collections::BTreeSet::new(),
             events: [10, 5, 5],
             joint: None,
-            held_out: vec!["walk".into()],
+            held_out: held_out.iter().map(|&k| k.to_owned()).collect(),
         }
     }
 
-    fn report() -> TrainReport {
+    fn report(held_out: bool) -> TrainReport {
         let test = CaptionScores {
             events: 5,
             bertscore_f1: 0.6,
@@ -151,7 +174,7 @@ mod tests {
                 macro_f1: 0.2,
                 macro_f1_present: 0.4,
                 by_rules: 1.0,
-                held_out: Some(HeldOut {
+                held_out: held_out.then(|| HeldOut {
                     classes: vec!["walk".into()],
                     events: 2,
                     accuracy: 0.5,
@@ -177,59 +200,76 @@ mod tests {
         let run = dir.join(name);
         fs_err::create_dir_all(&run).unwrap();
         save_json(&run.join("config.json"), config).unwrap();
-        save_json(&run.join("report.json"), &report()).unwrap();
+        save_json(
+            &run.join("report.json"),
+            &report(!config.held_out.is_empty()),
+        )
+        .unwrap();
     }
 
-    /// A run stands in its cell only: the right split and the benchmark's export. Its
-    /// figures fill ActNarrator's rows; a fold without a run gets the command instead.
+    /// A run stands in its cell only: the right split, held-out classes exactly in the
+    /// held-out cells, and the benchmark's export. Its figures fill ActNarrator's rows; a
+    /// cell without a run gets the command that trains it.
     #[test]
     fn finished_runs_fill_their_cells_and_foreign_ones_are_refused() {
         let dir = tempfile::tempdir().unwrap();
-        write(dir.path(), "xs-P03", &config("P03", "bb"));
+        write(dir.path(), "xs-P03", &config("P03", "bb", &[]));
+        write(dir.path(), "held_out-P03", &config("P03", "bb", &["walk"]));
         let folds = ["P03".to_owned(), "P01".to_owned()];
-        let cells = load(dir.path(), &[Protocol::Xs], &folds, "bb").unwrap();
-        assert_eq!(cells.len(), 1);
-        assert_eq!(
-            (cells[0].protocol, cells[0].fold.as_str()),
-            (Protocol::Xs, "P03")
-        );
-        let missing = vec![command(
-            dir.path(),
-            Protocol::Xs,
-            "P01",
-            Path::new("shards"),
-        )];
+        let protocols = [Protocol::Xs, Protocol::HeldOut];
+        let cells = load(dir.path(), &protocols, &folds, "bb").unwrap();
+        assert_eq!(cells.len(), 2);
+        let missing: Vec<String> = protocols
+            .iter()
+            .map(|&p| command(dir.path(), p, "P01", Path::new("shards")))
+            .collect();
         assert!(
             missing[0].contains("--split xs:fold=P01 --joint"),
+            "{missing:?}"
+        );
+        assert!(
+            missing[1].contains("--split xs:fold=P01 --held-out walk,sit,jump --joint"),
             "{missing:?}"
         );
         let rows = super::super::ActNarratorRows {
             cells: &cells,
             missing: &missing,
         };
-        let md = super::super::markdown(&[], &[Protocol::Xs], Some(&rows), "bb", "b");
+        let md = super::super::markdown(&[], &protocols, Some(&rows), "bb", "b");
         for want in [
             "| ActNarrator (caption → class) | — | 1 | 50.0 ± 0.0 | 20.0 ± 0.0 | 40.0 ± 0.0 | — | — | — |",
             "## Captioning and retrieval (ActNarrator)",
             "| xs | 1 | 0.600 ± 0.000 |",
+            "| held_out | 1 | 0.600 ± 0.000 |",
             "## Held-out classes (walk)",
+            "| Closed-set TinyHAR | — | N/A | N/A |",
             "| ActNarrator (caption → class) | 1 | 50.0 ± 0.0 | 25.0 ± 0.0 |",
-            "--split xs:fold=P01 --joint",
+            "--split xs:fold=P01 --held-out walk,sit,jump --joint",
         ] {
             assert!(md.contains(want), "{want}\n{md}");
         }
+        assert_eq!(
+            md.matches("| ActNarrator (caption → class) | — |").count(),
+            1,
+            "one closed-set table (XS): the held-out run is not an XS row\n{md}"
+        );
 
-        let err = load(dir.path(), &[Protocol::Xs], &folds, "cc")
+        let err = load(dir.path(), &protocols, &folds, "cc")
             .unwrap_err()
             .to_string();
         assert!(
             err.contains("another export") && err.contains("config.json"),
             "{err}"
         );
-        write(dir.path(), "xs-P01", &config("P03", "bb"));
-        let err = load(dir.path(), &[Protocol::Xs], &folds, "bb")
+        write(dir.path(), "xs-P01", &config("P03", "bb", &[]));
+        let err = load(dir.path(), &protocols, &folds, "bb")
             .unwrap_err()
             .to_string();
         assert!(err.contains("xs-P01") && err.contains("fold P01"), "{err}");
+        write(dir.path(), "xs-P01", &config("P01", "bb", &["walk"]));
+        let err = load(dir.path(), &protocols, &folds, "bb")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("belongs under held_out-P01"), "{err}");
     }
 }

@@ -46,6 +46,10 @@ pub enum Protocol {
     /// XS with only a subset of positions: trained on all and tested on the subset, or
     /// trained on the subset (the paper's seven subsets).
     Missing,
+    /// XS with classes held out of training and validation (the paper's walk, sit,
+    /// jump). Only ActNarrator has rows: a closed-set classifier has no output for a
+    /// class it never saw (N/A, as in the paper), so the grid trains no cell for it.
+    HeldOut,
 }
 
 impl Protocol {
@@ -56,13 +60,16 @@ impl Protocol {
             Self::Xs => "xs",
             Self::Xsp => "xsp",
             Self::Missing => "missing",
+            Self::HeldOut => "held_out",
         }
     }
 
-    fn split(self, fold: &str) -> SplitSpec {
+    /// The split its cells train on.
+    #[must_use]
+    pub fn split(self, fold: &str) -> SplitSpec {
         let fold = fold.to_owned();
         match self {
-            Self::Xs | Self::Missing => SplitSpec::Xs { fold },
+            Self::Xs | Self::Missing | Self::HeldOut => SplitSpec::Xs { fold },
             Self::Xsp => SplitSpec::Xsp { fold },
         }
     }
@@ -76,8 +83,9 @@ impl FromStr for Protocol {
             "xs" => Ok(Self::Xs),
             "xsp" => Ok(Self::Xsp),
             "missing" => Ok(Self::Missing),
+            "held_out" | "held-out" => Ok(Self::HeldOut),
             _ => Err(Error::Invalid(format!(
-                "protocol `{s}`: expected xs, xsp or missing (held-out classes are not in the grid yet)"
+                "protocol `{s}`: expected xs, xsp, missing or held_out"
             ))),
         }
     }
@@ -164,7 +172,7 @@ fn grid(b: &Benchmark) -> Vec<Key> {
         .protocols
         .iter()
         .copied()
-        .filter(|p| *p != Protocol::Missing)
+        .filter(|p| !matches!(p, Protocol::Missing | Protocol::HeldOut))
         .collect();
     if b.protocols.contains(&Protocol::Missing) && !protocols.contains(&Protocol::Xs) {
         protocols.insert(0, Protocol::Xs);
@@ -351,13 +359,13 @@ pub struct Results {
 }
 
 /// The commands that train ActNarrator's runs the report lacks.
-fn missing_narrators(b: &Benchmark, results: &Results, protocols: &[Protocol]) -> Vec<String> {
+fn missing_narrators(b: &Benchmark, results: &Results) -> Vec<String> {
     let dir = b
         .narrators
         .clone()
         .unwrap_or_else(|| PathBuf::from("NARRATORS"));
     let mut out = Vec::new();
-    for &p in protocols.iter().filter(|p| **p != Protocol::Missing) {
+    for &p in b.protocols.iter().filter(|p| **p != Protocol::Missing) {
         for fold in &b.folds {
             if !results
                 .actnarrator
@@ -399,7 +407,7 @@ fn write(b: &Benchmark, results: &Results, timings: &str, digest: &str) -> Resul
         .collect();
     tables.sort_unstable();
     tables.dedup();
-    let missing_runs = missing_narrators(b, results, &tables);
+    let missing_runs = missing_narrators(b, results);
     let rows = report::ActNarratorRows {
         cells: &results.actnarrator,
         missing: &missing_runs,

@@ -61,7 +61,7 @@ pub fn markdown(
         let title = match p {
             Protocol::Xs => "Closed-set classification, XS (leave one subject out)",
             Protocol::Xsp => "Closed-set classification, XSP (subject and positions held out)",
-            Protocol::Missing => continue,
+            Protocol::Missing | Protocol::HeldOut => continue,
         };
         let _ = write!(
             s,
