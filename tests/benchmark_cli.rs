@@ -28,6 +28,8 @@ fn bench_args<'a>(shards: &'a Path, out: &'a Path) -> Vec<&'a str> {
         "--quick",
         "--device",
         "cpu",
+        "--threads",
+        "1",
         "--out",
         s(out),
     ]
@@ -45,8 +47,10 @@ fn the_closed_set_grid_trains_scores_resumes_and_refuses_what_it_cannot_use() {
     );
 
     check_grid(&bench);
+    check_jobs(&shards, &bench, dir.path());
     check_resume(&shards, &bench);
     check_missing(&shards, &bench);
+    check_tokenizers(&shards, &bench, dir.path());
     check_refusals(&bare, &shards, dir.path());
 }
 
@@ -127,6 +131,33 @@ fn check_grid(bench: &Path) {
     assert!(cell.join("confusion.svg").exists() && cell.join("confusion.csv").exists());
 }
 
+/// `--jobs 2` trains the cells in two processes, to the same bytes and the same report.
+fn check_jobs(shards: &Path, bench: &Path, dir: &Path) {
+    let parallel = dir.join("bench-jobs");
+    let mut args = bench_args(shards, &parallel);
+    args.extend(["--jobs", "2"]);
+    run_ok(&args);
+    for arch in ["deepconvlstm", "tinyhar"] {
+        let cell = format!("cells/xs-P03-{arch}-w2-s0/report.json");
+        assert_eq!(
+            fs_err::read(parallel.join(&cell)).unwrap(),
+            fs_err::read(bench.join(&cell)).unwrap(),
+            "{cell}"
+        );
+        assert!(
+            parallel
+                .join(format!("jobs/xs-P03-{arch}-w2-s0.log"))
+                .exists()
+        );
+    }
+    let report = |d: &Path| {
+        let md = fs_err::read_to_string(d.join("report.md")).unwrap();
+        // The command line differs (--out, --jobs); everything above it may not.
+        md.split("- command:").next().unwrap().to_owned()
+    };
+    assert_eq!(report(&parallel), report(bench));
+}
+
 /// A rerun reads every cell back and writes the same report.
 fn check_resume(shards: &Path, bench: &Path) {
     let before = fs_err::read(bench.join("report.md")).unwrap();
@@ -190,6 +221,56 @@ fn check_missing(shards: &Path, bench: &Path) {
         sub["positions"],
         serde_json::json!(["wrist_r"]),
         "a model of the subset's channels"
+    );
+}
+
+/// A finished tokenizer ablation read in as the diagnostics table; one on no fold of the
+/// benchmark refused before any cell trains.
+fn check_tokenizers(shards: &Path, bench: &Path, dir: &Path) {
+    let t = dir.join("tokenizers");
+    run_ok(&[
+        "-q",
+        "train",
+        "tokenizer-ablation",
+        "--data",
+        s(shards),
+        "--split",
+        "xs:fold=P03",
+        "--variants",
+        "raw,spectral",
+        "--quick",
+        "--epochs",
+        "2",
+        "--device",
+        "cpu",
+        "--out",
+        s(&t),
+    ]);
+    let mut args = bench_args(shards, bench);
+    args[9] = "tinyhar";
+    args.extend(["--tokenizers", s(&t)]);
+    run_ok(&args);
+    let report = fs_err::read_to_string(bench.join("report.md")).unwrap();
+    let table = report
+        .split("## Tokenizer diagnostics (stage 1)")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no tokenizer table in\n{report}"));
+    for variant in ["Raw VQ-VAE", "Spectral VQ-VAE"] {
+        assert!(
+            table.contains(&format!("| XS | {variant} | 128 | 2 |")),
+            "{table}"
+        );
+    }
+    args[5] = "P02";
+    let out = run(&args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("no row on the benchmark's folds (P02)"),
+        "{err}"
+    );
+    assert!(
+        !bench.join("cells/xs-P02-tinyhar-w2-s0").exists(),
+        "refused before any cell trains"
     );
 }
 

@@ -5,10 +5,11 @@ use crate::commands::model_data::DeviceArgs;
 use crate::output::Output;
 use crate::progress::Bars;
 use clap::Args;
+use narrated_dataset::Progress;
 use narrated_model::baselines::closed_set::ClosedSetConfig;
-use narrated_model::benchmark::{Benchmark, Model, Protocol, run};
-use std::path::PathBuf;
-use std::process::ExitCode;
+use narrated_model::benchmark::{Benchmark, Model, Protocol, jobs, run};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitCode, Stdio};
 
 /// Run the paper's closed-set comparison over folds and write its tables.
 ///
@@ -23,7 +24,11 @@ use std::process::ExitCode;
 /// ActNarrator's rows come from finished `narrated train narrator --joint` runs that the
 /// benchmark reads, not trains: --narrators DIR holds one per cell as DIR/<protocol>-<fold>
 /// (each checked: its split must be the cell's, its export this one). The report names
-/// the command for each one missing.
+/// the command for each one missing. --stage2 DIR adds a finished `narrated train
+/// segmenter-ablation` folder's rows to the localization table (with how the full stage 2
+/// compares with the best closed-set timeline), --tokenizers DIR (repeatable) finished
+/// `narrated train tokenizer-ablation` folders as the tokenizer-diagnostics table; only
+/// their cells on --folds count, each checked to be trained on this export.
 ///
 /// Examples:
 ///   narrated benchmark --data shards/ --folds P01,P02,P03 --out bench/
@@ -61,6 +66,21 @@ pub struct BenchmarkArgs {
     /// ActNarrator's finished runs: DIR/<protocol>-<fold> (e.g. runs/xs-P03) per cell.
     #[arg(long, value_name = "DIR")]
     narrators: Option<PathBuf>,
+    /// A finished stage-2 ablation folder (`narrated train segmenter-ablation --out DIR`).
+    #[arg(long, value_name = "DIR")]
+    stage2: Option<PathBuf>,
+    /// A finished tokenizer ablation folder (`narrated train tokenizer-ablation --out
+    /// DIR`); repeat for several.
+    #[arg(long, value_name = "DIR")]
+    tokenizers: Vec<PathBuf>,
+    /// Cells trained at once, each in its own process with its share of the cores
+    /// (a cell's figures do not depend on it: each is trained as the sequential grid
+    /// trains it, on `--threads` or cores / N threads).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..))]
+    jobs: u16,
+    /// Train only this cell (`cells/<name>`) and write no report: what --jobs runs.
+    #[arg(long, hide = true, value_name = "CELL")]
+    cell: Option<String>,
     /// Few epochs (3, patience 3): for tests and the demo, not for figures.
     #[arg(long)]
     quick: bool,
@@ -96,18 +116,29 @@ impl BenchmarkArgs {
             closed_set,
             out: self.out.clone(),
             narrators: self.narrators.clone(),
+            stage2: self.stage2.clone(),
+            tokenizers: self.tokenizers.clone(),
             device: self.device.choice()?,
             command: std::env::args().collect::<Vec<_>>().join(" "),
         };
+        if let Some(name) = &self.cell {
+            jobs::train_one(&b, name, &narrated_dataset::NoProgress)?;
+            return Ok(ExitCode::SUCCESS);
+        }
         let (grid, cell) = Bars::pair(quiet);
+        if self.jobs > 1 {
+            in_processes(&b, usize::from(self.jobs), &grid)?;
+        }
         let results = run(&b, &grid, &cell)?;
         out.heading(&format!(
-            "{}: {} cells, {} missing-sensor rows, {} ActNarrator runs; report.md, results.csv, \
-             timings.csv",
+            "{}: {} cells, {} missing-sensor rows, {} ActNarrator runs, {} stage-2 cells, {} \
+             tokenizer rows; report.md, results.csv, timings.csv",
             self.out.display(),
             results.cells.len(),
             results.missing.len(),
-            results.actnarrator.len()
+            results.actnarrator.len(),
+            results.stage2.len(),
+            results.tokenizers.len()
         ))?;
         let report = fs_err::read_to_string(self.out.join("report.md"))?;
         for line in report
@@ -118,4 +149,98 @@ impl BenchmarkArgs {
         }
         Ok(ExitCode::SUCCESS)
     }
+}
+
+/// Trains the grid's pending cells `n` at a time, each in a child process of this binary
+/// (`--cell`), its stderr in `BENCH/jobs/<cell>.log`; the first failure stops new starts,
+/// lets the running ones finish (they resume anyway) and is reported with its log.
+fn in_processes(b: &Benchmark, n: usize, bar: &dyn Progress) -> anyhow::Result<()> {
+    let pending = jobs::pending(b);
+    if pending.is_empty() {
+        return Ok(());
+    }
+    let logs = b.out.join("jobs");
+    fs_err::create_dir_all(&logs)?;
+    let args = child_args(std::env::args().skip(1).collect(), n);
+    let exe = std::env::current_exe()?;
+    bar.start(
+        &format!("benchmark cells, {n} at a time"),
+        Some(pending.len() as u64),
+    );
+    let mut queue = pending.into_iter();
+    let mut running: Vec<(String, PathBuf, Child)> = Vec::new();
+    let mut failed: Option<(String, PathBuf)> = None;
+    loop {
+        while running.len() < n && failed.is_none() {
+            let Some(name) = queue.next() else { break };
+            let log = logs.join(format!(
+                "{}.log",
+                Path::new(&name)
+                    .file_name()
+                    .unwrap_or_default()
+                    .to_string_lossy()
+            ));
+            let child = Command::new(&exe)
+                .args(&args)
+                .args(["--cell", &name])
+                .stdout(Stdio::null())
+                .stderr(fs_err::File::create(&log)?.into_parts().0)
+                .spawn()?;
+            running.push((name, log, child));
+        }
+        if running.is_empty() {
+            break;
+        }
+        let mut i = 0;
+        while i < running.len() {
+            if let Some(status) = running[i].2.try_wait()? {
+                let (name, log, _) = running.swap_remove(i);
+                if !status.success() && failed.is_none() {
+                    failed = Some((name, log));
+                }
+                bar.advance(1);
+            } else {
+                i += 1;
+            }
+        }
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+    bar.finish();
+    if let Some((name, log)) = failed {
+        let text = fs_err::read_to_string(&log).unwrap_or_default();
+        anyhow::bail!(
+            "cell {name} failed ({}):\n{}",
+            log.display(),
+            text.trim_end()
+        );
+    }
+    Ok(())
+}
+
+/// This command's arguments for a child: without `--jobs`, quiet (so not verbose), and on
+/// cores / `n` threads unless `--threads` was given.
+fn child_args(args: Vec<String>, n: usize) -> Vec<String> {
+    let mut out = Vec::with_capacity(args.len() + 3);
+    let mut it = args.into_iter();
+    while let Some(a) = it.next() {
+        let verbose = a == "--verbose"
+            || a.strip_prefix('-')
+                .is_some_and(|r| !r.is_empty() && r.chars().all(|c| c == 'v'));
+        if a == "--jobs" {
+            it.next();
+        } else if !a.starts_with("--jobs=") && !verbose {
+            out.push(a);
+        }
+    }
+    if !out.iter().any(|a| a == "-q" || a == "--quiet") {
+        out.insert(0, "-q".into());
+    }
+    if !out
+        .iter()
+        .any(|a| a == "--threads" || a.starts_with("--threads="))
+    {
+        let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+        out.extend(["--threads".into(), (cores / n).max(1).to_string()]);
+    }
+    out
 }

@@ -235,7 +235,7 @@ mod tests {
             cells: &cells,
             missing: &missing,
         };
-        let md = super::super::markdown(&[], &protocols, Some(&rows), "bb", "b");
+        let md = super::super::markdown(&[], &protocols, Some(&rows), &[], "bb", "b");
         for want in [
             "| ActNarrator (caption → class) | — | 1 | 50.0 ± 0.0 | 20.0 ± 0.0 | 40.0 ± 0.0 | — | — | — |",
             "## Captioning and retrieval (ActNarrator)",

@@ -11,12 +11,17 @@
 //!
 //! ActNarrator's rows come from finished narrator runs, one per (protocol, fold), that
 //! the benchmark reads but does not train ([`actnarrator`]); where one is missing, the
-//! tables say so instead of printing a number, and the report gives the command.
+//! tables say so instead of printing a number, and the report gives the command. Stage
+//! 2's ablation rows ([`stage2`]) and the tokenizer diagnostics ([`tokenizers`]) are read
+//! the same way from finished ablation folders, each run checked to be on this export.
 
 pub mod actnarrator;
+pub mod jobs;
 pub mod missing;
 mod narrator_tables;
 mod report;
+pub mod stage2;
+pub mod tokenizers;
 
 pub use report::{ActNarratorRows, markdown, results_csv};
 
@@ -137,6 +142,10 @@ pub struct Benchmark {
     pub out: PathBuf,
     /// Where ActNarrator's finished runs are (`<protocol>-<fold>/` under it).
     pub narrators: Option<PathBuf>,
+    /// A finished stage-2 ablation (`narrated train segmenter-ablation --out DIR`).
+    pub stage2: Option<PathBuf>,
+    /// Finished tokenizer ablations (`narrated train tokenizer-ablation --out DIR`).
+    pub tokenizers: Vec<PathBuf>,
     /// Device.
     pub device: DeviceChoice,
     /// The command line, for the report's provenance.
@@ -303,6 +312,8 @@ pub fn run(b: &Benchmark, grid_bar: &dyn Progress, cell: &dyn Progress) -> Resul
             runner.streams.insert(w.to_string(), st);
         }
     }
+    // What the benchmark reads rather than trains is checked before any cell trains.
+    let mut results = read_finished(b, &runner.digest)?;
     fs_err::create_dir_all(b.out.join("cells"))?;
     let missing = b.protocols.contains(&Protocol::Missing);
     let per_key = if missing { 1 + missing::SUBSETS } else { 1 };
@@ -311,7 +322,6 @@ pub fn run(b: &Benchmark, grid_bar: &dyn Progress, cell: &dyn Progress) -> Resul
         "benchmark cells",
         Some((keys.len() + if missing { xs_keys * (per_key - 1) } else { 0 }) as u64),
     );
-    let mut results = Results::default();
     for key in keys {
         let (report, run) = runner.cell(&key, None)?;
         grid_bar.advance(1);
@@ -332,6 +342,15 @@ pub fn run(b: &Benchmark, grid_bar: &dyn Progress, cell: &dyn Progress) -> Resul
         });
     }
     grid_bar.finish();
+    let timings = std::mem::take(&mut runner.timings);
+    write(b, &results, &timings, &runner.digest)?;
+    Ok(results)
+}
+
+/// The finished runs the benchmark reads: ActNarrator's, a stage-2 ablation's, tokenizer
+/// ablations', each checked against the export (`digest`).
+fn read_finished(b: &Benchmark, digest: &str) -> Result<Results> {
+    let mut results = Results::default();
     if let (true, Some(dir)) = (b.models.contains(&Model::ActNarrator), &b.narrators) {
         let protocols: Vec<Protocol> = b
             .protocols
@@ -339,10 +358,18 @@ pub fn run(b: &Benchmark, grid_bar: &dyn Progress, cell: &dyn Progress) -> Resul
             .copied()
             .filter(|p| *p != Protocol::Missing)
             .collect();
-        results.actnarrator = actnarrator::load(dir, &protocols, &b.folds, &runner.digest)?;
+        results.actnarrator = actnarrator::load(dir, &protocols, &b.folds, digest)?;
     }
-    let timings = std::mem::take(&mut runner.timings);
-    write(b, &results, &timings, &runner.digest)?;
+    if let Some(dir) = &b.stage2 {
+        let (cells, left_out) = stage2::load(dir, &b.folds, digest)?;
+        tracing::info!(cells = cells.len(), left_out, "stage-2 ablation read");
+        results.stage2 = cells;
+    }
+    if !b.tokenizers.is_empty() {
+        let (rows, left_out) = tokenizers::load(&b.tokenizers, &b.folds, digest)?;
+        tracing::info!(rows = rows.len(), left_out, "tokenizer ablations read");
+        results.tokenizers = rows;
+    }
     Ok(results)
 }
 
@@ -356,6 +383,12 @@ pub struct Results {
     /// ActNarrator's finished runs.
     #[serde(default)]
     pub actnarrator: Vec<actnarrator::NarratorCell>,
+    /// The stage-2 ablation's cells on the benchmark's folds.
+    #[serde(default)]
+    pub stage2: Vec<crate::segmenter::ablation::Cell>,
+    /// The tokenizer ablations' rows on the benchmark's folds.
+    #[serde(default)]
+    pub tokenizers: Vec<crate::tokenizer::ablation::Row>,
 }
 
 /// The commands that train ActNarrator's runs the report lacks.
@@ -416,11 +449,18 @@ fn write(b: &Benchmark, results: &Results, timings: &str, digest: &str) -> Resul
         cells,
         &tables,
         b.models.contains(&Model::ActNarrator).then_some(&rows),
+        &results.stage2,
         &provenance.shards_index_sha256,
         &b.command,
     );
+    let at = md.find("\n## Provenance").unwrap_or(md.len());
+    if !results.tokenizers.is_empty() {
+        md.insert_str(
+            at,
+            &tokenizers::markdown(&results.tokenizers, &b.tokenizers),
+        );
+    }
     if b.protocols.contains(&Protocol::Missing) {
-        let at = md.find("\n## Provenance").unwrap_or(md.len());
         md.insert_str(at, &missing::markdown(&results.missing));
     }
     narrated_dataset::write_atomic(b.out.join("report.md"), md.as_bytes())?;

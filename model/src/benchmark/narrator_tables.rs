@@ -9,7 +9,7 @@ use crate::stats::mean_std;
 use std::fmt::Write as _;
 
 /// ` m ± sd |` of `values` in percent (`scale` 100) or as they are, ` — |` when empty.
-fn cell(s: &mut String, values: &[f64], scale: f64, digits: usize) {
+pub(super) fn cell(s: &mut String, values: &[f64], scale: f64, digits: usize) {
     if values.is_empty() {
         s.push_str(" — |");
     } else {

@@ -3,7 +3,7 @@
 //! protocol, as mean ± sample standard deviation over folds and seeds.
 
 use super::actnarrator::NarratorCell;
-use super::{Cell, Protocol, narrator_tables};
+use super::{Cell, Protocol, narrator_tables, stage2};
 use crate::baselines::closed_set::Arch;
 use crate::baselines::closed_set::train::PartScores;
 use crate::stats::mean_std;
@@ -53,6 +53,7 @@ pub fn markdown(
     cells: &[Cell],
     protocols: &[Protocol],
     actnarrator: Option<&ActNarratorRows<'_>>,
+    stage2: &[crate::segmenter::ablation::Cell],
     shards_sha256: &str,
     command: &str,
 ) -> String {
@@ -109,6 +110,7 @@ pub fn markdown(
         cells,
         protocols,
         actnarrator.map_or(&[], |a| a.cells),
+        stage2,
     );
     if let Some(a) = actnarrator {
         narrator_tables::captioning(&mut s, a.cells, protocols);
@@ -143,12 +145,13 @@ pub struct ActNarratorRows<'a> {
 
 /// The localization table: each closed-set model's timeline of merged windows against
 /// the expert intervals, with stage 2's measures (test, threshold chosen on validation),
-/// and the jointly trained segmenters' rows.
+/// the jointly trained segmenters' rows and a stage-2 ablation's.
 fn localization(
     s: &mut String,
     cells: &[Cell],
     protocols: &[Protocol],
     narrators: &[NarratorCell],
+    stage2: &[crate::segmenter::ablation::Cell],
 ) {
     let mut keys: Vec<(Protocol, Arch, f64)> = cells
         .iter()
@@ -157,7 +160,7 @@ fn localization(
         .collect();
     keys.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.total_cmp(&b.2)));
     keys.dedup();
-    if keys.is_empty() && narrators.is_empty() {
+    if keys.is_empty() && narrators.is_empty() && stage2.is_empty() {
         return;
     }
     s.push_str(
@@ -165,6 +168,8 @@ fn localization(
          | Protocol | Model | Window | n | mAP ↑ | ranked mAP ↑ | R@0.5 ↑ | Boundary (s) ↓ |\n\
          |---|---|---:|---:|---:|---:|---:|---:|\n",
     );
+    // The closed-set XS row of the highest mean mAP, for the comparison with stage 2.
+    let mut best: Option<(&str, f64, Vec<f64>)> = None;
     for (p, arch, w) in keys {
         let loc: Vec<&crate::segmenter::eval::Scores> = cells
             .iter()
@@ -195,14 +200,30 @@ fn localization(
             }
         }
         s.push('\n');
+        let maps: Vec<f64> = loc.iter().map(|l| l.map).collect();
+        let mean = |v: &[f64]| mean_std(v).0;
+        if p == Protocol::Xs
+            && !maps.is_empty()
+            && best.as_ref().is_none_or(|b| mean(&maps) > mean(&b.2))
+        {
+            best = Some((arch.title(), w, maps));
+        }
     }
     narrator_tables::localization_rows(s, narrators, protocols);
+    stage2::rows(s, stage2);
     s.push_str(
         "\nClosed-set rows: consecutive windows of one predicted class (not `other`) merge \
          into an interval scored by the class's mean probability. ActNarrator's: the jointly \
          trained segmenter's timeline (threshold chosen on validation). Both class-agnostic \
          ActivityNet matching at tIoU 0.3/0.5/0.7 against the expert intervals, as stage 2's \
-         own runs (`narrated train segmenter`) are scored, so the rows compare.\n",
+         own runs (`narrated train segmenter`) are scored, so the rows compare. Stage 2's \
+         rows (where `--stage2` names an ablation): `narrated train segmenter-ablation`'s \
+         cells on this export and these folds, over folds × seeds.\n",
+    );
+    stage2::versus(
+        s,
+        stage2,
+        best.as_ref().map(|(m, w, v)| (*m, *w, v.as_slice())),
     );
 }
 
@@ -296,6 +317,7 @@ mod tests {
             &cells,
             &[Protocol::Xs],
             Some(&rows),
+            &[],
             "ab",
             "narrated benchmark",
         );

@@ -121,8 +121,9 @@ pub struct Cell {
     pub run: PathBuf,
 }
 
-/// Row labels, in table order.
-const FULL: &str = "stage 2 (full)";
+/// Row labels, in table order. The full row's is public: the benchmark compares that row
+/// with the closed-set models.
+pub const FULL_ROW: &str = "stage 2 (full)";
 const POST: [(bool, bool, &str); 3] = [
     (true, false, "  plain NMS (no identity)"),
     (false, true, "  no fragment fusion"),
@@ -194,7 +195,7 @@ pub fn run(ab: &Ablation, progress: &dyn Progress) -> Result<Vec<Cell>> {
                         let label = match row {
                             Trained::RawTokens => RAW,
                             Trained::NoAugment => NO_AUGMENT,
-                            _ => FULL,
+                            _ => FULL_ROW,
                         };
                         cells.push(cell(label, r.validation.map, &r.test)?);
                         if row == Trained::Full {
@@ -223,7 +224,7 @@ pub fn run(ab: &Ablation, progress: &dyn Progress) -> Result<Vec<Cell>> {
 
 fn order(row: &str) -> usize {
     [
-        FULL, POST[0].2, POST[1].2, POST[2].2, RAW, NO_AUGMENT, BASELINE,
+        FULL_ROW, POST[0].2, POST[1].2, POST[2].2, RAW, NO_AUGMENT, BASELINE,
     ]
     .iter()
     .position(|r| *r == row)
@@ -470,8 +471,8 @@ mod tests {
     #[test]
     fn rows_aggregate_over_folds_with_the_sample_deviation() {
         let cells = vec![
-            cell(FULL, "P01", 40.0),
-            cell(FULL, "P02", 50.0),
+            cell(FULL_ROW, "P01", 40.0),
+            cell(FULL_ROW, "P02", 50.0),
             cell(BASELINE, "P01", 30.0),
         ];
         let md = markdown(&cells);

@@ -123,6 +123,16 @@ pub enum Source {
 }
 
 impl Source {
+    /// sha256 of an export's `index.json`; empty for UEA files, which have no index.
+    pub fn shards_sha256(&self) -> Result<String> {
+        match self {
+            Self::Shards { path } => Ok(narrated_release::sha256_hex(&fs_err::read(
+                path.join("index.json"),
+            )?)),
+            Self::Uea { .. } => Ok(String::new()),
+        }
+    }
+
     /// Reads every chunk of `chunk_s` seconds.
     pub fn load(&self, chunk_s: f64) -> Result<Chunks> {
         match self {

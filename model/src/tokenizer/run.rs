@@ -32,6 +32,11 @@ pub struct RunConfig {
     pub normalization: Normalization,
     /// Where the data came from.
     pub source: Source,
+    /// sha256 of the export's `index.json` (which lists every shard with its own digest),
+    /// so that a reader can tell which export a run was trained on after folders move:
+    /// empty for UEA data and in runs saved before it was recorded.
+    #[serde(default)]
+    pub shards_sha256: String,
     /// The split.
     pub split: SplitSpec,
     /// Chunks per part (train, validation, test).
@@ -112,6 +117,11 @@ pub(super) fn open_run(opts: &TrainOptions, run: &RunConfig) -> Result<TrainStat
     crate::nn::run::open(&opts.out, opts.resume, run, |saved, new| {
         saved.tokenizer.max_epochs = new.tokenizer.max_epochs;
         saved.tokenizer.patience = new.tokenizer.patience;
+        // A run saved before the digest was recorded is judged by its source path, as
+        // it was; resuming it records the digest.
+        if saved.shards_sha256.is_empty() {
+            saved.shards_sha256.clone_from(&new.shards_sha256);
+        }
     })
 }
 

@@ -259,6 +259,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         rate_hz: data.train.rate_hz,
         normalization: norm.clone(),
         source: opts.source.clone(),
+        shards_sha256: opts.source.shards_sha256()?,
         split: opts.split.clone(),
         chunks: [data.train.len(), data.validation.len(), data.test.len()],
     };

@@ -1,0 +1,46 @@
+//! The grid one cell at a time, for `narrated benchmark --jobs N`: the command trains the
+//! [`pending`] cells in N child processes of itself (each [`train_one`]), then runs the
+//! grid as usual, which reads every finished cell back and writes the report.
+//!
+//! Processes rather than threads: libtorch's random generator (initialization, dropout)
+//! is process-global, so cells trained side by side in one process would draw from it in
+//! an order the scheduler decides, and a cell's bytes would stop depending on its seed
+//! alone. In its own process a cell is trained exactly as the sequential grid trains it.
+//! The missing-sensor protocol's subset cells are trained by the final pass.
+
+use super::{Benchmark, Runner, cell_dir, grid};
+use crate::baselines::closed_set::windows::Streams;
+use crate::{Error, Result};
+use narrated_dataset::Progress;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The grid's cells without a `report.json`, as their folders under the benchmark folder
+/// (`cells/xs-P03-tinyhar-w2-s0`), in table order.
+#[must_use]
+pub fn pending(b: &Benchmark) -> Vec<String> {
+    grid(b)
+        .iter()
+        .map(|k| cell_dir(k, None))
+        .filter(|rel| !b.out.join(rel).join("report.json").exists())
+        .map(|rel| rel.display().to_string())
+        .collect()
+}
+
+/// Trains (or resumes) the cell in folder `name` (one of [`pending`]'s) to its report.
+pub fn train_one(b: &Benchmark, name: &str, progress: &dyn Progress) -> Result<()> {
+    let key = grid(b)
+        .into_iter()
+        .find(|k| cell_dir(k, None) == Path::new(name))
+        .ok_or_else(|| Error::Invalid(format!("cell `{name}` is not in this grid")))?;
+    let streams = Streams::load(&b.shards, key.3)?;
+    let mut runner = Runner {
+        b,
+        streams: BTreeMap::from([(key.3.to_string(), streams)]),
+        digest: narrated_release::sha256_hex(&fs_err::read(b.shards.join("index.json"))?),
+        timings: String::new(),
+        cell: progress,
+    };
+    runner.cell(&key, None)?;
+    Ok(())
+}
