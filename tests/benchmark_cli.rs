@@ -129,6 +129,13 @@ fn check_grid(bench: &Path) {
     assert_eq!(r["test"]["sessions"], 1, "P03's one session: {r}");
     assert!(r["test"]["intervals"]["n"].as_u64().unwrap() > 5, "{r}");
     assert!(cell.join("confusion.svg").exists() && cell.join("confusion.csv").exists());
+    let folds = fs_err::read_to_string(bench.join("folds-xs.svg")).unwrap();
+    for arch in ["DeepConvLSTM", "TinyHAR"] {
+        assert!(
+            folds.contains(&format!("<title>{arch} 2 s, P03: ")),
+            "{folds}"
+        );
+    }
 }
 
 /// `--jobs 2` trains the cells in two processes, to the same bytes and the same report.

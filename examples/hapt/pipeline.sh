@@ -12,8 +12,11 @@
 #               first seed's tokenizers of the step above (linked, not trained again)
 #   benchmark   the closed-set baselines over the folds (1, 2, 5 s windows), with the
 #               finished stage-2 ablation and tokenizer folders read in (DIR/bench)
+#   collect     copy the small result files of every finished folder (tables, cells,
+#               each run's report.json, config.json and metrics.jsonl; no weights) to
+#               RESULTS (default docs/results/hapt in the repository), so that they outlive DIR
 #
-# Usage: examples/hapt/pipeline.sh DIR [prep|tokenizers|stage2|benchmark] …
+# Usage: examples/hapt/pipeline.sh DIR [prep|tokenizers|stage2|benchmark|collect] …
 #   FOLDS="P01 P02 P03 P04 P05"  SEEDS=0,1,2  EPOCHS=10   (the stage-2 tokenizers' settings:
 #   10 epochs at most, the plateau schedule halving the rate after 3 flat epochs)
 #   STAGE2_ARGS, BENCH_ARGS: further flags of those commands (e.g. "--device cuda")
@@ -60,6 +63,23 @@ tokenizers() {
 
 commas() { echo "$folds" | tr ' ' ','; }
 
+collect() {
+  local dest="${RESULTS:-$root/docs/results/hapt}"
+  local d rel f
+  for d in "$dir"/tokenizers/s*-* "$dir"/tok*-* "$dir/stage2" "$dir/bench"; do
+    [ -f "$d/rows.json" ] || [ -f "$d/cells.json" ] || [ -f "$d/report.md" ] || continue
+    rel="${d#"$dir"/}"
+    mkdir -p "$dest/$rel"
+    for f in "$d"/*.md "$d"/*.csv "$d"/*.json; do [ -f "$f" ] && cp "$f" "$dest/$rel/"; done
+    for f in "$d"/*/report.json "$d"/*/config.json "$d"/*/metrics.jsonl "$d"/cells/*/report.json; do
+      [ -f "$f" ] || continue
+      mkdir -p "$dest/$rel/${f#"$d"/}" && rmdir "$dest/$rel/${f#"$d"/}"
+      cp "$f" "$dest/$rel/${f#"$d"/}"
+    done
+  done
+  echo "collected into $dest"
+}
+
 stage2() {
   local first="${seeds%%,*}"
   mkdir -p "$dir/stage2"
@@ -97,6 +117,7 @@ for step in "${steps[@]}"; do
     tokenizers) prep; tokenizers ;;
     stage2) prep; stage2 ;;
     benchmark) prep; benchmark ;;
-    *) echo "pipeline.sh: unknown step $step (prep, tokenizers, stage2, benchmark)" >&2; exit 2 ;;
+    collect) collect ;;
+    *) echo "pipeline.sh: unknown step $step (prep, tokenizers, stage2, benchmark, collect)" >&2; exit 2 ;;
   esac
 done

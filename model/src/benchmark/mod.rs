@@ -16,6 +16,7 @@
 //! the same way from finished ablation folders, each run checked to be on this export.
 
 pub mod actnarrator;
+pub mod figures;
 pub mod jobs;
 pub mod missing;
 mod narrator_tables;
@@ -462,6 +463,14 @@ fn write(b: &Benchmark, results: &Results, timings: &str, digest: &str) -> Resul
     }
     if b.protocols.contains(&Protocol::Missing) {
         md.insert_str(at, &missing::markdown(&results.missing));
+    }
+    for &p in &tables {
+        if let Some(svg) = figures::folds_svg(cells, &results.actnarrator, p) {
+            narrated_dataset::write_atomic(
+                b.out.join(format!("folds-{}.svg", p.name())),
+                svg.as_bytes(),
+            )?;
+        }
     }
     narrated_dataset::write_atomic(b.out.join("report.md"), md.as_bytes())?;
     narrated_dataset::write_atomic(b.out.join("results.csv"), results_csv(cells).as_bytes())?;

@@ -129,7 +129,8 @@ pub fn markdown(
         s,
         "\n## Provenance\n\n- command: `{command}`\n- export `index.json` sha256: `{shards_sha256}`\n\
          - every cell's settings: `cells/<cell>/config.json`; its epochs: `metrics.jsonl`; \
-         its test confusion matrix (per interval): `confusion.csv`, `confusion.svg`\n"
+         its test confusion matrix (per interval): `confusion.csv`, `confusion.svg`\n\
+         - per fold, each model's test Macro-F1 (classes present): `folds-<protocol>.svg`\n"
     );
     s
 }

@@ -117,8 +117,8 @@ pub(super) fn markdown(rows: &[Row], dirs: &[PathBuf]) -> String {
     format!(
         "\n## Tokenizer diagnostics (stage 1)\n\n{}\nRead from `narrated train tokenizer-ablation` \
          folders {}: their test parts of this benchmark's XS folds, each run checked to be on \
-         this export. Time ℓ1 and spectral ℓ1 on z-scored signals; active codes on the test \
-         part.\n",
+         this export. Time ℓ1 in units of the training part's per-channel standard deviation, \
+         spectral ℓ1 = ½ (|STFT| ℓ1 + |CWT| ℓ1); active codes on the test part.\n",
         ablation::markdown(&ablation::summarize(rows)),
         folders.join(", ")
     )
