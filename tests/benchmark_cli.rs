@@ -163,6 +163,47 @@ fn check_jobs(shards: &Path, bench: &Path, dir: &Path) {
         md.split("- command:").next().unwrap().to_owned()
     };
     assert_eq!(report(&parallel), report(bench));
+    // The same cells compare to zero differences, each with an interval around 0.
+    let printed = run_ok(&["benchmark", "compare", s(bench), s(&parallel)]);
+    for (arch, name) in [("DeepConvLSTM", "deepconvlstm"), ("TinyHAR", "tinyhar")] {
+        assert!(
+            printed.contains(&format!("| xs | {arch} | 2 s | 1 | +0.0 | — |")),
+            "{printed}"
+        );
+        let cell = printed
+            .lines()
+            .find(|l| l.starts_with(&format!("| xs-P03-{name}-w2-s0 |")))
+            .unwrap_or_else(|| panic!("{printed}"));
+        assert!(cell.contains("| +0.0 | [-"), "{cell}");
+    }
+    // An edited confusion matrix no longer matches its report: refused, named. The edit
+    // puts every interval on the diagonal (or, were it there already, one class off).
+    let edited = parallel.join("cells/xs-P03-tinyhar-w2-s0/confusion.csv");
+    let text = fs_err::read_to_string(&edited).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().to_owned();
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect();
+    let n = rows.len();
+    let moved = |shift: usize| {
+        let mut out = vec![header.clone()];
+        for (i, r) in rows.iter().enumerate() {
+            let total: u64 = r[1..].iter().map(|v| v.parse::<u64>().unwrap()).sum();
+            let mut counts = vec!["0".to_owned(); n];
+            counts[(i + shift) % n] = total.to_string();
+            out.push(format!("{},{}", r[0], counts.join(",")));
+        }
+        out.join("\n") + "\n"
+    };
+    let diagonal = moved(0);
+    fs_err::write(&edited, if diagonal == text { moved(1) } else { diagonal }).unwrap();
+    let out = run(&["benchmark", "compare", s(bench), s(&parallel)]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("confusion.csv") && err.contains("disagree"),
+        "{err}"
+    );
 }
 
 /// A rerun reads every cell back and writes the same report.

@@ -4,10 +4,10 @@ use crate::commands::defaults::{help, set};
 use crate::commands::model_data::DeviceArgs;
 use crate::output::Output;
 use crate::progress::Bars;
-use clap::Args;
+use clap::{Args, Subcommand};
 use narrated_dataset::Progress;
 use narrated_model::baselines::closed_set::ClosedSetConfig;
-use narrated_model::benchmark::{Benchmark, Model, Protocol, jobs, run};
+use narrated_model::benchmark::{Benchmark, Model, Protocol, compare, jobs, run};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitCode, Stdio};
 
@@ -33,12 +33,19 @@ use std::process::{Child, Command, ExitCode, Stdio};
 /// Examples:
 ///   narrated benchmark --data shards/ --folds P01,P02,P03 --out bench/
 ///   narrated benchmark --data shards/ --folds P03 --models tinyhar,actnarrator --narrators runs/ --out bench/
+///   narrated benchmark compare bench-a/ bench-b/
 #[derive(Debug, Args)]
-#[command(verbatim_doc_comment)]
+#[command(
+    verbatim_doc_comment,
+    args_conflicts_with_subcommands = true,
+    subcommand_negates_reqs = true
+)]
 pub struct BenchmarkArgs {
+    #[command(subcommand)]
+    compare: Option<Compare>,
     /// An export (or release shards) with expert intervals.
-    #[arg(long, value_name = "SHARDS")]
-    data: PathBuf,
+    #[arg(long, value_name = "SHARDS", required = true)]
+    data: Option<PathBuf>,
     /// Protocols: xs, xsp, missing (XS with the paper's seven sensor subsets), held_out
     /// (XS with walk, sit, jump held out of training: ActNarrator's rows only, the
     /// closed-set ones are N/A).
@@ -61,8 +68,8 @@ pub struct BenchmarkArgs {
     #[arg(long, value_delimiter = ',', default_value = "0")]
     seeds: Vec<u64>,
     /// Benchmark folder.
-    #[arg(long)]
-    out: PathBuf,
+    #[arg(long, required = true)]
+    out: Option<PathBuf>,
     /// ActNarrator's finished runs: DIR/<protocol>-<fold> (e.g. runs/xs-P03) per cell.
     #[arg(long, value_name = "DIR")]
     narrators: Option<PathBuf>,
@@ -96,8 +103,76 @@ fn parse<T: std::str::FromStr<Err = narrated_model::Error>>(
     Ok(v.iter().map(|s| s.parse()).collect::<Result<Vec<T>, _>>()?)
 }
 
+#[derive(Debug, Subcommand)]
+enum Compare {
+    /// Print the difference of two benchmark folders (B − A), cell by cell and per model
+    /// row, with percentile-bootstrap confidence intervals.
+    ///
+    /// Cells match by protocol, fold, model, window and seed; both folders must be on
+    /// one export. A cell's interval resamples each side's test intervals (from its
+    /// confusion.csv, checked against its report.json); a row's resamples its matched
+    /// cells, paired.
+    Compare(CompareArgs),
+}
+
+#[derive(Debug, Args)]
+struct CompareArgs {
+    /// The first benchmark folder (A).
+    a: PathBuf,
+    /// The second (B): differences are B − A.
+    b: PathBuf,
+    /// The figure: macro-f1 (per interval, classes present) or accuracy.
+    #[arg(long, default_value = "macro-f1")]
+    metric: String,
+    /// Bootstrap resamples.
+    #[arg(long, default_value_t = 1000)]
+    resamples: usize,
+    /// Confidence level.
+    #[arg(long, default_value_t = 0.95)]
+    level: f64,
+    /// Bootstrap seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Also write the comparison as JSON.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+}
+
+impl CompareArgs {
+    fn run(&self, out: &Output) -> anyhow::Result<ExitCode> {
+        let opts = compare::CompareOptions {
+            metric: self.metric.parse()?,
+            resamples: self.resamples,
+            level: self.level,
+            seed: self.seed,
+        };
+        let c = compare::compare(&self.a, &self.b, &opts)?;
+        if c.cells.is_empty() {
+            anyhow::bail!(
+                "{} and {} have no cell in common",
+                self.a.display(),
+                self.b.display()
+            );
+        }
+        if let Some(path) = &self.json {
+            narrated_dataset::write_atomic(path, &serde_json::to_vec_pretty(&c)?)?;
+        }
+        for line in compare::markdown(&c, self.level).lines() {
+            out.line(line)?;
+        }
+        Ok(ExitCode::SUCCESS)
+    }
+}
+
 impl BenchmarkArgs {
     pub fn run(&self, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
+        if let Some(Compare::Compare(args)) = &self.compare {
+            return args.run(out);
+        }
+        // Required by clap unless a subcommand is given.
+        let (Some(data), Some(out_dir)) = (&self.data, &self.out) else {
+            anyhow::bail!("--data and --out are required");
+        };
         let mut closed_set = ClosedSetConfig::default();
         if self.quick {
             closed_set.max_epochs = 3;
@@ -107,14 +182,14 @@ impl BenchmarkArgs {
         let protocols = parse::<Protocol>(&self.protocol)?;
         let models = parse::<Model>(&self.models)?;
         let b = Benchmark {
-            shards: self.data.clone(),
+            shards: data.clone(),
             protocols,
             models,
             windows: self.windows.clone(),
             folds: self.folds.clone(),
             seeds: self.seeds.clone(),
             closed_set,
-            out: self.out.clone(),
+            out: out_dir.clone(),
             narrators: self.narrators.clone(),
             stage2: self.stage2.clone(),
             tokenizers: self.tokenizers.clone(),
@@ -133,14 +208,14 @@ impl BenchmarkArgs {
         out.heading(&format!(
             "{}: {} cells, {} missing-sensor rows, {} ActNarrator runs, {} stage-2 cells, {} \
              tokenizer rows; report.md, results.csv, timings.csv",
-            self.out.display(),
+            out_dir.display(),
             results.cells.len(),
             results.missing.len(),
             results.actnarrator.len(),
             results.stage2.len(),
             results.tokenizers.len()
         ))?;
-        let report = fs_err::read_to_string(self.out.join("report.md"))?;
+        let report = fs_err::read_to_string(out_dir.join("report.md"))?;
         for line in report
             .lines()
             .take_while(|l| !l.starts_with("## Provenance"))

@@ -16,6 +16,7 @@
 //! the same way from finished ablation folders, each run checked to be on this export.
 
 pub mod actnarrator;
+pub mod compare;
 pub mod figures;
 pub mod jobs;
 pub mod missing;
