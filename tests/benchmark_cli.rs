@@ -215,9 +215,14 @@ fn check_resume(shards: &Path, bench: &Path) {
     assert_eq!(fs_err::read(bench.join("results.json")).unwrap(), results);
     let timings = fs_err::read_to_string(bench.join("timings.csv")).unwrap();
     assert!(
-        timings.lines().skip(1).all(|l| l.ends_with(",false")),
+        timings.lines().skip(1).all(|l| l.contains(",false,")),
         "{timings}"
     );
+    // Each cell's training time, from the run that trained it.
+    for line in timings.lines().skip(1) {
+        let trained: f64 = line.split(',').nth(7).unwrap().parse().unwrap();
+        assert!(trained > 0.0, "{timings}");
+    }
 }
 
 fn check_missing(shards: &Path, bench: &Path) {

@@ -210,6 +210,14 @@ fn cell_dir(key: &Key, subset: Option<&str>) -> PathBuf {
     PathBuf::from("cells").join(format!("{protocol}-{fold}-{}-w{w}-s{seed}", arch.name()))
 }
 
+/// `CELL/timing.json`: how long the cell's training took in the process that finished it
+/// (this run, an earlier one, or a `--jobs` child), and on how many threads.
+#[derive(Serialize, Deserialize)]
+struct Timing {
+    seconds: f64,
+    threads: i32,
+}
+
 /// What every cell needs: the settings, each window length's streams (read once), the
 /// export's digest, the wall-time log.
 struct Runner<'a> {
@@ -254,6 +262,7 @@ impl Runner<'_> {
         let dir = self.b.out.join(&rel);
         let started = Instant::now();
         let finished = dir.join("report.json").exists();
+        let timing = dir.join("timing.json");
         let report = if finished {
             load_json(&dir.join("report.json"))?
         } else {
@@ -262,11 +271,25 @@ impl Runner<'_> {
                 Some((_, st)) => st,
                 None => self.streams(key.3)?,
             };
-            train_on(streams, &self.digest, &opts, self.cell)?
+            let report = train_on(streams, &self.digest, &opts, self.cell)?;
+            // The wall time of the process that finished the cell (kept out of the report,
+            // whose bytes must not depend on the machine's speed).
+            save_json(
+                &timing,
+                &Timing {
+                    seconds: started.elapsed().as_secs_f64(),
+                    threads: tch::get_num_threads(),
+                },
+            )?;
+            report
         };
+        let trained = load_json::<Timing>(&timing).map_or_else(
+            |_| String::new(),
+            |t| format!("{:.1},{}", t.seconds, t.threads),
+        );
         let _ = writeln!(
             self.timings,
-            "{},{},{},{},{},{:.1},{}",
+            "{},{},{},{},{},{:.1},{},{trained}",
             subset.map_or_else(|| key.0.name().to_owned(), |s| format!("missing-{}", s.0)),
             key.1,
             key.2.name(),
@@ -300,7 +323,9 @@ pub fn run(b: &Benchmark, grid_bar: &dyn Progress, cell: &dyn Progress) -> Resul
         b,
         streams: BTreeMap::new(),
         digest: narrated_release::sha256_hex(&fs_err::read(b.shards.join("index.json"))?),
-        timings: String::from("protocol,fold,model,window_s,seed,seconds,computed\n"),
+        timings: String::from(
+            "protocol,fold,model,window_s,seed,seconds,computed,train_seconds,train_threads\n",
+        ),
         cell,
     };
     for &w in &b.windows {
