@@ -66,14 +66,19 @@ commas() { echo "$folds" | tr ' ' ','; }
 collect() {
   local dest="${RESULTS:-$root/docs/results/hapt}"
   local d rel f
-  for d in "$dir"/tokenizers/s*-* "$dir"/tok*-* "$dir/stage2" "$dir/bench"; do
-    [ -f "$d/rows.json" ] || [ -f "$d/cells.json" ] || [ -f "$d/report.md" ] || continue
+  # Ablation and benchmark folders, and single runs one level down (e.g. DIR/lambda025/*).
+  for d in "$dir"/tokenizers/s*-* "$dir"/tok*-* "$dir/stage2" "$dir/bench" "$dir"/*/*; do
+    [ -f "$d/rows.json" ] || [ -f "$d/cells.json" ] || [ -f "$d/report.md" ] \
+      || [ -f "$d/report.json" ] || continue
     rel="${d#"$dir"/}"
+    case "$rel" in raw/* | store/* | shards/*) continue ;; esac
     mkdir -p "$dest/$rel"
-    for f in "$d"/*.md "$d"/*.csv "$d"/*.json; do [ -f "$f" ] && cp "$f" "$dest/$rel/"; done
+    for f in "$d"/*.md "$d"/*.csv "$d"/*.json "$d"/*.svg "$d"/metrics.jsonl; do
+      [ -f "$f" ] && cp "$f" "$dest/$rel/"
+    done
     for f in "$d"/*/report.json "$d"/*/config.json "$d"/*/metrics.jsonl "$d"/cells/*/report.json; do
       [ -f "$f" ] || continue
-      mkdir -p "$dest/$rel/${f#"$d"/}" && rmdir "$dest/$rel/${f#"$d"/}"
+      mkdir -p "$(dirname "$dest/$rel/${f#"$d"/}")"
       cp "$f" "$dest/$rel/${f#"$d"/}"
     done
   done
