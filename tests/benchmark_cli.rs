@@ -54,6 +54,74 @@ fn the_closed_set_grid_trains_scores_resumes_and_refuses_what_it_cannot_use() {
     check_refusals(&bare, &shards, dir.path());
 }
 
+/// The per-class tables: TinyHAR's closed-set recall and each class's n are its cell's
+/// `confusion.csv`'s, and its localization table counts the same intervals.
+fn check_per_class(bench: &Path, report: &str) {
+    let section = report
+        .split("## Per class (XS)")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no per-class section in\n{report}"));
+    let (closed, loc) = section
+        .split_once("Temporal localization")
+        .unwrap_or_else(|| panic!("no per-class localization table in\n{section}"));
+    let column = |table: &str| {
+        let header = table
+            .lines()
+            .find(|l| l.starts_with("| Class | n |"))
+            .unwrap();
+        header
+            .split('|')
+            .position(|c| c.trim() == "TinyHAR 2 s")
+            .unwrap_or_else(|| panic!("no TinyHAR column in {header}"))
+    };
+    let (closed_at, loc_at) = (column(closed), column(loc));
+    let csv =
+        fs_err::read_to_string(bench.join("cells/xs-P03-tinyhar-w2-s0/confusion.csv")).unwrap();
+    let (mut total, mut found) = (0u64, 0u64);
+    for (i, line) in csv.lines().skip(1).enumerate() {
+        let fields: Vec<&str> = line.split(',').collect();
+        let counts: Vec<u64> = fields[1..].iter().map(|v| v.parse().unwrap()).collect();
+        let n: u64 = counts.iter().sum();
+        if n == 0 {
+            continue;
+        }
+        total += n;
+        let row = closed
+            .lines()
+            .find(|l| l.starts_with(&format!("| {} | {n} |", fields[0])))
+            .unwrap_or_else(|| panic!("no {} row with n = {n} in\n{closed}", fields[0]));
+        let recall: f64 = row
+            .split('|')
+            .nth(closed_at)
+            .unwrap()
+            .split('/')
+            .next()
+            .unwrap()
+            .trim()
+            .parse()
+            .unwrap();
+        let expected = 100.0 * counts[i] as f64 / n as f64;
+        assert!(
+            (recall - expected).abs() < 0.051,
+            "{row}: recall {expected:.1} expected"
+        );
+        let loc_row = loc
+            .lines()
+            .find(|l| l.starts_with(&format!("| {} | {n} |", fields[0])))
+            .unwrap_or_else(|| panic!("no {} row with n = {n} in\n{loc}", fields[0]));
+        let r: f64 = loc_row
+            .split('|')
+            .nth(loc_at)
+            .unwrap()
+            .trim()
+            .parse()
+            .unwrap();
+        assert!((0.0..=100.0).contains(&r), "{loc_row}");
+        found += n;
+    }
+    assert!(total > 0 && found == total, "{section}");
+}
+
 /// The XS table's rows, and one cell's run folder.
 fn check_grid(bench: &Path) {
     let report = fs_err::read_to_string(bench.join("report.md")).unwrap();
@@ -108,6 +176,8 @@ fn check_grid(bench: &Path) {
             .unwrap();
         assert!((0.0..=100.0).contains(&map), "{row}");
     }
+
+    check_per_class(bench, &report);
 
     let csv = fs_err::read_to_string(bench.join("results.csv")).unwrap();
     assert_eq!(

@@ -16,7 +16,7 @@ use crate::nn::checkpoint::{save_json, save_tensors};
 use crate::nn::run::{EpochLine, log_bytes, named, open_log};
 use crate::nn::{DeviceChoice, device};
 use crate::segmenter::data::{Batcher, Grid, Timeline, Timelines, Window};
-use crate::segmenter::eval::{Scores, gt_events, scores};
+use crate::segmenter::eval::{Scores, gt_classes, gt_events, scores};
 use crate::segmenter::infer::choose_threshold;
 use crate::segmenter::train::{Parts, TrainState as BaselineState, split_parts};
 use crate::split::SplitSpec;
@@ -285,6 +285,7 @@ fn scored(
     let (gt, pred) = segment_all(model, batcher, which)?;
     Ok(scores(
         &gt,
+        &gt_classes(batcher, which),
         &pred,
         crate::segmenter::windows::WindowSpec::default().context_s,
         threshold,
@@ -393,6 +394,7 @@ pub fn train(opts: &BaselineOptions, progress: &dyn Progress) -> Result<Baseline
         timelines: &data.sessions,
         grid,
         codebook: data.meta.codebook,
+        classes: &data.classes,
         device,
     };
     device::seed(cfg.seed);

@@ -14,6 +14,7 @@
 use super::Protocol;
 use crate::narrator::score::CaptionScores;
 use crate::narrator::train::{RUN_FORMAT, RunConfig, TrainReport};
+use crate::nn::inputs::check_export;
 use crate::segmenter::eval::Scores;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -105,15 +106,7 @@ pub fn load(
                     },
                 });
             }
-            if config.inputs.shards_sha256 != shards_sha256 {
-                return Err(Error::Model {
-                    path: config_file,
-                    message: format!(
-                        "trained on another export (index.json sha256 {}, the benchmark's {shards_sha256})",
-                        config.inputs.shards_sha256
-                    ),
-                });
-            }
+            check_export(&config_file, &config.inputs.shards_sha256, shards_sha256)?;
             let Some(test) = report.test else {
                 return Err(Error::Model {
                     path: run.join("report.json"),

@@ -291,53 +291,18 @@ fn rows(cells: &[CellDiff], opts: &CompareOptions) -> Vec<RowDiff> {
 /// A cell's test confusion matrix from its `confusion.csv`, checked against its report.
 fn confusion(dir: &Path, cell: &Cell, metric: Metric) -> Result<ConfusionMatrix> {
     let path = dir.join(&cell.run).join("confusion.csv");
-    let text = fs_err::read_to_string(&path)?;
-    let bad = |line: usize, message: String| Error::Model {
-        path: path.clone(),
-        message: format!("line {line}: {message}"),
-    };
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines
-        .next()
-        .unwrap_or_default()
-        .split(',')
-        .skip(1)
-        .collect();
-    let n = header.len();
-    let mut counts = vec![vec![0u64; n]; n];
-    for (i, line) in lines.enumerate() {
-        let fields: Vec<&str> = line.split(',').collect();
-        let row = header
-            .iter()
-            .position(|h| *h == fields[0])
-            .ok_or_else(|| bad(i + 2, format!("class `{}` is not a column", fields[0])))?;
-        if fields.len() != n + 1 {
-            return Err(bad(
-                i + 2,
-                format!("{} fields, the header has {}", fields.len(), n + 1),
-            ));
-        }
-        for (j, v) in fields[1..].iter().enumerate() {
-            counts[row][j] = v
-                .parse()
-                .map_err(|_| bad(i + 2, format!("count `{v}` is not a whole number")))?;
-        }
-    }
-    let m = ConfusionMatrix {
-        n_classes: n,
-        counts,
-    };
+    let (_, m) = super::per_class::read_confusion(&path)?;
     let reported = metric.reported(cell).ok_or_else(|| Error::Model {
         path: dir.join(&cell.run).join("report.json"),
         message: "no test part scored".into(),
     })?;
-    if (metric.of(&m) - reported).abs() > 1e-6 {
+    let rebuilt = metric.of(&m);
+    if (rebuilt - reported).abs() > 1e-6 {
         return Err(Error::Model {
             path,
             message: format!(
-                "gives {} {:.4} %, the cell's report.json {reported:.4} %: the files disagree",
+                "gives {} {rebuilt:.4} %, the cell's report.json {reported:.4} %: the files disagree",
                 metric.title(),
-                metric.of(&m)
             ),
         });
     }

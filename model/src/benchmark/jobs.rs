@@ -12,7 +12,6 @@ use super::{Benchmark, Runner, cell_dir, grid};
 use crate::baselines::closed_set::windows::Streams;
 use crate::{Error, Result};
 use narrated_dataset::Progress;
-use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The grid's cells without a `report.json`, as their folders under the benchmark folder
@@ -33,14 +32,10 @@ pub fn train_one(b: &Benchmark, name: &str, progress: &dyn Progress) -> Result<(
         .into_iter()
         .find(|k| cell_dir(k, None) == Path::new(name))
         .ok_or_else(|| Error::Invalid(format!("cell `{name}` is not in this grid")))?;
-    let streams = Streams::load(&b.shards, key.3)?;
-    let mut runner = Runner {
-        b,
-        streams: BTreeMap::from([(key.3.to_string(), streams)]),
-        digest: narrated_release::sha256_hex(&fs_err::read(b.shards.join("index.json"))?),
-        timings: String::new(),
-        cell: progress,
-    };
+    let mut runner = Runner::new(b, progress)?;
+    runner
+        .streams
+        .insert(key.3.to_string(), Streams::load(&b.shards, key.3)?);
     runner.cell(&key, None)?;
     Ok(())
 }

@@ -21,6 +21,7 @@ pub mod figures;
 pub mod jobs;
 pub mod missing;
 mod narrator_tables;
+mod per_class;
 mod report;
 pub mod stage2;
 pub mod tokenizers;
@@ -228,7 +229,18 @@ struct Runner<'a> {
     cell: &'a dyn Progress,
 }
 
-impl Runner<'_> {
+impl<'a> Runner<'a> {
+    /// A runner on `b`'s export (its `index.json` hashed once) with no streams loaded.
+    fn new(b: &'a Benchmark, cell: &'a dyn Progress) -> Result<Self> {
+        Ok(Runner {
+            b,
+            streams: BTreeMap::new(),
+            digest: crate::nn::inputs::export_digest(&b.shards)?,
+            timings: String::new(),
+            cell,
+        })
+    }
+
     fn streams(&self, w: f64) -> Result<&Streams> {
         self.streams
             .get(&w.to_string())
@@ -319,15 +331,10 @@ pub fn run(b: &Benchmark, grid_bar: &dyn Progress, cell: &dyn Progress) -> Resul
     }
     // Each window length's streams are read once, and every cell's window checked
     // against its network before anything trains.
-    let mut runner = Runner {
-        b,
-        streams: BTreeMap::new(),
-        digest: narrated_release::sha256_hex(&fs_err::read(b.shards.join("index.json"))?),
-        timings: String::from(
-            "protocol,fold,model,window_s,seed,seconds,computed,train_seconds,train_threads\n",
-        ),
-        cell,
-    };
+    let mut runner = Runner::new(b, cell)?;
+    runner.timings.push_str(
+        "protocol,fold,model,window_s,seed,seconds,computed,train_seconds,train_threads\n",
+    );
     for &w in &b.windows {
         if keys.iter().any(|c| c.3 == w) {
             let st = Streams::load(&b.shards, w)?;
@@ -490,6 +497,7 @@ fn write(b: &Benchmark, results: &Results, timings: &str, digest: &str) -> Resul
     if b.protocols.contains(&Protocol::Missing) {
         md.insert_str(at, &missing::markdown(&results.missing));
     }
+    md.insert_str(at, &per_class::markdown(&b.out, cells, &results.stage2)?);
     for &p in &tables {
         if let Some(svg) = figures::folds_svg(cells, &results.actnarrator, p) {
             narrated_dataset::write_atomic(

@@ -10,7 +10,7 @@
 
 use super::narrator_tables::cell;
 use crate::nn::checkpoint::load_json;
-use crate::nn::inputs::Inputs;
+use crate::nn::inputs::{Inputs, check_export};
 use crate::segmenter::ablation::{Cell, FULL_ROW};
 use crate::segmenter::eval::Scores;
 use crate::split::SplitSpec;
@@ -64,23 +64,7 @@ pub fn load(dir: &Path, folds: &[String], shards_sha256: &str) -> Result<(Vec<Ce
                 ),
             });
         }
-        let digest = &trained.inputs.shards_sha256;
-        if digest != shards_sha256 {
-            return Err(Error::Model {
-                path: config,
-                message: if digest.is_empty() {
-                    "saved before runs recorded their export's digest, so which export it \
-                     was trained on cannot be checked: rerun its ablation command (finished \
-                     cells resume in seconds and record it)"
-                        .into()
-                } else {
-                    format!(
-                        "trained on another export (index.json sha256 {digest}, the \
-                         benchmark's {shards_sha256})"
-                    )
-                },
-            });
-        }
+        check_export(&config, &trained.inputs.shards_sha256, shards_sha256)?;
         cell.run = run;
         out.push(cell);
     }
@@ -98,7 +82,7 @@ pub fn load(dir: &Path, folds: &[String], shards_sha256: &str) -> Result<(Vec<Ce
 }
 
 /// The table title of an ablation row.
-fn title(label: &str) -> String {
+pub(super) fn title(label: &str) -> String {
     let t = label.trim();
     match t.strip_prefix("stage 2") {
         Some(rest) => format!("Stage 2{rest}"),

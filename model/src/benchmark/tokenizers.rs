@@ -9,6 +9,7 @@
 //! the same cell in two folders is an error rather than counted twice.
 
 use crate::nn::checkpoint::load_json;
+use crate::nn::inputs::check_export;
 use crate::split::SplitSpec;
 use crate::tokenizer::RunConfig;
 use crate::tokenizer::ablation::{self, Row};
@@ -90,23 +91,7 @@ fn check(dir: &Path, file: &Path, row: &Row, shards_sha256: &str) -> Result<Path
             ),
         });
     }
-    let digest = &config.shards_sha256;
-    if digest != shards_sha256 {
-        return Err(Error::Model {
-            path,
-            message: if digest.is_empty() {
-                "saved before tokenizer runs recorded their export's digest, so which export \
-                 it was trained on cannot be checked: rerun its ablation command (finished \
-                 cells resume and record it)"
-                    .into()
-            } else {
-                format!(
-                    "trained on another export (index.json sha256 {digest}, the benchmark's \
-                     {shards_sha256})"
-                )
-            },
-        });
-    }
+    check_export(&path, &config.shards_sha256, shards_sha256)?;
     Ok(run)
 }
 

@@ -149,6 +149,7 @@ impl<'a> Stage2<'a> {
                 timelines: &data.sessions,
                 grid,
                 codebook: data.meta.codebook,
+                classes: &data.classes,
                 device,
             },
             windows,

@@ -3,7 +3,7 @@
 //! folder, its tokens or its export may move (another working directory, another disk)
 //! and the run still resumes, while different data under the same path is refused.
 
-use crate::Result;
+use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -16,14 +16,42 @@ pub struct Inputs {
     pub shards_sha256: String,
 }
 
+/// An export's digest: the sha256 of its `index.json` (which lists every shard table
+/// with its own sha256, so it names the whole export).
+pub fn export_digest(shards: &Path) -> Result<String> {
+    Ok(narrated_release::sha256_hex(&fs_err::read(
+        shards.join("index.json"),
+    )?))
+}
+
+/// For a reader of finished runs (the benchmark): the run whose `config` records export
+/// digest `saved` was trained on the export with digest `expected`. A run saved before
+/// digests were recorded (`saved` empty) cannot be checked, and says how to record it.
+pub fn check_export(config: &Path, saved: &str, expected: &str) -> Result<()> {
+    if saved == expected {
+        return Ok(());
+    }
+    Err(Error::Model {
+        path: config.to_owned(),
+        message: if saved.is_empty() {
+            "saved before runs recorded their export's digest, so which export it was \
+             trained on cannot be checked: run the command that trained it again (a finished \
+             run resumes without training and records it)"
+                .into()
+        } else {
+            format!("trained on another export (index.json sha256 {saved}, this one's {expected})")
+        },
+    })
+}
+
 impl Inputs {
     /// The digests of a tokens folder and an export.
     pub fn of(tokens: &Path, shards: &Path) -> Result<Self> {
-        let digest =
-            |p: &Path| -> Result<String> { Ok(narrated_release::sha256_hex(&fs_err::read(p)?)) };
         Ok(Self {
-            tokens_sha256: digest(&tokens.join("tokens.arrow"))?,
-            shards_sha256: digest(&shards.join("index.json"))?,
+            tokens_sha256: narrated_release::sha256_hex(&fs_err::read(
+                tokens.join("tokens.arrow"),
+            )?),
+            shards_sha256: export_digest(shards)?,
         })
     }
 

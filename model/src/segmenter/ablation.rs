@@ -131,7 +131,8 @@ const POST: [(bool, bool, &str); 3] = [
 ];
 const RAW: &str = "Raw-tokenizer tokens";
 const NO_AUGMENT: &str = "no augmentations";
-const BASELINE: &str = "sliding-window baseline (2 s)";
+/// The token sliding-window baseline's label (the benchmark reports it per class too).
+pub const BASELINE_ROW: &str = "sliding-window baseline (2 s)";
 
 /// Runs every cell (resuming or reading back finished ones) and writes `OUT/table.md`,
 /// `OUT/table.csv` (mean ± std per row) and `OUT/cells.csv` / `OUT/cells.json` (every
@@ -177,7 +178,7 @@ pub fn run(ab: &Ablation, progress: &dyn Progress) -> Result<Vec<Cell>> {
                 match row {
                     Trained::Baseline => {
                         let r = baseline(ab, &spectral, &split, seed, &dir, progress)?;
-                        cells.push(cell(BASELINE, r.validation.map, &r.test)?);
+                        cells.push(cell(BASELINE_ROW, r.validation.map, &r.test)?);
                     }
                     Trained::Full | Trained::RawTokens | Trained::NoAugment => {
                         let mut config = SegmenterTrainConfig {
@@ -224,7 +225,13 @@ pub fn run(ab: &Ablation, progress: &dyn Progress) -> Result<Vec<Cell>> {
 
 fn order(row: &str) -> usize {
     [
-        FULL_ROW, POST[0].2, POST[1].2, POST[2].2, RAW, NO_AUGMENT, BASELINE,
+        FULL_ROW,
+        POST[0].2,
+        POST[1].2,
+        POST[2].2,
+        RAW,
+        NO_AUGMENT,
+        BASELINE_ROW,
     ]
     .iter()
     .position(|r| *r == row)
@@ -473,7 +480,7 @@ mod tests {
         let cells = vec![
             cell(FULL_ROW, "P01", 40.0),
             cell(FULL_ROW, "P02", 50.0),
-            cell(BASELINE, "P01", 30.0),
+            cell(BASELINE_ROW, "P01", 30.0),
         ];
         let md = markdown(&cells);
         // mean 45, sample std √50 = 7.07

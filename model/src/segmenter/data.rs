@@ -382,6 +382,8 @@ pub struct Batcher<'a> {
     pub grid: Grid,
     /// Codebook size `K` (the masked id).
     pub codebook: usize,
+    /// The data's class list, which the events' `class` indexes (scores per class).
+    pub classes: &'a [String],
     /// Where tensors go.
     pub device: Device,
 }
@@ -492,6 +494,7 @@ mod tests {
             timelines: &tls,
             grid,
             codebook: 128,
+            classes: &[],
             device: Device::Cpu,
         };
         let b = batcher.batch(&[&w[0], &w[3]], None);

@@ -9,6 +9,7 @@ use super::model::Segmenter;
 use crate::Result;
 use narrated_eval::metrics::detection::{GtEvent, PredEvent, evaluate, recall_at};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 /// The tIoU thresholds of mAP (the paper's and `narrated eval detection`'s default).
 pub const TIOU: [f64; 3] = [0.3, 0.5, 0.7];
@@ -42,6 +43,21 @@ pub struct Scores {
     pub n_long: usize,
     /// Recall@0.5 of those, percent (what fragment fusion is for).
     pub recall_05_long: Option<f64>,
+    /// Recall@0.5 of the expert intervals of each taxonomy class (class-agnostic output,
+    /// the intervals grouped by their class): which kinds of event the segmentation finds,
+    /// e.g. HAPT's postural transitions (2–10 s, `other`) apart from the postures around
+    /// them. Empty in reports written before it and where the intervals have no class.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub by_class: BTreeMap<String, ClassRecall>,
+}
+
+/// The expert intervals of one class and the share of them found.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ClassRecall {
+    /// Expert intervals of the class.
+    pub n: usize,
+    /// Recall@0.5 of those, percent.
+    pub recall_05: f64,
 }
 
 /// `props` (session name, proposals) as the metrics' predictions.
@@ -59,9 +75,17 @@ pub fn as_pred(session: &str, props: &[Proposal]) -> Vec<PredEvent> {
 }
 
 /// The scores against `gt` of the `ranked` proposals at or above `threshold` (and, for
-/// [`Scores::map_ranked`], of all of them), events longer than `context_s` counted apart.
+/// [`Scores::map_ranked`], of all of them), events longer than `context_s` counted apart,
+/// and each class's recall where `gt_class` gives the class of every `gt` interval (or is
+/// empty).
 #[must_use]
-pub fn scores(gt: &[GtEvent], ranked: &[PredEvent], context_s: f64, threshold: f64) -> Scores {
+pub fn scores(
+    gt: &[GtEvent],
+    gt_class: &[Option<&str>],
+    ranked: &[PredEvent],
+    context_s: f64,
+    threshold: f64,
+) -> Scores {
     let pred: Vec<PredEvent> = ranked
         .iter()
         .filter(|p| p.score >= threshold)
@@ -99,7 +123,47 @@ pub fn scores(gt: &[GtEvent], ranked: &[PredEvent], context_s: f64, threshold: f
         boundary_error_s: at05.and_then(|t| t.boundary_error_s),
         n_long: long.len(),
         recall_05_long: recall_at(&long, pred, 0.5).map(|r| 100.0 * r),
+        by_class: by_class(gt, gt_class, pred),
     }
+}
+
+/// Recall@0.5 of `pred` on each class's intervals of `gt` (`gt_class` parallel to it).
+fn by_class(
+    gt: &[GtEvent],
+    gt_class: &[Option<&str>],
+    pred: &[PredEvent],
+) -> BTreeMap<String, ClassRecall> {
+    let mut groups: BTreeMap<&str, Vec<GtEvent>> = BTreeMap::new();
+    for (g, class) in gt.iter().zip(gt_class) {
+        if let Some(class) = class {
+            groups.entry(class).or_default().push(g.clone());
+        }
+    }
+    groups
+        .into_iter()
+        .map(|(class, events)| {
+            let recall = recall_at(&events, pred, 0.5).unwrap_or(0.0);
+            (
+                class.to_owned(),
+                ClassRecall {
+                    n: events.len(),
+                    recall_05: 100.0 * recall,
+                },
+            )
+        })
+        .collect()
+}
+
+/// The class names of the expert intervals of the sessions `which`, in [`gt_events`]'
+/// order, session by session (none for an interval without a class).
+#[must_use]
+pub fn gt_classes<'a>(batcher: &Batcher<'a>, which: &[usize]) -> Vec<Option<&'a str>> {
+    let classes = batcher.classes;
+    which
+        .iter()
+        .flat_map(|&s| batcher.timelines[s].events.iter())
+        .map(|e| e.class.and_then(|c| classes.get(c)).map(String::as_str))
+        .collect()
 }
 
 /// A session's expert intervals as the metrics' ground truth (timeline seconds).
@@ -145,7 +209,13 @@ pub fn score_sessions(
     threshold: f64,
 ) -> Result<Scores> {
     let (gt, ranked) = segment_sessions(model, batcher, cfg, which, 0.0)?;
-    Ok(scores(&gt, &ranked, cfg.windows.context_s, threshold))
+    Ok(scores(
+        &gt,
+        &gt_classes(batcher, which),
+        &ranked,
+        cfg.windows.context_s,
+        threshold,
+    ))
 }
 
 /// The output threshold of maximal F1 at tIoU 0.5 on the validation sessions, and that F1.
@@ -157,4 +227,59 @@ pub fn validation_threshold(
 ) -> Result<(f64, f64)> {
     let (gt, pred) = segment_sessions(model, batcher, cfg, validation, 0.0)?;
     Ok(choose_threshold(&gt, &pred))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gt(start: f64, end: f64) -> GtEvent {
+        GtEvent {
+            session: "s".into(),
+            start,
+            end,
+        }
+    }
+
+    #[test]
+    fn recall_per_class_groups_the_intervals_by_their_class() {
+        // Two long `sit` intervals found; one of two 4 s transitions found; one interval
+        // without a class counts in the totals only.
+        let truth = [
+            gt(0.0, 60.0),
+            gt(64.0, 120.0),
+            gt(60.0, 64.0),
+            gt(120.0, 124.0),
+            gt(200.0, 210.0),
+        ];
+        let class = [Some("sit"), Some("sit"), Some("other"), Some("other"), None];
+        let pred: Vec<PredEvent> = [(0.0, 58.0), (64.0, 121.0), (60.5, 64.0), (140.0, 150.0)]
+            .iter()
+            .map(|&(start, end)| PredEvent {
+                session: "s".into(),
+                start,
+                end,
+                score: 0.9,
+            })
+            .collect();
+        let s = scores(&truth, &class, &pred, 20.0, 0.5);
+        assert_eq!(s.by_class.len(), 2);
+        assert_eq!(
+            s.by_class["sit"],
+            ClassRecall {
+                n: 2,
+                recall_05: 100.0
+            }
+        );
+        assert_eq!(
+            s.by_class["other"],
+            ClassRecall {
+                n: 2,
+                recall_05: 50.0
+            }
+        );
+        assert!((s.recall_05 - 60.0).abs() < 1e-9, "{}", s.recall_05);
+        // Without classes, no per-class figures.
+        assert!(scores(&truth, &[], &pred, 20.0, 0.5).by_class.is_empty());
+    }
 }

@@ -180,6 +180,7 @@ pub fn segment(
         timelines: &data.sessions,
         grid,
         codebook: data.meta.codebook,
+        classes: &data.classes,
         device,
     };
     let threshold = trained.report.threshold;

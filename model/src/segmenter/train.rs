@@ -339,6 +339,18 @@ pub(crate) fn run_config(
     Ok((grid, run))
 }
 
+/// What a resume may change: the epoch limit and patience (to train on), and the inputs'
+/// paths where their content is the same (the data moved).
+fn relax(saved: &mut RunConfig, new: &RunConfig) {
+    saved.segmenter.max_epochs = new.segmenter.max_epochs;
+    saved.segmenter.patience = new.segmenter.patience;
+    let moved = [
+        (&mut saved.tokens, &new.tokens),
+        (&mut saved.shards, &new.shards),
+    ];
+    crate::nn::inputs::follow_moves(&mut saved.inputs, &new.inputs, moved);
+}
+
 /// Trains (or resumes) a segmenter run.
 pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport> {
     let started = Instant::now();
@@ -351,16 +363,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
     check_training_data(&data.sessions, &parts, &opts.split)?;
     let (grid, run) = run_config(opts, &data, &parts)?;
     let network = run.network;
-    let mut state: TrainState =
-        crate::nn::run::open(&opts.out, opts.resume, &run, |saved, new| {
-            saved.segmenter.max_epochs = new.segmenter.max_epochs;
-            saved.segmenter.patience = new.segmenter.patience;
-            let moved = [
-                (&mut saved.tokens, &new.tokens),
-                (&mut saved.shards, &new.shards),
-            ];
-            crate::nn::inputs::follow_moves(&mut saved.inputs, &new.inputs, moved);
-        })?;
+    let mut state: TrainState = crate::nn::run::open(&opts.out, opts.resume, &run, relax)?;
     device::seed(cfg.seed);
     let mut vs = VarStore::new(device);
     let model = Segmenter::new(&vs.root(), network);
@@ -387,6 +390,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         timelines: &data.sessions,
         grid,
         codebook: data.meta.codebook,
+        classes: &data.classes,
         device,
     };
     let augment = Augment::new(

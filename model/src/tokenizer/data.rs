@@ -126,9 +126,7 @@ impl Source {
     /// sha256 of an export's `index.json`; empty for UEA files, which have no index.
     pub fn shards_sha256(&self) -> Result<String> {
         match self {
-            Self::Shards { path } => Ok(narrated_release::sha256_hex(&fs_err::read(
-                path.join("index.json"),
-            )?)),
+            Self::Shards { path } => crate::nn::inputs::export_digest(path),
             Self::Uea { .. } => Ok(String::new()),
         }
     }

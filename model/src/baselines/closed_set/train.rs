@@ -300,6 +300,8 @@ struct Scored {
     scores: PartScores,
     matrix: ConfusionMatrix,
     gt: Vec<GtEvent>,
+    /// The class of each of `gt`.
+    gt_class: Vec<String>,
     pred: Vec<PredEvent>,
 }
 
@@ -307,8 +309,9 @@ impl Scored {
     /// The scores with localization at `threshold` (chosen on validation).
     fn localized(mut self, threshold: f64) -> (PartScores, ConfusionMatrix) {
         let context = crate::segmenter::windows::WindowSpec::default().context_s;
+        let gt_class: Vec<Option<&str>> = self.gt_class.iter().map(|c| Some(c.as_str())).collect();
         self.scores.localization = Some(crate::segmenter::eval::scores(
-            &self.gt, &self.pred, context, threshold,
+            &self.gt, &gt_class, &self.pred, context, threshold,
         ));
         (self.scores, self.matrix)
     }
@@ -334,6 +337,11 @@ fn score(net: &Net, p: &Part, classes: &[String], device: Device) -> Result<Scor
         },
         matrix,
         gt: localize::ground_truth(&p.intervals),
+        gt_class: p
+            .intervals
+            .iter()
+            .map(|iv| classes[iv.class].clone())
+            .collect(),
         pred: localize::intervals(&p.set, &predicted, other),
     })
 }
@@ -420,7 +428,7 @@ pub fn prepare(streams: &Streams, spec: &SplitSpec) -> Result<[Part; 3]> {
 /// `confusion.csv` and `confusion.svg`.
 pub fn train(opts: &ClosedSetOptions, progress: &dyn Progress) -> Result<ClosedSetReport> {
     let streams = Streams::load(&opts.shards, opts.config.window_s)?;
-    let digest = narrated_release::sha256_hex(&fs_err::read(opts.shards.join("index.json"))?);
+    let digest = crate::nn::inputs::export_digest(&opts.shards)?;
     train_on(&streams, &digest, opts, progress)
 }
 
