@@ -70,6 +70,8 @@ collect() {
   for d in "$dir"/tokenizers/s*-* "$dir"/tok*-* "$dir/stage2" "$dir/bench" "$dir"/*/*; do
     [ -f "$d/rows.json" ] || [ -f "$d/cells.json" ] || [ -f "$d/report.md" ] \
       || [ -f "$d/report.json" ] || continue
+    # A linked run (stage2/tokenizer-*: the tokenizers step's) is collected where it lives.
+    [ -L "$d" ] && continue
     rel="${d#"$dir"/}"
     case "$rel" in raw/* | store/* | shards/*) continue ;; esac
     mkdir -p "$dest/$rel"
@@ -77,7 +79,7 @@ collect() {
       [ -f "$f" ] && cp "$f" "$dest/$rel/"
     done
     for f in "$d"/*/report.json "$d"/*/config.json "$d"/*/metrics.jsonl "$d"/cells/*/report.json; do
-      [ -f "$f" ] || continue
+      [ -f "$f" ] && [ ! -L "$(dirname "$f")" ] || continue
       mkdir -p "$(dirname "$dest/$rel/${f#"$d"/}")"
       cp "$f" "$dest/$rel/${f#"$d"/}"
     done
