@@ -13,6 +13,8 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// One epoch a cell: what this test checks is the grid's plumbing (cells, resume, jobs,
+/// report), not what a model learns, and DeepConvLSTM's epoch is the suite's dearest.
 fn bench_args<'a>(shards: &'a Path, out: &'a Path) -> Vec<&'a str> {
     vec![
         "-q",
@@ -26,6 +28,8 @@ fn bench_args<'a>(shards: &'a Path, out: &'a Path) -> Vec<&'a str> {
         "--models",
         "deepconvlstm,tinyhar,actnarrator",
         "--quick",
+        "--epochs",
+        "1",
         "--device",
         "cpu",
         "--threads",
