@@ -172,6 +172,9 @@ fn check_baseline(tokens: &Path, shards: &Path, sw: &Path, report: &serde_json::
     assert!(sw_report["test"]["map"].as_f64().is_some());
 }
 
+/// Picks a post-processing variant out of a run's `report.json`.
+type IsVariant = fn(&serde_json::Value) -> bool;
+
 /// `train segmenter-ablation` on one fold with the tokens given: every row, the full row
 /// the same run as `train segmenter` with the same settings, the post-processing rows that
 /// run's re-scored variants, and a second invocation reads every cell back.
@@ -201,9 +204,10 @@ fn check_ablation(dir: &Path, tokens: &Path, shards: &Path) {
     let cells: Vec<serde_json::Value> =
         serde_json::from_value(json(&out.join("cells.json"))).unwrap();
     let rows: Vec<&str> = cells.iter().map(|c| c["row"].as_str().unwrap()).collect();
-    assert_eq!(rows.len(), 7, "{rows:?}");
+    assert_eq!(rows.len(), 8, "{rows:?}");
     for needle in [
         "plain NMS",
+        "fragments agree in the shared span",
         "no fragment fusion",
         "Raw-tokenizer",
         "no augmentations",
@@ -222,17 +226,26 @@ fn check_ablation(dir: &Path, tokens: &Path, shards: &Path) {
     let report = json(&alone.join("report.json"));
     let full = &cells[0];
     assert_eq!(full["test"]["map"], report["test"]["map"], "{full}");
-    let plain = cells
-        .iter()
-        .find(|c| c["row"].as_str().unwrap().contains("plain NMS"))
-        .unwrap();
-    let variant = report["postprocessing"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|v| v["fuse"] == true && v["identity_nms"] == false)
-        .unwrap();
-    assert_eq!(plain["test"]["map"], variant["test"]["map"]);
+    // Each post-processing row is its report variant's test figure.
+    let post: &[(&str, IsVariant)] = &[
+        ("plain NMS", |v| {
+            v["fuse"] == true && v["identity_nms"] == false
+        }),
+        ("agree", |v| v["fuse_agree"] == 0.5),
+    ];
+    for (needle, is_variant) in post {
+        let row = cells
+            .iter()
+            .find(|c| c["row"].as_str().unwrap().contains(needle))
+            .unwrap();
+        let variant = report["postprocessing"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|v| is_variant(v))
+            .unwrap();
+        assert_eq!(row["test"]["map"], variant["test"]["map"], "{needle}");
+    }
     // The Raw row trained its own tokenizer; run again, every cell is read back.
     assert!(out.join("tokenizer-raw-P03").join("report.json").is_file());
     let table = fs_err::read(out.join("table.md")).unwrap();

@@ -10,13 +10,16 @@
 #               and the benchmark reads any subset (`--tokenizers DIR/tokenizers/*`)
 #   stage2      `train segmenter-ablation` over the folds and seeds (DIR/stage2), on the
 #               first seed's tokenizers of the step above (linked, not trained again)
+#   misses      each fold's full stage-2 run (first seed) segments its test subject, and
+#               examples/hapt/misses.py classes every expert interval it misses
+#               (DIR/stage2/misses.md)
 #   benchmark   the closed-set baselines over the folds (1, 2, 5 s windows), with the
 #               finished stage-2 ablation and tokenizer folders read in (DIR/bench)
 #   collect     copy the small result files of every finished folder (tables, cells,
 #               each run's report.json, config.json and metrics.jsonl; no weights) to
 #               RESULTS (default docs/results/hapt in the repository), so that they outlive DIR
 #
-# Usage: examples/hapt/pipeline.sh DIR [prep|tokenizers|stage2|benchmark|collect] …
+# Usage: examples/hapt/pipeline.sh DIR [prep|tokenizers|stage2|misses|benchmark|collect] …
 #   FOLDS="P01 P02 P03 P04 P05"  SEEDS=0,1,2  EPOCHS=10   (the stage-2 tokenizers' settings:
 #   10 epochs at most, the plateau schedule halving the rate after 3 flat epochs)
 #   STAGE2_ARGS, BENCH_ARGS: further flags of those commands (e.g. "--device cuda")
@@ -104,6 +107,25 @@ stage2() {
     --folds "$(commas)" --seeds "$seeds" --out "$dir/stage2" ${STAGE2_ARGS:-}
 }
 
+misses() {
+  local first="${seeds%%,*}" out="$dir/stage2/misses" args=() fold sessions s
+  rm -rf "$out" && mkdir -p "$out/gt"
+  for fold in $folds; do
+    sessions=()
+    for s in "$dir/store/$fold"_*; do
+      sessions+=("$(basename "$s")")
+      "$bin" -q annotations export "$s" --format jsonl --out "$out/gt/$(basename "$s").jsonl" >/dev/null
+    done
+    "$bin" -q segment --model "$dir/stage2/full-$fold-s$first" \
+      --tokens "$dir/stage2/tokens-spectral-$fold" \
+      --sessions "$(IFS=,; echo "${sessions[*]}")" --out "$out/pred-$fold" >/dev/null
+    args+=("$out/pred-$fold:$fold")
+  done
+  python3 "$root/examples/hapt/misses.py" "$out/gt" "${args[@]}" > "$dir/stage2/misses.md.tmp"
+  mv "$dir/stage2/misses.md.tmp" "$dir/stage2/misses.md"
+  cat "$dir/stage2/misses.md"
+}
+
 benchmark() {
   local extra=()
   [ -f "$dir/stage2/cells.json" ] && extra+=(--stage2 "$dir/stage2")
@@ -123,8 +145,9 @@ for step in "${steps[@]}"; do
     prep) prep ;;
     tokenizers) prep; tokenizers ;;
     stage2) prep; stage2 ;;
+    misses) misses ;;
     benchmark) prep; benchmark ;;
     collect) collect ;;
-    *) echo "pipeline.sh: unknown step $step (prep, tokenizers, stage2, benchmark, collect)" >&2; exit 2 ;;
+    *) echo "pipeline.sh: unknown step $step (prep, tokenizers, stage2, misses, benchmark, collect)" >&2; exit 2 ;;
   esac
 done

@@ -28,6 +28,7 @@ pub mod tokenizers;
 
 pub use report::{ActNarratorRows, markdown, results_csv};
 
+use crate::baselines::closed_set::timing::Timing;
 use crate::baselines::closed_set::train::{check_window, train_on};
 use crate::baselines::closed_set::windows::Streams;
 use crate::baselines::closed_set::{Arch, ClosedSetConfig, ClosedSetOptions, ClosedSetReport};
@@ -211,14 +212,6 @@ fn cell_dir(key: &Key, subset: Option<&str>) -> PathBuf {
     PathBuf::from("cells").join(format!("{protocol}-{fold}-{}-w{w}-s{seed}", arch.name()))
 }
 
-/// `CELL/timing.json`: how long the cell's training took in the process that finished it
-/// (this run, an earlier one, or a `--jobs` child), and on how many threads.
-#[derive(Serialize, Deserialize)]
-struct Timing {
-    seconds: f64,
-    threads: i32,
-}
-
 /// What every cell needs: the settings, each window length's streams (read once), the
 /// export's digest, the wall-time log.
 struct Runner<'a> {
@@ -274,7 +267,6 @@ impl<'a> Runner<'a> {
         let dir = self.b.out.join(&rel);
         let started = Instant::now();
         let finished = dir.join("report.json").exists();
-        let timing = dir.join("timing.json");
         let report = if finished {
             load_json(&dir.join("report.json"))?
         } else {
@@ -283,22 +275,12 @@ impl<'a> Runner<'a> {
                 Some((_, st)) => st,
                 None => self.streams(key.3)?,
             };
-            let report = train_on(streams, &self.digest, &opts, self.cell)?;
-            // The wall time of the process that finished the cell (kept out of the report,
-            // whose bytes must not depend on the machine's speed).
-            save_json(
-                &timing,
-                &Timing {
-                    seconds: started.elapsed().as_secs_f64(),
-                    threads: tch::get_num_threads(),
-                },
-            )?;
-            report
+            train_on(streams, &self.digest, &opts, self.cell)?
         };
-        let trained = load_json::<Timing>(&timing).map_or_else(
-            |_| String::new(),
-            |t| format!("{:.1},{}", t.seconds, t.threads),
-        );
+        // The cell's own wall time, summed over the processes that trained it (this run,
+        // earlier ones, `--jobs` children), from its `timing.json`.
+        let trained = Timing::read(&dir)
+            .map_or_else(String::new, |t| format!("{:.1},{}", t.seconds, t.threads));
         let _ = writeln!(
             self.timings,
             "{},{},{},{},{},{:.1},{},{trained}",

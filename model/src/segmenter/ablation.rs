@@ -124,11 +124,17 @@ pub struct Cell {
 /// Row labels, in table order. The full row's is public: the benchmark compares that row
 /// with the closed-set models.
 pub const FULL_ROW: &str = "stage 2 (full)";
-const POST: [(bool, bool, &str); 3] = [
-    (true, false, "  plain NMS (no identity)"),
-    (false, true, "  no fragment fusion"),
-    (false, false, "  no fusion, plain NMS"),
+/// The post-processing rows: fusion, identity-aware NMS, whether the fusion's shared-span
+/// agreement is the run's own (`false`: the other setting), label.
+const POST: [(bool, bool, bool, &str); 3] = [
+    (true, false, true, "  plain NMS (no identity)"),
+    (false, true, true, "  no fragment fusion"),
+    (false, false, true, "  no fusion, plain NMS"),
 ];
+/// The fusion's other shared-span setting: asked, where the run's fusion does not ask it
+/// (the default), or not, where it does.
+const AGREE_ON: &str = "  fusion, fragments agree in the shared span";
+const AGREE_OFF: &str = "  fusion without shared-span agreement";
 const RAW: &str = "Raw-tokenizer tokens";
 const NO_AUGMENT: &str = "no augmentations";
 /// The token sliding-window baseline's label (the benchmark reports it per class too).
@@ -200,14 +206,8 @@ pub fn run(ab: &Ablation, progress: &dyn Progress) -> Result<Vec<Cell>> {
                         };
                         cells.push(cell(label, r.validation.map, &r.test)?);
                         if row == Trained::Full {
-                            for (fuse, identity_nms, label) in POST {
-                                if let Some(v) = r
-                                    .postprocessing
-                                    .iter()
-                                    .find(|v| v.fuse == fuse && v.identity_nms == identity_nms)
-                                {
-                                    cells.push(cell(label, v.validation.map, &v.test)?);
-                                }
+                            for (label, v) in post_rows(ab.segmenter.inference.fuse_agree, &r) {
+                                cells.push(cell(label, v.validation.map, &v.test)?);
                             }
                         }
                     }
@@ -223,12 +223,34 @@ pub fn run(ab: &Ablation, progress: &dyn Progress) -> Result<Vec<Cell>> {
     Ok(cells)
 }
 
+/// The full run's post-processing variants as rows of the table, with their labels (`own`:
+/// the run's own shared-span agreement).
+fn post_rows(own: f64, r: &TrainReport) -> Vec<(&'static str, &super::train::PostVariant)> {
+    let agree_row = if own > 0.0 { AGREE_OFF } else { AGREE_ON };
+    POST.iter()
+        .copied()
+        .chain([(true, true, false, agree_row)])
+        .filter_map(|(fuse, identity_nms, own_agree, label)| {
+            r.postprocessing
+                .iter()
+                .find(|v| {
+                    v.fuse == fuse
+                        && v.identity_nms == identity_nms
+                        && ((v.fuse_agree - own).abs() < 1e-12) == own_agree
+                })
+                .map(|v| (label, v))
+        })
+        .collect()
+}
+
 fn order(row: &str) -> usize {
     [
         FULL_ROW,
-        POST[0].2,
-        POST[1].2,
-        POST[2].2,
+        POST[0].3,
+        POST[1].3,
+        POST[2].3,
+        AGREE_ON,
+        AGREE_OFF,
         RAW,
         NO_AUGMENT,
         BASELINE_ROW,

@@ -42,6 +42,13 @@ pub struct InferenceConfig {
     pub fuse_gap_s: f64,
     /// A boundary this close to its window's edge touches the edge, s.
     pub edge_s: f64,
+    /// Fragments must also agree where both their windows see the session: the tIoU of
+    /// their parts inside the two windows' shared span at least this (0: not asked, the
+    /// rule above alone). One event's fragments cover the same part of the shared span;
+    /// two events either side of a short gap do not, and without this rule fusion chains
+    /// them (HAPT's walking bouts across their 2–4 s turns).
+    #[serde(default)]
+    pub fuse_agree: f64,
 }
 
 impl Default for InferenceConfig {
@@ -56,6 +63,7 @@ impl Default for InferenceConfig {
             fuse_identity: 0.5,
             fuse_gap_s: 1.0,
             edge_s: 1.0,
+            fuse_agree: 0.0,
         }
     }
 }

@@ -6,7 +6,10 @@
 //!    different windows that touch or overlap (gap ≤ `fuse_gap_s`), one of them at its
 //!    window's edge facing the other, whose identity embeddings agree (cosine ≥
 //!    `fuse_identity`), are one event: they become their union, scored by the best of
-//!    them. Connected groups fuse transitively, so a 90 s event comes out once;
+//!    them. Connected groups fuse transitively, so a 90 s event comes out once. Where
+//!    `fuse_agree` asks it, their parts inside the two windows' shared span must also
+//!    agree (tIoU ≥ `fuse_agree`): a fragment that begins where the other ends is the
+//!    next event, not the same one, and chaining such pairs joins alike neighbours;
 //! 2. **duplicate-aware temporal NMS** — in descending score, a proposal is dropped when
 //!    a kept one overlaps it with tIoU ≥ `nms_tiou` *and* (identity-aware) their
 //!    identities agree (cosine ≥ `nms_identity`): overlapping windows see an event twice,
@@ -45,6 +48,9 @@ pub struct Proposal {
     /// Whether its end is at its window's end edge.
     #[serde(skip)]
     pub at_end_edge: bool,
+    /// Its window's span on the timeline, s (start, end).
+    #[serde(skip)]
+    pub window_s: (f64, f64),
 }
 
 impl Proposal {
@@ -106,6 +112,7 @@ pub fn propose(
                     fragments: 1,
                     at_start_edge: w0 > 0.0 && start * context <= cfg.edge_s,
                     at_end_edge: w0 + context < session_end && (1.0 - end) * context <= cfg.edge_s,
+                    window_s: (w0, w0 + context),
                 });
             }
         }
@@ -143,16 +150,7 @@ pub fn fuse(props: &[Proposal], cfg: &InferenceConfig) -> Vec<Proposal> {
     let mut parent: Vec<usize> = (0..n).collect();
     for i in 0..n {
         for j in 0..n {
-            let (a, b) = (&props[i], &props[j]);
-            // `a`'s window comes first; `a` reaches its end edge or `b` its start edge.
-            if a.window >= b.window || !(a.at_end_edge || b.at_start_edge) {
-                continue;
-            }
-            let gap = b.start_s - a.end_s;
-            if gap > cfg.fuse_gap_s || b.end_s <= a.end_s || b.start_s < a.start_s {
-                continue;
-            }
-            if cosine(&a.identity, &b.identity) >= cfg.fuse_identity {
+            if continues(&props[i], &props[j], cfg) {
                 let (ra, rb) = (root(&mut parent, i), root(&mut parent, j));
                 parent[ra] = rb;
             }
@@ -184,6 +182,38 @@ pub fn fuse(props: &[Proposal], cfg: &InferenceConfig) -> Vec<Proposal> {
             p
         })
         .collect()
+}
+
+/// Whether `b` continues `a` as a fragment of the same event: `a`'s window comes first, `a`
+/// reaches its end edge or `b` its start edge, they touch or overlap (gap ≤
+/// `fuse_gap_s`) with `b` reaching further, their parts in the windows' shared span agree
+/// (tIoU ≥ `fuse_agree`, where asked: windows that share no span then fuse only when
+/// they are consecutive, at a stride of the context or more), and their identities too.
+fn continues(a: &Proposal, b: &Proposal, cfg: &InferenceConfig) -> bool {
+    if a.window >= b.window || !(a.at_end_edge || b.at_start_edge) {
+        return false;
+    }
+    let gap = b.start_s - a.end_s;
+    if gap > cfg.fuse_gap_s || b.end_s <= a.end_s || b.start_s < a.start_s {
+        return false;
+    }
+    if cfg.fuse_agree > 0.0 {
+        let (from, to) = (
+            a.window_s.0.max(b.window_s.0),
+            a.window_s.1.min(b.window_s.1),
+        );
+        if to > from {
+            let part = |p: &Proposal| Span::new(p.start_s.clamp(from, to), p.end_s.clamp(from, to));
+            if tiou(part(a), part(b)) < cfg.fuse_agree {
+                return false;
+            }
+        } else if b.window != a.window + 1 {
+            // Windows that share nothing, with windows between them that see both: one
+            // event's fragments meet in those, so this pair adds nothing but chains.
+            return false;
+        }
+    }
+    cosine(&a.identity, &b.identity) >= cfg.fuse_identity
 }
 
 /// Temporal NMS, identity-aware when configured (step 2 of the module docs); the kept
@@ -265,12 +295,22 @@ mod tests {
             fragments: 1,
             at_start_edge: false,
             at_end_edge: false,
+            // Windows of 20 s every 10 s.
+            window_s: (10.0 * window as f64, 10.0 * window as f64 + 20.0),
         }
     }
 
     #[test]
     fn fragments_of_one_long_event_fuse_and_neighbours_do_not() {
-        let cfg = InferenceConfig::default();
+        for agree in [0.0, 0.5] {
+            one_long_event_and_a_neighbour(&InferenceConfig {
+                fuse_agree: agree,
+                ..InferenceConfig::default()
+            });
+        }
+    }
+
+    fn one_long_event_and_a_neighbour(cfg: &InferenceConfig) {
         let a = [1.0, 0.0];
         let b = [0.0, 1.0];
         // A 50 s event in windows 0 (0–20), 1 (10–30), 2 (20–40), 3 (30–50): each sees
@@ -291,7 +331,7 @@ mod tests {
             .collect();
         // Another event right after, in window 3, with another identity.
         props.push(prop(50.0, 52.0, 0.9, b, 3));
-        let out = postprocess(props, &cfg);
+        let out = postprocess(props, cfg);
         assert_eq!(out.len(), 2, "{out:?}");
         assert_eq!(
             (out[0].start_s, out[0].end_s, out[0].fragments),
@@ -299,6 +339,41 @@ mod tests {
         );
         assert!((out[0].score - 0.9).abs() < 1e-12);
         assert_eq!(out[1].fragments, 1);
+    }
+
+    #[test]
+    fn fragments_must_agree_in_the_shared_span_where_asked() {
+        // Two alike events either side of a 0.5 s gap, X = 2–20 s and Y = 20.5–38 s, seen
+        // by windows 0 (0–20), 1 (10–30) and 2 (20–40).
+        let id = [1.0, 0.0];
+        let mut x0 = prop(2.0, 20.0, 0.9, id, 0);
+        x0.at_end_edge = true;
+        let mut x1 = prop(10.0, 20.0, 0.8, id, 1);
+        x1.at_start_edge = true;
+        let mut y1 = prop(20.5, 30.0, 0.8, id, 1);
+        y1.at_end_edge = true;
+        let y2 = prop(20.5, 38.0, 0.9, id, 2);
+        let props = vec![x0, x1, y1, y2];
+        let spans = |cfg: &InferenceConfig| -> Vec<(f64, f64)> {
+            let mut out: Vec<(f64, f64)> = postprocess(props.clone(), cfg)
+                .iter()
+                .map(|p| (p.start_s, p.end_s))
+                .collect();
+            out.sort_by(|a, b| a.0.total_cmp(&b.0));
+            out
+        };
+        // Touching at window 0's edge, alike: the rule without agreement chains them (and
+        // window 1's view of X, a third of the chain, survives NMS beside it).
+        assert_eq!(
+            spans(&InferenceConfig::default()),
+            [(2.0, 38.0), (10.0, 20.0)]
+        );
+        // In windows 0 and 1's shared span (10–20 s) X covers all of it and Y none.
+        let agree = InferenceConfig {
+            fuse_agree: 0.5,
+            ..InferenceConfig::default()
+        };
+        assert_eq!(spans(&agree), [(2.0, 20.0), (20.5, 38.0)]);
     }
 
     #[test]

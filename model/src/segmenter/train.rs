@@ -177,6 +177,9 @@ pub struct PostVariant {
     pub fuse: bool,
     /// Identity-aware NMS (off: plain temporal NMS).
     pub identity_nms: bool,
+    /// The fusion's shared-span agreement (`InferenceConfig::fuse_agree`; 0: not asked).
+    #[serde(default)]
+    pub fuse_agree: f64,
     /// Its threshold, chosen on validation.
     pub threshold: f64,
     /// Validation scores.
@@ -507,6 +510,10 @@ pub(crate) fn close(
     })
 }
 
+/// The shared-span agreement of the post-processing variant that asks for it, when the
+/// run's own fusion does not (and the variant without it when the run's does).
+pub const AGREE_VARIANT: f64 = 0.5;
+
 fn post_variants(
     model: &Segmenter,
     batcher: &Batcher<'_>,
@@ -514,15 +521,27 @@ fn post_variants(
     parts: &Parts,
 ) -> Result<Vec<PostVariant>> {
     let mut out = Vec::new();
-    for (fuse, identity_nms) in [(true, true), (true, false), (false, true), (false, false)] {
+    let agree = cfg.inference.fuse_agree;
+    // The last: the fusion with the other shared-span setting, on the same weights.
+    let other = if agree > 0.0 { 0.0 } else { AGREE_VARIANT };
+    let variants = [
+        (true, true, agree),
+        (true, false, agree),
+        (false, true, agree),
+        (false, false, agree),
+        (true, true, other),
+    ];
+    for (fuse, identity_nms, fuse_agree) in variants {
         let mut c = cfg.clone();
         c.inference.fuse = fuse;
         c.inference.identity_nms = identity_nms;
+        c.inference.fuse_agree = fuse_agree;
         let (threshold, _) =
             super::eval::validation_threshold(model, batcher, &c, &parts.validation)?;
         out.push(PostVariant {
             fuse,
             identity_nms,
+            fuse_agree,
             threshold,
             validation: score_sessions(model, batcher, &c, &parts.validation, threshold)?,
             test: if parts.test.is_empty() {

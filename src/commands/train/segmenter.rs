@@ -186,8 +186,12 @@ fn print_report(r: &TrainReport, run: &std::path::Path, out: &Output) -> anyhow:
     )?;
     for v in &r.postprocessing {
         out.line(&format!(
-            "  fusion {:<3}  NMS {:<14} threshold {:.3}  {:>7.1}  {:>8}  {:>10}",
-            if v.fuse { "on" } else { "off" },
+            "  fusion {:<5}  NMS {:<14} threshold {:.3}  {:>7.1}  {:>8}  {:>10}",
+            match (v.fuse, v.fuse_agree > 0.0) {
+                (false, _) => "off",
+                (true, false) => "on",
+                (true, true) => "agree",
+            },
             if v.identity_nms {
                 "identity-aware"
             } else {

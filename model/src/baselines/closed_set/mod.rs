@@ -9,6 +9,7 @@
 
 pub mod deepconvlstm;
 pub mod localize;
+pub mod timing;
 pub mod tinyhar;
 pub mod train;
 pub mod windows;

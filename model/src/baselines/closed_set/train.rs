@@ -12,6 +12,7 @@
 //! dropout of epoch `k` by (seed, k), so a run resumed after any epoch ends in the same
 //! bytes as one that never stopped.
 
+use super::timing::Stopwatch;
 use super::windows::{Interval, Normalization, Streams, WindowSet};
 use super::{ClosedSetConfig, Net, localize, min_samples};
 use crate::nn::adam::{Adam, AdamConfig};
@@ -475,6 +476,7 @@ pub fn train_on(
         crate::nn::run::resume(&opts.out, state.epochs, &mut vs, &mut adam, state.steps)?;
     }
     let mut log: Vec<ClosedSetEpoch> = open_log(&opts.out.join("metrics.jsonl"), state.epochs)?;
+    let clock = Stopwatch::start(&opts.out, state.epochs > 0);
     progress.start(
         &format!(
             "training {} on {} s windows",
@@ -513,6 +515,7 @@ pub fn train_on(
             &state,
             &[("metrics.jsonl", log_bytes(&log)?)],
         )?;
+        clock.save(&opts.out)?;
         progress.advance(1);
     }
     progress.finish();
@@ -536,6 +539,7 @@ pub fn train_on(
         test: test_scores,
     };
     save_json(&opts.out.join("report.json"), &report)?;
+    clock.save(&opts.out)?;
     Ok(report)
 }
 
