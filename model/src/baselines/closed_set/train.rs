@@ -301,16 +301,21 @@ struct Scored {
     scores: PartScores,
     matrix: ConfusionMatrix,
     gt: Vec<GtEvent>,
-    /// The class of each of `gt`.
-    gt_class: Vec<String>,
+    /// The class of each of `gt` (an index into the run's classes).
+    gt_class: Vec<usize>,
     pred: Vec<PredEvent>,
 }
 
 impl Scored {
-    /// The scores with localization at `threshold` (chosen on validation).
-    fn localized(mut self, threshold: f64) -> (PartScores, ConfusionMatrix) {
+    /// The scores with localization at `threshold` (chosen on validation); `classes`: the
+    /// run's, which `gt_class` indexes.
+    fn localized(mut self, threshold: f64, classes: &[String]) -> (PartScores, ConfusionMatrix) {
         let context = crate::segmenter::windows::WindowSpec::default().context_s;
-        let gt_class: Vec<Option<&str>> = self.gt_class.iter().map(|c| Some(c.as_str())).collect();
+        let gt_class: Vec<Option<&str>> = self
+            .gt_class
+            .iter()
+            .map(|&c| classes.get(c).map(String::as_str))
+            .collect();
         self.scores.localization = Some(crate::segmenter::eval::scores(
             &self.gt, &gt_class, &self.pred, context, threshold,
         ));
@@ -338,11 +343,7 @@ fn score(net: &Net, p: &Part, classes: &[String], device: Device) -> Result<Scor
         },
         matrix,
         gt: localize::ground_truth(&p.intervals),
-        gt_class: p
-            .intervals
-            .iter()
-            .map(|iv| classes[iv.class].clone())
-            .collect(),
+        gt_class: p.intervals.iter().map(|iv| iv.class).collect(),
         pred: localize::intervals(&p.set, &predicted, other),
     })
 }
@@ -522,11 +523,12 @@ pub fn train_on(
     crate::nn::run::load_into(&mut vs, &opts.out.join("model.safetensors"))?;
     let val = score(&net, &validation, &streams.classes, device)?;
     let (threshold, _) = choose_threshold(&val.gt, &val.pred);
-    let (validation_scores, val_matrix) = val.localized(threshold);
+    let (validation_scores, val_matrix) = val.localized(threshold, &streams.classes);
     let (test_scores, matrix) = if test.set.is_empty() {
         (None, val_matrix)
     } else {
-        let (s, m) = score(&net, &test, &streams.classes, device)?.localized(threshold);
+        let (s, m) =
+            score(&net, &test, &streams.classes, device)?.localized(threshold, &streams.classes);
         (Some(s), m)
     };
     write_confusion(&opts.out, &matrix, &streams.classes)?;
