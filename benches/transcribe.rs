@@ -6,7 +6,9 @@
 //! pauses, room noise — so decoding, not silence skipping, dominates. Both sides run VAD
 //! and word timestamps, greedy decoding, 2 threads; faster-whisper is also run with its
 //! default beam of 5 (the configuration the issue measured at RTF ≈ 0.35). Each side's
-//! WER against the spoken text is printed, so speed is never bought with accuracy.
+//! WER against the spoken text is printed, so speed is never bought with accuracy. Both of
+//! our engines run (CTranslate2 and whisper.cpp), greedy and beam 5; the ratio on the
+//! peer's lines is against the default engine at the same beam.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a benchmark: a panic is its failure report
 
 use narrated_dataset::NoProgress;
@@ -14,7 +16,7 @@ use narrated_simulate::audio::{AUDIO_RATE, SoundScene, Speech, Voice, speak_word
 use narrated_simulate::imu::Clock;
 use narrated_transcribe::{
     self as transcribe, TranscribeOptions,
-    decode::{DecodeOptions, Decoder},
+    decode::{DecodeOptions, Decoder, Engine},
     quality::{self, TimedWord},
 };
 use std::path::Path;
@@ -60,38 +62,40 @@ fn main() {
         reference.len()
     );
 
-    // Ours: energy VAD + whisper.cpp with DTW word timestamps.
-    let began = Instant::now();
-    let decoder = Decoder::load(&model).unwrap();
-    let load_s = began.elapsed().as_secs_f64();
-    let mut ours = f64::NAN;
-    for fit_context in [true, false] {
-        let opts = TranscribeOptions {
-            decode: DecodeOptions {
-                threads: 2,
-                fit_context,
-                ..DecodeOptions::default()
-            },
-            ..TranscribeOptions::default()
-        };
-        let (best, words) = best_of_3(&decoder, &samples, &opts);
-        let q = quality::score(&reference, &words);
-        let label = if fit_context {
-            ours = best / audio_s;
-            "narrated (whisper.cpp, greedy)    "
-        } else {
-            "  same, full 30 s encoder context "
-        };
-        println!(
-            "{label} RTF {:.3}  ({best:.2} s, best of 3; model load {load_s:.2} s)  WER {:.1} %  onset median {:.0} ms",
-            best / audio_s,
-            q.wer * 100.0,
-            q.onset_error_median_ms.unwrap_or(f64::NAN)
-        );
+    // Ours, both engines: energy VAD, fitted contexts, DTW word timestamps; greedy and
+    // beam 5, and greedy in a padded 30 s context for comparison.
+    let mut ours = [f64::NAN; 2]; // the default engine's RTF, greedy and beam 5
+    for (engine, path) in [(Engine::Ct2, &ct2), (Engine::WhisperCpp, &model)] {
+        let began = Instant::now();
+        let decoder = Decoder::load(engine, path, 2).unwrap();
+        let load_s = began.elapsed().as_secs_f64();
+        for (beam, fit_context) in [(1, true), (5, true), (1, false)] {
+            let opts = TranscribeOptions {
+                decode: DecodeOptions {
+                    threads: 2,
+                    beam,
+                    fit_context,
+                    ..DecodeOptions::default()
+                },
+                ..TranscribeOptions::default()
+            };
+            let (best, words) = best_of_3(&decoder, &samples, &opts);
+            let q = quality::score(&reference, &words);
+            if engine == Engine::default() && fit_context {
+                ours[usize::from(beam > 1)] = best / audio_s;
+            }
+            let context = if fit_context { "fitted" } else { "30 s" };
+            println!(
+                "narrated ({engine:<10}, beam {beam}, {context:<6} context) RTF {:.3}  ({best:.2} s, best of 3; model load {load_s:.2} s)  WER {:.1} %  onset median {:.0} ms",
+                best / audio_s,
+                q.wer * 100.0,
+                q.onset_error_median_ms.unwrap_or(f64::NAN)
+            );
+        }
     }
 
     // The peer, same audio and weights.
-    for beam in [1, 5] {
+    for (beam, ours) in [(1, ours[0]), (5, ours[1])] {
         if !peer(&wav, &ct2, beam, &reference, audio_s, ours) {
             return;
         }
@@ -197,7 +201,7 @@ fn peer(
     let elapsed = r["elapsed_s"].as_f64().unwrap();
     let rtf = elapsed / audio_s;
     println!(
-        "faster-whisper (CT2 int8, beam {beam}) RTF {rtf:.3}  ({elapsed:.2} s, best of 3)  WER {:.1} %  onset median {:.0} ms   → narrated is {:.2}x faster",
+        "faster-whisper (CT2 int8, beam {beam})           RTF {rtf:.3}  ({elapsed:.2} s, best of 3)  WER {:.1} %  onset median {:.0} ms   → narrated's default is {:.2}x faster",
         q.wer * 100.0,
         q.onset_error_median_ms.unwrap_or(f64::NAN),
         rtf / ours

@@ -15,6 +15,10 @@ if [ -n "$SCCACHE" ]; then
   export RUSTC_WRAPPER
   export CMAKE_C_COMPILER_LAUNCHER="$RUSTC_WRAPPER" CMAKE_CXX_COMPILER_LAUNCHER="$RUSTC_WRAPPER"
 fi
+# CMake builds (whisper.cpp, CTranslate2) run one compiler per core: the cmake crate leaves
+# make serial otherwise, and CTranslate2 alone is ~300 C++ files.
+export CMAKE_BUILD_PARALLEL_LEVEL="${CMAKE_BUILD_PARALLEL_LEVEL:-$(nproc)}"
+export CMAKE_PARALLEL="${CMAKE_PARALLEL:-$CMAKE_BUILD_PARALLEL_LEVEL}"
 # libtorch for tch (installed by scripts/setup.sh) unless the caller names their own,
 # e.g. a full CUDA PyTorch install.
 if [ -z "${LIBTORCH:-}" ] && [ -z "${LIBTORCH_USE_PYTORCH:-}" ]; then

@@ -33,8 +33,11 @@ pub struct AnnotateSettings {
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TranscribeSettings {
-    /// A whisper.cpp ggml model file to use instead of the bundled tiny.en.
+    /// A Whisper model to use instead of the bundled tiny.en: a CTranslate2 folder or a
+    /// whisper.cpp ggml file.
     pub model: Option<PathBuf>,
+    /// The engine (`whispercpp` or `ct2`; default: the one the model is for, else whispercpp).
+    pub engine: Option<narrated_transcribe::decode::Engine>,
 }
 
 /// `[eval]` settings.

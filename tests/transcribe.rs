@@ -11,8 +11,19 @@ use narrated_dataset::{SessionDir, TranscriptKind};
 use serde_json::Value;
 
 #[test]
+fn ct2_transcripts_match_the_spoken_narration() {
+    transcripts_match_the_spoken_narration("ct2");
+}
+
+#[test]
+fn whispercpp_transcripts_match_the_spoken_narration() {
+    transcripts_match_the_spoken_narration("whispercpp");
+}
+
+/// Simulates six sessions, transcribes them with `engine`, and checks the acceptance
+/// figures and the table; for the default engine, also that ingest transcribes by itself.
 #[allow(clippy::too_many_lines)] // one pipeline, then every check per session
-fn transcripts_match_the_spoken_narration() {
+fn transcripts_match_the_spoken_narration(engine: &str) {
     let dir = tempfile::tempdir().unwrap();
     let (raw, store) = (dir.path().join("raw"), dir.path().join("store"));
     let printed = common::simulate(
@@ -48,6 +59,8 @@ fn transcripts_match_the_spoken_narration() {
 
     let mut args = vec![
         "transcribe",
+        "--engine",
+        engine,
         "--threads",
         "2",
         "--truth-from",
@@ -76,6 +89,7 @@ fn transcripts_match_the_spoken_narration() {
         words += q["reference_words"].as_u64().unwrap() as usize;
         medians.push(q["onset_error_median_ms"].as_f64().unwrap());
         assert!(t["real_time_factor"].as_f64().unwrap() > 0.0);
+        assert_eq!(t["engine"], engine, "the engine is recorded: {t}");
         assert!(t["speech_s"].as_f64().unwrap() < t["audio_s"].as_f64().unwrap());
 
         // The table: segments with their words inside them, confidences in [0, 1].
@@ -104,14 +118,18 @@ fn transcripts_match_the_spoken_narration() {
     assert!(wer <= 0.08, "WER {:.1} % over {words} words", wer * 100.0);
     medians.sort_by(f64::total_cmp);
     eprintln!(
-        "pooled WER {:.1} % over {words} words; median onset errors {medians:?} ms",
+        "{engine}: pooled WER {:.1} % over {words} words; median onset errors {medians:?} ms",
         wer * 100.0
     );
     for m in &medians {
         assert!(*m <= 250.0, "median word-onset errors {medians:?} ms");
     }
 
-    // Ingest transcribes by itself when a model is installed, to the same table.
+    if engine != "whispercpp" {
+        return;
+    }
+    // Ingest transcribes by itself when a model is installed (default engine), to the
+    // same table.
     let again = dir.path().join("again");
     run_ok(&[
         "-q",
@@ -131,18 +149,11 @@ fn transcripts_match_the_spoken_narration() {
     assert_eq!(first, by_ingest, "transcription is deterministic");
 }
 
-#[test]
-fn missing_or_foreign_models_are_clear_errors() {
-    let dir = tempfile::tempdir().unwrap();
-    let fake = dir.path().join("model.bin");
-    fs_err::write(
-        &fake,
-        b"not a model at all, but long enough for a header......",
-    )
-    .unwrap();
-    let store = dir.path().join("store");
+/// A one-minute simulated session without audio, ingested into `dir`/store.
+fn session_without_audio(dir: &std::path::Path) -> std::path::PathBuf {
+    let store = dir.join("store");
     let printed = common::simulate(
-        &dir.path().join("raw"),
+        &dir.join("raw"),
         &[
             "--minutes",
             "1",
@@ -160,7 +171,19 @@ fn missing_or_foreign_models_are_clear_errors() {
         "--out",
         store.to_str().unwrap(),
     ]);
-    let session = store.join("P01_s1");
+    store.join("P01_s1")
+}
+
+#[test]
+fn missing_or_foreign_models_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let fake = dir.path().join("model.bin");
+    fs_err::write(
+        &fake,
+        b"not a model at all, but long enough for a header......",
+    )
+    .unwrap();
+    let session = session_without_audio(dir.path());
     let out = common::run(&[
         "transcribe",
         session.to_str().unwrap(),
@@ -182,4 +205,78 @@ fn missing_or_foreign_models_are_clear_errors() {
     ]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("nope.bin"), "{err}");
+}
+
+#[test]
+fn corrupt_or_mismatched_models_name_the_file_on_both_engines() {
+    let dir = tempfile::tempdir().unwrap();
+    let session = session_without_audio(dir.path());
+    let fake = dir.path().join("model.bin");
+    fs_err::write(&fake, b"not a model").unwrap();
+    // CTranslate2 folders: a truncated model.bin and a vocabulary of another model are
+    // refused before CTranslate2 sees them, naming the file.
+    let bundled = narrated_weights::registry::installed(
+        &narrated_weights::registry::default_cache_dir(),
+        narrated_weights::registry::WHISPER_CT2,
+    )
+    .unwrap()
+    .expect("the bundled model is installed by make test")
+    .dir;
+    let copy = |name: &str, truncate: bool, drop_token: bool| {
+        let d = dir.path().join(name);
+        fs_err::create_dir_all(&d).unwrap();
+        fs_err::copy(bundled.join("config.json"), d.join("config.json")).unwrap();
+        let bin = fs_err::read(bundled.join("model.bin")).unwrap();
+        let keep = if truncate {
+            bin.len() * 2 / 3
+        } else {
+            bin.len()
+        };
+        fs_err::write(d.join("model.bin"), &bin[..keep]).unwrap();
+        let vocab = fs_err::read_to_string(bundled.join("vocabulary.txt")).unwrap();
+        let lines: Vec<&str> = vocab.lines().collect();
+        let n = if drop_token {
+            lines.len() - 1
+        } else {
+            lines.len()
+        };
+        fs_err::write(d.join("vocabulary.txt"), lines[..n].join("\n")).unwrap();
+        d
+    };
+    let transcribe_with = |model: &std::path::Path, engine: &str| {
+        let out = common::run(&[
+            "transcribe",
+            session.to_str().unwrap(),
+            "--engine",
+            engine,
+            "--model",
+            model.to_str().unwrap(),
+        ]);
+        assert!(!out.status.success(), "{model:?} on {engine} must fail");
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let err = transcribe_with(&copy("truncated", true, false), "ct2");
+    assert!(
+        err.contains("truncated/model.bin") && err.contains("truncated:"),
+        "{err}"
+    );
+    let err = transcribe_with(&copy("mismatched", false, true), "ct2");
+    assert!(
+        err.contains("mismatched/vocabulary.txt") && err.contains("51863 tokens"),
+        "{err}"
+    );
+    let err = transcribe_with(&fake, "ct2");
+    assert!(err.contains("CTranslate2 reads a model folder"), "{err}");
+    let err = transcribe_with(&bundled, "whispercpp");
+    assert!(err.contains("whisper.cpp reads a ggml file"), "{err}");
+    // A truncated ggml file is whisper.cpp's error, naming the file.
+    let ggml =
+        narrated_weights::registry::whisper_ggml(&narrated_weights::registry::default_cache_dir())
+            .unwrap()
+            .unwrap();
+    let short = dir.path().join("short-ggml.bin");
+    let bytes = fs_err::read(&ggml).unwrap();
+    fs_err::write(&short, &bytes[..bytes.len() / 2]).unwrap();
+    let err = transcribe_with(&short, "whispercpp");
+    assert!(err.contains("short-ggml.bin"), "{err}");
 }

@@ -60,9 +60,9 @@ pub struct IngestArgs {
     /// Do not transcribe the sessions' audio.
     #[arg(long)]
     no_transcribe: bool,
-    /// whisper.cpp ggml model for transcription (default: settings, else the bundled
-    /// tiny.en when installed).
-    #[arg(long, value_name = "FILE", conflicts_with = "no_transcribe")]
+    /// Whisper model for transcription, a CTranslate2 folder or a whisper.cpp ggml file
+    /// (default: settings, else the bundled tiny.en when installed).
+    #[arg(long, value_name = "PATH", conflicts_with = "no_transcribe")]
     whisper_model: Option<PathBuf>,
 }
 
@@ -146,7 +146,7 @@ impl IngestArgs {
         quiet: bool,
         out: &Output,
     ) -> anyhow::Result<()> {
-        use crate::commands::transcribe::{resolve_model, transcribe_one};
+        use crate::commands::transcribe::{load_decoder, transcribe_one};
         let with_audio: Vec<&PathBuf> = dirs
             .iter()
             .filter(|d| d.join(narrated_transcribe::AUDIO_FILE).is_file())
@@ -154,14 +154,19 @@ impl IngestArgs {
         if with_audio.is_empty() {
             return Ok(());
         }
-        let Some(model) = resolve_model(self.whisper_model.as_deref(), settings)? else {
+        let opts = narrated_transcribe::TranscribeOptions::default();
+        let Some(decoder) = load_decoder(
+            self.whisper_model.as_deref(),
+            None,
+            settings,
+            opts.decode.threads,
+        )?
+        else {
             tracing::info!(
                 "no whisper model installed: sessions are not transcribed (`narrated models install whisper-tiny-en-ct2`)"
             );
             return Ok(());
         };
-        let decoder = narrated_transcribe::decode::Decoder::load(&model)?;
-        let opts = narrated_transcribe::TranscribeOptions::default();
         let bars = crate::progress::Bars::new(quiet);
         for dir in with_audio {
             let dir = narrated_dataset::SessionDir::open(dir)?;

@@ -11,45 +11,56 @@ use narrated_dataset::SessionDir;
 use narrated_dataset::truth::Truth;
 use narrated_transcribe::{
     self as transcribe, TranscribeOptions,
-    decode::{DecodeOptions, Decoder},
+    decode::{DecodeOptions, Decoder, Engine},
     quality::{self, TimedWord},
 };
 use narrated_weights::registry;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-/// Transcribe sessions' audio with whisper.cpp: voice-activity detection, then Whisper in
+/// Transcribe sessions' audio with Whisper: voice-activity detection, then Whisper in
 /// ≤ 28 s windows cut only in silences, with segment and word timestamps on the session
 /// clock, mean token probabilities and no-speech probabilities. Writes transcript.arrow
-/// and a `transcript` section of report/quality.json (model, windows, real-time factor).
+/// and a `transcript` section of report/quality.json (engine, model, beam, windows,
+/// real-time factor).
 ///
-/// The model is the bundled Whisper tiny.en (converted to ggml on first use) unless
-/// --model or `[transcribe] model` in the settings names a whisper.cpp ggml file (base,
-/// small, medium, large-v3...). With --truth-from (simulated sessions) the transcript is
-/// scored against the words the participant spoke: word error rate and word-onset error,
-/// printed and added to the report.
+/// Two engines run the same weights: whisper.cpp (`whispercpp`, the default, reads a ggml
+/// file) and CTranslate2 (`ct2`: int8, faster-whisper's engine, reads a CT2 model folder).
+/// The model is the bundled Whisper tiny.en (for whisper.cpp converted to ggml on first
+/// use) unless --model or `[transcribe] model` names another: a CT2 folder (any
+/// faster-whisper model) or a whisper.cpp ggml file (base, small, medium, large-v3...);
+/// without --engine a folder runs on CT2 and a file on whisper.cpp. With --truth-from
+/// (simulated sessions) the transcript is scored against the words the participant spoke:
+/// word error rate and word-onset error, printed and added to the report.
 ///
 /// Examples:
 ///   narrated transcribe store/P01_s1
 ///   narrated transcribe store/* --truth-from raw/
-///   narrated transcribe store/P01_s1 --model ~/models/ggml-small.en.bin --beam 5
+///   narrated transcribe store/P01_s1 --beam 5
+///   narrated transcribe store/P01_s1 --model ~/models/ggml-small.en.bin
+///   narrated transcribe store/P01_s1 --engine whispercpp
 #[derive(Debug, Args)]
 #[command(verbatim_doc_comment)]
 pub struct TranscribeArgs {
     /// Session directories.
     #[arg(required = true)]
     sessions: Vec<PathBuf>,
-    /// whisper.cpp ggml model file (default: settings, else the bundled tiny.en).
-    #[arg(long, value_name = "FILE")]
+    /// Model: a CTranslate2 folder or a whisper.cpp ggml file (default: settings, else
+    /// the bundled tiny.en).
+    #[arg(long, value_name = "PATH")]
     model: Option<PathBuf>,
+    /// Engine: `whispercpp` or `ct2` (default: settings, else the one the model is for,
+    /// else whispercpp).
+    #[arg(long, value_name = "ENGINE")]
+    engine: Option<Engine>,
     /// Decoder threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
-    #[arg(long, help = help("Beam width (1 = greedy with temperature fallback).", DecodeOptions::default().beam))]
+    #[arg(long, help = help("Beam width (1 = greedy).", DecodeOptions::default().beam))]
     beam: Option<usize>,
     #[arg(long, help = help("Spoken language code (`auto` to detect; multilingual models only).", DecodeOptions::default().language.as_deref().unwrap_or("auto")))]
     language: Option<String>,
-    /// Encode every window in a full 30 s context, padded with silence (whisper.cpp's
+    /// Encode every window in a full 30 s context, padded with silence (both engines'
     /// default), instead of one fitted to the window: about 1.4x slower, for comparison.
     #[arg(long)]
     full_context: bool,
@@ -60,22 +71,44 @@ pub struct TranscribeArgs {
     truth_from: Option<PathBuf>,
 }
 
-/// The whisper model to use: the flag, the settings, else the bundled one.
-pub fn resolve_model(flag: Option<&Path>, settings: &Settings) -> anyhow::Result<Option<PathBuf>> {
-    if let Some(p) = flag.or(settings.transcribe.model.as_deref()) {
-        return Ok(Some(p.to_owned()));
+/// The engine and model to use: the flags, then the settings, else the bundled tiny.en
+/// in the engine's form. `None` when nothing is named and nothing is installed.
+pub fn resolve_model(
+    flag: Option<&Path>,
+    engine: Option<Engine>,
+    settings: &Settings,
+) -> anyhow::Result<Option<(Engine, PathBuf)>> {
+    let named = flag.or(settings.transcribe.model.as_deref());
+    let engine = engine
+        .or(settings.transcribe.engine)
+        .or_else(|| named.map(Engine::for_model))
+        .unwrap_or_default();
+    if let Some(p) = named {
+        return Ok(Some((engine, p.to_owned())));
     }
-    Ok(registry::whisper_ggml(&registry::default_cache_dir())?)
+    let cache = registry::default_cache_dir();
+    let bundled = match engine {
+        Engine::Ct2 => registry::installed(&cache, registry::WHISPER_CT2)?.map(|m| m.dir),
+        Engine::WhisperCpp => registry::whisper_ggml(&cache)?,
+    };
+    Ok(bundled.map(|p| (engine, p)))
+}
+
+/// Loads the resolved model, or says how to get one.
+pub fn load_decoder(
+    flag: Option<&Path>,
+    engine: Option<Engine>,
+    settings: &Settings,
+    threads: usize,
+) -> anyhow::Result<Option<Decoder>> {
+    let Some((engine, model)) = resolve_model(flag, engine, settings)? else {
+        return Ok(None);
+    };
+    Ok(Some(Decoder::load(engine, &model, threads)?))
 }
 
 impl TranscribeArgs {
     pub fn run(&self, settings: &Settings, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
-        let model = resolve_model(self.model.as_deref(), settings)?.ok_or_else(|| {
-            anyhow::anyhow!(
-                "no whisper model: run `narrated models install whisper-tiny-en-ct2` or pass --model FILE"
-            )
-        })?;
-        let decoder = Decoder::load(&model)?;
         let mut decode = DecodeOptions {
             fit_context: !self.full_context,
             ..DecodeOptions::default()
@@ -88,6 +121,12 @@ impl TranscribeArgs {
         );
         set(&mut decode.beam, self.beam.map(|b| b.max(1)));
         set(&mut decode.threads, self.threads.map(|t| t.max(1)));
+        let decoder = load_decoder(self.model.as_deref(), self.engine, settings, decode.threads)?
+            .ok_or_else(|| {
+                anyhow::anyhow!(
+                    "no whisper model: run `narrated models install whisper-tiny-en-ct2` or pass --model PATH"
+                )
+            })?;
         let mut vad = transcribe::vad::VadParams::default();
         set(&mut vad.threshold_db, self.vad_threshold_db);
         let opts = TranscribeOptions { decode, vad };

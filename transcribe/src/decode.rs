@@ -1,26 +1,79 @@
-//! Running whisper.cpp (through whisper-rs) over windows, and turning its tokens into
-//! segments and words.
+//! Decoding windows with either engine, and what both share: the settings, the fitted
+//! encoder context, the pass loop over a window, and turning timed tokens into words.
+//!
+//! Two engines run the same Whisper weights: [`crate::whispercpp`] (whisper.cpp through
+//! whisper-rs, ggml files) and [`crate::ct2`] (CTranslate2 through ct2rs, the CT2 folder
+//! itself). They differ in how a pass is run and where token times come from; everything
+//! around them — VAD, windows, the pass loop, words, the transcript table — is one code
+//! path, so the two produce the same outputs and are tested alike.
 
-use super::ffi;
-use super::windows::{Edge, Window};
-use crate::{Error, Result};
-use std::path::{Path, PathBuf};
-use whisper_rs::{
-    DtwMode, DtwModelPreset, DtwParameters, FullParams, SamplingStrategy, WhisperContext,
-    WhisperContextParameters, WhisperState,
-};
+use crate::windows::Window;
+use crate::{Error, Result, ct2, whispercpp};
+use std::fmt;
+use std::path::Path;
+use std::str::FromStr;
+
+/// Which implementation runs Whisper.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Engine {
+    /// CTranslate2 (faster-whisper's engine), int8 on CPU: reads a CT2 model folder.
+    Ct2,
+    /// whisper.cpp: reads a ggml model file. The default: on the benchmark it is 1.2x
+    /// faster greedy than CTranslate2 built with ruy, at one point more WER (README).
+    #[default]
+    WhisperCpp,
+}
+
+impl Engine {
+    /// The engine a model path is for: a folder is a CTranslate2 model, a file a ggml one.
+    #[must_use]
+    pub fn for_model(path: &Path) -> Self {
+        if path.is_dir() {
+            Self::Ct2
+        } else {
+            Self::WhisperCpp
+        }
+    }
+
+    /// The name used on the command line and in reports.
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Ct2 => "ct2",
+            Self::WhisperCpp => "whispercpp",
+        }
+    }
+}
+
+impl fmt::Display for Engine {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Engine {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "ct2" | "ctranslate2" => Ok(Self::Ct2),
+            "whispercpp" | "whisper.cpp" => Ok(Self::WhisperCpp),
+            other => Err(format!("unknown engine `{other}` (ct2 or whispercpp)")),
+        }
+    }
+}
 
 /// Decoding settings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DecodeOptions {
-    /// CPU threads for whisper.cpp.
+    /// CPU threads for the engine.
     pub threads: usize,
     /// Spoken language (`en`; `None` = detect, multilingual models only).
     pub language: Option<String>,
-    /// Beam width; 1 = greedy with temperature fallback (whisper.cpp's default strategy).
+    /// Beam width; 1 = greedy (whisper.cpp adds its temperature fallback).
     pub beam: usize,
     /// Encode only the window (plus [`CONTEXT_MARGIN_S`]) instead of 30 s padded with
-    /// silence: whisper.cpp's `audio_ctx`. On by default; see [`Decoder::decode`].
+    /// silence. On by default; see [`passes`].
     pub fit_context: bool,
 }
 
@@ -36,10 +89,10 @@ impl Default for DecodeOptions {
 }
 
 /// Encoder frames per second of audio (Whisper: 1500 frames for 30 s).
-const ENCODER_FRAMES_PER_S: f64 = 50.0;
+pub(crate) const ENCODER_FRAMES_PER_S: f64 = 50.0;
 
 /// Whisper's full encoder context, frames.
-const FULL_CONTEXT: i32 = 1500;
+pub(crate) const FULL_CONTEXT: i32 = 1500;
 
 /// Audio beyond a window's end that a fitted context still covers, seconds: the decoder
 /// sees a little silence after the last word, as it would in a padded 30 s context.
@@ -85,199 +138,129 @@ pub struct Segment {
     pub words: Vec<Word>,
 }
 
-/// A loaded whisper.cpp model.
-pub struct Decoder {
-    ctx: WhisperContext,
-    path: PathBuf,
+/// A loaded model of either engine.
+pub enum Decoder {
+    /// whisper.cpp.
+    WhisperCpp(whispercpp::Decoder),
+    /// CTranslate2 (boxed: its vocabulary and mel bank make it the larger).
+    Ct2(Box<ct2::Decoder>),
+}
+
+/// Per-recording decoding state (whisper.cpp's compute buffers; CTranslate2 keeps none).
+pub enum State {
+    /// whisper.cpp's state.
+    WhisperCpp(Box<whisper_rs::WhisperState>),
+    /// Nothing to keep.
+    Ct2,
 }
 
 impl Decoder {
-    /// Loads a ggml model file (the converted bundled tiny.en, or any whisper.cpp model).
-    pub fn load(path: &Path) -> Result<Self> {
-        if !path.is_file() {
-            return Err(Error::File {
-                path: path.to_owned(),
-                message: "no such whisper model file (run `narrated models install whisper-tiny-en-ct2`, or pass a whisper.cpp ggml file)".into(),
-            });
+    /// Loads `path` with `engine`: a ggml file for whisper.cpp, a CTranslate2 folder for
+    /// CT2. `threads` is fixed at load for CT2 (its thread pool), per call for whisper.cpp.
+    pub fn load(engine: Engine, path: &Path, threads: usize) -> Result<Self> {
+        match engine {
+            Engine::WhisperCpp => {
+                if path.is_dir() {
+                    return Err(Error::File {
+                        path: path.to_owned(),
+                        message: "a folder: whisper.cpp reads a ggml file (a CTranslate2 folder runs with --engine ct2)".into(),
+                    });
+                }
+                Ok(Self::WhisperCpp(whispercpp::Decoder::load(path)?))
+            }
+            Engine::Ct2 => Ok(Self::Ct2(Box::new(ct2::Decoder::load(path, threads)?))),
         }
-        ffi::install_log_hook();
-        let mut params = WhisperContextParameters::default();
-        params.dtw_parameters(DtwParameters {
-            mode: dtw_mode(&read_hparams(path)?),
-            ..DtwParameters::default()
-        });
-        let ctx = WhisperContext::new_with_params(path, params).map_err(|e| Error::File {
-            path: path.to_owned(),
-            message: format!("whisper.cpp cannot load it as a ggml model: {e}"),
-        })?;
-        Ok(Self {
-            ctx,
-            path: path.to_owned(),
-        })
     }
 
-    /// The model file.
+    /// The engine.
+    #[must_use]
+    pub const fn engine(&self) -> Engine {
+        match self {
+            Self::WhisperCpp(_) => Engine::WhisperCpp,
+            Self::Ct2(_) => Engine::Ct2,
+        }
+    }
+
+    /// The model file or folder.
     #[must_use]
     pub fn path(&self) -> &Path {
-        &self.path
-    }
-
-    fn fail(&self, e: &whisper_rs::WhisperError) -> Error {
-        Error::File {
-            path: self.path.clone(),
-            message: format!("whisper.cpp failed: {e}"),
+        match self {
+            Self::WhisperCpp(d) => d.path(),
+            Self::Ct2(d) => d.path(),
         }
     }
 
-    /// Decoding state (whisper.cpp's compute buffers, ~130 MB for tiny): made once per
-    /// recording and reused by every window.
-    pub fn state(&self) -> Result<WhisperState> {
-        self.ctx.create_state().map_err(|e| self.fail(&e))
+    /// State for one recording, reused by every window.
+    pub fn state(&self) -> Result<State> {
+        match self {
+            Self::WhisperCpp(d) => Ok(State::WhisperCpp(Box::new(d.state()?))),
+            Self::Ct2(_) => Ok(State::Ct2),
+        }
     }
 
-    /// Decodes one window of `source` (16 kHz mono) in `state`; times come back in
-    /// source samples.
-    ///
-    /// With [`DecodeOptions::fit_context`] the encoder sees only the window plus
-    /// [`CONTEXT_MARGIN_S`] (whisper.cpp's `audio_ctx`), so its cost follows the audio
-    /// rather than a fixed 30 s. A fitted context makes the decoder stop before the end
-    /// more often than a padded one; whisper.cpp would then re-encode a whole context for
-    /// the tail, so this drives the seek loop itself: one encoder pass per call, and the
-    /// undecoded tail, if whisper.cpp asked for more and it is long enough to hold a word,
-    /// is decoded as a window of its own with a context fitted to it.
+    /// Decodes one window of `source` (16 kHz mono); times come back in source samples.
     pub fn decode(
         &self,
-        state: &mut WhisperState,
+        state: &mut State,
         window: &Window,
         source: &[f32],
         rate: u32,
         opts: &DecodeOptions,
     ) -> Result<Vec<Segment>> {
-        if !opts.fit_context {
-            // whisper.cpp's own seek loop over a padded 30 s context.
-            let audio = window.samples(source);
-            let params = full_params(opts, audio.len(), rate);
-            state.full(params, &audio).map_err(|e| self.fail(&e))?;
-            return Ok(self.segments(state, window, rate));
+        match (self, state) {
+            (Self::WhisperCpp(d), State::WhisperCpp(s)) => d.decode(s, window, source, rate, opts),
+            (Self::Ct2(d), State::Ct2) => d.decode(window, source, rate, opts),
+            _ => Err(Error::File {
+                path: self.path().to_owned(),
+                message: "decoding state made by the other engine".into(),
+            }),
         }
-        let mut out = Vec::new();
-        let mut rest = window.clone();
-        for _ in 0..MAX_PASSES {
-            let audio = rest.samples(source);
-            let params = full_params(opts, audio.len(), rate);
-            let more = ffi::full_one_pass(state, params, &audio).map_err(|e| self.fail(&e))?;
-            let reached = reached(state, rate);
-            out.extend(self.segments(state, &rest, rate));
-            let tail = rest.len.saturating_sub(reached);
-            if !more || reached == 0 || (tail as f64) < MIN_TAIL_S * f64::from(rate) {
-                break;
-            }
-            rest = rest.tail(reached);
-        }
-        Ok(out)
-    }
-
-    fn segments(&self, state: &WhisperState, window: &Window, rate: u32) -> Vec<Segment> {
-        let eot = self.ctx.token_eot();
-        // whisper.cpp times are centiseconds of window time.
-        let at = |cs: i64, edge: Edge| {
-            window.to_source((cs.max(0) as f64 * 0.01 * f64::from(rate)) as usize, edge)
-        };
-        let mut out = Vec::new();
-        for seg in state.as_iter() {
-            let tokens: Vec<Token> = (0..seg.n_tokens())
-                .filter_map(|i| seg.get_token(i))
-                .filter(|t| t.token_id() < eot) // timestamps, <|endoftext|>, other specials
-                .filter_map(|t| {
-                    let d = t.token_data();
-                    Some(Token {
-                        text: t.to_str_lossy().ok()?.into_owned(),
-                        p: d.p,
-                        t0: d.t0,
-                        t1: d.t1,
-                        dtw: d.t_dtw,
-                    })
-                })
-                .collect();
-            let text = seg
-                .to_str_lossy()
-                .map(|t| t.trim().to_owned())
-                .unwrap_or_default();
-            if text.is_empty() {
-                continue;
-            }
-            let words = group_words(&tokens)
-                .into_iter()
-                .map(|w| Word {
-                    start: at(w.start_cs, Edge::Start),
-                    end: at(w.end_cs, Edge::End),
-                    text: w.text,
-                    confidence: w.confidence,
-                })
-                .filter(|w| w.text.chars().any(char::is_alphanumeric))
-                .collect::<Vec<_>>();
-            // A segment spans its words: whisper's segment timestamps are coarser (a
-            // segment often "starts" where the previous one ended, seconds before speech).
-            let (start, end) = match (words.first(), words.iter().map(|w| w.end).max()) {
-                (Some(first), Some(last)) => (first.start, last),
-                _ => (
-                    at(seg.start_timestamp(), Edge::Start),
-                    at(seg.end_timestamp(), Edge::End),
-                ),
-            };
-            out.push(Segment {
-                start,
-                end,
-                text,
-                confidence: mean(&tokens.iter().map(|t| t.p).collect::<Vec<_>>()),
-                no_speech_prob: seg.no_speech_probability(),
-                words,
-            });
-        }
-        out
     }
 }
 
-/// whisper.cpp's settings for one call over `samples` of audio.
-fn full_params(opts: &DecodeOptions, samples: usize, rate: u32) -> FullParams<'_, '_> {
-    let strategy = if opts.beam > 1 {
-        SamplingStrategy::BeamSearch {
-            beam_size: opts.beam as i32,
-            patience: -1.0,
-        }
-    } else {
-        SamplingStrategy::Greedy { best_of: 1 }
-    };
-    let mut params = FullParams::new(strategy);
-    params.set_n_threads(opts.threads as i32);
-    params.set_language(opts.language.as_deref());
-    params.set_token_timestamps(true);
-    // Windows are independent: no prompt carried over (a hallucination cannot spread).
-    params.set_no_context(true);
-    params.set_print_special(false);
-    params.set_print_progress(false);
-    params.set_print_realtime(false);
-    params.set_print_timestamps(false);
-    if opts.fit_context {
-        params.set_audio_ctx(fitted_context(samples, rate));
-    }
-    params
+/// What one encoder pass over (the rest of) a window gave.
+pub(crate) struct Pass {
+    /// Its segments, on the source clock.
+    pub segments: Vec<Segment>,
+    /// How far into the pass's audio its complete segments reach, samples.
+    pub reached: usize,
+    /// Whether the engine left audio undecoded after `reached`.
+    pub more: bool,
 }
 
-/// How far (window samples) the segments in `state` reach: where the next pass starts.
-fn reached(state: &WhisperState, rate: u32) -> usize {
-    let cs = state
-        .as_iter()
-        .map(|s| s.end_timestamp())
-        .max()
-        .unwrap_or(0);
-    (cs.max(0) as f64 * 0.01 * f64::from(rate)) as usize
+/// Decodes a window pass by pass with `one_pass`.
+///
+/// With a fitted context (see [`fitted_context`]) the encoder's cost follows the audio
+/// rather than a fixed 30 s. A fitted context makes the decoder stop before the end more
+/// often than a padded one; whisper.cpp would then re-encode a whole context for the
+/// tail, and CTranslate2 has no seek loop at all, so this drives it: one encoder pass per
+/// call, and the undecoded tail, if the engine left one long enough to hold a word, is
+/// decoded as a window of its own with a context fitted to it.
+pub(crate) fn passes(
+    window: &Window,
+    source: &[f32],
+    rate: u32,
+    mut one_pass: impl FnMut(&Window, &[f32]) -> Result<Pass>,
+) -> Result<Vec<Segment>> {
+    let mut out = Vec::new();
+    let mut rest = window.clone();
+    for _ in 0..MAX_PASSES {
+        let audio = rest.samples(source);
+        let pass = one_pass(&rest, &audio)?;
+        out.extend(pass.segments);
+        let tail = rest.len.saturating_sub(pass.reached);
+        if !pass.more || pass.reached == 0 || (tail as f64) < MIN_TAIL_S * f64::from(rate) {
+            break;
+        }
+        rest = rest.tail(pass.reached);
+    }
+    Ok(out)
 }
 
 /// The encoder context for `samples` of audio at `rate`: the audio plus
 /// [`CONTEXT_MARGIN_S`], at least [`MIN_CONTEXT`], at most Whisper's 30 s, in whole
 /// multiples of 8 frames.
-fn fitted_context(samples: usize, rate: u32) -> i32 {
+pub(crate) fn fitted_context(samples: usize, rate: u32) -> i32 {
     let s = samples as f64 / f64::from(rate) + CONTEXT_MARGIN_S;
     let frames = (s * ENCODER_FRAMES_PER_S).ceil() as i32;
     ((frames + 7) / 8 * 8).clamp(MIN_CONTEXT, FULL_CONTEXT)
@@ -285,23 +268,24 @@ fn fitted_context(samples: usize, rate: u32) -> i32 {
 
 /// A text token of a segment, times in centiseconds of window time.
 #[derive(Clone, Debug, PartialEq)]
-struct Token {
-    text: String,
-    p: f32,
-    /// Start and end from whisper's timestamp-token heuristic.
-    t0: i64,
-    t1: i64,
-    /// Where the DTW path over the alignment heads leaves the token (-1 = not computed).
-    dtw: i64,
+pub(crate) struct Token {
+    pub text: String,
+    pub p: f32,
+    /// Where the token starts and ends by the engine's first estimate (whisper.cpp: its
+    /// timestamp-token heuristic; CT2: the alignment path's entry into it and the next).
+    pub t0: i64,
+    pub t1: i64,
+    /// Where the alignment path leaves the token (-1 = not computed).
+    pub dtw: i64,
 }
 
 /// A word assembled from tokens, centiseconds of window time.
 #[derive(Clone, Debug, PartialEq)]
-struct TimedText {
-    start_cs: i64,
-    end_cs: i64,
-    text: String,
-    confidence: f32,
+pub(crate) struct TimedText {
+    pub start_cs: i64,
+    pub end_cs: i64,
+    pub text: String,
+    pub confidence: f32,
 }
 
 /// Groups tokens into words — a token starting with a space opens a word, punctuation
@@ -311,9 +295,9 @@ struct TimedText {
 /// the simulator's known word onsets: a word begins where the previous token ends, within
 /// a few tens of milliseconds, while whisper's heuristic `t0` runs 200–350 ms early). So a
 /// word starts at the DTW time of the token before it and ends at the DTW time of its own
-/// last token. The first word of a segment has no token before it and keeps the
-/// heuristic `t0`; without DTW (`dtw < 0`) the heuristic times are used throughout.
-fn group_words(tokens: &[Token]) -> Vec<TimedText> {
+/// last token. The first word of a segment has no token before it and keeps `t0`; without
+/// DTW (`dtw < 0`) the first estimates are used throughout.
+pub(crate) fn group_words(tokens: &[Token]) -> Vec<TimedText> {
     let mut groups: Vec<Vec<usize>> = Vec::new();
     for (i, t) in tokens.iter().enumerate() {
         let is_punct = t.text.trim().chars().all(|c| c.is_ascii_punctuation());
@@ -347,78 +331,48 @@ fn group_words(tokens: &[Token]) -> Vec<TimedText> {
         .collect()
 }
 
-/// The hyper-parameters in a ggml Whisper file's header.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Hparams {
-    /// Vocabulary size (51 864 for English-only models).
-    pub n_vocab: i32,
-    /// Encoder layers.
-    pub n_audio_layer: i32,
-    /// Decoder layers.
-    pub n_text_layer: i32,
-}
-
-/// Reads the header of a whisper.cpp ggml file (magic, then 11 little-endian i32).
-pub fn read_hparams(path: &Path) -> Result<Hparams> {
-    use std::io::Read as _;
-    let mut head = [0u8; 48];
-    fs_err::File::open(path)?
-        .read_exact(&mut head)
-        .map_err(|e| Error::File {
-            path: path.to_owned(),
-            message: format!("too short for a ggml header: {e}"),
-        })?;
-    let word = |i: usize| {
-        i32::from_le_bytes([
-            head[4 * i],
-            head[4 * i + 1],
-            head[4 * i + 2],
-            head[4 * i + 3],
-        ])
+/// A segment of `window` from its timed tokens (centiseconds of window time): its words
+/// (those with a letter or digit), spanning them; `fallback` (centiseconds) when no word
+/// survives.
+pub(crate) fn segment(
+    window: &Window,
+    rate: u32,
+    text: String,
+    tokens: &[Token],
+    fallback: (i64, i64),
+    no_speech_prob: f32,
+) -> Segment {
+    use crate::windows::Edge;
+    let at = |cs: i64, edge: Edge| {
+        window.to_source((cs.max(0) as f64 * 0.01 * f64::from(rate)) as usize, edge)
     };
-    if word(0) as u32 != 0x6767_6d6c {
-        return Err(Error::File {
-            path: path.to_owned(),
-            message: "not a whisper.cpp ggml file (magic 0x67676d6c missing at offset 0)".into(),
-        });
-    }
-    Ok(Hparams {
-        n_vocab: word(1),
-        n_audio_layer: word(5),
-        n_text_layer: word(9),
-    })
-}
-
-/// Word timestamps come from dynamic time warping over the cross-attention of the
-/// alignment heads (the reference Whisper's method; whisper.cpp ships the head lists of the
-/// standard models). The model is recognized by its layer counts; an unknown architecture uses
-/// the top half of the decoder layers.
-fn dtw_mode(h: &Hparams) -> DtwMode<'static> {
-    let en = h.n_vocab == 51_864;
-    let preset = match (h.n_audio_layer, h.n_text_layer, en) {
-        (4, 4, true) => DtwModelPreset::TinyEn,
-        (4, 4, false) => DtwModelPreset::Tiny,
-        (6, 6, true) => DtwModelPreset::BaseEn,
-        (6, 6, false) => DtwModelPreset::Base,
-        (12, 12, true) => DtwModelPreset::SmallEn,
-        (12, 12, false) => DtwModelPreset::Small,
-        (24, 24, true) => DtwModelPreset::MediumEn,
-        (24, 24, false) => DtwModelPreset::Medium,
-        (32, 4, _) => DtwModelPreset::LargeV3Turbo,
-        (32, 32, _) if h.n_vocab >= 51_866 => DtwModelPreset::LargeV3,
-        (32, 32, _) => DtwModelPreset::LargeV2,
-        _ => {
-            return DtwMode::TopMost {
-                n_top: (h.n_text_layer / 2).max(1),
-            };
-        }
+    let words = group_words(tokens)
+        .into_iter()
+        .map(|w| Word {
+            start: at(w.start_cs, Edge::Start),
+            end: at(w.end_cs, Edge::End),
+            text: w.text,
+            confidence: w.confidence,
+        })
+        .filter(|w| w.text.chars().any(char::is_alphanumeric))
+        .collect::<Vec<_>>();
+    // A segment spans its words: whisper's segment timestamps are coarser (a segment
+    // often "starts" where the previous one ended, seconds before speech).
+    let (start, end) = match (words.first(), words.iter().map(|w| w.end).max()) {
+        (Some(first), Some(last)) => (first.start, last),
+        _ => (at(fallback.0, Edge::Start), at(fallback.1, Edge::End)),
     };
-    DtwMode::ModelPreset {
-        model_preset: preset,
+    Segment {
+        start,
+        end,
+        text,
+        confidence: mean(&tokens.iter().map(|t| t.p).collect::<Vec<_>>()),
+        no_speech_prob,
+        words,
     }
 }
 
-fn mean(x: &[f32]) -> f32 {
+pub(crate) fn mean(x: &[f32]) -> f32 {
     if x.is_empty() {
         0.0
     } else {

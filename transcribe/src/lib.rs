@@ -1,25 +1,27 @@
-//! Transcription of the participant's spoken self-narration with whisper.cpp.
+//! Transcription of the participant's spoken self-narration with Whisper, on either of two
+//! engines: whisper.cpp ([`whispercpp`], the default) or CTranslate2 ([`ct2`]).
 //!
 //! The session's `audio.wav` is already on the session clock (ingest resamples the
 //! recorder through its fitted sync model), so sample `k` is session time `k / 16 000`
 //! and every timestamp below is a session time without further mapping.
 //!
 //! Pipeline: [`vad`] finds speech regions → [`windows`] packs them into ≤ 28 s decoder
-//! windows (seams only in silences) → [`decode`] runs whisper with token timestamps and
-//! assembles words (a token starting with a space opens a word; punctuation joins the
+//! windows (seams only in silences) → [`decode`] runs the engine pass by pass and
+//! assembles words from its timed tokens (a token starting with a space opens a word; punctuation joins the
 //! previous one) → rows of the store's transcript table (segments and their words).
 //! [`quality`] scores a transcript against known words (simulated sessions).
 
+pub mod ct2;
 pub mod decode;
 mod error;
-mod ffi;
 pub mod quality;
 pub mod vad;
+pub mod whispercpp;
 pub mod windows;
 
 pub use error::{Error, Result};
 
-use decode::{DecodeOptions, Decoder};
+use decode::{DecodeOptions, Decoder, Engine};
 use narrated_dataset::Progress;
 use narrated_dataset::wav::SESSION_AUDIO_RATE;
 use narrated_dataset::{Interval, SessionDir, Timestamp, TranscriptEntry, TranscriptKind};
@@ -41,8 +43,12 @@ pub struct TranscribeOptions {
 /// What a transcription run did, for the quality report.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Stats {
-    /// The ggml model file.
+    /// The engine that decoded.
+    pub engine: Engine,
+    /// The model: a ggml file (whisper.cpp) or a CTranslate2 folder.
     pub model: String,
+    /// Beam width (1 = greedy).
+    pub beam: usize,
     /// Audio length, seconds.
     pub audio_s: f64,
     /// Speech found by the VAD (with padding), seconds.
@@ -119,7 +125,9 @@ pub fn transcribe(
     rows.sort_by_key(|r| (r.interval.start, r.kind == TranscriptKind::Word, r.segment));
     let audio_s = samples.len() as f64 / f64::from(rate);
     let stats = Stats {
+        engine: decoder.engine(),
         model: decoder.path().display().to_string(),
+        beam: opts.decode.beam,
         audio_s,
         speech_s: regions.iter().map(|r| r.end - r.start).sum::<usize>() as f64 / f64::from(rate),
         windows: windows.len(),
