@@ -21,6 +21,10 @@ pub enum Error {
         message: String,
     },
 
+    /// A model folder the weights crate refused (it names the file and what is wrong).
+    #[error(transparent)]
+    Weights(#[from] narrated_weights::Error),
+
     /// An error from the dataset crate (the store's tables).
     #[error(transparent)]
     Dataset(#[from] narrated_dataset::Error),

@@ -55,10 +55,7 @@ impl Decoder {
                 },
             });
         }
-        let folder = WhisperFolder::check(dir).map_err(|e| Error::File {
-            path: dir.to_owned(),
-            message: e.to_string(),
-        })?;
+        let folder = WhisperFolder::check(dir)?;
         let vocab = Vocabulary::new(&folder)?;
         let config = Config {
             device: Device::CPU,
