@@ -1,9 +1,14 @@
-//! The `narrated` binary and every test and bench of this package finds libtorch through
-//! an rpath to the folder torch-sys built against, so nothing needs `LD_LIBRARY_PATH`.
+//! The `narrated` binary and every test and bench of this package finds libtorch and the
+//! prebuilt CTranslate2 through rpaths to the folders they were linked from, so nothing
+//! needs `LD_LIBRARY_PATH`.
 
 fn main() {
     // Set by torch-sys's build script (its `links = "tch"` metadata).
     if let Ok(lib) = std::env::var("DEP_TCH_LIBTORCH_LIB") {
+        println!("cargo:rustc-link-arg=-Wl,-rpath,{lib}");
+    }
+    // Set by narrated-transcribe's build script (feature ct2-prebuilt).
+    if let Ok(lib) = std::env::var("DEP_NARRATED_CT2_LIB") {
         println!("cargo:rustc-link-arg=-Wl,-rpath,{lib}");
     }
     // `--features cuda`: keep libtorch_cuda linked although no symbol of it is referenced

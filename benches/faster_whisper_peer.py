@@ -1,8 +1,10 @@
-"""faster-whisper on a WAV file, as the transcription benchmark's peer.
+"""faster-whisper on WAV files, as the transcription benchmark's peer.
 
-usage: faster_whisper_peer.py WAV CT2_MODEL_DIR BEAM
-Prints JSON: {"elapsed_s": best of 3 runs, "words": [{"start", "end", "word"}]}.
-2 CPU threads, int8 (faster-whisper's CPU default), Silero VAD, word timestamps.
+usage: faster_whisper_peer.py CT2_MODEL_DIR BEAM WAV...
+Prints JSON: [{"elapsed_s", "words": [{"start", "end", "word"}]}, ...], one per WAV.
+2 CPU threads, int8 (faster-whisper's CPU default), Silero VAD, word timestamps, and
+otherwise faster-whisper's defaults (previous-text prompt, temperature fallback). One
+untimed run of the first file first, so no file pays for the model's warm-up.
 """
 import json
 import sys
@@ -10,19 +12,25 @@ import time
 
 from faster_whisper import WhisperModel
 
-wav, model_dir, beam = sys.argv[1], sys.argv[2], int(sys.argv[3])
+model_dir, beam, wavs = sys.argv[1], int(sys.argv[2]), sys.argv[3:]
 model = WhisperModel(model_dir, device="cpu", compute_type="int8", cpu_threads=2)
-best, words = float("inf"), []
-for _ in range(3):
-    began = time.perf_counter()
+
+
+def run(wav):
     segments, _info = model.transcribe(
         wav, language="en", beam_size=beam, word_timestamps=True, vad_filter=True
     )
-    run = [
+    return [
         {"start": w.start, "end": w.end, "word": w.word.strip()}
         for s in segments
         for w in s.words
     ]
-    best = min(best, time.perf_counter() - began)
-    words = run
-print(json.dumps({"elapsed_s": best, "words": words}))
+
+
+run(wavs[0])
+out = []
+for wav in wavs:
+    began = time.perf_counter()
+    words = run(wav)
+    out.append({"elapsed_s": time.perf_counter() - began, "words": words})
+print(json.dumps(out))

@@ -1,14 +1,24 @@
-//! Transcription speed on 2 cores, side by side with faster-whisper (PyPI) on the same
-//! Whisper tiny.en weights and the same audio (`benches/faster_whisper_peer.py`).
+//! Transcription speed and accuracy on 2 cores, side by side with faster-whisper (PyPI)
+//! on the same Whisper tiny.en weights and the same audio (`benches/faster_whisper_peer.py`).
 //!
 //! `make bench-transcribe` (installs the pinned peer) or `cargo bench --bench transcribe`.
 //! The audio is dense self-narration — espeak-ng sentences back to back with 0.4–0.9 s
-//! pauses, room noise — so decoding, not silence skipping, dominates. Both sides run VAD
-//! and word timestamps, greedy decoding, 2 threads; faster-whisper is also run with its
-//! default beam of 5 (the configuration the issue measured at RTF ≈ 0.35). Each side's
-//! WER against the spoken text is printed, so speed is never bought with accuracy. Both of
-//! our engines run (CTranslate2 and whisper.cpp), greedy and beam 5; the ratio on the
-//! peer's lines is against the default engine at the same beam.
+//! pauses, room noise — so decoding, not silence skipping, dominates. Five such
+//! recordings (≈100 s each), one per seed in [`SEEDS`]: on one recording a few words sit
+//! on a decision boundary (tiny.en hears "water" or "wager" depending on where its 30 s
+//! window starts), so a WER difference of two or three words is noise; the pooled WER over
+//! all five, with its spread, is what compares. Every line transcribes each recording
+//! once; RTF is its total time over the total audio.
+//!
+//! Both sides run VAD and word timestamps on 2 threads, greedy and beam 5, each with its
+//! defaults (faster-whisper: a previous-text prompt and temperature fallback; ours:
+//! neither); ours also runs in a padded 30 s context and greedy with the previous-text
+//! prompt, for comparison. Both of our engines run (CTranslate2
+//! and whisper.cpp); the ratio on the peer's lines is against our default engine at the
+//! same beam.
+//!
+//! Every line's words (start time and text), the references and the WAVs are written to
+//! `target/bench-transcribe/`, so a WER difference can be read word by word.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a benchmark: a panic is its failure report
 
 use narrated_dataset::NoProgress;
@@ -19,9 +29,13 @@ use narrated_transcribe::{
     decode::{DecodeOptions, Decoder, Engine},
     quality::{self, TimedWord},
 };
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
+
+/// The recordings' seeds: 3, the audio the issue measured, and the next integers
+/// around it, not chosen by any result.
+const SEEDS: [u64; 5] = [3, 1, 2, 4, 5];
 
 const SENTENCES: [&str; 12] = [
     "I'm going to get some water from the kitchen",
@@ -38,6 +52,42 @@ const SENTENCES: [&str; 12] = [
     "I'm going to lie down and rest",
 ];
 
+/// One benchmark recording.
+struct Recording {
+    seed: u64,
+    samples: Vec<f32>,
+    reference: Vec<TimedWord>,
+    wav: PathBuf,
+}
+
+impl Recording {
+    fn secs(&self) -> f64 {
+        self.samples.len() as f64 / f64::from(AUDIO_RATE)
+    }
+}
+
+/// A line's result over all recordings.
+struct Pooled {
+    rtf: f64,
+    quality: quality::Quality,
+    wer_min: f64,
+    wer_max: f64,
+}
+
+impl std::fmt::Display for Pooled {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "RTF {:.3}  WER {:.1} % pooled ({:.1}–{:.1} % per recording)  onset median {:.0} ms",
+            self.rtf,
+            self.quality.wer * 100.0,
+            self.wer_min * 100.0,
+            self.wer_max * 100.0,
+            self.quality.onset_error_median_ms.unwrap_or(f64::NAN)
+        )
+    }
+}
+
 fn main() {
     if std::env::args().any(|a| a == "--list") {
         return; // test harness discovery: this benchmark has no tests
@@ -50,83 +100,140 @@ fn main() {
         .unwrap()
         .unwrap()
         .dir;
-
-    let (pcm, reference) = dense_narration();
-    let samples: Vec<f32> = pcm.iter().map(|&v| f32::from(v) / 32768.0).collect();
-    let audio_s = samples.len() as f64 / f64::from(AUDIO_RATE);
-    let dir = tempfile::tempdir().unwrap();
-    let wav = dir.path().join("narration.wav");
-    fs_err::write(&wav, narrated_dataset::wav::encode_pcm16(&pcm, AUDIO_RATE)).unwrap();
+    let out = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-transcribe");
+    fs_err::create_dir_all(&out).unwrap();
+    let recordings = recordings(&out);
     println!(
-        "audio: {audio_s:.1} s of dense narration, {} words",
-        reference.len()
+        "audio: {} recordings of dense narration, {:.1} s and {} words in all",
+        recordings.len(),
+        recordings.iter().map(Recording::secs).sum::<f64>(),
+        recordings.iter().map(|r| r.reference.len()).sum::<usize>()
     );
 
-    // Ours, both engines: energy VAD, fitted contexts, DTW word timestamps; greedy and
-    // beam 5, and greedy in a padded 30 s context for comparison.
     let mut ours = [f64::NAN; 2]; // the default engine's RTF, greedy and beam 5
     for (engine, path) in [(Engine::Ct2, &ct2), (Engine::WhisperCpp, &model)] {
         let began = Instant::now();
         let decoder = Decoder::load(engine, path, 2).unwrap();
         let load_s = began.elapsed().as_secs_f64();
-        for (beam, fit_context) in [(1, true), (5, true), (1, false)] {
+        println!("{engine} model load {load_s:.2} s");
+        // One untimed run, so no line pays for first-call allocations.
+        transcribe::transcribe(
+            &decoder,
+            &recordings[0].samples,
+            AUDIO_RATE,
+            &TranscribeOptions::default(),
+            &NoProgress,
+        )
+        .unwrap();
+        for (beam, fit_context, previous_text) in [
+            (1, true, false),
+            (5, true, false),
+            (1, false, false),
+            (5, false, false),
+            (1, true, true),
+        ] {
             let opts = TranscribeOptions {
                 decode: DecodeOptions {
                     threads: 2,
                     beam,
                     fit_context,
+                    previous_text,
                     ..DecodeOptions::default()
                 },
                 ..TranscribeOptions::default()
             };
-            let (best, words) = best_of_3(&decoder, &samples, &opts);
-            let q = quality::score(&reference, &words);
-            if engine == Engine::default() && fit_context {
-                ours[usize::from(beam > 1)] = best / audio_s;
+            let name = format!(
+                "{engine}-beam{beam}-{}{}",
+                if fit_context { "fitted" } else { "30s" },
+                if previous_text { "-prompt" } else { "" }
+            );
+            let (mut elapsed, mut words) = (0.0, Vec::new());
+            for r in &recordings {
+                let t =
+                    transcribe::transcribe(&decoder, &r.samples, AUDIO_RATE, &opts, &NoProgress)
+                        .unwrap();
+                elapsed += t.stats.elapsed_s;
+                words.push(transcribe::timed_words(&t.rows));
+                dump(
+                    &out.join(format!("{name}-seed{}.txt", r.seed)),
+                    &words[words.len() - 1],
+                );
+            }
+            let p = pool(&recordings, &words, elapsed);
+            if engine == Engine::default() && fit_context && !previous_text {
+                ours[usize::from(beam > 1)] = p.rtf;
             }
             let context = if fit_context { "fitted" } else { "30 s" };
-            println!(
-                "narrated ({engine:<10}, beam {beam}, {context:<6} context) RTF {:.3}  ({best:.2} s, best of 3; model load {load_s:.2} s)  WER {:.1} %  onset median {:.0} ms",
-                best / audio_s,
-                q.wer * 100.0,
-                q.onset_error_median_ms.unwrap_or(f64::NAN)
-            );
+            let prompt = if previous_text { ", prompt" } else { "" };
+            println!("narrated ({engine:<10}, beam {beam}, {context:<6} context{prompt:<8})  {p}");
         }
     }
 
     // The peer, same audio and weights.
     for (beam, ours) in [(1, ours[0]), (5, ours[1])] {
-        if !peer(&wav, &ct2, beam, &reference, audio_s, ours) {
+        if !peer(&recordings, &ct2, beam, ours, &out) {
             return;
         }
     }
 }
 
-/// The fastest of three transcriptions (they are deterministic: the words are the same).
-fn best_of_3(
-    decoder: &Decoder,
-    samples: &[f32],
-    opts: &TranscribeOptions,
-) -> (f64, Vec<TimedWord>) {
-    let mut best = f64::INFINITY;
-    let mut words = Vec::new();
-    for _ in 0..3 {
-        let t = transcribe::transcribe(decoder, samples, AUDIO_RATE, opts, &NoProgress).unwrap();
-        best = best.min(t.stats.elapsed_s);
-        words = transcribe::timed_words(&t.rows);
-    }
-    (best, words)
+/// The recordings, written to `out` with their references.
+fn recordings(out: &Path) -> Vec<Recording> {
+    SEEDS
+        .iter()
+        .map(|&seed| {
+            let (pcm, reference) = dense_narration(seed);
+            let wav = out.join(format!("narration-seed{seed}.wav"));
+            fs_err::write(&wav, narrated_dataset::wav::encode_pcm16(&pcm, AUDIO_RATE)).unwrap();
+            dump(&out.join(format!("reference-seed{seed}.txt")), &reference);
+            Recording {
+                seed,
+                samples: pcm.iter().map(|&v| f32::from(v) / 32768.0).collect(),
+                reference,
+                wav,
+            }
+        })
+        .collect()
 }
 
-/// Two rounds of the sentences, back to back with 0.4–0.9 s pauses, at 16 kHz with the
+/// One line's words on every recording, scored: pooled over all (the recordings laid
+/// end to end, so onsets keep their meaning) and per recording for the spread.
+fn pool(recordings: &[Recording], words: &[Vec<TimedWord>], elapsed_s: f64) -> Pooled {
+    let (mut reference, mut hypothesis, mut offset) = (Vec::new(), Vec::new(), 0.0);
+    let (mut wer_min, mut wer_max) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (r, w) in recordings.iter().zip(words) {
+        let q = quality::score(&r.reference, w);
+        wer_min = wer_min.min(q.wer);
+        wer_max = wer_max.max(q.wer);
+        let shift = |v: &[TimedWord]| {
+            v.iter()
+                .map(|x| TimedWord {
+                    start_s: x.start_s + offset,
+                    text: x.text.clone(),
+                })
+                .collect::<Vec<_>>()
+        };
+        reference.extend(shift(&r.reference));
+        hypothesis.extend(shift(w));
+        offset += r.secs();
+    }
+    Pooled {
+        rtf: elapsed_s / offset,
+        quality: quality::score(&reference, &hypothesis),
+        wer_min,
+        wer_max,
+    }
+}
+
+/// Two rounds of the sentences (pauses and noise drawn from `seed`), back to back with 0.4–0.9 s pauses, at 16 kHz with the
 /// simulator's room noise; with every word's onset.
-fn dense_narration() -> (Vec<i16>, Vec<TimedWord>) {
+fn dense_narration(seed: u64) -> (Vec<i16>, Vec<TimedWord>) {
     let voice = Voice {
         name: "en-us".into(),
         speed_wpm: 155,
         pitch: 45,
     };
-    let mut rng = narrated_dataset::rng::SplitMix64::new(3);
+    let mut rng = narrated_dataset::rng::SplitMix64::new(seed);
     let (mut speech, mut reference, mut t) = (Vec::new(), Vec::new(), 0.5);
     for _ in 0..2 {
         for text in SENTENCES {
@@ -160,51 +267,61 @@ fn dense_narration() -> (Vec<i16>, Vec<TimedWord>) {
     (pcm, reference)
 }
 
-/// Runs faster-whisper with `beam` and prints its line; `false` when it is not installed.
-fn peer(
-    wav: &Path,
-    ct2: &Path,
-    beam: usize,
-    reference: &[TimedWord],
-    audio_s: f64,
-    ours: f64,
-) -> bool {
+/// Runs faster-whisper with `beam` over the recordings and prints its line; `false` when
+/// it is not installed.
+fn peer(recordings: &[Recording], ct2: &Path, beam: usize, ours: f64, out: &Path) -> bool {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/faster_whisper_peer.py");
-    let out = Command::new("python3")
+    let run = Command::new("python3")
         .arg(&script)
-        .arg(wav)
         .arg(ct2)
         .arg(beam.to_string())
+        .args(recordings.iter().map(|r| &r.wav))
         .output()
         .unwrap();
-    if !out.status.success() {
+    if !run.status.success() {
         println!(
             "faster-whisper unavailable ({}); `make bench-transcribe` installs the pinned version",
-            String::from_utf8_lossy(&out.stderr)
+            String::from_utf8_lossy(&run.stderr)
                 .lines()
                 .last()
                 .unwrap_or("")
         );
         return false;
     }
-    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let words: Vec<TimedWord> = r["words"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|w| TimedWord {
-            start_s: w["start"].as_f64().unwrap(),
-            text: w["word"].as_str().unwrap().to_owned(),
-        })
-        .collect();
-    let q = quality::score(reference, &words);
-    let elapsed = r["elapsed_s"].as_f64().unwrap();
-    let rtf = elapsed / audio_s;
+    let results: Vec<serde_json::Value> = serde_json::from_slice(&run.stdout).unwrap();
+    let mut elapsed = 0.0;
+    let mut words = Vec::new();
+    for (r, result) in recordings.iter().zip(&results) {
+        elapsed += result["elapsed_s"].as_f64().unwrap();
+        let w: Vec<TimedWord> = result["words"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|w| TimedWord {
+                start_s: w["start"].as_f64().unwrap(),
+                text: w["word"].as_str().unwrap().to_owned(),
+            })
+            .collect();
+        dump(
+            &out.join(format!("faster-whisper-beam{beam}-seed{}.txt", r.seed)),
+            &w,
+        );
+        words.push(w);
+    }
+    let p = pool(recordings, &words, elapsed);
     println!(
-        "faster-whisper (CT2 int8, beam {beam})           RTF {rtf:.3}  ({elapsed:.2} s, best of 3)  WER {:.1} %  onset median {:.0} ms   → narrated's default is {:.2}x faster",
-        q.wer * 100.0,
-        q.onset_error_median_ms.unwrap_or(f64::NAN),
-        rtf / ours
+        "faster-whisper (CT2 int8, beam {beam}, its defaults)                {p}   → narrated's default takes {:.2}x its time",
+        ours / p.rtf
     );
     true
+}
+
+/// One word per line: start time (s) and text.
+fn dump(path: &Path, words: &[TimedWord]) {
+    use std::fmt::Write as _;
+    let mut text = String::new();
+    for w in words {
+        writeln!(text, "{:.2}\t{}", w.start_s, w.text).unwrap();
+    }
+    fs_err::write(path, text).unwrap();
 }

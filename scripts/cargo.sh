@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # cargo with the sccache wrapper when sccache is installed (set-up installs it). The
 # C/C++ of whisper.cpp (built by cmake) goes through the same cache via CMake's
-# compiler-launcher variables; the model crate's libtorch is set here too.
+# compiler-launcher variables; the model crate's libtorch and the transcription engine's
+# CTranslate2 are found through here too.
 set -euo pipefail
 # The real binary, not a pyenv shim: a shim re-resolves the Python version on every one
 # of thousands of compiler calls, and fails where a build script changes the environment.
@@ -25,4 +26,8 @@ if [ -z "${LIBTORCH:-}" ] && [ -z "${LIBTORCH_USE_PYTORCH:-}" ]; then
   LIBTORCH="$("$(dirname "$0")/libtorch.sh" libtorch)"
   export LIBTORCH
 fi
+# The prebuilt CTranslate2 (installed by scripts/setup.sh; narrated-transcribe's default
+# feature ct2-prebuilt): ct2rs's build script takes its link path from LIBRARY_PATH.
+LIBRARY_PATH="$("$(dirname "$0")/ctranslate2.sh" dir)${LIBRARY_PATH:+:$LIBRARY_PATH}"
+export LIBRARY_PATH
 exec cargo "$@"

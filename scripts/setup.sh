@@ -101,8 +101,52 @@ ensure_libtorch() {
   touch "$dir/.narrated-complete"
 }
 
+ensure_ctranslate2() {
+  # CTranslate2 for the transcription engine (ct2rs, feature ct2-prebuilt): the shared
+  # library from CTranslate2's PyPI wheel, the build faster-whisper runs (oneDNN and MKL
+  # linked in, CPU dispatch at run time), so nothing of its C++ is compiled here. Only
+  # the library folder of the wheel is kept (the Python extension is not). ct2rs's system
+  # mode also links `cpu_features` (inside the wheel's library already) and, unless told
+  # CUDA is loaded dynamically, the static cuBLAS (the wheel dlopens cuBLAS only on a
+  # GPU): empty archives of those names satisfy the linker with nothing.
+  # scripts/ctranslate2.sh names version and path.
+  local dir; dir=$(scripts/ctranslate2.sh dir)
+  [ -f "$dir/.narrated-complete" ] && return 0
+  local version; version=$(scripts/ctranslate2.sh version)
+  local platform; platform=$(scripts/ctranslate2.sh platform)
+  log "pip download ctranslate2 $version ($platform) into $dir"
+  local tmp; tmp=$(mktemp -d)
+  # The wheel is per Python version only for its extension; pin one so every machine
+  # fetches the same library.
+  python3 -m pip download --disable-pip-version-check -q --no-deps --only-binary=:all: \
+    --platform "$platform" --python-version 3.11 --implementation cp --abi cp311 \
+    -d "$tmp" "ctranslate2==$version" 2>&1 | grep -v "as the 'root' user" || true
+  local wheel; wheel=$(ls "$tmp"/ctranslate2-"$version"-*.whl 2>/dev/null | head -1)
+  [ -n "$wheel" ] || { log "ctranslate2 $version wheel download failed"; exit 1; }
+  rm -rf "$dir" "$dir.partial"; mkdir -p "$dir.partial"
+  python3 - "$wheel" "$dir.partial" <<'PY'
+import sys, zipfile, pathlib
+wheel, out = sys.argv[1], pathlib.Path(sys.argv[2])
+with zipfile.ZipFile(wheel) as z:
+    for name in z.namelist():
+        if name.startswith("ctranslate2.libs/") and not name.endswith("/"):
+            target = out / pathlib.Path(name).name
+            target.write_bytes(z.read(name))
+            target.chmod(0o755)
+PY
+  local lib; lib=$(cd "$dir.partial" && ls libctranslate2-*.so."$version" 2>/dev/null | head -1)
+  [ -n "$lib" ] || { log "no libctranslate2 in $wheel"; exit 1; }
+  ln -s "$lib" "$dir.partial/libctranslate2.so"
+  for stub in cpu_features cublas_static cublasLt_static culibos; do
+    printf '!<arch>\n' > "$dir.partial/lib$stub.a"
+  done
+  rm -rf "$tmp"
+  mv "$dir.partial" "$dir"
+  touch "$dir/.narrated-complete"
+}
+
 case "${1:-build}" in
-  build) apt_install "${APT_PACKAGES[@]}"; ensure_sccache; ensure_libtorch ;;
-  test) apt_install "${APT_PACKAGES[@]}"; ensure_sccache; ensure_libtorch; ensure_python_refs; ensure_ref_venv ;;
+  build) apt_install "${APT_PACKAGES[@]}"; ensure_sccache; ensure_libtorch; ensure_ctranslate2 ;;
+  test) apt_install "${APT_PACKAGES[@]}"; ensure_sccache; ensure_libtorch; ensure_ctranslate2; ensure_python_refs; ensure_ref_venv ;;
   *) echo "usage: $0 build|test" >&2; exit 2 ;;
 esac

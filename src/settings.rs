@@ -36,7 +36,7 @@ pub struct TranscribeSettings {
     /// A Whisper model to use instead of the bundled tiny.en: a CTranslate2 folder or a
     /// whisper.cpp ggml file.
     pub model: Option<PathBuf>,
-    /// The engine (`whispercpp` or `ct2`; default: the one the model is for, else whispercpp).
+    /// The engine (`ct2` or `whispercpp`; default: the one the model is for, else ct2).
     pub engine: Option<narrated_transcribe::decode::Engine>,
 }
 

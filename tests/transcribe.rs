@@ -90,6 +90,10 @@ fn transcripts_match_the_spoken_narration(engine: &str) {
         medians.push(q["onset_error_median_ms"].as_f64().unwrap());
         assert!(t["real_time_factor"].as_f64().unwrap() > 0.0);
         assert_eq!(t["engine"], engine, "the engine is recorded: {t}");
+        assert_eq!(
+            t["previous_text"], false,
+            "no previous-text prompt by default: {t}"
+        );
         assert!(t["speech_s"].as_f64().unwrap() < t["audio_s"].as_f64().unwrap());
 
         // The table: segments with their words inside them, confidences in [0, 1].
@@ -125,7 +129,7 @@ fn transcripts_match_the_spoken_narration(engine: &str) {
         assert!(*m <= 250.0, "median word-onset errors {medians:?} ms");
     }
 
-    if engine != "whispercpp" {
+    if engine != narrated_transcribe::decode::Engine::default().name() {
         return;
     }
     // Ingest transcribes by itself when a model is installed (default engine), to the

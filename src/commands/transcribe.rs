@@ -24,10 +24,10 @@ use std::process::ExitCode;
 /// and a `transcript` section of report/quality.json (engine, model, beam, windows,
 /// real-time factor).
 ///
-/// Two engines run the same weights: whisper.cpp (`whispercpp`, the default, reads a ggml
-/// file) and CTranslate2 (`ct2`: int8, faster-whisper's engine, reads a CT2 model folder).
-/// The model is the bundled Whisper tiny.en (for whisper.cpp converted to ggml on first
-/// use) unless --model or `[transcribe] model` names another: a CT2 folder (any
+/// Two engines run the same weights: CTranslate2 (`ct2`, the default: int8,
+/// faster-whisper's engine, reads a CT2 model folder) and whisper.cpp (`whispercpp`, reads
+/// a ggml file). The model is the bundled Whisper tiny.en (for whisper.cpp converted to
+/// ggml on install) unless --model or `[transcribe] model` names another: a CT2 folder (any
 /// faster-whisper model) or a whisper.cpp ggml file (base, small, medium, large-v3...);
 /// without --engine a folder runs on CT2 and a file on whisper.cpp. With --truth-from
 /// (simulated sessions) the transcript is scored against the words the participant spoke:
@@ -49,8 +49,8 @@ pub struct TranscribeArgs {
     /// the bundled tiny.en).
     #[arg(long, value_name = "PATH")]
     model: Option<PathBuf>,
-    /// Engine: `whispercpp` or `ct2` (default: settings, else the one the model is for,
-    /// else whispercpp).
+    /// Engine: `ct2` or `whispercpp` (default: settings, else the one the model is for,
+    /// else ct2).
     #[arg(long, value_name = "ENGINE")]
     engine: Option<Engine>,
     /// Decoder threads (default: all cores).
@@ -64,6 +64,11 @@ pub struct TranscribeArgs {
     /// default), instead of one fitted to the window: about 1.4x slower, for comparison.
     #[arg(long)]
     full_context: bool,
+    /// Prompt each pass with the text decoded before it (whisper's
+    /// `condition_on_previous_text`): more consistent wording, but one misheard word or
+    /// a hallucination can repeat (off by default; see the README).
+    #[arg(long)]
+    previous_text: bool,
     #[arg(long, help = help("VAD: energy above the noise floor that counts as speech, dB.", transcribe::vad::VadParams::default().threshold_db))]
     vad_threshold_db: Option<f64>,
     /// Folder holding `<session id>/truth.json` (simulated sessions): score the transcript.
@@ -111,6 +116,7 @@ impl TranscribeArgs {
     pub fn run(&self, settings: &Settings, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
         let mut decode = DecodeOptions {
             fit_context: !self.full_context,
+            previous_text: self.previous_text,
             ..DecodeOptions::default()
         };
         set(

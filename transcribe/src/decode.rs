@@ -17,11 +17,13 @@ use std::str::FromStr;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Engine {
-    /// CTranslate2 (faster-whisper's engine), int8 on CPU: reads a CT2 model folder.
-    Ct2,
-    /// whisper.cpp: reads a ggml model file. The default: on the benchmark it is 1.2x
-    /// faster greedy than CTranslate2 built with ruy, at one point more WER (README).
+    /// CTranslate2 (faster-whisper's engine and, by default, its very library build),
+    /// int8 on CPU: reads a CT2 model folder. The default: on `make bench-transcribe` it
+    /// decodes at faster-whisper's speed, faster than whisper.cpp, at a pooled WER no
+    /// worse than either (README).
     #[default]
+    Ct2,
+    /// whisper.cpp: reads a ggml model file.
     WhisperCpp,
 }
 
@@ -48,7 +50,7 @@ impl Engine {
 
 impl fmt::Display for Engine {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
+        f.pad(self.name()) // pad: honours width and alignment in tables
     }
 }
 
@@ -75,6 +77,13 @@ pub struct DecodeOptions {
     /// Encode only the window (plus [`CONTEXT_MARGIN_S`]) instead of 30 s padded with
     /// silence. On by default; see [`passes`].
     pub fit_context: bool,
+    /// Prompt each pass with the text decoded before it in the recording (openai/whisper's
+    /// and faster-whisper's `condition_on_previous_text`). Off by default, as in
+    /// `WhisperX`: on `make bench-transcribe`'s five recordings the prompt raised the
+    /// pooled WER of both engines (CT2 greedy 11.3 % → 12.1 %) by carrying one misheard
+    /// word into every later sentence that has it, and over an hour of narration it is
+    /// how a hallucination repeats. When on, a pass judged a hallucination resets it.
+    pub previous_text: bool,
 }
 
 impl Default for DecodeOptions {
@@ -84,6 +93,7 @@ impl Default for DecodeOptions {
             language: Some("en".into()),
             beam: 1,
             fit_context: true,
+            previous_text: false,
         }
     }
 }
@@ -146,12 +156,13 @@ pub enum Decoder {
     Ct2(Box<ct2::Decoder>),
 }
 
-/// Per-recording decoding state (whisper.cpp's compute buffers; CTranslate2 keeps none).
+/// Per-recording decoding state, carried from window to window in time order: the text
+/// decoded so far (the previous-text prompt) and, for whisper.cpp, its compute buffers.
 pub enum State {
-    /// whisper.cpp's state.
+    /// whisper.cpp's state (it keeps the prompt history itself).
     WhisperCpp(Box<whisper_rs::WhisperState>),
-    /// Nothing to keep.
-    Ct2,
+    /// The CTranslate2 engine's prompt history.
+    Ct2(ct2::History),
 }
 
 impl Decoder {
@@ -194,7 +205,7 @@ impl Decoder {
     pub fn state(&self) -> Result<State> {
         match self {
             Self::WhisperCpp(d) => Ok(State::WhisperCpp(Box::new(d.state()?))),
-            Self::Ct2(_) => Ok(State::Ct2),
+            Self::Ct2(_) => Ok(State::Ct2(ct2::History::default())),
         }
     }
 
@@ -209,7 +220,7 @@ impl Decoder {
     ) -> Result<Vec<Segment>> {
         match (self, state) {
             (Self::WhisperCpp(d), State::WhisperCpp(s)) => d.decode(s, window, source, rate, opts),
-            (Self::Ct2(d), State::Ct2) => d.decode(window, source, rate, opts),
+            (Self::Ct2(d), State::Ct2(h)) => d.decode(h, window, source, rate, opts),
             _ => Err(Error::File {
                 path: self.path().to_owned(),
                 message: "decoding state made by the other engine".into(),

@@ -1,5 +1,5 @@
 //! Transcription of the participant's spoken self-narration with Whisper, on either of two
-//! engines: whisper.cpp ([`whispercpp`], the default) or CTranslate2 ([`ct2`]).
+//! engines: CTranslate2 ([`ct2`], the default) or whisper.cpp ([`whispercpp`]).
 //!
 //! The session's `audio.wav` is already on the session clock (ingest resamples the
 //! recorder through its fitted sync model), so sample `k` is session time `k / 16 000`
@@ -49,6 +49,8 @@ pub struct Stats {
     pub model: String,
     /// Beam width (1 = greedy).
     pub beam: usize,
+    /// Whether each pass was prompted with the text before it.
+    pub previous_text: bool,
     /// Audio length, seconds.
     pub audio_s: f64,
     /// Speech found by the VAD (with padding), seconds.
@@ -128,6 +130,7 @@ pub fn transcribe(
         engine: decoder.engine(),
         model: decoder.path().display().to_string(),
         beam: opts.decode.beam,
+        previous_text: opts.decode.previous_text,
         audio_s,
         speech_s: regions.iter().map(|r| r.end - r.start).sum::<usize>() as f64 / f64::from(rate),
         windows: windows.len(),

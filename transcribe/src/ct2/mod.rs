@@ -89,22 +89,25 @@ impl Decoder {
         }
     }
 
-    /// Decodes one window of `source` (16 kHz mono); times come back in source samples.
+    /// Decodes one window of `source` (16 kHz mono) after the text in `history`; times
+    /// come back in source samples.
     pub fn decode(
         &self,
+        history: &mut History,
         window: &Window,
         source: &[f32],
         rate: u32,
         opts: &DecodeOptions,
     ) -> Result<Vec<Segment>> {
         passes(window, source, rate, |rest, audio| {
-            self.pass(rest, audio, rate, opts)
+            self.pass(history, rest, audio, rate, opts)
         })
     }
 
     /// One encoder pass over `audio` (the samples of `window`).
     fn pass(
         &self,
+        history: &mut History,
         window: &Window,
         audio: &[f32],
         rate: u32,
@@ -123,7 +126,17 @@ impl Decoder {
             .model
             .encode(&input, false)
             .map_err(|e| self.fail("encode", &e))?;
-        let prompt = self.prompt(&encoded, opts)?;
+        let start = self.start_sequence(&encoded, opts)?;
+        let mut prompt = match self.vocab.id("<|startofprev|>") {
+            Some(prev) if opts.previous_text && !history.tokens.is_empty() => {
+                let from = history.tokens.len().saturating_sub(MAX_PREVIOUS_TOKENS);
+                let mut p = vec![prev];
+                p.extend_from_slice(&history.tokens[from..]);
+                p
+            }
+            _ => Vec::new(),
+        };
+        prompt.extend_from_slice(&start);
         let options = WhisperOptions {
             beam_size: opts.beam.max(1),
             patience: 1.0,
@@ -148,15 +161,23 @@ impl Decoder {
         let ids = result.sequences_ids.into_iter().next().unwrap_or_default();
         let content_cs = (audio.len() as f64 / f64::from(rate) * 100.0) as i64;
         let cuts = tokens::cut(&ids, &self.vocab, content_cs);
-        let segments = self.timed_segments(
+        let verdicts = self.timed_segments(
             &encoded,
-            &prompt,
+            &start,
             &cuts,
             window,
             audio.len(),
             rate,
             result.no_speech_prob,
         )?;
+        history.record(&cuts, &verdicts, &self.vocab);
+        let segments = verdicts
+            .into_iter()
+            .filter_map(|v| match v {
+                Verdict::Kept(s) => Some(s),
+                Verdict::Empty | Verdict::Unheard => None,
+            })
+            .collect();
         let reached = cuts.resume_cs.map_or(audio.len(), |cs| {
             (cs as f64 * 0.01 * f64::from(rate)) as usize
         });
@@ -169,7 +190,7 @@ impl Decoder {
 
     /// The start sequence: `<|startoftranscript|>`, and for a multilingual model the
     /// language (given, or detected from the audio) and `<|transcribe|>`.
-    fn prompt(&self, encoded: &StorageView, opts: &DecodeOptions) -> Result<Vec<usize>> {
+    fn start_sequence(&self, encoded: &StorageView, opts: &DecodeOptions) -> Result<Vec<usize>> {
         let mut prompt = vec![self.vocab.sot];
         if !self.multilingual {
             return Ok(prompt);
@@ -195,19 +216,20 @@ impl Decoder {
         Ok(prompt)
     }
 
-    /// The cut segments with word times from CTranslate2's alignment of all their text
-    /// tokens at once against the pass's encoder frames.
+    /// What became of each cut segment, with word times from CTranslate2's alignment of
+    /// all their text tokens at once against the pass's encoder frames (after the start
+    /// sequence alone, as faster-whisper aligns: the previous text is not aligned).
     #[allow(clippy::too_many_arguments)] // one pass's pieces, all needed here
     fn timed_segments(
         &self,
         encoded: &StorageView,
-        prompt: &[usize],
+        start: &[usize],
         cuts: &Cuts,
         window: &Window,
         samples: usize,
         rate: u32,
         no_speech_prob: f32,
-    ) -> Result<Vec<Segment>> {
+    ) -> Result<Vec<Verdict>> {
         let text: Vec<usize> = cuts
             .segments
             .iter()
@@ -220,7 +242,7 @@ impl Decoder {
             .model
             .align(
                 encoded,
-                prompt,
+                start,
                 std::slice::from_ref(&text),
                 &[samples / HOP],
                 MEDIAN_FILTER_WIDTH,
@@ -274,20 +296,67 @@ impl Decoder {
                 .collect();
             k += c.tokens.len();
             let text = self.vocab.text(&c.tokens).trim().to_owned();
-            if text.is_empty() || unheard(&timed) {
-                continue;
-            }
-            out.push(segment(
-                window,
-                rate,
-                text,
-                &timed,
-                (c.start_cs, c.end_cs),
-                no_speech_prob,
-            ));
+            out.push(if text.is_empty() {
+                Verdict::Empty
+            } else if unheard(&timed) {
+                Verdict::Unheard
+            } else {
+                Verdict::Kept(segment(
+                    window,
+                    rate,
+                    text,
+                    &timed,
+                    (c.start_cs, c.end_cs),
+                    no_speech_prob,
+                ))
+            });
         }
         Ok(out)
     }
+}
+
+/// Most previous-text tokens in a prompt: half the decoder's 448 positions, less the
+/// `<|startofprev|>` token (openai/whisper's and faster-whisper's limit).
+const MAX_PREVIOUS_TOKENS: usize = 223;
+
+/// The text a recording's passes decoded so far, as the next pass's prompt: each kept
+/// segment's timestamps and text tokens, as the reference decoder carries them.
+#[derive(Clone, Debug, Default)]
+pub struct History {
+    tokens: Vec<usize>,
+}
+
+impl History {
+    /// Adds a pass's kept segments; a pass with an unheard segment (the decoder said text
+    /// there is no audio for) resets the history instead, so the next pass starts clean
+    /// (faster-whisper's `prompt_reset_on_temperature`, where a fallback marks the same).
+    fn record(&mut self, cuts: &Cuts, verdicts: &[Verdict], vocab: &Vocabulary) {
+        if verdicts.iter().any(|v| matches!(v, Verdict::Unheard)) {
+            self.tokens.clear();
+            return;
+        }
+        for (c, v) in cuts.segments.iter().zip(verdicts) {
+            if matches!(v, Verdict::Kept(_)) {
+                self.tokens.push(vocab.timestamp_id(c.start_cs));
+                self.tokens.extend_from_slice(&c.tokens);
+                self.tokens.push(vocab.timestamp_id(c.end_cs));
+            }
+        }
+        // Only the last MAX_PREVIOUS_TOKENS are ever sent; keep a bounded buffer.
+        if self.tokens.len() > 4 * MAX_PREVIOUS_TOKENS {
+            self.tokens.drain(..self.tokens.len() - MAX_PREVIOUS_TOKENS);
+        }
+    }
+}
+
+/// What became of one cut segment.
+enum Verdict {
+    /// Kept, timed.
+    Kept(Segment),
+    /// No text once decoded.
+    Empty,
+    /// Text the alignment found no audio for (see [`unheard`]).
+    Unheard,
 }
 
 /// Shortest aligned time per word of a segment that has audio behind it, centiseconds:
@@ -313,6 +382,56 @@ fn unheard(tokens: &[Token]) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use tokens::Cut;
+
+    fn kept() -> Verdict {
+        Verdict::Kept(Segment {
+            start: 0,
+            end: 1,
+            text: "a".into(),
+            confidence: 0.9,
+            no_speech_prob: 0.0,
+            words: Vec::new(),
+        })
+    }
+
+    #[test]
+    fn history_carries_kept_text_with_its_timestamps_and_an_unheard_pass_resets_it() {
+        let v = tokens::tests::vocab();
+        let t = |cs| v.timestamp_id(cs);
+        let cuts = Cuts {
+            segments: vec![
+                Cut {
+                    start_cs: 0,
+                    end_cs: 100,
+                    tokens: vec![0, 1],
+                },
+                Cut {
+                    start_cs: 100,
+                    end_cs: 200,
+                    tokens: vec![2],
+                },
+            ],
+            resume_cs: None,
+        };
+        let mut h = History::default();
+        h.record(&cuts, &[kept(), Verdict::Empty], &v);
+        assert_eq!(
+            h.tokens,
+            [t(0), 0, 1, t(100)],
+            "only kept segments are carried"
+        );
+        h.record(&cuts, &[kept(), kept()], &v);
+        assert_eq!(h.tokens.len(), 4 + 4 + 3);
+        h.record(&cuts, &[kept(), Verdict::Unheard], &v);
+        assert!(h.tokens.is_empty(), "a hallucinated pass resets the prompt");
+        // The buffer stays bounded; the newest tokens are the ones kept.
+        for _ in 0..1000 {
+            h.record(&cuts, &[kept(), kept()], &v);
+        }
+        assert!(h.tokens.len() <= 4 * MAX_PREVIOUS_TOKENS);
+        assert_eq!(h.tokens[h.tokens.len() - 3..], [t(100), 2, t(200)]);
+    }
 
     fn token(text: &str, t0: i64, t1: i64) -> Token {
         Token {

@@ -89,6 +89,12 @@ impl Vocabulary {
         id >= self.timestamp_begin
     }
 
+    /// The timestamp token of `cs` centiseconds of pass time (rounded down to 20 ms).
+    #[must_use]
+    pub fn timestamp_id(&self, cs: i64) -> usize {
+        self.timestamp_begin + (cs.max(0) / TIMESTAMP_CS) as usize
+    }
+
     /// A timestamp token's time, centiseconds of pass time.
     #[must_use]
     pub fn timestamp_cs(&self, id: usize) -> i64 {
@@ -199,11 +205,11 @@ pub fn cut(ids: &[usize], vocab: &Vocabulary, pass_cs: i64) -> Cuts {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// Text ids 0..10 ("a".."j" with a leading space), then specials, then timestamps.
-    fn vocab() -> Vocabulary {
+    pub(crate) fn vocab() -> Vocabulary {
         let mut v: Vec<String> = (b'a'..=b'j').map(|c| format!("Ġ{}", c as char)).collect();
         v.extend(["<|endoftext|>", "<|startoftranscript|>", "<|notimestamps|>"].map(String::from));
         v.extend((0..1501).map(|i| format!("<|{:.2}|>", f64::from(i) * 0.02)));
@@ -225,6 +231,8 @@ mod tests {
         assert_eq!(v.text(&[0, 1, 10, T0]), " a b");
         assert_eq!((v.eot, v.sot, v.timestamp_begin), (10, 11, T0));
         assert_eq!(v.timestamp_cs(T0 + 50), 100);
+        assert_eq!(v.timestamp_id(100), T0 + 50);
+        assert_eq!(v.timestamp_id(101), T0 + 50, "rounded down to 20 ms");
     }
 
     #[test]

@@ -144,8 +144,9 @@ fn full_params(opts: &DecodeOptions, samples: usize, rate: u32) -> FullParams<'_
     params.set_n_threads(opts.threads as i32);
     params.set_language(opts.language.as_deref());
     params.set_token_timestamps(true);
-    // Windows are independent: no prompt carried over (a hallucination cannot spread).
-    params.set_no_context(true);
+    // The state keeps the decoded text as the next call's prompt (`prompt_past`) unless
+    // told not to; whisper.cpp leaves out the text of a pass it judged no speech.
+    params.set_no_context(!opts.previous_text);
     params.set_print_special(false);
     params.set_print_progress(false);
     params.set_print_realtime(false);

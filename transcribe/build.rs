@@ -1,0 +1,66 @@
+//! Where the CTranslate2 engine's library comes from.
+//!
+//! Feature `ct2-prebuilt` (the default): CTranslate2's release build, the shared library
+//! of its PyPI wheel that `scripts/setup.sh` installs (`scripts/ctranslate2.sh` names the
+//! version and folder; `NARRATED_CT2_LIB` points elsewhere). This script puts that folder
+//! on the link path of everything that links this crate and into the rpath of this
+//! crate's own tests; dependents read it as `DEP_NARRATED_CT2_LIB` for theirs, so nothing
+//! needs `LD_LIBRARY_PATH`. Feature `ct2-source`: ct2rs builds CTranslate2 from its
+//! sources with `CMake` (ruy GEMM), for platforms without a wheel.
+
+use std::path::PathBuf;
+
+/// The CTranslate2 release whose headers ct2rs 0.10.3 compiles against: the library
+/// must be this version exactly (a C++ ABI has no version check of its own).
+const CT2_VERSION: &str = "4.8.4";
+
+fn main() {
+    println!("cargo:rerun-if-env-changed=NARRATED_CT2_LIB");
+    println!("cargo:rerun-if-env-changed=XDG_CACHE_HOME");
+    let prebuilt = std::env::var_os("CARGO_FEATURE_CT2_PREBUILT").is_some();
+    let source = std::env::var_os("CARGO_FEATURE_CT2_SOURCE").is_some();
+    match (prebuilt, source) {
+        (true, false) => {}
+        (false, true) => return,
+        (true, true) => panic!(
+            "features ct2-prebuilt and ct2-source exclude each other; to build CTranslate2 \
+             from source: --no-default-features --features ct2-source"
+        ),
+        (false, false) => panic!("enable one of the features ct2-prebuilt, ct2-source"),
+    }
+    let dir = lib_dir();
+    let lib = dir.join("libctranslate2.so");
+    let Ok(real) = lib.canonicalize() else {
+        panic!(
+            "no CTranslate2 library at {}: run `scripts/setup.sh build` (or set \
+             NARRATED_CT2_LIB to a folder with libctranslate2.so {CT2_VERSION})",
+            lib.display()
+        );
+    };
+    let name = real.file_name().unwrap_or_default().to_string_lossy();
+    assert!(
+        name.ends_with(&format!(".so.{CT2_VERSION}")),
+        "{} is {name}, not CTranslate2 {CT2_VERSION}, the version ct2rs's headers are",
+        lib.display()
+    );
+    let dir = dir.display();
+    println!("cargo:rustc-link-search=native={dir}");
+    println!("cargo:rustc-link-arg=-Wl,-rpath,{dir}");
+    println!("cargo:lib={dir}");
+}
+
+/// `NARRATED_CT2_LIB`, else set-up's folder in the user cache.
+fn lib_dir() -> PathBuf {
+    if let Some(d) = std::env::var_os("NARRATED_CT2_LIB").filter(|v| !v.is_empty()) {
+        return PathBuf::from(d);
+    }
+    let cache = std::env::var_os("XDG_CACHE_HOME")
+        .filter(|v| !v.is_empty())
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
+        .unwrap_or_else(|| PathBuf::from(".cache"));
+    cache
+        .join("narrated/ctranslate2")
+        .join(format!("ctranslate2-{CT2_VERSION}"))
+        .join("lib")
+}
