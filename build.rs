@@ -6,6 +6,13 @@ fn main() {
     // Set by torch-sys's build script (its `links = "tch"` metadata).
     if let Ok(lib) = std::env::var("DEP_TCH_LIBTORCH_LIB") {
         println!("cargo:rustc-link-arg=-Wl,-rpath,{lib}");
+        // libtorch before CTranslate2 in the binaries' library order. Both bundle MKL and
+        // oneDNN and export them; the dynamic linker binds a name to its first definition,
+        // so with CTranslate2 first, libtorch's own sgemm calls landed in CTranslate2's MKL
+        // ("Parameter 10 was incorrect on entry to SGEMM"). CTranslate2's references stay
+        // inside it (set-up marks it DT_SYMBOLIC); libtorch's find libtorch's first.
+        println!("cargo:rustc-link-search=native={lib}");
+        println!("cargo:rustc-link-lib=dylib=torch_cpu");
     }
     // Set by narrated-transcribe's build script (feature ct2-prebuilt).
     if let Ok(lib) = std::env::var("DEP_NARRATED_CT2_LIB") {
