@@ -6,7 +6,7 @@
 
 CARGO := scripts/cargo.sh
 
-.PHONY: demo test setup test-deps build fmt bench-transcribe bench-tokenizer bench-segmenter bench-sync bench-fuzz bench-lm-decode bench-narrator-step bench-narrate bench-closed-set
+.PHONY: demo test setup test-deps build fmt bench-transcribe bench-transcribe-sessions bench-tokenizer bench-segmenter bench-sync bench-fuzz bench-lm-decode bench-narrator-step bench-narrate bench-closed-set
 
 demo: setup build
 	@scripts/demo.sh
@@ -45,6 +45,11 @@ bench-transcribe: setup build
 	@python3 -m pip install --disable-pip-version-check -q -r benches/requirements.txt 2>&1 | grep -v "as the 'root' user" || true
 	@target/debug/narrated -q models install whisper-tiny-en-ct2 >/dev/null
 	$(CARGO) bench --bench transcribe --profile dev --locked
+
+# tests/transcribe.rs's simulated-session acceptance over five simulation seeds, per engine.
+bench-transcribe-sessions: setup build
+	@target/debug/narrated -q models install whisper-tiny-en-ct2 >/dev/null
+	@scripts/bench_transcribe_sessions.sh
 
 # Tokenizer training and tokenization speed against the same architecture in PyTorch
 # (the reference venv's torch 2.13.0, set up by test-deps).
