@@ -5,8 +5,11 @@
 //! version and folder; `NARRATED_CT2_LIB` points elsewhere). This script puts that folder
 //! on the link path of everything that links this crate and into the rpath of this
 //! crate's own tests; dependents read it as `DEP_NARRATED_CT2_LIB` for theirs, so nothing
-//! needs `LD_LIBRARY_PATH`. Feature `ct2-source`: ct2rs builds CTranslate2 from its
-//! sources with `CMake` (ruy GEMM), for platforms without a wheel.
+//! needs `LD_LIBRARY_PATH`. A library of one's own named by `NARRATED_CT2_LIB` must be
+//! version 4.8.4 and, if it bundles MKL or oneDNN, be linked `-Bsymbolic` (or marked
+//! `DT_SYMBOLIC` as set-up marks the wheel's): libtorch in the same process exports the
+//! same names (ARCHITECTURE.md, Transcription). Feature `ct2-source`: ct2rs builds
+//! CTranslate2 from its sources with `CMake` (ruy GEMM), for platforms without a wheel.
 
 use std::path::PathBuf;
 
