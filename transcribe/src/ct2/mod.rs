@@ -127,16 +127,11 @@ impl Decoder {
             .encode(&input, false)
             .map_err(|e| self.fail("encode", &e))?;
         let start = self.start_sequence(&encoded, opts)?;
-        let mut prompt = match self.vocab.id("<|startofprev|>") {
-            Some(prev) if opts.previous_text && !history.tokens.is_empty() => {
-                let from = history.tokens.len().saturating_sub(MAX_PREVIOUS_TOKENS);
-                let mut p = vec![prev];
-                p.extend_from_slice(&history.tokens[from..]);
-                p
-            }
-            _ => Vec::new(),
+        let prompt = if opts.previous_text {
+            history.prompt(&start, &self.vocab)
+        } else {
+            start.clone()
         };
-        prompt.extend_from_slice(&start);
         let options = WhisperOptions {
             beam_size: opts.beam.max(1),
             patience: 1.0,
@@ -170,7 +165,9 @@ impl Decoder {
             rate,
             result.no_speech_prob,
         )?;
-        history.record(&cuts, &verdicts, &self.vocab);
+        if opts.previous_text {
+            history.record(&cuts, &verdicts, &self.vocab);
+        }
         let segments = verdicts
             .into_iter()
             .filter_map(|v| match v {
@@ -327,6 +324,20 @@ pub struct History {
 }
 
 impl History {
+    /// The prompt for the next pass: `<|startofprev|>` and the last
+    /// [`MAX_PREVIOUS_TOKENS`] of the history, then `start`; `start` alone while the
+    /// history is empty.
+    fn prompt(&self, start: &[usize], vocab: &Vocabulary) -> Vec<usize> {
+        let mut prompt = Vec::new();
+        if let Some(prev) = vocab.sot_prev.filter(|_| !self.tokens.is_empty()) {
+            prompt.push(prev);
+            let from = self.tokens.len().saturating_sub(MAX_PREVIOUS_TOKENS);
+            prompt.extend_from_slice(&self.tokens[from..]);
+        }
+        prompt.extend_from_slice(start);
+        prompt
+    }
+
     /// Adds a pass's kept segments; a pass with an unheard segment (the decoder said text
     /// there is no audio for) resets the history instead, so the next pass starts clean
     /// (faster-whisper's `prompt_reset_on_temperature`, where a fallback marks the same).

@@ -25,6 +25,9 @@ pub struct Vocabulary {
     pub sot: usize,
     /// `<|0.00|>`: the first timestamp token.
     pub timestamp_begin: usize,
+    /// `<|startofprev|>`, which opens a previous-text prompt (`None`: the vocabulary has
+    /// none, and passes are never prompted).
+    pub sot_prev: Option<usize>,
     ids: HashMap<String, usize>,
 }
 
@@ -67,6 +70,7 @@ impl Vocabulary {
             eot,
             sot,
             timestamp_begin,
+            sot_prev: ids.get("<|startofprev|>").copied(),
             ids,
         })
     }
