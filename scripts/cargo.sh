@@ -27,7 +27,9 @@ if [ -z "${LIBTORCH:-}" ] && [ -z "${LIBTORCH_USE_PYTORCH:-}" ]; then
   export LIBTORCH
 fi
 # The prebuilt CTranslate2 (installed by scripts/setup.sh; narrated-transcribe's default
-# feature ct2-prebuilt): ct2rs's build script takes its link path from LIBRARY_PATH.
-LIBRARY_PATH="$("$(dirname "$0")/ctranslate2.sh" dir)${LIBRARY_PATH:+:$LIBRARY_PATH}"
-export LIBRARY_PATH
+# feature ct2-prebuilt): ct2rs's build script takes its link path from LIBRARY_PATH,
+# narrated-transcribe's (version check, rpath) from NARRATED_CT2_LIB.
+NARRATED_CT2_LIB="$("$(dirname "$0")/ctranslate2.sh" dir)"
+LIBRARY_PATH="$NARRATED_CT2_LIB${LIBRARY_PATH:+:$LIBRARY_PATH}"
+export NARRATED_CT2_LIB LIBRARY_PATH
 exec cargo "$@"

@@ -2,7 +2,8 @@
 //!
 //! Feature `ct2-prebuilt` (the default): CTranslate2's release build, the shared library
 //! of its PyPI wheel that `scripts/setup.sh` installs (`scripts/ctranslate2.sh` names the
-//! version and folder; `NARRATED_CT2_LIB` points elsewhere). This script puts that folder
+//! version and folder, which `scripts/cargo.sh` passes on as `NARRATED_CT2_LIB`; set it
+//! yourself to point elsewhere). This script puts that folder
 //! on the link path of everything that links this crate and into the rpath of this
 //! crate's own tests; dependents read it as `DEP_NARRATED_CT2_LIB` for theirs, so nothing
 //! needs `LD_LIBRARY_PATH`. A library of one's own named by `NARRATED_CT2_LIB` must be
@@ -19,7 +20,6 @@ const CT2_VERSION: &str = "4.8.4";
 
 fn main() {
     println!("cargo:rerun-if-env-changed=NARRATED_CT2_LIB");
-    println!("cargo:rerun-if-env-changed=XDG_CACHE_HOME");
     let prebuilt = std::env::var_os("CARGO_FEATURE_CT2_PREBUILT").is_some();
     let source = std::env::var_os("CARGO_FEATURE_CT2_SOURCE").is_some();
     match (prebuilt, source) {
@@ -31,7 +31,15 @@ fn main() {
         ),
         (false, false) => panic!("enable one of the features ct2-prebuilt, ct2-source"),
     }
-    let dir = lib_dir();
+    // Not derived here: scripts/ctranslate2.sh is the one place naming the folder, and
+    // ct2rs's own build needs scripts/cargo.sh's LIBRARY_PATH anyway.
+    let Some(dir) = std::env::var_os("NARRATED_CT2_LIB").filter(|v| !v.is_empty()) else {
+        panic!(
+            "NARRATED_CT2_LIB is not set: build through scripts/cargo.sh (or make), or set it \
+             to a folder with libctranslate2.so {CT2_VERSION}"
+        );
+    };
+    let dir = PathBuf::from(dir);
     let lib = dir.join("libctranslate2.so");
     let Ok(real) = lib.canonicalize() else {
         panic!(
@@ -50,20 +58,4 @@ fn main() {
     println!("cargo:rustc-link-search=native={dir}");
     println!("cargo:rustc-link-arg=-Wl,-rpath,{dir}");
     println!("cargo:lib={dir}");
-}
-
-/// `NARRATED_CT2_LIB`, else set-up's folder in the user cache.
-fn lib_dir() -> PathBuf {
-    if let Some(d) = std::env::var_os("NARRATED_CT2_LIB").filter(|v| !v.is_empty()) {
-        return PathBuf::from(d);
-    }
-    let cache = std::env::var_os("XDG_CACHE_HOME")
-        .filter(|v| !v.is_empty())
-        .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
-        .unwrap_or_else(|| PathBuf::from(".cache"));
-    cache
-        .join("narrated/ctranslate2")
-        .join(format!("ctranslate2-{CT2_VERSION}"))
-        .join("lib")
 }
