@@ -175,29 +175,100 @@ pub fn gt_events(tl: &Timeline) -> impl Iterator<Item = GtEvent> + '_ {
     })
 }
 
-/// The expert intervals and the post-processed proposals (confidence ≥ `threshold`) of
-/// the sessions `which`.
-pub fn segment_sessions(
-    model: &Segmenter,
-    batcher: &Batcher<'_>,
-    cfg: &SegmenterTrainConfig,
-    which: &[usize],
-    threshold: f64,
-) -> Result<(Vec<GtEvent>, Vec<PredEvent>)> {
-    let (mut gt, mut pred) = (Vec::new(), Vec::new());
-    for &s in which {
-        let tl = &batcher.timelines[s];
-        gt.extend(gt_events(tl));
-        let props: Vec<Proposal> = postprocess(
-            propose(model, batcher, &cfg.windows, &cfg.inference, s)?,
-            &cfg.inference,
-        )
-        .into_iter()
-        .filter(|p| p.score >= threshold)
-        .collect();
-        pred.extend(as_pred(&tl.session, &props));
+/// Every window's proposals for each session of `which`, before post-processing: what
+/// every post-processing of one model's output starts from. The forward passes are the
+/// cost, and they depend only on the windows and on the settings [`propose`] reads (the
+/// stride, the confidence floor, the edge margin), so the post-processing variants of a
+/// run's report (fusion, NMS, shared-span agreement) and its threshold choice share them.
+pub struct Proposed<'b, 'a> {
+    batcher: &'b Batcher<'a>,
+    which: Vec<usize>,
+    /// The settings the proposals were made with, where post-processing must match them.
+    made_with: (f64, f64, f64),
+    raw: Vec<Vec<Proposal>>,
+}
+
+impl<'b, 'a> Proposed<'b, 'a> {
+    /// Runs `model` over every window of the sessions `which` (`cfg`'s windows and stride).
+    pub fn new(
+        model: &Segmenter,
+        batcher: &'b Batcher<'a>,
+        cfg: &SegmenterTrainConfig,
+        which: &[usize],
+    ) -> Result<Self> {
+        let raw = which
+            .iter()
+            .map(|&s| propose(model, batcher, &cfg.windows, &cfg.inference, s))
+            .collect::<Result<_>>()?;
+        Ok(Self {
+            batcher,
+            which: which.to_vec(),
+            made_with: made_with(cfg),
+            raw,
+        })
     }
-    Ok((gt, pred))
+
+    /// Whether no session was proposed for.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.which.is_empty()
+    }
+
+    /// The expert intervals and the proposals post-processed under `cfg` (confidence ≥
+    /// `threshold`).
+    ///
+    /// # Panics
+    /// If `cfg` changes a setting the proposals were made with (a caller's error).
+    #[must_use]
+    pub fn segmented(
+        &self,
+        cfg: &SegmenterTrainConfig,
+        threshold: f64,
+    ) -> (Vec<GtEvent>, Vec<PredEvent>) {
+        assert_eq!(
+            made_with(cfg),
+            self.made_with,
+            "post-processing with other proposal settings than the proposals'"
+        );
+        let (mut gt, mut pred) = (Vec::new(), Vec::new());
+        for (&s, raw) in self.which.iter().zip(&self.raw) {
+            let tl = &self.batcher.timelines[s];
+            gt.extend(gt_events(tl));
+            let props: Vec<Proposal> = postprocess(raw.clone(), &cfg.inference)
+                .into_iter()
+                .filter(|p| p.score >= threshold)
+                .collect();
+            pred.extend(as_pred(&tl.session, &props));
+        }
+        (gt, pred)
+    }
+
+    /// The scores of the output post-processed under `cfg` at `threshold`.
+    #[must_use]
+    pub fn scores(&self, cfg: &SegmenterTrainConfig, threshold: f64) -> Scores {
+        let (gt, ranked) = self.segmented(cfg, 0.0);
+        scores(
+            &gt,
+            &gt_classes(self.batcher, &self.which),
+            &ranked,
+            cfg.windows.context_s,
+            threshold,
+        )
+    }
+
+    /// The output threshold of maximal F1 at tIoU 0.5 under `cfg`, and that F1 (on
+    /// validation sessions, where it is chosen).
+    #[must_use]
+    pub fn threshold(&self, cfg: &SegmenterTrainConfig) -> (f64, f64) {
+        let (gt, pred) = self.segmented(cfg, 0.0);
+        choose_threshold(&gt, &pred)
+    }
+}
+
+/// The settings [`propose`] reads: stride, confidence floor, edge margin.
+fn made_with(cfg: &SegmenterTrainConfig) -> (f64, f64, f64) {
+    let i = &cfg.inference;
+    (i.stride_s, i.floor, i.edge_s)
 }
 
 /// Segments and scores the sessions `which` at `threshold`.
@@ -208,25 +279,7 @@ pub fn score_sessions(
     which: &[usize],
     threshold: f64,
 ) -> Result<Scores> {
-    let (gt, ranked) = segment_sessions(model, batcher, cfg, which, 0.0)?;
-    Ok(scores(
-        &gt,
-        &gt_classes(batcher, which),
-        &ranked,
-        cfg.windows.context_s,
-        threshold,
-    ))
-}
-
-/// The output threshold of maximal F1 at tIoU 0.5 on the validation sessions, and that F1.
-pub fn validation_threshold(
-    model: &Segmenter,
-    batcher: &Batcher<'_>,
-    cfg: &SegmenterTrainConfig,
-    validation: &[usize],
-) -> Result<(f64, f64)> {
-    let (gt, pred) = segment_sessions(model, batcher, cfg, validation, 0.0)?;
-    Ok(choose_threshold(&gt, &pred))
+    Ok(Proposed::new(model, batcher, cfg, which)?.scores(cfg, threshold))
 }
 
 #[cfg(test)]

@@ -18,7 +18,7 @@
 use super::augment::Augment;
 use super::config::SegmenterTrainConfig;
 use super::data::{Batcher, Grid, Timeline, Timelines, Window, windows};
-use super::eval::{Scores, score_sessions};
+use super::eval::{Proposed, Scores, score_sessions};
 use super::loss::set_loss;
 use super::model::{Segmenter, SegmenterConfig};
 use crate::nn::adam::{Adam, AdamConfig};
@@ -489,8 +489,9 @@ pub(crate) fn close(
     parts: &Parts,
     state: &TrainState,
 ) -> Result<TrainReport> {
-    let (threshold, val_f1) =
-        super::eval::validation_threshold(model, batcher, cfg, &parts.validation)?;
+    let validation = Proposed::new(model, batcher, cfg, &parts.validation)?;
+    let test = Proposed::new(model, batcher, cfg, &parts.test)?;
+    let (threshold, val_f1) = validation.threshold(cfg);
     Ok(TrainReport {
         epochs: state.epochs,
         best_epoch: state.best_epoch,
@@ -498,14 +499,10 @@ pub(crate) fn close(
         threshold,
         threshold_from: "validation".to_owned(),
         val_f1,
-        validation: score_sessions(model, batcher, cfg, &parts.validation, threshold)?,
-        test: if parts.test.is_empty() {
-            None
-        } else {
-            Some(score_sessions(model, batcher, cfg, &parts.test, threshold)?)
-        },
+        validation: validation.scores(cfg, threshold),
+        test: (!test.is_empty()).then(|| test.scores(cfg, threshold)),
         targets_per_window: TargetsPerWindow::default(),
-        postprocessing: post_variants(model, batcher, cfg, parts)?,
+        postprocessing: post_variants(cfg, &validation, &test),
         seconds: 0.0,
     })
 }
@@ -514,13 +511,13 @@ pub(crate) fn close(
 /// run's own fusion does not (and the variant without it when the run's does).
 pub const AGREE_VARIANT: f64 = 0.5;
 
+/// Every post-processing variant of the report on the same weights and proposals, each
+/// with its own threshold chosen on validation.
 fn post_variants(
-    model: &Segmenter,
-    batcher: &Batcher<'_>,
     cfg: &SegmenterTrainConfig,
-    parts: &Parts,
-) -> Result<Vec<PostVariant>> {
-    let mut out = Vec::new();
+    validation: &Proposed<'_, '_>,
+    test: &Proposed<'_, '_>,
+) -> Vec<PostVariant> {
     let agree = cfg.inference.fuse_agree;
     // The last: the fusion with the other shared-span setting, on the same weights.
     let other = if agree > 0.0 { 0.0 } else { AGREE_VARIANT };
@@ -531,27 +528,24 @@ fn post_variants(
         (false, false, agree),
         (true, true, other),
     ];
-    for (fuse, identity_nms, fuse_agree) in variants {
-        let mut c = cfg.clone();
-        c.inference.fuse = fuse;
-        c.inference.identity_nms = identity_nms;
-        c.inference.fuse_agree = fuse_agree;
-        let (threshold, _) =
-            super::eval::validation_threshold(model, batcher, &c, &parts.validation)?;
-        out.push(PostVariant {
-            fuse,
-            identity_nms,
-            fuse_agree,
-            threshold,
-            validation: score_sessions(model, batcher, &c, &parts.validation, threshold)?,
-            test: if parts.test.is_empty() {
-                None
-            } else {
-                Some(score_sessions(model, batcher, &c, &parts.test, threshold)?)
-            },
-        });
-    }
-    Ok(out)
+    variants
+        .into_iter()
+        .map(|(fuse, identity_nms, fuse_agree)| {
+            let mut c = cfg.clone();
+            c.inference.fuse = fuse;
+            c.inference.identity_nms = identity_nms;
+            c.inference.fuse_agree = fuse_agree;
+            let (threshold, _) = validation.threshold(&c);
+            PostVariant {
+                fuse,
+                identity_nms,
+                fuse_agree,
+                threshold,
+                validation: validation.scores(&c, threshold),
+                test: (!test.is_empty()).then(|| test.scores(&c, threshold)),
+            }
+        })
+        .collect()
 }
 
 /// One epoch; returns the mean loss and its confidence, ℓ1, `GIoU`, identity, class and
