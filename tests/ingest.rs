@@ -633,6 +633,71 @@ fn sync_holds_where_the_first_method_failed_and_flags_what_it_cannot_trust() {
     }
 }
 
+/// The recorder on the two sessions where it followed the wrong claps (`make
+/// bench-transcribe-sessions`, four sensors, two of them arms: 3 minutes, seed 3's P03 and
+/// seed 4's P04). In P03 both wrists felt the swing into the opening claps as an impact,
+/// and the pair it makes with the first contact came first: the recorder was put 0.44 s
+/// off and its closing claps "not heard". In P04 the left wrist's clock is 2 s off (too
+/// few anchors, offset only): the opening claps were that wrist's, the closing the other's.
+/// Chosen together, opening and closing pairs that agree with the recorder's own span,
+/// from the more certain arm, put it within a sample; the wrist itself stays flagged.
+#[test]
+fn the_recorder_follows_the_claps_not_the_swing_into_them_nor_an_arm_seconds_off() {
+    let dir = tempfile::tempdir().unwrap();
+    for (seed, participants, session) in [("3", "3", "P03_s1"), ("4", "4", "P04_s1")] {
+        let raw = dir.path().join(format!("raw-{seed}"));
+        common::simulate(
+            &raw,
+            &[
+                "--participants",
+                participants,
+                "--minutes",
+                "3",
+                "--seed",
+                seed,
+                "--positions",
+                "chest,pelvis,wrist_l,wrist_r",
+                "--no-video",
+            ],
+        );
+        let store = dir.path().join(format!("store-{seed}"));
+        let raw_session = raw.join(session);
+        run_ok(&[
+            "ingest",
+            "--no-transcribe",
+            raw_session.to_str().unwrap(),
+            "--out",
+            store.to_str().unwrap(),
+            "--truth-from",
+            raw.to_str().unwrap(),
+        ]);
+        let report = json(&store.join(session).join("report/quality.json"));
+        let recorder = &report["media"][0];
+        assert_eq!(
+            recorder["sync_events"], 4,
+            "seed {seed} {session}: {recorder}"
+        );
+        let truth = &recorder["true_error_ms"];
+        let (median, max) = (
+            truth["median_ms"].as_f64().unwrap(),
+            truth["max_ms"].as_f64().unwrap(),
+        );
+        assert!(
+            median < 10.0 && max < 33.0,
+            "seed {seed} {session}: recorder {median:.1} ms median, {max:.1} ms max"
+        );
+        if seed == "4" {
+            let wrist = report["streams"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|s| s["position"] == "wrist_l")
+                .unwrap();
+            assert_eq!(wrist["sync_flagged"], true, "{wrist}");
+        }
+    }
+}
+
 #[test]
 fn truth_from_a_file_that_is_not_truth_names_it() {
     let dir = tempfile::tempdir().unwrap();

@@ -28,11 +28,11 @@ pub(super) fn sync_media(
     warnings: &mut Vec<Warning>,
 ) -> Result<Media> {
     // Audio and video, synchronized through the claps the arm IMUs felt.
-    let arms: Vec<(&RawImu, crate::sync::model::ClockModel)> = streams
+    let arms: Vec<(&RawImu, crate::sync::model::ClockModel, f64)> = streams
         .iter()
         .zip(syncs)
         .filter(|((p, _), _)| crate::sync::gestures::ARMS.contains(p))
-        .filter_map(|((_, r), s)| s.as_ref().map(|s| (r, s.fit.model)))
+        .filter_map(|((_, r), s)| s.as_ref().map(|s| (r, s.fit.model, s.uncertainty_max_ms)))
         .collect();
     let claps = crate::sync::audio::imu_claps(&arms, duration);
     let mut media = Vec::new();
@@ -170,7 +170,7 @@ fn media_files(raw_dir: &Path) -> Result<Vec<(PathBuf, &'static str)>> {
 fn media_stream(
     file: &Path,
     kind: &'static str,
-    claps: &[f64],
+    claps: &crate::sync::audio::SessionClaps,
     drift_bound_ppm: f64,
 ) -> Result<MediaOutcome> {
     let audio = crate::media::decode_audio(file)?;

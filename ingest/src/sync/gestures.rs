@@ -65,9 +65,6 @@ const CLAP_FLOOR_S: f64 = 0.002;
 /// milliseconds, and a double clap's two contacts are 0.4 s apart.
 const SAME_EVENT_S: f64 = 0.05;
 
-/// The opening and closing double clap (session seconds) one arm felt, where it did.
-pub type Claps = [Option<(f64, f64)>; 2];
-
 /// Double claps (two events 0.3–0.5 s apart) among event times.
 #[must_use]
 pub fn pairs(times: &[f64]) -> Vec<(f64, f64)> {
@@ -147,46 +144,76 @@ fn landing_candidates(raw: &RawImu, model: &ClockModel, duration: f64) -> [Vec<f
     blocks(&times, duration)
 }
 
-/// In each block, the event most streams felt (ties: the first of the opening block, the
-/// last of the closing, where the sync gestures are), and each stream's own timing of
-/// it. Streams choosing alone picked a jump's landing for a clap, or a pair shifted by one
-/// contact, wherever a movement near the gesture made another impact.
-fn matched<T: Copy>(all: &[[Vec<T>; 2]], at: impl Fn(&T) -> f64) -> Vec<[Option<T>; 2]> {
+/// Each block's events, ranked, each as every stream's own timing of it (where it felt it).
+pub type Ranked<T> = [Vec<Vec<Option<T>>>; 2];
+
+/// In each block, every event some stream felt, the most-felt first (ties: the earlier in
+/// the opening block, the later in the closing, where the sync gestures are), each with
+/// every stream's own timing of it; an event within [`SAME_EVENT_S`] of a better-ranked
+/// one is that one. Streams choosing alone picked a jump's landing for a clap, or a pair
+/// shifted by one contact, wherever a movement near the gesture made another impact.
+fn ranked<T: Copy>(all: &[[Vec<T>; 2]], at: impl Fn(&T) -> f64) -> Ranked<T> {
     let nearest = |own: &[T], t: f64| -> Option<T> {
         own.iter()
             .copied()
             .filter(|e| (at(e) - t).abs() <= SAME_EVENT_S)
             .min_by(|a, b| (at(a) - t).abs().total_cmp(&(at(b) - t).abs()))
     };
-    let chosen: [Option<f64>; 2] = std::array::from_fn(|block| {
+    std::array::from_fn(|block| {
         let support = |t: f64| {
             all.iter()
                 .filter(|c| nearest(&c[block], t).is_some())
                 .count()
         };
-        all.iter()
+        let mut events: Vec<(usize, f64)> = all
+            .iter()
             .flat_map(|c| c[block].iter().map(&at))
-            .max_by(|&a, &b| {
-                support(a).cmp(&support(b)).then(if block == 0 {
-                    b.total_cmp(&a)
-                } else {
-                    a.total_cmp(&b)
-                })
+            .map(|t| (support(t), t))
+            .collect();
+        events.sort_by(|a, b| {
+            b.0.cmp(&a.0).then(if block == 0 {
+                a.1.total_cmp(&b.1)
+            } else {
+                b.1.total_cmp(&a.1)
             })
-    });
-    all.iter()
-        .map(|c| std::array::from_fn(|block| nearest(&c[block], chosen[block]?)))
+        });
+        let mut taken: Vec<f64> = Vec::new();
+        for (_, t) in events {
+            if taken.iter().all(|u| (u - t).abs() > SAME_EVENT_S) {
+                taken.push(t);
+            }
+        }
+        taken
+            .into_iter()
+            .map(|t| all.iter().map(|c| nearest(&c[block], t)).collect())
+            .collect()
+    })
+}
+
+/// In each block, the event most streams felt ([`ranked`]'s first) and each stream's own
+/// timing of it.
+fn matched<T: Copy>(all: &[[Vec<T>; 2]], at: impl Fn(&T) -> f64) -> Vec<[Option<T>; 2]> {
+    let [opening, closing] = ranked(all, at);
+    (0..all.len())
+        .map(|s| {
+            [
+                opening.first().and_then(|e| e[s]),
+                closing.first().and_then(|e| e[s]),
+            ]
+        })
         .collect()
 }
 
-/// The opening and closing double clap of every arm, matched across the arms.
+/// Every double clap the arms felt in the opening and in the closing block, the most-felt
+/// first ([`ranked`]), each as every arm's own timing of its two contacts (session
+/// seconds), where that arm felt it.
 #[must_use]
-pub fn arm_claps(arms: &[(&RawImu, ClockModel)], duration: f64) -> Vec<Claps> {
+pub fn arm_claps(arms: &[(&RawImu, ClockModel)], duration: f64) -> Ranked<(f64, f64)> {
     let all: Vec<[Vec<(f64, f64)>; 2]> = arms
         .iter()
         .map(|(raw, model)| clap_candidates(raw, model, duration))
         .collect();
-    matched(&all, |p| p.0)
+    ranked(&all, |p| p.0)
 }
 
 /// The aligned streams of `group`: index, recording, fitted clock.
@@ -561,12 +588,14 @@ mod tests {
             (&raws[0], ClockModel::shift(-100.0)),
             (&raws[1], ClockModel::shift(-250.0)),
         ];
-        for claps in arm_claps(&arms, DURATION) {
-            let [Some(open), Some(close)] = claps else {
-                panic!("a block without its claps: {claps:?}");
-            };
-            for (found, truth) in [open.0, open.1, close.0, close.1].into_iter().zip(CLAPS) {
-                assert!((found - truth).abs() < 1e-3, "{found} for {truth}");
+        let [opening, closing] = arm_claps(&arms, DURATION);
+        // Each block's best-felt double clap is the clap, felt by both arms.
+        for (block, truth) in [(&opening, &CLAPS[..2]), (&closing, &CLAPS[2..])] {
+            assert_eq!(block[0].len(), 2);
+            for felt in &block[0] {
+                let (a, b) = felt.expect("an arm that did not feel the claps");
+                assert!((a - truth[0]).abs() < 1e-3, "{a} for {}", truth[0]);
+                assert!((b - truth[1]).abs() < 1e-3, "{b} for {}", truth[1]);
             }
         }
     }

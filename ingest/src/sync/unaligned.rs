@@ -24,11 +24,11 @@ pub enum Unaligned {
         /// The stream's file.
         file: PathBuf,
     },
-    /// The arm IMUs show fewer than two sync claps to hear in the audio.
+    /// The arm IMUs felt no double clap in the opening block to hear in the audio.
     #[error("no sync claps found in the arm IMUs")]
     NoImuClaps,
-    /// The recording's first 90 s hold no double clap.
-    #[error("{}: no double clap heard in its first 90 s", file.display())]
+    /// The recording's first 90 s hold no double clap spaced as one the arms felt.
+    #[error("{}: no double clap heard in its first 90 s with the spacing of one the arm IMUs felt", file.display())]
     NoOpeningClaps {
         /// The audio or video file.
         file: PathBuf,
