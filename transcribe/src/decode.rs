@@ -115,6 +115,11 @@ const MIN_CONTEXT: i32 = 200;
 /// on both sides of a word, plus the shortest word).
 const MIN_TAIL_S: f64 = 0.5;
 
+/// Shortest aligned time per word of a segment that has audio behind it, centiseconds:
+/// even fast speech spends over 150 ms a word. Less is text the alignment found no audio
+/// for (each engine's `unheard`).
+pub(crate) const MIN_CS_PER_WORD: i64 = 5;
+
 /// Most passes over one window (a window is ≤ 28 s; each pass decodes at least a word).
 const MAX_PASSES: usize = 8;
 

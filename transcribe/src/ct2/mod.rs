@@ -12,7 +12,8 @@ pub mod mel;
 pub mod tokens;
 
 use crate::decode::{
-    DecodeOptions, FULL_CONTEXT, Pass, Segment, Token, fitted_context, passes, segment,
+    DecodeOptions, FULL_CONTEXT, MIN_CS_PER_WORD, Pass, Segment, Token, fitted_context, passes,
+    segment,
 };
 use crate::windows::Window;
 use crate::{Error, Result};
@@ -369,10 +370,6 @@ enum Verdict {
     /// Text the alignment found no audio for (see [`unheard`]).
     Unheard,
 }
-
-/// Shortest aligned time per word of a segment that has audio behind it, centiseconds:
-/// even fast speech spends over 150 ms a word.
-const MIN_CS_PER_WORD: i64 = 5;
 
 /// Whether a segment is text the alignment found no audio for: its tokens crossed in
 /// less than [`MIN_CS_PER_WORD`] a word. That is how a repetition past the end of the

@@ -3,7 +3,10 @@
 
 mod ffi;
 
-use crate::decode::{DecodeOptions, Pass, Segment, Token, fitted_context, passes, segment};
+use crate::decode::{
+    DecodeOptions, MIN_CS_PER_WORD, Pass, Segment, Token, fitted_context, group_words, passes,
+    segment,
+};
 use crate::windows::Window;
 use crate::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -117,6 +120,10 @@ impl Decoder {
             if text.is_empty() {
                 continue;
             }
+            if unheard(&tokens) {
+                tracing::debug!(text, "segment the alignment found no audio for: dropped");
+                continue;
+            }
             out.push(segment(
                 window,
                 rate,
@@ -127,6 +134,30 @@ impl Decoder {
             ));
         }
         out
+    }
+}
+
+/// Whether a segment is text the alignment found no audio for, as the CT2 engine judges
+/// it: its words crossed in less than [`MIN_CS_PER_WORD`] a word. whisper.cpp's DTW says
+/// where the path leaves each token, not where it enters the first, so the time is
+/// measured over the words after the first (from the first word's end to the last's).
+/// That is how a repetition in the trailing silence looks: seed 2's P04 of `make
+/// bench-transcribe-sessions`, "I'm going to lie down for a bit" decoded a second time in
+/// the same pass, its last seven words aligned into 4 cs. Without DTW times (`dtw < 0`),
+/// or with one word, nothing is judged.
+fn unheard(tokens: &[Token]) -> bool {
+    if tokens.iter().any(|t| t.dtw < 0) {
+        return false;
+    }
+    let words: Vec<_> = group_words(tokens)
+        .into_iter()
+        .filter(|w| w.text.chars().any(char::is_alphanumeric))
+        .collect();
+    match (words.get(1), words.last()) {
+        (Some(second), Some(last)) if words.len() > 1 => {
+            last.end_cs - second.start_cs < MIN_CS_PER_WORD * (words.len() as i64 - 1)
+        }
+        _ => false,
     }
 }
 
@@ -235,5 +266,51 @@ fn dtw_mode(h: &Hparams) -> DtwMode<'static> {
     };
     DtwMode::ModelPreset {
         model_preset: preset,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn token(text: &str, t0: i64, dtw: i64) -> Token {
+        Token {
+            text: text.into(),
+            p: 0.9,
+            t0,
+            t1: t0 + 10,
+            dtw,
+        }
+    }
+
+    #[test]
+    fn a_repetition_aligned_into_a_few_frames_is_unheard() {
+        // "I'm going to lie": heard over 2 s; said again, its last three words in 3 cs.
+        let heard = [
+            token(" I", 0, 40),
+            token("'m", 40, 80),
+            token(" going", 80, 120),
+            token(" to", 120, 150),
+            token(" lie", 150, 200),
+        ];
+        assert!(!unheard(&heard));
+        let again = [
+            token(" I", 160, 190),
+            token("'m", 190, 201),
+            token(" going", 201, 201),
+            token(" to", 201, 202),
+            token(" lie", 202, 204),
+        ];
+        assert!(unheard(&again));
+        // One word, or no DTW times, is not judged.
+        assert!(!unheard(&again[..2]));
+        let no_dtw: Vec<Token> = again
+            .iter()
+            .map(|t| Token {
+                dtw: -1,
+                ..t.clone()
+            })
+            .collect();
+        assert!(!unheard(&no_dtw));
     }
 }
