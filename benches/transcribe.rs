@@ -19,6 +19,15 @@
 //!
 //! Every line's words (start time and text), the references and the WAVs are written to
 //! `target/bench-transcribe/`, so a WER difference can be read word by word.
+//!
+//! ```sh
+//! cargo bench --bench transcribe --profile dev -- [--seeds 3,1,2,4,5] [--beams 1,5]
+//!     [--engines ct2,whispercpp] [--fitted-only] [--no-peer]
+//! ```
+//! `--seeds` draws other or more recordings (a narrower question over more audio: e.g.
+//! `--seeds 1-15 --beams 5 --engines ct2 --fitted-only` for the default engine's beam 5
+//! against the peer's); `--fitted-only` runs only our default context, no prompt;
+//! `--no-peer` leaves faster-whisper out.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a benchmark: a panic is its failure report
 
 use narrated_dataset::NoProgress;
@@ -100,9 +109,10 @@ fn main() {
         .unwrap()
         .unwrap()
         .dir;
+    let pick = Selection::from_args();
     let out = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-transcribe");
     fs_err::create_dir_all(&out).unwrap();
-    let recordings = recordings(&out);
+    let recordings = recordings(&out, &pick.seeds);
     println!(
         "audio: {} recordings of dense narration, {:.1} s and {} words in all",
         recordings.len(),
@@ -112,6 +122,9 @@ fn main() {
 
     let mut ours = [f64::NAN; 2]; // the default engine's RTF, greedy and beam 5
     for (engine, path) in [(Engine::Ct2, &ct2), (Engine::WhisperCpp, &model)] {
+        if !pick.engines.contains(&engine) {
+            continue;
+        }
         let began = Instant::now();
         let decoder = Decoder::load(engine, path, 2).unwrap();
         let load_s = began.elapsed().as_secs_f64();
@@ -132,6 +145,10 @@ fn main() {
             (5, false, false),
             (1, true, true),
         ] {
+            if !pick.beams.contains(&beam) || (pick.fitted_only && (!fit_context || previous_text))
+            {
+                continue;
+            }
             let opts = TranscribeOptions {
                 decode: DecodeOptions {
                     threads: 2,
@@ -171,15 +188,67 @@ fn main() {
 
     // The peer, same audio and weights.
     for (beam, ours) in [(1, ours[0]), (5, ours[1])] {
+        if !pick.peer || !pick.beams.contains(&beam) {
+            continue;
+        }
         if !peer(&recordings, &ct2, beam, ours, &out) {
             return;
         }
     }
 }
 
-/// The recordings, written to `out` with their references.
-fn recordings(out: &Path) -> Vec<Recording> {
-    SEEDS
+/// Which recordings and lines to run (the command line's options; all by default).
+struct Selection {
+    seeds: Vec<u64>,
+    beams: Vec<usize>,
+    engines: Vec<Engine>,
+    fitted_only: bool,
+    peer: bool,
+}
+
+impl Selection {
+    fn from_args() -> Self {
+        let args: Vec<String> = std::env::args().collect();
+        let arg = |name: &str| {
+            args.iter()
+                .position(|a| a == name)
+                .and_then(|i| args.get(i + 1))
+                .map(String::as_str)
+        };
+        Self {
+            seeds: arg("--seeds").map_or_else(|| SEEDS.to_vec(), list),
+            beams: arg("--beams").map_or_else(
+                || vec![1, 5],
+                |v| {
+                    list(v)
+                        .into_iter()
+                        .map(|b| usize::try_from(b).unwrap())
+                        .collect()
+                },
+            ),
+            engines: arg("--engines").map_or_else(
+                || vec![Engine::Ct2, Engine::WhisperCpp],
+                |v| v.split(',').map(|e| e.parse().unwrap()).collect(),
+            ),
+            fitted_only: args.iter().any(|a| a == "--fitted-only"),
+            peer: !args.iter().any(|a| a == "--no-peer"),
+        }
+    }
+}
+
+/// Seeds as `3,1,2` or a range `1-15`.
+fn list(v: &str) -> Vec<u64> {
+    v.split(',')
+        .flat_map(|part| match part.split_once('-') {
+            Some((a, b)) => (a.parse::<u64>().unwrap()..=b.parse().unwrap()).collect(),
+            None => vec![part.parse().unwrap()],
+        })
+        .collect()
+}
+
+/// The recordings of `seeds`, written to `out` with their references.
+fn recordings(out: &Path, seeds: &[u64]) -> Vec<Recording> {
+    seeds
         .iter()
         .map(|&seed| {
             let (pcm, reference) = dense_narration(seed);
