@@ -362,7 +362,22 @@ pub(crate) fn segment(
     let at = |cs: i64, edge: Edge| {
         window.to_source((cs.max(0) as f64 * 0.01 * f64::from(rate)) as usize, edge)
     };
-    let words = group_words(tokens)
+    let timed: Vec<TimedText> = group_words(tokens)
+        .into_iter()
+        .filter(|w| w.text.chars().any(char::is_alphanumeric))
+        .collect();
+    let heard = without_unheard_runs(&timed);
+    // Where words were dropped, the text is what is left of them.
+    let text = if heard.len() < timed.len() {
+        heard
+            .iter()
+            .map(|w| w.text.as_str())
+            .collect::<Vec<_>>()
+            .join(" ")
+    } else {
+        text
+    };
+    let words = heard
         .into_iter()
         .map(|w| Word {
             start: at(w.start_cs, Edge::Start),
@@ -370,7 +385,6 @@ pub(crate) fn segment(
             text: w.text,
             confidence: w.confidence,
         })
-        .filter(|w| w.text.chars().any(char::is_alphanumeric))
         .collect::<Vec<_>>();
     // A segment spans its words: whisper's segment timestamps are coarser (a segment
     // often "starts" where the previous one ended, seconds before speech).
@@ -388,10 +402,74 @@ pub(crate) fn segment(
     }
 }
 
+/// Fewest consecutive words crossed in no time that make a run of unheard text.
+const UNHEARD_RUN: usize = 3;
+
+/// `words` without every run of [`UNHEARD_RUN`] or more consecutive words that the
+/// alignment crossed in under [`MIN_CS_PER_WORD`] each: text the decoder wrote with no
+/// audio behind it, inside a segment that also holds real words (beam search on seed 6
+/// of the bench's recordings: "I have to answer an email from work" said twice more
+/// after the real sentence, twelve words at two instants), which the whole-segment
+/// rules of the engines do not see.
+fn without_unheard_runs(words: &[TimedText]) -> Vec<TimedText> {
+    let fleeting = |w: &TimedText| w.end_cs - w.start_cs < MIN_CS_PER_WORD;
+    let mut keep = vec![true; words.len()];
+    let mut i = 0;
+    while i < words.len() {
+        let run = words[i..].iter().take_while(|w| fleeting(w)).count();
+        if run >= UNHEARD_RUN {
+            keep[i..i + run].iter_mut().for_each(|k| *k = false);
+        }
+        i += run.max(1);
+    }
+    words
+        .iter()
+        .zip(keep)
+        .filter(|&(_, k)| k)
+        .map(|(w, _)| w.clone())
+        .collect()
+}
+
 pub(crate) fn mean(x: &[f32]) -> f32 {
     if x.is_empty() {
         0.0
     } else {
         x.iter().sum::<f32>() / x.len() as f32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn word(text: &str, start_cs: i64, end_cs: i64) -> TimedText {
+        TimedText {
+            start_cs,
+            end_cs,
+            text: text.into(),
+            confidence: 0.9,
+        }
+    }
+
+    #[test]
+    fn a_run_of_words_crossed_in_no_time_is_dropped_and_short_words_are_not() {
+        let said = [
+            word("email", 100, 140),
+            word("from", 140, 170),
+            word("work", 170, 210),
+            // Said again with no audio behind it.
+            word("I", 210, 210),
+            word("have", 210, 210),
+            word("to", 210, 211),
+            word("answer", 211, 230),
+            // Two quick words in a row are speech, not a run.
+            word("a", 230, 233),
+            word("the", 233, 236),
+            word("bit", 236, 260),
+        ];
+        let heard = without_unheard_runs(&said);
+        let kept: Vec<&str> = heard.iter().map(|w| w.text.as_str()).collect();
+        assert_eq!(kept, ["email", "from", "work", "answer", "a", "the", "bit"]);
+        assert_eq!(without_unheard_runs(&said[..3]), said[..3].to_vec());
     }
 }
