@@ -79,7 +79,8 @@ ensure_ref_venv() {
     rm -rf "$venv"
     python3 -m venv "$venv"
   fi
-  "$venv/bin/python" -m pip install --disable-pip-version-check -q -r "$req"
+  # No wheel cache: the CUDA wheels alone are ~3 GB, installed once and never read again.
+  "$venv/bin/python" -m pip install --disable-pip-version-check -q --no-cache-dir -r "$req"
   echo "$stamp" > "$venv/.narrated-stamp"
 }
 
@@ -94,7 +95,7 @@ ensure_libtorch() {
   [ -f "$dir/.narrated-complete" ] && return 0
   log "pip install libtorch $(scripts/libtorch.sh version) into $dir (first time: ~1.2 GB)"
   rm -rf "$dir" "$dir.partial"
-  python3 -m pip install --disable-pip-version-check -q --no-deps --target "$dir.partial" \
+  python3 -m pip install --disable-pip-version-check -q --no-cache-dir --no-deps --target "$dir.partial" \
     $(scripts/libtorch.sh requirements) 2>&1 | grep -v "as the 'root' user" || true
   [ -f "$dir.partial/torch/lib/libtorch_cpu.so" ] || { log "libtorch install failed"; exit 1; }
   mv "$dir.partial" "$dir"
