@@ -642,7 +642,7 @@ fn sync_holds_where_the_first_method_failed_and_flags_what_it_cannot_trust() {
 /// Chosen together, opening and closing pairs that agree with the recorder's own span,
 /// from the more certain arm, put it within a sample; the wrist itself stays flagged.
 #[test]
-fn the_recorder_follows_the_claps_not_the_swing_into_them_nor_an_arm_seconds_off() {
+fn the_recorder_follows_the_claps_not_the_swing_into_them_nor_an_arm_seconds_off_which_is_named() {
     let dir = tempfile::tempdir().unwrap();
     for (seed, participants, session) in [("3", "3", "P03_s1"), ("4", "4", "P04_s1")] {
         let raw = dir.path().join(format!("raw-{seed}"));
@@ -694,6 +694,16 @@ fn the_recorder_follows_the_claps_not_the_swing_into_them_nor_an_arm_seconds_off
                 .find(|s| s["position"] == "wrist_l")
                 .unwrap();
             assert_eq!(wrist["sync_flagged"], true, "{wrist}");
+            // Its worst case no longer claims ±105 ms for a clock 2 s off: the claps it
+            // felt 2 s from the other wrist's say so.
+            let (claimed, true_max) = (
+                wrist["uncertainty_max_ms"].as_f64().unwrap(),
+                wrist["true_error_ms"]["max_ms"].as_f64().unwrap(),
+            );
+            assert!(
+                true_max > 1000.0 && claimed >= true_max,
+                "wrist_l claims ±{claimed:.0} ms, truly {true_max:.0} ms off"
+            );
         }
     }
 }

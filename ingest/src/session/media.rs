@@ -32,7 +32,7 @@ pub(super) fn sync_media(
         .iter()
         .zip(syncs)
         .filter(|((p, _), _)| crate::sync::gestures::ARMS.contains(p))
-        .filter_map(|((_, r), s)| s.as_ref().map(|s| (r, s.fit.model, s.uncertainty_max_ms)))
+        .filter_map(|((_, r), s)| s.as_ref().map(|s| (r, s.fit.model, s.uncertainty_ms)))
         .collect();
     let claps = crate::sync::audio::imu_claps(&arms, duration);
     let mut media = Vec::new();

@@ -17,7 +17,9 @@ pub struct SessionClap {
     pub contacts: (f64, f64),
     /// How many arms felt it.
     pub arms: usize,
-    /// The median of those arms' stated worst-case clock errors, ms.
+    /// The median of those arms' stated typical clock errors, ms: what each arm's own
+    /// anchors say of it. Not the worst case, which the gesture cross-check raises to the
+    /// disagreement it found for every arm party to it, the right one too.
     pub claim_ms: f64,
 }
 
@@ -43,7 +45,7 @@ pub struct SessionClaps {
 }
 
 /// The sync claps on the session clock, from every synchronized arm IMU (its recording,
-/// fitted clock and stated worst-case error in ms).
+/// fitted clock and stated typical error in ms).
 #[must_use]
 pub fn imu_claps(arms: &[(&RawImu, ClockModel, f64)], duration: f64) -> SessionClaps {
     let fitted: Vec<(&RawImu, ClockModel)> = arms.iter().map(|a| (a.0, a.1)).collect();
