@@ -313,7 +313,7 @@ pub(crate) struct TimedText {
 /// word starts at the DTW time of the token before it and ends at the DTW time of its own
 /// last token. The first word of a segment has no token before it and keeps `t0`; without
 /// DTW (`dtw < 0`) the first estimates are used throughout.
-pub(crate) fn group_words(tokens: &[Token]) -> Vec<TimedText> {
+fn group_words(tokens: &[Token]) -> Vec<TimedText> {
     let mut groups: Vec<Vec<usize>> = Vec::new();
     for (i, t) in tokens.iter().enumerate() {
         let is_punct = t.text.trim().chars().all(|c| c.is_ascii_punctuation());
@@ -347,14 +347,22 @@ pub(crate) fn group_words(tokens: &[Token]) -> Vec<TimedText> {
         .collect()
 }
 
-/// A segment of `window` from its timed tokens (centiseconds of window time): its words
-/// (those with a letter or digit), spanning them; `fallback` (centiseconds) when no word
-/// survives.
+/// A segment's timed words ([`group_words`]) that say something: those with a letter or
+/// digit. Both engines judge a segment on these ([`segment`], their whole-segment rules).
+pub(crate) fn spoken_words(tokens: &[Token]) -> Vec<TimedText> {
+    group_words(tokens)
+        .into_iter()
+        .filter(|w| w.text.chars().any(char::is_alphanumeric))
+        .collect()
+}
+
+/// A segment of `window` from its timed tokens and their [`spoken_words`] (centiseconds
+/// of window time), spanning its words; `fallback` (centiseconds) when no word survives.
 pub(crate) fn segment(
     window: &Window,
     rate: u32,
     text: String,
-    tokens: &[Token],
+    (tokens, timed): (&[Token], Vec<TimedText>),
     fallback: (i64, i64),
     no_speech_prob: f32,
 ) -> Segment {
@@ -362,10 +370,6 @@ pub(crate) fn segment(
     let at = |cs: i64, edge: Edge| {
         window.to_source((cs.max(0) as f64 * 0.01 * f64::from(rate)) as usize, edge)
     };
-    let timed: Vec<TimedText> = group_words(tokens)
-        .into_iter()
-        .filter(|w| w.text.chars().any(char::is_alphanumeric))
-        .collect();
     let heard = without_unheard_runs(&timed);
     // Where words were dropped, the text is what is left of them.
     let text = if heard.len() < timed.len() {

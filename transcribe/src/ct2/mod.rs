@@ -13,7 +13,7 @@ pub mod tokens;
 
 use crate::decode::{
     DecodeOptions, FULL_CONTEXT, MIN_CS_PER_WORD, Pass, Segment, Token, fitted_context, passes,
-    segment,
+    segment, spoken_words,
 };
 use crate::windows::Window;
 use crate::{Error, Result};
@@ -303,7 +303,7 @@ impl Decoder {
                     window,
                     rate,
                     text,
-                    &timed,
+                    (&timed, spoken_words(&timed)),
                     (c.start_cs, c.end_cs),
                     no_speech_prob,
                 ))

@@ -4,8 +4,8 @@
 mod ffi;
 
 use crate::decode::{
-    DecodeOptions, MIN_CS_PER_WORD, Pass, Segment, Token, fitted_context, group_words, passes,
-    segment,
+    DecodeOptions, MIN_CS_PER_WORD, Pass, Segment, TimedText, Token, fitted_context, passes,
+    segment, spoken_words,
 };
 use crate::windows::Window;
 use crate::{Error, Result};
@@ -120,7 +120,8 @@ impl Decoder {
             if text.is_empty() {
                 continue;
             }
-            if unheard(&tokens) {
+            let words = spoken_words(&tokens);
+            if unheard(&tokens, &words) {
                 tracing::debug!(text, "segment the alignment found no audio for: dropped");
                 continue;
             }
@@ -128,7 +129,7 @@ impl Decoder {
                 window,
                 rate,
                 text,
-                &tokens,
+                (&tokens, words),
                 (seg.start_timestamp(), seg.end_timestamp()),
                 seg.no_speech_probability(),
             ));
@@ -144,17 +145,13 @@ impl Decoder {
 /// That is how a repetition in the trailing silence looks: seed 2's P04 of `make
 /// bench-transcribe-sessions`, "I'm going to lie down for a bit" decoded a second time in
 /// the same pass, its last seven words aligned into 4 cs. Without DTW times (`dtw < 0`),
-/// or with one word, nothing is judged.
-fn unheard(tokens: &[Token]) -> bool {
+/// or with one word, nothing is judged. `words` are the tokens' [`spoken_words`].
+fn unheard(tokens: &[Token], words: &[TimedText]) -> bool {
     if tokens.iter().any(|t| t.dtw < 0) {
         return false;
     }
-    let words: Vec<_> = group_words(tokens)
-        .into_iter()
-        .filter(|w| w.text.chars().any(char::is_alphanumeric))
-        .collect();
     match (words.get(1), words.last()) {
-        (Some(second), Some(last)) if words.len() > 1 => {
+        (Some(second), Some(last)) => {
             last.end_cs - second.start_cs < MIN_CS_PER_WORD * (words.len() as i64 - 1)
         }
         _ => false,
@@ -283,6 +280,11 @@ mod tests {
         }
     }
 
+    /// The engine's judgment of a segment of `tokens`.
+    fn judged(tokens: &[Token]) -> bool {
+        unheard(tokens, &spoken_words(tokens))
+    }
+
     #[test]
     fn a_repetition_aligned_into_a_few_frames_is_unheard() {
         // "I'm going to lie": heard over 2 s; said again, its last three words in 3 cs.
@@ -293,7 +295,7 @@ mod tests {
             token(" to", 120, 150),
             token(" lie", 150, 200),
         ];
-        assert!(!unheard(&heard));
+        assert!(!judged(&heard));
         let again = [
             token(" I", 160, 190),
             token("'m", 190, 201),
@@ -301,9 +303,9 @@ mod tests {
             token(" to", 201, 202),
             token(" lie", 202, 204),
         ];
-        assert!(unheard(&again));
+        assert!(judged(&again));
         // One word, or no DTW times, is not judged.
-        assert!(!unheard(&again[..2]));
+        assert!(!judged(&again[..2]));
         let no_dtw: Vec<Token> = again
             .iter()
             .map(|t| Token {
@@ -311,6 +313,6 @@ mod tests {
                 ..t.clone()
             })
             .collect();
-        assert!(!unheard(&no_dtw));
+        assert!(!judged(&no_dtw));
     }
 }
