@@ -110,8 +110,8 @@ ensure_ctranslate2() {
   # mode also links `cpu_features` (inside the wheel's library already) and, unless told
   # CUDA is loaded dynamically, the static cuBLAS (the wheel dlopens cuBLAS only on a
   # GPU): empty archives of those names satisfy the linker with nothing. The library is
-  # marked DT_SYMBOLIC (below: libtorch in the same process bundles the same MKL and
-  # oneDNN names). scripts/ctranslate2.sh names version and path.
+  # marked DT_SYMBOLIC (scripts/mark_symbolic.py: libtorch in the same process bundles the
+  # same MKL and oneDNN names). scripts/ctranslate2.sh names version and path.
   local dir; dir=$(scripts/ctranslate2.sh dir)
   [ -f "$dir/.narrated-complete" ] && return 0
   local version; version=$(scripts/ctranslate2.sh version)
@@ -127,7 +127,7 @@ ensure_ctranslate2() {
   [ -n "$wheel" ] || { log "ctranslate2 $version wheel download failed"; exit 1; }
   rm -rf "$dir" "$dir.partial"; mkdir -p "$dir.partial"
   python3 - "$wheel" "$dir.partial" <<'PY'
-import pathlib, struct, sys, zipfile
+import pathlib, sys, zipfile
 wheel, out = sys.argv[1], pathlib.Path(sys.argv[2])
 with zipfile.ZipFile(wheel) as z:
     for name in z.namelist():
@@ -135,31 +135,10 @@ with zipfile.ZipFile(wheel) as z:
             target = out / pathlib.Path(name).name
             target.write_bytes(z.read(name))
             target.chmod(0o755)
-# Mark libctranslate2 DT_SYMBOLIC: its references bind inside it first. It bundles MKL and
-# oneDNN and exports them, as libtorch does; without this, one library's calls land in
-# the other's copy (libtorch's sgemm in CTranslate2's MKL, CTranslate2's oneDNN kernel
-# set-up in libtorch's). The entry replaces DT_RELACOUNT, a speed hint the loader can do
-# without, so the dynamic section keeps its size.
-lib = next(out.glob("libctranslate2-*.so.*"))
-with open(lib, "r+b") as f:
-    head = f.read(64)
-    assert head[:4] == b"\x7fELF" and head[4] == 2 and head[5] == 1, f"{lib}: not an ELF64 LE file"
-    phoff, = struct.unpack_from("<Q", head, 0x20)
-    phentsize, phnum = struct.unpack_from("<HH", head, 0x36)
-    f.seek(phoff)
-    ph = f.read(phentsize * phnum)
-    dynamic = [struct.unpack_from("<IIQQQQQQ", ph, i * phentsize) for i in range(phnum)]
-    (offset, size), = [(p[2], p[5]) for p in dynamic if p[0] == 2]  # PT_DYNAMIC
-    f.seek(offset)
-    entries = f.read(size)
-    tags = [struct.unpack_from("<q", entries, k)[0] for k in range(0, size, 16)]
-    if 16 not in tags:  # DT_SYMBOLIC
-        assert 0x6FFFFFF9 in tags, f"{lib}: no DT_RELACOUNT to turn into DT_SYMBOLIC"
-        f.seek(offset + 16 * tags.index(0x6FFFFFF9))
-        f.write(struct.pack("<qQ", 16, 0))
 PY
   local lib; lib=$(cd "$dir.partial" && ls libctranslate2-*.so."$version" 2>/dev/null | head -1)
   [ -n "$lib" ] || { log "no libctranslate2 in $wheel"; exit 1; }
+  python3 scripts/mark_symbolic.py "$dir.partial/$lib"
   ln -s "$lib" "$dir.partial/libctranslate2.so"
   for stub in cpu_features cublas_static cublasLt_static culibos; do
     printf '!<arch>\n' > "$dir.partial/lib$stub.a"

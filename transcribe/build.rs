@@ -9,8 +9,13 @@
 //! needs `LD_LIBRARY_PATH`. A library of one's own named by `NARRATED_CT2_LIB` must be
 //! version 4.8.4 and, if it bundles MKL or oneDNN, be linked `-Bsymbolic` (or marked
 //! `DT_SYMBOLIC` as set-up marks the wheel's): libtorch in the same process exports the
-//! same names (ARCHITECTURE.md, Transcription). Feature `ct2-source`: ct2rs builds
-//! CTranslate2 from its sources with `CMake` (ruy GEMM), for platforms without a wheel.
+//! same names (ARCHITECTURE.md, Transcription): this script reads the library's dynamic
+//! section ([`symbolic`]) and refuses one that is not, saying how to mark it. Feature
+//! `ct2-source`: ct2rs builds CTranslate2 from its sources with `CMake` (ruy GEMM), for
+//! platforms without a wheel.
+
+#[path = "build/symbolic.rs"]
+mod symbolic;
 
 use std::path::PathBuf;
 
@@ -54,6 +59,25 @@ fn main() {
         "{} is {name}, not CTranslate2 {CT2_VERSION}, the version ct2rs's headers are",
         lib.display()
     );
+    println!("cargo:rerun-if-changed={}", real.display());
+    #[allow(clippy::disallowed_methods)] // no fs_err in a build script; the message names the file
+    let elf =
+        std::fs::read(&real).unwrap_or_else(|e| panic!("cannot read {}: {e}", real.display()));
+    let linkage = symbolic::inspect(&elf)
+        .unwrap_or_else(|e| panic!("{} is no usable shared library: {e}", real.display()));
+    assert!(
+        !linkage.clashes(),
+        "{} exports {} MKL and oneDNN names ({}, ...) and is not marked DT_SYMBOLIC: in one \
+         process with libtorch, which exports the same names, one library's calls would land \
+         in the other's copy (ARCHITECTURE.md, Transcription). Link it with -Wl,-Bsymbolic, \
+         or mark it as set-up marks the wheel's: python3 scripts/mark_symbolic.py {}",
+        real.display(),
+        linkage.shared_names,
+        linkage.example.unwrap_or_default(),
+        real.display()
+    );
+    // The library this crate links, for its tests (tests/symbolic.rs).
+    println!("cargo:rustc-env=NARRATED_CT2_LIB_FILE={}", real.display());
     let dir = dir.display();
     println!("cargo:rustc-link-search=native={dir}");
     println!("cargo:rustc-link-arg=-Wl,-rpath,{dir}");
