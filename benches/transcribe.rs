@@ -27,7 +27,8 @@
 //! `--seeds` draws other or more recordings (a narrower question over more audio: e.g.
 //! `--seeds 1-15 --beams 5 --engines ct2 --fitted-only` for the default engine's beam 5
 //! against the peer's); `--fitted-only` runs only our default context, no prompt;
-//! `--no-peer` leaves faster-whisper out.
+//! `--no-peer` leaves faster-whisper out. Beside each peer line, our default engine's
+//! paired WER difference and its 95 % interval over the recordings ([`paired`]).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a benchmark: a panic is its failure report
 
 use narrated_dataset::NoProgress;
@@ -81,6 +82,36 @@ struct Pooled {
     quality: quality::Quality,
     wer_min: f64,
     wer_max: f64,
+    /// Per recording: word errors and reference words.
+    errors: Vec<(usize, usize)>,
+}
+
+/// Resamples of the recordings for [`paired`]'s interval.
+const RESAMPLES: usize = 10_000;
+
+/// Pooled WER of `a` minus that of `b` on the same recordings (percentage points), and a
+/// 95 % interval for it from resampling the recordings with replacement (each keeping its
+/// pair of scores; a fixed seed, so the same runs print the same interval). Recordings
+/// differ far more from each other than the two lines differ on one, so the recording is
+/// the unit: an interval holding zero says these recordings cannot tell the two apart.
+fn paired(a: &Pooled, b: &Pooled) -> (f64, [f64; 2]) {
+    let pooled = |picks: &mut dyn Iterator<Item = usize>| {
+        let (mut ea, mut eb, mut n) = (0, 0, 0);
+        for i in picks {
+            ea += a.errors[i].0;
+            eb += b.errors[i].0;
+            n += a.errors[i].1;
+        }
+        100.0 * (ea as f64 - eb as f64) / n.max(1) as f64
+    };
+    let m = a.errors.len();
+    let mut rng = narrated_dataset::rng::SplitMix64::new(0x5eed);
+    let mut draws: Vec<f64> = (0..RESAMPLES)
+        .map(|_| pooled(&mut (0..m).map(|_| rng.below(m))))
+        .collect();
+    draws.sort_by(f64::total_cmp);
+    let at = |q: f64| draws[((q * RESAMPLES as f64) as usize).min(RESAMPLES - 1)];
+    (pooled(&mut (0..m)), [at(0.025), at(0.975)])
 }
 
 impl std::fmt::Display for Pooled {
@@ -120,7 +151,7 @@ fn main() {
         recordings.iter().map(|r| r.reference.len()).sum::<usize>()
     );
 
-    let mut ours = [f64::NAN; 2]; // the default engine's RTF, greedy and beam 5
+    let mut ours: [Option<Pooled>; 2] = [None, None]; // the default engine, greedy and beam 5
     for (engine, path) in [(Engine::Ct2, &ct2), (Engine::WhisperCpp, &model)] {
         if !pick.engines.contains(&engine) {
             continue;
@@ -177,21 +208,21 @@ fn main() {
                 );
             }
             let p = pool(&recordings, &words, elapsed);
-            if engine == Engine::default() && fit_context && !previous_text {
-                ours[usize::from(beam > 1)] = p.rtf;
-            }
             let context = if fit_context { "fitted" } else { "30 s" };
             let prompt = if previous_text { ", prompt" } else { "" };
             println!("narrated ({engine:<10}, beam {beam}, {context:<6} context{prompt:<8})  {p}");
+            if engine == Engine::default() && fit_context && !previous_text {
+                ours[usize::from(beam > 1)] = Some(p);
+            }
         }
     }
 
     // The peer, same audio and weights.
-    for (beam, ours) in [(1, ours[0]), (5, ours[1])] {
+    for (beam, ours) in [(1, &ours[0]), (5, &ours[1])] {
         if !pick.peer || !pick.beams.contains(&beam) {
             continue;
         }
-        if !peer(&recordings, &ct2, beam, ours, &out) {
+        if !peer(&recordings, &ct2, beam, ours.as_ref(), &out) {
             return;
         }
     }
@@ -270,10 +301,15 @@ fn recordings(out: &Path, seeds: &[u64]) -> Vec<Recording> {
 fn pool(recordings: &[Recording], words: &[Vec<TimedWord>], elapsed_s: f64) -> Pooled {
     let (mut reference, mut hypothesis, mut offset) = (Vec::new(), Vec::new(), 0.0);
     let (mut wer_min, mut wer_max) = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut errors = Vec::new();
     for (r, w) in recordings.iter().zip(words) {
         let q = quality::score(&r.reference, w);
         wer_min = wer_min.min(q.wer);
         wer_max = wer_max.max(q.wer);
+        errors.push((
+            q.substitutions + q.deletions + q.insertions,
+            q.reference_words,
+        ));
         let shift = |v: &[TimedWord]| {
             v.iter()
                 .map(|x| TimedWord {
@@ -291,6 +327,7 @@ fn pool(recordings: &[Recording], words: &[Vec<TimedWord>], elapsed_s: f64) -> P
         quality: quality::score(&reference, &hypothesis),
         wer_min,
         wer_max,
+        errors,
     }
 }
 
@@ -336,9 +373,16 @@ fn dense_narration(seed: u64) -> (Vec<i16>, Vec<TimedWord>) {
     (pcm, reference)
 }
 
-/// Runs faster-whisper with `beam` over the recordings and prints its line; `false` when
-/// it is not installed.
-fn peer(recordings: &[Recording], ct2: &Path, beam: usize, ours: f64, out: &Path) -> bool {
+/// Runs faster-whisper with `beam` over the recordings and prints its line, and beside it
+/// our default engine's at the same beam (`ours`, where it ran): time and the paired WER
+/// difference ([`paired`]); `false` when faster-whisper is not installed.
+fn peer(
+    recordings: &[Recording],
+    ct2: &Path,
+    beam: usize,
+    ours: Option<&Pooled>,
+    out: &Path,
+) -> bool {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/faster_whisper_peer.py");
     let run = Command::new("python3")
         .arg(&script)
@@ -378,10 +422,19 @@ fn peer(recordings: &[Recording], ct2: &Path, beam: usize, ours: f64, out: &Path
         words.push(w);
     }
     let p = pool(recordings, &words, elapsed);
-    println!(
-        "faster-whisper (CT2 int8, beam {beam}, its defaults)                {p}   → narrated's default takes {:.2}x its time",
-        ours / p.rtf
-    );
+    println!("faster-whisper (CT2 int8, beam {beam}, its defaults)                {p}");
+    if let Some(ours) = ours {
+        let (diff, [low, high]) = paired(ours, &p);
+        println!(
+            "  → narrated's default at beam {beam} takes {:.2}x its time; WER {diff:+.2} pp against it (95 % over the recordings: {low:+.2} to {high:+.2} pp{})",
+            ours.rtf / p.rtf,
+            if low <= 0.0 && high >= 0.0 {
+                ": these recordings cannot tell the two apart"
+            } else {
+                ""
+            }
+        );
+    }
     true
 }
 
