@@ -1,5 +1,6 @@
 //! The frozen small language model stage 3 prompts: a GGUF reader of our own, the llama
-//! forward on libtorch, and the file's BPE tokenizer.
+//! forward on libtorch (its decode steps on the file's quantized blocks), and the file's
+//! BPE tokenizer.
 //!
 //! ```no_run
 //! # fn main() -> narrated_model::Result<()> {
@@ -14,6 +15,7 @@ pub mod bpe;
 pub mod generate;
 pub mod gguf;
 pub mod llama;
+pub mod quant;
 
 use crate::Result;
 use std::path::Path;
