@@ -1,8 +1,6 @@
 //! Stage 3's caption decoding on 2 cores: greedy continuations of 16 chat prompts by
-//! SmolLM2-135M one prompt at a time and in left-padded batches (`Llama::generate_batch`),
-//! with the decode steps on the file's `Q4_1`/`Q8_0` blocks (the default,
-//! `narrated_model::lm::quant`) and on the weights dequantized to f32 (libtorch's GEMM),
-//! side by side with Hugging Face transformers' `generate` on
+//! SmolLM2-135M (`Q4_1` dequantized to f32) one prompt at a time and in left-padded batches
+//! (`Llama::generate_batch`), side by side with Hugging Face transformers' `generate` on
 //! the same GGUF file, prompts, batch sizes and left padding
 //! (`benches/lm_decode_peer.py`, the reference venv's torch and transformers).
 //!
@@ -25,10 +23,8 @@ mod peer;
 
 use narrated_model::lm::LanguageModel;
 use narrated_model::lm::bpe::BpeTokenizer;
-use narrated_model::lm::quant::QuantMatrix;
 use narrated_weights::registry;
-use std::fmt::Write as _;
-use tch::{Device, Kind, Tensor};
+use tch::Device;
 
 const THREADS: i32 = 2;
 const NEW: usize = 16;
@@ -63,7 +59,7 @@ fn main() {
         .expect("SmolLM2 missing: run `narrated models install smollm2`")
         .dir
         .join("SmolLM2-135M-Instruct.Q4_1.gguf");
-    let mut lm = LanguageModel::open(&path, Device::Cpu).unwrap();
+    let lm = LanguageModel::open(&path, Device::Cpu).unwrap();
     let prompts: Vec<Vec<u32>> = QUESTIONS
         .iter()
         .map(|q| {
@@ -73,73 +69,19 @@ fn main() {
         .collect();
     let lens: Vec<usize> = prompts.iter().map(Vec::len).collect();
     println!(
-        "greedy decoding, SmolLM2-135M, {} prompts of {}–{} tokens, {NEW} new tokens each, {THREADS} threads",
+        "greedy decoding, SmolLM2-135M f32, {} prompts of {}–{} tokens, {NEW} new tokens each, {THREADS} threads",
         prompts.len(),
         lens.iter().min().unwrap(),
         lens.iter().max().unwrap()
     );
-    // The default first: decode steps on the file's Q4_1/Q8_0 blocks; then every product
-    // on the f32 tensors (libtorch's GEMM), the same prompts.
-    let mut rows = Vec::new();
-    for (quantized, label) in [(true, "Q4_1 blocks"), (false, "f32 GEMM   ")] {
-        lm.model.set_quantized_decode(quantized);
-        rows.push(batch_rows(&lm, &prompts, label, rows.first()));
-    }
-    lm.model.set_quantized_decode(true);
-    let (reference, ours) = rows.swap_remove(0);
-    compare_peer(&path, &prompts, NEW, &BATCHES, &reference, &ours);
-    narrate_shaped(&mut lm, &path);
-    crossover(&path);
-}
-
-/// One layer's products (block 0's `ffn_gate`, 1536 × 576, and the vocabulary head,
-/// 49152 × 576) at 1–64 rows, on the blocks and by libtorch's f32 GEMM: where
-/// `QUANT_ROWS` should sit.
-fn crossover(path: &std::path::Path) {
-    let g = narrated_model::lm::gguf::Gguf::open(path).unwrap();
-    println!("one product, ms (median of 21), blocks / f32 GEMM:");
-    for name in ["blk.0.ffn_gate.weight", "token_embd.weight"] {
-        let q = QuantMatrix::from_gguf(&g, name).unwrap().unwrap();
-        let (w, shape) = g.dequantize(name).unwrap();
-        let w = Tensor::from_slice(&w).view(shape.as_slice());
-        let mut line = format!("  {name} ({} × {}):", q.rows(), q.cols());
-        for m in [1, 4, 8, 16, 32, 64] {
-            let x = Tensor::randn([m, q.cols() as i64], (Kind::Float, Device::Cpu));
-            let time = |f: &dyn Fn() -> Tensor| {
-                let mut t: Vec<f64> = (0..21)
-                    .map(|_| {
-                        let t0 = std::time::Instant::now();
-                        let _ = f();
-                        t0.elapsed().as_secs_f64() * 1e3
-                    })
-                    .collect();
-                t.sort_by(f64::total_cmp);
-                t[10]
-            };
-            let ours = time(&|| q.matmul_t(&x));
-            let gemm = time(&|| x.matmul(&w.tr()));
-            let _ = write!(line, "  {m}: {ours:.2} / {gemm:.2}");
-        }
-        println!("{line}");
-    }
-}
-
-/// Every prompt at each batch size: (the tokens at batch 1, ms a prompt per batch size),
-/// the tokens checked against batch 1's and against `other`'s (another mode's).
-fn batch_rows(
-    lm: &LanguageModel,
-    prompts: &[Vec<u32>],
-    label: &str,
-    other: Option<&(Vec<Vec<u32>>, Vec<f64>)>,
-) -> (Vec<Vec<u32>>, Vec<f64>) {
     let mut reference: Option<Vec<Vec<u32>>> = None;
     let mut ours = Vec::new();
-    let embeds: Vec<_> = prompts
-        .iter()
-        .map(|p| lm.model.embed(p).squeeze_dim(0))
-        .collect();
     for batch in BATCHES {
         // One untimed warm-up batch, then every prompt.
+        let embeds: Vec<_> = prompts
+            .iter()
+            .map(|p| lm.model.embed(p).squeeze_dim(0))
+            .collect();
         let _ = lm.model.generate_batch(&embeds[..batch], 2, None);
         let t0 = std::time::Instant::now();
         let out: Vec<Vec<u32>> = embeds
@@ -147,24 +89,22 @@ fn batch_rows(
             .flat_map(|c| lm.model.generate_batch(c, NEW, None))
             .collect();
         let ms = t0.elapsed().as_secs_f64() * 1e3 / prompts.len() as f64;
-        let count = |r: &[Vec<u32>]| r.iter().zip(&out).filter(|(a, b)| a == b).count();
-        let same = reference.as_deref().map_or(prompts.len(), count);
-        let vs_other = other.map_or(String::new(), |(o, _)| {
-            format!("   same as the first mode: {}/{}", count(o), prompts.len())
+        let same = reference.as_ref().map_or(prompts.len(), |r| {
+            r.iter().zip(&out).filter(|(a, b)| a == b).count()
         });
         reference.get_or_insert(out);
         ours.push(ms);
         println!(
-            "  narrated, {label}  batch {batch:2}  {ms:8.1} ms a prompt   same tokens as batch 1: {same}/{}{vs_other}",
+            "  narrated (tch)  batch {batch:2}  {ms:8.1} ms a prompt   same tokens as batch 1: {same}/{}",
             prompts.len()
         );
     }
-    (reference.unwrap_or_default(), ours)
+    compare_peer(&path, &prompts, NEW, &BATCHES, &reference.unwrap(), &ours);
+    narrate_shaped(&lm, &path);
 }
 
-/// Prompts shaped like `narrate`'s (positions-first): 16 events of one session, batch 8,
-/// on the quantized blocks and on the f32 tensors.
-fn narrate_shaped(lm: &mut LanguageModel, path: &std::path::Path) {
+/// Prompts shaped like `narrate`'s (positions-first): 16 events of one session, batch 8.
+fn narrate_shaped(lm: &LanguageModel, path: &std::path::Path) {
     const CAPTION: usize = 12;
     const BATCH: usize = 8;
     let positions: Vec<&str> = narrated_dataset::BodyPosition::ALL
@@ -200,42 +140,31 @@ fn narrate_shaped(lm: &mut LanguageModel, path: &std::path::Path) {
         rests.iter().map(Vec::len).min().unwrap(),
         rests.iter().map(Vec::len).max().unwrap()
     );
-    let mut first: Option<(Vec<Vec<u32>>, f64)> = None;
-    for (quantized, label) in [(true, "Q4_1 blocks"), (false, "f32 GEMM   ")] {
-        lm.model.set_quantized_decode(quantized);
-        let embed = |ids: &[u32]| lm.model.embed(ids).squeeze_dim(0);
-        let start_e = embed(&start);
-        let rest_e: Vec<_> = rests.iter().map(|r| embed(r)).collect();
-        let whole_e: Vec<_> = whole.iter().map(|w| embed(w)).collect();
-        let _ = lm
-            .model
-            .generate_shared(&start_e, &rest_e[..BATCH], 2, None);
-        let t0 = std::time::Instant::now();
-        let shared: Vec<Vec<u32>> = rest_e
-            .chunks(BATCH)
-            .flat_map(|c| lm.model.generate_shared(&start_e, c, CAPTION, None))
-            .collect();
-        let ms_shared = t0.elapsed().as_secs_f64() * 1e3 / rests.len() as f64;
-        let t0 = std::time::Instant::now();
-        let full: Vec<Vec<u32>> = whole_e
-            .chunks(BATCH)
-            .flat_map(|c| lm.model.generate_batch(c, CAPTION, None))
-            .collect();
-        let ms_full = t0.elapsed().as_secs_f64() * 1e3 / rests.len() as f64;
-        let count = |r: &[Vec<u32>]| r.iter().zip(&shared).filter(|(a, b)| a == b).count();
-        let vs_first = first.as_ref().map_or(String::new(), |(f, _)| {
-            format!("   same as the first mode: {}/{}", count(f), rests.len())
-        });
-        println!("  narrated, {label}, shared start once  {ms_shared:8.1} ms an event{vs_first}");
-        println!(
-            "  narrated, {label}, whole prompts      {ms_full:8.1} ms an event   same tokens as shared: {}/{}",
-            count(&full),
-            rests.len()
-        );
-        first.get_or_insert((shared, ms_shared));
-    }
-    lm.model.set_quantized_decode(true);
-    let (shared, ms_shared) = first.unwrap_or_default();
+    let embed = |ids: &[u32]| lm.model.embed(ids).squeeze_dim(0);
+    let start_e = embed(&start);
+    let rest_e: Vec<_> = rests.iter().map(|r| embed(r)).collect();
+    let whole_e: Vec<_> = whole.iter().map(|w| embed(w)).collect();
+    let _ = lm
+        .model
+        .generate_shared(&start_e, &rest_e[..BATCH], 2, None);
+    let t0 = std::time::Instant::now();
+    let shared: Vec<Vec<u32>> = rest_e
+        .chunks(BATCH)
+        .flat_map(|c| lm.model.generate_shared(&start_e, c, CAPTION, None))
+        .collect();
+    let ms_shared = t0.elapsed().as_secs_f64() * 1e3 / rests.len() as f64;
+    let t0 = std::time::Instant::now();
+    let full: Vec<Vec<u32>> = whole_e
+        .chunks(BATCH)
+        .flat_map(|c| lm.model.generate_batch(c, CAPTION, None))
+        .collect();
+    let ms_full = t0.elapsed().as_secs_f64() * 1e3 / rests.len() as f64;
+    let same = shared.iter().zip(&full).filter(|(a, b)| a == b).count();
+    println!("  narrated, shared start once  {ms_shared:8.1} ms an event");
+    println!(
+        "  narrated, whole prompts      {ms_full:8.1} ms an event   same tokens as shared: {same}/{}",
+        rests.len()
+    );
     compare_peer(path, &whole, CAPTION, &[BATCH], &shared, &[ms_shared]);
 }
 

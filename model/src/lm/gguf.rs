@@ -385,25 +385,8 @@ impl Gguf {
         &self.path
     }
 
-    /// A tensor's ggml type id, shape ([`TensorInfo::shape`]) and stored bytes, as the
-    /// file holds them (for kernels that read the blocks themselves, [`super::quant`]).
-    pub fn raw(&self, name: &str) -> Result<(u32, Vec<i64>, &[u8])> {
-        let (t, _, data) = self.located(name)?;
-        Ok((t.ggml_type, t.shape(), data))
-    }
-
     /// A tensor dequantized to f32, row-major with [`TensorInfo::shape`].
     pub fn dequantize(&self, name: &str) -> Result<(Vec<f32>, Vec<i64>)> {
-        let (t, (per, size), data) = self.located(name)?;
-        let mut out = vec![0f32; t.elements() as usize];
-        for (block, dst) in data.chunks_exact(size).zip(out.chunks_mut(per)) {
-            dequantize_block(t.ggml_type, block, dst);
-        }
-        Ok((out, t.shape()))
-    }
-
-    /// Tensor `name`'s info, (values, bytes) a block, and its bytes.
-    fn located(&self, name: &str) -> Result<(&TensorInfo, (usize, usize), &[u8])> {
         let t = self.tensors.get(name).ok_or_else(|| Error::Model {
             path: self.path.clone(),
             message: format!("tensor `{name}` missing"),
@@ -415,9 +398,14 @@ impl Gguf {
                 t.ggml_type
             ),
         })?;
+        let n = t.elements() as usize;
         let start = self.data_start + t.offset as usize;
-        let len = (t.elements() as usize).div_ceil(per) * size;
-        Ok((t, (per, size), &self.bytes[start..start + len]))
+        let data = &self.bytes[start..start + n.div_ceil(per) * size];
+        let mut out = vec![0f32; n];
+        for (block, dst) in data.chunks_exact(size).zip(out.chunks_mut(per)) {
+            dequantize_block(t.ggml_type, block, dst);
+        }
+        Ok((out, t.shape()))
     }
 }
 

@@ -15,7 +15,6 @@
 //! invariant to permuting head dimensions consistently in Q and K).
 
 use super::gguf::Gguf;
-use super::quant::{QUANT_ROWS, QuantMatrix};
 use crate::{Error, Result};
 use tch::{Device, Kind, Tensor};
 
@@ -44,40 +43,14 @@ pub struct LlamaConfig {
 
 struct Block {
     attn_norm: Tensor,
-    wq: Linear,
-    wk: Linear,
-    wv: Linear,
-    wo: Linear,
+    wq: Tensor,
+    wk: Tensor,
+    wv: Tensor,
+    wo: Tensor,
     ffn_norm: Tensor,
-    gate: Linear,
-    up: Linear,
-    down: Linear,
-}
-
-/// A frozen linear layer `x · Wᵀ`: the f32 weights every path can use (and training
-/// backpropagates through), and, where the file's blocks are a format
-/// [`super::quant`] reads, those blocks for the decode steps.
-struct Linear {
-    w: Tensor,
-    q: Option<QuantMatrix>,
-}
-
-impl Linear {
-    fn f32(w: Tensor) -> Self {
-        Self { w, q: None }
-    }
-
-    /// `x · Wᵀ`; on the quantized blocks when `quantized` allows it, nothing needs a
-    /// gradient and `x` has at most [`QUANT_ROWS`] rows (a decode step).
-    fn apply(&self, x: &Tensor, quantized: bool) -> Tensor {
-        if let Some(q) = self.q.as_ref().filter(|_| quantized) {
-            let rows = x.numel() as i64 / x.size().last().copied().unwrap_or(1).max(1);
-            if rows <= QUANT_ROWS && x.device() == Device::Cpu && !x.requires_grad() {
-                return q.matmul_t(x);
-            }
-        }
-        x.matmul(&self.w.tr())
-    }
+    gate: Tensor,
+    up: Tensor,
+    down: Tensor,
 }
 
 /// Keys (after `RoPE`) and values of every layer for the positions seen so far, before
@@ -198,11 +171,10 @@ pub struct Llama {
     /// Hyper-parameters.
     pub config: LlamaConfig,
     embed: Tensor,
-    output: Linear,
+    output: Tensor,
     norm: Tensor,
     blocks: Vec<Block>,
     device: Device,
-    quantized: bool,
 }
 
 fn rms_norm(x: &Tensor, w: &Tensor, eps: f64) -> Tensor {
@@ -211,9 +183,7 @@ fn rms_norm(x: &Tensor, w: &Tensor, eps: f64) -> Tensor {
 }
 
 impl Llama {
-    /// Loads every tensor of `g`, dequantized to f32, onto `device`; on the CPU the
-    /// linear layers also keep the file's blocks for the decode steps (see
-    /// [`super::quant`]; [`Llama::set_quantized_decode`] turns that off).
+    /// Loads every tensor of `g`, dequantized to f32, onto `device`.
     pub fn from_gguf(g: &Gguf, device: Device) -> Result<Self> {
         let arch = g
             .get("general.architecture")?
@@ -254,37 +224,25 @@ impl Llama {
                 .to_device(device)
                 .set_requires_grad(false))
         };
-        let linear = |name: &str, w: Tensor| -> Result<Linear> {
-            let q = if device == Device::Cpu {
-                QuantMatrix::from_gguf(g, name)?
-            } else {
-                None
-            };
-            Ok(Linear { w, q })
-        };
         let embed = load("token_embd.weight")?;
         let output = if g.tensors.contains_key("output.weight") {
-            linear("output.weight", load("output.weight")?)?
+            load("output.weight")?
         } else {
-            linear("token_embd.weight", embed.shallow_clone())?
+            embed.shallow_clone()
         };
         let blocks = (0..config.n_layer)
             .map(|i| {
                 let b = |n: &str| load(&format!("blk.{i}.{n}.weight"));
-                let l = |n: &str| {
-                    let name = format!("blk.{i}.{n}.weight");
-                    linear(&name, load(&name)?)
-                };
                 Ok(Block {
                     attn_norm: b("attn_norm")?,
-                    wq: l("attn_q")?,
-                    wk: l("attn_k")?,
-                    wv: l("attn_v")?,
-                    wo: l("attn_output")?,
+                    wq: b("attn_q")?,
+                    wk: b("attn_k")?,
+                    wv: b("attn_v")?,
+                    wo: b("attn_output")?,
                     ffn_norm: b("ffn_norm")?,
-                    gate: l("ffn_gate")?,
-                    up: l("ffn_up")?,
-                    down: l("ffn_down")?,
+                    gate: b("ffn_gate")?,
+                    up: b("ffn_up")?,
+                    down: b("ffn_down")?,
                 })
             })
             .collect::<Result<Vec<_>>>()?;
@@ -295,14 +253,7 @@ impl Llama {
             norm: load("output_norm.weight")?,
             blocks,
             device,
-            quantized: true,
         })
-    }
-
-    /// Whether decode steps may run on the file's quantized blocks (the default where
-    /// the file has them; off: every product on the f32 tensors, libtorch's GEMM).
-    pub fn set_quantized_decode(&mut self, on: bool) {
-        self.quantized = on;
     }
 
     /// A model of `config` with random weights (normal, σ 0.3; norms around 1) from
@@ -316,23 +267,22 @@ impl Llama {
         let blocks = (0..config.n_layer)
             .map(|_| Block {
                 attn_norm: r(&[d]) + 1.0,
-                wq: Linear::f32(r(&[d, d])),
-                wk: Linear::f32(r(&[kv, d])),
-                wv: Linear::f32(r(&[kv, d])),
-                wo: Linear::f32(r(&[d, d])),
+                wq: r(&[d, d]),
+                wk: r(&[kv, d]),
+                wv: r(&[kv, d]),
+                wo: r(&[d, d]),
                 ffn_norm: r(&[d]) + 1.0,
-                gate: Linear::f32(r(&[ff, d])),
-                up: Linear::f32(r(&[ff, d])),
-                down: Linear::f32(r(&[d, ff])),
+                gate: r(&[ff, d]),
+                up: r(&[ff, d]),
+                down: r(&[d, ff]),
             })
             .collect();
         Self {
             embed: r(&[config.vocab, d]),
-            output: Linear::f32(r(&[config.vocab, d])),
+            output: r(&[config.vocab, d]),
             norm: r(&[d]) + 1.0,
             blocks,
             device,
-            quantized: true,
             config: config.clone(),
         }
     }
@@ -457,8 +407,8 @@ impl Llama {
         let mut h = x.shallow_clone();
         for (layer, blk) in self.blocks.iter().enumerate() {
             let n = rms_norm(&h, &blk.attn_norm, c.rms_eps);
-            let lin = |w: &Linear, x: &Tensor| w.apply(x, self.quantized);
-            let heads = |w: &Linear, nh: i64| lin(w, &n).reshape([b, t, nh, hd]).transpose(1, 2);
+            let heads =
+                |w: &Tensor, nh: i64| n.matmul(&w.tr()).reshape([b, t, nh, hd]).transpose(1, 2);
             let q = Self::rope(&heads(&blk.wq, c.n_head), &cos, &sin);
             let mut k = Self::rope(&heads(&blk.wk, c.n_head_kv), &cos, &sin);
             let mut v = heads(&blk.wv, c.n_head_kv);
@@ -475,10 +425,10 @@ impl Llama {
                 .transpose(1, 2)
                 .reshape([b, t, c.n_embd]);
             // Out of place: `h` starts as the caller's input, a leaf that may need its grad.
-            h = &h + lin(&blk.wo, &attn);
+            h = &h + attn.matmul(&blk.wo.tr());
             let n = rms_norm(&h, &blk.ffn_norm, c.rms_eps);
-            let ff = lin(&blk.gate, &n).silu() * lin(&blk.up, &n);
-            h = &h + lin(&blk.down, &ff);
+            let ff = n.matmul(&blk.gate.tr()).silu() * n.matmul(&blk.up.tr());
+            h = &h + ff.matmul(&blk.down.tr());
         }
         if let Some(cache) = cache {
             cache.len += t;
@@ -488,13 +438,13 @@ impl Llama {
 
     /// Logits `[B, T, V]` at every position of input embeddings `[B, T, D]`.
     pub fn forward_embeds(&self, x: &Tensor) -> Tensor {
-        self.project(&self.hidden(x))
+        self.hidden(x).matmul(&self.output.tr())
     }
 
     /// Logits `[.., V]` of final hidden states `[.., D]` (the output projection alone:
     /// a trainer that scores a few positions of a long sequence projects only those).
     pub fn project(&self, hidden: &Tensor) -> Tensor {
-        self.output.apply(hidden, self.quantized)
+        hidden.matmul(&self.output.tr())
     }
 }
 
@@ -525,7 +475,7 @@ mod tests {
             parts.push(lm.hidden_cached(&lm.embed(&[id]), &mut cache));
         }
         assert_eq!(cache.len(), ids.len() as i64);
-        let cached = lm.project(&Tensor::cat(&parts, 1));
+        let cached = Tensor::cat(&parts, 1).matmul(&lm.output.tr());
         let d = max_abs_diff(&cached, &full);
         assert!(d < 1e-4, "cached and full logits differ by {d}");
     }

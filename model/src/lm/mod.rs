@@ -1,6 +1,5 @@
 //! The frozen small language model stage 3 prompts: a GGUF reader of our own, the llama
-//! forward on libtorch (its decode steps on the file's quantized blocks), and the file's
-//! BPE tokenizer.
+//! forward on libtorch, and the file's BPE tokenizer.
 //!
 //! ```no_run
 //! # fn main() -> narrated_model::Result<()> {
@@ -15,7 +14,6 @@ pub mod bpe;
 pub mod generate;
 pub mod gguf;
 pub mod llama;
-pub mod quant;
 
 use crate::Result;
 use std::path::Path;
