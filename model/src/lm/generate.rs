@@ -6,8 +6,14 @@
 //! `KvCache::mask`). A row's real tokens then sit at positions `p..` instead of `0..`,
 //! which changes nothing: `RoPE` makes attention depend on position *differences* only.
 //! Batched and one-by-one decoding agree up to float rounding (the test below checks the
-//! tokens); a batch of 16 captions costs little more than one on a CPU, where the
-//! per-token cost is reading the weights.
+//! tokens). On this project's 2-core CPU a step of 8 rows costs about 2.3 times one row's
+//! (`make bench-lm-decode`: 16 prompts take 1.6 s a prompt one at a time, 0.46 s at
+//! batch 8), so batches pay but rows are not free.
+//!
+//! **A finished row leaves the batch.** Once a row has said the end token its cache rows
+//! are dropped (`KvCache::keep_rows`) and the remaining steps run on the rows still
+//! decoding; the rows never read each other, so nothing else changes, and a batch's last
+//! long caption no longer carries the finished ones along.
 //!
 //! **A shared prompt start is run once.** Stage 3's prompts of one batch begin with the
 //! same text (the chat template's user turn, and the positions where the prompt names
@@ -93,7 +99,9 @@ impl Llama {
     }
 
     /// The greedy loop: `input` `[B, T, D]` continues `cache`; one token per row and
-    /// step until every row has said `eos` or `max_new` tokens.
+    /// step until every row has said `eos` or `max_new` tokens. A row that has said
+    /// `eos` leaves the batch (its cache rows are dropped): a decode step costs in
+    /// proportion to its rows on a CPU, and the rows never read each other.
     fn decode(
         &self,
         mut input: Tensor,
@@ -101,29 +109,33 @@ impl Llama {
         max_new: usize,
         eos: Option<u32>,
     ) -> Vec<Vec<u32>> {
-        let rows = input.size()[0];
-        let step_pad = Tensor::zeros([rows, 1], (Kind::Bool, self.device()));
-        let mut out = vec![Vec::new(); rows as usize];
-        let mut done = vec![false; rows as usize];
+        let device = self.device();
+        let mut out = vec![Vec::new(); input.size()[0] as usize];
+        // The rows still decoding, by their index in `out`.
+        let mut live: Vec<usize> = (0..out.len()).collect();
         for _ in 0..max_new {
             let h = self.hidden_cached(&input, &mut cache);
             let last = h.select(1, h.size()[1] - 1);
             let best = self.project(&last).argmax(-1, false).to(tch::Device::Cpu);
-            let next: Vec<i64> = (0..rows).map(|r| best.int64_value(&[r])).collect();
-            for ((row, &id), stop) in out.iter_mut().zip(&next).zip(done.iter_mut()) {
-                let id = id as u32;
-                *stop |= Some(id) == eos;
-                if !*stop {
-                    row.push(id);
-                }
+            let next: Vec<u32> = (0..live.len() as i64)
+                .map(|b| best.int64_value(&[b]) as u32)
+                .collect();
+            let going: Vec<usize> = (0..live.len()).filter(|&b| Some(next[b]) != eos).collect();
+            for &b in &going {
+                out[live[b]].push(next[b]);
             }
-            if done.iter().all(|&d| d) {
+            if going.is_empty() {
                 break;
             }
-            if cache.is_padded() {
-                cache.extend_padding(&step_pad);
+            if going.len() < live.len() {
+                let keep: Vec<i64> = going.iter().map(|&b| b as i64).collect();
+                cache.keep_rows(&Tensor::from_slice(&keep).to_device(device));
+                live = going.iter().map(|&b| live[b]).collect();
             }
-            let ids: Vec<u32> = next.iter().map(|&i| i as u32).collect();
+            if cache.is_padded() {
+                cache.extend_padding(&Tensor::zeros([live.len() as i64, 1], (Kind::Bool, device)));
+            }
+            let ids: Vec<u32> = going.iter().map(|&b| next[b]).collect();
             input = self.embed(&ids).transpose(0, 1);
         }
         out

@@ -108,6 +108,18 @@ impl KvCache {
         }
     }
 
+    /// Keeps only batch rows `rows` (`[R]`, int64 indices, in that order) of every
+    /// layer and of the padding.
+    pub(crate) fn keep_rows(&mut self, rows: &Tensor) {
+        for (k, v) in &mut self.layers {
+            *k = k.index_select(0, rows);
+            *v = v.index_select(0, rows);
+        }
+        if let Some(pad) = &mut self.pad {
+            *pad = pad.index_select(0, rows);
+        }
+    }
+
     /// Whether some cached positions are padding.
     pub(crate) fn is_padded(&self) -> bool {
         self.pad.is_some()
