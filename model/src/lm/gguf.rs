@@ -7,12 +7,11 @@
 //! tensor infos: string name · u32 n_dims · u64 dims[n] (fastest first) · u32 ggml type · u64 offset
 //! padding to `general.alignment` (default 32) · tensor data (offsets relative to here)
 //! ```
-//! Dequantized block formats (32 values per block): `Q4_0`, `Q4_1`, `Q5_0`, `Q5_1`,
-//! `Q8_0`, plus F32, F16 and BF16. K-quants (`Q2_K`…`Q6_K`) are refused with a clear
-//! error naming the tensor: the bundled `SmolLM2` file is `Q4_1` with a `Q8_0` embedding.
+//! The block formats it dequantizes are [`super::blocks`]'s; any other ggml type is
+//! refused with an error naming the tensor and the types it knows.
 
+use super::blocks::{block_layout, dequantize_block};
 use crate::{Error, Result};
-use half::{bf16, f16};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -203,80 +202,6 @@ impl Cursor<'_> {
     }
 }
 
-/// ggml type ids this reader knows: (name, values per block, bytes per block).
-fn block_layout(ty: u32) -> Option<(&'static str, usize, usize)> {
-    Some(match ty {
-        0 => ("F32", 1, 4),
-        1 => ("F16", 1, 2),
-        2 => ("Q4_0", 32, 18),
-        3 => ("Q4_1", 32, 20),
-        6 => ("Q5_0", 32, 22),
-        7 => ("Q5_1", 32, 24),
-        8 => ("Q8_0", 32, 34),
-        30 => ("BF16", 1, 2),
-        _ => return None,
-    })
-}
-
-fn f16_at(b: &[u8], i: usize) -> f32 {
-    f16::from_le_bytes([b[i], b[i + 1]]).to_f32()
-}
-
-/// Dequantizes one block of type `ty` into `out` (32 values, or 1 for plain floats).
-fn dequantize_block(ty: u32, b: &[u8], out: &mut [f32]) {
-    match ty {
-        0 => out[0] = f32::from_le_bytes([b[0], b[1], b[2], b[3]]),
-        1 => out[0] = f16_at(b, 0),
-        30 => out[0] = bf16::from_le_bytes([b[0], b[1]]).to_f32(),
-        // Q4_0: d, 16 bytes of nibbles; low nibbles are values 0..16, high 16..32.
-        2 => {
-            let d = f16_at(b, 0);
-            for j in 0..16 {
-                out[j] = (f32::from(b[2 + j] & 0x0f) - 8.0) * d;
-                out[j + 16] = (f32::from(b[2 + j] >> 4) - 8.0) * d;
-            }
-        }
-        // Q4_1: d, m, nibbles: v = d·q + m.
-        3 => {
-            let (d, m) = (f16_at(b, 0), f16_at(b, 2));
-            for j in 0..16 {
-                out[j] = f32::from(b[4 + j] & 0x0f) * d + m;
-                out[j + 16] = f32::from(b[4 + j] >> 4) * d + m;
-            }
-        }
-        // Q5_0: d, 32 high bits, nibbles: q = nibble | bit<<4, v = (q − 16)·d.
-        6 => {
-            let d = f16_at(b, 0);
-            let qh = u32::from_le_bytes([b[2], b[3], b[4], b[5]]);
-            for j in 0..16 {
-                let h0 = ((qh >> j) & 1) << 4;
-                let h1 = ((qh >> (j + 16)) & 1) << 4;
-                out[j] = ((u32::from(b[6 + j] & 0x0f) | h0) as f32 - 16.0) * d;
-                out[j + 16] = ((u32::from(b[6 + j] >> 4) | h1) as f32 - 16.0) * d;
-            }
-        }
-        // Q5_1: d, m, 32 high bits, nibbles: v = d·q + m.
-        7 => {
-            let (d, m) = (f16_at(b, 0), f16_at(b, 2));
-            let qh = u32::from_le_bytes([b[4], b[5], b[6], b[7]]);
-            for j in 0..16 {
-                let h0 = ((qh >> j) & 1) << 4;
-                let h1 = ((qh >> (j + 16)) & 1) << 4;
-                out[j] = (u32::from(b[8 + j] & 0x0f) | h0) as f32 * d + m;
-                out[j + 16] = (u32::from(b[8 + j] >> 4) | h1) as f32 * d + m;
-            }
-        }
-        // Q8_0: d, 32 signed bytes.
-        8 => {
-            let d = f16_at(b, 0);
-            for j in 0..32 {
-                out[j] = f32::from(b[2 + j] as i8) * d;
-            }
-        }
-        _ => unreachable!("checked by block_layout"),
-    }
-}
-
 impl Gguf {
     /// Reads and validates `path` (header, metadata, tensor infos, data bounds).
     pub fn open(path: &Path) -> Result<Self> {
@@ -394,8 +319,9 @@ impl Gguf {
         let (_, per, size) = block_layout(t.ggml_type).ok_or_else(|| Error::Model {
             path: self.path.clone(),
             message: format!(
-                "tensor `{name}`: ggml type {} is not supported (F32, F16, BF16, Q4_0, Q4_1, Q5_0, Q5_1, Q8_0 are)",
-                t.ggml_type
+                "tensor `{name}`: ggml type {} is not supported ({} are)",
+                t.ggml_type,
+                super::blocks::KNOWN
             ),
         })?;
         let n = t.elements() as usize;
@@ -412,25 +338,6 @@ impl Gguf {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn q4_1_and_q8_0_blocks_dequantize_by_the_formula() {
-        let mut b = vec![0u8; 20];
-        b[0..2].copy_from_slice(&f16::from_f32(0.5).to_le_bytes());
-        b[2..4].copy_from_slice(&f16::from_f32(-1.0).to_le_bytes());
-        b[4] = 0x3a; // low 0xa → value 0, high 0x3 → value 16
-        let mut out = [0f32; 32];
-        dequantize_block(3, &b, &mut out);
-        assert_eq!(out[0], 10.0 * 0.5 - 1.0);
-        assert_eq!(out[16], 3.0 * 0.5 - 1.0);
-        assert_eq!(out[1], -1.0);
-        let mut q = vec![0u8; 34];
-        q[0..2].copy_from_slice(&f16::from_f32(0.25).to_le_bytes());
-        q[2] = (-4i8) as u8;
-        q[33] = 7;
-        dequantize_block(8, &q, &mut out);
-        assert_eq!((out[0], out[31]), (-1.0, 1.75));
-    }
 
     #[test]
     fn truncated_and_foreign_files_are_clear_errors() {

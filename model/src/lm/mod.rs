@@ -10,6 +10,7 @@
 //! # Ok(()) }
 //! ```
 
+pub mod blocks;
 pub mod bpe;
 pub mod generate;
 pub mod gguf;
