@@ -15,7 +15,7 @@ test: test-deps
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets --locked -- -D warnings
 	@$(CARGO) build --locked -q
-	@target/debug/narrated -q models install minilm whisper-tiny-en-ct2 smollm2 hapt >/dev/null
+	@target/debug/narrated -q models install minilm whisper-tiny-en-ct2 smollm2 gemma3-270m hapt >/dev/null
 	@# nextest runs one test per core; each libtorch test then gets one intra-op thread
 	@# (OMP_NUM_THREADS), since two processes of two spinning OpenMP threads each on two
 	@# cores run over three times slower than one thread each (see docs/notes/experiments.md).

@@ -22,7 +22,6 @@
 mod peer;
 
 use narrated_model::lm::LanguageModel;
-use narrated_model::lm::bpe::BpeTokenizer;
 use narrated_weights::registry;
 use tch::Device;
 
@@ -63,7 +62,7 @@ fn main() {
     let prompts: Vec<Vec<u32>> = QUESTIONS
         .iter()
         .map(|q| {
-            let text = BpeTokenizer::chat_prompt("You are a helpful assistant.", q);
+            let text = lm.tokenizer.chat_prompt("You are a helpful assistant.", q);
             lm.tokenizer.encode(&text).unwrap()
         })
         .collect();

@@ -10,7 +10,6 @@
 mod common;
 
 use narrated_model::lm::LanguageModel;
-use narrated_model::lm::bpe::BpeTokenizer;
 use narrated_weights::registry;
 use serde_json::json;
 use tch::{Device, Kind};
@@ -27,7 +26,7 @@ fn smollm2() -> std::path::PathBuf {
 fn smollm2_matches_transformers_and_answers_fluently() {
     let path = smollm2();
     let lm = LanguageModel::open(&path, Device::Cpu).unwrap();
-    let prompt = BpeTokenizer::chat_prompt(
+    let prompt = lm.tokenizer.chat_prompt(
         "You are a helpful AI assistant named SmolLM, trained by Hugging Face",
         "What is the capital of France?",
     );
@@ -69,7 +68,9 @@ fn smollm2_matches_transformers_and_answers_fluently() {
 
     // Left-padded batched decoding (stage 3 captions events in batches) answers each
     // prompt as it answers alone; the shorter prompt is padded by several positions.
-    let other = BpeTokenizer::chat_prompt("You are a helpful assistant.", "Name a fruit.");
+    let other = lm
+        .tokenizer
+        .chat_prompt("You are a helpful assistant.", "Name a fruit.");
     let other_ids = lm.tokenizer.encode(&other).unwrap();
     assert_ne!(other_ids.len(), ids.len());
     let alone = lm.model.generate(&other_ids, 12, lm.tokenizer.eos);

@@ -17,6 +17,10 @@
 #
 # Usage: examples/narrator/acceptance.sh DIR [prep|folds|collect] …   (default: all three)
 #   FOLDS="P03 P01 P02"   NARRATOR_ARGS: further flags of `train narrator` (e.g. "--joint")
+#   NARRATOR_NAME: the runs' folder prefix (default nar). The backbone-scaling row:
+#     narrated models install gemma3-270m
+#     NARRATOR_NAME=nar-gemma NARRATOR_ARGS="--lm ~/.cache/narrated/models/gemma3-270m/files/gemma-3-270m-q4_k_m.gguf" \
+#       examples/narrator/acceptance.sh DIR prep folds collect
 set -euo pipefail
 root="$(cd "$(dirname "$0")/../.." && pwd)"
 bin="${NARRATED:-$root/target/debug/narrated}"
@@ -73,7 +77,7 @@ folds() {
         --out "$dir/tokens-$fold"
     fi
     # shellcheck disable=SC2086 # NARRATOR_ARGS is a list of flags
-    train "$dir/nar-$fold" "narrator $fold" narrator --tokens "$dir/tokens-$fold" \
+    train "$dir/${NARRATOR_NAME:-nar}-$fold" "${NARRATOR_NAME:-nar} $fold" narrator --tokens "$dir/tokens-$fold" \
       --data "$dir/shards" --split "xs:fold=$fold" ${NARRATOR_ARGS:-}
   done
 }

@@ -16,13 +16,9 @@ use tokenizers::pre_tokenizers::digits::Digits;
 use tokenizers::pre_tokenizers::sequence::Sequence;
 use tokenizers::{AddedToken, PreTokenizerWrapper, Tokenizer};
 
-/// A GGUF model's tokenizer and its special ids.
-pub struct BpeTokenizer {
+/// A byte-level BPE vocabulary with its merges.
+pub struct Bpe {
     inner: Tokenizer,
-    /// Beginning-of-sequence id.
-    pub bos: Option<u32>,
-    /// End-of-sequence id (generation stops there).
-    pub eos: Option<u32>,
 }
 
 /// The pre-tokenizer a `tokenizer.ggml.pre` value names, or why it is not supported.
@@ -37,7 +33,8 @@ fn pre_tokenizer(pre: &str) -> std::result::Result<PreTokenizerWrapper, String> 
     }
 }
 
-fn strings(g: &Gguf, key: &str) -> Result<Vec<String>> {
+/// The string array `key` of `g`'s metadata.
+pub(crate) fn strings(g: &Gguf, key: &str) -> Result<Vec<String>> {
     let bad = || Error::Model {
         path: g.path().to_owned(),
         message: format!("metadata `{key}` is not an array of strings"),
@@ -50,20 +47,13 @@ fn strings(g: &Gguf, key: &str) -> Result<Vec<String>> {
         .collect()
 }
 
-impl BpeTokenizer {
-    /// Builds the tokenizer from `g`'s metadata.
-    pub fn from_gguf(g: &Gguf) -> Result<Self> {
+impl Bpe {
+    /// Builds the tokenizer of `tokens` (the vocabulary, in id order) from `g`'s metadata.
+    pub fn from_gguf(g: &Gguf, tokens: &[String]) -> Result<Self> {
         let err = |message: String| Error::Model {
             path: g.path().to_owned(),
             message,
         };
-        let model = g.get("tokenizer.ggml.model")?.as_str().unwrap_or_default();
-        if model != "gpt2" {
-            return Err(err(format!(
-                "tokenizer.ggml.model `{model}`: only byte-level BPE (`gpt2`) is supported"
-            )));
-        }
-        let tokens = strings(g, "tokenizer.ggml.tokens")?;
         let merges: Vec<(String, String)> = strings(g, "tokenizer.ggml.merges")?
             .into_iter()
             .map(|m| {
@@ -103,17 +93,7 @@ impl BpeTokenizer {
             .map(|(s, _)| AddedToken::from(s.clone(), true))
             .collect();
         inner.add_special_tokens(&special);
-        let id = |key: &str| {
-            g.metadata
-                .get(key)
-                .and_then(Value::as_u64)
-                .map(|v| v as u32)
-        };
-        Ok(Self {
-            inner,
-            bos: id("tokenizer.ggml.bos_token_id"),
-            eos: id("tokenizer.ggml.eos_token_id"),
-        })
+        Ok(Self { inner })
     }
 
     /// Token ids of `text` (special tokens in the text are recognised; no BOS added).
@@ -130,15 +110,6 @@ impl BpeTokenizer {
         self.inner
             .decode(ids, true)
             .map_err(|e| Error::Invalid(format!("decoding: {e}")))
-    }
-
-    /// A `ChatML` prompt (`SmolLM2`'s template): a system turn, the user turn, and the open
-    /// assistant turn.
-    #[must_use]
-    pub fn chat_prompt(system: &str, user: &str) -> String {
-        format!(
-            "<|im_start|>system\n{system}<|im_end|>\n<|im_start|>user\n{user}<|im_end|>\n<|im_start|>assistant\n"
-        )
     }
 }
 

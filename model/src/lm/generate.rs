@@ -20,7 +20,8 @@
 //! them first); [`Llama::generate_shared`] computes its keys and values once and
 //! continues every row from them.
 
-use super::llama::{KvCache, Llama};
+use super::cache::KvCache;
+use super::llama::Llama;
 use tch::{Kind, Tensor};
 
 impl Llama {
@@ -165,10 +166,23 @@ mod tests {
 
     /// Prompts of three lengths decoded together give each one's own greedy tokens, and
     /// a row that reaches the end token stops while the others go on.
+    /// A llama, and a Gemma 3 whose sliding window (3) the prompts cross.
+    fn models() -> [Llama; 2] {
+        [
+            Llama::random(&LlamaConfig::tiny(40), Device::Cpu),
+            Llama::random(&LlamaConfig::tiny_gemma3(40, 3), Device::Cpu),
+        ]
+    }
+
     #[test]
     fn a_left_padded_batch_decodes_like_each_prompt_alone() {
         tch::manual_seed(5);
-        let lm = Llama::random(&LlamaConfig::tiny(40), Device::Cpu);
+        for lm in models() {
+            left_padded_batch(&lm);
+        }
+    }
+
+    fn left_padded_batch(lm: &Llama) {
         let prompts: [&[u32]; 3] = [&[4, 8, 15], &[16, 23, 2, 7, 1, 30], &[9]];
         let alone: Vec<Vec<u32>> = prompts.iter().map(|p| lm.generate(p, 8, None)).collect();
         let embeds: Vec<_> = prompts.iter().map(|p| lm.embed(p).squeeze_dim(0)).collect();
@@ -191,7 +205,12 @@ mod tests {
     #[test]
     fn a_shared_prefix_decodes_like_each_whole_prompt() {
         tch::manual_seed(6);
-        let lm = Llama::random(&LlamaConfig::tiny(40), Device::Cpu);
+        for lm in models() {
+            shared_prefix(&lm);
+        }
+    }
+
+    fn shared_prefix(lm: &Llama) {
         let prefix: &[u32] = &[3, 14, 15, 9];
         let rests: [&[u32]; 3] = [&[2, 6], &[5, 3, 5, 8], &[9, 7]];
         let alone: Vec<Vec<u32>> = rests

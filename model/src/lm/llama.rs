@@ -1,45 +1,26 @@
-//! The llama forward pass (SmolLM2, and other llama-architecture GGUF files) on libtorch,
-//! taking input *embeddings* — stage 3 prepends sensor prompts to text embeddings — and
-//! returning logits at every position. The weights are frozen (`requires_grad = false`);
-//! gradients flow to the inputs.
+//! The decoder forward pass of llama-architecture GGUF files (SmolLM2) and Gemma 3 on
+//! libtorch, taking input *embeddings* — stage 3 prepends sensor prompts to text
+//! embeddings — and returning logits at every position. The weights are frozen
+//! (`requires_grad = false`); gradients flow to the inputs.
 //!
 //! Per block: `h += Wo·attn(RoPE(Wq·n), RoPE(Wk·n), Wv·n)` with `n = RMSNorm(h)`, causal,
 //! grouped-query (each K/V head serves `n_head / n_head_kv` query heads); then
-//! `h += W_down·(SiLU(W_gate·n) ⊙ W_up·n)` with `n = RMSNorm(h)`. A final `RMSNorm`, and
+//! `h += W_down·(act(W_gate·n) ⊙ W_up·n)` with `n = RMSNorm(h)`. A final `RMSNorm`, and
 //! the output projection (tied to the token embedding when the file has no `output.weight`).
+//! Gemma 3 adds norms and local layers; [`super::config`] lists every difference.
 //!
-//! **`RoPE` layout.** llama.cpp's converter permutes the rows of Q and K so that the two
-//! halves of each head HF rotates together (`rotate_half`) become adjacent pairs; GGUF
-//! files therefore rotate *interleaved* pairs `(2i, 2i+1)` by `pos·base^(−2i/d)`. Applied
-//! to the permuted weights, that is exactly HF's computation (attention scores are
-//! invariant to permuting head dimensions consistently in Q and K).
+//! **`RoPE` layout.** llama.cpp's converter permutes the rows of Q and K of a llama model
+//! so that the two halves of each head HF rotates together (`rotate_half`) become
+//! adjacent pairs; llama GGUF files therefore rotate *interleaved* pairs `(2i, 2i+1)` by
+//! `pos·base^(−2i/d)`. Applied to the permuted weights, that is exactly HF's computation
+//! (attention scores are invariant to permuting head dimensions consistently in Q and K).
+//! Gemma 3's rows are not permuted, so it rotates the halves `(i, i + d/2)`.
 
+use super::cache::KvCache;
+pub use super::config::{Arch, LlamaConfig};
 use super::gguf::Gguf;
-use crate::{Error, Result};
+use crate::Result;
 use tch::{Device, Kind, Tensor};
-
-/// The hyper-parameters read from `llama.*` metadata.
-#[derive(Clone, Debug, PartialEq)]
-pub struct LlamaConfig {
-    /// Transformer blocks.
-    pub n_layer: usize,
-    /// Model width.
-    pub n_embd: i64,
-    /// Query heads.
-    pub n_head: i64,
-    /// Key/value heads.
-    pub n_head_kv: i64,
-    /// Feed-forward width.
-    pub n_ff: i64,
-    /// `RoPE` base.
-    pub rope_base: f64,
-    /// `RMSNorm` ε.
-    pub rms_eps: f64,
-    /// Vocabulary size.
-    pub vocab: i64,
-    /// Trained context length.
-    pub context: i64,
-}
 
 struct Block {
     attn_norm: Tensor,
@@ -51,138 +32,25 @@ struct Block {
     gate: Tensor,
     up: Tensor,
     down: Tensor,
+    /// Gemma 3: `RMSNorm` of each query and key head, and the norms after attention and
+    /// after the MLP.
+    gemma: Option<GemmaNorms>,
 }
 
-/// Keys (after `RoPE`) and values of every layer for the positions seen so far, before
-/// the grouped-query repeat: `[B, n_head_kv, T, head_dim]` each; and, for a batch of
-/// left-padded sequences, which of those positions are padding (`[B, T]`, true there),
-/// keys no real position attends to.
-pub struct KvCache {
-    layers: Vec<(Tensor, Tensor)>,
-    len: i64,
-    pad: Option<Tensor>,
+struct GemmaNorms {
+    q: Tensor,
+    k: Tensor,
+    post_attn: Tensor,
+    post_ffn: Tensor,
 }
 
-impl KvCache {
-    /// Positions cached.
-    #[must_use]
-    pub fn len(&self) -> i64 {
-        self.len
-    }
-
-    /// Whether nothing is cached yet.
-    #[must_use]
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
-    }
-
-    /// Appends a layer's new keys and values; returns the layer's whole K and V.
-    fn append(&mut self, layer: usize, k: Tensor, v: Tensor) -> (Tensor, Tensor) {
-        if let Some((ck, cv)) = self.layers.get_mut(layer) {
-            *ck = Tensor::cat(&[&*ck, &k], 2);
-            *cv = Tensor::cat(&[&*cv, &v], 2);
-        } else {
-            self.layers.push((k, v));
-        }
-        let (k, v) = &self.layers[layer];
-        (k.shallow_clone(), v.shallow_clone())
-    }
-
-    /// The cache of one sequence (batch 1) for a batch of `b` rows that all continue it
-    /// (a shared prompt start computed once). Views, not copies: the next append makes
-    /// each row its own.
-    pub(crate) fn repeat(&self, b: i64) -> Self {
-        Self {
-            layers: self
-                .layers
-                .iter()
-                .map(|(k, v)| {
-                    (
-                        k.expand([b, -1, -1, -1], false),
-                        v.expand([b, -1, -1, -1], false),
-                    )
-                })
-                .collect(),
-            len: self.len,
-            pad: self.pad.as_ref().map(|p| p.expand([b, -1], false)),
-        }
-    }
-
-    /// Keeps only batch rows `rows` (`[R]`, int64 indices, in that order) of every
-    /// layer and of the padding.
-    pub(crate) fn keep_rows(&mut self, rows: &Tensor) {
-        for (k, v) in &mut self.layers {
-            *k = k.index_select(0, rows);
-            *v = v.index_select(0, rows);
-        }
-        if let Some(pad) = &mut self.pad {
-            *pad = pad.index_select(0, rows);
-        }
-    }
-
-    /// Whether some cached positions are padding.
-    pub(crate) fn is_padded(&self) -> bool {
-        self.pad.is_some()
-    }
-
-    /// Marks the next positions of every row: `pad` is `[B, t]`, true at padding.
-    pub(crate) fn extend_padding(&mut self, pad: &Tensor) {
-        self.pad = Some(match &self.pad {
-            Some(p) => Tensor::cat(&[p, pad], 1),
-            None => pad.shallow_clone(),
-        });
-    }
-
-    /// The attention mask of `t` new queries after `past` cached positions, true where a
-    /// query must not look: the future, and padded keys — but every query sees its own
-    /// key, so that a padded query's softmax stays finite (its output is never read).
-    fn mask(&self, past: i64, t: i64, device: Device) -> Tensor {
-        let causal = Tensor::ones([t, past + t], (Kind::Bool, device)).triu(1 + past);
-        let Some(pad) = &self.pad else {
-            return causal;
-        };
-        let own = Tensor::cat(
-            &[
-                Tensor::zeros([t, past], (Kind::Bool, device)),
-                Tensor::eye(t, (Kind::Bool, device)),
-            ],
-            1,
-        );
-        // [B, 1, t, past + t] against scores [B, H, t, past + t].
-        causal
-            .unsqueeze(0)
-            .logical_or(
-                &pad.unsqueeze(1)
-                    .logical_and(&own.logical_not().unsqueeze(0)),
-            )
-            .unsqueeze(1)
-    }
-}
-
-impl LlamaConfig {
-    /// Two blocks of width 32 (4 query heads on 2 K/V heads) over `vocab` ids: the shape
-    /// of [`Llama::random`] in tests.
-    #[must_use]
-    pub fn tiny(vocab: i64) -> Self {
-        Self {
-            n_layer: 2,
-            n_embd: 32,
-            n_head: 4,
-            n_head_kv: 2,
-            n_ff: 48,
-            rope_base: 10_000.0,
-            rms_eps: 1e-5,
-            vocab,
-            context: 256,
-        }
-    }
-}
-
-/// A frozen llama model.
+/// A frozen decoder: a llama-architecture model, or Gemma 3 ([`Arch`]).
 pub struct Llama {
     /// Hyper-parameters.
     pub config: LlamaConfig,
     embed: Tensor,
+    /// What token embeddings are multiplied by on the way in (√`n_embd` in Gemma).
+    embed_scale: f64,
     output: Tensor,
     norm: Tensor,
     blocks: Vec<Block>,
@@ -194,41 +62,22 @@ fn rms_norm(x: &Tensor, w: &Tensor, eps: f64) -> Tensor {
     x * (var + eps).rsqrt() * w
 }
 
+/// (cos, sin) of the rotary angles of `positions` (`[N]`, double) for heads of `head_dim`
+/// and `base`, `[N, d/2]`.
+fn rope_angles(positions: &Tensor, head_dim: i64, base: f64) -> (Tensor, Tensor) {
+    let i = Tensor::arange(head_dim / 2, (Kind::Double, positions.device()));
+    let inv = (i * (-2.0 / head_dim as f64) * base.ln()).exp();
+    let ang = positions.unsqueeze(1) * inv.unsqueeze(0);
+    (
+        ang.cos().to_kind(Kind::Float),
+        ang.sin().to_kind(Kind::Float),
+    )
+}
+
 impl Llama {
     /// Loads every tensor of `g`, dequantized to f32, onto `device`.
     pub fn from_gguf(g: &Gguf, device: Device) -> Result<Self> {
-        let arch = g
-            .get("general.architecture")?
-            .as_str()
-            .unwrap_or_default()
-            .to_owned();
-        if arch != "llama" {
-            return Err(Error::Model {
-                path: g.path().to_owned(),
-                message: format!("architecture `{arch}`; this forward implements `llama`"),
-            });
-        }
-        let u = |k: &str| g.get_u64(&format!("llama.{k}")).map(|v| v as i64);
-        let n_embd = u("embedding_length")?;
-        let vocab = g
-            .tensors
-            .get("token_embd.weight")
-            .map(|t| t.shape()[0])
-            .ok_or_else(|| Error::Model {
-                path: g.path().to_owned(),
-                message: "tensor `token_embd.weight` missing".into(),
-            })?;
-        let config = LlamaConfig {
-            n_layer: u("block_count")? as usize,
-            n_embd,
-            n_head: u("attention.head_count")?,
-            n_head_kv: u("attention.head_count_kv").unwrap_or(u("attention.head_count")?),
-            n_ff: u("feed_forward_length")?,
-            rope_base: g.get_f64("llama.rope.freq_base").unwrap_or(10_000.0),
-            rms_eps: g.get_f64("llama.attention.layer_norm_rms_epsilon")?,
-            vocab,
-            context: u("context_length")?,
-        };
+        let config = LlamaConfig::from_gguf(g)?;
         let load = |name: &str| -> Result<Tensor> {
             let (data, shape) = g.dequantize(name)?;
             Ok(Tensor::from_slice(&data)
@@ -255,10 +104,20 @@ impl Llama {
                     gate: b("ffn_gate")?,
                     up: b("ffn_up")?,
                     down: b("ffn_down")?,
+                    gemma: match config.arch {
+                        Arch::Llama => None,
+                        Arch::Gemma3 => Some(GemmaNorms {
+                            q: b("attn_q_norm")?,
+                            k: b("attn_k_norm")?,
+                            post_attn: b("post_attention_norm")?,
+                            post_ffn: b("post_ffw_norm")?,
+                        }),
+                    },
                 })
             })
             .collect::<Result<Vec<_>>>()?;
         Ok(Self {
+            embed_scale: Self::embed_scale_of(&config),
             config,
             embed,
             output,
@@ -268,29 +127,43 @@ impl Llama {
         })
     }
 
+    fn embed_scale_of(config: &LlamaConfig) -> f64 {
+        match config.arch {
+            Arch::Llama => 1.0,
+            Arch::Gemma3 => (config.n_embd as f64).sqrt(),
+        }
+    }
+
     /// A model of `config` with random weights (normal, σ 0.3; norms around 1) from
     /// libtorch's generator: what unit tests of the code around the LM run on, where the
     /// real weights would cost seconds to load and a network to fetch.
     #[must_use]
     pub fn random(config: &LlamaConfig, device: Device) -> Self {
         let r = |shape: &[i64]| Tensor::randn(shape, (Kind::Float, device)) * 0.3;
-        let (d, ff) = (config.n_embd, config.n_ff);
-        let kv = d / config.n_head * config.n_head_kv;
+        let (d, ff, q, kv) = (config.n_embd, config.n_ff, config.q_dim(), config.kv_dim());
+        let hd = config.head_dim;
         let blocks = (0..config.n_layer)
             .map(|_| Block {
                 attn_norm: r(&[d]) + 1.0,
-                wq: r(&[d, d]),
+                wq: r(&[q, d]),
                 wk: r(&[kv, d]),
                 wv: r(&[kv, d]),
-                wo: r(&[d, d]),
+                wo: r(&[d, q]),
                 ffn_norm: r(&[d]) + 1.0,
                 gate: r(&[ff, d]),
                 up: r(&[ff, d]),
                 down: r(&[d, ff]),
+                gemma: (config.arch == Arch::Gemma3).then(|| GemmaNorms {
+                    q: r(&[hd]) + 1.0,
+                    k: r(&[hd]) + 1.0,
+                    post_attn: r(&[d]) + 1.0,
+                    post_ffn: r(&[d]) + 1.0,
+                }),
             })
             .collect();
         Self {
             embed: r(&[config.vocab, d]),
+            embed_scale: Self::embed_scale_of(config),
             output: r(&[config.vocab, d]),
             norm: r(&[d]) + 1.0,
             blocks,
@@ -305,69 +178,84 @@ impl Llama {
         self.device
     }
 
-    /// Token embeddings `[1, T, D]` of `ids`.
+    /// Token embeddings `[1, T, D]` of `ids`, as the first block receives them (scaled,
+    /// in Gemma).
     pub fn embed(&self, ids: &[u32]) -> Tensor {
         let idx: Vec<i64> = ids.iter().map(|&i| i64::from(i)).collect();
-        self.embed
+        let rows = self
+            .embed
             .index_select(0, &Tensor::from_slice(&idx).to_device(self.device))
-            .unsqueeze(0)
+            .unsqueeze(0);
+        match self.config.arch {
+            Arch::Llama => rows,
+            Arch::Gemma3 => rows * self.embed_scale,
+        }
     }
 
-    /// (cos, sin) of the interleaved rotary embedding for positions `start..start + t`,
-    /// `[t, d/2]`.
-    fn rope_tables(&self, start: i64, t: i64, head_dim: i64) -> (Tensor, Tensor) {
-        let pos = Tensor::arange_start(start, start + t, (Kind::Double, self.device));
-        self.rope_angles(&pos, head_dim)
-    }
-
-    /// (cos, sin) of the rotary angles of `positions` (`[N]`, double), `[N, d/2]`.
-    fn rope_angles(&self, positions: &Tensor, head_dim: i64) -> (Tensor, Tensor) {
-        let i = Tensor::arange(head_dim / 2, (Kind::Double, self.device));
-        let inv = (i * (-2.0 / head_dim as f64) * self.config.rope_base.ln()).exp();
-        let ang = positions.unsqueeze(1) * inv.unsqueeze(0);
-        (
-            ang.cos().to_kind(Kind::Float),
-            ang.sin().to_kind(Kind::Float),
-        )
+    /// The `RoPE` bases of the layers, each once, and which one layer `i` uses.
+    fn rope_bases(&self) -> (Vec<f64>, Vec<usize>) {
+        let mut bases: Vec<f64> = Vec::new();
+        let of = (0..self.config.n_layer)
+            .map(|i| {
+                let base = self.config.rope_base_of(i);
+                bases.iter().position(|&b| b == base).unwrap_or_else(|| {
+                    bases.push(base);
+                    bases.len() - 1
+                })
+            })
+            .collect();
+        (bases, of)
     }
 
     /// A batch-1 cache repeated for `shifts.len()` rows, row `i`'s keys moved on by
     /// `shifts[i]` positions. Rotary angles add, so rotating a cached key by `δ` makes
     /// it the key of position `p + δ`: a shared prompt start can then be followed by
     /// left-padded rests, row `i` padded by `δ_i`, and every rest token still sits at
-    /// its own distance from every start token — as if the row were alone.
+    /// its own distance from every start token — as if the row were alone. (A sliding
+    /// window measures the same distances: the cache records where the keys now stand.)
     pub(crate) fn repeat_shifted(&self, cache: &KvCache, shifts: &[i64]) -> KvCache {
         let b = shifts.len() as i64;
         let mut out = cache.repeat(b);
         if shifts.iter().all(|&s| s == 0) {
             return out;
         }
-        let hd = self.config.n_embd / self.config.n_head;
-        let delta = Tensor::from_slice(shifts)
-            .to_kind(Kind::Double)
-            .to_device(self.device);
-        let (cos, sin) = self.rope_angles(&delta, hd);
-        let (c, n) = (cos.view([b, 1, 1, hd / 2]), sin.view([b, 1, 1, hd / 2]));
-        for (k, _) in &mut out.layers {
-            let s = k.size();
-            let pairs = k.reshape([s[0], s[1], s[2], s[3] / 2, 2]);
-            let (x0, x1) = (pairs.select(-1, 0), pairs.select(-1, 1));
-            let r0 = &x0 * &c - &x1 * &n;
-            let r1 = &x0 * &n + &x1 * &c;
-            *k = Tensor::stack(&[r0, r1], -1).reshape(s.as_slice());
+        let hd = self.config.head_dim;
+        let delta = Tensor::from_slice(shifts).to_device(self.device);
+        let (bases, of) = self.rope_bases();
+        let tables: Vec<(Tensor, Tensor)> = bases
+            .iter()
+            .map(|&base| {
+                let (cos, sin) = rope_angles(&delta.to_kind(Kind::Double), hd, base);
+                (cos.view([b, 1, 1, hd / 2]), sin.view([b, 1, 1, hd / 2]))
+            })
+            .collect();
+        for (layer, (k, _)) in out.layers.iter_mut().enumerate() {
+            let (c, n) = &tables[of[layer]];
+            *k = self.rotate(k, c, n);
         }
+        out.shift_positions(&delta);
         out
     }
 
-    /// Rotates interleaved pairs of `x: [B, H, T, d]`.
-    fn rope(x: &Tensor, cos: &Tensor, sin: &Tensor) -> Tensor {
+    /// Rotates the pairs of `x: [B, H, T, d]` (interleaved, or halves in Gemma) by the
+    /// angles whose cos and sin broadcast against `[B, H, T, d/2]`.
+    fn rotate(&self, x: &Tensor, cos: &Tensor, sin: &Tensor) -> Tensor {
         let s = x.size();
-        let pairs = x.reshape([s[0], s[1], s[2], s[3] / 2, 2]);
-        let (x0, x1) = (pairs.select(-1, 0), pairs.select(-1, 1));
-        let (c, n) = (cos.unsqueeze(0).unsqueeze(0), sin.unsqueeze(0).unsqueeze(0));
-        let r0 = &x0 * &c - &x1 * &n;
-        let r1 = &x0 * &n + &x1 * &c;
-        Tensor::stack(&[r0, r1], -1).reshape(s.as_slice())
+        match self.config.arch {
+            Arch::Llama => {
+                let pairs = x.reshape([s[0], s[1], s[2], s[3] / 2, 2]);
+                let (x0, x1) = (pairs.select(-1, 0), pairs.select(-1, 1));
+                let r0 = &x0 * cos - &x1 * sin;
+                let r1 = &x0 * sin + &x1 * cos;
+                Tensor::stack(&[r0, r1], -1).reshape(s.as_slice())
+            }
+            Arch::Gemma3 => {
+                let (x0, x1) = (x.narrow(-1, 0, s[3] / 2), x.narrow(-1, s[3] / 2, s[3] / 2));
+                let r0 = &x0 * cos - &x1 * sin;
+                let r1 = &x0 * sin + &x1 * cos;
+                Tensor::cat(&[r0, r1], -1)
+            }
+        }
     }
 
     /// Final hidden states `[B, T, D]` of input embeddings `[B, T, D]`.
@@ -397,53 +285,82 @@ impl Llama {
     /// A cache for [`Llama::hidden_cached`], empty.
     #[must_use]
     pub fn cache(&self) -> KvCache {
-        KvCache {
-            layers: Vec::with_capacity(self.blocks.len()),
-            len: 0,
-            pad: None,
-        }
+        KvCache::new(self.blocks.len())
     }
 
     fn blocks_forward(&self, x: &Tensor, mut cache: Option<&mut KvCache>) -> Tensor {
         let c = &self.config;
         let (b, t) = (x.size()[0], x.size()[1]);
         let past = cache.as_ref().map_or(0, |c| c.len);
-        let hd = c.n_embd / c.n_head;
+        let hd = c.head_dim;
         let group = c.n_head / c.n_head_kv;
-        let (cos, sin) = self.rope_tables(past, t, hd);
-        // Query i (position past + i) sees keys 0..=past + i, padding excepted.
-        let mask = match cache.as_deref() {
-            Some(cache) => cache.mask(past, t, self.device),
-            None => Tensor::ones([t, past + t], (Kind::Bool, self.device)).triu(1 + past),
-        };
+        let positions = Tensor::arange_start(past, past + t, (Kind::Double, self.device));
+        let (bases, of) = self.rope_bases();
+        let tables: Vec<(Tensor, Tensor)> = bases
+            .iter()
+            .map(|&base| {
+                let (cos, sin) = rope_angles(&positions, hd, base);
+                (cos.view([1, 1, t, hd / 2]), sin.view([1, 1, t, hd / 2]))
+            })
+            .collect();
+        // Query i (position past + i) sees keys 0..=past + i, padding excepted, and in a
+        // local layer only the last `window` of them.
+        let empty = self.cache();
+        let masks = cache.as_deref().unwrap_or(&empty);
+        let global = masks.mask(past, t, None, self.device);
+        let local = c
+            .sliding
+            .as_ref()
+            .map(|s| masks.mask(past, t, Some(s.window), self.device));
         let mut h = x.shallow_clone();
         for (layer, blk) in self.blocks.iter().enumerate() {
             let n = rms_norm(&h, &blk.attn_norm, c.rms_eps);
-            let heads =
-                |w: &Tensor, nh: i64| n.matmul(&w.tr()).reshape([b, t, nh, hd]).transpose(1, 2);
-            let q = Self::rope(&heads(&blk.wq, c.n_head), &cos, &sin);
-            let mut k = Self::rope(&heads(&blk.wk, c.n_head_kv), &cos, &sin);
-            let mut v = heads(&blk.wv, c.n_head_kv);
+            let heads = |w: &Tensor, nh: i64| n.matmul(&w.tr()).reshape([b, t, nh, hd]);
+            let (mut q, mut k) = (heads(&blk.wq, c.n_head), heads(&blk.wk, c.n_head_kv));
+            if let Some(g) = &blk.gemma {
+                q = rms_norm(&q, &g.q, c.rms_eps);
+                k = rms_norm(&k, &g.k, c.rms_eps);
+            }
+            let (cos, sin) = &tables[of[layer]];
+            let q = self.rotate(&q.transpose(1, 2), cos, sin);
+            let mut k = self.rotate(&k.transpose(1, 2), cos, sin);
+            let mut v = heads(&blk.wv, c.n_head_kv).transpose(1, 2);
             if let Some(cache) = cache.as_deref_mut() {
                 (k, v) = cache.append(layer, k, v);
             }
             let k = k.repeat_interleave_self_int(group, 1, None);
             let v = v.repeat_interleave_self_int(group, 1, None);
+            let mask = match &local {
+                Some(local) if c.is_local(layer) => local,
+                _ => &global,
+            };
             let scores = (q.matmul(&k.transpose(-2, -1)) / (hd as f64).sqrt())
-                .masked_fill(&mask, f64::NEG_INFINITY);
-            let attn = scores
+                .masked_fill(mask, f64::NEG_INFINITY);
+            let mut attn = scores
                 .softmax(-1, Kind::Float)
                 .matmul(&v)
                 .transpose(1, 2)
-                .reshape([b, t, c.n_embd]);
+                .reshape([b, t, c.q_dim()])
+                .matmul(&blk.wo.tr());
+            if let Some(g) = &blk.gemma {
+                attn = rms_norm(&attn, &g.post_attn, c.rms_eps);
+            }
             // Out of place: `h` starts as the caller's input, a leaf that may need its grad.
-            h = &h + attn.matmul(&blk.wo.tr());
+            h = &h + attn;
             let n = rms_norm(&h, &blk.ffn_norm, c.rms_eps);
-            let ff = n.matmul(&blk.gate.tr()).silu() * n.matmul(&blk.up.tr());
-            h = &h + ff.matmul(&blk.down.tr());
+            let gate = n.matmul(&blk.gate.tr());
+            let gate = match c.arch {
+                Arch::Llama => gate.silu(),
+                Arch::Gemma3 => gate.gelu("tanh"),
+            };
+            let mut ff = (gate * n.matmul(&blk.up.tr())).matmul(&blk.down.tr());
+            if let Some(g) = &blk.gemma {
+                ff = rms_norm(&ff, &g.post_ffn, c.rms_eps);
+            }
+            h = &h + ff;
         }
         if let Some(cache) = cache {
-            cache.len += t;
+            cache.advance(t);
         }
         rms_norm(&h, &self.norm, c.rms_eps)
     }
@@ -464,10 +381,14 @@ impl Llama {
 mod tests {
     use super::*;
 
-    /// A small llama with random weights (grouped-query: 4 query heads on 2 K/V heads).
-    fn tiny() -> Llama {
+    /// Small models with random weights: a llama (grouped-query, 4 query heads on 2 K/V
+    /// heads), and a Gemma 3 whose sliding window (3) is shorter than the sequences.
+    fn tiny_models() -> [Llama; 2] {
         tch::manual_seed(3);
-        Llama::random(&LlamaConfig::tiny(40), Device::Cpu)
+        [
+            Llama::random(&LlamaConfig::tiny(40), Device::Cpu),
+            Llama::random(&LlamaConfig::tiny_gemma3(40, 3), Device::Cpu),
+        ]
     }
 
     fn max_abs_diff(a: &Tensor, b: &Tensor) -> f64 {
@@ -476,36 +397,122 @@ mod tests {
 
     #[test]
     fn the_kv_cache_gives_the_full_forwards_logits() {
-        let lm = tiny();
         let _guard = tch::no_grad_guard();
-        let ids = [1, 7, 3, 22, 5, 9, 13, 2];
-        let full = lm.forward_embeds(&lm.embed(&ids));
-        // A prefix of three in one pass, then one token at a time.
-        let mut cache = lm.cache();
-        let mut parts = vec![lm.hidden_cached(&lm.embed(&ids[..3]), &mut cache)];
-        for &id in &ids[3..] {
-            parts.push(lm.hidden_cached(&lm.embed(&[id]), &mut cache));
+        for lm in tiny_models() {
+            let ids = [1, 7, 3, 22, 5, 9, 13, 2];
+            let full = lm.forward_embeds(&lm.embed(&ids));
+            // A prefix of three in one pass, then one token at a time.
+            let mut cache = lm.cache();
+            let mut parts = vec![lm.hidden_cached(&lm.embed(&ids[..3]), &mut cache)];
+            for &id in &ids[3..] {
+                parts.push(lm.hidden_cached(&lm.embed(&[id]), &mut cache));
+            }
+            assert_eq!(cache.len(), ids.len() as i64);
+            let cached = Tensor::cat(&parts, 1).matmul(&lm.output.tr());
+            let d = max_abs_diff(&cached, &full);
+            assert!(
+                d < 1e-4,
+                "{:?}: cached and full logits differ by {d}",
+                lm.config.arch
+            );
         }
-        assert_eq!(cache.len(), ids.len() as i64);
-        let cached = Tensor::cat(&parts, 1).matmul(&lm.output.tr());
-        let d = max_abs_diff(&cached, &full);
-        assert!(d < 1e-4, "cached and full logits differ by {d}");
+    }
+
+    /// The local layers' window is applied: the logits of a position within the window
+    /// of the start are those of a wide window, and a later one's differ.
+    #[test]
+    fn gemmas_sliding_window_hides_keys_it_has_passed() {
+        let _guard = tch::no_grad_guard();
+        let [_, narrow] = tiny_models();
+        let mut config = narrow.config.clone();
+        if let Some(s) = &mut config.sliding {
+            s.window = 64;
+        }
+        let wide = Llama {
+            config,
+            ..narrow.shallow()
+        };
+        let ids = [1, 7, 3, 22, 5, 9, 13, 2];
+        let (a, b) = (
+            narrow.forward_embeds(&narrow.embed(&ids)),
+            wide.forward_embeds(&wide.embed(&ids)),
+        );
+        assert!(max_abs_diff(&a.narrow(1, 0, 3), &b.narrow(1, 0, 3)) < 1e-5);
+        assert!(max_abs_diff(&a.narrow(1, 3, 5), &b.narrow(1, 3, 5)) > 1e-3);
+    }
+
+    /// A cached prefix moved on by two positions, two padding positions, then the rest:
+    /// the rest's hidden states are those of the whole prompt alone — with Gemma's window
+    /// measured from where the moved keys stand, not from their index.
+    #[test]
+    fn moved_prefix_keys_keep_every_distance() {
+        let _guard = tch::no_grad_guard();
+        for lm in tiny_models() {
+            let (prefix, rest) = ([3u32, 14, 15, 9], [2u32, 6, 11]);
+            let alone = lm.hidden(&lm.embed(&[&prefix[..], &rest].concat()));
+            let mut cache = lm.repeat_shifted(&lm.prefill(&lm.embed(&prefix).squeeze_dim(0)), &[2]);
+            let pad =
+                Tensor::from_slice(&[false, false, false, false, true, true, false, false, false])
+                    .view([1, 9]);
+            cache.extend_padding(&pad);
+            let x = Tensor::cat(&[lm.embed(&[0, 0]), lm.embed(&rest)], 1);
+            let h = lm.hidden_cached(&x, &mut cache);
+            let d = max_abs_diff(&h.narrow(1, 2, 3), &alone.narrow(1, 4, 3));
+            assert!(d < 1e-4, "{:?}: differ by {d}", lm.config.arch);
+        }
     }
 
     #[test]
     fn greedy_generation_follows_the_full_forwards_argmax() {
-        let lm = tiny();
-        let prompt = [4u32, 8, 15];
-        let out = lm.generate(&prompt, 6, None);
-        assert_eq!(out.len(), 6);
-        let all: Vec<u32> = prompt.iter().chain(&out).copied().collect();
-        let logits = tch::no_grad(|| lm.forward_embeds(&lm.embed(&all)));
-        for (i, &tok) in out.iter().enumerate() {
-            let at = (prompt.len() + i - 1) as i64;
-            let best = logits.get(0).get(at).argmax(-1, false).int64_value(&[]);
-            assert_eq!(best, i64::from(tok), "step {i}");
+        for lm in tiny_models() {
+            let prompt = [4u32, 8, 15];
+            let out = lm.generate(&prompt, 6, None);
+            assert_eq!(out.len(), 6);
+            let all: Vec<u32> = prompt.iter().chain(&out).copied().collect();
+            let logits = tch::no_grad(|| lm.forward_embeds(&lm.embed(&all)));
+            for (i, &tok) in out.iter().enumerate() {
+                let at = (prompt.len() + i - 1) as i64;
+                let best = logits.get(0).get(at).argmax(-1, false).int64_value(&[]);
+                assert_eq!(best, i64::from(tok), "{:?} step {i}", lm.config.arch);
+            }
+            // Stopping at an end token: the first generated token, as eos, ends at once.
+            assert!(lm.generate(&prompt, 6, Some(out[0])).is_empty());
         }
-        // Stopping at an end token: the first generated token, as eos, ends at once.
-        assert!(lm.generate(&prompt, 6, Some(out[0])).is_empty());
+    }
+
+    impl Llama {
+        /// The same weights under another handle (tests vary the configuration).
+        fn shallow(&self) -> Self {
+            let blocks = self
+                .blocks
+                .iter()
+                .map(|b| Block {
+                    attn_norm: b.attn_norm.shallow_clone(),
+                    wq: b.wq.shallow_clone(),
+                    wk: b.wk.shallow_clone(),
+                    wv: b.wv.shallow_clone(),
+                    wo: b.wo.shallow_clone(),
+                    ffn_norm: b.ffn_norm.shallow_clone(),
+                    gate: b.gate.shallow_clone(),
+                    up: b.up.shallow_clone(),
+                    down: b.down.shallow_clone(),
+                    gemma: b.gemma.as_ref().map(|g| GemmaNorms {
+                        q: g.q.shallow_clone(),
+                        k: g.k.shallow_clone(),
+                        post_attn: g.post_attn.shallow_clone(),
+                        post_ffn: g.post_ffn.shallow_clone(),
+                    }),
+                })
+                .collect();
+            Self {
+                config: self.config.clone(),
+                embed: self.embed.shallow_clone(),
+                embed_scale: self.embed_scale,
+                output: self.output.shallow_clone(),
+                norm: self.norm.shallow_clone(),
+                blocks,
+                device: self.device,
+            }
+        }
     }
 }

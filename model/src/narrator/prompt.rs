@@ -9,7 +9,8 @@
 //! ```
 //!
 //! (`SmolLM2`'s `ChatML`, no system turn: the sensor prompt and header are the whole
-//! user turn). Times are seconds on the session's token clock, one decimal, as the
+//! user turn; with Gemma, its `<bos><start_of_turn>user\n … <end_of_turn>\n<start_of_turn>model\n`,
+//! [`ChatTemplate`]). Times are seconds on the session's token clock, one decimal, as the
 //! paper's header states the interval; positions are body-position codes in body
 //! order.
 //!
@@ -26,7 +27,7 @@
 //! part is most of the prompt.
 
 use crate::Result;
-use crate::lm::bpe::BpeTokenizer;
+use crate::lm::tokenizer::{ChatTemplate, Tokenizer};
 use serde::{Deserialize, Serialize};
 
 /// Where the prompt names the positions.
@@ -84,17 +85,18 @@ pub struct Prompt {
     pub after: Vec<u32>,
 }
 
-/// `ChatML` (`SmolLM2`'s template) around the sensor prompt and `header`.
-pub fn chat(tokenizer: &BpeTokenizer, header: &str) -> Result<Prompt> {
+/// The model's chat template around the sensor prompt and `header`.
+pub fn chat(tokenizer: &Tokenizer, header: &str) -> Result<Prompt> {
+    let t: ChatTemplate = tokenizer.template;
     Ok(Prompt {
-        before: tokenizer.encode("<|im_start|>user\n")?,
-        after: tokenizer.encode(&format!(" {header}<|im_end|>\n<|im_start|>assistant\n"))?,
+        before: tokenizer.encode(t.user_open())?,
+        after: tokenizer.encode(&format!(" {header}{}", t.assistant_open()))?,
     })
 }
 
 /// The prompt of an event of `[start_s, end_s]` seen by `positions`, in `layout`.
 pub fn event(
-    tokenizer: &BpeTokenizer,
+    tokenizer: &Tokenizer,
     layout: PromptLayout,
     start_s: f64,
     end_s: f64,
@@ -102,23 +104,27 @@ pub fn event(
 ) -> Result<Prompt> {
     match layout {
         PromptLayout::Paper => chat(tokenizer, &header(start_s, end_s, positions)),
-        PromptLayout::PositionsFirst => Ok(Prompt {
-            before: tokenizer.encode(&format!(
-                "<|im_start|>user\nUsing IMU evidence from {}:",
-                positions.join(", ")
-            ))?,
-            after: tokenizer.encode(&format!(
-                " Describe the activity between {start_s:.1} and {end_s:.1} seconds.\
-                 <|im_end|>\n<|im_start|>assistant\n"
-            ))?,
-        }),
+        PromptLayout::PositionsFirst => {
+            let t = tokenizer.template;
+            Ok(Prompt {
+                before: tokenizer.encode(&format!(
+                    "{}Using IMU evidence from {}:",
+                    t.user_open(),
+                    positions.join(", ")
+                ))?,
+                after: tokenizer.encode(&format!(
+                    " Describe the activity between {start_s:.1} and {end_s:.1} seconds.{}",
+                    t.assistant_open()
+                ))?,
+            })
+        }
     }
 }
 
 /// A caption's training target: its ids and the end of the turn.
-pub fn target(tokenizer: &BpeTokenizer, caption: &str) -> Result<Vec<u32>> {
+pub fn target(tokenizer: &Tokenizer, caption: &str) -> Result<Vec<u32>> {
     let mut ids = tokenizer.encode(caption)?;
-    ids.extend(tokenizer.eos);
+    ids.push(tokenizer.end_of_turn);
     Ok(ids)
 }
 

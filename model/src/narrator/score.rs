@@ -90,7 +90,7 @@ impl Captioner<'_> {
                 &sensors,
                 ps,
                 self.max_tokens,
-                self.lm.tokenizer.eos,
+                Some(self.lm.tokenizer.end_of_turn),
             );
             for id in ids {
                 out.push(normalize_caption(&self.lm.tokenizer.decode(&id)?));
