@@ -93,7 +93,7 @@ fn main() {
     let (batch, token_rows) = sensors();
     let captions: Vec<Vec<u32>> = CAPTIONS
         .iter()
-        .map(|c| prompt::target(&lm.tokenizer, c).unwrap())
+        .map(|c| prompt::target(&lm.tokenizer, c, lm.tokenizer.end_of_turn).unwrap())
         .collect();
     println!(
         "one stage-3 training step, SmolLM2-135M f32 frozen, Q-Former 16 queries × 2 layers, \

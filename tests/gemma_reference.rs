@@ -41,6 +41,17 @@ fn gemma3_matches_transformers() {
     );
     assert!(prompt.starts_with("<bos><start_of_turn>user\n"), "{prompt}");
     let ids = lm.tokenizer.encode(&prompt).unwrap();
+    // A caption ends with the template's end of turn, or with `<eos>` for a base model.
+    {
+        use narrated_model::narrator::{CaptionEnd, prompt};
+        let turn = prompt::end_id(&lm.tokenizer, CaptionEnd::Turn).unwrap();
+        let eos = prompt::end_id(&lm.tokenizer, CaptionEnd::Eos).unwrap();
+        assert_eq!(lm.tokenizer.decode(&[turn]).unwrap(), "", "a control token");
+        assert_eq!((turn, eos), (106, 1));
+        let target = prompt::target(&lm.tokenizer, "walking slowly", eos).unwrap();
+        assert_eq!(target.last(), Some(&eos));
+        assert_eq!(lm.tokenizer.decode(&target).unwrap(), "walking slowly");
+    }
     // A long prompt: every local layer's window (512) is passed well before its end.
     let story = "The participant walks to the kitchen, opens the fridge, and pours a glass \
                  of milk; then she sits down, reads for a while, stands up and climbs the \

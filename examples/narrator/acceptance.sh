@@ -19,7 +19,7 @@
 #   FOLDS="P03 P01 P02"   NARRATOR_ARGS: further flags of `train narrator` (e.g. "--joint")
 #   NARRATOR_NAME: the runs' folder prefix (default nar). The backbone-scaling row:
 #     narrated models install gemma3-270m
-#     NARRATOR_NAME=nar-gemma NARRATOR_ARGS="--lm ~/.cache/narrated/models/gemma3-270m/files/gemma-3-270m-q4_k_m.gguf" \
+#     NARRATOR_NAME=nar-gemma NARRATOR_ARGS="--lm $HOME/.cache/narrated/models/gemma3-270m/files/gemma-3-270m-q4_k_m.gguf --caption-end eos" \
 #       examples/narrator/acceptance.sh DIR prep folds collect
 set -euo pipefail
 root="$(cd "$(dirname "$0")/../.." && pwd)"

@@ -15,7 +15,7 @@
 //! - early stopping on the validation BERTScore-F1 of greedy captions (the paper's
 //!   captioning metric, here with all-MiniLM-L6-v2), patience 5 epochs of 256 events.
 
-pub use super::prompt::PromptLayout;
+pub use super::prompt::{CaptionEnd, PromptLayout};
 use crate::nn::attention::Width;
 use serde::{Deserialize, Serialize};
 
@@ -63,6 +63,9 @@ pub struct NarratorConfig {
     /// Where the prompt names the positions.
     #[serde(default)]
     pub prompt: PromptLayout,
+    /// Which token ends a caption.
+    #[serde(default)]
+    pub caption_end: CaptionEnd,
     /// The Q-Former's width.
     pub width: Width,
     /// Its layers.
@@ -101,6 +104,7 @@ impl Default for NarratorConfig {
             form: QFormerForm::Queries,
             queries: 16,
             prompt: PromptLayout::Paper,
+            caption_end: CaptionEnd::Turn,
             width: Width {
                 d_model: 256,
                 heads: 4,

@@ -27,4 +27,4 @@ pub mod retrieval;
 pub mod score;
 pub mod train;
 
-pub use config::{NarratorConfig, PromptLayout, QFormerForm};
+pub use config::{CaptionEnd, NarratorConfig, PromptLayout, QFormerForm};

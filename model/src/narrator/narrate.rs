@@ -204,6 +204,7 @@ pub fn narrate(
         max_tokens: cfg.max_caption_tokens,
         batch: cfg.batch,
         layout: cfg.prompt,
+        end: super::prompt::end_id(&trained.lm.tokenizer, cfg.caption_end)?,
         device: opts.device,
     };
     let total: usize = timelines_lines.iter().map(|(_, l)| l.len()).sum();

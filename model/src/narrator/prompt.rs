@@ -65,6 +65,55 @@ impl std::fmt::Display for PromptLayout {
     }
 }
 
+/// Which token ends a caption (in training targets, and where decoding stops).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CaptionEnd {
+    /// The chat template's end of turn (`<|im_end|>`, `<end_of_turn>`): what an
+    /// instruction-tuned LM says after an answer. Runs written before the setting used it.
+    #[default]
+    Turn,
+    /// The end-of-sequence token (`<eos>`): what a base (pre-trained) LM says after a
+    /// document. Gemma 3 270M is a base model; on its file `<end_of_turn>` after a caption
+    /// costs 34 nats and `<eos>` 8.6 before any training (`docs/notes/experiments.md`).
+    Eos,
+}
+
+impl std::str::FromStr for CaptionEnd {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "turn" => Ok(Self::Turn),
+            "eos" => Ok(Self::Eos),
+            _ => Err(format!("caption end `{s}`: expected turn or eos")),
+        }
+    }
+}
+
+impl std::fmt::Display for CaptionEnd {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Turn => "turn",
+            Self::Eos => "eos",
+        })
+    }
+}
+
+/// The id that ends a caption on `tokenizer`'s model.
+pub fn end_id(tokenizer: &Tokenizer, end: CaptionEnd) -> Result<u32> {
+    match end {
+        CaptionEnd::Turn => Ok(tokenizer.end_of_turn),
+        CaptionEnd::Eos => tokenizer.eos.ok_or_else(|| {
+            crate::Error::Invalid(
+                "--caption-end eos: the language model's file names no end-of-sequence token \
+                 (tokenizer.ggml.eos_token_id)"
+                    .into(),
+            )
+        }),
+    }
+}
+
 /// The paper's header for an event of `[start_s, end_s]` seen by `positions`.
 #[must_use]
 pub fn header(start_s: f64, end_s: f64, positions: &[&str]) -> String {
@@ -121,10 +170,10 @@ pub fn event(
     }
 }
 
-/// A caption's training target: its ids and the end of the turn.
-pub fn target(tokenizer: &Tokenizer, caption: &str) -> Result<Vec<u32>> {
+/// A caption's training target: its ids and the caption's end (`end`, from [`end_id`]).
+pub fn target(tokenizer: &Tokenizer, caption: &str, end: u32) -> Result<Vec<u32>> {
     let mut ids = tokenizer.encode(caption)?;
-    ids.push(tokenizer.end_of_turn);
+    ids.push(end);
     Ok(ids)
 }
 

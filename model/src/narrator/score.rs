@@ -63,6 +63,8 @@ pub struct Captioner<'a> {
     pub batch: usize,
     /// The prompt's layout (the run's).
     pub layout: PromptLayout,
+    /// The id that ends a caption (the run's [`super::prompt::CaptionEnd`]).
+    pub end: u32,
     /// Where tensors go.
     pub device: Device,
 }
@@ -90,7 +92,7 @@ impl Captioner<'_> {
                 &sensors,
                 ps,
                 self.max_tokens,
-                Some(self.lm.tokenizer.end_of_turn),
+                Some(self.end),
             );
             for id in ids {
                 out.push(normalize_caption(&self.lm.tokenizer.decode(&id)?));

@@ -554,6 +554,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         max_tokens: cfg.max_caption_tokens,
         batch: cfg.batch,
         layout: cfg.prompt,
+        end: prompt::end_id(&lm.tokenizer, cfg.caption_end)?,
         device,
     };
     let epoch_data = EpochData {
@@ -561,6 +562,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         timelines: &data.timelines.sessions,
         events: &data.parts[0],
         prompts: prompts(&lm, cfg.prompt, &data.timelines.sessions, &data.parts[0])?,
+        end: captioner.end,
         run: &run,
         stage2: stage2.as_ref(),
         device,
@@ -737,6 +739,8 @@ struct EpochData<'a> {
     timelines: &'a [Timeline],
     events: &'a [CaptionEvent],
     prompts: Vec<prompt::Prompt>,
+    /// The id that ends every caption target.
+    end: u32,
     run: &'a RunConfig,
     /// Stage 2's windows, where trained jointly.
     stage2: Option<&'a Stage2<'a>>,
@@ -811,6 +815,7 @@ fn run_epoch(
                 prompt::target(
                     &data.lm.tokenizer,
                     rng.pick(e.references.as_slice()).as_str(),
+                    data.end,
                 )
             })
             .collect::<Result<Vec<_>>>()?;

@@ -8,7 +8,7 @@ use anyhow::Context;
 use clap::Args;
 use narrated_model::narrator::joint::JointOptions;
 use narrated_model::narrator::train::{TrainOptions, TrainReport, train};
-use narrated_model::narrator::{NarratorConfig, PromptLayout, QFormerForm};
+use narrated_model::narrator::{CaptionEnd, NarratorConfig, PromptLayout, QFormerForm};
 use narrated_model::segmenter::config::SegmenterTrainConfig;
 use narrated_model::split::SplitSpec;
 use narrated_weights::registry;
@@ -80,6 +80,8 @@ pub struct NarratorArgs {
     queries: Option<usize>,
     #[arg(long, help = help("Prompt layout: paper (semantic tokens, then the header with the interval and the positions) or positions-first (the positions, the semantic tokens, the interval: the shared start runs once per batch).", NarratorConfig::default().prompt))]
     prompt: Option<PromptLayout>,
+    #[arg(long, help = help("Token that ends a caption: turn (the chat template's end of turn, for an instruction-tuned LM) or eos (end of sequence, for a base LM such as Gemma 3 270M).", NarratorConfig::default().caption_end))]
+    caption_end: Option<CaptionEnd>,
     #[arg(long, help = help("Epoch limit.", NarratorConfig::default().max_epochs))]
     epochs: Option<usize>,
     #[arg(long, help = help("Training events per epoch (0: all).", NarratorConfig::default().events_per_epoch))]
@@ -138,6 +140,7 @@ impl NarratorArgs {
         set(&mut c.form, self.qformer);
         set(&mut c.queries, self.queries);
         set(&mut c.prompt, self.prompt);
+        set(&mut c.caption_end, self.caption_end);
         set(&mut c.max_epochs, self.epochs);
         set(&mut c.events_per_epoch, self.events_per_epoch);
         set(&mut c.val_events, self.val_events);
