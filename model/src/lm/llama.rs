@@ -49,8 +49,6 @@ pub struct Llama {
     /// Hyper-parameters.
     pub config: LlamaConfig,
     embed: Tensor,
-    /// What token embeddings are multiplied by on the way in (√`n_embd` in Gemma).
-    embed_scale: f64,
     output: Tensor,
     norm: Tensor,
     blocks: Vec<Block>,
@@ -117,7 +115,6 @@ impl Llama {
             })
             .collect::<Result<Vec<_>>>()?;
         Ok(Self {
-            embed_scale: Self::embed_scale_of(&config),
             config,
             embed,
             output,
@@ -125,13 +122,6 @@ impl Llama {
             blocks,
             device,
         })
-    }
-
-    fn embed_scale_of(config: &LlamaConfig) -> f64 {
-        match config.arch {
-            Arch::Llama => 1.0,
-            Arch::Gemma3 => (config.n_embd as f64).sqrt(),
-        }
     }
 
     /// A model of `config` with random weights (normal, σ 0.3; norms around 1) from
@@ -163,7 +153,6 @@ impl Llama {
             .collect();
         Self {
             embed: r(&[config.vocab, d]),
-            embed_scale: Self::embed_scale_of(config),
             output: r(&[config.vocab, d]),
             norm: r(&[d]) + 1.0,
             blocks,
@@ -188,7 +177,7 @@ impl Llama {
             .unsqueeze(0);
         match self.config.arch {
             Arch::Llama => rows,
-            Arch::Gemma3 => rows * self.embed_scale,
+            Arch::Gemma3 => rows * (self.config.n_embd as f64).sqrt(),
         }
     }
 
@@ -507,7 +496,6 @@ mod tests {
             Self {
                 config: self.config.clone(),
                 embed: self.embed.shallow_clone(),
-                embed_scale: self.embed_scale,
                 output: self.output.shallow_clone(),
                 norm: self.norm.shallow_clone(),
                 blocks,

@@ -24,6 +24,12 @@ const CONTROL: u64 = 3;
 const USER_DEFINED: u64 = 4;
 const BYTE: u64 = 6;
 
+/// The byte a byte token `<0xXX>` stands for.
+fn byte_of(piece: &str) -> Option<u8> {
+    let hex = piece.strip_prefix("<0x")?.strip_suffix('>')?;
+    u8::from_str_radix(hex, 16).ok()
+}
+
 /// A `SentencePiece` vocabulary with its merge scores.
 pub struct Spm {
     pieces: Vec<String>,
@@ -98,8 +104,7 @@ impl Spm {
                 special.entry(first).or_default().push((piece.clone(), id));
             }
             if ty == BYTE
-                && let Some(hex) = piece.strip_prefix("<0x").and_then(|p| p.strip_suffix('>'))
-                && let Ok(b) = u8::from_str_radix(hex, 16)
+                && let Some(b) = byte_of(piece)
             {
                 bytes[usize::from(b)] = Some(id);
             }
@@ -218,11 +223,7 @@ impl Spm {
             })?;
             match self.types[i] {
                 CONTROL => {}
-                BYTE => {
-                    if let Some(b) = self.bytes.iter().position(|&t| t == Some(id)) {
-                        bytes.push(b as u8);
-                    }
-                }
+                BYTE => bytes.extend(byte_of(piece)),
                 _ => bytes.extend(piece.replace('▁', " ").as_bytes()),
             }
         }
