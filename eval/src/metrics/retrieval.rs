@@ -13,7 +13,7 @@ pub struct RetrievalQuery {
 }
 
 /// Retrieval results.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RetrievalReport {
     /// Candidate-pool size (reported with the results, as the paper asks).
     pub pool_size: usize,

@@ -30,6 +30,18 @@ pub enum QFormerForm {
     /// BLIP-2's form: a fixed number of learned queries cross-attending to the sensor
     /// tokens; the prefix length no longer grows with the positions.
     Queries,
+    /// The ablation's "mean pooling" bridge: each observed position's embedded tokens
+    /// averaged over the event's chunks (one semantic token per position), no attention.
+    Mean,
+    /// The ablation's "attention" bridge: each observed position's tokens pooled by one
+    /// learned query's multi-head attention over its chunks (one semantic token per
+    /// position), no layers across positions.
+    Attention,
+}
+
+impl QFormerForm {
+    /// Every form, in the ablation's order (weakest bridge first).
+    pub const ALL: [Self; 4] = [Self::Mean, Self::Attention, Self::Queries, Self::Preserve];
 }
 
 impl std::str::FromStr for QFormerForm {
@@ -39,7 +51,11 @@ impl std::str::FromStr for QFormerForm {
         match s {
             "preserve" => Ok(Self::Preserve),
             "queries" => Ok(Self::Queries),
-            _ => Err(format!("Q-Former form `{s}`: expected preserve or queries")),
+            "mean" => Ok(Self::Mean),
+            "attention" => Ok(Self::Attention),
+            _ => Err(format!(
+                "Q-Former form `{s}`: expected preserve, queries, mean or attention"
+            )),
         }
     }
 }
@@ -49,6 +65,8 @@ impl std::fmt::Display for QFormerForm {
         f.write_str(match self {
             Self::Preserve => "preserve",
             Self::Queries => "queries",
+            Self::Mean => "mean",
+            Self::Attention => "attention",
         })
     }
 }

@@ -5,7 +5,8 @@
 //! (alone, or jointly with stage 2, whose encoder the Q-Former then reads).
 //!
 //! - [`events`]: the events and the tokens each reads;
-//! - [`qformer`]: sensor tokens → semantic tokens (token-preserving or learned queries);
+//! - [`qformer`]: sensor tokens → semantic tokens (token-preserving or learned queries,
+//!   and the ablation's mean and attention pooling);
 //! - [`prompt`]: the header, its layout and the chat template;
 //! - [`model`]: the caption loss through the frozen LM, greedy decoding;
 //! - [`config`]: every setting of a run, with where its default comes from;
@@ -13,8 +14,10 @@
 //! - [`joint`]: stage 2 trained in the same steps (the paper's full objective), the
 //!   Q-Former reading its encoder;
 //! - [`score`], [`retrieval`], [`classes`]: captions scored by BERTScore, by retrieval
-//!   against the part's candidate pool, and through the taxonomy's classes.
+//!   against the part's candidate pool, and through the taxonomy's classes;
+//! - [`ablation`]: the bridge and token rows of paper Tables 4–5 over folds and seeds.
 
+pub mod ablation;
 pub mod classes;
 pub mod config;
 pub mod events;

@@ -35,10 +35,8 @@ impl Narrator {
         match &self.segmenter {
             None => self.qformer.forward(sensors, train),
             Some(seg) => {
-                let size = sensors.tokens.size();
-                let padding = sensors.padding.view([size[0], size[1] * size[2]]);
                 self.qformer
-                    .forward_memory(&seg.encode(sensors, train), &padding, train)
+                    .forward_memory(&seg.encode(sensors, train), &sensors.padding, train)
             }
         }
     }
@@ -204,6 +202,18 @@ mod tests {
         }
     }
 
+    /// Events seen by two positions (body 0 and 1), three chunks each, token 8 masked.
+    fn sensors_at(tokens: &[[[i64; 3]; 2]]) -> Batch {
+        let b = tokens.len() as i64;
+        let flat: Vec<i64> = tokens.iter().flatten().flatten().copied().collect();
+        let ids = Tensor::from_slice(&flat).view([b, 2, 3]);
+        Batch {
+            padding: ids.eq(8),
+            tokens: ids,
+            body: Tensor::from_slice(&[0i64, 1]).view([1, 2]).repeat([b, 1]),
+        }
+    }
+
     /// The test Q-Former's own token input: a codebook of 8 (id 8 masked), 15 positions.
     const TOKENS: Input = Input::Tokens {
         codebook: 8,
@@ -289,6 +299,9 @@ mod tests {
             ..NarratorConfig::default()
         };
         let vs = VarStore::new(Device::Cpu);
+        // A pooling bridge's token per position: two positions for it (event 0's second
+        // one sees tokens 3, 3 and a masked chunk; event 1's 4, 4, 4), one for the others.
+        let pooled = matches!(form, QFormerForm::Mean | QFormerForm::Attention);
         let narrator = if joint {
             Narrator {
                 qformer: QFormer::new(&vs.root(), &cfg, Input::Memory { width: 16 }, 32),
@@ -308,7 +321,11 @@ mod tests {
             },
         );
         // Event 0: tokens 1, 2, masked; event 1: 5, 6, 7.
-        let batch = sensors(&[[1, 2, 8], [5, 6, 7]]);
+        let batch = if pooled {
+            sensors_at(&[[[1, 2, 8], [3, 3, 8]], [[5, 6, 7], [4, 4, 4]]])
+        } else {
+            sensors(&[[1, 2, 8], [5, 6, 7]])
+        };
         let prompts = vec![
             Prompt {
                 before: vec![30],
@@ -321,14 +338,13 @@ mod tests {
         ];
         let captions = vec![vec![10, 11, 12, 0], vec![20, 21, 22, 0]];
         let (first, semantic) = narrator.loss(&lm, &batch, &prompts, &captions, true);
-        assert_eq!(
-            semantic,
-            if form == QFormerForm::Preserve {
-                2.5
-            } else {
-                4.0
-            }
-        );
+        // Event 0 has 2 observed chunks, event 1 has 3; 4 queries; 2 pooled positions.
+        let expected = match form {
+            QFormerForm::Preserve => 2.5,
+            QFormerForm::Queries => 4.0,
+            QFormerForm::Mean | QFormerForm::Attention => 2.0,
+        };
+        assert_eq!(semantic, expected);
         first.backward();
         check_gradients(&vs, form, joint);
         let first = first.double_value(&[]);
@@ -348,7 +364,10 @@ mod tests {
             [vec![10, 11, 12], vec![20, 21, 22]],
             "{form}: loss {first} → {last}"
         );
-        assert!(last < 0.1 * first, "{form}: loss {first} → {last}");
+        // The pooling bridges' loss settles higher (0.12–0.15 of the first here, the
+        // captions already verbatim): one token per position, no attention across them.
+        let factor = if pooled { 0.2 } else { 0.1 };
+        assert!(last < factor * first, "{form}: loss {first} → {last}");
         let after_lm = lm
             .project(&lm.embed(&[1, 2, 3]))
             .sum(Kind::Float)
@@ -417,8 +436,19 @@ mod tests {
     }
 
     #[test]
+    fn the_pooling_bridges_learn_captions_through_the_frozen_lm() {
+        learns_to_tell_events_apart(QFormerForm::Mean, false);
+        learns_to_tell_events_apart(QFormerForm::Attention, false);
+    }
+
+    #[test]
     fn a_q_former_on_stage_2s_encoder_learns_captions_and_trains_the_encoder() {
         learns_to_tell_events_apart(QFormerForm::Queries, true);
         learns_to_tell_events_apart(QFormerForm::Preserve, true);
+    }
+
+    #[test]
+    fn an_attention_pooling_bridge_on_stage_2s_encoder_trains_the_encoder() {
+        learns_to_tell_events_apart(QFormerForm::Attention, true);
     }
 }

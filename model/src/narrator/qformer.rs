@@ -10,7 +10,14 @@
 //!   padding and produce no output): one semantic token per observed sensor token;
 //! - `Queries`: `M` learned queries with self-attention among them and cross-attention to
 //!   the tokens in every layer (BLIP-2's bridge, Video-LLaMA's 2-layer video Q-Former):
-//!   `M` semantic tokens however many positions are observed.
+//!   `M` semantic tokens however many positions are observed;
+//! - `Mean` and `Attention`, the weaker bridges of the paper's ablation (Tables 4–5's
+//!   "Spectral + mean pooling" and "Spectral + attention"): one semantic token per
+//!   observed position, its chunks pooled by their mean, or by one learned query's
+//!   multi-head attention over them (Set Transformer's pooling by attention with one
+//!   seed). Neither mixes positions nor stacks layers, so the ladder mean → attention →
+//!   Q-Former adds first a learned weighting in time, then depth and attention across
+//!   positions, at a prefix of about the same length (`p` ≤ 15 against 16 queries).
 //!
 //! A final LayerNorm and one linear layer map the Q-Former's width to the LM's (BLIP-2's
 //! `language_projection`).
@@ -21,7 +28,7 @@
 //! its width, so the caption loss reaches the encoder the segmenter shares.
 
 use super::config::{NarratorConfig, QFormerForm};
-use crate::nn::attention::{DecoderLayer, EncoderLayer};
+use crate::nn::attention::{Attention, DecoderLayer, EncoderLayer};
 use crate::segmenter::model::Batch;
 use tch::nn::{self, Module};
 use tch::{Kind, Tensor};
@@ -65,13 +72,26 @@ enum Embed {
     Memory(nn::Linear),
 }
 
+/// What runs between the embedded entries and the bridge, by [`QFormerForm`].
+#[derive(Debug)]
+enum Body {
+    Preserve(Vec<EncoderLayer>),
+    Queries {
+        queries: Tensor,
+        layers: Vec<DecoderLayer>,
+    },
+    Mean,
+    Attention {
+        query: Tensor,
+        attention: Attention,
+    },
+}
+
 /// The network.
 #[derive(Debug)]
 pub struct QFormer {
     embed: Embed,
-    encoder: Vec<EncoderLayer>,
-    decoder: Vec<DecoderLayer>,
-    queries: Option<Tensor>,
+    body: Body,
     norm: nn::LayerNorm,
     bridge: nn::Linear,
     dropout: f64,
@@ -101,27 +121,30 @@ impl QFormer {
                 nn::LinearConfig::default(),
             )),
         };
-        let (encoder, decoder, queries) = match cfg.form {
-            QFormerForm::Preserve => (
+        let body = match cfg.form {
+            QFormerForm::Preserve => Body::Preserve(
                 (0..cfg.layers)
                     .map(|l| EncoderLayer::new(&(p / "encoder" / l), cfg.width))
                     .collect(),
-                Vec::new(),
-                None,
             ),
-            QFormerForm::Queries => (
-                Vec::new(),
-                (0..cfg.layers)
+            QFormerForm::Queries => {
+                let layers = (0..cfg.layers)
                     .map(|l| DecoderLayer::new(&(p / "decoder" / l), cfg.width))
-                    .collect(),
-                Some(p.randn("queries", &[cfg.queries as i64, d], 0.0, 1.0)),
-            ),
+                    .collect();
+                Body::Queries {
+                    queries: p.randn("queries", &[cfg.queries as i64, d], 0.0, 1.0),
+                    layers,
+                }
+            }
+            QFormerForm::Mean => Body::Mean,
+            QFormerForm::Attention => Body::Attention {
+                query: p.randn("pool_query", &[d], 0.0, 1.0),
+                attention: Attention::new(&(p / "pool"), cfg.width),
+            },
         };
         Self {
             embed,
-            encoder,
-            decoder,
-            queries,
+            body,
             norm: nn::layer_norm(p / "norm", vec![d], nn::LayerNormConfig::default()),
             bridge: nn::linear(p / "bridge", d, lm_width, nn::LinearConfig::default()),
             dropout: cfg.width.dropout,
@@ -137,22 +160,17 @@ impl QFormer {
         let Embed::Tokens { token, body, time } = &self.embed else {
             panic!("a Q-Former trained on stage 2's memory reads it, not tokens");
         };
-        let size = batch.tokens.size();
-        let (b, p, n) = (size[0], size[1], size[2]);
+        let n = batch.tokens.size()[2];
         let device = batch.tokens.device();
         let t = Tensor::arange(n, (Kind::Int64, device)).apply(time);
         let x =
             batch.tokens.apply(token) + batch.body.apply(body).unsqueeze(2) + t.view([1, 1, n, -1]);
-        let d = x.size()[3];
-        self.attend(
-            &x.view([b, p * n, d]),
-            &batch.padding.view([b, p * n]),
-            train,
-        )
+        self.attend(&x, &batch.padding, train)
     }
 
-    /// The semantic tokens of stage 2's encoded timeline `[B, L, width]` of a batch of
-    /// events, `padding` `[B, L]` (the [`Input::Memory`] form).
+    /// The semantic tokens of stage 2's encoded timeline `[B, P·N, width]` of a batch of
+    /// events, `padding` `[B, P, N]` (the [`Input::Memory`] form: the timeline's entries
+    /// are position-major, `N` chunks of each of `P` positions).
     ///
     /// # Panics
     /// On a Q-Former of the [`Input::Tokens`] form.
@@ -161,32 +179,136 @@ impl QFormer {
         let Embed::Memory(input) = &self.embed else {
             panic!("a Q-Former of its own token embeddings reads tokens, not stage 2's memory");
         };
-        self.attend(&memory.apply(input), padding, train)
+        let x = memory.apply(input);
+        let (s, d) = (padding.size(), x.size()[2]);
+        self.attend(&x.view([s[0], s[1], s[2], d]), padding, train)
     }
 
-    /// The layers over entries `x` `[B, L, d]`, `padding` `[B, L]`.
+    /// The body over entries `x` `[B, P, N, d]` (`N` chunks of `P` positions), `padding`
+    /// `[B, P, N]`.
     fn attend(&self, x: &Tensor, padding: &Tensor, train: bool) -> Prefix {
         let size = x.size();
-        let (b, d) = (size[0], size[2]);
+        let (b, p, n, d) = (size[0], size[1], size[2], size[3]);
         let device = x.device();
         let x = x.dropout(self.dropout, train);
-        let (h, keep) = if let Some(queries) = &self.queries {
-            let m = queries.size()[0];
-            let mut q = queries.unsqueeze(0).expand([b, m, d], true);
-            for layer in &self.decoder {
-                q = layer.forward(&q, &x, Some(padding), train);
+        // A position with no observed chunk gives no semantic token in the pooling forms.
+        let observed = || padding.logical_not().any_dim(2, false);
+        let (h, keep) = match &self.body {
+            Body::Queries { queries, layers } => {
+                let m = queries.size()[0];
+                let flat = x.view([b, p * n, d]);
+                let pad = padding.view([b, p * n]);
+                let mut q = queries.unsqueeze(0).expand([b, m, d], true);
+                for layer in layers {
+                    q = layer.forward(&q, &flat, Some(&pad), train);
+                }
+                (q, Tensor::ones([b, m], (Kind::Bool, device)))
             }
-            (q, Tensor::ones([b, m], (Kind::Bool, device)))
-        } else {
-            let mut h = x;
-            for layer in &self.encoder {
-                h = layer.forward(&h, Some(padding), train);
+            Body::Preserve(layers) => {
+                let pad = padding.view([b, p * n]);
+                let mut h = x.view([b, p * n, d]);
+                for layer in layers {
+                    h = layer.forward(&h, Some(&pad), train);
+                }
+                (h, pad.logical_not())
             }
-            (h, padding.logical_not())
+            Body::Mean => {
+                let w = padding.logical_not().to_kind(x.kind()).unsqueeze(-1);
+                let sum = (&x * &w).sum_dim_intlist(2, false, x.kind());
+                let count = w.sum_dim_intlist(2, false, x.kind()).clamp_min(1.0);
+                (sum / count, observed())
+            }
+            Body::Attention { query, attention } => {
+                let q = query.view([1, 1, d]).expand([b * p, 1, d], true);
+                let pooled =
+                    attention.forward(&q, &x.view([b * p, n, d]), Some(&padding.view([b * p, n])));
+                (pooled.view([b, p, d]), observed())
+            }
         };
         Prefix {
             embeds: self.bridge.forward(&h.apply(&self.norm)),
             keep,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::attention::Width;
+    use tch::Device;
+
+    fn qformer(form: QFormerForm, vs: &nn::VarStore) -> QFormer {
+        let cfg = NarratorConfig {
+            form,
+            queries: 3,
+            layers: 1,
+            max_chunks: 3,
+            width: Width {
+                d_model: 8,
+                heads: 2,
+                ffn: 16,
+                dropout: 0.0,
+            },
+            ..NarratorConfig::default()
+        };
+        QFormer::new(&vs.root(), &cfg, Input::Memory { width: 8 }, 5)
+    }
+
+    /// `[1, 2, 3, 8]` entries: position 0 has chunks 0 and 1 observed, position 1 none.
+    fn entries() -> (Tensor, Tensor) {
+        let x = Tensor::randn([1, 2, 3, 8], (Kind::Float, Device::Cpu));
+        let padding = Tensor::from_slice(&[false, false, true, true, true, true]).view([1, 2, 3]);
+        (x, padding)
+    }
+
+    #[test]
+    fn mean_pooling_averages_each_positions_observed_chunks() {
+        tch::manual_seed(3);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let q = qformer(QFormerForm::Mean, &vs);
+        let (x, padding) = entries();
+        let out = q.forward_memory(&x.view([1, 6, 8]), &padding, false);
+        assert_eq!(out.embeds.size(), [1, 2, 5]);
+        assert_eq!(
+            Vec::<bool>::try_from(out.keep.view([-1])).unwrap(),
+            [true, false]
+        );
+        let mean = (x.get(0).get(0).get(0) + x.get(0).get(0).get(1)) / 2.0;
+        let input = match &q.embed {
+            Embed::Memory(l) => l,
+            Embed::Tokens { .. } => unreachable!(),
+        };
+        // The input projection is affine, so the mean commutes with it.
+        let want = q.bridge.forward(&mean.apply(input).apply(&q.norm));
+        let got = out.embeds.get(0).get(0);
+        assert!(
+            got.allclose(&want, 1e-5, 1e-6, false),
+            "{got:?} vs {want:?}"
+        );
+    }
+
+    /// The pooling bridges give each position its own token: another position's chunks
+    /// change nothing in it; the Q-Former's queries read every position.
+    #[test]
+    fn only_the_q_former_mixes_positions() {
+        for form in QFormerForm::ALL {
+            tch::manual_seed(4);
+            let vs = nn::VarStore::new(Device::Cpu);
+            let q = qformer(form, &vs);
+            let (x, _) = entries();
+            let padding = Tensor::zeros([1, 2, 3], (Kind::Bool, Device::Cpu));
+            let first = |x: &Tensor| {
+                q.forward_memory(&x.view([1, 6, 8]), &padding, false)
+                    .embeds
+                    .get(0)
+                    .get(0)
+            };
+            let changed = x.copy();
+            let _ = changed.get(0).get(1).fill_(3.0);
+            let same = first(&x).allclose(&first(&changed), 1e-6, 1e-6, false);
+            let pooled = matches!(form, QFormerForm::Mean | QFormerForm::Attention);
+            assert_eq!(same, pooled, "{form}");
         }
     }
 }

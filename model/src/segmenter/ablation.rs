@@ -23,11 +23,10 @@ use super::eval::Scores;
 use super::train::{TrainOptions, TrainReport, train};
 use crate::baselines::sliding_window::{self, BaselineOptions, SlidingWindowConfig};
 use crate::nn::DeviceChoice;
-use crate::nn::checkpoint::load_json;
 use crate::split::SplitSpec;
-use crate::stats::mean_std;
-use crate::tokenizer::tokens::TokensMeta;
-use crate::tokenizer::{self, Source, TokenizerConfig, Variant};
+use crate::stats::column;
+use crate::tokenizer::fold::{FoldTokens, settings_of};
+use crate::tokenizer::{TokenizerConfig, Variant};
 use crate::{Error, Result};
 use narrated_dataset::Progress;
 use serde::{Deserialize, Serialize};
@@ -68,16 +67,7 @@ impl std::str::FromStr for Trained {
     type Err = Error;
 
     fn from_str(s: &str) -> Result<Self> {
-        Self::ALL
-            .into_iter()
-            .find(|t| t.code() == s)
-            .ok_or_else(|| {
-                let all: Vec<_> = Self::ALL.iter().map(|t| t.code()).collect();
-                Error::Invalid(format!(
-                    "unknown ablation row {s:?} (expected one of {})",
-                    all.join(", ")
-                ))
-            })
+        crate::stats::by_code(s, &Self::ALL, Self::code)
     }
 }
 
@@ -156,13 +146,18 @@ pub fn run(ab: &Ablation, progress: &dyn Progress) -> Result<Vec<Cell>> {
             variant: Variant::Spectral,
             ..ab.tokenizer.clone()
         };
-        let spectral = tokens(ab, &config, fold, &split, progress)?;
+        let at = FoldTokens {
+            out: &ab.out,
+            shards: &ab.shards,
+            device: ab.device,
+        };
+        let spectral = at.tokens(&config, fold, progress)?;
         let raw = if ab.rows.contains(&Trained::RawTokens) {
             let config = TokenizerConfig {
                 variant: Variant::Raw,
-                ..spectral_settings(ab, &spectral)
+                ..settings_of(&spectral, &ab.tokenizer)
             };
-            Some(tokens(ab, &config, fold, &split, progress)?)
+            Some(at.tokens(&config, fold, progress)?)
         } else {
             None
         };
@@ -260,63 +255,6 @@ fn order(row: &str) -> usize {
     .unwrap_or(usize::MAX)
 }
 
-/// The settings the fold's Spectral tokens were made with — those of the run their
-/// `tokens.json` names, so that the Raw tokenizer differs from it in the variant only,
-/// also when the tokens were put in OUT beforehand — or the ablation's own when that run
-/// folder is not at hand (with a warning).
-fn spectral_settings(ab: &Ablation, spectral_tokens: &Path) -> TokenizerConfig {
-    let run = load_json::<TokensMeta>(&spectral_tokens.join("tokens.json"))
-        .and_then(|meta| load_json::<tokenizer::RunConfig>(&meta.run.join("config.json")));
-    match run {
-        Ok(run) => run.tokenizer,
-        Err(e) => {
-            tracing::warn!(
-                "{}: the run that made these tokens is not readable ({e}); the Raw \
-                 tokenizer gets the ablation's tokenizer settings",
-                spectral_tokens.display()
-            );
-            ab.tokenizer.clone()
-        }
-    }
-}
-
-/// The fold's tokenizer with `config` (trained or resumed) and its tokens of the export.
-fn tokens(
-    ab: &Ablation,
-    config: &TokenizerConfig,
-    fold: &str,
-    split: &SplitSpec,
-    progress: &dyn Progress,
-) -> Result<PathBuf> {
-    let run = ab
-        .out
-        .join(format!("tokenizer-{}-{fold}", config.variant.code()));
-    let out = ab
-        .out
-        .join(format!("tokens-{}-{fold}", config.variant.code()));
-    if out.join("tokens.json").is_file() {
-        return Ok(out);
-    }
-    let source = Source::Shards {
-        path: ab.shards.clone(),
-    };
-    if !run.join("report.json").is_file() {
-        tokenizer::train(
-            &tokenizer::TrainOptions {
-                config: config.clone(),
-                source: source.clone(),
-                split: split.clone(),
-                out: run.clone(),
-                resume: run.join("config.json").is_file(),
-                device: ab.device,
-            },
-            progress,
-        )?;
-    }
-    tokenizer::tokens::write(&run, &source, &out, ab.device.resolve()?, progress)?;
-    Ok(out)
-}
-
 fn segmenter(
     ab: &Ablation,
     config: SegmenterTrainConfig,
@@ -378,26 +316,19 @@ fn summaries(cells: &[Cell]) -> Vec<Summary<'_>> {
     rows.into_iter()
         .map(|row| {
             let of: Vec<&Cell> = cells.iter().filter(|c| c.row == row).collect();
-            let column = |f: &dyn Fn(&Cell) -> Option<f64>| {
-                let v: Vec<f64> = of.iter().filter_map(|c| f(c)).collect();
-                if v.is_empty() {
-                    (f64::NAN, f64::NAN)
-                } else {
-                    mean_std(&v)
-                }
-            };
+            let col = |f: &dyn Fn(&Cell) -> Option<f64>| column(&of, |c| f(c));
             let ap = |i: usize| move |c: &Cell| c.test.ap.get(i).copied();
             Summary {
                 row,
                 n: of.len(),
                 columns: [
-                    column(&|c| Some(c.test.map)),
-                    column(&|c| Some(c.test.map_ranked)),
-                    column(&ap(0)),
-                    column(&ap(1)),
-                    column(&ap(2)),
-                    column(&|c| Some(c.test.recall_05)),
-                    column(&|c| c.test.boundary_error_s),
+                    col(&|c| Some(c.test.map)),
+                    col(&|c| Some(c.test.map_ranked)),
+                    col(&ap(0)),
+                    col(&ap(1)),
+                    col(&ap(2)),
+                    col(&|c| Some(c.test.recall_05)),
+                    col(&|c| c.test.boundary_error_s),
                 ],
             }
         })

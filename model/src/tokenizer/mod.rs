@@ -10,12 +10,14 @@
 //! - [`train`]: the resumable training loop and the run folder;
 //! - [`tokens`]: `narrated tokenize` — token tables as Arrow;
 //! - [`diagnostics`] and [`ablation`]: the paper's Table 3 and Appendix C.1;
+//! - [`fold`]: a fold's tokenizer and tokens, as stage 2's and stage 3's ablations train them;
 //! - [`probe`]: the linear probe on token histograms (acceptance on real data).
 
 pub mod ablation;
 pub mod config;
 pub mod data;
 pub mod diagnostics;
+pub mod fold;
 pub mod model;
 pub mod probe;
 mod run;

@@ -2,7 +2,9 @@
 
 mod ablate;
 mod baseline;
+mod grid;
 mod narrator;
+mod narrator_ablation;
 mod segmenter;
 mod segmenter_ablation;
 mod tokenizer;
@@ -33,6 +35,9 @@ enum Stage {
     SegmenterAblation(segmenter_ablation::SegmenterAblationArgs),
     /// Stage 3: a Q-Former into the frozen language model that captions each event.
     Narrator(narrator::NarratorArgs),
+    /// The stage-3 ablation over XS folds and seeds (paper Tables 4–5's bridge and token
+    /// rows).
+    NarratorAblation(narrator_ablation::NarratorAblationArgs),
 }
 
 impl TrainArgs {
@@ -44,6 +49,7 @@ impl TrainArgs {
             Stage::SegmenterBaseline(a) => a.run(quiet, out),
             Stage::SegmenterAblation(a) => a.run(quiet, out),
             Stage::Narrator(a) => a.run(quiet, out),
+            Stage::NarratorAblation(a) => a.run(quiet, out),
         }
     }
 }

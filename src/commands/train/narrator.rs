@@ -59,41 +59,16 @@ pub struct NarratorArgs {
     /// Body positions to use, comma-separated (default: every position the tokens have).
     #[arg(long, value_delimiter = ',')]
     positions: Option<Vec<String>>,
-    /// The frozen LM, a llama-architecture GGUF file (default: the installed SmolLM2).
-    #[arg(long, value_name = "FILE")]
-    lm: Option<PathBuf>,
-    /// BERTScore's encoder folder (default: the installed all-MiniLM-L6-v2).
-    #[arg(long, value_name = "DIR")]
-    text_model: Option<PathBuf>,
+    #[command(flatten)]
+    models: NarratorModels,
     /// Run folder.
     #[arg(long)]
     out: PathBuf,
     /// Continue the run in --out (settings must match; --epochs and --patience may change).
     #[arg(long)]
     resume: bool,
-    /// Two epochs of 16 events, 6 validation events: tests and the demo.
-    #[arg(long)]
-    quick: bool,
-    #[arg(long, help = help("Q-Former form: preserve (one semantic token per sensor token, the paper's) or queries (learned queries, BLIP-2's).", NarratorConfig::default().form))]
-    qformer: Option<QFormerForm>,
-    #[arg(long, help = help("Learned queries of --qformer queries.", NarratorConfig::default().queries))]
-    queries: Option<usize>,
-    #[arg(long, help = help("Prompt layout: paper (semantic tokens, then the header with the interval and the positions) or positions-first (the positions, the semantic tokens, the interval: the shared start runs once per batch).", NarratorConfig::default().prompt))]
-    prompt: Option<PromptLayout>,
-    #[arg(long, help = help("Token that ends a caption: turn (the chat template's end of turn, for an instruction-tuned LM) or eos (end of sequence, for a base LM such as Gemma 3 270M).", NarratorConfig::default().caption_end))]
-    caption_end: Option<CaptionEnd>,
-    #[arg(long, help = help("Epoch limit.", NarratorConfig::default().max_epochs))]
-    epochs: Option<usize>,
-    #[arg(long, help = help("Training events per epoch (0: all).", NarratorConfig::default().events_per_epoch))]
-    events_per_epoch: Option<usize>,
-    #[arg(long, help = help("Validation events captioned each epoch (0: all).", NarratorConfig::default().val_events))]
-    val_events: Option<usize>,
-    #[arg(long, help = help("Early-stopping patience, epochs.", NarratorConfig::default().patience))]
-    patience: Option<usize>,
-    #[arg(long, help = help("Events per batch.", NarratorConfig::default().batch))]
-    batch: Option<usize>,
-    #[arg(long, help = help("Learning rate.", NarratorConfig::default().lr))]
-    lr: Option<f64>,
+    #[command(flatten)]
+    settings: NarratorSettings,
     #[arg(long, help = help("Seed.", NarratorConfig::default().seed))]
     seed: Option<u64>,
     /// Train stage 2 jointly: from this `narrated train segmenter` run (its settings and
@@ -117,21 +92,64 @@ pub struct NarratorArgs {
     json: bool,
 }
 
-/// An installed registry model's file or folder, or the path given.
-pub fn installed(given: Option<&Path>, name: &str, file: Option<&str>) -> anyhow::Result<PathBuf> {
-    if let Some(p) = given {
-        return Ok(p.to_owned());
-    }
-    let dir = registry::installed(&registry::default_cache_dir(), name)?
-        .map(|m| m.dir)
-        .with_context(|| {
-            format!("`{name}` is not installed: run `narrated models install {name}`")
-        })?;
-    Ok(file.map_or_else(|| dir.clone(), |f| dir.join(f)))
+/// The frozen LM and BERTScore's encoder, by path or installed.
+#[derive(Debug, Args)]
+pub struct NarratorModels {
+    /// The frozen LM, a llama-architecture GGUF file (default: the installed SmolLM2).
+    #[arg(long, value_name = "FILE")]
+    lm: Option<PathBuf>,
+    /// BERTScore's encoder folder (default: the installed all-MiniLM-L6-v2).
+    #[arg(long, value_name = "DIR")]
+    text_model: Option<PathBuf>,
 }
 
-impl NarratorArgs {
-    fn config(&self) -> NarratorConfig {
+impl NarratorModels {
+    /// The LM's file: the one given, or the installed SmolLM2.
+    pub fn lm(&self) -> anyhow::Result<PathBuf> {
+        installed(
+            self.lm.as_deref(),
+            "smollm2",
+            Some("SmolLM2-135M-Instruct.Q4_1.gguf"),
+        )
+    }
+
+    /// BERTScore's encoder folder: the one given, or the installed MiniLM.
+    pub fn text_model(&self) -> anyhow::Result<PathBuf> {
+        installed(self.text_model.as_deref(), "minilm", None)
+    }
+}
+
+/// Stage 3's training settings on the command line (the seed apart).
+#[derive(Debug, Args)]
+pub struct NarratorSettings {
+    /// Two epochs of 16 events, 6 validation events: tests and the demo.
+    #[arg(long)]
+    pub quick: bool,
+    #[arg(long, help = help("Q-Former form: preserve (one semantic token per sensor token, the paper's), queries (learned queries, BLIP-2's), or the ablation's weaker bridges mean (each position's chunks averaged) and attention (each position's chunks pooled by one learned query).", NarratorConfig::default().form))]
+    qformer: Option<QFormerForm>,
+    #[arg(long, help = help("Learned queries of --qformer queries.", NarratorConfig::default().queries))]
+    queries: Option<usize>,
+    #[arg(long, help = help("Prompt layout: paper (semantic tokens, then the header with the interval and the positions) or positions-first (the positions, the semantic tokens, the interval: the shared start runs once per batch).", NarratorConfig::default().prompt))]
+    prompt: Option<PromptLayout>,
+    #[arg(long, help = help("Token that ends a caption: turn (the chat template's end of turn, for an instruction-tuned LM) or eos (end of sequence, for a base LM such as Gemma 3 270M).", NarratorConfig::default().caption_end))]
+    caption_end: Option<CaptionEnd>,
+    #[arg(long, help = help("Epoch limit.", NarratorConfig::default().max_epochs))]
+    epochs: Option<usize>,
+    #[arg(long, help = help("Training events per epoch (0: all).", NarratorConfig::default().events_per_epoch))]
+    events_per_epoch: Option<usize>,
+    #[arg(long, help = help("Validation events captioned each epoch (0: all).", NarratorConfig::default().val_events))]
+    val_events: Option<usize>,
+    #[arg(long, help = help("Early-stopping patience, epochs.", NarratorConfig::default().patience))]
+    patience: Option<usize>,
+    #[arg(long, help = help("Events per batch.", NarratorConfig::default().batch))]
+    batch: Option<usize>,
+    #[arg(long, help = help("Learning rate.", NarratorConfig::default().lr))]
+    lr: Option<f64>,
+}
+
+impl NarratorSettings {
+    /// The settings: the defaults (the quick ones with --quick) and the flags given.
+    pub fn config(&self) -> NarratorConfig {
         let mut c = if self.quick {
             NarratorConfig::quick()
         } else {
@@ -147,6 +165,26 @@ impl NarratorArgs {
         set(&mut c.patience, self.patience);
         set(&mut c.batch, self.batch);
         set(&mut c.lr, self.lr);
+        c
+    }
+}
+
+/// An installed registry model's file or folder, or the path given.
+pub fn installed(given: Option<&Path>, name: &str, file: Option<&str>) -> anyhow::Result<PathBuf> {
+    if let Some(p) = given {
+        return Ok(p.to_owned());
+    }
+    let dir = registry::installed(&registry::default_cache_dir(), name)?
+        .map(|m| m.dir)
+        .with_context(|| {
+            format!("`{name}` is not installed: run `narrated models install {name}`")
+        })?;
+    Ok(file.map_or_else(|| dir.clone(), |f| dir.join(f)))
+}
+
+impl NarratorArgs {
+    fn config(&self) -> NarratorConfig {
+        let mut c = self.settings.config();
         set(&mut c.seed, self.seed);
         c
     }
@@ -155,7 +193,7 @@ impl NarratorArgs {
         self.joint.as_ref().map(|from| {
             let segmenter = SegmenterTrainConfig::default();
             JointOptions {
-                segmenter: if self.quick {
+                segmenter: if self.settings.quick {
                     segmenter.quick()
                 } else {
                     segmenter
@@ -178,12 +216,8 @@ impl NarratorArgs {
             shards: self.data.clone(),
             split: self.split.parse::<SplitSpec>()?,
             positions,
-            lm: installed(
-                self.lm.as_deref(),
-                "smollm2",
-                Some("SmolLM2-135M-Instruct.Q4_1.gguf"),
-            )?,
-            text_model: installed(self.text_model.as_deref(), "minilm", None)?,
+            lm: self.models.lm()?,
+            text_model: self.models.text_model()?,
             out: self.out.clone(),
             resume: self.resume,
             device: self.device.choice()?,

@@ -1,15 +1,13 @@
 //! `narrated train segmenter-ablation`.
 
+use super::grid::{GridArgs, print_table};
 use super::segmenter::SegmenterSettings;
-use crate::commands::defaults::{help, set};
 use crate::commands::model_data::DeviceArgs;
 use crate::output::Output;
 use crate::progress::Bars;
 use clap::Args;
 use narrated_model::baselines::sliding_window::SlidingWindowConfig;
 use narrated_model::segmenter::ablation::{Ablation, Trained, markdown, run};
-use narrated_model::tokenizer::TokenizerConfig;
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Run the stage-2 ablation over XS folds and seeds and write its table (paper Table 4's
@@ -31,15 +29,8 @@ use std::process::ExitCode;
 #[derive(Debug, Args)]
 #[command(verbatim_doc_comment)]
 pub struct SegmenterAblationArgs {
-    /// The export (shards) with expert intervals.
-    #[arg(long, value_name = "SHARDS")]
-    data: PathBuf,
-    /// XS folds (held-out participants), comma-separated.
-    #[arg(long, value_delimiter = ',', required = true)]
-    folds: Vec<String>,
-    /// Seeds of the segmenter and baseline cells, comma-separated (replaces --seed).
-    #[arg(long, value_delimiter = ',', default_value = "0")]
-    seeds: Vec<u64>,
+    #[command(flatten)]
+    grid: GridArgs,
     /// Rows that train: full, raw-tokens, no-augment, baseline (comma-separated).
     #[arg(
         long,
@@ -47,11 +38,6 @@ pub struct SegmenterAblationArgs {
         default_value = "full,raw-tokens,no-augment,baseline"
     )]
     rows: Vec<String>,
-    /// Output folder.
-    #[arg(long)]
-    out: PathBuf,
-    #[arg(long, help = help("Tokenizer epoch limit.", TokenizerConfig::default().max_epochs))]
-    tokenizer_epochs: Option<usize>,
     #[command(flatten)]
     settings: SegmenterSettings,
     #[command(flatten)]
@@ -61,19 +47,15 @@ pub struct SegmenterAblationArgs {
 impl SegmenterAblationArgs {
     pub fn run(&self, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
         let quick = self.settings.quick();
-        let mut tokenizer = TokenizerConfig::default();
-        if quick {
-            tokenizer = tokenizer.quick();
-        }
-        set(&mut tokenizer.max_epochs, self.tokenizer_epochs);
+        let tokenizer = self.grid.tokenizer(quick);
         let mut baseline = SlidingWindowConfig::default();
         if quick {
             baseline.max_epochs = baseline.max_epochs.min(10);
         }
         let ablation = Ablation {
-            shards: self.data.clone(),
-            folds: self.folds.clone(),
-            seeds: self.seeds.clone(),
+            shards: self.grid.data.clone(),
+            folds: self.grid.folds.clone(),
+            seeds: self.grid.seeds.clone(),
             rows: self
                 .rows
                 .iter()
@@ -82,18 +64,11 @@ impl SegmenterAblationArgs {
             tokenizer,
             segmenter: self.settings.config(),
             baseline,
-            out: self.out.clone(),
+            out: self.grid.out.clone(),
             device: self.device.choice()?,
         };
         let cells = run(&ablation, &Bars::new(quiet))?;
-        out.heading(&format!(
-            "{}: {} cells (table.md, table.csv, cells.csv)",
-            self.out.display(),
-            cells.len()
-        ))?;
-        for line in markdown(&cells).lines() {
-            out.line(line)?;
-        }
+        print_table(out, &self.grid.out, cells.len(), &markdown(&cells))?;
         Ok(ExitCode::SUCCESS)
     }
 }
