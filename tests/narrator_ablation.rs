@@ -65,6 +65,12 @@ fn check_rows(out: &Path) {
             .unwrap()
             .ends_with("tokens-spectral-P03")
     );
+    // The report says what the sensor tokens are worth to the captions (own tokens
+    // against another event's, both losses finite).
+    let report = json(&out.join("mean-P03-s0").join("report.json"));
+    let d = &report["validation"]["sensor_dependence"];
+    assert_eq!(d["events"], 8, "{report}");
+    assert!(d["own"].as_f64().unwrap().is_finite() && d["swapped"].as_f64().unwrap().is_finite());
     let per_event = semantic_tokens(&out.join("mean-P03-s0"));
     assert!(per_event > 0.0 && per_event <= 15.0, "{per_event}");
     assert!((semantic_tokens(&out.join("raw-P03-s0")) - 16.0).abs() < 1e-9);

@@ -15,11 +15,14 @@
 //!   Q-Former reading its encoder;
 //! - [`score`], [`retrieval`], [`classes`]: captions scored by BERTScore, by retrieval
 //!   against the part's candidate pool, and through the taxonomy's classes;
+//! - [`dependence`]: whether captions depend on the sensors (own tokens against another
+//!   event's);
 //! - [`ablation`]: the bridge and token rows of paper Tables 4–5 over folds and seeds.
 
 pub mod ablation;
 pub mod classes;
 pub mod config;
+pub mod dependence;
 pub mod events;
 pub mod joint;
 pub mod model;

@@ -368,6 +368,19 @@ mod tests {
         // captions already verbatim): one token per position, no attention across them.
         let factor = if pooled { 0.2 } else { 0.1 };
         assert!(last < factor * first, "{form}: loss {first} → {last}");
+        // The captions come from the sensors: each event's caption given the other's
+        // tokens costs nats (the header is the same for both).
+        let sensors_of = |idx: &[usize]| {
+            let pick = Tensor::from_slice(&idx.iter().map(|&i| i as i64).collect::<Vec<_>>());
+            Batch {
+                tokens: batch.tokens.index_select(0, &pick),
+                body: batch.body.index_select(0, &pick),
+                padding: batch.padding.index_select(0, &pick),
+            }
+        };
+        let d =
+            super::super::dependence::losses(&narrator, &lm, &sensors_of, &prompts, &captions, 2);
+        assert!(d.gain() > 1.0, "{form}: {d:?}");
         let after_lm = lm
             .project(&lm.embed(&[1, 2, 3]))
             .sum(Kind::Float)

@@ -121,6 +121,10 @@ pub struct CaptionScores {
     /// Retrieval against the part's candidate pool ([`super::retrieval`]).
     #[serde(default)]
     pub retrieval: Option<RetrievalReport>,
+    /// The caption loss with the events' own sensor tokens against another event's
+    /// ([`super::dependence`]; the validation part).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor_dependence: Option<super::dependence::SensorDependence>,
 }
 
 /// Accuracy and Macro-F1 of the captions' classes.
@@ -271,6 +275,7 @@ pub fn score(
             distinct,
             closed_set: None,
             retrieval: None,
+            sensor_dependence: None,
         },
         scorer.config().clone(),
     ))

@@ -392,11 +392,13 @@ fn close(
         Some((val_all.len() + test_all.len()) as u64),
     );
     let mapper = ClassMapper::new(&data.taxonomy, Some(encoder))?;
+    let dependence = super::dependence::measure(captioner, &val_all)?;
     let val_captions = captioner.caption(&val_all, progress)?;
     let (mut validation, bertscore) = score(encoder, &val_all, &val_captions)?;
     validation.closed_set = closed_set(&mapper, &data.taxonomy, &val_all, &val_captions)?;
     let pool = candidate_pool(&data.parts[1]);
     validation.retrieval = retrieval(encoder, &pool, &val_all, &val_captions)?;
+    validation.sensor_dependence = dependence;
     let test = if test_all.is_empty() {
         None
     } else {

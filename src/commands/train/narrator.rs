@@ -297,6 +297,16 @@ fn print_report(r: &TrainReport, run: &Path, out: &Output) -> anyhow::Result<()>
             h.macro_f1
         ))?;
     }
+    if let Some(d) = &r.validation.sensor_dependence {
+        out.line(&format!(
+            "validation caption loss: {:.3} nats a token with each event's own sensor tokens, \
+             {:.3} with another event's: the sensors are worth {:.3} ({} events)",
+            d.own,
+            d.swapped,
+            d.gain(),
+            d.events
+        ))?;
+    }
     if let Some(seg) = &r.segmenter {
         let test = seg
             .test
