@@ -3,8 +3,10 @@
 //! - [`nn`]: the libtorch (`tch`) foundation — devices, resumable Adam, checkpoints;
 //! - [`tokenizer`]: stage 1, the Spectral VQ-VAE IMU tokenizer (train, tokenize, diagnose);
 //! - [`segmenter`]: stage 2, dense event segmentation (data, training, inference);
+//! - [`narrator`]: stage 3, the Q-Former into the frozen LM, joint training, `narrate`;
 //! - [`baselines`]: the conventional methods the stages are compared with;
 //! - [`benchmark`]: the paper's comparison as one resumable grid, written as its tables;
+//! - [`grid`]: the folds × seeds × rows an ablation walks, and the files it writes;
 //! - [`lm`]: the frozen small language model (GGUF reader, llama forward, BPE tokenizer);
 //! - [`split`]: the `--split` protocols (the release's folds) a training run uses.
 //!
@@ -13,6 +15,7 @@
 pub mod baselines;
 pub mod benchmark;
 mod error;
+pub mod grid;
 pub mod lm;
 pub mod narrator;
 pub mod nn;

@@ -30,20 +30,17 @@ use super::config::{NarratorConfig, QFormerForm};
 use super::joint::JointOptions;
 use super::score::CaptionScores;
 use super::train::{RUN_FORMAT, RunConfig, TrainOptions, TrainReport, train};
-use crate::nn::DeviceChoice;
+use crate::grid::{Grid, Slot, Tables};
 use crate::nn::inputs::Inputs;
 use crate::segmenter::config::SegmenterTrainConfig;
 use crate::segmenter::eval::Scores;
-use crate::split::SplitSpec;
 use crate::stats::column;
-use crate::tokenizer::fold::{FoldTokens, settings_of};
-use crate::tokenizer::{TokenizerConfig, Variant};
 use crate::{Error, Result};
 use narrated_dataset::Progress;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// A row of the table.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -116,16 +113,11 @@ impl std::str::FromStr for Row {
 /// What to run.
 #[derive(Clone, Debug)]
 pub struct Ablation {
-    /// The export (shards with narrated expert intervals).
-    pub shards: PathBuf,
-    /// XS folds: held-out participant ids.
-    pub folds: Vec<String>,
-    /// Narrator seeds.
-    pub seeds: Vec<u64>,
+    /// Folds, seeds, export, output (the fold tokenizers' settings: the variant is the
+    /// row's).
+    pub grid: Grid,
     /// Rows to run.
     pub rows: Vec<Row>,
-    /// Tokenizer settings (the variant is the row's).
-    pub tokenizer: TokenizerConfig,
     /// The Q-Former rows' settings (the bridge rows change the form only; the seed is
     /// the cell's).
     pub narrator: NarratorConfig,
@@ -137,10 +129,6 @@ pub struct Ablation {
     pub lm: PathBuf,
     /// BERTScore's sentence encoder.
     pub text_model: PathBuf,
-    /// Output folder.
-    pub out: PathBuf,
-    /// Device.
-    pub device: DeviceChoice,
 }
 
 /// One cell's scores: a (row, fold, seed).
@@ -166,73 +154,43 @@ pub struct Cell {
 /// `OUT/table.csv` (mean ± std per row) and `OUT/cells.csv` / `OUT/cells.json` (every
 /// fold and seed).
 pub fn run(ab: &Ablation, progress: &dyn Progress) -> Result<Vec<Cell>> {
-    if ab.folds.is_empty() || ab.seeds.is_empty() || ab.rows.is_empty() {
-        return Err(Error::Invalid(
-            "the ablation needs at least one fold, one seed and one row".into(),
-        ));
-    }
-    let mut cells = Vec::new();
-    for fold in &ab.folds {
-        let at = FoldTokens {
-            out: &ab.out,
-            shards: &ab.shards,
-            device: ab.device,
-        };
-        let spectral = TokenizerConfig {
-            variant: Variant::Spectral,
-            ..ab.tokenizer.clone()
-        };
-        let spectral = at.tokens(&spectral, fold, progress)?;
-        let raw = if ab.rows.contains(&Row::Raw) {
-            let config = TokenizerConfig {
-                variant: Variant::Raw,
-                ..settings_of(&spectral, &ab.tokenizer)
-            };
-            Some(at.tokens(&config, fold, progress)?)
-        } else {
-            None
-        };
-        for &seed in &ab.seeds {
-            for &row in &ab.rows {
-                let tokens = match (&raw, row) {
-                    (Some(raw), Row::Raw) => raw,
-                    _ => &spectral,
-                };
-                cells.push(cell(ab, row, fold, seed, tokens, progress)?);
-            }
-        }
-    }
+    let mut cells = ab.grid.walk(
+        &ab.rows,
+        |row| row == Row::Raw,
+        progress,
+        |at| Ok(vec![cell(ab, &at, progress)?]),
+    )?;
     cells.sort_by_key(|c| Row::ALL.iter().position(|r| r.label() == c.row));
-    narrated_dataset::write_atomic(ab.out.join("table.md"), markdown(&cells).as_bytes())?;
-    narrated_dataset::write_atomic(ab.out.join("table.csv"), table_csv(&cells).as_bytes())?;
-    narrated_dataset::write_atomic(ab.out.join("cells.csv"), cells_csv(&cells).as_bytes())?;
-    crate::nn::checkpoint::save_json(&ab.out.join("cells.json"), &cells)?;
+    let tables = Tables {
+        markdown: markdown(&cells),
+        csv: table_csv(&cells),
+        cells_csv: cells_csv(&cells),
+    };
+    ab.grid.write(&tables, &cells)?;
     Ok(cells)
 }
 
-/// The options of the run of `row` on `fold` with `seed`.
-fn options(ab: &Ablation, row: Row, fold: &str, seed: u64, tokens: &Path) -> TrainOptions {
-    let out = ab.out.join(format!("{}-{fold}-s{seed}", row.code()));
+/// The options of the run of the cell `at`.
+fn options(ab: &Ablation, at: &Slot<'_, Row>) -> TrainOptions {
+    let out = ab.grid.cell_dir(at.row.code(), at.fold, at.seed);
     TrainOptions {
         config: NarratorConfig {
-            form: row.form(ab.narrator.form),
-            seed,
+            form: at.row.form(ab.narrator.form),
+            seed: at.seed,
             ..ab.narrator.clone()
         },
-        tokens: tokens.to_owned(),
-        shards: ab.shards.clone(),
-        split: SplitSpec::Xs {
-            fold: fold.to_owned(),
-        },
+        tokens: at.tokens.to_owned(),
+        shards: ab.grid.shards.clone(),
+        split: at.split.clone(),
         positions: ab.positions.clone(),
         lm: ab.lm.clone(),
         text_model: ab.text_model.clone(),
         resume: out.join("config.json").is_file(),
         out,
-        device: ab.device,
-        joint: (row == Row::Full).then(|| JointOptions {
+        device: ab.grid.device,
+        joint: (at.row == Row::Full).then(|| JointOptions {
             segmenter: SegmenterTrainConfig {
-                seed,
+                seed: at.seed,
                 ..ab.segmenter.clone()
             },
             from: None,
@@ -243,15 +201,8 @@ fn options(ab: &Ablation, row: Row, fold: &str, seed: u64, tokens: &Path) -> Tra
 }
 
 /// One cell: trained (or resumed), or read back when finished with the same settings.
-fn cell(
-    ab: &Ablation,
-    row: Row,
-    fold: &str,
-    seed: u64,
-    tokens: &Path,
-    progress: &dyn Progress,
-) -> Result<Cell> {
-    let opts = options(ab, row, fold, seed, tokens);
+fn cell(ab: &Ablation, at: &Slot<'_, Row>, progress: &dyn Progress) -> Result<Cell> {
+    let opts = options(ab, at);
     let report = if opts.out.join("report.json").is_file() {
         finished(&opts)?
     } else {
@@ -261,9 +212,9 @@ fn cell(
         .test
         .ok_or_else(|| Error::Invalid(format!("{}: no test part", opts.out.display())))?;
     Ok(Cell {
-        row: row.label().to_owned(),
-        fold: fold.to_owned(),
-        seed,
+        row: at.row.label().to_owned(),
+        fold: at.fold.to_owned(),
+        seed: at.seed,
         val_bertscore: report.best_val_bertscore,
         test,
         localization: report.segmenter.and_then(|s| s.test),

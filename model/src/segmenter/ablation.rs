@@ -13,20 +13,15 @@
 //! is resumed too, which checks its settings against the ablation's, trains no epoch and
 //! scores its kept weights again (seconds), so an interrupted ablation continues where it
 //! stopped and a changed setting is refused rather than mixed into the table.
-//! Tokenizers do not vary with the seed (one per fold and variant): the spread over seeds
-//! is the segmenter's, the spread over folds everything's. The Raw tokenizer takes the
-//! settings of the run that made the fold's Spectral tokens, so the two differ in the
-//! variant only (also when the Spectral tokens were made before and put in `OUT/`).
+//! The folds, seeds, cell folders and fold tokens are [`crate::grid`]'s, shared with
+//! stage 3's ablation.
 
 use super::config::SegmenterTrainConfig;
 use super::eval::Scores;
 use super::train::{TrainOptions, TrainReport, train};
 use crate::baselines::sliding_window::{self, BaselineOptions, SlidingWindowConfig};
-use crate::nn::DeviceChoice;
-use crate::split::SplitSpec;
+use crate::grid::{Grid, Slot, Tables};
 use crate::stats::column;
-use crate::tokenizer::fold::{FoldTokens, settings_of};
-use crate::tokenizer::{TokenizerConfig, Variant};
 use crate::{Error, Result};
 use narrated_dataset::Progress;
 use serde::{Deserialize, Serialize};
@@ -74,24 +69,15 @@ impl std::str::FromStr for Trained {
 /// What to run.
 #[derive(Clone, Debug)]
 pub struct Ablation {
-    /// The export (shards with expert intervals).
-    pub shards: PathBuf,
-    /// XS folds: held-out participant ids.
-    pub folds: Vec<String>,
-    /// Segmenter and baseline seeds.
-    pub seeds: Vec<u64>,
+    /// Folds, seeds, export, output (the fold tokenizers' settings: the variant is the
+    /// row's).
+    pub grid: Grid,
     /// Rows that train.
     pub rows: Vec<Trained>,
-    /// Tokenizer settings (the variant is the row's).
-    pub tokenizer: TokenizerConfig,
     /// Segmenter settings of the full row.
     pub segmenter: SegmenterTrainConfig,
     /// Baseline settings (its seed is the cell's).
     pub baseline: SlidingWindowConfig,
-    /// Output folder.
-    pub out: PathBuf,
-    /// Device.
-    pub device: DeviceChoice,
 }
 
 /// One cell's test scores: a (row, fold, seed).
@@ -134,87 +120,54 @@ pub const BASELINE_ROW: &str = "sliding-window baseline (2 s)";
 /// `OUT/table.csv` (mean ± std per row) and `OUT/cells.csv` / `OUT/cells.json` (every
 /// fold and seed).
 pub fn run(ab: &Ablation, progress: &dyn Progress) -> Result<Vec<Cell>> {
-    if ab.folds.is_empty() || ab.seeds.is_empty() || ab.rows.is_empty() {
-        return Err(Error::Invalid(
-            "the ablation needs at least one fold, one seed and one row".into(),
-        ));
-    }
-    let mut cells = Vec::new();
-    for fold in &ab.folds {
-        let split = SplitSpec::Xs { fold: fold.clone() };
-        let config = TokenizerConfig {
-            variant: Variant::Spectral,
-            ..ab.tokenizer.clone()
+    let grid = &ab.grid;
+    let reads_raw = |row| row == Trained::RawTokens;
+    let mut cells = grid.walk(&ab.rows, reads_raw, progress, |at| {
+        let dir = grid.cell_dir(at.row.code(), at.fold, at.seed);
+        let cell = |label: &str, val_map: f64, test: &Option<Scores>| {
+            test.clone()
+                .map(|test| Cell {
+                    row: label.to_owned(),
+                    fold: at.fold.to_owned(),
+                    seed: at.seed,
+                    val_map,
+                    test,
+                    run: dir.clone(),
+                })
+                .ok_or_else(|| Error::Invalid(format!("{}: no test part", dir.display())))
         };
-        let at = FoldTokens {
-            out: &ab.out,
-            shards: &ab.shards,
-            device: ab.device,
+        if at.row == Trained::Baseline {
+            let r = baseline(ab, &at, &dir, progress)?;
+            return Ok(vec![cell(BASELINE_ROW, r.validation.map, &r.test)?]);
+        }
+        let mut config = SegmenterTrainConfig {
+            seed: at.seed,
+            ..ab.segmenter.clone()
         };
-        let spectral = at.tokens(&config, fold, progress)?;
-        let raw = if ab.rows.contains(&Trained::RawTokens) {
-            let config = TokenizerConfig {
-                variant: Variant::Raw,
-                ..settings_of(&spectral, &ab.tokenizer)
-            };
-            Some(at.tokens(&config, fold, progress)?)
-        } else {
-            None
+        if at.row == Trained::NoAugment {
+            config.augment = super::augment::AugmentConfig::off();
+        }
+        let r = segmenter(ab, config, &at, &dir, progress)?;
+        let label = match at.row {
+            Trained::RawTokens => RAW,
+            Trained::NoAugment => NO_AUGMENT,
+            _ => FULL_ROW,
         };
-        for &seed in &ab.seeds {
-            for &row in &ab.rows {
-                let dir = ab.out.join(format!("{}-{fold}-s{seed}", row.code()));
-                let cell = |label: &str, val_map: f64, test: &Option<Scores>| {
-                    test.clone()
-                        .map(|test| Cell {
-                            row: label.to_owned(),
-                            fold: fold.clone(),
-                            seed,
-                            val_map,
-                            test,
-                            run: dir.clone(),
-                        })
-                        .ok_or_else(|| Error::Invalid(format!("{}: no test part", dir.display())))
-                };
-                match row {
-                    Trained::Baseline => {
-                        let r = baseline(ab, &spectral, &split, seed, &dir, progress)?;
-                        cells.push(cell(BASELINE_ROW, r.validation.map, &r.test)?);
-                    }
-                    Trained::Full | Trained::RawTokens | Trained::NoAugment => {
-                        let mut config = SegmenterTrainConfig {
-                            seed,
-                            ..ab.segmenter.clone()
-                        };
-                        if row == Trained::NoAugment {
-                            config.augment = super::augment::AugmentConfig::off();
-                        }
-                        let tokens = match (&raw, row) {
-                            (Some(raw), Trained::RawTokens) => raw,
-                            _ => &spectral,
-                        };
-                        let r = segmenter(ab, config, tokens, &split, &dir, progress)?;
-                        let label = match row {
-                            Trained::RawTokens => RAW,
-                            Trained::NoAugment => NO_AUGMENT,
-                            _ => FULL_ROW,
-                        };
-                        cells.push(cell(label, r.validation.map, &r.test)?);
-                        if row == Trained::Full {
-                            for (label, v) in post_rows(ab.segmenter.inference.fuse_agree, &r) {
-                                cells.push(cell(label, v.validation.map, &v.test)?);
-                            }
-                        }
-                    }
-                }
+        let mut cells = vec![cell(label, r.validation.map, &r.test)?];
+        if at.row == Trained::Full {
+            for (label, v) in post_rows(ab.segmenter.inference.fuse_agree, &r) {
+                cells.push(cell(label, v.validation.map, &v.test)?);
             }
         }
-    }
+        Ok(cells)
+    })?;
     cells.sort_by_key(|c| order(&c.row));
-    narrated_dataset::write_atomic(ab.out.join("table.md"), markdown(&cells).as_bytes())?;
-    narrated_dataset::write_atomic(ab.out.join("table.csv"), table_csv(&cells).as_bytes())?;
-    narrated_dataset::write_atomic(ab.out.join("cells.csv"), cells_csv(&cells).as_bytes())?;
-    crate::nn::checkpoint::save_json(&ab.out.join("cells.json"), &cells)?;
+    let tables = Tables {
+        markdown: markdown(&cells),
+        csv: table_csv(&cells),
+        cells_csv: cells_csv(&cells),
+    };
+    grid.write(&tables, &cells)?;
     Ok(cells)
 }
 
@@ -258,21 +211,20 @@ fn order(row: &str) -> usize {
 fn segmenter(
     ab: &Ablation,
     config: SegmenterTrainConfig,
-    tokens: &Path,
-    split: &SplitSpec,
+    at: &Slot<'_, Trained>,
     dir: &Path,
     progress: &dyn Progress,
 ) -> Result<TrainReport> {
     train(
         &TrainOptions {
             config,
-            tokens: tokens.to_owned(),
-            shards: ab.shards.clone(),
-            split: split.clone(),
+            tokens: at.tokens.to_owned(),
+            shards: ab.grid.shards.clone(),
+            split: at.split.clone(),
             positions: None,
             out: dir.to_owned(),
             resume: dir.join("config.json").is_file(),
-            device: ab.device,
+            device: ab.grid.device,
         },
         progress,
     )
@@ -280,24 +232,22 @@ fn segmenter(
 
 fn baseline(
     ab: &Ablation,
-    tokens: &Path,
-    split: &SplitSpec,
-    seed: u64,
+    at: &Slot<'_, Trained>,
     dir: &Path,
     progress: &dyn Progress,
 ) -> Result<sliding_window::BaselineReport> {
     sliding_window::train(
         &BaselineOptions {
             config: SlidingWindowConfig {
-                seed,
+                seed: at.seed,
                 ..ab.baseline.clone()
             },
-            tokens: tokens.to_owned(),
-            shards: ab.shards.clone(),
-            split: split.clone(),
+            tokens: at.tokens.to_owned(),
+            shards: ab.grid.shards.clone(),
+            split: at.split.clone(),
             out: dir.to_owned(),
             resume: dir.join("config.json").is_file(),
-            device: ab.device,
+            device: ab.grid.device,
         },
         progress,
     )

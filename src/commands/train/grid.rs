@@ -4,6 +4,8 @@
 use crate::commands::defaults::{help, set};
 use crate::output::Output;
 use clap::Args;
+use narrated_model::grid::Grid;
+use narrated_model::nn::DeviceChoice;
 use narrated_model::tokenizer::TokenizerConfig;
 use std::path::{Path, PathBuf};
 
@@ -27,15 +29,22 @@ pub struct GridArgs {
 }
 
 impl GridArgs {
-    /// The fold tokenizers' settings: the defaults (the quick ones with `quick`) and the
-    /// epoch limit given.
-    pub fn tokenizer(&self, quick: bool) -> TokenizerConfig {
+    /// The grid: the export, folds, seeds and output given, the fold tokenizers' settings
+    /// (the defaults, the quick ones with `quick`, and the epoch limit given), `device`.
+    pub fn grid(&self, quick: bool, device: DeviceChoice) -> Grid {
         let mut tokenizer = TokenizerConfig::default();
         if quick {
             tokenizer = tokenizer.quick();
         }
         set(&mut tokenizer.max_epochs, self.tokenizer_epochs);
-        tokenizer
+        Grid {
+            shards: self.data.clone(),
+            folds: self.folds.clone(),
+            seeds: self.seeds.clone(),
+            tokenizer,
+            out: self.out.clone(),
+            device,
+        }
     }
 }
 

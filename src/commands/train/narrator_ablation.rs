@@ -56,18 +56,14 @@ pub struct NarratorAblationArgs {
 impl NarratorAblationArgs {
     pub fn run(&self, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
         let quick = self.settings.quick;
-        let tokenizer = self.grid.tokenizer(quick);
         let segmenter = SegmenterTrainConfig::default();
         let ablation = Ablation {
-            shards: self.grid.data.clone(),
-            folds: self.grid.folds.clone(),
-            seeds: self.grid.seeds.clone(),
+            grid: self.grid.grid(quick, self.device.choice()?),
             rows: self
                 .rows
                 .iter()
                 .map(|r| r.parse::<Row>())
                 .collect::<Result<_, _>>()?,
-            tokenizer,
             narrator: self.settings.config(),
             segmenter: if quick { segmenter.quick() } else { segmenter },
             positions: self
@@ -77,8 +73,6 @@ impl NarratorAblationArgs {
                 .transpose()?,
             lm: self.models.lm()?,
             text_model: self.models.text_model()?,
-            out: self.grid.out.clone(),
-            device: self.device.choice()?,
         };
         let cells = run(&ablation, &Bars::new(quiet))?;
         print_table(out, &self.grid.out, cells.len(), &markdown(&cells))?;

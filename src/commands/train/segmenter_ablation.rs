@@ -47,25 +47,19 @@ pub struct SegmenterAblationArgs {
 impl SegmenterAblationArgs {
     pub fn run(&self, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
         let quick = self.settings.quick();
-        let tokenizer = self.grid.tokenizer(quick);
         let mut baseline = SlidingWindowConfig::default();
         if quick {
             baseline.max_epochs = baseline.max_epochs.min(10);
         }
         let ablation = Ablation {
-            shards: self.grid.data.clone(),
-            folds: self.grid.folds.clone(),
-            seeds: self.grid.seeds.clone(),
+            grid: self.grid.grid(quick, self.device.choice()?),
             rows: self
                 .rows
                 .iter()
                 .map(|r| r.parse::<Trained>())
                 .collect::<Result<_, _>>()?,
-            tokenizer,
             segmenter: self.settings.config(),
             baseline,
-            out: self.grid.out.clone(),
-            device: self.device.choice()?,
         };
         let cells = run(&ablation, &Bars::new(quiet))?;
         print_table(out, &self.grid.out, cells.len(), &markdown(&cells))?;
