@@ -167,6 +167,22 @@ impl Llama {
         self.device
     }
 
+    /// The root mean square of the token embeddings, over the whole vocabulary, as the
+    /// first block receives them (scaled, in Gemma): the scale of the LM's own inputs.
+    #[must_use]
+    pub fn token_rms(&self) -> f64 {
+        let rms = self
+            .embed
+            .square()
+            .mean(Kind::Double)
+            .sqrt()
+            .double_value(&[]);
+        match self.config.arch {
+            Arch::Llama => rms,
+            Arch::Gemma3 => rms * (self.config.n_embd as f64).sqrt(),
+        }
+    }
+
     /// Token embeddings `[1, T, D]` of `ids`, as the first block receives them (scaled,
     /// in Gemma).
     pub fn embed(&self, ids: &[u32]) -> Tensor {
@@ -382,6 +398,20 @@ mod tests {
 
     fn max_abs_diff(a: &Tensor, b: &Tensor) -> f64 {
         (a - b).abs().max().double_value(&[])
+    }
+
+    #[test]
+    fn token_rms_is_that_of_the_embeddings_the_first_block_receives() {
+        for lm in tiny_models() {
+            let ids: Vec<u32> = (0..lm.config.vocab as u32).collect();
+            let e = lm.embed(&ids);
+            let want = e.square().mean(Kind::Double).sqrt().double_value(&[]);
+            assert!(
+                (lm.token_rms() / want - 1.0).abs() < 1e-6,
+                "{:?}",
+                lm.config.arch
+            );
+        }
     }
 
     #[test]

@@ -71,6 +71,31 @@ impl std::fmt::Display for QFormerForm {
     }
 }
 
+narrated_dataset::coded_enum! {
+    /// How the bridge (the Q-Former's last linear layer into the LM's width) starts.
+    ///
+    /// The LM never saw inputs at the scale of a freshly initialised linear layer: with
+    /// `tch`'s Kaiming-uniform weights over a unit-variance LayerNorm output, the semantic
+    /// tokens start at a root mean square of ≈ 1.4 a dimension, where SmolLM2-135M's token
+    /// embeddings have 0.136 (row norms 34 against 3.2): the frozen LM reads, at the
+    /// prefix, inputs ten times the size of any token it was trained on. Prompt tuning
+    /// learns better from the scale of the model's own vocabulary (Lester et al. 2021:
+    /// soft prompts initialised from vocabulary embeddings against random uniform).
+    /// Whether that holds here is measured in `docs/notes/experiments.md`.
+    #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+    #[serde(rename_all = "kebab-case")]
+    pub enum BridgeInit: "bridge initialisation" {
+        /// The linear layer's default initialisation. Runs written before the setting
+        /// used it.
+        #[default]
+        Uniform = "uniform",
+        /// The default weights and bias scaled at initialisation so that the semantic
+        /// tokens start at the RMS of the LM's token embeddings (as its first block
+        /// receives them).
+        TokenRms = "token-rms",
+    }
+}
+
 /// Everything a stage-3 run is trained with.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NarratorConfig {
@@ -84,6 +109,9 @@ pub struct NarratorConfig {
     /// Which token ends a caption.
     #[serde(default)]
     pub caption_end: CaptionEnd,
+    /// How the bridge into the LM's width starts.
+    #[serde(default)]
+    pub bridge_init: BridgeInit,
     /// The Q-Former's width.
     pub width: Width,
     /// Its layers.
@@ -123,6 +151,7 @@ impl Default for NarratorConfig {
             queries: 16,
             prompt: PromptLayout::Paper,
             caption_end: CaptionEnd::Turn,
+            bridge_init: BridgeInit::Uniform,
             width: Width {
                 d_model: 256,
                 heads: 4,

@@ -17,6 +17,8 @@
 //!   against the part's candidate pool, and through the taxonomy's classes;
 //! - [`dependence`]: whether captions depend on the sensors (own tokens against another
 //!   event's);
+//! - [`probe`]: what a linear probe on the same tokens gets in the closed set, the
+//!   ceiling the tokens set for the captions' classes;
 //! - [`ablation`]: the bridge and token rows of paper Tables 4–5 over folds and seeds.
 
 pub mod ablation;
@@ -27,10 +29,11 @@ pub mod events;
 pub mod joint;
 pub mod model;
 pub mod narrate;
+pub mod probe;
 pub mod prompt;
 pub mod qformer;
 pub mod retrieval;
 pub mod score;
 pub mod train;
 
-pub use config::{CaptionEnd, NarratorConfig, PromptLayout, QFormerForm};
+pub use config::{BridgeInit, CaptionEnd, NarratorConfig, PromptLayout, QFormerForm};

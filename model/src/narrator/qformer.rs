@@ -151,6 +151,23 @@ impl QFormer {
         }
     }
 
+    /// Scales the bridge's weights and bias so that, over a unit-variance input (the
+    /// LayerNorm's output at initialisation), the semantic tokens have a root mean square
+    /// of `rms` a dimension ([`super::config::BridgeInit::TokenRms`]). Used on fresh
+    /// weights; it draws nothing from the generator, so every other weight stays as the
+    /// seed made it.
+    pub fn scale_bridge(&mut self, rms: f64) {
+        let _guard = tch::no_grad_guard();
+        let w = &self.bridge.ws;
+        let fan_in = w.size()[1] as f64;
+        let now = w.square().mean(Kind::Double).sqrt().double_value(&[]) * fan_in.sqrt();
+        let factor = rms / now;
+        let _ = self.bridge.ws.g_mul_scalar_(factor);
+        if let Some(b) = self.bridge.bs.as_mut() {
+            let _ = b.g_mul_scalar_(factor);
+        }
+    }
+
     /// The semantic tokens of a batch of events' tokens (the [`Input::Tokens`] form).
     ///
     /// # Panics
@@ -309,6 +326,45 @@ mod tests {
             let same = first(&x).allclose(&first(&changed), 1e-6, 1e-6, false);
             let pooled = matches!(form, QFormerForm::Mean | QFormerForm::Attention);
             assert_eq!(same, pooled, "{form}");
+        }
+    }
+
+    /// `scale_bridge` puts the fresh semantic tokens at the asked root mean square and
+    /// leaves every other weight as the seed made it.
+    #[test]
+    fn the_bridge_scales_the_semantic_tokens_to_the_asked_rms() {
+        tch::manual_seed(5);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let cfg = NarratorConfig {
+            width: Width {
+                d_model: 64,
+                heads: 4,
+                ffn: 64,
+                dropout: 0.0,
+            },
+            layers: 1,
+            ..NarratorConfig::default()
+        };
+        let mut q = QFormer::new(&vs.root(), &cfg, Input::Memory { width: 64 }, 96);
+        let x = Tensor::randn([4, 30, 64], (Kind::Float, Device::Cpu));
+        let padding = Tensor::zeros([4, 3, 10], (Kind::Bool, Device::Cpu));
+        let rms = |q: &QFormer| {
+            let e = q.forward_memory(&x, &padding, false).embeds;
+            e.square().mean(Kind::Double).sqrt().double_value(&[])
+        };
+        let before = rms(&q);
+        let others: Vec<(String, Tensor)> = vs
+            .variables()
+            .into_iter()
+            .filter(|(name, _)| !name.starts_with("bridge"))
+            .map(|(name, t)| (name, t.copy()))
+            .collect();
+        q.scale_bridge(0.136);
+        let after = rms(&q);
+        assert!(before > 1.0, "tch's default bridge starts at {before}");
+        assert!((after / 0.136 - 1.0).abs() < 0.1, "scaled to {after}");
+        for (name, t) in others {
+            assert!(t.equal(&vs.variables()[&name]), "{name} changed");
         }
     }
 }

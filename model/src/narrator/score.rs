@@ -125,6 +125,10 @@ pub struct CaptionScores {
     /// ([`super::dependence`]; the validation part).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sensor_dependence: Option<super::dependence::SensorDependence>,
+    /// What a linear probe on the same events' sensor tokens gets in the closed set
+    /// ([`super::probe`]): the ceiling the tokens set, beside the captions' figures.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub token_probe: Option<super::probe::TokenProbe>,
 }
 
 /// Accuracy and Macro-F1 of the captions' classes.
@@ -203,26 +207,32 @@ pub fn closed_set(
     if truth.is_empty() {
         return Ok(None);
     }
-    let (report, _) =
-        classification::evaluate(&truth, &pred, taxonomy.len()).map_err(|e| scoring(&e))?;
+    let (accuracy, macro_f1, macro_f1_present) = classify(&truth, &pred, taxonomy.len())?;
+    Ok(Some(ClosedSet {
+        events: truth.len(),
+        accuracy,
+        macro_f1,
+        macro_f1_present,
+        by_rules: rules as f64 / truth.len() as f64,
+        held_out: None,
+    }))
+}
+
+/// Accuracy, Macro-F1 over the taxonomy's `classes` (absent ones 0) and Macro-F1 over
+/// the classes present in `truth`, of predicted class ids against expert ones.
+pub fn classify(truth: &[u16], pred: &[u16], classes: usize) -> Result<(f64, f64, f64)> {
+    let (report, _) = classification::evaluate(truth, pred, classes).map_err(|e| scoring(&e))?;
     let present: Vec<u16> = truth
         .iter()
         .copied()
         .collect::<std::collections::BTreeSet<_>>()
         .into_iter()
         .collect();
-    let present_f1 = classification::ConfusionMatrix::new(&truth, &pred, taxonomy.len())
+    let present_f1 = classification::ConfusionMatrix::new(truth, pred, classes)
         .map_err(|e| scoring(&e))?
         .report(&present)
         .macro_f1;
-    Ok(Some(ClosedSet {
-        events: truth.len(),
-        accuracy: report.accuracy.unwrap_or(0.0),
-        macro_f1: report.macro_f1,
-        macro_f1_present: present_f1,
-        by_rules: rules as f64 / truth.len() as f64,
-        held_out: None,
-    }))
+    Ok((report.accuracy.unwrap_or(0.0), report.macro_f1, present_f1))
 }
 
 /// The held-out figures of `captions` of `events`: over those whose expert class is one
@@ -276,6 +286,7 @@ pub fn score(
             closed_set: None,
             retrieval: None,
             sensor_dependence: None,
+            token_probe: None,
         },
         scorer.config().clone(),
     ))

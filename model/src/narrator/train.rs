@@ -22,7 +22,7 @@
 //! closes by writing `RUN/segmenter/`, the jointly trained segmenter's own run folder.
 
 use super::classes::ClassMapper;
-use super::config::NarratorConfig;
+use super::config::{BridgeInit, NarratorConfig};
 use super::events::{CaptionEvent, caption_events, has_evidence, read_narrations, sensor_batch};
 use super::joint::{JointOptions, JointRun, SEGMENTER, Stage2};
 use super::model::Narrator;
@@ -392,6 +392,12 @@ fn close(
         Some((val_all.len() + test_all.len()) as u64),
     );
     let mapper = ClassMapper::new(&data.taxonomy, Some(encoder))?;
+    let probe = super::probe::ProbeInput {
+        timelines: &data.timelines.sessions,
+        chunk_s: captioner.chunk_s,
+        max_chunks: captioner.max_chunks,
+        codebook: captioner.codebook,
+    };
     let dependence = super::dependence::measure(captioner, &val_all)?;
     let val_captions = captioner.caption(&val_all, progress)?;
     let (mut validation, bertscore) = score(encoder, &val_all, &val_captions)?;
@@ -399,6 +405,7 @@ fn close(
     let pool = candidate_pool(&data.parts[1]);
     validation.retrieval = retrieval(encoder, &pool, &val_all, &val_captions)?;
     validation.sensor_dependence = dependence;
+    validation.token_probe = probe.score(&data.taxonomy, &data.parts[0], &val_all)?;
     let test = if test_all.is_empty() {
         None
     } else {
@@ -408,6 +415,7 @@ fn close(
         scores.closed_set = closed_set(&mapper, &data.taxonomy, &test_all, &captions)?;
         let pool = candidate_pool(&data.parts[2]);
         scores.retrieval = retrieval(encoder, &pool, &test_all, &captions)?;
+        scores.token_probe = probe.score(&data.taxonomy, &data.parts[0], &test_all)?;
         if let Some(c) = scores
             .closed_set
             .as_mut()
@@ -500,12 +508,15 @@ fn build(
     opts: &TrainOptions,
     run: &RunConfig,
     state: &TrainState,
-    device: tch::Device,
+    lm: &LanguageModel,
 ) -> Result<(VarStore, Narrator, Adam)> {
     let cfg = &opts.config;
     device::seed(cfg.seed);
-    let mut vs = VarStore::new(device);
-    let narrator = network(&vs.root(), run);
+    let mut vs = VarStore::new(lm.model.device());
+    let mut narrator = network(&vs.root(), run);
+    if cfg.bridge_init == BridgeInit::TokenRms {
+        narrator.qformer.scale_bridge(lm.model.token_rms());
+    }
     if let (0, Some(from)) = (
         state.epochs,
         opts.joint.as_ref().and_then(|j| j.from.as_ref()),
@@ -544,7 +555,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
     };
     let run = run_config(opts, &data, &lm, joint)?;
     let mut state: TrainState = crate::nn::run::open(&opts.out, opts.resume, &run, relax)?;
-    let (mut vs, narrator, mut adam) = build(opts, &run, &state, device)?;
+    let (mut vs, narrator, mut adam) = build(opts, &run, &state, &lm)?;
     let mut log: Vec<EpochMetrics> = open_log(&opts.out.join("metrics.jsonl"), state.epochs)?;
     let captioner = Captioner {
         narrator: &narrator,

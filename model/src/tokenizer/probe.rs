@@ -38,20 +38,36 @@ pub fn case_histograms(
 /// training to be predictable; others count as errors).
 #[must_use]
 pub fn accuracy(train: &[(String, Vec<f32>)], test: &[(String, Vec<f32>)]) -> f64 {
+    if test.is_empty() {
+        return 0.0;
+    }
+    let features: Vec<&[f32]> = test.iter().map(|(_, h)| h.as_slice()).collect();
+    let correct = predict(train, &features)
+        .iter()
+        .zip(test)
+        .filter(|(p, (l, _))| p.as_deref() == Some(l.as_str()))
+        .count();
+    correct as f64 / test.len() as f64
+}
+
+/// Fits the probe on `train` (label, features) and predicts the label of each of `test`
+/// (none when there is nothing to fit on).
+#[must_use]
+pub fn predict(train: &[(String, Vec<f32>)], test: &[&[f32]]) -> Vec<Option<String>> {
     let labels: Vec<&str> = {
         let mut l: Vec<&str> = train.iter().map(|(l, _)| l.as_str()).collect();
         l.sort_unstable();
         l.dedup();
         l
     };
-    if train.is_empty() || test.is_empty() || labels.is_empty() {
-        return 0.0;
+    if train.is_empty() || test.is_empty() {
+        return vec![None; test.len()];
     }
     let k = train[0].1.len() as i64;
     let device = Device::Cpu;
-    let xs = |rows: &[(String, Vec<f32>)]| {
-        let flat: Vec<f32> = rows.iter().flat_map(|(_, h)| h.iter().copied()).collect();
-        from_f32(&flat, &[rows.len() as i64, k], device)
+    let xs = |rows: &mut dyn Iterator<Item = &[f32]>, n: usize| {
+        let flat: Vec<f32> = rows.flat_map(|h| h.iter().copied()).collect();
+        from_f32(&flat, &[n as i64, k], device)
     };
     let y: Vec<i64> = train
         .iter()
@@ -77,19 +93,18 @@ pub fn accuracy(train: &[(String, Vec<f32>)], test: &[(String, Vec<f32>)]) -> f6
             ..AdamConfig::default()
         },
     );
-    let x = xs(train);
+    let x = xs(&mut train.iter().map(|(_, h)| h.as_slice()), train.len());
     for _ in 0..500 {
         let loss = linear.forward(&x).cross_entropy_for_logits(&y);
         adam.zero_grad();
         loss.backward();
         adam.step();
     }
-    let pred = tch::no_grad(|| linear.forward(&xs(test)).argmax(1, false));
-    let pred = to_i64(&pred).unwrap_or_default();
-    let correct = test
-        .iter()
-        .zip(&pred)
-        .filter(|((l, _), p)| labels.get(**p as usize).is_some_and(|c| c == l))
-        .count();
-    correct as f64 / test.len() as f64
+    let test_x = xs(&mut test.iter().copied(), test.len());
+    let pred = tch::no_grad(|| linear.forward(&test_x).argmax(1, false));
+    to_i64(&pred)
+        .unwrap_or_default()
+        .into_iter()
+        .map(|p| labels.get(p as usize).map(|l| (*l).to_owned()))
+        .collect()
 }

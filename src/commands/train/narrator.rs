@@ -8,7 +8,7 @@ use anyhow::Context;
 use clap::Args;
 use narrated_model::narrator::joint::JointOptions;
 use narrated_model::narrator::train::{TrainOptions, TrainReport, train};
-use narrated_model::narrator::{CaptionEnd, NarratorConfig, PromptLayout, QFormerForm};
+use narrated_model::narrator::{BridgeInit, CaptionEnd, NarratorConfig, PromptLayout, QFormerForm};
 use narrated_model::segmenter::config::SegmenterTrainConfig;
 use narrated_model::split::SplitSpec;
 use narrated_weights::registry;
@@ -133,6 +133,8 @@ pub struct NarratorSettings {
     prompt: Option<PromptLayout>,
     #[arg(long, help = help("Token that ends a caption: turn (the chat template's end of turn, for an instruction-tuned LM) or eos (end of sequence, for a base LM such as Gemma 3 270M).", NarratorConfig::default().caption_end))]
     caption_end: Option<CaptionEnd>,
+    #[arg(long, help = help("How the bridge into the LM starts: uniform (the linear layer's default initialisation) or token-rms (scaled so that the semantic tokens start at the RMS of the LM's token embeddings).", NarratorConfig::default().bridge_init))]
+    bridge_init: Option<BridgeInit>,
     #[arg(long, help = help("Epoch limit.", NarratorConfig::default().max_epochs))]
     epochs: Option<usize>,
     #[arg(long, help = help("Training events per epoch (0: all).", NarratorConfig::default().events_per_epoch))]
@@ -159,6 +161,7 @@ impl NarratorSettings {
         set(&mut c.queries, self.queries);
         set(&mut c.prompt, self.prompt);
         set(&mut c.caption_end, self.caption_end);
+        set(&mut c.bridge_init, self.bridge_init);
         set(&mut c.max_epochs, self.epochs);
         set(&mut c.events_per_epoch, self.events_per_epoch);
         set(&mut c.val_events, self.val_events);
@@ -283,30 +286,7 @@ fn print_report(r: &TrainReport, run: &Path, out: &Output) -> anyhow::Result<()>
             ))?;
         }
     }
-    if let Some(h) = r
-        .test
-        .as_ref()
-        .and_then(|t| t.closed_set.as_ref())
-        .and_then(|c| c.held_out.as_ref())
-    {
-        out.line(&format!(
-            "held-out classes {} (never trained on): {} test events, accuracy {:.3}, macro-F1 {:.3}",
-            h.classes.join(", "),
-            h.events,
-            h.accuracy,
-            h.macro_f1
-        ))?;
-    }
-    if let Some(d) = &r.validation.sensor_dependence {
-        out.line(&format!(
-            "validation caption loss: {:.3} nats a token with each event's own sensor tokens, \
-             {:.3} with another event's: the sensors are worth {:.3} ({} events)",
-            d.own,
-            d.swapped,
-            d.gain(),
-            d.events
-        ))?;
-    }
+    print_diagnostics(r, out)?;
     if let Some(seg) = &r.segmenter {
         let test = seg
             .test
@@ -323,6 +303,55 @@ fn print_report(r: &TrainReport, run: &Path, out: &Output) -> anyhow::Result<()>
         out.line(&format!(
             "BERTScore: {} layer {}, no idf, no rescaling",
             b.model, b.layer
+        ))?;
+    }
+    Ok(())
+}
+
+/// The closing report's lines on where the captions' classes come from: the held-out
+/// classes, the tokens' linear probe beside the captions, the sensors' worth.
+fn print_diagnostics(r: &TrainReport, out: &Output) -> anyhow::Result<()> {
+    if let Some(h) = r
+        .test
+        .as_ref()
+        .and_then(|t| t.closed_set.as_ref())
+        .and_then(|c| c.held_out.as_ref())
+    {
+        out.line(&format!(
+            "held-out classes {} (never trained on): {} test events, accuracy {:.3}, macro-F1 {:.3}",
+            h.classes.join(", "),
+            h.events,
+            h.accuracy,
+            h.macro_f1
+        ))?;
+    }
+    for (name, s) in [
+        ("validation", Some(&r.validation)),
+        ("test", r.test.as_ref()),
+    ] {
+        if let Some((p, c)) = s.and_then(|s| s.token_probe.as_ref().zip(s.closed_set.as_ref())) {
+            out.line(&format!(
+                "{name}: a linear probe on the same events' sensor tokens (fitted on {} \
+                 training events): accuracy {:.3}, macro-F1 {:.3}/{:.3}; the captions' \
+                 {:.3}, {:.3}/{:.3}",
+                p.trained_on,
+                p.accuracy,
+                p.macro_f1,
+                p.macro_f1_present,
+                c.accuracy,
+                c.macro_f1,
+                c.macro_f1_present
+            ))?;
+        }
+    }
+    if let Some(d) = &r.validation.sensor_dependence {
+        out.line(&format!(
+            "validation caption loss: {:.3} nats a token with each event's own sensor tokens, \
+             {:.3} with another event's: the sensors are worth {:.3} ({} events)",
+            d.own,
+            d.swapped,
+            d.gain(),
+            d.events
         ))?;
     }
     Ok(())
