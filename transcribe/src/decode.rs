@@ -263,14 +263,43 @@ pub(crate) fn passes(
     for _ in 0..MAX_PASSES {
         let audio = rest.samples(source);
         let pass = one_pass(&rest, &audio)?;
-        out.extend(pass.segments);
-        let tail = rest.len.saturating_sub(pass.reached);
-        if !pass.more || pass.reached == 0 || (tail as f64) < MIN_TAIL_S * f64::from(rate) {
-            break;
+        tracing::debug!(
+            samples = rest.len,
+            reached = pass.reached,
+            more = pass.more,
+            segments = pass.segments.len(),
+            "decoder pass"
+        );
+        let min_tail = (MIN_TAIL_S * f64::from(rate)) as usize;
+        let resume = if pass.more && pass.reached > 0 {
+            Some(pass.reached)
+        } else {
+            skipped_speech(&rest, &pass.segments)
         }
-        rest = rest.tail(pass.reached);
+        .filter(|&at| rest.len.saturating_sub(at) >= min_tail);
+        out.extend(pass.segments);
+        let Some(at) = resume else { break };
+        rest = rest.tail(at);
     }
     Ok(out)
+}
+
+/// Where a pass that ended left speech undecoded: the window offset of the first piece
+/// (a VAD speech region) that begins after the pass's last word, if the pass said any.
+///
+/// The decoder can close a window early: on seed 3's P04 of `make
+/// bench-transcribe-sessions` whisper.cpp's last timestamp of a 21 s window of six
+/// regions was 23.2 s, past the audio, with two regions and their nine words never
+/// decoded. A piece starts in a silence the VAD found, so decoding again from there
+/// cuts no word — unlike resuming after the last word's aligned end, which in dense
+/// speech dropped a sentence (`docs/notes/experiments.md`).
+fn skipped_speech(rest: &Window, segments: &[Segment]) -> Option<usize> {
+    let last = segments
+        .iter()
+        .flat_map(|s| &s.words)
+        .map(|w| w.end)
+        .max()?;
+    rest.pieces.iter().find(|p| p.src >= last).map(|p| p.at)
 }
 
 /// The encoder context for `samples` of audio at `rate`: the audio plus
@@ -367,9 +396,8 @@ pub(crate) fn segment(
     no_speech_prob: f32,
 ) -> Segment {
     use crate::windows::Edge;
-    let at = |cs: i64, edge: Edge| {
-        window.to_source((cs.max(0) as f64 * 0.01 * f64::from(rate)) as usize, edge)
-    };
+    let sample = |cs: i64| (cs.max(0) as f64 * 0.01 * f64::from(rate)) as usize;
+    let at = |cs: i64, edge: Edge| window.to_source(sample(cs), edge);
     let heard = without_unheard_runs(&timed);
     // Where words were dropped, the text is what is left of them.
     let text = if heard.len() < timed.len() {
@@ -383,11 +411,14 @@ pub(crate) fn segment(
     };
     let words = heard
         .into_iter()
-        .map(|w| Word {
-            start: at(w.start_cs, Edge::Start),
-            end: at(w.end_cs, Edge::End),
-            text: w.text,
-            confidence: w.confidence,
+        .map(|w| {
+            let (start, end) = window.to_source_span(sample(w.start_cs), sample(w.end_cs));
+            Word {
+                start,
+                end,
+                text: w.text,
+                confidence: w.confidence,
+            }
         })
         .collect::<Vec<_>>();
     // A segment spans its words: whisper's segment timestamps are coarser (a segment
@@ -453,6 +484,65 @@ mod tests {
             text: text.into(),
             confidence: 0.9,
         }
+    }
+
+    /// A pass that ends before the window's last speech regions is followed by one from
+    /// the first region after its last word; a pass without words ends the window.
+    #[test]
+    fn speech_a_pass_skipped_is_decoded_from_its_region() {
+        use crate::windows::Piece;
+        let piece = |src, at| Piece {
+            src,
+            len: 1_000,
+            at,
+        };
+        let window = Window {
+            pieces: vec![piece(10_000, 0), piece(20_000, 1_300), piece(30_000, 2_600)],
+            len: 3_600,
+        };
+        let said = |src: usize| Segment {
+            start: src,
+            end: src + 500,
+            text: "word".into(),
+            confidence: 0.9,
+            no_speech_prob: 0.0,
+            words: vec![Word {
+                start: src,
+                end: src + 500,
+                text: "word".into(),
+                confidence: 0.9,
+            }],
+        };
+        let source = vec![0.0f32; 40_000];
+        let mut calls = Vec::new();
+        let segments = passes(&window, &source, 1_000, |rest, _| {
+            calls.push(rest.pieces.first().map_or(0, |p| p.src));
+            // The first pass stops after the first region, saying it is done.
+            let segments = match calls.len() {
+                1 => vec![said(10_100)],
+                _ => vec![said(20_100), said(30_100)],
+            };
+            Ok(Pass {
+                segments,
+                reached: 4_000,
+                more: false,
+            })
+        })
+        .unwrap();
+        assert_eq!(calls, [10_000, 20_000]);
+        assert_eq!(segments.len(), 3);
+        let mut calls = 0;
+        let none = passes(&window, &source, 1_000, |_, _| {
+            calls += 1;
+            Ok(Pass {
+                segments: Vec::new(),
+                reached: 0,
+                more: false,
+            })
+        })
+        .unwrap();
+        assert!(none.is_empty());
+        assert_eq!(calls, 1);
     }
 
     #[test]

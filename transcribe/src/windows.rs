@@ -95,6 +95,31 @@ impl Window {
             _ => p.src + p.len,
         }
     }
+
+    /// The source span of the window span `[t0, t1)` (samples) of one word. A word is
+    /// said inside one piece: the pieces are speech regions the VAD found, joined by
+    /// silences, so a word's times that cross a joining gap are the aligner's, not the
+    /// speaker's (the path through a pause enters the next text token anywhere in it, and
+    /// a segment's first word can start at the timestamp where the previous one ended).
+    /// The span is therefore clipped to the piece holding most of it before mapping —
+    /// without this, one crossing carried a word's end from its own region to the next
+    /// one's, 34 s later. A span inside a gap alone maps as [`Window::to_source`] does.
+    #[must_use]
+    pub fn to_source_span(&self, t0: usize, t1: usize) -> (usize, usize) {
+        let t1 = t1.max(t0);
+        let best = self
+            .pieces
+            .iter()
+            .map(|p| (p, t1.min(p.at + p.len).saturating_sub(t0.max(p.at))))
+            .filter(|&(_, overlap)| overlap > 0)
+            .max_by_key(|&(p, overlap)| (overlap, std::cmp::Reverse(p.at)));
+        let (a, b) = match best {
+            Some((p, _)) => (t0.max(p.at), t1.min(p.at + p.len)),
+            None => (t0, t1),
+        };
+        let start = self.to_source(a, Edge::Start);
+        (start, self.to_source(b, Edge::End).max(start))
+    }
 }
 
 /// Packs `regions` of `source` (mono, `rate` Hz) into windows.
@@ -212,6 +237,38 @@ mod tests {
                 at: 0
             }]
         );
+    }
+
+    /// A word's window span that crosses a joining gap stays in the piece holding most
+    /// of it: a last word running on into the next region ends where its own ends, a
+    /// first word starting back in the previous region starts where its own begins.
+    #[test]
+    fn a_word_span_stays_in_the_piece_that_holds_most_of_it() {
+        let w = Window {
+            pieces: vec![
+                Piece {
+                    src: 1_000,
+                    len: 10_000,
+                    at: 0,
+                },
+                Piece {
+                    src: 40_000,
+                    len: 5_000,
+                    at: 10_300,
+                },
+            ],
+            len: 15_300,
+        };
+        // Inside one piece: plain mapping.
+        assert_eq!(w.to_source_span(2_000, 2_500), (3_000, 3_500));
+        // 9 500 → 10 400: 500 samples in piece 0, 100 in piece 1.
+        assert_eq!(w.to_source_span(9_500, 10_400), (10_500, 11_000));
+        // 9 900 → 11 000: 100 in piece 0, 700 in piece 1.
+        assert_eq!(w.to_source_span(9_900, 11_000), (40_000, 40_700));
+        // In the gap alone: no audio, a zero-length span where the next piece begins.
+        assert_eq!(w.to_source_span(10_050, 10_250), (40_000, 40_000));
+        // Reversed ends are an empty span at the start.
+        assert_eq!(w.to_source_span(2_500, 2_000), (3_500, 3_500));
     }
 
     #[test]

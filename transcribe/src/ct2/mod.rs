@@ -283,12 +283,21 @@ impl Decoder {
                     } else {
                         enter[i]
                     };
+                    // Likewise the path can stay in a segment's last token through the
+                    // pause after it, up to the next segment's first word; where it
+                    // leaves over half a second past the segment's closing timestamp,
+                    // that timestamp ends the word (openai/whisper's rule for a last word
+                    // "too long").
+                    let mut t1 = enter[i + 1];
+                    if j + 1 == c.tokens.len() && t1 > c.end_cs + LAST_WORD_SLACK_CS {
+                        t1 = c.end_cs;
+                    }
                     Token {
                         text: self.vocab.text(&[id]),
                         p: a.text_token_probs.get(i).copied().unwrap_or(0.0),
                         t0: t0.max(0),
-                        t1: enter[i + 1].max(t0),
-                        dtw: enter[i + 1].max(t0),
+                        t1: t1.max(t0),
+                        dtw: t1.max(t0),
                     }
                 })
                 .collect();
@@ -312,6 +321,10 @@ impl Decoder {
         Ok(out)
     }
 }
+
+/// How far past its segment's closing timestamp the alignment may end a segment's last
+/// word, centiseconds (openai/whisper and faster-whisper allow 0.5 s).
+const LAST_WORD_SLACK_CS: i64 = 50;
 
 /// Most previous-text tokens in a prompt: half the decoder's 448 positions, less the
 /// `<|startofprev|>` token (openai/whisper's and faster-whisper's limit).
