@@ -314,6 +314,7 @@ fn pool(recordings: &[Recording], words: &[Vec<TimedWord>], elapsed_s: f64) -> P
             v.iter()
                 .map(|x| TimedWord {
                     start_s: x.start_s + offset,
+                    end_s: x.end_s + offset,
                     text: x.text.clone(),
                 })
                 .collect::<Vec<_>>()
@@ -344,9 +345,10 @@ fn dense_narration(seed: u64) -> (Vec<i16>, Vec<TimedWord>) {
     for _ in 0..2 {
         for text in SENTENCES {
             let u = speak_words(text, &voice, &mut rng).unwrap();
-            for (a, _, w) in &u.words {
+            for (a, b, w) in &u.words {
                 reference.push(TimedWord {
                     start_s: t + a,
+                    end_s: t + b,
                     text: w.clone(),
                 });
             }
@@ -412,6 +414,7 @@ fn peer(
             .iter()
             .map(|w| TimedWord {
                 start_s: w["start"].as_f64().unwrap(),
+                end_s: w["end"].as_f64().unwrap(),
                 text: w["word"].as_str().unwrap().to_owned(),
             })
             .collect();

@@ -88,6 +88,10 @@ fn transcripts_match_the_spoken_narration(engine: &str) {
             + q["insertions"].as_u64().unwrap()) as usize;
         words += q["reference_words"].as_u64().unwrap() as usize;
         medians.push(q["onset_error_median_ms"].as_f64().unwrap());
+        // Word ends: a last word mapped into the next speech region ended tens of
+        // seconds late (one word in five); measured here 150–220 ms at the p90.
+        let end_p90 = q["end_error_p90_ms"].as_f64().unwrap();
+        assert!(end_p90 < 1000.0, "{d}: word-end error p90 {end_p90} ms");
         assert!(t["real_time_factor"].as_f64().unwrap() > 0.0);
         assert_eq!(t["engine"], engine, "the engine is recorded: {t}");
         assert_eq!(

@@ -188,7 +188,8 @@ pub fn transcribe_one(
     if let Some(q) = &q {
         let ms = |v: Option<f64>| v.map_or("–".into(), |v| format!("{v:.0}"));
         out.line(&format!(
-            "  WER {:.1} % ({} S, {} D, {} I of {} words); word onset error median {} ms, p90 {} ms",
+            "  WER {:.1} % ({} S, {} D, {} I of {} words); word onset error median {} ms, p90 {} ms; \
+             word end error median {} ms, p90 {} ms",
             q.wer * 100.0,
             q.substitutions,
             q.deletions,
@@ -196,6 +197,8 @@ pub fn transcribe_one(
             q.reference_words,
             ms(q.onset_error_median_ms),
             ms(q.onset_error_p90_ms),
+            ms(q.end_error_median_ms),
+            ms(q.end_error_p90_ms),
         ))?;
     }
     transcribe::update_quality_report(dir, s, q.as_ref())?;
@@ -213,7 +216,11 @@ fn score(
     let reference: Vec<TimedWord> = truth::spoken_words(&truth, &sync)
         .with_context(|| truth_path.display().to_string())?
         .into_iter()
-        .map(|(start_s, text)| TimedWord { start_s, text })
+        .map(|(start_s, end_s, text)| TimedWord {
+            start_s,
+            end_s,
+            text,
+        })
         .collect();
     Ok(quality::score(&reference, &transcribe::timed_words(rows)))
 }

@@ -183,6 +183,7 @@ pub fn timed_words(rows: &[TranscriptEntry]) -> Vec<quality::TimedWord> {
         .filter(|r| r.kind == TranscriptKind::Word)
         .map(|r| quality::TimedWord {
             start_s: r.interval.start.as_secs_f64(),
+            end_s: r.interval.end.as_secs_f64(),
             text: r.text.clone(),
         })
         .collect()

@@ -1,20 +1,25 @@
-//! Transcript quality against a known reference: word error rate and word-onset error.
+//! Transcript quality against a known reference: word error rate, word-onset and
+//! word-end error.
 //!
 //! Both texts are normalized the same way before comparison — lower case, punctuation
 //! removed except apostrophes inside words, hyphens and dashes split, and the spelling
 //! variants in [`VARIANTS`] unified — the core of Whisper's own English normalizer
 //! without its large spelling and number tables (the simulator's scripts spell numbers
 //! out). WER is the word-level Levenshtein distance (substitutions + deletions +
-//! insertions) over the reference length. Onset error is measured on the words the
-//! alignment matched exactly: `|hypothesis onset − reference onset|`.
+//! insertions) over the reference length. Onset and end errors are measured on the words
+//! the alignment matched exactly: `|hypothesis onset − reference onset|`, and likewise
+//! for the ends (a word's times can be wrong at one end only: a last word that runs on
+//! into the next pause shows in its end alone).
 
 use serde::Serialize;
 
-/// A word with its onset, seconds.
+/// A word with its onset and end, seconds.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TimedWord {
     /// Onset, seconds on the session clock.
     pub start_s: f64,
+    /// End, seconds on the session clock.
+    pub end_s: f64,
     /// The word as written (normalized before comparison).
     pub text: String,
 }
@@ -40,6 +45,10 @@ pub struct Quality {
     pub onset_error_median_ms: Option<f64>,
     /// 90th percentile of the onset error, milliseconds.
     pub onset_error_p90_ms: Option<f64>,
+    /// Median end error of matched words, milliseconds.
+    pub end_error_median_ms: Option<f64>,
+    /// 90th percentile of the end error, milliseconds.
+    pub end_error_p90_ms: Option<f64>,
 }
 
 /// Spellings of one word that no listener can tell apart, mapped to one form.
@@ -70,10 +79,16 @@ pub fn normalize(text: &str) -> Vec<String> {
         .collect()
 }
 
-fn split(words: &[TimedWord]) -> Vec<(f64, String)> {
+/// Normalized words with their (onset, end): a written word that normalizes to several
+/// (a dash split) gives each its times.
+fn split(words: &[TimedWord]) -> Vec<((f64, f64), String)> {
     words
         .iter()
-        .flat_map(|w| normalize(&w.text).into_iter().map(|t| (w.start_s, t)))
+        .flat_map(|w| {
+            normalize(&w.text)
+                .into_iter()
+                .map(|t| ((w.start_s, w.end_s), t))
+        })
         .collect()
 }
 
@@ -99,11 +114,12 @@ pub fn score(reference: &[TimedWord], hypothesis: &[TimedWord]) -> Quality {
     }
     let (mut i, mut j) = (n, m);
     let (mut s, mut del, mut ins) = (0, 0, 0);
-    let mut errors_ms = Vec::new();
+    let (mut errors_ms, mut end_errors_ms) = (Vec::new(), Vec::new());
     while i > 0 || j > 0 {
         if i > 0 && j > 0 && d[i][j] == d[i - 1][j - 1] + usize::from(r[i - 1].1 != h[j - 1].1) {
             if r[i - 1].1 == h[j - 1].1 {
-                errors_ms.push((h[j - 1].0 - r[i - 1].0).abs() * 1e3);
+                errors_ms.push((h[j - 1].0.0 - r[i - 1].0.0).abs() * 1e3);
+                end_errors_ms.push((h[j - 1].0.1 - r[i - 1].0.1).abs() * 1e3);
             } else {
                 s += 1;
             }
@@ -118,10 +134,9 @@ pub fn score(reference: &[TimedWord], hypothesis: &[TimedWord]) -> Quality {
         }
     }
     errors_ms.sort_by(f64::total_cmp);
-    let pct = |p: f64| {
-        (!errors_ms.is_empty())
-            .then(|| errors_ms[((errors_ms.len() - 1) as f64 * p).round() as usize])
-    };
+    end_errors_ms.sort_by(f64::total_cmp);
+    let pct =
+        |e: &[f64], p: f64| (!e.is_empty()).then(|| e[((e.len() - 1) as f64 * p).round() as usize]);
     Quality {
         reference_words: n,
         hypothesis_words: m,
@@ -134,8 +149,10 @@ pub fn score(reference: &[TimedWord], hypothesis: &[TimedWord]) -> Quality {
             (s + del + ins) as f64 / n as f64
         },
         matched: errors_ms.len(),
-        onset_error_median_ms: pct(0.5),
-        onset_error_p90_ms: pct(0.9),
+        onset_error_median_ms: pct(&errors_ms, 0.5),
+        onset_error_p90_ms: pct(&errors_ms, 0.9),
+        end_error_median_ms: pct(&end_errors_ms, 0.5),
+        end_error_p90_ms: pct(&end_errors_ms, 0.9),
     }
 }
 
@@ -143,10 +160,12 @@ pub fn score(reference: &[TimedWord], hypothesis: &[TimedWord]) -> Quality {
 mod tests {
     use super::*;
 
+    /// Words of 0.2 s from their onsets.
     fn words(spec: &[(f64, &str)]) -> Vec<TimedWord> {
         spec.iter()
             .map(|(t, w)| TimedWord {
                 start_s: *t,
+                end_s: *t + 0.2,
                 text: (*w).to_owned(),
             })
             .collect()
@@ -189,6 +208,13 @@ mod tests {
         // Matched onsets differ by 100, 100, 0 and 200 ms.
         assert!((q.onset_error_median_ms.unwrap() - 100.0).abs() < 1e-6);
         assert!((q.onset_error_p90_ms.unwrap() - 200.0).abs() < 1e-6);
+        // Ends: the same, until one word runs on 3 s into the pause after it.
+        assert!((q.end_error_p90_ms.unwrap() - 200.0).abs() < 1e-6);
+        let mut late = h.clone();
+        late[4].end_s += 3.0;
+        let q = score(&r, &late);
+        assert!((q.onset_error_p90_ms.unwrap() - 200.0).abs() < 1e-6);
+        assert!((q.end_error_p90_ms.unwrap() - 3200.0).abs() < 1e-6);
         // A missed word.
         let q = score(
             &words(&[(0.0, "walk to the door")]),

@@ -50,18 +50,24 @@ pub fn events(truth: &Truth, sync: &SyncRecord) -> Result<Vec<TruthEvent>, NoCom
         .collect())
 }
 
-/// The words the simulated participant spoke, `(onset, word)` on the session clock, in
-/// time order (the reference for transcription quality).
+/// The words the simulated participant spoke, `(onset, end, word)` on the session clock,
+/// in time order (the reference for transcription quality).
 pub fn spoken_words(
     truth: &Truth,
     sync: &SyncRecord,
-) -> Result<Vec<(f64, String)>, NoCommonStream> {
+) -> Result<Vec<(f64, f64, String)>, NoCommonStream> {
     let map = map(truth, sync)?;
-    let mut out: Vec<(f64, String)> = truth
+    let mut out: Vec<(f64, f64, String)> = truth
         .narrations
         .iter()
         .flat_map(|n| &n.words)
-        .map(|w| (map.to_session(w.start), w.text.clone()))
+        .map(|w| {
+            (
+                map.to_session(w.start),
+                map.to_session(w.end),
+                w.text.clone(),
+            )
+        })
         .collect();
     out.sort_by(|a, b| a.0.total_cmp(&b.0));
     Ok(out)
@@ -137,8 +143,9 @@ mod tests {
         let rows = read(&t, &sync("A"), "sim").unwrap();
         assert_eq!(rows.len(), 1);
         let words = spoken_words(&t, &sync("A")).unwrap();
-        assert_eq!(words[0].1, "walking");
+        assert_eq!(words[0].2, "walking");
         assert!((words[1].0 - 20.501_025).abs() < 1e-6, "{words:?}");
+        assert!((words[1].1 - 21.001_05).abs() < 1e-6, "{words:?}");
         let r = &rows[0];
         // session = -100 + (100 + t·1.00005)
         assert!((r.interval.start.as_secs_f64() - 10.0005).abs() < 1e-6);
