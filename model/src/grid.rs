@@ -193,8 +193,8 @@ mod tests {
             "tokens-raw-P01",
             "tokens-spectral-P02",
         ] {
-            std::fs::create_dir_all(dir.path().join(t)).unwrap();
-            std::fs::write(dir.path().join(t).join("tokens.json"), "{}").unwrap();
+            fs_err::create_dir_all(dir.path().join(t)).unwrap();
+            fs_err::write(dir.path().join(t).join("tokens.json"), "{}").unwrap();
         }
         let mut g = grid(&["P01"], &[0, 1]);
         g.out = dir.path().to_owned();

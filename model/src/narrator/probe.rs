@@ -144,8 +144,8 @@ mod tests {
         let events: Vec<CaptionEvent> = (0..20)
             .map(|i| CaptionEvent {
                 session: 0,
-                start_s: 4.0 * i as f64,
-                end_s: 4.0 * i as f64 + 4.0,
+                start_s: 4.0 * f64::from(i),
+                end_s: 4.0 * f64::from(i) + 4.0,
                 references: Vec::new(),
                 class: Some(if i % 2 == 0 { "walk" } else { "sit" }.to_owned()),
             })
