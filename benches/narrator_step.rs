@@ -76,6 +76,18 @@ fn sensors() -> (Batch, Vec<Vec<i64>>) {
     (batch, rows)
 }
 
+/// The run's optimizer settings (what `train narrator` steps with).
+fn adam(vs: &nn::VarStore, cfg: &NarratorConfig) -> Adam {
+    Adam::new(
+        vs,
+        AdamConfig {
+            lr: cfg.lr,
+            weight_decay: cfg.weight_decay,
+            ..AdamConfig::default()
+        },
+    )
+}
+
 fn main() {
     // `cargo nextest run --all-targets` lists every target's tests: a bench has none.
     if std::env::args().any(|a| a == "--list") {
@@ -125,15 +137,9 @@ fn main() {
                 lm.model.config.n_embd,
             ),
             segmenter: None,
+            align: None,
         };
-        let mut adam = Adam::new(
-            &vs,
-            AdamConfig {
-                lr: cfg.lr,
-                weight_decay: cfg.weight_decay,
-                ..AdamConfig::default()
-            },
-        );
+        let mut adam = adam(&vs, &cfg);
         let ms = peer::mean_step_ms(STEPS, || {
             adam.zero_grad();
             let (loss, _) = narrator.loss(&lm.model, &batch, &prompts, &captions, true);

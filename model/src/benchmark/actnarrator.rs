@@ -184,6 +184,7 @@ mod tests {
             test: Some(test),
             bertscore: None,
             segmenter: None,
+            align: None,
             step_seconds: 1.0,
             seconds: 10.0,
         }

@@ -96,6 +96,42 @@ narrated_dataset::coded_enum! {
     }
 }
 
+/// The alignment objective of [`super::align`]: BLIP-2's first, representation-learning
+/// stage (the Q-Former's outputs contrasted with the captions' sentence embeddings)
+/// before the generative one, and as a term beside the caption loss.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AlignConfig {
+    /// Passes over the training events with the alignment loss alone before the first
+    /// caption epoch (0: none). Each costs the Q-Former's forward and backward only, no
+    /// LM: seconds where a caption epoch costs minutes.
+    pub epochs: usize,
+    /// The alignment loss's weight beside the caption loss in every caption step (0:
+    /// none).
+    pub weight: f64,
+    /// Events per step of the pretraining passes (in-bank negatives do not need a large
+    /// batch; a larger one only makes a pass take fewer steps).
+    pub batch: usize,
+}
+
+impl Default for AlignConfig {
+    /// Off: runs written before the objective existed trained without it.
+    fn default() -> Self {
+        Self {
+            epochs: 0,
+            weight: 0.0,
+            batch: 32,
+        }
+    }
+}
+
+impl AlignConfig {
+    /// Whether the run trains the alignment head at all.
+    #[must_use]
+    pub fn on(&self) -> bool {
+        self.epochs > 0 || self.weight > 0.0
+    }
+}
+
 /// Everything a stage-3 run is trained with.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NarratorConfig {
@@ -112,6 +148,9 @@ pub struct NarratorConfig {
     /// How the bridge into the LM's width starts.
     #[serde(default)]
     pub bridge_init: BridgeInit,
+    /// The alignment objective.
+    #[serde(default)]
+    pub align: AlignConfig,
     /// The Q-Former's width.
     pub width: Width,
     /// Its layers.
@@ -152,6 +191,7 @@ impl Default for NarratorConfig {
             prompt: PromptLayout::Paper,
             caption_end: CaptionEnd::Turn,
             bridge_init: BridgeInit::Uniform,
+            align: AlignConfig::default(),
             width: Width {
                 d_model: 256,
                 heads: 4,

@@ -8,6 +8,9 @@
 //! - [`qformer`]: sensor tokens → semantic tokens (token-preserving or learned queries,
 //!   and the ablation's mean and attention pooling);
 //! - [`prompt`]: the header, its layout and the chat template;
+//! - [`align`]: BLIP-2's representation-learning stage — the Q-Former's outputs
+//!   contrasted with the captions' sentence embeddings, before and beside the caption
+//!   loss;
 //! - [`model`]: the caption loss through the frozen LM, greedy decoding;
 //! - [`config`]: every setting of a run, with where its default comes from;
 //! - [`train`]: the resumable training run, early-stopped on validation BERTScore;
@@ -22,6 +25,7 @@
 //! - [`ablation`]: the bridge and token rows of paper Tables 4–5 over folds and seeds.
 
 pub mod ablation;
+pub mod align;
 pub mod classes;
 pub mod config;
 pub mod dependence;
@@ -36,4 +40,4 @@ pub mod retrieval;
 pub mod score;
 pub mod train;
 
-pub use config::{BridgeInit, CaptionEnd, NarratorConfig, PromptLayout, QFormerForm};
+pub use config::{AlignConfig, BridgeInit, CaptionEnd, NarratorConfig, PromptLayout, QFormerForm};

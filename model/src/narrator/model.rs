@@ -26,6 +26,9 @@ pub struct Narrator {
     /// Stage 2, where the two are trained jointly: the Q-Former then reads its encoder's
     /// output for the event's tokens (and the segmenter's own losses train it beside).
     pub segmenter: Option<Segmenter>,
+    /// The alignment objective's head ([`super::align`]), in a run that trains it; never
+    /// needed to caption.
+    pub align: Option<super::align::AlignHead>,
 }
 
 impl Narrator {
@@ -306,11 +309,13 @@ mod tests {
             Narrator {
                 qformer: QFormer::new(&vs.root(), &cfg, Input::Memory { width: 16 }, 32),
                 segmenter: Some(small_segmenter(&(vs.root() / "segmenter"))),
+                align: None,
             }
         } else {
             Narrator {
                 qformer: QFormer::new(&vs.root(), &cfg, TOKENS, 32),
                 segmenter: None,
+                align: None,
             }
         };
         let mut adam = Adam::new(
@@ -410,6 +415,7 @@ mod tests {
         let narrator = Narrator {
             qformer: QFormer::new(&vs.root(), &cfg, TOKENS, 32),
             segmenter: None,
+            align: None,
         };
         let batch = sensors(&[[1, 2, 8], [5, 6, 7], [3, 3, 3]]);
         let prompt = |after: &[u32]| Prompt {

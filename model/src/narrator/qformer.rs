@@ -41,6 +41,10 @@ pub struct Prefix {
     /// `[B, L]` true where a row is a semantic token of its event (false: a masked
     /// input's place in the `Preserve` form, which the prompt leaves out).
     pub keep: Tensor,
+    /// `[B, L, d]` the same tokens at the Q-Former's width, before the bridge (what the
+    /// alignment objective of [`super::align`] reads, as BLIP-2's contrastive loss reads
+    /// the query outputs and not the LM projection).
+    pub hidden: Tensor,
 }
 
 /// What the Q-Former reads.
@@ -242,9 +246,11 @@ impl QFormer {
                 (pooled.view([b, p, d]), observed())
             }
         };
+        let hidden = h.apply(&self.norm);
         Prefix {
-            embeds: self.bridge.forward(&h.apply(&self.norm)),
+            embeds: self.bridge.forward(&hidden),
             keep,
+            hidden,
         }
     }
 }

@@ -21,6 +21,7 @@
 //! segmenter's encoder, the log gains the detection loss and validation mAP, and the run
 //! closes by writing `RUN/segmenter/`, the jointly trained segmenter's own run folder.
 
+use super::align::{AlignHead, BankRetrieval, CaptionBank, Pretraining, pretrain};
 use super::classes::ClassMapper;
 use super::config::{BridgeInit, NarratorConfig};
 use super::events::{CaptionEvent, caption_events, has_evidence, read_narrations, sensor_batch};
@@ -36,7 +37,7 @@ use crate::nn::checkpoint::save_json;
 use crate::nn::run::{EpochLine, log_bytes, named, open_log};
 use crate::nn::{DeviceChoice, device};
 use crate::segmenter::data::{Timeline, Timelines};
-use crate::segmenter::model::Segmenter;
+use crate::segmenter::model::{Batch, Segmenter};
 use crate::segmenter::train::{self as seg_train, Parts, split_parts};
 use crate::split::SplitSpec;
 use crate::{Error, Result};
@@ -177,6 +178,9 @@ pub struct EpochMetrics {
     /// Stage 2's validation mAP (joint runs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub val_map: Option<f64>,
+    /// Mean alignment loss beside the caption loss (runs with an alignment weight).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub align_loss: Option<f64>,
     /// Wall time, s.
     pub seconds: f64,
 }
@@ -205,6 +209,11 @@ pub struct TrainReport {
     /// The jointly trained stage 2's report (`RUN/segmenter/report.json`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub segmenter: Option<Box<seg_train::TrainReport>>,
+    /// The kept weights' alignment head retrieving the validation and test events'
+    /// captions from the training bank (runs with the alignment objective): what the
+    /// Q-Former carries, read without the LM.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub align: Option<[Option<BankRetrieval>; 2]>,
     /// Mean seconds of a training step (forward and backward of a batch).
     pub step_seconds: f64,
     /// Seconds of this invocation.
@@ -458,6 +467,7 @@ pub fn network(p: &tch::nn::Path<'_>, run: &RunConfig) -> Narrator {
                 run.lm_width,
             ),
             segmenter: None,
+            align: None,
         },
         Some(joint) => Narrator {
             qformer: QFormer::new(
@@ -469,6 +479,7 @@ pub fn network(p: &tch::nn::Path<'_>, run: &RunConfig) -> Narrator {
                 run.lm_width,
             ),
             segmenter: Some(Segmenter::new(&(p / SEGMENTER), joint.network)),
+            align: None,
         },
     }
 }
@@ -509,6 +520,7 @@ fn build(
     run: &RunConfig,
     state: &TrainState,
     lm: &LanguageModel,
+    bank: Option<&CaptionBank>,
 ) -> Result<(VarStore, Narrator, Adam)> {
     let cfg = &opts.config;
     device::seed(cfg.seed);
@@ -516,6 +528,14 @@ fn build(
     let mut narrator = network(&vs.root(), run);
     if cfg.bridge_init == BridgeInit::TokenRms {
         narrator.qformer.scale_bridge(lm.model.token_rms());
+    }
+    // After the network: its initial weights stay those of a run without the head.
+    if let Some(bank) = bank {
+        narrator.align = Some(AlignHead::new(
+            &(vs.root() / "align"),
+            cfg.width.d_model,
+            bank.dim(),
+        ));
     }
     if let (0, Some(from)) = (
         state.epochs,
@@ -555,21 +575,12 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
     };
     let run = run_config(opts, &data, &lm, joint)?;
     let mut state: TrainState = crate::nn::run::open(&opts.out, opts.resume, &run, relax)?;
-    let (mut vs, narrator, mut adam) = build(opts, &run, &state, &lm)?;
+    let bank = (cfg.align.on())
+        .then(|| CaptionBank::new(&encoder, &data.parts[0], device))
+        .transpose()?;
+    let (mut vs, narrator, mut adam) = build(opts, &run, &state, &lm, bank.as_ref())?;
     let mut log: Vec<EpochMetrics> = open_log(&opts.out.join("metrics.jsonl"), state.epochs)?;
-    let captioner = Captioner {
-        narrator: &narrator,
-        lm: &lm,
-        timelines: &data.timelines.sessions,
-        chunk_s: run.chunk_s,
-        max_chunks: cfg.max_chunks,
-        codebook: run.codebook,
-        max_tokens: cfg.max_caption_tokens,
-        batch: cfg.batch,
-        layout: cfg.prompt,
-        end: prompt::end_id(&lm.tokenizer, cfg.caption_end)?,
-        device,
-    };
+    let captioner = captioner(&narrator, &lm, &data, &run, device)?;
     let epoch_data = EpochData {
         lm: &lm,
         timelines: &data.timelines.sessions,
@@ -578,8 +589,13 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         end: captioner.end,
         run: &run,
         stage2: stage2.as_ref(),
+        bank: bank.as_ref(),
         device,
     };
+    let batch = event_batch(&data, &run, device);
+    if let (Some(bank), 0) = (&bank, state.epochs) {
+        align_first(&narrator, &vs, bank, &data, &batch, opts, progress)?;
+    }
     let step_seconds = run_epochs(
         &Epochs {
             data: &epoch_data,
@@ -597,17 +613,20 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
 
     crate::nn::run::load_into(&mut vs, &opts.out.join("model.safetensors"))?;
     let segmenter = match (&stage2, &narrator.segmenter) {
-        (Some(stage2), Some(model)) => {
-            progress.start(
-                "the jointly trained segmenter: threshold on validation, scores",
-                None,
-            );
-            let report = close_segmenter(stage2, model, &vs, &data.split, &state, &log, &opts.out)?;
-            progress.finish();
-            Some(Box::new(report))
-        }
+        (Some(stage2), Some(model)) => Some(Box::new(close_segmenter(
+            stage2,
+            model,
+            &vs,
+            &data.split,
+            (&state, &log),
+            &opts.out,
+            progress,
+        )?)),
         _ => None,
     };
+    let align = bank
+        .as_ref()
+        .map(|bank| align_report(&narrator, bank, &data, &batch, cfg.batch));
     let (validation, test, bertscore) = close(
         &captioner,
         &encoder,
@@ -624,6 +643,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         test,
         bertscore: Some(bertscore),
         segmenter,
+        align,
         step_seconds,
         seconds: started.elapsed().as_secs_f64(),
     };
@@ -638,10 +658,14 @@ fn close_segmenter(
     model: &Segmenter,
     vs: &VarStore,
     split: &Parts,
-    state: &TrainState,
-    log: &[EpochMetrics],
+    (state, log): (&TrainState, &[EpochMetrics]),
     out: &Path,
+    progress: &dyn Progress,
 ) -> Result<seg_train::TrainReport> {
+    progress.start(
+        "the jointly trained segmenter: threshold on validation, scores",
+        None,
+    );
     let seg_state = seg_train::TrainState {
         epochs: state.epochs,
         steps: state.steps,
@@ -651,7 +675,104 @@ fn close_segmenter(
         best_epoch: state.best_epoch,
         bad_epochs: state.bad_epochs,
     };
-    stage2.write_run(model, vs, split, &seg_state, out)
+    let report = stage2.write_run(model, vs, split, &seg_state, out);
+    progress.finish();
+    report
+}
+
+/// The greedy captioner of a run's network.
+fn captioner<'a>(
+    narrator: &'a Narrator,
+    lm: &'a LanguageModel,
+    data: &'a Data,
+    run: &RunConfig,
+    device: tch::Device,
+) -> Result<Captioner<'a>> {
+    let cfg = &run.narrator;
+    Ok(Captioner {
+        narrator,
+        lm,
+        timelines: &data.timelines.sessions,
+        chunk_s: run.chunk_s,
+        max_chunks: cfg.max_chunks,
+        codebook: run.codebook,
+        max_tokens: cfg.max_caption_tokens,
+        batch: cfg.batch,
+        layout: cfg.prompt,
+        end: prompt::end_id(&lm.tokenizer, cfg.caption_end)?,
+        device,
+    })
+}
+
+/// The alignment head's retrieval of the validation and test events' captions.
+fn align_report(
+    narrator: &Narrator,
+    bank: &CaptionBank,
+    data: &Data,
+    batch: &dyn Fn(&[&CaptionEvent]) -> Batch,
+    size: usize,
+) -> [Option<BankRetrieval>; 2] {
+    [&data.parts[1], &data.parts[2]].map(|events| {
+        let events: Vec<&CaptionEvent> = events.iter().collect();
+        (!events.is_empty()).then(|| narrator.align_retrieval(&events, bank, batch, size))
+    })
+}
+
+/// The sensor tokens of a run's events as a batch.
+fn event_batch<'a>(
+    data: &'a Data,
+    run: &'a RunConfig,
+    device: tch::Device,
+) -> impl Fn(&[&CaptionEvent]) -> Batch + 'a {
+    move |events| {
+        sensor_batch(
+            &data.timelines.sessions,
+            events,
+            run.chunk_s,
+            run.narrator.max_chunks,
+            run.codebook,
+            device,
+        )
+    }
+}
+
+/// The alignment passes of a fresh run, before its first caption epoch, logged to
+/// `RUN/align.jsonl`. A run stopped before that epoch's checkpoint runs them again from
+/// the same seed.
+fn align_first(
+    narrator: &Narrator,
+    vs: &VarStore,
+    bank: &CaptionBank,
+    data: &Data,
+    batch: &dyn Fn(&[&CaptionEvent]) -> Batch,
+    opts: &TrainOptions,
+    progress: &dyn Progress,
+) -> Result<()> {
+    let cfg = &opts.config;
+    if cfg.align.epochs == 0 {
+        return Ok(());
+    }
+    let log = pretrain(
+        narrator,
+        vs,
+        &Pretraining {
+            train: &data.parts[0],
+            validation: &data.parts[1],
+            bank,
+            batch,
+            epochs: cfg.align.epochs,
+            batch_size: cfg.align.batch,
+            adam: AdamConfig {
+                lr: cfg.lr,
+                weight_decay: cfg.weight_decay,
+                ..AdamConfig::default()
+            },
+            seed: cfg.seed,
+        },
+        progress,
+    );
+    narrated_dataset::write_atomic(opts.out.join("align.jsonl"), &log_bytes(&log)?)?;
+    Ok(())
 }
 
 /// What the epochs read besides the network.
@@ -712,6 +833,7 @@ fn run_epochs(
             events: out.steps * cfg.batch,
             detection_loss: out.detection,
             val_map,
+            align_loss: out.align,
             seconds: t0.elapsed().as_secs_f64(),
         });
         save_epoch(e.out, vs, adam, state, log)?;
@@ -757,6 +879,8 @@ struct EpochData<'a> {
     run: &'a RunConfig,
     /// Stage 2's windows, where trained jointly.
     stage2: Option<&'a Stage2<'a>>,
+    /// The training captions, where the alignment objective is on.
+    bank: Option<&'a CaptionBank>,
     device: tch::Device,
 }
 
@@ -768,6 +892,8 @@ struct EpochOut {
     semantic: f64,
     /// Stage 2's mean loss (joint runs).
     detection: Option<f64>,
+    /// Mean alignment loss (runs with an alignment weight).
+    align: Option<f64>,
     /// Steps taken.
     steps: usize,
 }
@@ -811,6 +937,8 @@ fn run_epoch(
     // of a run without it.
     let mut aug_rng = SplitMix64::new(cfg.seed).fork(0xa06).fork(epoch as u64);
     let (mut total, mut semantic, mut detection, mut steps) = (0.0, 0.0, 0.0, 0usize);
+    let mut aligned = 0.0;
+    let align = data.bank.filter(|_| cfg.align.weight > 0.0);
     for (k, batch) in batches.iter().enumerate() {
         let events: Vec<&CaptionEvent> = batch.iter().map(|&i| &data.events[i]).collect();
         let sensors = sensor_batch(
@@ -843,6 +971,14 @@ fn run_epoch(
             }
             _ => caption_loss,
         };
+        let loss = match align {
+            Some(bank) => {
+                let term = narrator.align_loss(&sensors, bank, &bank.positives(&events), true);
+                aligned += f64::try_from(&term).unwrap_or(f64::NAN);
+                loss + term * cfg.align.weight
+            }
+            None => loss,
+        };
         adam.zero_grad();
         loss.backward();
         adam.step();
@@ -854,6 +990,7 @@ fn run_epoch(
         loss: total / n,
         semantic: semantic / n,
         detection: data.stage2.map(|_| detection / n),
+        align: align.map(|_| aligned / n),
         steps,
     })
 }

@@ -135,6 +135,10 @@ pub struct NarratorSettings {
     caption_end: Option<CaptionEnd>,
     #[arg(long, help = help("How the bridge into the LM starts: uniform (the linear layer's default initialisation) or token-rms (scaled so that the semantic tokens start at the RMS of the LM's token embeddings).", NarratorConfig::default().bridge_init))]
     bridge_init: Option<BridgeInit>,
+    #[arg(long, help = help("Passes of the alignment objective alone (the Q-Former's outputs contrasted with the training captions' sentence embeddings, BLIP-2's first stage; no LM, seconds a pass) before the first caption epoch.", NarratorConfig::default().align.epochs))]
+    align_epochs: Option<usize>,
+    #[arg(long, help = help("Weight of the alignment loss beside the caption loss in every caption step (0: none).", NarratorConfig::default().align.weight))]
+    align_weight: Option<f64>,
     #[arg(long, help = help("Epoch limit.", NarratorConfig::default().max_epochs))]
     epochs: Option<usize>,
     #[arg(long, help = help("Training events per epoch (0: all).", NarratorConfig::default().events_per_epoch))]
@@ -162,6 +166,8 @@ impl NarratorSettings {
         set(&mut c.prompt, self.prompt);
         set(&mut c.caption_end, self.caption_end);
         set(&mut c.bridge_init, self.bridge_init);
+        set(&mut c.align.epochs, self.align_epochs);
+        set(&mut c.align.weight, self.align_weight);
         set(&mut c.max_epochs, self.epochs);
         set(&mut c.events_per_epoch, self.events_per_epoch);
         set(&mut c.val_events, self.val_events);
