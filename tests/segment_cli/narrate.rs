@@ -28,14 +28,26 @@ fn select(tokens: &Path) -> [&str; 6] {
     ]
 }
 
-/// `narrated train narrator --quick` for one epoch; returns the run folder.
+/// `narrated train narrator --quick` for one epoch, with two passes of the alignment
+/// objective first and its term beside the caption loss (so that `narrate` below reads a
+/// run whose weights hold the alignment head it never builds); returns the run folder.
 fn train_quick(dir: &Path, tokens: &Path, shards: &Path) -> std::path::PathBuf {
     let cap = dir.join("cap");
     let mut args = stage_args("narrator", tokens, shards, &cap);
-    args.extend(["--epochs", "1"]);
+    args.extend(["--epochs", "1", "--align-epochs", "2", "--align-weight", "0.5"]);
     let train = run_ok(&args);
     assert!(train.contains("BERTScore-F1"), "{train}");
+    assert!(train.contains("the alignment head's nearest training caption"), "{train}");
     let report = json(&cap.join("report.json"));
+    let passes = lines(&cap.join("align.jsonl"));
+    assert_eq!(passes.len(), 2, "one line a pass");
+    let metrics = lines(&cap.join("metrics.jsonl"));
+    assert!(metrics[0]["align_loss"].as_f64().unwrap().is_finite());
+    for part in report["align"].as_array().unwrap() {
+        let accuracy = part["class_accuracy"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&accuracy), "{report}");
+        assert!(part["closed_set"]["macro_f1_present"].as_f64().is_some());
+    }
     let f1 = report["test"]["bertscore_f1"].as_f64().unwrap();
     assert!(f1.is_finite() && f1.abs() <= 1.0, "{report}");
     assert_eq!(

@@ -41,11 +41,16 @@ use std::collections::BTreeMap;
 use tch::nn;
 use tch::{Device, Kind, Tensor};
 
+/// What turns events into the sensor-token batch the Q-Former reads.
+pub type Batcher<'a> = dyn Fn(&[&CaptionEvent]) -> Batch + 'a;
+
 /// Every distinct caption of the training events, with its sentence embedding.
 #[derive(Debug)]
 pub struct CaptionBank {
     /// Caption → row of `embeds`.
     index: BTreeMap<String, usize>,
+    /// Row → caption.
+    texts: Vec<String>,
     /// `[C, E]` L2-normalized sentence embeddings.
     embeds: Tensor,
     /// Each caption's class: the most frequent among the training events it narrates
@@ -103,8 +108,10 @@ impl CaptionBank {
                     .map(|(name, _)| (*name).to_owned())
             })
             .collect();
+        let texts = texts.into_iter().map(str::to_owned).collect();
         Ok(Self {
             index,
+            texts,
             embeds,
             classes,
         })
@@ -210,6 +217,33 @@ impl Narrator {
         info_nce(&head.logits(&prefix.hidden, &prefix.keep, bank), positives)
     }
 
+    /// Each event's best-scoring bank caption (its row), by the alignment head alone.
+    ///
+    /// # Panics
+    /// On a narrator built without an alignment head.
+    pub fn align_best(
+        &self,
+        events: &[&CaptionEvent],
+        bank: &CaptionBank,
+        batch: &Batcher<'_>,
+        size: usize,
+    ) -> Vec<usize> {
+        let _guard = tch::no_grad_guard();
+        let Some(head) = &self.align else {
+            panic!("a narrator built without an alignment head");
+        };
+        let mut rows = Vec::with_capacity(events.len());
+        for chunk in events.chunks(size.max(1)) {
+            let prefix = self.prefix(&batch(chunk), false);
+            let best = head
+                .logits(&prefix.hidden, &prefix.keep, bank)
+                .argmax(1, false);
+            let best: Vec<i64> = Vec::try_from(&best).unwrap_or_default();
+            rows.extend(best.into_iter().map(|k| k as usize));
+        }
+        rows
+    }
+
     /// How well the alignment head alone retrieves `events`' captions from the bank.
     ///
     /// # Panics
@@ -218,34 +252,35 @@ impl Narrator {
         &self,
         events: &[&CaptionEvent],
         bank: &CaptionBank,
-        batch: &dyn Fn(&[&CaptionEvent]) -> Batch,
+        batch: &Batcher<'_>,
         size: usize,
     ) -> BankRetrieval {
-        let _guard = tch::no_grad_guard();
-        let Some(head) = &self.align else {
-            panic!("a narrator built without an alignment head");
-        };
-        let mut r = BankRetrieval::default();
-        let mut hits = 0usize;
-        let mut right = 0usize;
-        for chunk in events.chunks(size.max(1)) {
-            let prefix = self.prefix(&batch(chunk), false);
-            let best = head
-                .logits(&prefix.hidden, &prefix.keep, bank)
-                .argmax(1, false);
-            let best: Vec<i64> = Vec::try_from(&best).unwrap_or_default();
-            let positives: Vec<bool> =
-                Vec::try_from(bank.positives(chunk).view([-1])).unwrap_or_default();
-            for (b, (e, &k)) in chunk.iter().zip(&best).enumerate() {
-                let row = &positives[b * bank.len()..(b + 1) * bank.len()];
-                if row.iter().any(|&p| p) {
-                    r.with_reference += 1;
-                    hits += usize::from(row[k as usize]);
-                }
-                if let Some(c) = &e.class {
-                    r.with_class += 1;
-                    right += usize::from(bank.classes[k as usize].as_ref() == Some(c));
-                }
+        BankRetrieval::of(bank, events, &self.align_best(events, bank, batch, size))
+    }
+}
+
+impl CaptionBank {
+    /// The caption of row `k`.
+    #[must_use]
+    pub fn text(&self, k: usize) -> &str {
+        &self.texts[k]
+    }
+}
+
+impl BankRetrieval {
+    /// The figures of `best[i]`, the bank row retrieved for `events[i]`.
+    #[must_use]
+    pub fn of(bank: &CaptionBank, events: &[&CaptionEvent], best: &[usize]) -> Self {
+        let mut r = Self::default();
+        let (mut hits, mut right) = (0usize, 0usize);
+        for (e, &k) in events.iter().zip(best) {
+            if e.references.iter().any(|x| bank.index.contains_key(x)) {
+                r.with_reference += 1;
+                hits += usize::from(e.references.iter().any(|x| x == &bank.texts[k]));
+            }
+            if let Some(c) = &e.class {
+                r.with_class += 1;
+                right += usize::from(bank.classes[k].as_ref() == Some(c));
             }
         }
         r.hit1 = hits as f64 / r.with_reference.max(1) as f64;
@@ -267,6 +302,10 @@ pub struct BankRetrieval {
     pub class_accuracy: f64,
     /// Those events.
     pub with_class: usize,
+    /// The retrieved captions through the same caption → class mapping as generated
+    /// ones (nearest-neighbour captioning as a closed-set row), where scored.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub closed_set: Option<super::score::ClosedSet>,
 }
 
 /// One pretraining pass (a line of `RUN/align.jsonl`).
@@ -291,7 +330,7 @@ pub struct Pretraining<'a> {
     /// The bank of the training captions.
     pub bank: &'a CaptionBank,
     /// The events' sensor tokens as a batch.
-    pub batch: &'a dyn Fn(&[&CaptionEvent]) -> Batch,
+    pub batch: &'a Batcher<'a>,
     /// Passes, events per step, Adam's settings and the seed.
     pub epochs: usize,
     /// Events per step.
@@ -422,6 +461,7 @@ mod tests {
         let e = Tensor::randn([3, 8], (Kind::Float, Device::Cpu));
         let bank = CaptionBank {
             index: (0..3).map(|k| (format!("c{k}"), k)).collect(),
+            texts: (0..3).map(|k| format!("c{k}")).collect(),
             embeds: &e / e.square().sum_dim_intlist(1, true, Kind::Float).sqrt(),
             classes: (0..3).map(|k| Some(format!("k{k}"))).collect(),
         };
@@ -491,6 +531,7 @@ mod tests {
         let bank = CaptionBank {
             index: [("a".to_owned(), 0), ("b".to_owned(), 1)].into(),
             embeds: Tensor::eye(2, (Kind::Float, Device::Cpu)),
+            texts: vec!["a".into(), "b".into()],
             classes: vec![None, None],
         };
         // One event, two tokens: along caption a, and along b but masked out.

@@ -21,7 +21,7 @@
 //! segmenter's encoder, the log gains the detection loss and validation mAP, and the run
 //! closes by writing `RUN/segmenter/`, the jointly trained segmenter's own run folder.
 
-use super::align::{AlignHead, BankRetrieval, CaptionBank, Pretraining, pretrain};
+use super::align::{AlignHead, BankRetrieval, Batcher, CaptionBank, Pretraining, pretrain};
 use super::classes::ClassMapper;
 use super::config::{BridgeInit, NarratorConfig};
 use super::events::{CaptionEvent, caption_events, has_evidence, read_narrations, sensor_batch};
@@ -626,7 +626,8 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
     };
     let align = bank
         .as_ref()
-        .map(|bank| align_report(&narrator, bank, &data, &batch, cfg.batch));
+        .map(|bank| align_report(&narrator, bank, &data, (&batch, cfg.batch), &encoder))
+        .transpose()?;
     let (validation, test, bertscore) = close(
         &captioner,
         &encoder,
@@ -704,18 +705,29 @@ fn captioner<'a>(
     })
 }
 
-/// The alignment head's retrieval of the validation and test events' captions.
+/// The alignment head's retrieval of the validation and test events' captions, the
+/// retrieved captions' classes mapped as generated ones are.
 fn align_report(
     narrator: &Narrator,
     bank: &CaptionBank,
     data: &Data,
-    batch: &dyn Fn(&[&CaptionEvent]) -> Batch,
-    size: usize,
-) -> [Option<BankRetrieval>; 2] {
-    [&data.parts[1], &data.parts[2]].map(|events| {
-        let events: Vec<&CaptionEvent> = events.iter().collect();
-        (!events.is_empty()).then(|| narrator.align_retrieval(&events, bank, batch, size))
-    })
+    (batch, size): (&Batcher<'_>, usize),
+    encoder: &TextEncoder,
+) -> Result<[Option<BankRetrieval>; 2]> {
+    let mapper = ClassMapper::new(&data.taxonomy, Some(encoder))?;
+    let mut out = [None, None];
+    for (slot, events) in out.iter_mut().zip([&data.parts[1], &data.parts[2]]) {
+        if events.is_empty() {
+            continue;
+        }
+        let refs: Vec<&CaptionEvent> = events.iter().collect();
+        let best = narrator.align_best(&refs, bank, batch, size);
+        let mut r = BankRetrieval::of(bank, &refs, &best);
+        let captions: Vec<String> = best.iter().map(|&k| bank.text(k).to_owned()).collect();
+        r.closed_set = closed_set(&mapper, &data.taxonomy, events, &captions)?;
+        *slot = Some(r);
+    }
+    Ok(out)
 }
 
 /// The sensor tokens of a run's events as a batch.
@@ -744,7 +756,7 @@ fn align_first(
     vs: &VarStore,
     bank: &CaptionBank,
     data: &Data,
-    batch: &dyn Fn(&[&CaptionEvent]) -> Batch,
+    batch: &Batcher<'_>,
     opts: &TrainOptions,
     progress: &dyn Progress,
 ) -> Result<()> {

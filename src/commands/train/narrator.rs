@@ -350,6 +350,19 @@ fn print_diagnostics(r: &TrainReport, out: &Output) -> anyhow::Result<()> {
             ))?;
         }
     }
+    for (name, a) in ["validation", "test"]
+        .into_iter()
+        .zip(r.align.iter().flatten())
+    {
+        if let Some((a, c)) = a.as_ref().and_then(|a| Some(a).zip(a.closed_set.as_ref())) {
+            out.line(&format!(
+                "{name}: the alignment head's nearest training caption (no LM): class \
+                 accuracy {:.3}, mapped {:.3}, macro-F1 {:.3}/{:.3}; one of the event's own \
+                 narrations {:.3}",
+                a.class_accuracy, c.accuracy, c.macro_f1, c.macro_f1_present, a.hit1
+            ))?;
+        }
+    }
     if let Some(d) = &r.validation.sensor_dependence {
         out.line(&format!(
             "validation caption loss: {:.3} nats a token with each event's own sensor tokens, \
