@@ -34,10 +34,20 @@ fn select(tokens: &Path) -> [&str; 6] {
 fn train_quick(dir: &Path, tokens: &Path, shards: &Path) -> std::path::PathBuf {
     let cap = dir.join("cap");
     let mut args = stage_args("narrator", tokens, shards, &cap);
-    args.extend(["--epochs", "1", "--align-epochs", "2", "--align-weight", "0.5"]);
+    args.extend([
+        "--epochs",
+        "1",
+        "--align-epochs",
+        "2",
+        "--align-weight",
+        "0.5",
+    ]);
     let train = run_ok(&args);
     assert!(train.contains("BERTScore-F1"), "{train}");
-    assert!(train.contains("the alignment head's nearest training caption"), "{train}");
+    assert!(
+        train.contains("the alignment head's nearest training caption"),
+        "{train}"
+    );
     let report = json(&cap.join("report.json"));
     let passes = lines(&cap.join("align.jsonl"));
     assert_eq!(passes.len(), 2, "one line a pass");
