@@ -30,7 +30,8 @@ fn select(tokens: &Path) -> [&str; 6] {
 
 /// `narrated train narrator --quick` for one epoch, with two passes of the alignment
 /// objective first and its term beside the caption loss (so that `narrate` below reads a
-/// run whose weights hold the alignment head it never builds); returns the run folder.
+/// run whose weights hold the alignment head it never builds), and two captions recalled
+/// into each prompt (so that `narrate` reads the run's memory); returns the run folder.
 fn train_quick(dir: &Path, tokens: &Path, shards: &Path) -> std::path::PathBuf {
     let cap = dir.join("cap");
     let mut args = stage_args("narrator", tokens, shards, &cap);
@@ -41,6 +42,8 @@ fn train_quick(dir: &Path, tokens: &Path, shards: &Path) -> std::path::PathBuf {
         "2",
         "--align-weight",
         "0.5",
+        "--recall",
+        "2",
     ]);
     let train = run_ok(&args);
     assert!(train.contains("BERTScore-F1"), "{train}");
@@ -57,6 +60,23 @@ fn train_quick(dir: &Path, tokens: &Path, shards: &Path) -> std::path::PathBuf {
         let accuracy = part["class_accuracy"].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&accuracy), "{report}");
         assert!(part["closed_set"]["macro_f1_present"].as_f64().is_some());
+    }
+    assert!(
+        train.contains("the nearest training event's caption"),
+        "{train}"
+    );
+    let memory = json(&cap.join("memory.json"));
+    let entries = memory["entries"].as_array().unwrap();
+    assert!(!entries.is_empty(), "{memory}");
+    assert!(
+        entries.iter().all(|e| e["participant"] != "P03"),
+        "the memory is the training part's"
+    );
+    for part in ["validation", "test"] {
+        let nearest = &report[part]["nearest"];
+        let f1 = nearest["closed_set"]["macro_f1_present"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&f1), "{report}");
+        assert_eq!(nearest["events"], report[part]["events"]);
     }
     let f1 = report["test"]["bertscore_f1"].as_f64().unwrap();
     assert!(f1.is_finite() && f1.abs() <= 1.0, "{report}");
@@ -123,6 +143,15 @@ pub fn check_narrate(dir: &Path, seg: &Path, tokens: &Path, shards: &Path, pred:
         "{err}"
     );
     assert!(!narrated.exists());
+    // A run trained to recall cannot narrate without its memory.
+    let memory = cap.join("memory.json");
+    let aside = dir.join("memory.json");
+    fs_err::rename(&memory, &aside).unwrap();
+    let o = run(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("memory.json"), "{err}");
+    assert!(!narrated.exists());
+    fs_err::rename(&aside, &memory).unwrap();
 
     run_ok(&args);
     let written: Vec<String> = fs_err::read_dir(&narrated)

@@ -363,10 +363,7 @@ pub fn pretrain(
     );
     for epoch in 1..=p.epochs {
         let t0 = std::time::Instant::now();
-        let mut order: Vec<usize> = (0..p.train.len()).collect();
-        for i in (1..order.len()).rev() {
-            order.swap(i, rng.below(i + 1));
-        }
+        let order = super::train::epoch_order(p.train.len(), 0, &mut rng);
         let (mut total, mut steps) = (0.0, 0usize);
         for chunk in order.chunks(p.batch_size.max(1)) {
             let events: Vec<&CaptionEvent> = chunk.iter().map(|&i| &p.train[i]).collect();

@@ -132,6 +132,26 @@ impl AlignConfig {
     }
 }
 
+/// The retrieval-augmented prompt of [`super::memory`]: the captions of the training
+/// events whose tokens look most like the event's, in its prompt (SmallCap).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RecallConfig {
+    /// Captions recalled into each prompt (0: none). SmallCap's is 4.
+    pub k: usize,
+    /// The length term's weight in the similarity ([`super::memory`] says why 0.1).
+    pub length_weight: f64,
+}
+
+impl Default for RecallConfig {
+    /// Off: runs written before the memory existed had none.
+    fn default() -> Self {
+        Self {
+            k: 0,
+            length_weight: 0.1,
+        }
+    }
+}
+
 /// Everything a stage-3 run is trained with.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NarratorConfig {
@@ -151,6 +171,9 @@ pub struct NarratorConfig {
     /// The alignment objective.
     #[serde(default)]
     pub align: AlignConfig,
+    /// The retrieval-augmented prompt.
+    #[serde(default)]
+    pub recall: RecallConfig,
     /// The Q-Former's width.
     pub width: Width,
     /// Its layers.
@@ -192,6 +215,7 @@ impl Default for NarratorConfig {
             caption_end: CaptionEnd::Turn,
             bridge_init: BridgeInit::Uniform,
             align: AlignConfig::default(),
+            recall: RecallConfig::default(),
             width: Width {
                 d_model: 256,
                 heads: 4,

@@ -5,7 +5,8 @@
 //! the header whatever the prefix holds, the collapse "the same caption everywhere" — has
 //! no gain: swapping the tokens changes nothing. One that reads the sensors loses when it
 //! is given someone else's. The header (interval and positions) stays the event's own,
-//! so the gain is what the sensor tokens add beyond it.
+//! and so do the captions a retrieval-augmented prompt recalls ([`super::memory`]), so
+//! the gain is what the soft prefix adds beyond them.
 //!
 //! The other event is the one half the list away (event `i` reads the tokens of event
 //! `(i + n/2) mod n`): deterministic, and in a part spread over its sessions mostly
@@ -14,7 +15,7 @@
 use super::events::{CaptionEvent, sensor_batch};
 use super::model::Narrator;
 use super::prompt::{self, Prompt};
-use super::score::{Captioner, prompts};
+use super::score::Captioner;
 use crate::Result;
 use crate::lm::llama::Llama;
 use crate::segmenter::model::Batch;
@@ -46,7 +47,7 @@ pub fn measure(x: &Captioner<'_>, events: &[CaptionEvent]) -> Result<Option<Sens
     if events.len() < 2 {
         return Ok(None);
     }
-    let prompts = prompts(x.lm, x.layout, x.timelines, events)?;
+    let prompts = x.prompts(events)?;
     let targets = events
         .iter()
         .map(|e| {

@@ -11,6 +11,8 @@
 //! - [`align`]: BLIP-2's representation-learning stage — the Q-Former's outputs
 //!   contrasted with the captions' sentence embeddings, before and beside the caption
 //!   loss;
+//! - [`memory`]: the training events' captions, recalled by token similarity into a
+//!   retrieval-augmented prompt (SmallCap) and as the nearest-neighbour captioner;
 //! - [`model`]: the caption loss through the frozen LM, greedy decoding;
 //! - [`config`]: every setting of a run, with where its default comes from;
 //! - [`train`]: the resumable training run, early-stopped on validation BERTScore;
@@ -31,6 +33,7 @@ pub mod config;
 pub mod dependence;
 pub mod events;
 pub mod joint;
+pub mod memory;
 pub mod model;
 pub mod narrate;
 pub mod probe;
@@ -40,4 +43,6 @@ pub mod retrieval;
 pub mod score;
 pub mod train;
 
-pub use config::{AlignConfig, BridgeInit, CaptionEnd, NarratorConfig, PromptLayout, QFormerForm};
+pub use config::{
+    AlignConfig, BridgeInit, CaptionEnd, NarratorConfig, PromptLayout, QFormerForm, RecallConfig,
+};

@@ -11,8 +11,9 @@
 
 use super::classes::{ClassFrom, ClassMapper};
 use super::events::CaptionEvent;
+use super::memory::{MEMORY_FILE, Memory};
 use super::model::Narrator;
-use super::score::Captioner;
+use super::score::{Captioner, Recall};
 use super::train::{RUN_FORMAT, RunConfig, TrainReport};
 use crate::lm::LanguageModel;
 use crate::nn::checkpoint::save_json;
@@ -39,6 +40,9 @@ pub struct TrainedNarrator {
     pub vs: VarStore,
     /// The LM it was trained into.
     pub lm: LanguageModel,
+    /// The training events its prompts recall from (`RUN/memory.json`), when it was
+    /// trained with a retrieval-augmented prompt.
+    pub memory: Option<Memory>,
 }
 
 /// The finished narrator run's configuration (`RUN/config.json`, checked).
@@ -74,13 +78,42 @@ impl TrainedNarrator {
         let narrator = super::train::network(&vs.root(), &run);
         crate::nn::run::load_into(&mut vs, &run_dir.join("model.safetensors"))?;
         vs.freeze();
+        let memory = (run.narrator.recall.k > 0)
+            .then(|| load_memory(run_dir, &run))
+            .transpose()?;
         Ok(Self {
             run,
             narrator,
             vs,
             lm,
+            memory,
         })
     }
+}
+
+/// `RUN/memory.json`, which must read events as the run does.
+fn load_memory(run_dir: &Path, run: &RunConfig) -> Result<Memory> {
+    let path = run_dir.join(MEMORY_FILE);
+    let memory = Memory::load(&path)?;
+    let r = memory.reading();
+    if r.codebook != run.codebook
+        || (r.chunk_s - run.chunk_s).abs() > 1e-9
+        || r.max_chunks != run.narrator.max_chunks
+    {
+        return Err(Error::Model {
+            path,
+            message: format!(
+                "reads codebook {}, {} s chunks, {} chunks an event; the run {}, {} s, {}",
+                r.codebook,
+                r.chunk_s,
+                r.max_chunks,
+                run.codebook,
+                run.chunk_s,
+                run.narrator.max_chunks
+            ),
+        });
+    }
+    Ok(memory)
 }
 
 /// One line of `OUT/<session>.jsonl`.
@@ -206,6 +239,10 @@ pub fn narrate(
         layout: cfg.prompt,
         end: super::prompt::end_id(&trained.lm.tokenizer, cfg.caption_end)?,
         device: opts.device,
+        recall: trained.memory.as_ref().map(|memory| Recall {
+            memory,
+            k: cfg.recall.k,
+        }),
     };
     let total: usize = timelines_lines.iter().map(|(_, l)| l.len()).sum();
     progress.start("captioning events", Some(total as u64));

@@ -25,6 +25,10 @@
 //! so that the part every event of a session shares comes first: the LM runs it once
 //! per batch ([`super::model`]) instead of once per event, and with 15 positions that
 //! part is most of the prompt.
+//!
+//! With a retrieval-augmented prompt ([`super::memory`]), the captions recalled for the
+//! event come in one sentence right before the request to describe, in either layout
+//! ([`recalled`]).
 
 use crate::Result;
 use crate::lm::tokenizer::{ChatTemplate, Tokenizer};
@@ -151,8 +155,40 @@ pub fn event(
     end_s: f64,
     positions: &[&str],
 ) -> Result<Prompt> {
+    recalled(tokenizer, layout, (start_s, end_s), positions, &[])
+}
+
+/// The sentence that gives the LM the captions recalled from the memory
+/// ([`super::memory`]), SmallCap's "Similar images show …" for recordings; empty when
+/// none are.
+#[must_use]
+pub fn recall_sentence(captions: &[String]) -> String {
+    if captions.is_empty() {
+        return String::new();
+    }
+    format!("Similar recordings show: {}. ", captions.join("; "))
+}
+
+/// [`event`] with the captions `recalled` for it, said right before the request to
+/// describe (after the semantic tokens in either layout):
+///
+/// ```text
+/// … Z'_k  Similar recordings show: walking to the door; standing still. Describe the
+/// activity between 12.4 and 17.9 seconds using IMU evidence from pelvis, wrist_r. …
+/// ```
+pub fn recalled(
+    tokenizer: &Tokenizer,
+    layout: PromptLayout,
+    (start_s, end_s): (f64, f64),
+    positions: &[&str],
+    recalled: &[String],
+) -> Result<Prompt> {
+    let said = recall_sentence(recalled);
     match layout {
-        PromptLayout::Paper => chat(tokenizer, &header(start_s, end_s, positions)),
+        PromptLayout::Paper => chat(
+            tokenizer,
+            &format!("{said}{}", header(start_s, end_s, positions)),
+        ),
         PromptLayout::PositionsFirst => {
             let t = tokenizer.template;
             Ok(Prompt {
@@ -162,7 +198,7 @@ pub fn event(
                     positions.join(", ")
                 ))?,
                 after: tokenizer.encode(&format!(
-                    " Describe the activity between {start_s:.1} and {end_s:.1} seconds.{}",
+                    " {said}Describe the activity between {start_s:.1} and {end_s:.1} seconds.{}",
                     t.assistant_open()
                 ))?,
             })
@@ -185,6 +221,15 @@ mod tests {
             super::header(12.44, 17.96, &["pelvis", "wrist_r"]),
             "Describe the activity between 12.4 and 18.0 seconds using IMU evidence from \
              pelvis, wrist_r."
+        );
+    }
+
+    #[test]
+    fn recalled_captions_are_one_sentence_and_none_is_nothing() {
+        assert_eq!(super::recall_sentence(&[]), "");
+        assert_eq!(
+            super::recall_sentence(&["walking to the door".into(), "standing still".into()]),
+            "Similar recordings show: walking to the door; standing still. "
         );
     }
 }

@@ -8,6 +8,7 @@
 
 use super::classes::{ClassFrom, ClassMapper};
 use super::events::{CaptionEvent, normalize_caption, sensor_batch};
+use super::memory::Memory;
 use super::model::Narrator;
 use super::prompt::{self, Prompt, PromptLayout};
 use crate::lm::LanguageModel;
@@ -23,24 +24,43 @@ use serde::{Deserialize, Serialize};
 use tch::Device;
 
 /// The prompt of every event in `layout`: its interval and its session's positions, in
-/// the LM's chat template.
+/// the LM's chat template, with the captions `recalled` for it (none when `recalled` is
+/// empty).
 pub fn prompts(
     lm: &LanguageModel,
     layout: PromptLayout,
     timelines: &[Timeline],
     events: &[CaptionEvent],
+    recalled: &[Vec<String>],
 ) -> Result<Vec<Prompt>> {
     events
         .iter()
-        .map(|e| {
+        .enumerate()
+        .map(|(i, e)| {
             let positions: Vec<&str> = timelines[e.session]
                 .tracks
                 .iter()
                 .map(|t| t.position.as_str())
                 .collect();
-            prompt::event(&lm.tokenizer, layout, e.start_s, e.end_s, &positions)
+            let said = recalled.get(i).map_or(&[][..], Vec::as_slice);
+            prompt::recalled(
+                &lm.tokenizer,
+                layout,
+                (e.start_s, e.end_s),
+                &positions,
+                said,
+            )
         })
         .collect()
+}
+
+/// The memory a captioner recalls from, and how many captions a prompt gets.
+#[derive(Clone, Copy, Debug)]
+pub struct Recall<'a> {
+    /// The training events.
+    pub memory: &'a Memory,
+    /// Captions per prompt.
+    pub k: usize,
 }
 
 /// What [`caption_events`] needs besides the events.
@@ -67,12 +87,33 @@ pub struct Captioner<'a> {
     pub end: u32,
     /// Where tensors go.
     pub device: Device,
+    /// The retrieval-augmented prompt's memory (none: the paper's prompt).
+    pub recall: Option<Recall<'a>>,
 }
 
 impl Captioner<'_> {
+    /// The captions each of `events` recalls into its prompt (none without a memory).
+    #[must_use]
+    pub fn recalled(&self, events: &[CaptionEvent]) -> Vec<Vec<String>> {
+        self.recall.map_or_else(Vec::new, |r| {
+            r.memory.recall(self.timelines, events, r.k, false)
+        })
+    }
+
+    /// The prompts of `events`, with what they recall.
+    pub fn prompts(&self, events: &[CaptionEvent]) -> Result<Vec<Prompt>> {
+        prompts(
+            self.lm,
+            self.layout,
+            self.timelines,
+            events,
+            &self.recalled(events),
+        )
+    }
+
     /// Greedy captions of `events`, normalized.
     pub fn caption(&self, events: &[CaptionEvent], progress: &dyn Progress) -> Result<Vec<String>> {
-        let prompts = prompts(self.lm, self.layout, self.timelines, events)?;
+        let prompts = self.prompts(events)?;
         let mut out = Vec::with_capacity(events.len());
         for (chunk, ps) in events
             .chunks(self.batch.max(1))
@@ -129,6 +170,11 @@ pub struct CaptionScores {
     /// ([`super::probe`]): the ceiling the tokens set, beside the captions' figures.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub token_probe: Option<super::probe::TokenProbe>,
+    /// The nearest-neighbour captioner on the same events: each one's most similar
+    /// training event's caption ([`super::memory`]), scored the same way — what copying
+    /// the memory gets without the model.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nearest: Option<Box<CaptionScores>>,
 }
 
 /// Accuracy and Macro-F1 of the captions' classes.
@@ -287,6 +333,7 @@ pub fn score(
             retrieval: None,
             sensor_dependence: None,
             token_probe: None,
+            nearest: None,
         },
         scorer.config().clone(),
     ))

@@ -26,11 +26,12 @@ use super::classes::ClassMapper;
 use super::config::{BridgeInit, NarratorConfig};
 use super::events::{CaptionEvent, caption_events, has_evidence, read_narrations, sensor_batch};
 use super::joint::{JointOptions, JointRun, SEGMENTER, Stage2};
+use super::memory::{MEMORY_FILE, Memory, Reading};
 use super::model::Narrator;
 use super::prompt;
 use super::qformer::{Input, QFormer};
 use super::retrieval::{candidate_pool, retrieval};
-use super::score::{CaptionScores, Captioner, closed_set, prompts, score, spread};
+use super::score::{CaptionScores, Captioner, Recall, closed_set, prompts, score, spread};
 use crate::lm::LanguageModel;
 use crate::nn::adam::{Adam, AdamConfig};
 use crate::nn::checkpoint::save_json;
@@ -389,6 +390,7 @@ fn relax(saved: &mut RunConfig, new: &RunConfig) {
 /// scored; the test captions written to `captions.jsonl`.
 fn close(
     captioner: &Captioner<'_>,
+    memory: &Memory,
     encoder: &TextEncoder,
     data: &Data,
     out: &Path,
@@ -415,6 +417,7 @@ fn close(
     validation.retrieval = retrieval(encoder, &pool, &val_all, &val_captions)?;
     validation.sensor_dependence = dependence;
     validation.token_probe = probe.score(&data.taxonomy, &data.parts[0], &val_all)?;
+    validation.nearest = Some(nearest(memory, encoder, &mapper, data, &val_all)?);
     let test = if test_all.is_empty() {
         None
     } else {
@@ -425,6 +428,7 @@ fn close(
         let pool = candidate_pool(&data.parts[2]);
         scores.retrieval = retrieval(encoder, &pool, &test_all, &captions)?;
         scores.token_probe = probe.score(&data.taxonomy, &data.parts[0], &test_all)?;
+        scores.nearest = Some(nearest(memory, encoder, &mapper, data, &test_all)?);
         if let Some(c) = scores
             .closed_set
             .as_mut()
@@ -449,6 +453,20 @@ fn close(
     };
     progress.finish();
     Ok((validation, test, bertscore))
+}
+
+/// The nearest-neighbour captioner's scores on `events`.
+fn nearest(
+    memory: &Memory,
+    encoder: &TextEncoder,
+    mapper: &ClassMapper<'_>,
+    data: &Data,
+    events: &[CaptionEvent],
+) -> Result<Box<CaptionScores>> {
+    let captions = memory.nearest(&data.timelines.sessions, events);
+    let mut scores = score(encoder, events, &captions)?.0;
+    scores.closed_set = closed_set(mapper, &data.taxonomy, events, &captions)?;
+    Ok(Box::new(scores))
 }
 
 /// The network of `run`, freshly initialised under `p` (a trained run loads its weights
@@ -580,12 +598,13 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         .transpose()?;
     let (mut vs, narrator, mut adam) = build(opts, &run, &state, &lm, bank.as_ref())?;
     let mut log: Vec<EpochMetrics> = open_log(&opts.out.join("metrics.jsonl"), state.epochs)?;
-    let captioner = captioner(&narrator, &lm, &data, &run, device)?;
+    let memory = memory(&data, &run, &opts.out)?;
+    let captioner = captioner(&narrator, &lm, &data, &run, &memory, device)?;
     let epoch_data = EpochData {
         lm: &lm,
         timelines: &data.timelines.sessions,
         events: &data.parts[0],
-        prompts: prompts(&lm, cfg.prompt, &data.timelines.sessions, &data.parts[0])?,
+        prompts: training_prompts(&lm, &data, cfg, &memory)?,
         end: captioner.end,
         run: &run,
         stage2: stage2.as_ref(),
@@ -630,6 +649,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         .transpose()?;
     let (validation, test, bertscore) = close(
         &captioner,
+        &memory,
         &encoder,
         &data,
         &opts.out,
@@ -681,12 +701,46 @@ fn close_segmenter(
     report
 }
 
+/// The training events' memory ([`super::memory`]), written to `RUN/memory.json`
+/// (what `narrated narrate` recalls from).
+fn memory(data: &Data, run: &RunConfig, out: &Path) -> Result<Memory> {
+    let reading = Reading {
+        codebook: run.codebook,
+        chunk_s: run.chunk_s,
+        max_chunks: run.narrator.max_chunks,
+    };
+    let memory = Memory::build(
+        &data.timelines.sessions,
+        &data.parts[0],
+        reading,
+        run.narrator.recall.length_weight,
+    );
+    memory.save(&out.join(MEMORY_FILE))?;
+    Ok(memory)
+}
+
+/// The training events' prompts, with what each recalls from other participants.
+fn training_prompts(
+    lm: &LanguageModel,
+    data: &Data,
+    cfg: &NarratorConfig,
+    memory: &Memory,
+) -> Result<Vec<prompt::Prompt>> {
+    let (sessions, events) = (&data.timelines.sessions, &data.parts[0]);
+    let recalled = match cfg.recall.k {
+        0 => Vec::new(),
+        k => memory.recall(sessions, events, k, true),
+    };
+    prompts(lm, cfg.prompt, sessions, events, &recalled)
+}
+
 /// The greedy captioner of a run's network.
 fn captioner<'a>(
     narrator: &'a Narrator,
     lm: &'a LanguageModel,
     data: &'a Data,
     run: &RunConfig,
+    memory: &'a Memory,
     device: tch::Device,
 ) -> Result<Captioner<'a>> {
     let cfg = &run.narrator;
@@ -702,6 +756,10 @@ fn captioner<'a>(
         layout: cfg.prompt,
         end: prompt::end_id(&lm.tokenizer, cfg.caption_end)?,
         device,
+        recall: (cfg.recall.k > 0).then_some(Recall {
+            memory,
+            k: cfg.recall.k,
+        }),
     })
 }
 
@@ -912,7 +970,7 @@ struct EpochOut {
 
 /// This epoch's training events in order: a seeded shuffle, continued by further
 /// shuffles past one pass, cut at `events_per_epoch`.
-fn epoch_order(n: usize, per_epoch: usize, rng: &mut SplitMix64) -> Vec<usize> {
+pub(super) fn epoch_order(n: usize, per_epoch: usize, rng: &mut SplitMix64) -> Vec<usize> {
     let shuffled = |rng: &mut SplitMix64| {
         let mut v: Vec<usize> = (0..n).collect();
         for i in (1..v.len()).rev() {

@@ -139,6 +139,8 @@ pub struct NarratorSettings {
     align_epochs: Option<usize>,
     #[arg(long, help = help("Weight of the alignment loss beside the caption loss in every caption step (0: none).", NarratorConfig::default().align.weight))]
     align_weight: Option<f64>,
+    #[arg(long, value_name = "K", help = help("Captions recalled into each prompt: those of the training events whose sensor tokens are most like the event's (a retrieval-augmented prompt, SmallCap's; a training event recalls only other participants'). 0: the paper's prompt.", NarratorConfig::default().recall.k))]
+    recall: Option<usize>,
     #[arg(long, help = help("Epoch limit.", NarratorConfig::default().max_epochs))]
     epochs: Option<usize>,
     #[arg(long, help = help("Training events per epoch (0: all).", NarratorConfig::default().events_per_epoch))]
@@ -168,6 +170,7 @@ impl NarratorSettings {
         set(&mut c.bridge_init, self.bridge_init);
         set(&mut c.align.epochs, self.align_epochs);
         set(&mut c.align.weight, self.align_weight);
+        set(&mut c.recall.k, self.recall);
         set(&mut c.max_epochs, self.epochs);
         set(&mut c.events_per_epoch, self.events_per_epoch);
         set(&mut c.val_events, self.val_events);
@@ -360,6 +363,20 @@ fn print_diagnostics(r: &TrainReport, out: &Output) -> anyhow::Result<()> {
                  accuracy {:.3}, mapped {:.3}, macro-F1 {:.3}/{:.3}; one of the event's own \
                  narrations {:.3}",
                 a.class_accuracy, c.accuracy, c.macro_f1, c.macro_f1_present, a.hit1
+            ))?;
+        }
+    }
+    for (name, s) in [
+        ("validation", Some(&r.validation)),
+        ("test", r.test.as_ref()),
+    ] {
+        if let Some((n, c)) = s
+            .and_then(|s| s.nearest.as_deref())
+            .and_then(|n| Some(n).zip(n.closed_set.as_ref()))
+        {
+            out.line(&format!(
+                "{name}: the nearest training event's caption (by sensor tokens, no model):                  BERTScore {:.3}, accuracy {:.3}, macro-F1 {:.3}/{:.3}",
+                n.bertscore_f1, c.accuracy, c.macro_f1, c.macro_f1_present
             ))?;
         }
     }

@@ -1,0 +1,444 @@
+//! The training events as a memory of captions: each validation, test or narrated
+//! event recalls the captions of the training events whose sensor tokens look most like
+//! its own, for a retrieval-augmented prompt (SmallCap, Ramos et al. 2023: a frozen
+//! decoder prompted with "Similar images show …" and the retrieved captions) and for the
+//! nearest-neighbour captioner the report scores beside the model's captions.
+//!
+//! **Why.** The tokens carry the class (a linear probe on them reaches 81 % on P03) and
+//! the captions did not say it: the frozen LM reads the Q-Former's soft prefix badly
+//! (`docs/notes/experiments.md`). Text in the prompt is what a frozen instruction-tuned
+//! LM reads best, and a caption recalled from the training data is text that already
+//! names the activity in the experts' words.
+//!
+//! **What is compared.** An event is its tokens over the chunks the Q-Former reads
+//! ([`event_chunks`]): per observed position, the histogram of its stage-1 codes (masked
+//! chunks in a bin of their own), and its length. Two events' similarity is the mean,
+//! over the query's positions, of the Bhattacharyya coefficient `Σ √(p·q)` of their
+//! histograms (0 at a position the memory entry lacks: the missing-sensor protocols need
+//! no special case), less `length_weight · |ln ℓ₁ − ln ℓ₂|`. The coefficient is the
+//! cosine of the square-rooted histograms, the Hellinger kernel, which is what a
+//! nearest-neighbour search over histograms is usually given. `length_weight` is 0.1:
+//! in a leave-one-participant-out sweep over the 21 simulated participants other than
+//! P03 (with P03's tokenizer), 1-NN Macro-F1 over present classes was 0.64 without the
+//! length term, 0.70 at 0.1, 0.70 at 0.3 (`docs/notes/experiments.md`).
+//!
+//! **No leak in training.** A training event recalls only from other participants'
+//! events, so the prompt it learns from is as informative as a test subject's will be
+//! (SmallCap leaves out only the image's own captions; here a subject's other events
+//! would be neighbours no test subject has). Validation, test and narrated events recall
+//! from the whole memory. Each entry keeps its interval's first expert narration.
+//!
+//! The memory is `RUN/memory.json`, written when training starts, read by `narrated
+//! narrate`.
+
+use super::events::{CaptionEvent, event_chunks};
+use crate::segmenter::data::Timeline;
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The memory's file in a narrator run folder.
+pub const MEMORY_FILE: &str = "memory.json";
+
+/// `format` of `RUN/memory.json`.
+pub const MEMORY_FORMAT: &str = "narrated.narrator-memory/1";
+
+/// One position's codes over an event's chunks.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PositionCounts {
+    /// The position's index in [`narrated_dataset::BodyPosition::ALL`].
+    pub body: usize,
+    /// `(code, chunks)`, by code; the masked bin is the codebook size.
+    pub counts: Vec<(u16, u16)>,
+}
+
+/// One training event of the memory.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Entry {
+    /// Its session.
+    pub session: String,
+    /// Its participant (a training event never recalls its own participant's).
+    pub participant: String,
+    /// Start on the session's token clock, s.
+    pub start_s: f64,
+    /// End, s.
+    pub end_s: f64,
+    /// Its codes, per observed position in body order.
+    pub tokens: Vec<PositionCounts>,
+    /// The caption it gives a prompt: the interval's first expert narration, normalized.
+    pub caption: String,
+    /// The interval's taxonomy class.
+    pub class: Option<String>,
+}
+
+/// `RUN/memory.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MemoryFile {
+    /// Always [`MEMORY_FORMAT`].
+    pub format: String,
+    /// Codebook size of the tokens (the masked bin).
+    pub codebook: usize,
+    /// Chunk duration, s.
+    pub chunk_s: f64,
+    /// Chunks per position an event reads.
+    pub max_chunks: usize,
+    /// The length term's weight.
+    pub length_weight: f64,
+    /// The training events, in the part's order.
+    pub entries: Vec<Entry>,
+}
+
+/// An event as the search compares it: per position, its square-rooted shares by code.
+#[derive(Clone, Debug)]
+struct Key {
+    positions: Vec<(usize, Vec<(u16, f32)>)>,
+    log_len: f64,
+}
+
+/// The memory, searchable.
+#[derive(Clone, Debug)]
+pub struct Memory {
+    file: MemoryFile,
+    keys: Vec<Key>,
+}
+
+/// What the memory reads of an event's session.
+#[derive(Clone, Copy, Debug)]
+pub struct Reading {
+    /// Codebook size (the masked bin).
+    pub codebook: usize,
+    /// Chunk duration, s.
+    pub chunk_s: f64,
+    /// Chunks per position an event reads.
+    pub max_chunks: usize,
+}
+
+impl Reading {
+    /// The codes of `[start_s, end_s]` per observed position of `timeline`.
+    #[must_use]
+    pub fn counts(&self, timeline: &Timeline, start_s: f64, end_s: f64) -> Vec<PositionCounts> {
+        let (first, last) = event_chunks(start_s, end_s, self.chunk_s, self.max_chunks);
+        let masked = u16::try_from(self.codebook).unwrap_or(u16::MAX);
+        timeline
+            .tracks
+            .iter()
+            .map(|track| {
+                let mut counts = std::collections::BTreeMap::<u16, u16>::new();
+                for chunk in first..last {
+                    let code = track.tokens.get(chunk).copied().flatten().unwrap_or(masked);
+                    *counts.entry(code).or_default() += 1;
+                }
+                PositionCounts {
+                    body: track.body,
+                    counts: counts.into_iter().collect(),
+                }
+            })
+            .collect()
+    }
+}
+
+fn key(tokens: &[PositionCounts], start_s: f64, end_s: f64) -> Key {
+    let positions = tokens
+        .iter()
+        .map(|p| {
+            let total: f32 = p.counts.iter().map(|&(_, n)| f32::from(n)).sum();
+            let shares = p
+                .counts
+                .iter()
+                .map(|&(code, n)| (code, (f32::from(n) / total.max(1.0)).sqrt()))
+                .collect();
+            (p.body, shares)
+        })
+        .collect();
+    Key {
+        positions,
+        log_len: (end_s - start_s).max(1e-3).ln(),
+    }
+}
+
+/// `Σ √(p·q)` of two square-rooted histograms sorted by code.
+fn coefficient(a: &[(u16, f32)], b: &[(u16, f32)]) -> f32 {
+    let (mut i, mut j, mut sum) = (0, 0, 0.0);
+    while i < a.len() && j < b.len() {
+        match a[i].0.cmp(&b[j].0) {
+            std::cmp::Ordering::Less => i += 1,
+            std::cmp::Ordering::Greater => j += 1,
+            std::cmp::Ordering::Equal => {
+                sum += a[i].1 * b[j].1;
+                i += 1;
+                j += 1;
+            }
+        }
+    }
+    sum
+}
+
+impl Memory {
+    /// The memory of `events` (training events of `timelines` with a narration).
+    #[must_use]
+    pub fn build(
+        timelines: &[Timeline],
+        events: &[CaptionEvent],
+        reading: Reading,
+        length_weight: f64,
+    ) -> Self {
+        let entries = events
+            .iter()
+            .filter_map(|e| {
+                let t = &timelines[e.session];
+                Some(Entry {
+                    session: t.session.clone(),
+                    participant: t.participant.clone(),
+                    start_s: e.start_s,
+                    end_s: e.end_s,
+                    tokens: reading.counts(t, e.start_s, e.end_s),
+                    caption: e.references.first()?.clone(),
+                    class: e.class.clone(),
+                })
+            })
+            .collect();
+        Self::from_file(MemoryFile {
+            format: MEMORY_FORMAT.to_owned(),
+            codebook: reading.codebook,
+            chunk_s: reading.chunk_s,
+            max_chunks: reading.max_chunks,
+            length_weight,
+            entries,
+        })
+    }
+
+    fn from_file(file: MemoryFile) -> Self {
+        let keys = file
+            .entries
+            .iter()
+            .map(|e| key(&e.tokens, e.start_s, e.end_s))
+            .collect();
+        Self { file, keys }
+    }
+
+    /// Reads `path` (a [`MemoryFile`]).
+    ///
+    /// # Errors
+    /// The file is missing, not JSON, of another format, or empty.
+    pub fn load(path: &Path) -> Result<Self> {
+        let bad = |message: String| Error::Model {
+            path: path.to_owned(),
+            message,
+        };
+        let file: MemoryFile = serde_json::from_slice(&fs_err::read(path)?)
+            .map_err(|e| bad(format!("not a narrator memory: {e}")))?;
+        if file.format != MEMORY_FORMAT {
+            return Err(bad(format!(
+                "format `{}`, expected `{MEMORY_FORMAT}`",
+                file.format
+            )));
+        }
+        if file.entries.is_empty() {
+            return Err(bad("no entries: nothing to recall".into()));
+        }
+        Ok(Self::from_file(file))
+    }
+
+    /// Writes the memory to `path`, whole or not at all.
+    ///
+    /// # Errors
+    /// Writing.
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let bytes = serde_json::to_vec(&self.file)
+            .map_err(|e| Error::Invalid(format!("narrator memory: {e}")))?;
+        narrated_dataset::write_atomic(path, &bytes)?;
+        Ok(())
+    }
+
+    /// What the memory reads of an event (the run's, checked at load by the caller).
+    #[must_use]
+    pub fn reading(&self) -> Reading {
+        Reading {
+            codebook: self.file.codebook,
+            chunk_s: self.file.chunk_s,
+            max_chunks: self.file.max_chunks,
+        }
+    }
+
+    /// Its entries.
+    #[must_use]
+    pub fn entries(&self) -> &[Entry] {
+        &self.file.entries
+    }
+
+    /// The entries by similarity to `e`, best first (ties by entry order), leaving out
+    /// `participant`'s.
+    fn ranked(
+        &self,
+        timelines: &[Timeline],
+        e: &CaptionEvent,
+        participant: Option<&str>,
+    ) -> Vec<usize> {
+        let q = key(
+            &self
+                .reading()
+                .counts(&timelines[e.session], e.start_s, e.end_s),
+            e.start_s,
+            e.end_s,
+        );
+        let n = q.positions.len().max(1) as f32;
+        let w = self.file.length_weight;
+        let mut scored: Vec<(usize, f64)> = self
+            .keys
+            .iter()
+            .enumerate()
+            .filter(|&(i, _)| participant != Some(self.file.entries[i].participant.as_str()))
+            .map(|(i, m)| {
+                let shared: f32 = q
+                    .positions
+                    .iter()
+                    .filter_map(|(body, a)| {
+                        let (_, b) = m.positions.iter().find(|(p, _)| p == body)?;
+                        Some(coefficient(a, b))
+                    })
+                    .sum();
+                (i, f64::from(shared / n) - w * (q.log_len - m.log_len).abs())
+            })
+            .collect();
+        scored.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        scored.into_iter().map(|(i, _)| i).collect()
+    }
+
+    /// The `k` most similar entries' captions for each of `events`, distinct, best
+    /// first; with `own_out`, never an event's own participant's.
+    #[must_use]
+    pub fn recall(
+        &self,
+        timelines: &[Timeline],
+        events: &[CaptionEvent],
+        k: usize,
+        own_out: bool,
+    ) -> Vec<Vec<String>> {
+        events
+            .iter()
+            .map(|e| {
+                let own = own_out.then(|| timelines[e.session].participant.as_str());
+                let mut out: Vec<String> = Vec::with_capacity(k);
+                for i in self.ranked(timelines, e, own) {
+                    if out.len() == k {
+                        break;
+                    }
+                    let c = &self.file.entries[i].caption;
+                    if !out.contains(c) {
+                        out.push(c.clone());
+                    }
+                }
+                out
+            })
+            .collect()
+    }
+
+    /// Each event's nearest entry's caption: the nearest-neighbour captioner.
+    #[must_use]
+    pub fn nearest(&self, timelines: &[Timeline], events: &[CaptionEvent]) -> Vec<String> {
+        self.recall(timelines, events, 1, false)
+            .into_iter()
+            .map(|mut c| c.pop().unwrap_or_default())
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::segmenter::data::Track;
+
+    fn timeline(session: &str, participant: &str, chest: Vec<Option<u16>>) -> Timeline {
+        Timeline {
+            session: session.into(),
+            participant: participant.into(),
+            origin_ns: 0,
+            chunks: chest.len(),
+            tracks: vec![Track {
+                position: "chest".into(),
+                body: 0,
+                tokens: chest,
+            }],
+            events: Vec::new(),
+        }
+    }
+
+    fn event(session: usize, start_s: f64, caption: &str) -> CaptionEvent {
+        CaptionEvent {
+            session,
+            start_s,
+            end_s: start_s + 4.0,
+            references: vec![caption.into(), format!("{caption}, said otherwise")],
+            class: Some(caption.split(' ').next().unwrap_or_default().into()),
+        }
+    }
+
+    const READING: Reading = Reading {
+        codebook: 8,
+        chunk_s: 2.0,
+        max_chunks: 10,
+    };
+
+    /// Two participants whose chest says code 1 while walking and code 2 while sitting
+    /// (a masked chunk inside one sit); a third participant's events recall by code.
+    #[test]
+    fn events_recall_the_captions_of_the_events_whose_tokens_they_share() {
+        let walk_sit = |p: &str| {
+            timeline(
+                &format!("{p}_s1"),
+                p,
+                vec![Some(1), Some(1), Some(2), None, Some(1), Some(1)],
+            )
+        };
+        let timelines = vec![
+            walk_sit("P01"),
+            walk_sit("P02"),
+            timeline("P03_s1", "P03", vec![Some(2), Some(2), Some(1), Some(1)]),
+        ];
+        let train = vec![
+            event(0, 0.0, "walk forward"),
+            event(0, 4.0, "sit down"),
+            event(1, 0.0, "walk ahead"),
+            event(1, 4.0, "sit still"),
+            event(1, 8.0, "walk on"),
+        ];
+        let memory = Memory::build(&timelines, &train, READING, 0.1);
+        assert_eq!(memory.entries().len(), 5);
+        assert_eq!(memory.entries()[1].tokens[0].counts, vec![(2, 1), (8, 1)]);
+        let test = vec![event(2, 0.0, "sit"), event(2, 4.0, "walk")];
+        assert_eq!(
+            memory.nearest(&timelines, &test),
+            vec!["sit down".to_owned(), "walk forward".to_owned()]
+        );
+        // Training events recall other participants only, distinct captions, best first.
+        let recalled = memory.recall(&timelines, &train[..2], 2, true);
+        assert_eq!(
+            recalled[0],
+            vec!["walk ahead".to_owned(), "walk on".to_owned()]
+        );
+        assert_eq!(recalled[1][0], "sit still");
+        // Without the exclusion an event finds itself first.
+        assert_eq!(
+            memory.recall(&timelines, &train[..1], 1, false)[0],
+            vec!["walk forward".to_owned()]
+        );
+    }
+
+    #[test]
+    fn the_memory_file_round_trips_and_bad_files_name_themselves() {
+        let timelines = vec![timeline("s", "P01", vec![Some(3); 4])];
+        let memory = Memory::build(&timelines, &[event(0, 0.0, "stand")], READING, 0.1);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("memory.json");
+        memory.save(&path).unwrap();
+        let back = Memory::load(&path).unwrap();
+        assert_eq!(back.file, memory.file);
+        fs_err::write(&path, b"{\"format\": \"other\"}").unwrap();
+        let err = Memory::load(&path).unwrap_err().to_string();
+        assert!(err.contains("memory.json"), "{err}");
+        let empty = Memory::build(&timelines, &[], READING, 0.1);
+        empty.save(&path).unwrap();
+        let err = Memory::load(&path).unwrap_err().to_string();
+        assert!(err.contains("no entries"), "{err}");
+    }
+}
