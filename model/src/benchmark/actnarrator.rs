@@ -174,6 +174,16 @@ mod tests {
                     macro_f1: 0.25,
                 }),
             }),
+            nearest: Some(Box::new(CaptionScores {
+                closed_set: Some(ClosedSet {
+                    events: 5,
+                    accuracy: 0.8,
+                    macro_f1: 0.3,
+                    macro_f1_present: 0.6,
+                    ..ClosedSet::default()
+                }),
+                ..CaptionScores::default()
+            })),
             ..CaptionScores::default()
         };
         TrainReport {
@@ -232,6 +242,7 @@ mod tests {
         let md = super::super::markdown(&[], &protocols, Some(&rows), &[], "bb", "b");
         for want in [
             "| ActNarrator (caption → class) | — | 1 | 50.0 ± 0.0 | 20.0 ± 0.0 | 40.0 ± 0.0 | — | — | — |",
+            "| Nearest training caption (tokens, no model) | — | 1 | 80.0 ± 0.0 | 30.0 ± 0.0 | 60.0 ± 0.0 | — | — | — |",
             "## Captioning and retrieval (ActNarrator)",
             "| xs | 1 | 0.600 ± 0.000 |",
             "| held_out | 1 | 0.600 ± 0.000 |",

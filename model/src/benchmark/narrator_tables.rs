@@ -1,6 +1,8 @@
 //! ActNarrator's rows of the benchmark's tables, from the finished narrator runs
 //! ([`super::actnarrator`]): the closed-set row (each test interval's caption mapped to
-//! a class), the localization row of the jointly trained segmenter, the captioning and
+//! a class) with the same runs' nearest-neighbour captioner beside it
+//! ([`crate::narrator::memory`]: what copying the closest training event's caption gets),
+//! the localization row of the jointly trained segmenter, the captioning and
 //! retrieval table, and the held-out-classes table.
 
 use super::Protocol;
@@ -37,7 +39,19 @@ pub fn closed_set_row(s: &mut String, cells: &[NarratorCell], p: Protocol) {
         );
         return;
     }
-    let _ = write!(s, "| ActNarrator (caption → class) | — | {} |", sets.len());
+    closed_set_cells(s, "ActNarrator (caption → class)", &sets);
+    // The same runs' nearest-neighbour captioner (reports since the memory existed).
+    let nearest: Vec<_> = mine
+        .iter()
+        .filter_map(|c| c.test.nearest.as_ref()?.closed_set.as_ref())
+        .collect();
+    if !nearest.is_empty() {
+        closed_set_cells(s, "Nearest training caption (tokens, no model)", &nearest);
+    }
+}
+
+fn closed_set_cells(s: &mut String, name: &str, sets: &[&crate::narrator::score::ClosedSet]) {
+    let _ = write!(s, "| {name} | — | {} |", sets.len());
     let cols: [fn(&crate::narrator::score::ClosedSet) -> f64; 3] =
         [|c| c.accuracy, |c| c.macro_f1, |c| c.macro_f1_present];
     for f in cols {
