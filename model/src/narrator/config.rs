@@ -143,11 +143,22 @@ pub struct RecallConfig {
 }
 
 impl Default for RecallConfig {
-    /// Off: runs written before the memory existed had none.
+    /// Four captions, `SmallCap`'s number.
     fn default() -> Self {
         Self {
-            k: 0,
+            k: 4,
             length_weight: 0.1,
+        }
+    }
+}
+
+impl RecallConfig {
+    /// No memory: the paper's prompt, which runs written before the memory existed used.
+    #[must_use]
+    pub fn off() -> Self {
+        Self {
+            k: 0,
+            ..Self::default()
         }
     }
 }
@@ -172,7 +183,7 @@ pub struct NarratorConfig {
     #[serde(default)]
     pub align: AlignConfig,
     /// The retrieval-augmented prompt.
-    #[serde(default)]
+    #[serde(default = "RecallConfig::off")]
     pub recall: RecallConfig,
     /// The Q-Former's width.
     pub width: Width,
@@ -251,5 +262,22 @@ impl NarratorConfig {
             max_caption_tokens: 12,
             ..Self::default()
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A run written before the memory existed has no `recall` and trained without it;
+    /// reading it back must not turn on today's default.
+    #[test]
+    fn runs_written_before_the_memory_read_back_without_it() {
+        let mut json = serde_json::to_value(NarratorConfig::default()).unwrap();
+        assert_eq!(json["recall"]["k"], 4);
+        json.as_object_mut().unwrap().remove("recall");
+        let old: NarratorConfig = serde_json::from_value(json).unwrap();
+        assert_eq!(old.recall, RecallConfig::off());
+        assert_eq!(old.recall.k, 0);
     }
 }

@@ -375,7 +375,8 @@ fn print_diagnostics(r: &TrainReport, out: &Output) -> anyhow::Result<()> {
             .and_then(|n| Some(n).zip(n.closed_set.as_ref()))
         {
             out.line(&format!(
-                "{name}: the nearest training event's caption (by sensor tokens, no model):                  BERTScore {:.3}, accuracy {:.3}, macro-F1 {:.3}/{:.3}",
+                "{name}: the nearest training event's caption (by sensor tokens, no model): \
+                 BERTScore {:.3}, accuracy {:.3}, macro-F1 {:.3}/{:.3}",
                 n.bertscore_f1, c.accuracy, c.macro_f1, c.macro_f1_present
             ))?;
         }
