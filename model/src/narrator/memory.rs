@@ -424,6 +424,33 @@ mod tests {
         );
     }
 
+    /// A query with a position the memory lacks (and one it has) is compared on the
+    /// shared one; the missing one counts 0 for every entry, so it ranks nothing.
+    #[test]
+    fn a_position_the_memory_lacks_counts_nothing() {
+        let mut query = timeline("P09_s1", "P09", vec![Some(2), Some(2)]);
+        query.tracks.push(Track {
+            position: "wrist_r".into(),
+            body: 8,
+            tokens: vec![Some(1), Some(1)],
+        });
+        let timelines = vec![
+            timeline("P01_s1", "P01", vec![Some(1), Some(1), Some(2), Some(2)]),
+            query,
+        ];
+        let train = vec![event(0, 0.0, "walk forward"), event(0, 4.0, "sit down")];
+        let memory = Memory::build(&timelines, &train, READING, 0.0);
+        let q = CaptionEvent {
+            end_s: 4.0,
+            ..event(1, 0.0, "sit")
+        };
+        assert_eq!(
+            memory.recall(&timelines, std::slice::from_ref(&q), 2, false)[0],
+            vec!["sit down".to_owned(), "walk forward".to_owned()],
+            "the chest decides; the wrist's code 1 matches nothing in the memory"
+        );
+    }
+
     #[test]
     fn the_memory_file_round_trips_and_bad_files_name_themselves() {
         let timelines = vec![timeline("s", "P01", vec![Some(3); 4])];
