@@ -13,7 +13,8 @@
 //! the class and stage 3 has not learned to say it; a probe as low as the captions means
 //! the tokens are the limit.
 
-use super::events::{CaptionEvent, event_chunks};
+use super::events::CaptionEvent;
+use super::memory::Reading;
 use super::score::classify;
 use crate::Result;
 use crate::segmenter::data::Timeline;
@@ -54,18 +55,16 @@ impl ProbeInput<'_> {
     pub fn features(&self, e: &CaptionEvent) -> Vec<f32> {
         let bins = self.codebook + 1;
         let mut x = vec![0f32; BodyPosition::ALL.len() * bins + 1];
-        let (first, last) = event_chunks(e.start_s, e.end_s, self.chunk_s, self.max_chunks);
-        let share = 1.0 / (last - first) as f32;
-        for track in &self.timelines[e.session].tracks {
-            let row = &mut x[track.body * bins..(track.body + 1) * bins];
-            for chunk in first..last {
-                let bin = track
-                    .tokens
-                    .get(chunk)
-                    .copied()
-                    .flatten()
-                    .map_or(self.codebook, usize::from);
-                row[bin] += share;
+        let reading = Reading {
+            codebook: self.codebook,
+            chunk_s: self.chunk_s,
+            max_chunks: self.max_chunks,
+        };
+        for p in reading.counts(&self.timelines[e.session], e.start_s, e.end_s) {
+            // Every position reads the event's chunks: its counts sum to their number.
+            let share = 1.0 / p.counts.iter().map(|&(_, n)| f32::from(n)).sum::<f32>();
+            for (code, n) in p.counts {
+                x[p.body * bins + usize::from(code)] = f32::from(n) * share;
             }
         }
         x[BodyPosition::ALL.len() * bins] = ((e.end_s - e.start_s).max(1e-3)).ln() as f32;
