@@ -3,8 +3,10 @@
 # from the store, on this machine's cores — the issue's bound is 3 minutes on 2 cores
 # (≥ 20× real time). The models are the demo's (`make demo` trains them, --quick): a
 # quick model costs the same per event as a trained one of the same configuration, except
-# that its captions may stop earlier or later (the cap is the config's). The session is
-# simulated and ingested once into target/bench-data/narrate60/ (timed too).
+# that its captions may stop earlier or later (the cap is the config's) and that fewer or
+# more of them copy a recalled caption, which decides how many tokens a drafted decoding
+# step yields. The session is simulated and ingested once into
+# target/bench-data/narrate60/ (timed too).
 #
 # Both prompt layouts, side by side: the demo's model (stages 2 and 3 trained jointly,
 # the paper's layout) and one trained the same way with `--prompt positions-first`
@@ -32,14 +34,18 @@ if [ ! -f "$pf/report.json" ]; then
   "$bin" -q train narrator --tokens "$models/tokens" --data "$models/shards-30hz" --split none \
     --quick --joint "$models/segmenter" --prompt positions-first --out "$pf" >/dev/null
 fi
-for layout in paper positions-first; do
+# The paper's layout once more with --draft 0 (one token a decoding step), side by side:
+# the recalled captions as drafts change only the speed, and the captions are compared.
+for run in paper positions-first paper-draft0; do
   narrator="$models/narrator"
-  [ "$layout" = paper ] || narrator="$pf"
-  echo "== prompt layout $layout"
-  rm -rf "$dir/narrated-$layout"
+  [ "$run" != positions-first ] || narrator="$pf"
+  draft=()
+  [ "$run" != paper-draft0 ] || draft=(--draft 0)
+  echo "== $run"
+  rm -rf "$dir/narrated-$run"
   /usr/bin/time -f "narrate: %e s wall, %M kB max RSS" "$bin" -q narrate "$dir/store/P01_s1" \
-    --model "$narrator" --out "$dir/narrated-$layout"
-  python3 - "$dir/narrated-$layout" <<'PY'
+    --model "$narrator" "${draft[@]}" --out "$dir/narrated-$run"
+  python3 - "$dir/narrated-$run" <<'PY'
 import json, sys, pathlib
 d = pathlib.Path(sys.argv[1])
 s = json.load(open(d / "summary.json"))
@@ -50,3 +56,10 @@ print(f"{events} events, {sum(words) / max(len(words), 1):.1f} words a caption; 
       f"60-minute session)")
 PY
 done
+python3 - "$dir/narrated-paper" "$dir/narrated-paper-draft0" <<'PY'
+import json, sys, pathlib
+a, b = ([json.loads(l) for f in sorted(pathlib.Path(d).glob("*.jsonl")) for l in open(f)]
+        for d in sys.argv[1:])
+same = sum(x == y for x, y in zip(a, b))
+print(f"drafted and one-token-a-step timelines: {same} of {max(len(a), len(b))} lines the same")
+PY

@@ -194,6 +194,17 @@ pub fn check_narrate(dir: &Path, seg: &Path, tokens: &Path, shards: &Path, pred:
         assert_eq!(captions[i], n["caption"]);
         assert_eq!(classes[i], n["class_key"]);
     }
+    // The recalled captions as drafts change the forwards, not the timeline.
+    let plain = dir.join("narrated-draft0");
+    run_ok(
+        &[
+            &["narrate", "--segmenter", s(seg), "--narrator", s(&cap)][..],
+            &select(tokens),
+            &["--draft", "0", "--out", s(&plain)],
+        ]
+        .concat(),
+    );
+    assert_eq!(lines(&plain.join("P03_s1.jsonl")), ours, "--draft 0");
     check_recordings(dir, seg, &cap, &ours);
     check_joint(dir, seg, &cap, tokens, shards);
 }

@@ -105,9 +105,59 @@ impl KvCache {
         }
     }
 
-    /// Whether some cached positions are padding.
-    pub(crate) fn is_padded(&self) -> bool {
-        self.pad.is_some()
+    /// Forgets every position from `len` on, in every row.
+    pub(crate) fn truncate(&mut self, len: i64) {
+        for (k, v) in &mut self.layers {
+            *k = k.narrow(2, 0, len);
+            *v = v.narrow(2, 0, len);
+        }
+        for t in [&mut self.pad, &mut self.key_pos].into_iter().flatten() {
+            *t = t.narrow(1, 0, len);
+        }
+        self.len = len;
+    }
+
+    /// Moves row `i`'s cached positions `shifts[i]` slots later (`[B]`, int64, each
+    /// below the length): its last `shifts[i]` positions wrap round to the front, where
+    /// they become padding. Keys and values move unchanged, and the key positions with
+    /// them; rotating the keys to their new places is the model's part
+    /// ([`super::llama::Llama::move_keys_on`]).
+    pub(crate) fn roll_rows(&mut self, shifts: &Tensor) {
+        let (b, len, device) = (shifts.size()[0], self.len, shifts.device());
+        let slots = Tensor::arange(len, (Kind::Int64, device)).unsqueeze(0);
+        // Slot t of row i takes what stood at t − shifts[i].
+        let from = (&slots - shifts.unsqueeze(1)).remainder(len);
+        for (k, v) in &mut self.layers {
+            let s = k.size();
+            let at = from
+                .view([b, 1, len, 1])
+                .expand([b, s[1], len, s[3]], false);
+            *k = k.gather(2, &at, false);
+            *v = v.gather(2, &at, false);
+        }
+        let wrapped = slots.lt_tensor(&shifts.unsqueeze(1));
+        let pad = self
+            .pad
+            .take()
+            .unwrap_or_else(|| Tensor::zeros([b, len], (Kind::Bool, device)));
+        self.pad = Some(pad.gather(1, &from, false).logical_or(&wrapped));
+        let pos = self
+            .key_pos
+            .take()
+            .unwrap_or_else(|| slots.expand([b, len], false));
+        self.key_pos = Some(pos.gather(1, &from, false));
+    }
+
+    /// Marks every position up to `len` that has no padding flag yet as real, when the
+    /// cache records padding at all.
+    pub(crate) fn real_until(&mut self, len: i64) {
+        if let Some(p) = &self.pad {
+            let (b, have) = (p.size()[0], p.size()[1]);
+            if len > have {
+                let real = Tensor::zeros([b, len - have], (Kind::Bool, p.device()));
+                self.pad = Some(Tensor::cat(&[p, &real], 1));
+            }
+        }
     }
 
     /// Marks the next positions of every row: `pad` is `[B, t]`, true at padding.

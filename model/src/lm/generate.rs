@@ -19,8 +19,13 @@
 //! same text (the chat template's user turn, and the positions where the prompt names
 //! them first); [`Llama::generate_shared`] computes its keys and values once and
 //! continues every row from them.
+//!
+//! **Drafts.** The `_drafted` forms take a [`Lookup`]: each step then checks the tokens it
+//! proposes per row in the same forward, keeping those greedy decoding agrees with
+//! ([`super::draft`]); the plain forms draft nothing, one token a step.
 
 use super::cache::KvCache;
+use super::draft::Lookup;
 use super::llama::Llama;
 use tch::{Kind, Tensor};
 
@@ -51,6 +56,19 @@ impl Llama {
         max_new: usize,
         eos: Option<u32>,
     ) -> Vec<Vec<u32>> {
+        self.generate_drafted(prompts, max_new, eos, &Lookup::default())
+    }
+
+    /// [`Llama::generate_batch`], checking `drafts` along the way: the same tokens, in
+    /// fewer forwards where the drafts are right.
+    #[must_use]
+    pub fn generate_drafted(
+        &self,
+        prompts: &[Tensor],
+        max_new: usize,
+        eos: Option<u32>,
+        drafts: &Lookup,
+    ) -> Vec<Vec<u32>> {
         let _guard = tch::no_grad_guard();
         let Some(longest) = prompts.iter().map(|p| p.size()[0]).max() else {
             return Vec::new();
@@ -64,7 +82,7 @@ impl Llama {
                 .collect();
             cache.extend_padding(&Tensor::stack(&pad, 0));
         }
-        self.decode(left_pad(prompts, longest), cache, max_new, eos)
+        self.decode(left_pad(prompts, longest), cache, (max_new, eos), drafts)
     }
 
     /// Greedy continuations of prompts that all begin with `prefix` `[P, D]` and go on
@@ -81,6 +99,19 @@ impl Llama {
         max_new: usize,
         eos: Option<u32>,
     ) -> Vec<Vec<u32>> {
+        self.generate_shared_drafted(prefix, rests, max_new, eos, &Lookup::default())
+    }
+
+    /// [`Llama::generate_shared`], checking `drafts` along the way.
+    #[must_use]
+    pub fn generate_shared_drafted(
+        &self,
+        prefix: &Tensor,
+        rests: &[Tensor],
+        max_new: usize,
+        eos: Option<u32>,
+        drafts: &Lookup,
+    ) -> Vec<Vec<u32>> {
         let _guard = tch::no_grad_guard();
         let Some(longest) = rests.iter().map(|r| r.size()[0]).max() else {
             return Vec::new();
@@ -96,34 +127,64 @@ impl Llama {
                 .collect();
             cache.extend_padding(&Tensor::cat(&[start, Tensor::stack(&pad, 0)], 1));
         }
-        self.decode(left_pad(rests, longest), cache, max_new, eos)
+        self.decode(left_pad(rests, longest), cache, (max_new, eos), drafts)
     }
 
-    /// The greedy loop: `input` `[B, T, D]` continues `cache`; one token per row and
-    /// step until every row has said `eos` or `max_new` tokens. A row that has said
-    /// `eos` leaves the batch (its cache rows are dropped): a decode step costs in
-    /// proportion to its rows on a CPU, and the rows never read each other.
+    /// The greedy loop: `input` `[B, T, D]` continues `cache`; each step feeds every row
+    /// its pending tokens and its draft, and keeps the tokens greedy decoding says
+    /// ([`super::draft`]: at least one a step), until every row has said `eos` or
+    /// `max_new` tokens. A row that has said `eos` leaves the batch (its cache rows are
+    /// dropped): a decode step costs in proportion to its rows on a CPU, and the rows
+    /// never read each other.
     fn decode(
         &self,
         mut input: Tensor,
         mut cache: KvCache,
-        max_new: usize,
-        eos: Option<u32>,
+        (max_new, eos): (usize, Option<u32>),
+        drafts: &Lookup,
     ) -> Vec<Vec<u32>> {
         let device = self.device();
         let mut out = vec![Vec::new(); input.size()[0] as usize];
         // The rows still decoding, by their index in `out`.
         let mut live: Vec<usize> = (0..out.len()).collect();
-        for _ in 0..max_new {
-            let h = self.hidden_cached(&input, &mut cache);
-            let last = h.select(1, h.size()[1] - 1);
-            let best = self.project(&last).argmax(-1, false).to(tch::Device::Cpu);
-            let next: Vec<u32> = (0..live.len() as i64)
-                .map(|b| best.int64_value(&[b]) as u32)
+        while max_new > 0 && !live.is_empty() {
+            let proposed: Vec<&[u32]> = live
+                .iter()
+                .map(|&r| drafts.propose(r, &out[r], max_new - out[r].len() - 1))
                 .collect();
-            let going: Vec<usize> = (0..live.len()).filter(|&b| Some(next[b]) != eos).collect();
-            for &b in &going {
-                out[live[b]].push(next[b]);
+            let k = proposed.iter().map(|d| d.len()).max().unwrap_or(0);
+            if k > 0 {
+                // Short drafts are filled out with id 0: a row keeps no more draft tokens
+                // than it proposed, so the filler is never kept.
+                let ids: Vec<u32> = proposed
+                    .iter()
+                    .flat_map(|d| d.iter().copied().chain(std::iter::repeat_n(0, k - d.len())))
+                    .collect();
+                let e = self.embed(&ids).view([live.len() as i64, k as i64, -1]);
+                input = Tensor::cat(&[input, e], 1);
+            }
+            cache.real_until(cache.len() + input.size()[1]);
+            let h = self.hidden_cached(&input, &mut cache);
+            let tail = h.narrow(1, h.size()[1] - 1 - k as i64, k as i64 + 1);
+            let best = self
+                .project(&tail)
+                .argmax(-1, false)
+                .flatten(0, -1)
+                .to(tch::Device::Cpu);
+            let (mut going, mut rejected, mut next) = (Vec::new(), Vec::new(), Vec::new());
+            for (b, (&row, draft)) in live.iter().zip(&proposed).enumerate() {
+                let said: Vec<u32> = (b * (k + 1)..(b + 1) * (k + 1))
+                    .map(|i| best.int64_value(&[i as i64]) as u32)
+                    .collect();
+                let m = draft.iter().zip(&said).take_while(|(d, g)| d == g).count();
+                let kept = said[..=m].iter().take_while(|&&t| Some(t) != eos);
+                let before = out[row].len();
+                out[row].extend(kept);
+                if out[row].len() == before + m + 1 && out[row].len() < max_new {
+                    going.push(b);
+                    rejected.push((k - m) as i64);
+                    next.push(said[m]);
+                }
             }
             if going.is_empty() {
                 break;
@@ -133,11 +194,8 @@ impl Llama {
                 cache.keep_rows(&Tensor::from_slice(&keep).to_device(device));
                 live = going.iter().map(|&b| live[b]).collect();
             }
-            if cache.is_padded() {
-                cache.extend_padding(&Tensor::zeros([live.len() as i64, 1], (Kind::Bool, device)));
-            }
-            let ids: Vec<u32> = going.iter().map(|&b| next[b]).collect();
-            input = self.embed(&ids).transpose(0, 1);
+            self.drop_rejected(&mut cache, &rejected);
+            input = self.embed(&next).transpose(0, 1);
         }
         out
     }
@@ -160,20 +218,20 @@ fn left_pad(seqs: &[Tensor], longest: i64) -> Tensor {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use crate::lm::llama::{Llama, LlamaConfig};
     use tch::Device;
 
-    /// Prompts of three lengths decoded together give each one's own greedy tokens, and
-    /// a row that reaches the end token stops while the others go on.
     /// A llama, and a Gemma 3 whose sliding window (3) the prompts cross.
-    fn models() -> [Llama; 2] {
+    pub(crate) fn models() -> [Llama; 2] {
         [
             Llama::random(&LlamaConfig::tiny(40), Device::Cpu),
             Llama::random(&LlamaConfig::tiny_gemma3(40, 3), Device::Cpu),
         ]
     }
 
+    /// Prompts of three lengths decoded together give each one's own greedy tokens, and
+    /// a row that reaches the end token stops while the others go on.
     #[test]
     fn a_left_padded_batch_decodes_like_each_prompt_alone() {
         tch::manual_seed(5);

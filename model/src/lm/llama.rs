@@ -219,11 +219,17 @@ impl Llama {
     /// its own distance from every start token — as if the row were alone. (A sliding
     /// window measures the same distances: the cache records where the keys now stand.)
     pub(crate) fn repeat_shifted(&self, cache: &KvCache, shifts: &[i64]) -> KvCache {
-        let b = shifts.len() as i64;
-        let mut out = cache.repeat(b);
-        if shifts.iter().all(|&s| s == 0) {
-            return out;
+        let mut out = cache.repeat(shifts.len() as i64);
+        if shifts.iter().any(|&s| s != 0) {
+            self.move_keys_on(&mut out, shifts);
         }
+        out
+    }
+
+    /// Rotates every cached key of row `i` by `shifts[i]` positions and records where
+    /// the keys now stand: the keys of positions `p + shifts[i]`, values unchanged.
+    pub(super) fn move_keys_on(&self, cache: &mut KvCache, shifts: &[i64]) {
+        let b = shifts.len() as i64;
         let hd = self.config.head_dim;
         let delta = Tensor::from_slice(shifts).to_device(self.device);
         let (bases, of) = self.rope_bases();
@@ -234,12 +240,11 @@ impl Llama {
                 (cos.view([b, 1, 1, hd / 2]), sin.view([b, 1, 1, hd / 2]))
             })
             .collect();
-        for (layer, (k, _)) in out.layers.iter_mut().enumerate() {
+        for (layer, (k, _)) in cache.layers.iter_mut().enumerate() {
             let (c, n) = &tables[of[layer]];
             *k = self.rotate(k, c, n);
         }
-        out.shift_positions(&delta);
-        out
+        cache.shift_positions(&delta);
     }
 
     /// Rotates the pairs of `x: [B, H, T, d]` (interleaved, or halves in Gemma) by the

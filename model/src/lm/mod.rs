@@ -15,6 +15,7 @@ pub mod blocks;
 pub mod bpe;
 pub mod cache;
 pub mod config;
+pub mod draft;
 pub mod generate;
 pub mod gguf;
 pub mod llama;

@@ -14,6 +14,7 @@
 
 use super::prompt::Prompt;
 use super::qformer::{Prefix, QFormer};
+use crate::lm::draft::Lookup;
 use crate::lm::llama::Llama;
 use crate::segmenter::model::{Batch, Segmenter};
 use tch::{Kind, Tensor};
@@ -162,15 +163,16 @@ impl Narrator {
         (loss, semantic as f64 / captions.len().max(1) as f64)
     }
 
-    /// Greedy captions (token ids, the end of turn excluded) of a batch of events.
+    /// Greedy captions (token ids, the end of turn excluded) of a batch of events,
+    /// checking `drafts` on the way (the same tokens, in fewer forwards when they are
+    /// right: [`crate::lm::draft`]).
     #[must_use]
     pub fn caption(
         &self,
         lm: &Llama,
-        sensors: &Batch,
-        prompts: &[Prompt],
-        max_new: usize,
-        eos: Option<u32>,
+        (sensors, prompts): (&Batch, &[Prompt]),
+        (max_new, eos): (usize, Option<u32>),
+        drafts: &Lookup,
     ) -> Vec<Vec<u32>> {
         let _guard = tch::no_grad_guard();
         let shared = shared_before(prompts);
@@ -179,8 +181,14 @@ impl Narrator {
             .map(|(x, _)| x)
             .collect();
         match shared {
-            Some(ids) => lm.generate_shared(&lm.embed(ids).squeeze_dim(0), &rests, max_new, eos),
-            None => lm.generate_batch(&rests, max_new, eos),
+            Some(ids) => lm.generate_shared_drafted(
+                &lm.embed(ids).squeeze_dim(0),
+                &rests,
+                max_new,
+                eos,
+                drafts,
+            ),
+            None => lm.generate_drafted(&rests, max_new, eos, drafts),
         }
     }
 }
@@ -363,7 +371,7 @@ mod tests {
             adam.step();
             last = loss.double_value(&[]);
         }
-        let said = narrator.caption(&lm, &batch, &prompts, 6, Some(0));
+        let said = narrator.caption(&lm, (&batch, &prompts), (6, Some(0)), &Lookup::default());
         assert_eq!(
             said,
             [vec![10, 11, 12], vec![20, 21, 22]],
@@ -440,7 +448,7 @@ mod tests {
             .into_iter()
             .map(|(x, _)| x)
             .collect();
-        let said = narrator.caption(&lm, &batch, &prompts, 5, None);
+        let said = narrator.caption(&lm, (&batch, &prompts), (5, None), &Lookup::default());
         assert_eq!(said, lm.generate_batch(&full, 5, None));
     }
 

@@ -172,6 +172,8 @@ pub struct NarrateOptions<'a> {
     pub encoder: Option<&'a TextEncoder>,
     /// Where tensors go.
     pub device: Device,
+    /// Most recalled-caption tokens checked per decoding step ([`Captioner::draft`]).
+    pub draft: usize,
 }
 
 /// Per session, its narrated events.
@@ -243,6 +245,7 @@ pub fn narrate(
             memory,
             k: cfg.recall.k,
         }),
+        draft: opts.draft,
     };
     let total: usize = timelines_lines.iter().map(|(_, l)| l.len()).sum();
     progress.start("captioning events", Some(total as u64));

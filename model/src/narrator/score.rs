@@ -12,6 +12,7 @@ use super::memory::Memory;
 use super::model::Narrator;
 use super::prompt::{self, Prompt, PromptLayout};
 use crate::lm::LanguageModel;
+use crate::lm::draft::Lookup;
 use crate::segmenter::data::Timeline;
 use crate::{Error, Result};
 use narrated_dataset::Progress;
@@ -89,7 +90,14 @@ pub struct Captioner<'a> {
     pub device: Device,
     /// The retrieval-augmented prompt's memory (none: the paper's prompt).
     pub recall: Option<Recall<'a>>,
+    /// Most tokens of a recalled caption proposed per decoding step
+    /// ([`crate::lm::draft`]; 0: one token a step). Only speed depends on it.
+    pub draft: usize,
 }
+
+/// The default of [`Captioner::draft`]: room for a whole expert caption (under 16 tokens)
+/// in one step; only a row that is copying a recalled caption drafts at all.
+pub const DRAFT_TOKENS: usize = 16;
 
 impl Captioner<'_> {
     /// The captions each of `events` recalls into its prompt (none without a memory).
@@ -111,14 +119,30 @@ impl Captioner<'_> {
         )
     }
 
+    /// The drafts of a batch: each event's recalled captions as caption targets are
+    /// tokenized (their end included), the most similar first.
+    fn drafts(&self, recalled: &[Vec<String>]) -> Result<Lookup> {
+        let rows = recalled
+            .iter()
+            .map(|said| {
+                said.iter()
+                    .map(|c| prompt::target(&self.lm.tokenizer, &normalize_caption(c), self.end))
+                    .collect::<Result<Vec<_>>>()
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Lookup::new(rows, self.draft))
+    }
+
     /// Greedy captions of `events`, normalized.
     pub fn caption(&self, events: &[CaptionEvent], progress: &dyn Progress) -> Result<Vec<String>> {
-        let prompts = self.prompts(events)?;
+        let recalled = self.recalled(events);
+        let prompts = prompts(self.lm, self.layout, self.timelines, events, &recalled)?;
+        let size = self.batch.max(1);
         let mut out = Vec::with_capacity(events.len());
-        for (chunk, ps) in events
-            .chunks(self.batch.max(1))
-            .zip(prompts.chunks(self.batch.max(1)))
-        {
+        for (i, (chunk, ps)) in events.chunks(size).zip(prompts.chunks(size)).enumerate() {
+            let said = recalled
+                .get(i * size..)
+                .map_or(&[][..], |r| &r[..r.len().min(size)]);
             let refs: Vec<&CaptionEvent> = chunk.iter().collect();
             let sensors = sensor_batch(
                 self.timelines,
@@ -130,10 +154,9 @@ impl Captioner<'_> {
             );
             let ids = self.narrator.caption(
                 &self.lm.model,
-                &sensors,
-                ps,
-                self.max_tokens,
-                Some(self.end),
+                (&sensors, ps),
+                (self.max_tokens, Some(self.end)),
+                &self.drafts(said)?,
             );
             for id in ids {
                 out.push(normalize_caption(&self.lm.tokenizer.decode(&id)?));

@@ -31,7 +31,9 @@ use super::model::Narrator;
 use super::prompt;
 use super::qformer::{Input, QFormer};
 use super::retrieval::{candidate_pool, retrieval};
-use super::score::{CaptionScores, Captioner, Recall, closed_set, prompts, score, spread};
+use super::score::{
+    CaptionScores, Captioner, DRAFT_TOKENS, Recall, closed_set, prompts, score, spread,
+};
 use crate::lm::LanguageModel;
 use crate::nn::adam::{Adam, AdamConfig};
 use crate::nn::checkpoint::save_json;
@@ -760,6 +762,7 @@ fn captioner<'a>(
             memory,
             k: cfg.recall.k,
         }),
+        draft: DRAFT_TOKENS,
     })
 }
 

@@ -12,6 +12,7 @@ use clap::Args;
 use narrated_eval::text::TextEncoder;
 use narrated_model::narrator::joint::SEGMENTER as JOINT_SEGMENTER;
 use narrated_model::narrator::narrate::{self, NarrateOptions};
+use narrated_model::narrator::score::DRAFT_TOKENS;
 use narrated_weights::registry;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -87,6 +88,10 @@ pub struct NarrateArgs {
     /// installed).
     #[arg(long, value_name = "DIR")]
     text_model: Option<PathBuf>,
+    /// Most tokens of a recalled caption checked per decoding step (prompt-lookup
+    /// decoding: the same captions, in fewer forwards; 0: one token a step).
+    #[arg(long, value_name = "N", default_value_t = DRAFT_TOKENS)]
+    draft: usize,
     /// Output folder (must not exist or be empty).
     #[arg(long, required_unless_present_any = ["store", "recordings"])]
     out: Option<PathBuf>,
@@ -157,6 +162,7 @@ impl NarrateArgs {
             taxonomy: &taxonomy,
             encoder: encoder.as_ref(),
             device,
+            draft: self.draft,
         };
         let (sessions, mut summary) = narrate::narrate(&opts, &Bars::new(quiet))?;
         let dirs = match &prepared {
