@@ -47,18 +47,6 @@ impl Lookup {
         Self { rows, max_draft }
     }
 
-    /// The same drafts for rows `rows` (indices into this batch, in that order).
-    #[must_use]
-    pub fn select(&self, rows: &[usize]) -> Self {
-        Self {
-            rows: rows
-                .iter()
-                .map(|&r| self.rows.get(r).cloned().unwrap_or_default())
-                .collect(),
-            max_draft: self.max_draft,
-        }
-    }
-
     /// At most `room` tokens to propose after row `row` has said `said`: the rest of the
     /// first candidate that begins with `said`, else nothing. Only a row that is copying
     /// a candidate drafts: a row that has left every candidate decodes one token a step,
@@ -134,12 +122,12 @@ mod tests {
                 .propose(0, &[], 8)
                 .is_empty()
         );
-        assert_eq!(l.select(&[1, 0]).propose(1, &[7], 8), [8, 9]);
     }
 
     /// Whatever the drafts — right, wrong after a few tokens, wrong from the start, said
-    /// in full before the caption ends (then another candidate goes on), absent — every row says what plain greedy decoding
-    /// says, alone, batched, and after a shared start; with an end token as well.
+    /// in full before the caption ends (then another candidate goes on), absent — every
+    /// row says what plain greedy decoding says, alone, batched, and after a shared start;
+    /// with an end token as well.
     #[test]
     fn drafted_decoding_says_what_greedy_decoding_says() {
         tch::manual_seed(7);
@@ -153,10 +141,11 @@ mod tests {
                 t[at] = (t[at] + 1) % 40;
                 t
             };
+            let second = vec![wrong(&greedy[1], 3), greedy[1].clone()];
             let drafts = Lookup::new(
                 vec![
                     vec![greedy[0].clone()],
-                    vec![wrong(&greedy[1], 3), greedy[1].clone()],
+                    second.clone(),
                     vec![wrong(&greedy[2], 0)],
                     vec![greedy[3][..4].to_vec(), wrong(&greedy[3], 6)],
                 ],
@@ -164,7 +153,7 @@ mod tests {
             );
             let embeds: Vec<_> = whole.iter().map(|p| lm.embed(p).squeeze_dim(0)).collect();
             assert_eq!(lm.generate_drafted(&embeds, 10, None, &drafts), greedy);
-            let one = lm.generate_drafted(&embeds[1..2], 10, None, &drafts.select(&[1]));
+            let one = lm.generate_drafted(&embeds[1..2], 10, None, &Lookup::new(vec![second], 6));
             assert_eq!(one, greedy[1..2]);
             let rest_e: Vec<_> = rests.iter().map(|r| lm.embed(r).squeeze_dim(0)).collect();
             let start = lm.embed(prefix).squeeze_dim(0);
