@@ -140,6 +140,13 @@ pub struct RecallConfig {
     pub k: usize,
     /// The length term's weight in the similarity ([`super::memory`] says why 0.1).
     pub length_weight: f64,
+    /// Share of training events whose prompt recalls nothing (the paper's prompt), drawn
+    /// afresh each epoch: with every prompt holding captions that nearly decide the
+    /// caption, the caption loss stops teaching the Q-Former's prefix, and this is the
+    /// share of steps in which the prefix is all the LM has. Validation, test and
+    /// narration always recall. 0: off (the default, and what runs saved without it did).
+    #[serde(default)]
+    pub dropout: f64,
 }
 
 impl Default for RecallConfig {
@@ -148,6 +155,7 @@ impl Default for RecallConfig {
         Self {
             k: 4,
             length_weight: 0.1,
+            dropout: 0.0,
         }
     }
 }

@@ -32,6 +32,18 @@ pub struct CaptionEvent {
     pub class: Option<String>,
 }
 
+/// A 2 s event of session 0 with `class` and no narration: the closed-set tests' event.
+#[cfg(test)]
+pub(crate) fn class_event(class: &str) -> CaptionEvent {
+    CaptionEvent {
+        session: 0,
+        start_s: 0.0,
+        end_s: 2.0,
+        references: Vec::new(),
+        class: Some(class.to_owned()),
+    }
+}
+
 /// A caption as stage 3 trains on and outputs it: lowercased, whitespace collapsed, a
 /// final full stop dropped (the paper's "lowercased and stripped", nothing semantic).
 #[must_use]

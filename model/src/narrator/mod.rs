@@ -22,6 +22,8 @@
 //!   against the part's candidate pool, and through the taxonomy's classes;
 //! - [`dependence`]: whether captions depend on the sensors (own tokens against another
 //!   event's);
+//! - [`departures`]: how often the captions are the nearest training caption, and
+//!   whether they are right where they are not;
 //! - [`probe`]: what a linear probe on the same tokens gets in the closed set, the
 //!   ceiling the tokens set for the captions' classes;
 //! - [`ablation`]: the bridge and token rows of paper Tables 4–5 over folds and seeds.
@@ -30,6 +32,7 @@ pub mod ablation;
 pub mod align;
 pub mod classes;
 pub mod config;
+pub mod departures;
 pub mod dependence;
 pub mod events;
 pub mod joint;

@@ -198,6 +198,9 @@ pub struct CaptionScores {
     /// the memory gets without the model.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub nearest: Option<Box<CaptionScores>>,
+    /// How the captions stand to the nearest training caption's ([`super::departures`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub departures: Option<super::departures::Departures>,
 }
 
 /// Accuracy and Macro-F1 of the captions' classes.
@@ -238,7 +241,7 @@ pub struct HeldOut {
 
 /// The classes of `captions` against the expert classes of `events` (the events
 /// without one left out), as taxonomy ids, and how many captions the rules mapped.
-fn classes_of(
+pub(super) fn classes_of(
     mapper: &ClassMapper<'_>,
     taxonomy: &Taxonomy,
     events: &[CaptionEvent],
@@ -357,6 +360,7 @@ pub fn score(
             sensor_dependence: None,
             token_probe: None,
             nearest: None,
+            departures: None,
         },
         scorer.config().clone(),
     ))
@@ -378,15 +382,7 @@ pub fn spread(events: &[CaptionEvent], n: usize) -> Vec<CaptionEvent> {
 mod tests {
     use super::*;
 
-    fn event(class: &str) -> CaptionEvent {
-        CaptionEvent {
-            session: 0,
-            start_s: 0.0,
-            end_s: 2.0,
-            references: Vec::new(),
-            class: Some(class.to_owned()),
-        }
-    }
+    use crate::narrator::events::class_event as event;
 
     /// Two classes present, three events: walk right twice, sit called walking. Over the
     /// present classes walk has F1 0.8 and sit 0, so 0.4; over the 23 classes the same

@@ -24,6 +24,7 @@
 use super::align::{AlignHead, BankRetrieval, Batcher, CaptionBank, Pretraining, pretrain};
 use super::classes::ClassMapper;
 use super::config::{BridgeInit, NarratorConfig};
+use super::departures;
 use super::events::{CaptionEvent, caption_events, has_evidence, read_narrations, sensor_batch};
 use super::joint::{JointOptions, JointRun, SEGMENTER, Stage2};
 use super::memory::{MEMORY_FILE, Memory, Reading};
@@ -419,7 +420,15 @@ fn close(
     validation.retrieval = retrieval(encoder, &pool, &val_all, &val_captions)?;
     validation.sensor_dependence = dependence;
     validation.token_probe = probe.score(&data.taxonomy, &data.parts[0], &val_all)?;
-    validation.nearest = Some(nearest(memory, encoder, &mapper, data, &val_all)?);
+    let near = nearest(memory, encoder, &mapper, data, &val_all)?;
+    validation.departures = Some(departures::measure(
+        &mapper,
+        &data.taxonomy,
+        &val_all,
+        &val_captions,
+        &near.1,
+    )?);
+    validation.nearest = Some(near.0);
     let test = if test_all.is_empty() {
         None
     } else {
@@ -430,7 +439,15 @@ fn close(
         let pool = candidate_pool(&data.parts[2]);
         scores.retrieval = retrieval(encoder, &pool, &test_all, &captions)?;
         scores.token_probe = probe.score(&data.taxonomy, &data.parts[0], &test_all)?;
-        scores.nearest = Some(nearest(memory, encoder, &mapper, data, &test_all)?);
+        let near = nearest(memory, encoder, &mapper, data, &test_all)?;
+        scores.departures = Some(departures::measure(
+            &mapper,
+            &data.taxonomy,
+            &test_all,
+            &captions,
+            &near.1,
+        )?);
+        scores.nearest = Some(near.0);
         if let Some(c) = scores
             .closed_set
             .as_mut()
@@ -457,18 +474,18 @@ fn close(
     Ok((validation, test, bertscore))
 }
 
-/// The nearest-neighbour captioner's scores on `events`.
+/// The nearest-neighbour captioner's scores on `events`, and its captions.
 fn nearest(
     memory: &Memory,
     encoder: &TextEncoder,
     mapper: &ClassMapper<'_>,
     data: &Data,
     events: &[CaptionEvent],
-) -> Result<Box<CaptionScores>> {
+) -> Result<(Box<CaptionScores>, Vec<String>)> {
     let captions = memory.nearest(&data.timelines.sessions, events);
     let mut scores = score(encoder, events, &captions)?.0;
     scores.closed_set = closed_set(mapper, &data.taxonomy, events, &captions)?;
-    Ok(Box::new(scores))
+    Ok((Box::new(scores), captions))
 }
 
 /// The network of `run`, freshly initialised under `p` (a trained run loads its weights
@@ -581,6 +598,12 @@ fn build(
 pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport> {
     let started = Instant::now();
     let cfg = &opts.config;
+    if !(0.0..=1.0).contains(&cfg.recall.dropout) {
+        return Err(Error::Invalid(format!(
+            "recall dropout {}: a share of the training events, from 0 to 1",
+            cfg.recall.dropout
+        )));
+    }
     let device = opts.device.resolve()?;
     progress.start("loading tokens, narrations and the language model", None);
     let data = load_data(opts)?;
@@ -606,7 +629,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         lm: &lm,
         timelines: &data.timelines.sessions,
         events: &data.parts[0],
-        prompts: training_prompts(&lm, &data, cfg, &memory)?,
+        prompts: TrainingPrompts::new(&lm, &data, cfg, &memory)?,
         end: captioner.end,
         run: &run,
         stage2: stage2.as_ref(),
@@ -721,19 +744,52 @@ fn memory(data: &Data, run: &RunConfig, out: &Path) -> Result<Memory> {
     Ok(memory)
 }
 
-/// The training events' prompts, with what each recalls from other participants.
-fn training_prompts(
-    lm: &LanguageModel,
-    data: &Data,
-    cfg: &NarratorConfig,
-    memory: &Memory,
-) -> Result<Vec<prompt::Prompt>> {
-    let (sessions, events) = (&data.timelines.sessions, &data.parts[0]);
-    let recalled = match cfg.recall.k {
-        0 => Vec::new(),
-        k => memory.recall(sessions, events, k, true),
-    };
-    prompts(lm, cfg.prompt, sessions, events, &recalled)
+/// The training events' prompts: with what each recalls from other participants and,
+/// where recall dropout is on, without.
+struct TrainingPrompts {
+    recalled: Vec<prompt::Prompt>,
+    /// The paper's prompt of each event; empty when no event's is ever drawn.
+    bare: Vec<prompt::Prompt>,
+    /// Share of the events given their bare prompt, drawn per event and epoch.
+    dropout: f64,
+}
+
+impl TrainingPrompts {
+    fn new(lm: &LanguageModel, data: &Data, cfg: &NarratorConfig, memory: &Memory) -> Result<Self> {
+        let (sessions, events) = (&data.timelines.sessions, &data.parts[0]);
+        let recalled = match cfg.recall.k {
+            0 => Vec::new(),
+            k => memory.recall(sessions, events, k, true),
+        };
+        let dropout = if recalled.is_empty() {
+            0.0
+        } else {
+            cfg.recall.dropout
+        };
+        Ok(Self {
+            recalled: prompts(lm, cfg.prompt, sessions, events, &recalled)?,
+            bare: if dropout > 0.0 {
+                prompts(lm, cfg.prompt, sessions, events, &[])?
+            } else {
+                Vec::new()
+            },
+            dropout,
+        })
+    }
+
+    /// The prompts of a batch's events, each bare with the dropout's probability.
+    fn pick(&self, batch: &[usize], rng: &mut SplitMix64) -> Vec<prompt::Prompt> {
+        batch
+            .iter()
+            .map(|&i| {
+                if self.dropout > 0.0 && rng.chance(self.dropout) {
+                    self.bare[i].clone()
+                } else {
+                    self.recalled[i].clone()
+                }
+            })
+            .collect()
+    }
 }
 
 /// The greedy captioner of a run's network.
@@ -946,7 +1002,7 @@ struct EpochData<'a> {
     lm: &'a LanguageModel,
     timelines: &'a [Timeline],
     events: &'a [CaptionEvent],
-    prompts: Vec<prompt::Prompt>,
+    prompts: TrainingPrompts,
     /// The id that ends every caption target.
     end: u32,
     run: &'a RunConfig,
@@ -1009,6 +1065,8 @@ fn run_epoch(
     // Stage 2's augmentations draw from their own stream: the caption draws stay those
     // of a run without it.
     let mut aug_rng = SplitMix64::new(cfg.seed).fork(0xa06).fork(epoch as u64);
+    // So do the recall dropout's.
+    let mut drop_rng = SplitMix64::new(cfg.seed).fork(0xd20).fork(epoch as u64);
     let (mut total, mut semantic, mut detection, mut steps) = (0.0, 0.0, 0.0, 0usize);
     let mut aligned = 0.0;
     let align = data.bank.filter(|_| cfg.align.weight > 0.0);
@@ -1022,7 +1080,7 @@ fn run_epoch(
             data.run.codebook,
             data.device,
         );
-        let prompts: Vec<prompt::Prompt> = batch.iter().map(|&i| data.prompts[i].clone()).collect();
+        let prompts = data.prompts.pick(batch, &mut drop_rng);
         let captions = events
             .iter()
             .map(|e| {
@@ -1104,4 +1162,45 @@ fn save_epoch(
             ),
         ],
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn prompts(tag: u32, n: usize) -> Vec<prompt::Prompt> {
+        (0..n)
+            .map(|i| prompt::Prompt {
+                before: vec![tag],
+                after: vec![u32::try_from(i).unwrap()],
+            })
+            .collect()
+    }
+
+    fn picked(dropout: f64, seed: u64) -> Vec<prompt::Prompt> {
+        let p = TrainingPrompts {
+            recalled: prompts(1, 400),
+            bare: prompts(0, 400),
+            dropout,
+        };
+        let batch: Vec<usize> = (0..400).collect();
+        p.pick(&batch, &mut SplitMix64::new(seed))
+    }
+
+    #[test]
+    fn recall_dropout_gives_the_bare_prompt_to_its_share_of_the_events() {
+        let bare = |v: &[prompt::Prompt]| v.iter().filter(|p| p.before == [0]).count();
+        assert_eq!(bare(&picked(0.0, 3)), 0);
+        assert_eq!(bare(&picked(1.0, 3)), 400);
+        let half = picked(0.5, 3);
+        assert!((160..240).contains(&bare(&half)), "{}", bare(&half));
+        // Each event keeps its own prompt, and the draws are the seed's.
+        assert!(
+            half.iter()
+                .enumerate()
+                .all(|(i, p)| p.after == [u32::try_from(i).unwrap()])
+        );
+        assert_eq!(half, picked(0.5, 3));
+        assert_ne!(half, picked(0.5, 4));
+    }
 }

@@ -141,6 +141,8 @@ pub struct NarratorSettings {
     align_weight: Option<f64>,
     #[arg(long, value_name = "K", help = help("Captions recalled into each prompt: those of the training events whose sensor tokens are most like the event's (a retrieval-augmented prompt, SmallCap's; a training event recalls only other participants'). 0: the paper's prompt.", NarratorConfig::default().recall.k))]
     recall: Option<usize>,
+    #[arg(long, value_name = "P", help = help("Share of training events whose prompt recalls no captions, drawn each epoch, so that the caption loss keeps passing through the Q-Former's prefix (0 to 1; validation, test and narrate always recall).", NarratorConfig::default().recall.dropout))]
+    recall_dropout: Option<f64>,
     #[arg(long, help = help("Epoch limit.", NarratorConfig::default().max_epochs))]
     epochs: Option<usize>,
     #[arg(long, help = help("Training events per epoch (0: all).", NarratorConfig::default().events_per_epoch))]
@@ -171,6 +173,7 @@ impl NarratorSettings {
         set(&mut c.align.epochs, self.align_epochs);
         set(&mut c.align.weight, self.align_weight);
         set(&mut c.recall.k, self.recall);
+        set(&mut c.recall.dropout, self.recall_dropout);
         set(&mut c.max_epochs, self.epochs);
         set(&mut c.events_per_epoch, self.events_per_epoch);
         set(&mut c.val_events, self.val_events);
