@@ -161,6 +161,25 @@ impl Default for RecallConfig {
 }
 
 impl RecallConfig {
+    /// Whether the settings make sense together.
+    ///
+    /// # Errors
+    /// A dropout outside 0..=1, or one with no recalled captions to drop.
+    pub fn check(&self) -> std::result::Result<(), String> {
+        if !(0.0..=1.0).contains(&self.dropout) {
+            return Err(format!(
+                "recall dropout {}: a share of the training events, from 0 to 1",
+                self.dropout
+            ));
+        }
+        if self.dropout > 0.0 && self.k == 0 {
+            return Err(
+                "recall dropout without recalled captions (recall 0): nothing to drop".into(),
+            );
+        }
+        Ok(())
+    }
+
     /// No memory: the paper's prompt, which runs written before the memory existed used.
     #[must_use]
     pub fn off() -> Self {
@@ -287,5 +306,25 @@ mod tests {
         let old: NarratorConfig = serde_json::from_value(json).unwrap();
         assert_eq!(old.recall, RecallConfig::off());
         assert_eq!(old.recall.k, 0);
+    }
+
+    #[test]
+    fn recall_dropout_is_a_share_of_recalled_prompts() {
+        let ok = RecallConfig {
+            dropout: 0.5,
+            ..RecallConfig::default()
+        };
+        assert_eq!(ok.check(), Ok(()));
+        assert!(RecallConfig { dropout: 1.5, ..ok }.check().is_err());
+        assert!(
+            RecallConfig {
+                dropout: f64::NAN,
+                ..ok
+            }
+            .check()
+            .is_err()
+        );
+        assert!(RecallConfig { k: 0, ..ok }.check().is_err());
+        assert_eq!(RecallConfig::off().check(), Ok(()));
     }
 }

@@ -420,15 +420,14 @@ fn close(
     validation.retrieval = retrieval(encoder, &pool, &val_all, &val_captions)?;
     validation.sensor_dependence = dependence;
     validation.token_probe = probe.score(&data.taxonomy, &data.parts[0], &val_all)?;
-    let near = nearest(memory, encoder, &mapper, data, &val_all)?;
-    validation.departures = Some(departures::measure(
+    nearest(
+        memory,
+        encoder,
         &mapper,
-        &data.taxonomy,
-        &val_all,
-        &val_captions,
-        &near.1,
-    )?);
-    validation.nearest = Some(near.0);
+        data,
+        (&val_all, &val_captions),
+        &mut validation,
+    )?;
     let test = if test_all.is_empty() {
         None
     } else {
@@ -439,15 +438,14 @@ fn close(
         let pool = candidate_pool(&data.parts[2]);
         scores.retrieval = retrieval(encoder, &pool, &test_all, &captions)?;
         scores.token_probe = probe.score(&data.taxonomy, &data.parts[0], &test_all)?;
-        let near = nearest(memory, encoder, &mapper, data, &test_all)?;
-        scores.departures = Some(departures::measure(
+        nearest(
+            memory,
+            encoder,
             &mapper,
-            &data.taxonomy,
-            &test_all,
-            &captions,
-            &near.1,
-        )?);
-        scores.nearest = Some(near.0);
+            data,
+            (&test_all, &captions),
+            &mut scores,
+        )?;
         if let Some(c) = scores
             .closed_set
             .as_mut()
@@ -474,18 +472,28 @@ fn close(
     Ok((validation, test, bertscore))
 }
 
-/// The nearest-neighbour captioner's scores on `events`, and its captions.
+/// The nearest-neighbour captioner's scores on `events` into `scores`, with the model's
+/// `captions`' departures from it.
 fn nearest(
     memory: &Memory,
     encoder: &TextEncoder,
     mapper: &ClassMapper<'_>,
     data: &Data,
-    events: &[CaptionEvent],
-) -> Result<(Box<CaptionScores>, Vec<String>)> {
-    let captions = memory.nearest(&data.timelines.sessions, events);
-    let mut scores = score(encoder, events, &captions)?.0;
-    scores.closed_set = closed_set(mapper, &data.taxonomy, events, &captions)?;
-    Ok((Box::new(scores), captions))
+    (events, captions): (&[CaptionEvent], &[String]),
+    scores: &mut CaptionScores,
+) -> Result<()> {
+    let near = memory.nearest(&data.timelines.sessions, events);
+    let mut nearest = score(encoder, events, &near)?.0;
+    nearest.closed_set = closed_set(mapper, &data.taxonomy, events, &near)?;
+    scores.departures = Some(departures::measure(
+        mapper,
+        &data.taxonomy,
+        events,
+        captions,
+        &near,
+    )?);
+    scores.nearest = Some(Box::new(nearest));
+    Ok(())
 }
 
 /// The network of `run`, freshly initialised under `p` (a trained run loads its weights
@@ -598,12 +606,7 @@ fn build(
 pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport> {
     let started = Instant::now();
     let cfg = &opts.config;
-    if !(0.0..=1.0).contains(&cfg.recall.dropout) {
-        return Err(Error::Invalid(format!(
-            "recall dropout {}: a share of the training events, from 0 to 1",
-            cfg.recall.dropout
-        )));
-    }
+    cfg.recall.check().map_err(Error::Invalid)?;
     let device = opts.device.resolve()?;
     progress.start("loading tokens, narrations and the language model", None);
     let data = load_data(opts)?;
@@ -761,11 +764,7 @@ impl TrainingPrompts {
             0 => Vec::new(),
             k => memory.recall(sessions, events, k, true),
         };
-        let dropout = if recalled.is_empty() {
-            0.0
-        } else {
-            cfg.recall.dropout
-        };
+        let dropout = cfg.recall.dropout;
         Ok(Self {
             recalled: prompts(lm, cfg.prompt, sessions, events, &recalled)?,
             bare: if dropout > 0.0 {
