@@ -1,0 +1,133 @@
+//! What a run reads: the split's timelines and narrated events, the held-out classes
+//! removed, and the training events' memory.
+
+use super::TrainOptions;
+use super::run::RunConfig;
+use crate::narrator::events::{CaptionEvent, caption_events, has_evidence, read_narrations};
+use crate::narrator::memory::{MEMORY_FILE, Memory, Reading};
+use crate::segmenter::data::Timelines;
+use crate::segmenter::train::{Parts, split_parts};
+use crate::{Error, Result};
+use narrated_dataset::Taxonomy;
+use std::collections::BTreeSet;
+use std::path::Path;
+
+/// The data of a run: timelines, taxonomy, the events of each part and their positions.
+pub(super) struct Data {
+    pub(super) timelines: Timelines,
+    /// The export's taxonomy (`SHARDS/taxonomy.toml`; the shipped one where absent).
+    pub(super) taxonomy: Taxonomy,
+    pub(super) parts: [Vec<CaptionEvent>; 3],
+    /// The split's sessions.
+    pub(super) split: Parts,
+    pub(super) positions: BTreeSet<String>,
+    /// Classes held out of training and validation.
+    pub(super) held_out: Vec<String>,
+}
+
+pub(super) fn load_data(opts: &TrainOptions) -> Result<Data> {
+    let mut timelines = Timelines::load(&opts.tokens, Some(&opts.shards), opts.positions.as_ref())?;
+    let parts = split_parts(&mut timelines, &opts.split)?;
+    let taxonomy_file = opts.shards.join("taxonomy.toml");
+    let taxonomy = if taxonomy_file.exists() {
+        Taxonomy::load(&taxonomy_file)?
+    } else {
+        Taxonomy::default_v1()
+    };
+    hold_out(&mut timelines, &parts, &taxonomy, &opts.held_out)?;
+    let narrations = read_narrations(&opts.shards)?;
+    let cfg = &opts.config;
+    let chunk_s = timelines.meta.chunk_s;
+    let events = |which: &[usize]| -> Vec<CaptionEvent> {
+        caption_events(&timelines.sessions, which, &narrations, &timelines.classes)
+            .into_iter()
+            .filter(|e| has_evidence(&timelines.sessions[e.session], e, chunk_s, cfg.max_chunks))
+            .collect()
+    };
+    let parts_events = [
+        events(&parts.train),
+        events(&parts.validation),
+        events(&parts.test),
+    ];
+    for (name, list) in [
+        ("training", &parts_events[0]),
+        ("validation", &parts_events[1]),
+    ] {
+        if list.is_empty() {
+            return Err(Error::Invalid(format!(
+                "split {}: no narrated {name} interval with sensor tokens; stage 3 learns \
+                 from the narrations of the export's intervals",
+                opts.split
+            )));
+        }
+    }
+    let positions = parts
+        .train
+        .iter()
+        .flat_map(|&i| {
+            timelines.sessions[i]
+                .tracks
+                .iter()
+                .map(|t| t.position.clone())
+        })
+        .collect();
+    Ok(Data {
+        timelines,
+        taxonomy,
+        parts: parts_events,
+        split: parts,
+        positions,
+        held_out: opts.held_out.clone(),
+    })
+}
+
+/// Removes the intervals of the `held_out` classes from the training and validation
+/// sessions (the release's held-out-classes split); the test sessions keep theirs.
+pub(super) fn hold_out(
+    timelines: &mut Timelines,
+    parts: &Parts,
+    taxonomy: &Taxonomy,
+    held_out: &[String],
+) -> Result<()> {
+    let mut ids = Vec::with_capacity(held_out.len());
+    for key in held_out {
+        if taxonomy.id_of(key).is_none() || key == &taxonomy.fallback().key {
+            return Err(Error::Invalid(format!(
+                "held-out class `{key}`: not a class of the taxonomy other than its fallback \
+                 `{}` (classes: {})",
+                taxonomy.fallback().key,
+                taxonomy
+                    .classes()
+                    .iter()
+                    .map(|c| c.key.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        }
+        ids.extend(timelines.classes.iter().position(|c| c == key));
+    }
+    for &s in parts.train.iter().chain(&parts.validation) {
+        timelines.sessions[s]
+            .events
+            .retain(|e| e.class.is_none_or(|c| !ids.contains(&c)));
+    }
+    Ok(())
+}
+
+/// The training events' memory ([`crate::narrator::memory`]), written to `RUN/memory.json`
+/// (what `narrated narrate` recalls from).
+pub(super) fn memory(data: &Data, run: &RunConfig, out: &Path) -> Result<Memory> {
+    let reading = Reading {
+        codebook: run.codebook,
+        chunk_s: run.chunk_s,
+        max_chunks: run.narrator.max_chunks,
+    };
+    let memory = Memory::build(
+        &data.timelines.sessions,
+        &data.parts[0],
+        reading,
+        run.narrator.recall.length_weight,
+    );
+    memory.save(&out.join(MEMORY_FILE))?;
+    Ok(memory)
+}
