@@ -194,19 +194,56 @@ pub fn check_narrate(dir: &Path, seg: &Path, tokens: &Path, shards: &Path, pred:
         assert_eq!(captions[i], n["caption"]);
         assert_eq!(classes[i], n["class_key"]);
     }
+    check_decodings(dir, (seg, &cap), tokens, &narrated, &ours);
+    check_recordings(dir, seg, &cap, &ours);
+    check_joint(dir, seg, &cap, tokens, shards);
+}
+
+/// The same narration with `--draft 0` (the recalled captions as drafts change the
+/// forwards, not the timeline) and with `--decoding rerank` (the same events, each
+/// captioned with one of the memory's captions); `narrated` is the default's output.
+fn check_decodings(
+    dir: &Path,
+    (seg, cap): (&Path, &Path),
+    tokens: &Path,
+    narrated: &Path,
+    ours: &[serde_json::Value],
+) {
     // The recalled captions as drafts change the forwards, not the timeline.
     let plain = dir.join("narrated-draft0");
     run_ok(
         &[
-            &["narrate", "--segmenter", s(seg), "--narrator", s(&cap)][..],
+            &["narrate", "--segmenter", s(seg), "--narrator", s(cap)][..],
             &select(tokens),
             &["--draft", "0", "--out", s(&plain)],
         ]
         .concat(),
     );
     assert_eq!(lines(&plain.join("P03_s1.jsonl")), ours, "--draft 0");
-    check_recordings(dir, seg, &cap, &ours);
-    check_joint(dir, seg, &cap, tokens, shards);
+    // Reranked: the same events, each captioned with one of the memory's captions.
+    let reranked = dir.join("narrated-rerank");
+    run_ok(
+        &[
+            &["narrate", "--segmenter", s(seg), "--narrator", s(cap)][..],
+            &select(tokens),
+            &["--decoding", "rerank", "--out", s(&reranked)],
+        ]
+        .concat(),
+    );
+    assert_eq!(json(&reranked.join("summary.json"))["decoding"], "rerank");
+    assert_eq!(json(&narrated.join("summary.json"))["decoding"], "greedy");
+    let said: Vec<serde_json::Value> = json(&cap.join("memory.json"))["entries"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["caption"].clone())
+        .collect();
+    let picked = lines(&reranked.join("P03_s1.jsonl"));
+    assert_eq!(picked.len(), ours.len());
+    for (r, g) in picked.iter().zip(ours) {
+        assert_eq!(r["start"], g["start"]);
+        assert!(said.contains(&r["caption"]), "{r} is not a memory caption");
+    }
 }
 
 /// `narrated train narrator --joint RUN` trains both stages from that segmenter: the

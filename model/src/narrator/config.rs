@@ -190,6 +190,40 @@ impl RecallConfig {
     }
 }
 
+/// How a caption is chosen at validation, test and narration.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Decoding {
+    /// Greedy decoding with the KV cache (the paper's): open vocabulary. Runs written
+    /// before the setting used it.
+    #[default]
+    Greedy,
+    /// The recalled captions ranked by the trained model's likelihood, the best said
+    /// ([`super::rerank`]): a closed vocabulary, the memory's, chosen by the sensors.
+    Rerank,
+}
+
+impl std::str::FromStr for Decoding {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "greedy" => Ok(Self::Greedy),
+            "rerank" => Ok(Self::Rerank),
+            _ => Err(format!("decoding `{s}`: expected greedy or rerank")),
+        }
+    }
+}
+
+impl std::fmt::Display for Decoding {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Greedy => "greedy",
+            Self::Rerank => "rerank",
+        })
+    }
+}
+
 /// Everything a stage-3 run is trained with.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NarratorConfig {
@@ -212,6 +246,9 @@ pub struct NarratorConfig {
     /// The retrieval-augmented prompt.
     #[serde(default = "RecallConfig::off")]
     pub recall: RecallConfig,
+    /// How captions are chosen (validation, test, narration).
+    #[serde(default)]
+    pub decoding: Decoding,
     /// The Q-Former's width.
     pub width: Width,
     /// Its layers.
@@ -254,6 +291,7 @@ impl Default for NarratorConfig {
             bridge_init: BridgeInit::Uniform,
             align: AlignConfig::default(),
             recall: RecallConfig::default(),
+            decoding: Decoding::Greedy,
             width: Width {
                 d_model: 256,
                 heads: 4,
@@ -277,6 +315,21 @@ impl Default for NarratorConfig {
 }
 
 impl NarratorConfig {
+    /// Whether the settings make sense together.
+    ///
+    /// # Errors
+    /// [`RecallConfig::check`]'s, and reranking with nothing recalled to rank.
+    pub fn check(&self) -> std::result::Result<(), String> {
+        self.recall.check()?;
+        if self.decoding == Decoding::Rerank && self.recall.k == 0 {
+            return Err(
+                "decoding rerank ranks the recalled captions, and recall is 0: nothing to rank"
+                    .into(),
+            );
+        }
+        Ok(())
+    }
+
     /// A few small epochs: tests and the demo.
     #[must_use]
     pub fn quick() -> Self {
@@ -326,5 +379,26 @@ mod tests {
         );
         assert!(RecallConfig { k: 0, ..ok }.check().is_err());
         assert_eq!(RecallConfig::off().check(), Ok(()));
+    }
+
+    #[test]
+    fn reranking_needs_recalled_captions_and_old_runs_decode_greedily() {
+        let rerank = NarratorConfig {
+            decoding: Decoding::Rerank,
+            ..NarratorConfig::default()
+        };
+        assert_eq!(rerank.check(), Ok(()));
+        let nothing = NarratorConfig {
+            recall: RecallConfig::off(),
+            ..rerank.clone()
+        };
+        assert!(nothing.check().unwrap_err().contains("nothing to rank"));
+        let mut json = serde_json::to_value(&rerank).unwrap();
+        assert_eq!(json["decoding"], "rerank");
+        json.as_object_mut().unwrap().remove("decoding");
+        let old: NarratorConfig = serde_json::from_value(json).unwrap();
+        assert_eq!(old.decoding, Decoding::Greedy);
+        assert_eq!("rerank".parse::<Decoding>(), Ok(Decoding::Rerank));
+        assert!("beam".parse::<Decoding>().is_err());
     }
 }

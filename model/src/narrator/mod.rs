@@ -14,6 +14,7 @@
 //! - [`memory`]: the training events' captions, recalled by token similarity into a
 //!   retrieval-augmented prompt (SmallCap) and as the nearest-neighbour captioner;
 //! - [`model`]: the caption loss through the frozen LM, greedy decoding;
+//! - [`rerank`]: the other decoding, the recalled captions ranked by the model;
 //! - [`config`]: every setting of a run, with where its default comes from;
 //! - [`train`]: the resumable training run, early-stopped on validation BERTScore;
 //! - [`joint`]: stage 2 trained in the same steps (the paper's full objective), the
@@ -42,10 +43,12 @@ pub mod narrate;
 pub mod probe;
 pub mod prompt;
 pub mod qformer;
+pub mod rerank;
 pub mod retrieval;
 pub mod score;
 pub mod train;
 
 pub use config::{
-    AlignConfig, BridgeInit, CaptionEnd, NarratorConfig, PromptLayout, QFormerForm, RecallConfig,
+    AlignConfig, BridgeInit, CaptionEnd, Decoding, NarratorConfig, PromptLayout, QFormerForm,
+    RecallConfig,
 };

@@ -19,6 +19,18 @@ use crate::lm::llama::Llama;
 use crate::segmenter::model::{Batch, Segmenter};
 use tch::{Kind, Tensor};
 
+/// What [`Narrator::caption_logits`] gives: one row per caption token.
+struct CaptionLogits {
+    /// `[N, vocabulary]`.
+    logits: Tensor,
+    /// `[N]`, the tokens.
+    targets: Tensor,
+    /// The caption of each row.
+    owner: Vec<i64>,
+    /// Mean semantic tokens per event.
+    semantic: f64,
+}
+
 /// The trainable part of stage 3 (the LM is borrowed, frozen).
 #[derive(Debug)]
 pub struct Narrator {
@@ -111,11 +123,55 @@ impl Narrator {
         train: bool,
         share: bool,
     ) -> (Tensor, f64) {
+        let scored = self.caption_logits(lm, sensors, prompts, captions, train, share);
+        let loss = scored.logits.cross_entropy_for_logits(&scored.targets);
+        (loss, scored.semantic)
+    }
+
+    /// Each caption's mean negative log-likelihood per token (its end included) given its
+    /// event's sensors and prompt, `[B]`, without gradients: how the trained model ranks
+    /// candidate captions ([`super::rerank`]).
+    pub fn caption_nll(
+        &self,
+        lm: &Llama,
+        sensors: &Batch,
+        prompts: &[Prompt],
+        captions: &[Vec<u32>],
+    ) -> Tensor {
+        let _guard = tch::no_grad_guard();
+        let scored = self.caption_logits(lm, sensors, prompts, captions, false, true);
+        let nll = -scored
+            .logits
+            .log_softmax(-1, Kind::Float)
+            .gather(1, &scored.targets.unsqueeze(1), false)
+            .squeeze_dim(1);
+        let device = nll.device();
+        let owner = Tensor::from_slice(&scored.owner).to_device(device);
+        let b = captions.len() as i64;
+        let sum = Tensor::zeros([b], (Kind::Float, device)).index_add(0, &owner, &nll);
+        let count =
+            Tensor::zeros([b], (Kind::Float, device)).index_add(0, &owner, &nll.ones_like());
+        sum / count.clamp_min(1.0)
+    }
+
+    /// The vocabulary logits at every position that predicts a caption token, the tokens
+    /// they predict, and which caption each belongs to; the shared prompt start run once
+    /// when `share`.
+    fn caption_logits(
+        &self,
+        lm: &Llama,
+        sensors: &Batch,
+        prompts: &[Prompt],
+        captions: &[Vec<u32>],
+        train: bool,
+        share: bool,
+    ) -> CaptionLogits {
         let shared = shared_before(prompts).filter(|_| share);
         let parts = inputs(lm, sensors, prompts, self, train, shared.is_some());
         let mut seqs = Vec::with_capacity(parts.len());
         let mut at = Vec::new();
         let mut targets = Vec::new();
+        let mut owner = Vec::new();
         let mut semantic = 0i64;
         for ((x, m), caption) in parts.into_iter().zip(captions) {
             semantic += m;
@@ -126,6 +182,7 @@ impl Narrator {
                 // Position context − 1 + k (after the shared start) predicts caption token k.
                 at.push((seqs.len() - 1, context - 1 + k as i64));
                 targets.push(i64::from(t));
+                owner.push(seqs.len() as i64 - 1);
             }
         }
         let t_max = seqs.iter().map(|s| s.size()[0]).max().unwrap_or(1);
@@ -158,9 +215,12 @@ impl Narrator {
         let flat: Vec<i64> = at.iter().map(|&(b, t)| b as i64 * t_max + t).collect();
         let device = hidden.device();
         let rows = hidden.index_select(0, &Tensor::from_slice(&flat).to_device(device));
-        let logits = lm.project(&rows);
-        let loss = logits.cross_entropy_for_logits(&Tensor::from_slice(&targets).to_device(device));
-        (loss, semantic as f64 / captions.len().max(1) as f64)
+        CaptionLogits {
+            logits: lm.project(&rows),
+            targets: Tensor::from_slice(&targets).to_device(device),
+            owner,
+            semantic: semantic as f64 / captions.len().max(1) as f64,
+        }
     }
 
     /// Greedy captions (token ids, the end of turn excluded) of a batch of events,
@@ -285,6 +345,37 @@ mod tests {
         );
     }
 
+    /// On a trained two-event narrator, the captions come from the sensors: each event's
+    /// caption given the other's tokens costs nats (the header is the same for both); in
+    /// reranking each event's own caption is the more likely of the two; and a caption's
+    /// mean NLL is the loss of that caption alone.
+    fn check_sensors_decide(
+        narrator: &Narrator,
+        lm: &Llama,
+        sensors_of: &dyn Fn(&[usize]) -> Batch,
+        prompts: &[Prompt],
+        captions: &[Vec<u32>],
+        form: QFormerForm,
+    ) {
+        let d = super::super::dependence::losses(narrator, lm, sensors_of, prompts, captions, 2);
+        assert!(d.gain() > 1.0, "{form}: {d:?}");
+        let events = [0, 0, 1, 1];
+        let candidates = [0, 1, 0, 1].map(|c| captions[c].clone());
+        let asked = events.map(|e| prompts[e].clone());
+        let nll: Vec<f64> = Vec::try_from(
+            narrator
+                .caption_nll(lm, &sensors_of(&events), &asked, &candidates)
+                .to_kind(Kind::Double),
+        )
+        .unwrap();
+        assert!(nll[0] < nll[1] && nll[3] < nll[2], "{form}: {nll:?}");
+        let (alone, _) = narrator.loss(lm, &sensors_of(&[1]), &prompts[1..], &captions[1..], false);
+        assert!(
+            (alone.double_value(&[]) - nll[3]).abs() < 1e-4,
+            "{form}: {nll:?}"
+        );
+    }
+
     /// Two events with the same prompt whose tokens and captions differ, on a random tiny LM:
     /// a Q-Former that can read the tokens learns to say each one's caption, the LM's
     /// weights never change, and greedy decoding then says them. `joint`: the Q-Former
@@ -381,8 +472,6 @@ mod tests {
         // captions already verbatim): one token per position, no attention across them.
         let factor = if pooled { 0.2 } else { 0.1 };
         assert!(last < factor * first, "{form}: loss {first} → {last}");
-        // The captions come from the sensors: each event's caption given the other's
-        // tokens costs nats (the header is the same for both).
         let sensors_of = |idx: &[usize]| {
             let pick = Tensor::from_slice(&idx.iter().map(|&i| i as i64).collect::<Vec<_>>());
             Batch {
@@ -391,9 +480,7 @@ mod tests {
                 padding: batch.padding.index_select(0, &pick),
             }
         };
-        let d =
-            super::super::dependence::losses(&narrator, &lm, &sensors_of, &prompts, &captions, 2);
-        assert!(d.gain() > 1.0, "{form}: {d:?}");
+        check_sensors_decide(&narrator, &lm, &sensors_of, &prompts, &captions, form);
         let after_lm = lm
             .project(&lm.embed(&[1, 2, 3]))
             .sum(Kind::Float)

@@ -10,6 +10,7 @@
 //! `predictions.arrow`, captions and classes filled.
 
 use super::classes::{ClassFrom, ClassMapper};
+use super::config::Decoding;
 use super::events::CaptionEvent;
 use super::memory::{MEMORY_FILE, Memory};
 use super::model::Narrator;
@@ -122,7 +123,7 @@ pub struct NarratedLine {
     /// The segmenter's event.
     #[serde(flatten)]
     pub event: PredictionLine,
-    /// The greedy caption, normalized.
+    /// The caption (greedy, or reranked: [`NarrateSummary::decoding`]), normalized.
     pub caption: String,
     /// Its taxonomy class.
     pub class_key: String,
@@ -146,6 +147,9 @@ pub struct NarrateSummary {
     pub recordings: Vec<PathBuf>,
     /// The segmenter's threshold.
     pub threshold: f64,
+    /// How the captions were chosen.
+    #[serde(default)]
+    pub decoding: Decoding,
     /// Events per session.
     pub sessions: BTreeMap<String, usize>,
     /// Events per class.
@@ -174,6 +178,8 @@ pub struct NarrateOptions<'a> {
     pub device: Device,
     /// Most recalled-caption tokens checked per decoding step ([`Captioner::draft`]).
     pub draft: usize,
+    /// The decoding (the narrator run's when `None`).
+    pub decoding: Option<Decoding>,
 }
 
 /// Per session, its narrated events.
@@ -246,6 +252,7 @@ pub fn narrate(
             k: cfg.recall.k,
         }),
         draft: opts.draft,
+        decoding: opts.decoding.unwrap_or(cfg.decoding),
     };
     let total: usize = timelines_lines.iter().map(|(_, l)| l.len()).sum();
     progress.start("captioning events", Some(total as u64));
@@ -288,6 +295,7 @@ pub fn narrate(
         tokens: Some(opts.tokens.to_owned()),
         recordings: Vec::new(),
         threshold: seg_summary.threshold,
+        decoding: captioner.decoding,
         sessions: out.iter().map(|(s, l)| (s.clone(), l.len())).collect(),
         classes,
         seconds: started.elapsed().as_secs_f64(),

@@ -7,6 +7,7 @@
 //! paper used roberta-large), so every figure is reported with its [`BertScoreConfig`].
 
 use super::classes::{ClassFrom, ClassMapper};
+use super::config::Decoding;
 use super::events::{CaptionEvent, normalize_caption, sensor_batch};
 use super::memory::Memory;
 use super::model::Narrator;
@@ -93,6 +94,8 @@ pub struct Captioner<'a> {
     /// Most tokens of a recalled caption proposed per decoding step
     /// ([`crate::lm::draft`]; 0: one token a step). Only speed depends on it.
     pub draft: usize,
+    /// Greedy decoding, or the recalled captions reranked ([`super::rerank`]).
+    pub decoding: Decoding,
 }
 
 /// The default of [`Captioner::draft`]: room for a whole expert caption (under 16 tokens)
@@ -133,8 +136,12 @@ impl Captioner<'_> {
         Ok(Lookup::new(rows, self.draft))
     }
 
-    /// Greedy captions of `events`, normalized.
+    /// The captions of `events` (greedy, or reranked: [`Captioner::decoding`]),
+    /// normalized.
     pub fn caption(&self, events: &[CaptionEvent], progress: &dyn Progress) -> Result<Vec<String>> {
+        if self.decoding == Decoding::Rerank {
+            return self.rerank(events, progress);
+        }
         let recalled = self.recalled(events);
         let prompts = prompts(self.lm, self.layout, self.timelines, events, &recalled)?;
         let size = self.batch.max(1);

@@ -10,6 +10,7 @@ use crate::settings::Settings;
 use anyhow::Context;
 use clap::Args;
 use narrated_eval::text::TextEncoder;
+use narrated_model::narrator::Decoding;
 use narrated_model::narrator::joint::SEGMENTER as JOINT_SEGMENTER;
 use narrated_model::narrator::narrate::{self, NarrateOptions};
 use narrated_model::narrator::score::DRAFT_TOKENS;
@@ -92,6 +93,11 @@ pub struct NarrateArgs {
     /// decoding: the same captions, in fewer forwards; 0: one token a step).
     #[arg(long, value_name = "N", default_value_t = DRAFT_TOKENS)]
     draft: usize,
+    /// How captions are chosen: greedy (open vocabulary) or rerank (the recalled
+    /// training captions ranked by the model, the most likely said). Default: the
+    /// narrator run's setting (`config.json`, greedy unless trained with another).
+    #[arg(long, value_name = "HOW")]
+    decoding: Option<Decoding>,
     /// Output folder (must not exist or be empty).
     #[arg(long, required_unless_present_any = ["store", "recordings"])]
     out: Option<PathBuf>,
@@ -163,6 +169,7 @@ impl NarrateArgs {
             encoder: encoder.as_ref(),
             device,
             draft: self.draft,
+            decoding: self.decoding,
         };
         let (sessions, mut summary) = narrate::narrate(&opts, &Bars::new(quiet))?;
         let dirs = match &prepared {

@@ -8,7 +8,9 @@ use anyhow::Context;
 use clap::Args;
 use narrated_model::narrator::joint::JointOptions;
 use narrated_model::narrator::train::{TrainOptions, TrainReport, train};
-use narrated_model::narrator::{BridgeInit, CaptionEnd, NarratorConfig, PromptLayout, QFormerForm};
+use narrated_model::narrator::{
+    BridgeInit, CaptionEnd, Decoding, NarratorConfig, PromptLayout, QFormerForm,
+};
 use narrated_model::segmenter::config::SegmenterTrainConfig;
 use narrated_model::split::SplitSpec;
 use narrated_weights::registry;
@@ -143,6 +145,8 @@ pub struct NarratorSettings {
     recall: Option<usize>,
     #[arg(long, value_name = "P", help = help("Share of training events whose prompt recalls no captions, drawn each epoch, so that the caption loss keeps passing through the Q-Former's prefix (0 to 1; validation, test and narrate always recall).", NarratorConfig::default().recall.dropout))]
     recall_dropout: Option<f64>,
+    #[arg(long, value_name = "HOW", help = help("How validation, test and narrate choose captions: greedy (greedy decoding, open vocabulary) or rerank (the recalled captions ranked by the model's likelihood, the most likely said; needs --recall 1 or more). A finished run resumed with another decoding is closed again with it.", NarratorConfig::default().decoding))]
+    decoding: Option<Decoding>,
     #[arg(long, help = help("Epoch limit.", NarratorConfig::default().max_epochs))]
     epochs: Option<usize>,
     #[arg(long, help = help("Training events per epoch (0: all).", NarratorConfig::default().events_per_epoch))]
@@ -174,6 +178,7 @@ impl NarratorSettings {
         set(&mut c.align.weight, self.align_weight);
         set(&mut c.recall.k, self.recall);
         set(&mut c.recall.dropout, self.recall_dropout);
+        set(&mut c.decoding, self.decoding);
         set(&mut c.max_epochs, self.epochs);
         set(&mut c.events_per_epoch, self.events_per_epoch);
         set(&mut c.val_events, self.val_events);

@@ -205,7 +205,7 @@ fn build(
 pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport> {
     let started = Instant::now();
     let cfg = &opts.config;
-    cfg.recall.check().map_err(Error::Invalid)?;
+    cfg.check().map_err(Error::Invalid)?;
     let device = opts.device.resolve()?;
     progress.start("loading tokens, narrations and the language model", None);
     let data = load_data(opts)?;
@@ -326,6 +326,7 @@ fn captioner<'a>(
             k: cfg.recall.k,
         }),
         draft: DRAFT_TOKENS,
+        decoding: cfg.decoding,
     })
 }
 

@@ -202,12 +202,15 @@ pub(super) fn run_config(
     })
 }
 
-/// What a resumed run may change: how long it trains and reports, and where its inputs
-/// (the same content) now lie.
+/// What a resumed run may change: how long it trains and reports, how it decodes (a
+/// finished run resumed with another decoding is closed again with it; in an unfinished
+/// one the epochs after the change are scored with it), and where its inputs (the same
+/// content) now lie.
 pub(super) fn relax(saved: &mut RunConfig, new: &RunConfig) {
     saved.narrator.max_epochs = new.narrator.max_epochs;
     saved.narrator.patience = new.narrator.patience;
     saved.narrator.report_events = new.narrator.report_events;
+    saved.narrator.decoding = new.narrator.decoding;
     if saved.lm_sha256 == new.lm_sha256 {
         saved.lm.clone_from(&new.lm);
     }
