@@ -15,7 +15,7 @@
 //!
 //! [`Narrator::caption_nll`]: super::model::Narrator::caption_nll
 
-use super::events::{CaptionEvent, normalize_caption, sensor_batch};
+use super::events::{CaptionEvent, normalize_caption};
 use super::prompt;
 use super::score::Captioner;
 use crate::Result;
@@ -59,14 +59,7 @@ impl Captioner<'_> {
             let nll: Vec<f64> = if refs.is_empty() {
                 Vec::new()
             } else {
-                let sensors = sensor_batch(
-                    self.timelines,
-                    &refs,
-                    self.chunk_s,
-                    self.max_chunks,
-                    self.codebook,
-                    self.device,
-                );
+                let sensors = self.sensors(&refs);
                 let t = self
                     .narrator
                     .caption_nll(&self.lm.model, &sensors, &ps, &targets);
@@ -87,14 +80,7 @@ impl Captioner<'_> {
 
     /// One event's greedy caption, normalized.
     fn greedy_one(&self, e: &CaptionEvent, p: &prompt::Prompt) -> Result<String> {
-        let sensors = sensor_batch(
-            self.timelines,
-            &[e],
-            self.chunk_s,
-            self.max_chunks,
-            self.codebook,
-            self.device,
-        );
+        let sensors = self.sensors(&[e]);
         let ids = self.narrator.caption(
             &self.lm.model,
             (&sensors, std::slice::from_ref(p)),

@@ -15,6 +15,7 @@ use super::prompt::{self, Prompt, PromptLayout};
 use crate::lm::LanguageModel;
 use crate::lm::draft::Lookup;
 use crate::segmenter::data::Timeline;
+use crate::segmenter::model::Batch;
 use crate::{Error, Result};
 use narrated_dataset::Progress;
 use narrated_dataset::Taxonomy;
@@ -122,6 +123,18 @@ impl Captioner<'_> {
         )
     }
 
+    /// The sensor tokens of a batch of events.
+    pub(super) fn sensors(&self, events: &[&CaptionEvent]) -> Batch {
+        sensor_batch(
+            self.timelines,
+            events,
+            self.chunk_s,
+            self.max_chunks,
+            self.codebook,
+            self.device,
+        )
+    }
+
     /// The drafts of a batch: each event's recalled captions as caption targets are
     /// tokenized (their end included), the most similar first.
     fn drafts(&self, recalled: &[Vec<String>]) -> Result<Lookup> {
@@ -151,14 +164,7 @@ impl Captioner<'_> {
                 .get(i * size..)
                 .map_or(&[][..], |r| &r[..r.len().min(size)]);
             let refs: Vec<&CaptionEvent> = chunk.iter().collect();
-            let sensors = sensor_batch(
-                self.timelines,
-                &refs,
-                self.chunk_s,
-                self.max_chunks,
-                self.codebook,
-                self.device,
-            );
+            let sensors = self.sensors(&refs);
             let ids = self.narrator.caption(
                 &self.lm.model,
                 (&sensors, ps),
