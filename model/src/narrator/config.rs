@@ -147,6 +147,11 @@ pub struct RecallConfig {
     /// narration always recall. 0: off (the default, and what runs saved without it did).
     #[serde(default)]
     pub dropout: f64,
+    /// State each recalled caption's similarity to the event in the prompt
+    /// ([`super::prompt::shown`]), so that how much to trust a recalled caption is
+    /// something the LM can read. Off by default (and in runs saved without it).
+    #[serde(default)]
+    pub similarity: bool,
 }
 
 impl Default for RecallConfig {
@@ -156,6 +161,7 @@ impl Default for RecallConfig {
             k: 4,
             length_weight: 0.1,
             dropout: 0.0,
+            similarity: false,
         }
     }
 }

@@ -266,14 +266,14 @@ impl Memory {
         &self.file.entries
     }
 
-    /// The entries by similarity to `e`, best first (ties by entry order), leaving out
-    /// `participant`'s.
+    /// The entries by similarity to `e`, best first (ties by entry order), with their
+    /// similarities, leaving out `participant`'s.
     fn ranked(
         &self,
         timelines: &[Timeline],
         e: &CaptionEvent,
         participant: Option<&str>,
-    ) -> Vec<usize> {
+    ) -> Vec<(usize, f64)> {
         let q = key(
             &self
                 .reading()
@@ -301,7 +301,7 @@ impl Memory {
             })
             .collect();
         scored.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-        scored.into_iter().map(|(i, _)| i).collect()
+        scored
     }
 
     /// The `k` most similar entries' captions for each of `events`, distinct, best
@@ -314,18 +314,34 @@ impl Memory {
         k: usize,
         own_out: bool,
     ) -> Vec<Vec<String>> {
+        self.recall_scored(timelines, events, k, own_out)
+            .into_iter()
+            .map(|said| said.into_iter().map(|(c, _)| c).collect())
+            .collect()
+    }
+
+    /// [`Memory::recall`] with each caption's similarity (that of its most similar
+    /// entry).
+    #[must_use]
+    pub fn recall_scored(
+        &self,
+        timelines: &[Timeline],
+        events: &[CaptionEvent],
+        k: usize,
+        own_out: bool,
+    ) -> Vec<Vec<(String, f64)>> {
         events
             .iter()
             .map(|e| {
                 let own = own_out.then(|| timelines[e.session].participant.as_str());
-                let mut out: Vec<String> = Vec::with_capacity(k);
-                for i in self.ranked(timelines, e, own) {
+                let mut out: Vec<(String, f64)> = Vec::with_capacity(k);
+                for (i, similarity) in self.ranked(timelines, e, own) {
                     if out.len() == k {
                         break;
                     }
                     let c = &self.file.entries[i].caption;
-                    if !out.contains(c) {
-                        out.push(c.clone());
+                    if !out.iter().any(|(said, _)| said == c) {
+                        out.push((c.clone(), similarity));
                     }
                 }
                 out
@@ -417,11 +433,15 @@ mod tests {
             vec!["walk ahead".to_owned(), "walk on".to_owned()]
         );
         assert_eq!(recalled[1][0], "sit still");
-        // Without the exclusion an event finds itself first.
+        // Without the exclusion an event finds itself first, at similarity 1 (the same
+        // histogram, the same length).
         assert_eq!(
             memory.recall(&timelines, &train[..1], 1, false)[0],
             vec!["walk forward".to_owned()]
         );
+        let scored = memory.recall_scored(&timelines, &train[..1], 3, false);
+        assert!((scored[0][0].1 - 1.0).abs() < 1e-6, "{scored:?}");
+        assert!(scored[0].windows(2).all(|w| w[0].1 >= w[1].1), "{scored:?}");
     }
 
     /// A query with a position the memory lacks (and one it has) is compared on the

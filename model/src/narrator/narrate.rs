@@ -250,6 +250,7 @@ pub fn narrate(
         recall: trained.memory.as_ref().map(|memory| Recall {
             memory,
             k: cfg.recall.k,
+            similarity: cfg.recall.similarity,
         }),
         draft: opts.draft,
         decoding: opts.decoding.unwrap_or(cfg.decoding),

@@ -169,6 +169,27 @@ pub fn recall_sentence(captions: &[String]) -> String {
     format!("Similar recordings show: {}. ", captions.join("; "))
 }
 
+/// The recalled captions as the prompt states them: with `similarity`, each followed by
+/// its similarity to the event, two decimals (`walking to the door (0.82)`); without,
+/// the captions alone.
+#[must_use]
+pub fn shown(recalled: Vec<Vec<(String, f64)>>, similarity: bool) -> Vec<Vec<String>> {
+    recalled
+        .into_iter()
+        .map(|said| {
+            said.into_iter()
+                .map(|(c, s)| {
+                    if similarity {
+                        format!("{c} ({s:.2})")
+                    } else {
+                        c
+                    }
+                })
+                .collect()
+        })
+        .collect()
+}
+
 /// [`event`] with the captions `recalled` for it, said right before the request to
 /// describe (after the semantic tokens in either layout):
 ///
@@ -215,6 +236,8 @@ pub fn target(tokenizer: &Tokenizer, caption: &str, end: u32) -> Result<Vec<u32>
 
 #[cfg(test)]
 mod tests {
+    use super::{recall_sentence, shown};
+
     #[test]
     fn the_header_states_the_interval_and_the_positions() {
         assert_eq!(
@@ -222,6 +245,19 @@ mod tests {
             "Describe the activity between 12.4 and 18.0 seconds using IMU evidence from \
              pelvis, wrist_r."
         );
+    }
+
+    #[test]
+    fn similarities_follow_their_captions_when_asked() {
+        let scored = vec![vec![
+            ("walking".to_owned(), 0.8234),
+            ("sitting".to_owned(), 0.5),
+        ]];
+        assert_eq!(
+            recall_sentence(&shown(scored.clone(), true)[0]),
+            "Similar recordings show: walking (0.82); sitting (0.50). "
+        );
+        assert_eq!(shown(scored, false), [["walking", "sitting"]]);
     }
 
     #[test]

@@ -64,6 +64,8 @@ pub struct Recall<'a> {
     pub memory: &'a Memory,
     /// Captions per prompt.
     pub k: usize,
+    /// Whether the prompt states their similarities ([`super::RecallConfig::similarity`]).
+    pub similarity: bool,
 }
 
 /// What [`caption_events`] needs besides the events.
@@ -107,20 +109,27 @@ impl Captioner<'_> {
     /// The captions each of `events` recalls into its prompt (none without a memory).
     #[must_use]
     pub fn recalled(&self, events: &[CaptionEvent]) -> Vec<Vec<String>> {
-        self.recall.map_or_else(Vec::new, |r| {
-            r.memory.recall(self.timelines, events, r.k, false)
-        })
+        self.recall_both(events).0
+    }
+
+    /// Each event's recalled captions, and the same as its prompt states them (with
+    /// their similarities where the run was trained so: [`prompt::shown`]).
+    fn recall_both(&self, events: &[CaptionEvent]) -> (Vec<Vec<String>>, Vec<Vec<String>>) {
+        let Some(r) = self.recall else {
+            return (Vec::new(), Vec::new());
+        };
+        let scored = r.memory.recall_scored(self.timelines, events, r.k, false);
+        let plain = scored
+            .iter()
+            .map(|said| said.iter().map(|(c, _)| c.clone()).collect())
+            .collect();
+        (plain, prompt::shown(scored, r.similarity))
     }
 
     /// The prompts of `events`, with what they recall.
     pub fn prompts(&self, events: &[CaptionEvent]) -> Result<Vec<Prompt>> {
-        prompts(
-            self.lm,
-            self.layout,
-            self.timelines,
-            events,
-            &self.recalled(events),
-        )
+        let shown = self.recall_both(events).1;
+        prompts(self.lm, self.layout, self.timelines, events, &shown)
     }
 
     /// The sensor tokens of a batch of events.
@@ -155,8 +164,8 @@ impl Captioner<'_> {
         if self.decoding == Decoding::Rerank {
             return self.rerank(events, progress);
         }
-        let recalled = self.recalled(events);
-        let prompts = prompts(self.lm, self.layout, self.timelines, events, &recalled)?;
+        let (recalled, shown) = self.recall_both(events);
+        let prompts = prompts(self.lm, self.layout, self.timelines, events, &shown)?;
         let size = self.batch.max(1);
         let mut out = Vec::with_capacity(events.len());
         for (i, (chunk, ps)) in events.chunks(size).zip(prompts.chunks(size)).enumerate() {

@@ -145,6 +145,10 @@ pub struct NarratorSettings {
     recall: Option<usize>,
     #[arg(long, value_name = "P", help = help("Share of training events whose prompt recalls no captions, drawn each epoch, so that the caption loss keeps passing through the Q-Former's prefix (0 to 1; validation, test and narrate always recall).", NarratorConfig::default().recall.dropout))]
     recall_dropout: Option<f64>,
+    /// State each recalled caption's similarity to the event in the prompt (two decimals
+    /// after it), in training, validation, test and narrate.
+    #[arg(long)]
+    recall_similarity: bool,
     #[arg(long, value_name = "HOW", help = help("How validation, test and narrate choose captions: greedy (greedy decoding, open vocabulary) or rerank (the recalled captions ranked by the model's likelihood, the most likely said; needs --recall 1 or more). A finished run resumed with another decoding is closed again with it.", NarratorConfig::default().decoding))]
     decoding: Option<Decoding>,
     #[arg(long, help = help("Epoch limit.", NarratorConfig::default().max_epochs))]
@@ -178,6 +182,7 @@ impl NarratorSettings {
         set(&mut c.align.weight, self.align_weight);
         set(&mut c.recall.k, self.recall);
         set(&mut c.recall.dropout, self.recall_dropout);
+        c.recall.similarity |= self.recall_similarity;
         set(&mut c.decoding, self.decoding);
         set(&mut c.max_epochs, self.epochs);
         set(&mut c.events_per_epoch, self.events_per_epoch);

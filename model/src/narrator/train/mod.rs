@@ -324,6 +324,7 @@ fn captioner<'a>(
         recall: (cfg.recall.k > 0).then_some(Recall {
             memory,
             k: cfg.recall.k,
+            similarity: cfg.recall.similarity,
         }),
         draft: DRAFT_TOKENS,
         decoding: cfg.decoding,

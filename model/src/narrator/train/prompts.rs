@@ -30,7 +30,10 @@ impl TrainingPrompts {
         let (sessions, events) = (&data.timelines.sessions, &data.parts[0]);
         let recalled = match cfg.recall.k {
             0 => Vec::new(),
-            k => memory.recall(sessions, events, k, true),
+            k => prompt::shown(
+                memory.recall_scored(sessions, events, k, true),
+                cfg.recall.similarity,
+            ),
         };
         let dropout = cfg.recall.dropout;
         Ok(Self {
