@@ -170,13 +170,17 @@ fn localization(
          |---|---|---:|---:|---:|---:|---:|---:|\n",
     );
     // The closed-set XS row of the highest mean mAP, for the comparison with stage 2.
-    let mut best: Option<(&str, f64, Vec<f64>)> = None;
+    let mut best: Option<stage2::Best> = None;
     for (p, arch, w) in keys {
-        let loc: Vec<&crate::segmenter::eval::Scores> = cells
+        let scored: Vec<(&str, u64, &crate::segmenter::eval::Scores)> = cells
             .iter()
             .filter(|c| c.protocol == p && c.arch == arch && c.window_s == w)
-            .filter_map(|c| c.report.test.as_ref().and_then(|t| t.localization.as_ref()))
+            .filter_map(|c| {
+                let l = c.report.test.as_ref()?.localization.as_ref()?;
+                Some((c.fold.as_str(), c.seed, l))
+            })
             .collect();
+        let loc: Vec<_> = scored.iter().map(|c| c.2).collect();
         let _ = write!(
             s,
             "| {} | {} | {w} s | {} |",
@@ -201,13 +205,17 @@ fn localization(
             }
         }
         s.push('\n');
-        let maps: Vec<f64> = loc.iter().map(|l| l.map).collect();
-        let mean = |v: &[f64]| mean_std(v).0;
+        let maps: Vec<(&str, u64, f64)> = scored.iter().map(|c| (c.0, c.1, c.2.map)).collect();
+        let mean = |v: &[(&str, u64, f64)]| crate::stats::column(v, |c| Some(c.2)).0;
         if p == Protocol::Xs
             && !maps.is_empty()
-            && best.as_ref().is_none_or(|b| mean(&maps) > mean(&b.2))
+            && best.as_ref().is_none_or(|b| mean(&maps) > mean(&b.cells))
         {
-            best = Some((arch.title(), w, maps));
+            best = Some(stage2::Best {
+                model: arch.title(),
+                window: w,
+                cells: maps,
+            });
         }
     }
     narrator_tables::localization_rows(s, narrators, protocols);
@@ -221,11 +229,7 @@ fn localization(
          rows (where `--stage2` names an ablation): `narrated train segmenter-ablation`'s \
          cells on this export and these folds, over folds × seeds.\n",
     );
-    stage2::versus(
-        s,
-        stage2,
-        best.as_ref().map(|(m, w, v)| (*m, *w, v.as_slice())),
-    );
+    stage2::versus(s, stage2, best.as_ref());
 }
 
 /// Every cell's validation and test figures as CSV.

@@ -116,31 +116,65 @@ pub(super) fn rows(s: &mut String, cells: &[Cell]) {
     }
 }
 
-/// The sentence the external-dataset acceptance asks for: does the full stage 2 beat
-/// the best closed-set model's merged-interval mAP in this run, and by how much.
-/// `best`: that model's title, window, and its cells' XS test mAPs.
-pub(super) fn versus(s: &mut String, cells: &[Cell], best: Option<(&str, f64, &[f64])>) {
-    let full: Vec<f64> = cells
-        .iter()
-        .filter(|c| c.row == FULL_ROW)
-        .map(|c| c.test.map)
-        .collect();
-    let Some((model, window, theirs)) = best else {
+/// The closed-set model stage 2 is compared with: the XS row of the highest mean mAP.
+pub(super) struct Best<'a> {
+    /// Its title.
+    pub model: &'a str,
+    /// Its window, s.
+    pub window: f64,
+    /// Its cells' `(fold, seed, test mAP)`.
+    pub cells: Vec<(&'a str, u64, f64)>,
+}
+
+/// The sentences the external-dataset acceptance asks for: does the full stage 2 beat
+/// the best closed-set model's merged-interval mAP in this run, and by how much — on the
+/// means, then paired by (fold, seed) over the cells both have, since a lead on the mean
+/// can hide cells where it is behind (the brief's "a distribution, not a seed").
+pub(super) fn versus(s: &mut String, cells: &[Cell], best: Option<&Best>) {
+    let full: Vec<&Cell> = cells.iter().filter(|c| c.row == FULL_ROW).collect();
+    let Some(best) = best else {
         return;
     };
-    if full.is_empty() || theirs.is_empty() {
+    if full.is_empty() || best.cells.is_empty() {
         return;
     }
-    let (ours, sd) = mean_std(&full);
-    let (them, their_sd) = mean_std(theirs);
+    let maps: Vec<f64> = full.iter().map(|c| c.test.map).collect();
+    let theirs: Vec<f64> = best.cells.iter().map(|c| c.2).collect();
+    let (ours, sd) = mean_std(&maps);
+    let (them, their_sd) = mean_std(&theirs);
     let _ = writeln!(
         s,
-        "\nStage 2 (full) against the best closed-set timeline of this run ({model}, {window} s \
+        "\nStage 2 (full) against the best closed-set timeline of this run ({}, {} s \
          windows), XS mAP: {ours:.1} ± {sd:.1} (n = {}) vs {them:.1} ± {their_sd:.1} (n = {}), \
          {:+.1} points.",
-        full.len(),
+        best.model,
+        best.window,
+        maps.len(),
         theirs.len(),
         ours - them
+    );
+    let leads: Vec<f64> = full
+        .iter()
+        .filter_map(|c| {
+            let (_, _, map) = best.cells.iter().find(|b| b.0 == c.fold && b.1 == c.seed)?;
+            Some(c.test.map - map)
+        })
+        .collect();
+    if leads.is_empty() {
+        return;
+    }
+    let (lead, lead_sd) = mean_std(&leads);
+    let ahead = leads.iter().filter(|&&d| d > 0.0).count();
+    let (low, high) = leads
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &d| {
+            (lo.min(d), hi.max(d))
+        });
+    let _ = writeln!(
+        s,
+        "Paired by fold and seed over the {} cells both have: stage 2 is ahead in {ahead}, \
+         by {lead:+.1} ± {lead_sd:.1} points ({low:+.1} to {high:+.1}).",
+        leads.len()
     );
 }
 
@@ -234,13 +268,40 @@ mod tests {
              | xs | Stage 2 ablation: no fragment fusion | — | 1 | 30.0 ± 0.0 | 31.0 ± 0.0 | 80.0 ± 0.0 | 0.50 ± 0.00 |\n"
         );
         let mut s = String::new();
-        versus(&mut s, &cells, Some(("TinyHAR", 2.0, &[40.0, 50.0])));
+        let best = |cells: Vec<(&'static str, u64, f64)>| Best {
+            model: "TinyHAR",
+            window: 2.0,
+            cells,
+        };
+        versus(
+            &mut s,
+            &cells,
+            Some(&best(vec![("P01", 0, 40.0), ("P02", 0, 50.0)])),
+        );
         assert!(
             s.contains("(TinyHAR, 2 s windows), XS mAP: 65.0 ± 7.1 (n = 2) vs 45.0 ± 7.1 (n = 2), +20.0 points"),
             "{s}"
         );
+        assert!(
+            s.contains("over the 2 cells both have: stage 2 is ahead in 2, by +20.0 ± 0.0 points (+20.0 to +20.0)"),
+            "{s}"
+        );
+        // Paired only where both have the cell: P02 at seed 1 is not stage 2's P02 at 0.
         let mut s = String::new();
-        versus(&mut s, &cells[2..], Some(("TinyHAR", 2.0, &[40.0])));
+        versus(
+            &mut s,
+            &cells,
+            Some(&best(vec![("P01", 0, 70.0), ("P02", 1, 50.0)])),
+        );
+        assert!(
+            s.contains("over the 1 cells both have: stage 2 is ahead in 0, by -10.0 ± 0.0 points (-10.0 to -10.0)"),
+            "{s}"
+        );
+        let mut s = String::new();
+        versus(&mut s, &cells, Some(&best(vec![("P03", 0, 40.0)])));
+        assert!(s.contains("+25.0 points") && !s.contains("Paired"), "{s}");
+        let mut s = String::new();
+        versus(&mut s, &cells[2..], Some(&best(vec![("P01", 0, 40.0)])));
         assert!(s.is_empty(), "no full row, no comparison: {s}");
     }
 }
