@@ -13,16 +13,20 @@
 #   misses      each fold's full stage-2 run (first seed) segments its test subject, and
 #               examples/hapt/misses.py classes every expert interval it misses
 #               (DIR/stage2/misses.md)
+#   narrator    stage 3 per fold, seed 0, the default narrator (DIR/narrator/xs-<fold>,
+#               where the benchmark's --narrators reads it) on the fold's Spectral tokens:
+#               the stage2 step's (DIR/stage2/tokens-spectral-<fold>) where they exist, else
+#               a tokenizer trained with the stage-2 tokenizers' settings (DIR/narrator/tok-<fold>)
 #   benchmark   the closed-set baselines over the folds (1, 2, 5 s windows), with the
-#               finished stage-2 ablation and tokenizer folders read in (DIR/bench)
+#               finished stage-2 ablation, tokenizer and narrator folders read in (DIR/bench)
 #   collect     copy the small result files of every finished folder (tables, cells,
 #               each run's report.json, config.json and metrics.jsonl; no weights) to
 #               RESULTS (default docs/results/hapt in the repository), so that they outlive DIR
 #
-# Usage: examples/hapt/pipeline.sh DIR [prep|tokenizers|stage2|misses|benchmark|collect] …
+# Usage: examples/hapt/pipeline.sh DIR [prep|tokenizers|stage2|misses|narrator|benchmark|collect] …
 #   FOLDS="P01 P02 P03 P04 P05"  SEEDS=0,1,2  EPOCHS=10   (the stage-2 tokenizers' settings:
 #   10 epochs at most, the plateau schedule halving the rate after 3 flat epochs)
-#   STAGE2_ARGS, BENCH_ARGS: further flags of those commands (e.g. "--device cuda")
+#   STAGE2_ARGS, NARRATOR_ARGS, BENCH_ARGS: further flags of those commands (e.g. "--device cuda")
 set -euo pipefail
 root="$(cd "$(dirname "$0")/../.." && pwd)"
 bin="${NARRATED:-$root/target/debug/narrated}"
@@ -33,7 +37,8 @@ dir="$(cd "$dir" && pwd)"
 folds="${FOLDS:-P01 P02 P03 P04 P05}"
 seeds="${SEEDS:-0,1,2}"
 epochs="${EPOCHS:-10}"
-timed() { /usr/bin/time -f "$1: %e s wall, %M kB max RSS" -a -o "$dir/times.log" "${@:2}"; }
+# shellcheck source=examples/lib/train.sh
+source "$root/examples/lib/train.sh"
 
 prep() {
   "$bin" -q models install hapt >/dev/null
@@ -78,10 +83,12 @@ collect() {
     rel="${d#"$dir"/}"
     case "$rel" in raw/* | store/* | shards/*) continue ;; esac
     mkdir -p "$dest/$rel"
-    for f in "$d"/*.md "$d"/*.csv "$d"/*.json "$d"/*.svg "$d"/metrics.jsonl; do
-      [ -f "$f" ] && cp "$f" "$dest/$rel/"
+    for f in "$d"/*.md "$d"/*.csv "$d"/*.json "$d"/*.svg "$d"/metrics.jsonl "$d"/captions.jsonl; do
+      # A narrator's memory (the training events' codes, ≈ 0.5 MB) is rebuilt by training.
+      [ -f "$f" ] && [ "$(basename "$f")" != memory.json ] && cp "$f" "$dest/$rel/"
     done
-    for f in "$d"/*/report.json "$d"/*/config.json "$d"/*/metrics.jsonl "$d"/cells/*/report.json; do
+    for f in "$d"/*/report.json "$d"/*/config.json "$d"/*/metrics.jsonl "$d"/cells/*/report.json \
+      "$d"/cells/*/confusion.csv "$d"/cells/*/timing.json; do
       [ -f "$f" ] && [ ! -L "$(dirname "$f")" ] || continue
       mkdir -p "$(dirname "$dest/$rel/${f#"$d"/}")"
       cp "$f" "$dest/$rel/${f#"$d"/}"
@@ -126,15 +133,41 @@ misses() {
   cat "$dir/stage2/misses.md"
 }
 
+narrator() {
+  "$bin" -q models install minilm smollm2 >/dev/null
+  mkdir -p "$dir/narrator"
+  local fold tokens
+  for fold in $folds; do
+    tokens="$dir/stage2/tokens-spectral-$fold"
+    if [ ! -f "$tokens/tokens.json" ]; then
+      tokens="$dir/narrator/tokens-$fold"
+      train "$dir/narrator/tok-$fold" "narrator tokenizer $fold" tokenizer --data "$dir/shards" \
+        --split "xs:fold=$fold" --epochs "$epochs" --lr-factor 0.5 --lr-patience 3
+      if [ ! -f "$tokens/tokens.json" ]; then
+        rm -rf "$tokens"
+        timed "narrator tokens $fold" "$bin" -q tokenize --model "$dir/narrator/tok-$fold" \
+          --data "$dir/shards" --out "$tokens"
+      fi
+    fi
+    # shellcheck disable=SC2086 # NARRATOR_ARGS is a list of flags
+    train "$dir/narrator/xs-$fold" "narrator $fold" narrator --tokens "$tokens" \
+      --data "$dir/shards" --split "xs:fold=$fold" ${NARRATOR_ARGS:-}
+  done
+}
+
 benchmark() {
-  local extra=()
+  local extra=() models=deepconvlstm,tinyhar
   [ -f "$dir/stage2/cells.json" ] && extra+=(--stage2 "$dir/stage2")
+  if ls "$dir"/narrator/xs-*/report.json >/dev/null 2>&1; then
+    extra+=(--narrators "$dir/narrator")
+    models+=,actnarrator
+  fi
   for t in "$dir"/tokenizers/s*-*/rows.json; do
     [ -f "$t" ] && extra+=(--tokenizers "$(dirname "$t")")
   done
   # shellcheck disable=SC2086
   timed "benchmark $(commas)" "$bin" -q benchmark --data "$dir/shards" --folds "$(commas)" \
-    --models deepconvlstm,tinyhar --windows 1,2,5 --seeds "${seeds%%,*}" --out "$dir/bench" \
+    --models "$models" --windows 1,2,5 --seeds "${seeds%%,*}" --out "$dir/bench" \
     "${extra[@]}" ${BENCH_ARGS:-}
 }
 
@@ -146,8 +179,9 @@ for step in "${steps[@]}"; do
     tokenizers) prep; tokenizers ;;
     stage2) prep; stage2 ;;
     misses) misses ;;
+    narrator) prep; narrator ;;
     benchmark) prep; benchmark ;;
     collect) collect ;;
-    *) echo "pipeline.sh: unknown step $step (prep, tokenizers, stage2, misses, benchmark, collect)" >&2; exit 2 ;;
+    *) echo "pipeline.sh: unknown step $step (prep, tokenizers, stage2, misses, narrator, benchmark, collect)" >&2; exit 2 ;;
   esac
 done

@@ -29,7 +29,8 @@ shift
 mkdir -p "$dir"
 dir="$(cd "$dir" && pwd)"
 folds="${FOLDS:-P03 P01 P02}"
-timed() { /usr/bin/time -f "$1: %e s wall, %M kB max RSS" -a -o "$dir/times.log" "${@:2}"; }
+# shellcheck source=examples/lib/train.sh
+source "$root/examples/lib/train.sh"
 
 prep() {
   if [ ! -f "$dir/raw/.complete" ]; then
@@ -50,18 +51,6 @@ prep() {
   if [ ! -f "$dir/shards/index.json" ]; then
     rm -rf "$dir/shards"
     timed export "$bin" -q export "$dir/store" --out "$dir/shards"
-  fi
-}
-
-# A training: fresh into an empty folder, resumed from a checkpoint, skipped when done.
-train() {
-  local run="$1" what="$2"
-  shift 2
-  [ -f "$run/report.json" ] && return 0
-  if [ -d "$run" ]; then
-    timed "$what (resumed)" "$bin" -q train "$@" --out "$run" --resume
-  else
-    timed "$what" "$bin" -q train "$@" --out "$run"
   fi
 }
 

@@ -103,16 +103,30 @@ fn column(columns: &mut Vec<Column>, title: String) -> &mut BTreeMap<String, Cou
 }
 
 /// The closed-set rows' pooled per-class counts, one column per (model, window), from
-/// the XS cells' `confusion.csv` under `out`.
-fn closed_set(out: &Path, cells: &[Cell]) -> Result<Vec<Column>> {
+/// the XS cells' `confusion.csv` under `out`, and the cells that have none. A cell folder
+/// kept with its `report.json` alone (a benchmark resumed from collected results) still
+/// counts in every other table; here its column pools the cells that have the matrix and
+/// says how many of its cells those are.
+fn closed_set(out: &Path, cells: &[Cell]) -> Result<(Vec<Column>, Vec<String>)> {
     let mut columns: Vec<Column> = Vec::new();
+    let mut missing = Vec::new();
+    let mut counted: BTreeMap<String, (usize, usize)> = BTreeMap::new();
     for c in cells.iter().filter(|c| c.protocol == super::Protocol::Xs) {
         if c.report.test.is_none() {
             continue;
         }
-        let (classes, m) = read_confusion(&out.join(&c.run).join("confusion.csv"))?;
         let title = format!("{} {} s", c.arch.title(), c.window_s);
+        let file = out.join(&c.run).join("confusion.csv");
+        let tally = counted.entry(title.clone()).or_default();
+        tally.1 += 1;
+        // The column first, so the columns keep the cells' order whichever lack a matrix.
         let pooled = column(&mut columns, title);
+        if !file.exists() {
+            missing.push(c.run.display().to_string());
+            continue;
+        }
+        tally.0 += 1;
+        let (classes, m) = read_confusion(&file)?;
         for (t, row) in m.counts.iter().enumerate() {
             for (p, &k) in row.iter().enumerate() {
                 pooled.entry(classes[t].clone()).or_default().n += k;
@@ -123,7 +137,15 @@ fn closed_set(out: &Path, cells: &[Cell]) -> Result<Vec<Column>> {
             }
         }
     }
-    Ok(columns)
+    columns.retain(|(_, pooled)| !pooled.is_empty());
+    for (title, _) in &mut columns {
+        if let Some(&(with, all)) = counted.get(title.as_str())
+            && with < all
+        {
+            *title = format!("{title} ({with} of {all} cells)");
+        }
+    }
+    Ok((columns, missing))
 }
 
 /// Adds a scores' per-class recall to `pooled` (hits recovered from the percentages,
@@ -198,7 +220,14 @@ fn table(s: &mut String, columns: &[Column], fmt: fn(Counts) -> String) {
 /// The section (empty when no XS cell or stage-2 row is there), read from the cells'
 /// files under `out`.
 pub(super) fn markdown(out: &Path, cells: &[Cell], stage2: &[ablation::Cell]) -> Result<String> {
-    let closed = closed_set(out, cells)?;
+    let (closed, missing) = closed_set(out, cells)?;
+    if !missing.is_empty() {
+        tracing::warn!(
+            cells = missing.len(),
+            first = %missing[0],
+            "closed-set cells without confusion.csv: left out of the per-class table"
+        );
+    }
     let loc = localization(cells, stage2);
     let mut s = String::new();
     if closed.is_empty() && loc.is_empty() {
@@ -223,6 +252,18 @@ pub(super) fn markdown(out: &Path, cells: &[Cell], stage2: &[ablation::Cell]) ->
          timelines never merge windows predicted `other` into an interval, so an `other` \
          interval is found only where another class's interval happens to cover it.",
     );
+    if !missing.is_empty() {
+        let _ = write!(
+            s,
+            " {} XS closed-set cell{} (first: `{}`) ha{} no `confusion.csv` (a folder kept with \
+             its `report.json` alone): left out of the closed-set per-class table, whose \
+             columns say how many cells they pool; every other table counts them.",
+            missing.len(),
+            if missing.len() == 1 { "" } else { "s" },
+            missing[0],
+            if missing.len() == 1 { "s" } else { "ve" },
+        );
+    }
     if loc.is_empty() {
         s.push_str(
             " No report read has per-class localization (reports written before it lack \
@@ -271,5 +312,34 @@ mod tests {
         let (classes, m) = read_confusion(&path).unwrap();
         assert_eq!(classes, ["a", "b"]);
         assert_eq!(m.counts, [[1, 0], [2, 3]]);
+    }
+
+    #[test]
+    fn cells_without_a_confusion_matrix_are_counted_and_named() {
+        use super::super::Arch;
+        use super::super::report::tests::cell;
+        let dir = tempfile::tempdir().unwrap();
+        let mut kept = cell("P01", Arch::TinyHar, 2.0, 0.5);
+        kept.run = "cells/a".into();
+        let mut bare = cell("P02", Arch::TinyHar, 2.0, 0.5);
+        bare.run = "cells/b".into();
+        fs_err::create_dir_all(dir.path().join("cells/a")).unwrap();
+        fs_err::write(
+            dir.path().join("cells/a/confusion.csv"),
+            "truth\\prediction,sit,walk\nsit,3,1\nwalk,0,4\n",
+        )
+        .unwrap();
+        let md = markdown(dir.path(), &[kept.clone(), bare], &[]).unwrap();
+        assert!(md.contains("| TinyHAR 2 s (1 of 2 cells) |"), "{md}");
+        assert!(md.contains("| sit | 4 | 75.0 / 85.7 |"), "{md}");
+        assert!(
+            md.contains("1 XS closed-set cell (first: `cells/b`) has no `confusion.csv`"),
+            "{md}"
+        );
+        let md = markdown(dir.path(), &[kept], &[]).unwrap();
+        assert!(
+            md.contains("| TinyHAR 2 s |") && !md.contains("confusion.csv`"),
+            "{md}"
+        );
     }
 }

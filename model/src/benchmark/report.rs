@@ -270,12 +270,13 @@ pub fn results_csv(cells: &[Cell]) -> String {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::baselines::closed_set::ClosedSetReport;
     use crate::baselines::closed_set::train::ClassScores;
 
-    fn cell(fold: &str, arch: Arch, w: f64, f1: f64) -> Cell {
+    /// A finished XS cell of `fold` whose figures are all `f1`, in `cells/x`.
+    pub(in crate::benchmark) fn cell(fold: &str, arch: Arch, w: f64, f1: f64) -> Cell {
         let scores = |x: f64| ClassScores {
             n: 10,
             accuracy: x,
