@@ -14,7 +14,9 @@
 #               examples/hapt/misses.py classes every expert interval it misses
 #               (DIR/stage2/misses.md)
 #   narrator    stage 3 per fold, seed 0, the default narrator (DIR/narrator/xs-<fold>,
-#               where the benchmark's --narrators reads it) on the fold's Spectral tokens:
+#               where the benchmark's --narrators reads it) whose closed-set view maps
+#               captions with HAPT's mapping file (examples/hapt/taxonomy.toml), on the
+#               fold's Spectral tokens:
 #               the stage2 step's (DIR/stage2/tokens-spectral-<fold>) where they exist, else
 #               a tokenizer trained with the stage-2 tokenizers' settings (DIR/narrator/tok-<fold>)
 #   benchmark   the closed-set baselines over the folds (1, 2, 5 s windows), with the
@@ -151,7 +153,8 @@ narrator() {
     fi
     # shellcheck disable=SC2086 # NARRATOR_ARGS is a list of flags
     train "$dir/narrator/xs-$fold" "narrator $fold" narrator --tokens "$tokens" \
-      --data "$dir/shards" --split "xs:fold=$fold" ${NARRATOR_ARGS:-}
+      --data "$dir/shards" --split "xs:fold=$fold" \
+      --taxonomy "$root/examples/hapt/taxonomy.toml" ${NARRATOR_ARGS:-}
   done
 }
 

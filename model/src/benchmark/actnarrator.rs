@@ -154,6 +154,7 @@ mod tests {
             events: [10, 5, 5],
             joint: None,
             held_out: held_out.iter().map(|&k| k.to_owned()).collect(),
+            taxonomy: None,
         }
     }
 

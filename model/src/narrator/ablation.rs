@@ -197,6 +197,7 @@ fn options(ab: &Ablation, at: &Slot<'_, Row>) -> TrainOptions {
             caption_weight: 1.0,
         }),
         held_out: Vec::new(),
+        taxonomy: None,
     }
 }
 

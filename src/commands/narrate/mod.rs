@@ -82,7 +82,8 @@ pub struct NarrateArgs {
     /// The narrator's LM where it moved (must be the file it was trained with).
     #[arg(long, value_name = "FILE")]
     lm: Option<PathBuf>,
-    /// The taxonomy of the classes (default: the settings' or the shipped 23-class one).
+    /// The taxonomy of the classes (default: the one the narrator's run was trained with
+    /// `--taxonomy`, else the settings' or the shipped 23-class one).
     #[arg(long, value_name = "FILE")]
     taxonomy: Option<PathBuf>,
     /// The sentence encoder of the class fallback (default: the installed MiniLM, when
@@ -132,7 +133,12 @@ impl NarrateArgs {
     pub fn run(&self, settings: &Settings, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
         let (segmenter, narrator) = self.runs()?;
         let device = self.device.choice()?.resolve()?;
-        let taxonomy = settings.taxonomy(self.taxonomy.as_deref())?;
+        // The flag, else the taxonomy the narrator's run was scored with, else the settings'.
+        let recorded = match &self.taxonomy {
+            Some(_) => None,
+            None => narrate::run_config(&narrator)?.taxonomy.map(|t| t.file),
+        };
+        let taxonomy = settings.taxonomy(self.taxonomy.as_deref().or(recorded.as_deref()))?;
         let encoder = self.encoder()?;
         let prepared = if self.tokens.is_some() {
             None

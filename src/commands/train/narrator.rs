@@ -85,6 +85,11 @@ pub struct NarratorArgs {
     /// adds held-out accuracy and Macro-F1 of the captions' classes.
     #[arg(long, value_delimiter = ',', value_name = "CLASS")]
     held_out: Vec<String>,
+    /// The taxonomy the closed-set view maps captions with: the export's classes with
+    /// synonyms of its own (UCI HAPT's names: examples/hapt/taxonomy.toml); default: the
+    /// export's. Recorded in the run, and `narrate` reads it unless given another.
+    #[arg(long, value_name = "FILE")]
+    taxonomy: Option<PathBuf>,
     #[arg(long, help = help("The caption loss's weight beside stage 2's terms (λcap) when joint.", 1.0))]
     caption_weight: Option<f64>,
     #[command(flatten)]
@@ -248,6 +253,7 @@ impl NarratorArgs {
             device: self.device.choice()?,
             joint: self.joint(),
             held_out: self.held_out.clone(),
+            taxonomy: self.taxonomy.clone(),
         };
         let report = train(&opts, &Bars::new(quiet))?;
         if self.json {

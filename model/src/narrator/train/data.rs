@@ -29,10 +29,18 @@ pub(super) fn load_data(opts: &TrainOptions) -> Result<Data> {
     let mut timelines = Timelines::load(&opts.tokens, Some(&opts.shards), opts.positions.as_ref())?;
     let parts = split_parts(&mut timelines, &opts.split)?;
     let taxonomy_file = opts.shards.join("taxonomy.toml");
-    let taxonomy = if taxonomy_file.exists() {
+    let exported = if taxonomy_file.exists() {
         Taxonomy::load(&taxonomy_file)?
     } else {
         Taxonomy::default_v1()
+    };
+    let taxonomy = match &opts.taxonomy {
+        None => exported,
+        Some(file) => {
+            let own = Taxonomy::load(file)?;
+            same_classes(&exported, &own, file)?;
+            own
+        }
     };
     hold_out(&mut timelines, &parts, &taxonomy, &opts.held_out)?;
     let narrations = read_narrations(&opts.shards)?;
@@ -79,6 +87,51 @@ pub(super) fn load_data(opts: &TrainOptions) -> Result<Data> {
         positions,
         held_out: opts.held_out.clone(),
     })
+}
+
+/// A closed-set view's taxonomy (`file`) must class as the export does: the same keys
+/// under the same ids and the same fallback, so that the intervals' class ids read the
+/// same in both; only the synonyms may differ.
+pub(super) fn same_classes(exported: &Taxonomy, own: &Taxonomy, file: &Path) -> Result<()> {
+    let keys = |t: &Taxonomy| {
+        t.classes()
+            .iter()
+            .map(|c| c.key.clone())
+            .collect::<Vec<_>>()
+    };
+    let (ours, theirs) = (keys(exported), keys(own));
+    let differs = if ours.len() == theirs.len() {
+        ours.iter()
+            .zip(&theirs)
+            .enumerate()
+            .find(|(_, (a, b))| a != b)
+            .map(|(id, (a, b))| format!("class {id} is `{b}`, the export's is `{a}`"))
+    } else {
+        Some(format!(
+            "{} classes, the export has {}",
+            theirs.len(),
+            ours.len()
+        ))
+    }
+    .or_else(|| {
+        (exported.fallback().key != own.fallback().key).then(|| {
+            format!(
+                "fallback `{}`, the export's is `{}`",
+                own.fallback().key,
+                exported.fallback().key
+            )
+        })
+    });
+    match differs {
+        None => Ok(()),
+        Some(d) => Err(Error::Model {
+            path: file.to_owned(),
+            message: format!(
+                "{d}: the closed-set view's taxonomy keeps the export's classes and changes \
+                 only synonyms"
+            ),
+        }),
+    }
 }
 
 /// Removes the intervals of the `held_out` classes from the training and validation
@@ -130,4 +183,70 @@ pub(super) fn memory(data: &Data, run: &RunConfig, out: &Path) -> Result<Memory>
     );
     memory.save(&out.join(MEMORY_FILE))?;
     Ok(memory)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// UCI HAPT's mapping file (`examples/hapt/taxonomy.toml`).
+    fn hapt() -> (Taxonomy, std::path::PathBuf) {
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/hapt/taxonomy.toml");
+        (Taxonomy::load(&file).unwrap(), file)
+    }
+
+    #[test]
+    fn hapts_mapping_file_classes_its_names_as_the_converter_does() {
+        let (taxonomy, file) = hapt();
+        same_classes(&Taxonomy::default_v1(), &taxonomy, &file).unwrap();
+        // examples/hapt/convert.py: NAMES (lower case, spaces) and CLASSES.
+        let expected = [
+            ("walking", "walk"),
+            ("walking upstairs", "walk"),
+            ("walking downstairs", "walk"),
+            ("sitting", "sit"),
+            ("standing", "stand"),
+            ("laying", "lie"),
+            ("stand to sit", "other"),
+            ("sit to stand", "other"),
+            ("sit to lie", "other"),
+            ("lie to sit", "other"),
+            ("stand to lie", "other"),
+            ("lie to stand", "other"),
+        ];
+        for (name, class) in expected {
+            let m = taxonomy.map_narration(name);
+            assert_eq!(
+                taxonomy.classes()[usize::from(m.class_id)].key,
+                class,
+                "{name}"
+            );
+            assert!(!m.needs_review, "{name}");
+        }
+        // The default rules class seven of the twelve otherwise: the reason for the file.
+        let default = Taxonomy::default_v1();
+        let differ = expected
+            .iter()
+            .filter(|(name, class)| {
+                default.classes()[usize::from(default.map_narration(name).class_id)].key != *class
+            })
+            .count();
+        assert_eq!(differ, 7);
+    }
+
+    #[test]
+    fn a_mapping_file_with_other_classes_is_refused_naming_the_class() {
+        let (hapt, file) = hapt();
+        let edited = hapt
+            .edited(&narrated_dataset::TaxonomyEdit::RenameClass {
+                from: "lie".into(),
+                to: "rest".into(),
+            })
+            .unwrap();
+        let e = same_classes(&hapt, &edited, &file).unwrap_err().to_string();
+        assert!(
+            e.contains("taxonomy.toml") && e.contains("class 8 is `rest`, the export's is `lie`"),
+            "{e}"
+        );
+    }
 }

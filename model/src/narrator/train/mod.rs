@@ -61,7 +61,9 @@ use data::{Data, load_data, memory};
 pub(in crate::narrator) use epochs::epoch_order;
 use epochs::{EpochData, Epochs, align_first, run_epochs};
 use prompts::TrainingPrompts;
-pub use run::{CaptionLine, EpochMetrics, RUN_FORMAT, RunConfig, TrainReport, TrainState};
+pub use run::{
+    CaptionLine, EpochMetrics, RUN_FORMAT, RunConfig, TaxonomyUsed, TrainReport, TrainState,
+};
 use run::{relax, run_config};
 
 /// What `narrated train narrator` was asked.
@@ -93,6 +95,12 @@ pub struct TrainOptions {
     /// removed from the training and validation sessions — no caption, no stage-2
     /// target — and the test report adds held-out accuracy and Macro-F1.
     pub held_out: Vec<String>,
+    /// The closed-set view's taxonomy: a mapping file with the export's classes (the
+    /// same keys, ids and fallback) and synonyms of its own, for a dataset whose names
+    /// the default rules map otherwise than its intervals are classed (UCI HAPT's
+    /// "laying" and its postural transitions: `examples/hapt/taxonomy.toml`). `None`: the
+    /// export's taxonomy.
+    pub taxonomy: Option<PathBuf>,
 }
 
 /// The network of `run`, freshly initialised under `p` (a trained run loads its weights

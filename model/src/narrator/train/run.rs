@@ -57,6 +57,19 @@ pub struct RunConfig {
     /// Classes held out of training and validation.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub held_out: Vec<String>,
+    /// The closed-set view's taxonomy file and version, where not the export's
+    /// ([`super::TrainOptions::taxonomy`]; `narrate` reads it by default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub taxonomy: Option<TaxonomyUsed>,
+}
+
+/// The taxonomy file a run's closed-set view read, and its version.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TaxonomyUsed {
+    /// The file as given.
+    pub file: PathBuf,
+    /// Its `version`.
+    pub version: String,
 }
 
 /// `RUN/train_state.json`.
@@ -199,14 +212,19 @@ pub(super) fn run_config(
         events: data.parts.each_ref().map(Vec::len),
         joint,
         held_out: opts.held_out.clone(),
+        taxonomy: opts.taxonomy.as_ref().map(|file| TaxonomyUsed {
+            file: file.clone(),
+            version: data.taxonomy.version().to_owned(),
+        }),
     })
 }
 
-/// What a resumed run may change: how long it trains and reports, how it decodes (a
-/// finished run resumed with another decoding is closed again with it; in an unfinished
-/// one the epochs after the change are scored with it), and where its inputs (the same
-/// content) now lie.
+/// What a resumed run may change: how long it trains and reports, how it decodes and
+/// which taxonomy its closed-set view reads (a finished run resumed with another is
+/// closed again with it; in an unfinished one the epochs after the change are scored
+/// with it), and where its inputs (the same content) now lie.
 pub(super) fn relax(saved: &mut RunConfig, new: &RunConfig) {
+    saved.taxonomy.clone_from(&new.taxonomy);
     saved.narrator.max_epochs = new.narrator.max_epochs;
     saved.narrator.patience = new.narrator.patience;
     saved.narrator.report_events = new.narrator.report_events;
