@@ -50,6 +50,75 @@ pub fn closed_set_row(s: &mut String, cells: &[NarratorCell], p: Protocol) {
     }
 }
 
+/// The sentence the closed-set acceptance asks for: ActNarrator's caption → class
+/// Macro-F1 (over the classes present: on a dataset with few of the 23 classes the
+/// all-class figure is mostly absent classes) against the best closed-set model of the
+/// run, on the means and paired by fold (a narrator run is one per fold; the baseline's
+/// cells of a fold are averaged over its seeds).
+pub fn versus(s: &mut String, narrators: &[NarratorCell], closed: &[super::Cell], p: Protocol) {
+    let ours: Vec<(&str, f64)> = of(narrators, p)
+        .iter()
+        .filter_map(|c| {
+            Some((
+                c.fold.as_str(),
+                c.test.closed_set.as_ref()?.macro_f1_present,
+            ))
+        })
+        .collect();
+    let mut best: Option<(String, Vec<(&str, f64)>)> = None;
+    let mean = |v: &[(&str, f64)]| crate::stats::column(v, |x| Some(x.1)).0;
+    for (arch, w) in super::report::models(closed, p) {
+        let theirs: Vec<(&str, f64)> = closed
+            .iter()
+            .filter(|c| c.protocol == p && c.arch == arch && c.window_s == w)
+            .filter_map(|c| {
+                Some((
+                    c.fold.as_str(),
+                    c.report.test.as_ref()?.intervals.macro_f1_present,
+                ))
+            })
+            .collect();
+        if !theirs.is_empty() && best.as_ref().is_none_or(|b| mean(&theirs) > mean(&b.1)) {
+            best = Some((format!("{}, {w} s windows", arch.title()), theirs));
+        }
+    }
+    let Some((model, theirs)) = best else { return };
+    if ours.is_empty() {
+        return;
+    }
+    let pct = |v: &[(&str, f64)]| -> (f64, f64) {
+        mean_std(&v.iter().map(|x| 100.0 * x.1).collect::<Vec<_>>())
+    };
+    let ((m, sd), (tm, tsd)) = (pct(&ours), pct(&theirs));
+    let leads: Vec<f64> = ours
+        .iter()
+        .filter_map(|&(fold, f1)| {
+            let at: Vec<f64> = theirs.iter().filter(|t| t.0 == fold).map(|t| t.1).collect();
+            (!at.is_empty()).then(|| 100.0 * (f1 - at.iter().sum::<f64>() / at.len() as f64))
+        })
+        .collect();
+    let _ = write!(
+        s,
+        "\n\nActNarrator (caption → class) against the best closed-set model of this run \
+         ({model}), Macro-F1 over the classes present: {m:.1} ± {sd:.1} (n = {}) vs {tm:.1} \
+         ± {tsd:.1} (n = {}), {:+.1} points (the paper's XS gap: +3.8).",
+        ours.len(),
+        theirs.len(),
+        m - tm
+    );
+    if !leads.is_empty() {
+        let (lead, lead_sd) = mean_std(&leads);
+        let ahead = leads.iter().filter(|&&d| d > 0.0).count();
+        let _ = write!(
+            s,
+            " Paired by fold (the baseline's seeds averaged) over the {} folds both have: \
+             ahead in {ahead}, by {lead:+.1} ± {lead_sd:.1} points.",
+            leads.len()
+        );
+    }
+    s.push('\n');
+}
+
 fn closed_set_cells(s: &mut String, name: &str, sets: &[&crate::narrator::score::ClosedSet]) {
     let _ = write!(s, "| {name} | — | {} |", sets.len());
     let cols: [fn(&crate::narrator::score::ClosedSet) -> f64; 3] =
@@ -180,4 +249,59 @@ pub fn captioning(s: &mut String, cells: &[NarratorCell], protocols: &[Protocol]
          them. A closed-set classifier has no output for a class it never saw (N/A, as in \
          the paper).\n",
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::baselines::closed_set::Arch;
+    use crate::narrator::score::{CaptionScores, ClosedSet};
+
+    fn narrator(fold: &str, f1: f64) -> NarratorCell {
+        NarratorCell {
+            protocol: Protocol::Xs,
+            fold: fold.into(),
+            run: "n".into(),
+            test: CaptionScores {
+                closed_set: Some(ClosedSet {
+                    macro_f1_present: f1,
+                    ..ClosedSet::default()
+                }),
+                ..CaptionScores::default()
+            },
+            localization: None,
+        }
+    }
+
+    #[test]
+    fn the_comparison_takes_the_best_baseline_and_pairs_by_fold() {
+        use super::super::report::tests::cell;
+        let mut seed1 = cell("P01", Arch::TinyHar, 2.0, 0.8);
+        seed1.seed = 1;
+        let closed = vec![
+            cell("P01", Arch::TinyHar, 2.0, 0.6),
+            seed1,
+            cell("P02", Arch::TinyHar, 2.0, 0.7),
+            cell("P01", Arch::DeepConvLstm, 1.0, 0.5),
+        ];
+        let mut s = String::new();
+        versus(
+            &mut s,
+            &[narrator("P01", 0.75), narrator("P03", 0.9)],
+            &closed,
+            Protocol::Xs,
+        );
+        assert!(
+            s.contains("(TinyHAR, 2 s windows), Macro-F1 over the classes present: 82.5 ± 10.6 (n = 2) vs 70.0 ± 10.0 (n = 3), +12.5 points"),
+            "{s}"
+        );
+        // P01 against TinyHAR's two P01 seeds (0.6, 0.8): +5; P03 has no baseline cell.
+        assert!(
+            s.contains("over the 1 folds both have: ahead in 1, by +5.0 ± 0.0 points"),
+            "{s}"
+        );
+        let mut s = String::new();
+        versus(&mut s, &[], &closed, Protocol::Xs);
+        assert!(s.is_empty(), "no narrator run, no sentence: {s}");
+    }
 }

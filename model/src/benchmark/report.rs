@@ -23,8 +23,8 @@ fn figures(t: &PartScores) -> [f64; 6] {
     ]
 }
 
-/// `(arch, window)` rows of one protocol, each with its cells' test figures.
-fn rows(cells: &[Cell], p: Protocol) -> Vec<(Arch, f64, Vec<[f64; 6]>)> {
+/// The `(network, window)` pairs of protocol `p`'s cells, in table order.
+pub(super) fn models(cells: &[Cell], p: Protocol) -> Vec<(Arch, f64)> {
     let mut keys: Vec<(Arch, f64)> = cells
         .iter()
         .filter(|c| c.protocol == p)
@@ -32,7 +32,13 @@ fn rows(cells: &[Cell], p: Protocol) -> Vec<(Arch, f64, Vec<[f64; 6]>)> {
         .collect();
     keys.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
     keys.dedup();
-    keys.into_iter()
+    keys
+}
+
+/// `(arch, window)` rows of one protocol, each with its cells' test figures.
+fn rows(cells: &[Cell], p: Protocol) -> Vec<(Arch, f64, Vec<[f64; 6]>)> {
+    models(cells, p)
+        .into_iter()
         .map(|(arch, w)| {
             let of: Vec<&Cell> = cells
                 .iter()
@@ -93,7 +99,7 @@ pub fn markdown(
             .collect();
         folds.sort_unstable();
         folds.dedup();
-        let _ = writeln!(
+        let _ = write!(
             s,
             "\nTest parts of folds {} (n = folds × seeds), in percent; mean ± sample standard \
              deviation. Acc and Macro-F1 are per expert interval (the majority vote of the \
@@ -104,6 +110,10 @@ pub fn markdown(
              validation part only.",
             folds.join(", ")
         );
+        if let Some(a) = actnarrator {
+            narrator_tables::versus(&mut s, a.cells, cells, p);
+        }
+        s.push('\n');
     }
     localization(
         &mut s,
