@@ -23,6 +23,41 @@ pub fn column<T>(items: &[T], f: impl Fn(&T) -> Option<f64>) -> (f64, f64) {
     }
 }
 
+/// Paired differences (ours − theirs, one per matched cell) as the benchmark's
+/// comparison sentences state them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Paired {
+    /// Matched cells.
+    pub n: usize,
+    /// Those where the difference is positive.
+    pub ahead: usize,
+    /// Mean difference.
+    pub mean: f64,
+    /// Its sample standard deviation.
+    pub sd: f64,
+    /// Smallest difference.
+    pub low: f64,
+    /// Largest difference.
+    pub high: f64,
+}
+
+/// [`Paired`] of `diffs`; `None` when there are none.
+#[must_use]
+pub fn paired(diffs: &[f64]) -> Option<Paired> {
+    if diffs.is_empty() {
+        return None;
+    }
+    let (mean, sd) = mean_std(diffs);
+    Some(Paired {
+        n: diffs.len(),
+        ahead: diffs.iter().filter(|&&d| d > 0.0).count(),
+        mean,
+        sd,
+        low: diffs.iter().copied().fold(f64::INFINITY, f64::min),
+        high: diffs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    })
+}
+
 /// The value of `all` whose `code` is `s`: an ablation's row named on the command line.
 ///
 /// # Errors

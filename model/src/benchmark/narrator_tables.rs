@@ -65,6 +65,9 @@ pub fn versus(s: &mut String, narrators: &[NarratorCell], closed: &[super::Cell]
             ))
         })
         .collect();
+    if ours.is_empty() {
+        return;
+    }
     let mut best: Option<(String, Vec<(&str, f64)>)> = None;
     let mean = |v: &[(&str, f64)]| crate::stats::column(v, |x| Some(x.1)).0;
     for (arch, w) in super::report::models(closed, p) {
@@ -83,9 +86,6 @@ pub fn versus(s: &mut String, narrators: &[NarratorCell], closed: &[super::Cell]
         }
     }
     let Some((model, theirs)) = best else { return };
-    if ours.is_empty() {
-        return;
-    }
     let pct = |v: &[(&str, f64)]| -> (f64, f64) {
         mean_std(&v.iter().map(|x| 100.0 * x.1).collect::<Vec<_>>())
     };
@@ -106,14 +106,12 @@ pub fn versus(s: &mut String, narrators: &[NarratorCell], closed: &[super::Cell]
         theirs.len(),
         m - tm
     );
-    if !leads.is_empty() {
-        let (lead, lead_sd) = mean_std(&leads);
-        let ahead = leads.iter().filter(|&&d| d > 0.0).count();
+    if let Some(d) = crate::stats::paired(&leads) {
         let _ = write!(
             s,
             " Paired by fold (the baseline's seeds averaged) over the {} folds both have: \
-             ahead in {ahead}, by {lead:+.1} ± {lead_sd:.1} points.",
-            leads.len()
+             ahead in {}, by {:+.1} ± {:.1} points.",
+            d.n, d.ahead, d.mean, d.sd
         );
     }
     s.push('\n');

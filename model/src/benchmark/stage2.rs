@@ -160,21 +160,14 @@ pub(super) fn versus(s: &mut String, cells: &[Cell], best: Option<&Best>) {
             Some(c.test.map - map)
         })
         .collect();
-    if leads.is_empty() {
+    let Some(d) = crate::stats::paired(&leads) else {
         return;
-    }
-    let (lead, lead_sd) = mean_std(&leads);
-    let ahead = leads.iter().filter(|&&d| d > 0.0).count();
-    let (low, high) = leads
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &d| {
-            (lo.min(d), hi.max(d))
-        });
+    };
     let _ = writeln!(
         s,
-        "Paired by fold and seed over the {} cells both have: stage 2 is ahead in {ahead}, \
-         by {lead:+.1} ± {lead_sd:.1} points ({low:+.1} to {high:+.1}).",
-        leads.len()
+        "Paired by fold and seed over the {} cells both have: stage 2 is ahead in {}, \
+         by {:+.1} ± {:.1} points ({:+.1} to {:+.1}).",
+        d.n, d.ahead, d.mean, d.sd, d.low, d.high
     );
 }
 
