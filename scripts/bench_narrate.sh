@@ -8,6 +8,13 @@
 # step yields. The session is simulated and ingested once into
 # target/bench-data/narrate60/ (timed too).
 #
+# How many events a quick segmenter proposes depends on its few epochs (and on the CPU
+# type: the same demo proposed 585 events on an AVX2 machine and 1 990 on an AVX-512
+# one), and the captioning cost is per event. So the bound is measured on a fixed
+# timeline too: the session's 558 scripted intervals (the simulator's truth, imported
+# into a copy of the store and given with `--intervals`), the count a trained segmenter
+# aims at. The demo's own timeline is narrated beside it.
+#
 # Both prompt layouts, side by side: the demo's model (stages 2 and 3 trained jointly,
 # the paper's layout) and one trained the same way with `--prompt positions-first`
 # (trained once into the bench folder), whose shared start — the 15 positions — runs
@@ -28,6 +35,23 @@ fi
 if [ ! -d "$dir/store/P01_s1" ]; then
   /usr/bin/time -f "ingest: %e s wall, %M kB max RSS" "$bin" -q ingest "$dir/raw/P01_s1" --out "$dir/store" --no-transcribe
 fi
+truth="$dir/truth.jsonl"
+if [ ! -f "$truth" ]; then
+  rm -rf "$dir/truth-store"
+  mkdir -p "$dir/truth-store"
+  cp -r "$dir/store/P01_s1" "$dir/truth-store/"
+  "$bin" -q annotations import "$dir/truth-store/P01_s1" --format truth "$dir/raw/P01_s1/truth.json" \
+    --annotator truth >/dev/null
+  "$bin" -q annotations export "$dir/truth-store/P01_s1" --format jsonl --out "$dir/truth-annotations.jsonl" >/dev/null
+  python3 - "$dir/truth-annotations.jsonl" "$truth.part" <<'PY'
+import json, sys
+with open(sys.argv[2], "w") as out:
+    for line in open(sys.argv[1]):
+        iv = json.loads(line)["interval"]
+        out.write(json.dumps({"session": "P01_s1", "start": iv["start"] * 1e-9, "end": iv["end"] * 1e-9}) + "\n")
+PY
+  mv "$truth.part" "$truth"
+fi
 pf="$dir/narrator-positions-first"
 if [ ! -f "$pf/report.json" ]; then
   rm -rf "$pf"
@@ -36,24 +60,25 @@ if [ ! -f "$pf/report.json" ]; then
 fi
 # The paper's layout once more with --draft 0 (one token a decoding step), side by side:
 # the recalled captions as drafts change only the speed, and the captions are compared.
-for run in paper positions-first paper-draft0; do
+for run in truth paper positions-first paper-draft0; do
   narrator="$models/narrator"
   [ "$run" != positions-first ] || narrator="$pf"
-  draft=()
-  [ "$run" != paper-draft0 ] || draft=(--draft 0)
+  extra=()
+  [ "$run" != paper-draft0 ] || extra=(--draft 0)
+  [ "$run" != truth ] || extra=(--intervals "$truth")
   echo "== $run"
   rm -rf "$dir/narrated-$run"
   /usr/bin/time -f "narrate: %e s wall, %M kB max RSS" "$bin" -q narrate "$dir/store/P01_s1" \
-    --model "$narrator" "${draft[@]}" --out "$dir/narrated-$run"
+    --model "$narrator" "${extra[@]}" --out "$dir/narrated-$run"
   python3 - "$dir/narrated-$run" <<'PY'
 import json, sys, pathlib
 d = pathlib.Path(sys.argv[1])
 s = json.load(open(d / "summary.json"))
 events = sum(s["sessions"].values())
 words = [len(json.loads(l)["caption"].split()) for f in d.glob("*.jsonl") for l in open(f)]
-print(f"{events} events, {sum(words) / max(len(words), 1):.1f} words a caption; segmentation "
-      f"and captioning {s['seconds']:.1f} s ({3600 / s['seconds']:.1f}x real time for the "
-      f"60-minute session)")
+what = "captioning the given intervals" if s.get("intervals") else "segmentation and captioning"
+print(f"{events} events, {sum(words) / max(len(words), 1):.1f} words a caption; {what} "
+      f"{s['seconds']:.1f} s ({3600 / s['seconds']:.1f}x real time for the 60-minute session)")
 PY
 done
 python3 - "$dir/narrated-paper" "$dir/narrated-paper-draft0" <<'PY'

@@ -195,6 +195,7 @@ pub fn check_narrate(dir: &Path, seg: &Path, tokens: &Path, shards: &Path, pred:
         assert_eq!(classes[i], n["class_key"]);
     }
     check_decodings(dir, (seg, &cap), tokens, &narrated, &ours);
+    check_given(dir, &cap, tokens, pred, &ours);
     check_recordings(dir, seg, &cap, &ours);
     check_joint(dir, seg, &cap, tokens, shards);
 }
@@ -244,6 +245,60 @@ fn check_decodings(
         assert_eq!(r["start"], g["start"]);
         assert!(said.contains(&r["caption"]), "{r} is not a memory caption");
     }
+}
+
+/// `--intervals FILE` with no segmenter: the segmenter's own timeline given as a file (and
+/// a line of a session not narrated, left out) gets the same captions; a file of other
+/// sessions only is refused.
+fn check_given(dir: &Path, cap: &Path, tokens: &Path, pred: &Path, ours: &[serde_json::Value]) {
+    let file = dir.join("given.jsonl");
+    let mut body = fs_err::read_to_string(pred.join("P03_s1.jsonl")).unwrap();
+    body.push_str("{\"session\":\"P09_s1\",\"start\":0,\"end\":4}\n");
+    fs_err::write(&file, body).unwrap();
+    let given = dir.join("narrated-given");
+    let args = |file: &Path, out: &Path| -> Vec<String> {
+        [
+            &["narrate", "--narrator", s(cap), "--intervals", s(file)][..],
+            &select(tokens),
+            &["--out", s(out)],
+        ]
+        .concat()
+        .into_iter()
+        .map(str::to_owned)
+        .collect()
+    };
+    let a = args(&file, &given);
+    let o = run(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("1 intervals of sessions not narrated left out (P09_s1)"),
+        "{err}"
+    );
+    let captioned = lines(&given.join("P03_s1.jsonl"));
+    assert_eq!(captioned.len(), ours.len());
+    for (g, n) in captioned.iter().zip(ours) {
+        for field in ["start", "end", "score", "caption", "class_key"] {
+            assert_eq!(g[field], n[field], "{field}");
+        }
+        assert_eq!(g["identity"], serde_json::json!([]));
+    }
+    let summary = json(&given.join("summary.json"));
+    assert!(
+        summary["segmenter"].is_null() && summary["threshold"].is_null(),
+        "{summary}"
+    );
+    assert_eq!(summary["intervals"], s(&file));
+    let other = dir.join("other.jsonl");
+    fs_err::write(&other, "{\"session\":\"P09_s1\",\"start\":0,\"end\":4}\n").unwrap();
+    let a = args(&other, &dir.join("narrated-other"));
+    let o = run(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("no interval of a narrated session (P03_s1)"),
+        "{err}"
+    );
+    assert!(!dir.join("narrated-other").exists());
 }
 
 /// `narrated train narrator --joint RUN` trains both stages from that segmenter: the

@@ -27,6 +27,8 @@
 //!   whether they are right where they are not;
 //! - [`probe`]: what a linear probe on the same tokens gets in the closed set, the
 //!   ceiling the tokens set for the captions' classes;
+//! - [`narrate`]: the whole model on new recordings, on stage 2's events or on
+//!   [`given`] ones;
 //! - [`ablation`]: the bridge and token rows of paper Tables 4–5 over folds and seeds.
 
 pub mod ablation;
@@ -36,6 +38,7 @@ pub mod config;
 pub mod departures;
 pub mod dependence;
 pub mod events;
+pub mod given;
 pub mod joint;
 pub mod memory;
 pub mod model;

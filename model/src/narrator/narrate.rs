@@ -1,5 +1,6 @@
-//! `narrated narrate`: the whole model on a token folder — stage 2's timeline, then a
-//! caption and its class for every event of it.
+//! `narrated narrate`: the whole model on a token folder — stage 2's timeline (or the
+//! intervals given in a file, [`super::given`]), then a caption and its class for every
+//! event of it.
 //!
 //! `OUT/<session>.jsonl` holds one line per event, sorted by start: the segmenter's
 //! fields (`session`, `start`, `end` on the session clock, `score`, `identity`,
@@ -134,8 +135,11 @@ pub struct NarratedLine {
 /// `OUT/summary.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NarrateSummary {
-    /// The segmenter run.
-    pub segmenter: PathBuf,
+    /// The segmenter run (none: the events were given).
+    pub segmenter: Option<PathBuf>,
+    /// The file of the given events, when stage 2 did not run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub intervals: Option<PathBuf>,
     /// The narrator run.
     pub narrator: PathBuf,
     /// The LM file.
@@ -145,8 +149,8 @@ pub struct NarrateSummary {
     /// The store sessions and raw recordings named, when the tokens were made from them.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub recordings: Vec<PathBuf>,
-    /// The segmenter's threshold.
-    pub threshold: f64,
+    /// The segmenter's threshold (none: the events were given).
+    pub threshold: Option<f64>,
     /// How the captions were chosen.
     #[serde(default)]
     pub decoding: Decoding,
@@ -158,10 +162,19 @@ pub struct NarrateSummary {
     pub seconds: f64,
 }
 
+/// Where the events to caption come from.
+#[derive(Clone, Copy, Debug)]
+pub enum EventSource<'a> {
+    /// Stage 2: the proposals of this segmenter run above its threshold.
+    Segmenter(&'a Path),
+    /// The intervals of this JSON-lines file ([`super::given`]).
+    Given(&'a Path),
+}
+
 /// What [`narrate`] reads.
 pub struct NarrateOptions<'a> {
-    /// The segmenter run.
-    pub segmenter: &'a Path,
+    /// The events.
+    pub events: EventSource<'a>,
     /// The narrator run.
     pub narrator: &'a Path,
     /// The LM (the narrator run's when `None`).
@@ -216,7 +229,7 @@ fn check_tokens(tokens: &Path, data: &Timelines, run: &RunConfig) -> Result<()> 
     Ok(())
 }
 
-/// Segments and captions every session of `opts.data`.
+/// Segments (or reads the given events of) and captions every session of `opts.data`.
 pub fn narrate(
     opts: &NarrateOptions<'_>,
     progress: &dyn Progress,
@@ -225,15 +238,19 @@ pub fn narrate(
     let trained = TrainedNarrator::load(opts.narrator, opts.lm, opts.device)?;
     let data = opts.data;
     check_tokens(opts.tokens, data, &trained.run)?;
-    let (timelines_lines, seg_summary) =
-        segment::segment(opts.segmenter, opts.tokens, data, opts.device, progress)?;
+    let (timelines_lines, threshold) = match opts.events {
+        EventSource::Segmenter(run) => {
+            let (lines, summary) = segment::segment(run, opts.tokens, data, opts.device, progress)?;
+            (lines, Some(summary.threshold))
+        }
+        EventSource::Given(file) => {
+            let (lines, report) = super::given::read(file, data)?;
+            super::given::warn(file, &report);
+            (lines, None)
+        }
+    };
     let mapper = ClassMapper::new(opts.taxonomy, opts.encoder)?;
-    let index: BTreeMap<&str, usize> = data
-        .sessions
-        .iter()
-        .enumerate()
-        .map(|(i, t)| (t.session.as_str(), i))
-        .collect();
+    let index = data.index();
     let cfg = &trained.run.narrator;
     let captioner = Captioner {
         narrator: &trained.narrator,
@@ -287,15 +304,20 @@ pub fn narrate(
         out.push((session, narrated));
     }
     progress.finish();
+    let (segmenter, intervals) = match opts.events {
+        EventSource::Segmenter(run) => (Some(run.to_owned()), None),
+        EventSource::Given(file) => (None, Some(file.to_owned())),
+    };
     let summary = NarrateSummary {
-        segmenter: opts.segmenter.to_owned(),
+        segmenter,
+        intervals,
         narrator: opts.narrator.to_owned(),
         lm: opts
             .lm
             .map_or_else(|| trained.run.lm.clone(), Path::to_owned),
         tokens: Some(opts.tokens.to_owned()),
         recordings: Vec::new(),
-        threshold: seg_summary.threshold,
+        threshold,
         decoding: captioner.decoding,
         sessions: out.iter().map(|(s, l)| (s.clone(), l.len())).collect(),
         classes,
@@ -324,7 +346,8 @@ pub fn write_folder(
 }
 
 /// `narrated narrate --store`: each timeline as its session's `predictions` table, the
-/// captions and classes filled.
+/// captions and classes filled; given events are named by their file (`given:FILE`) and
+/// have no threshold (0).
 pub fn write_store(
     dirs: &[SessionDir],
     sessions: &NarratedSessions,
@@ -343,13 +366,14 @@ pub fn write_store(
                 class_key: Some(l.class_key.clone()),
             })
             .collect();
+        let events = match (&summary.segmenter, &summary.intervals) {
+            (Some(run), _) => run.display().to_string(),
+            (None, Some(file)) => format!("given:{}", file.display()),
+            (None, None) => "given".to_owned(),
+        };
         dir.write_predictions(&Predictions {
-            model: format!(
-                "{} + {}",
-                summary.segmenter.display(),
-                summary.narrator.display()
-            ),
-            threshold: summary.threshold,
+            model: format!("{events} + {}", summary.narrator.display()),
+            threshold: summary.threshold.unwrap_or(0.0),
             rows,
         })?;
     }

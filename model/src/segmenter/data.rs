@@ -60,6 +60,16 @@ pub struct Timelines {
 }
 
 impl Timelines {
+    /// Each session's index in [`Timelines::sessions`], by id.
+    #[must_use]
+    pub fn index(&self) -> std::collections::BTreeMap<&str, usize> {
+        self.sessions
+            .iter()
+            .enumerate()
+            .map(|(i, t)| (t.session.as_str(), i))
+            .collect()
+    }
+
     /// Reads `tokens_dir` (a `narrated tokenize` output), keeps the positions in `keep`
     /// (all when `None`), and, with `shards`, attaches each session's intervals from the
     /// export's `intervals` table.

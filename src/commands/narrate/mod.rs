@@ -12,7 +12,7 @@ use clap::Args;
 use narrated_eval::text::TextEncoder;
 use narrated_model::narrator::Decoding;
 use narrated_model::narrator::joint::SEGMENTER as JOINT_SEGMENTER;
-use narrated_model::narrator::narrate::{self, NarrateOptions};
+use narrated_model::narrator::narrate::{self, EventSource, NarrateOptions};
 use narrated_model::narrator::score::DRAFT_TOKENS;
 use narrated_weights::registry;
 use std::path::PathBuf;
@@ -42,6 +42,14 @@ use std::process::ExitCode;
 /// narrator in RUN and the segmenter trained with it in RUN/segmenter. --segmenter and
 /// --narrator name two separately trained runs instead.
 ///
+/// --intervals FILE captions the intervals of FILE instead of stage 2's: JSON lines
+/// {"session","start","end"} on the session clock in seconds, "score" optional (the
+/// format `narrated segment` writes and `narrated eval detection` reads) — hand-made
+/// intervals, another detector's, or the ground truth (dense captioning's protocol with
+/// ground-truth proposals). No segmenter runs; --model RUN then gives its narrator.
+/// Lines of sessions not narrated are left out with a warning; a file with none of the
+/// narrated sessions' is refused.
+///
 /// Examples:
 ///   narrated narrate store/P07_s1 --model runs/model --out narrated/
 ///   narrated narrate store/P07_s1 --segmenter runs/seg --narrator runs/cap --out narrated/
@@ -49,6 +57,7 @@ use std::process::ExitCode;
 ///   narrated narrate --segmenter runs/seg --narrator runs/cap --tokens tokens/ --out narrated/
 ///   narrated narrate --segmenter runs/seg --narrator runs/cap --tokens tokens/ --store store/
 ///   narrated narrate --segmenter runs/seg --narrator runs/cap --tokens tokens/ --sessions P03_s1 --out n/
+///   narrated narrate store/P07_s1 --narrator runs/cap --intervals mine.jsonl --out narrated/
 ///   narrated narrate --segmenter runs/seg --narrator runs/cap --tokens tokens/ --out n/ \
 ///       --taxonomy shards/taxonomy.toml --positions wrist_r,pelvis
 #[derive(Debug, Args)]
@@ -65,11 +74,19 @@ pub struct NarrateArgs {
     #[arg(long, value_name = "RUN", required_unless_present = "narrator", conflicts_with_all = ["segmenter", "narrator"])]
     model: Option<PathBuf>,
     /// A run folder of `narrated train segmenter`.
-    #[arg(long, value_name = "RUN", requires = "narrator")]
+    #[arg(
+        long,
+        value_name = "RUN",
+        requires = "narrator",
+        conflicts_with = "intervals"
+    )]
     segmenter: Option<PathBuf>,
     /// A run folder of `narrated train narrator`.
-    #[arg(long, value_name = "RUN", requires = "segmenter")]
+    #[arg(long, value_name = "RUN", required_unless_present_any = ["model", "segmenter"])]
     narrator: Option<PathBuf>,
+    /// Caption these intervals (JSON lines, session clock) instead of stage 2's.
+    #[arg(long, value_name = "FILE")]
+    intervals: Option<PathBuf>,
     /// A `narrated tokenize` folder to narrate instead of recordings.
     #[arg(long, value_name = "TOKENS")]
     tokens: Option<PathBuf>,
@@ -111,22 +128,29 @@ pub struct NarrateArgs {
 }
 
 impl NarrateArgs {
-    /// The segmenter and narrator runs.
-    fn runs(&self) -> anyhow::Result<(PathBuf, PathBuf)> {
+    /// The segmenter run (none with --intervals) and the narrator run.
+    fn runs(&self) -> anyhow::Result<(Option<PathBuf>, PathBuf)> {
         if let Some(model) = &self.model {
+            if self.intervals.is_some() {
+                return Ok((None, model.clone()));
+            }
             let run = narrate::run_config(model)?;
             anyhow::ensure!(
                 run.joint.is_some(),
                 "{}: a narrator trained without stage 2 (not --joint); name its segmenter \
-                 with --segmenter RUN --narrator {}",
+                 with --segmenter RUN --narrator {}, or the events with --intervals FILE",
                 model.display(),
                 model.display()
             );
-            return Ok((model.join(JOINT_SEGMENTER), model.clone()));
+            return Ok((Some(model.join(JOINT_SEGMENTER)), model.clone()));
         }
-        match (&self.segmenter, &self.narrator) {
-            (Some(s), Some(n)) => Ok((s.clone(), n.clone())),
-            _ => anyhow::bail!("name --model RUN, or --segmenter RUN and --narrator RUN"),
+        match (&self.segmenter, &self.intervals, &self.narrator) {
+            (Some(s), None, Some(n)) => Ok((Some(s.clone()), n.clone())),
+            (None, Some(_), Some(n)) => Ok((None, n.clone())),
+            _ => anyhow::bail!(
+                "name --model RUN, or --segmenter RUN and --narrator RUN, or --intervals FILE \
+                 and --narrator RUN"
+            ),
         }
     }
 
@@ -166,7 +190,11 @@ impl NarrateArgs {
         };
         let data = self.select.load(tokens)?;
         let opts = NarrateOptions {
-            segmenter: &segmenter,
+            events: match (&segmenter, &self.intervals) {
+                (Some(run), _) => EventSource::Segmenter(run),
+                (None, Some(file)) => EventSource::Given(file),
+                (None, None) => anyhow::bail!("no segmenter and no --intervals"),
+            },
             narrator: &narrator,
             lm: self.lm.as_deref(),
             tokens,
