@@ -60,13 +60,16 @@ if [ ! -f "$pf/report.json" ]; then
 fi
 # The paper's layout once more with --draft 0 (one token a decoding step), side by side:
 # the recalled captions as drafts change only the speed, and the captions are compared.
-for run in truth paper positions-first paper-draft0; do
+# BENCH_NARRATE_RUNS picks some of the runs (default: all four).
+ran=""
+for run in ${BENCH_NARRATE_RUNS:-truth paper positions-first paper-draft0}; do
   narrator="$models/narrator"
   [ "$run" != positions-first ] || narrator="$pf"
   extra=()
   [ "$run" != paper-draft0 ] || extra=(--draft 0)
   [ "$run" != truth ] || extra=(--intervals "$truth")
   echo "== $run"
+  ran+=" $run"
   rm -rf "$dir/narrated-$run"
   /usr/bin/time -f "narrate: %e s wall, %M kB max RSS" "$bin" -q narrate "$dir/store/P01_s1" \
     --model "$narrator" "${extra[@]}" --out "$dir/narrated-$run"
@@ -81,6 +84,7 @@ print(f"{events} events, {sum(words) / max(len(words), 1):.1f} words a caption; 
       f"{s['seconds']:.1f} s ({3600 / s['seconds']:.1f}x real time for the 60-minute session)")
 PY
 done
+[[ " $ran " == *" paper "* && " $ran " == *" paper-draft0 "* ]] || exit 0
 python3 - "$dir/narrated-paper" "$dir/narrated-paper-draft0" <<'PY'
 import json, sys, pathlib
 a, b = ([json.loads(l) for f in sorted(pathlib.Path(d).glob("*.jsonl")) for l in open(f)]
