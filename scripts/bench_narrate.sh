@@ -12,8 +12,9 @@
 # type: the same demo proposed 585 events on an AVX2 machine and 1 990 on an AVX-512
 # one), and the captioning cost is per event. So the bound is measured on a fixed
 # timeline too: the session's 558 scripted intervals (the simulator's truth, imported
-# into a copy of the store and given with `--intervals`), the count a trained segmenter
-# aims at. The demo's own timeline is narrated beside it.
+# into a copy of the store, exported as a timeline and given with `--intervals`), the
+# count a trained segmenter aims at; their classes are then scored against the truth's.
+# The demo's own timeline is narrated beside it.
 #
 # Both prompt layouts, side by side: the demo's model (stages 2 and 3 trained jointly,
 # the paper's layout) and one trained the same way with `--prompt positions-first`
@@ -42,14 +43,7 @@ if [ ! -f "$truth" ]; then
   cp -r "$dir/store/P01_s1" "$dir/truth-store/"
   "$bin" -q annotations import "$dir/truth-store/P01_s1" --format truth "$dir/raw/P01_s1/truth.json" \
     --annotator truth >/dev/null
-  "$bin" -q annotations export "$dir/truth-store/P01_s1" --format jsonl --out "$dir/truth-annotations.jsonl" >/dev/null
-  python3 - "$dir/truth-annotations.jsonl" "$truth.part" <<'PY'
-import json, sys
-with open(sys.argv[2], "w") as out:
-    for line in open(sys.argv[1]):
-        iv = json.loads(line)["interval"]
-        out.write(json.dumps({"session": "P01_s1", "start": iv["start"] * 1e-9, "end": iv["end"] * 1e-9}) + "\n")
-PY
+  "$bin" -q annotations export "$dir/truth-store/P01_s1" --format timeline --out "$truth.part" >/dev/null
   mv "$truth.part" "$truth"
 fi
 pf="$dir/narrator-positions-first"
@@ -84,6 +78,10 @@ print(f"{events} events, {sum(words) / max(len(words), 1):.1f} words a caption; 
       f"{s['seconds']:.1f} s ({3600 / s['seconds']:.1f}x real time for the 60-minute session)")
 PY
 done
+if [[ " $ran " == *" truth "* ]]; then
+  echo "== the truth run's classes against the truth"
+  "$bin" -q eval classes --gt "$truth" --pred "$dir/narrated-truth/P01_s1.jsonl" | sed -n 1,3p
+fi
 [[ " $ran " == *" paper "* && " $ran " == *" paper-draft0 "* ]] || exit 0
 python3 - "$dir/narrated-paper" "$dir/narrated-paper-draft0" <<'PY'
 import json, sys, pathlib

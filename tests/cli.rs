@@ -282,6 +282,77 @@ fn classes_with_held_out_and_confusion_files() {
     );
 }
 
+/// Timelines on both sides: a narrated timeline (its extra fields ignored) against the
+/// store's timeline export, matched one to one at tIoU ≥ 0.5; the unmatched and the
+/// unclassified are counted, not scored; a file of the other form is refused.
+#[test]
+fn classes_of_timelines_are_matched_by_span() {
+    let dir = tempfile::tempdir().unwrap();
+    let gt = write(
+        dir.path(),
+        "timeline.jsonl",
+        concat!(
+            "{\"session\":\"a\",\"start\":0,\"end\":10,\"references\":[\"walking\"],\"class_key\":\"walk\"}\n",
+            "{\"session\":\"a\",\"start\":10,\"end\":20,\"references\":[],\"class_key\":\"sit\"}\n",
+            "{\"session\":\"a\",\"start\":20,\"end\":30,\"references\":[]}\n",
+            "{\"session\":\"b\",\"start\":0,\"end\":10,\"references\":[],\"class_key\":\"stand\"}\n",
+        ),
+    );
+    let pred = write(
+        dir.path(),
+        "narrated.jsonl",
+        concat!(
+            "{\"session\":\"a\",\"start\":1,\"end\":10,\"score\":0.9,\"identity\":[],\"caption\":\"walking\",\"class_key\":\"walk\",\"class_from\":\"rules\"}\n",
+            "{\"session\":\"a\",\"start\":11,\"end\":19,\"score\":0.8,\"caption\":\"standing\",\"class_key\":\"stand\"}\n",
+            "{\"session\":\"b\",\"start\":8,\"end\":20,\"score\":0.7,\"caption\":\"standing\",\"class_key\":\"stand\"}\n",
+        ),
+    );
+    let json: serde_json::Value = serde_json::from_str(&run_ok(&[
+        "eval", "classes", "--gt", &gt, "--pred", &pred, "--json",
+    ]))
+    .unwrap();
+    assert_eq!(json["all"]["n"], 2, "{json}");
+    assert_eq!(json["all"]["accuracy"], 0.5, "{json}");
+    let m = &json["matching"];
+    assert_eq!(
+        (
+            &m["matched"],
+            &m["unmatched_gt"],
+            &m["unmatched_pred"],
+            &m["unclassified_gt"]
+        ),
+        (
+            &serde_json::json!(2),
+            &serde_json::json!(1),
+            &serde_json::json!(1),
+            &serde_json::json!(1)
+        ),
+        "{json}"
+    );
+    let by_id = write(
+        dir.path(),
+        "ids.jsonl",
+        "{\"id\":\"1\",\"class\":\"walk\"}\n",
+    );
+    let out = run(&["eval", "classes", "--gt", &gt, "--pred", &by_id]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("by span") && err.contains("by id"),
+        "{err}"
+    );
+    let far = write(
+        dir.path(),
+        "far.jsonl",
+        "{\"session\":\"a\",\"start\":100,\"end\":110,\"class_key\":\"walk\"}\n",
+    );
+    let out = run(&["eval", "classes", "--gt", &gt, "--pred", &far]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("matches a classified interval"),
+        "{err}"
+    );
+}
+
 #[test]
 fn retrieval_and_qa_from_files() {
     let dir = tempfile::tempdir().unwrap();

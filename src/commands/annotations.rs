@@ -13,11 +13,15 @@ use std::process::ExitCode;
 ///
 /// Formats: ELAN EAF 3.0 (one tier per narration lane and paraphrase, the taxonomy as a
 /// controlled vocabulary), Praat TextGrid (long format, gap-filled; UTF-8 or UTF-16 read),
-/// CSV, JSON lines. `validate` exits 1 when there are errors (for CI).
+/// CSV, JSON lines; timeline (export only: the evaluation's `{"session", "start", "end",
+/// "references"}` lines in seconds, which `narrated eval detection` and `eval captions` read
+/// as ground truth and `narrated narrate --intervals` captions). `validate` exits 1 when
+/// there are errors (for CI).
 ///
 /// Examples:
 ///   narrated annotations validate store/P01_s1
 ///   narrated annotations export store/P01_s1 --format eaf --out P01.eaf
+///   narrated annotations export store/P01_s1 --format timeline --out P01-gt.jsonl
 ///   narrated annotations import store/P01_s1 --format textgrid P01.TextGrid --annotator ana
 ///   narrated annotations agreement store-ana/P01_s1 store-ben/P01_s1
 #[derive(Debug, Args)]
@@ -36,6 +40,9 @@ enum Format {
     Textgrid,
     Csv,
     Jsonl,
+    /// The evaluation's JSON lines (export only): session, start and end in seconds, the
+    /// narrations as references.
+    Timeline,
     /// The simulator's truth.json (import only): scripted events as expert intervals,
     /// mapped onto the session clock through the store's sync.json.
     Truth,
@@ -169,6 +176,9 @@ impl AnnotationsArgs {
                     }
                     Format::Csv => table::write_csv(&rows),
                     Format::Jsonl => table::write_jsonl(&rows),
+                    Format::Timeline => {
+                        table::write_timeline(dir.meta().session_id.as_str(), &rows)
+                    }
                     Format::Truth => anyhow::bail!("truth is an import-only format"),
                 };
                 write_atomic(file, text.as_bytes())?;
@@ -194,6 +204,10 @@ impl AnnotationsArgs {
                     Format::Csv => ImportFormat::Csv,
                     Format::Jsonl => ImportFormat::JsonLines,
                     Format::Truth => ImportFormat::Truth,
+                    Format::Timeline => anyhow::bail!(
+                        "timeline is an export-only format (its lines hold no classes' \
+                         review state or ids); import JSON lines or CSV"
+                    ),
                 };
                 let rows = import(file, format, &dir, annotator, &choice)?;
                 dir.write_intervals(&rows, Some(taxonomy.version()))?;

@@ -196,6 +196,7 @@ pub fn check_narrate(dir: &Path, seg: &Path, tokens: &Path, shards: &Path, pred:
     }
     check_decodings(dir, (seg, &cap), tokens, &narrated, &ours);
     check_given(dir, &cap, tokens, pred, &ours);
+    check_ground_truth(dir, &cap, tokens, shards);
     check_recordings(dir, seg, &cap, &ours);
     check_joint(dir, seg, &cap, tokens, shards);
 }
@@ -299,6 +300,89 @@ fn check_given(dir: &Path, cap: &Path, tokens: &Path, pred: &Path, ours: &[serde
         "{err}"
     );
     assert!(!dir.join("narrated-other").exists());
+}
+
+/// Dense captioning's ground-truth protocol end to end: the store's intervals exported as
+/// the evaluation's timeline (the same spans as an independent reading of the export),
+/// captioned with `--intervals`, and the narrated lines scored by `eval captions` and
+/// `eval classes` as they are — every event matched to its own interval.
+fn check_ground_truth(dir: &Path, cap: &Path, tokens: &Path, shards: &Path) {
+    let timeline = dir.join("timeline.jsonl");
+    run_ok(&[
+        "annotations",
+        "export",
+        s(&dir.join("store").join("P03_s1")),
+        "--format",
+        "timeline",
+        "--out",
+        s(&timeline),
+    ]);
+    let gt = lines(&timeline);
+    let span = |l: &serde_json::Value| {
+        (
+            l["session"].as_str().unwrap().to_owned(),
+            l["start"].as_f64().unwrap(),
+            l["end"].as_f64().unwrap(),
+        )
+    };
+    let independent: Vec<serde_json::Value> = python("intervals_gt.py", &[s(shards), "P03_s1"], "")
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let (mut ours, mut theirs): (Vec<_>, Vec<_>) = (
+        gt.iter().map(span).collect(),
+        independent.iter().map(span).collect(),
+    );
+    ours.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    theirs.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    assert_eq!(ours, theirs, "the store's intervals are the export's");
+    assert!(
+        gt.iter()
+            .all(|l| !l["references"].as_array().unwrap().is_empty())
+    );
+    let narrated = dir.join("narrated-gt");
+    run_ok(
+        &[
+            &["narrate", "--narrator", s(cap), "--intervals", s(&timeline)][..],
+            &select(tokens),
+            &["--out", s(&narrated)],
+        ]
+        .concat(),
+    );
+    let pred = narrated.join("P03_s1.jsonl");
+    assert_eq!(
+        lines(&pred).len(),
+        gt.len(),
+        "one caption per given interval"
+    );
+    let eval = |task: &str| -> serde_json::Value {
+        let args = [
+            "eval",
+            task,
+            "--gt",
+            s(&timeline),
+            "--pred",
+            s(&pred),
+            "--json",
+        ];
+        serde_json::from_str(&run_ok(&args)).unwrap()
+    };
+    let scored = eval("captions");
+    assert_eq!(
+        scored["n_matched"].as_u64(),
+        Some(gt.len() as u64),
+        "{scored}"
+    );
+    let f1 = scored["bertscore"]["f1"].as_f64().unwrap();
+    assert!(f1.is_finite() && f1.abs() <= 1.0, "{scored}");
+    // And their classes, by span, every interval with its own caption's class.
+    let classes = eval("classes");
+    assert_eq!(
+        classes["all"]["n"].as_u64(),
+        Some(gt.len() as u64),
+        "{classes}"
+    );
+    assert_eq!(classes["matching"]["unmatched_pred"], 0, "{classes}");
 }
 
 /// `narrated train narrator --joint RUN` trains both stages from that segmenter: the

@@ -1,7 +1,11 @@
 //! CSV and JSON-lines interchange: one row per interval.
 //!
 //! CSV columns: `id,start_s,end_s,class,narration,paraphrases` (paraphrases joined by ` | `),
-//! quoted as RFC 4180. JSON lines: the [`AnnotatedInterval`] structure itself.
+//! quoted as RFC 4180. JSON lines: the [`AnnotatedInterval`] structure itself. Timeline
+//! (export only): the evaluation's JSON lines, `{"session", "start", "end", "references"}`
+//! in session-clock seconds with the narrations as references — the ground truth that
+//! `narrated eval detection` and `narrated eval captions` read and the intervals that
+//! `narrated narrate --intervals` captions.
 
 use crate::FormatError;
 use narrated_dataset::{AnnotatedInterval, Interval, Narration, ReviewState};
@@ -110,6 +114,39 @@ pub fn write_jsonl(intervals: &[AnnotatedInterval]) -> String {
         .collect()
 }
 
+/// One line of [`write_timeline`].
+#[derive(serde::Serialize)]
+struct TimelineLine<'a> {
+    session: &'a str,
+    start: f64,
+    end: f64,
+    references: Vec<&'a str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    class_key: Option<&'a str>,
+}
+
+/// Intervals of `session` as the evaluation's JSON lines, sorted by start: times in
+/// seconds, every narration a reference, the class key where there is one.
+#[must_use]
+pub fn write_timeline(session: &str, intervals: &[AnnotatedInterval]) -> String {
+    let mut sorted: Vec<&AnnotatedInterval> = intervals.iter().collect();
+    sorted.sort_by_key(|iv| (iv.interval.start, iv.interval.end, iv.id));
+    sorted
+        .into_iter()
+        .filter_map(|iv| {
+            serde_json::to_string(&TimelineLine {
+                session,
+                start: iv.interval.start.as_secs_f64(),
+                end: iv.interval.end.as_secs_f64(),
+                references: iv.narrations.iter().map(|n| n.text.as_str()).collect(),
+                class_key: iv.class_key.as_deref(),
+            })
+            .ok()
+        })
+        .map(|l| l + "\n")
+        .collect()
+}
+
 /// Reads JSON lines written by [`write_jsonl`].
 pub fn read_jsonl(text: &str) -> Result<Vec<AnnotatedInterval>, FormatError> {
     text.lines()
@@ -122,6 +159,34 @@ pub fn read_jsonl(text: &str) -> Result<Vec<AnnotatedInterval>, FormatError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn timeline_lines_are_the_evaluations_in_seconds_sorted_by_start() {
+        let mut late = interval(2, &["walking", "strolling"]);
+        late.interval = Interval::from_secs(10.0, 12.5);
+        let mut bare = interval(3, &[]);
+        bare.class_key = None;
+        let text = write_timeline("P01_s1", &[late, interval(1, &["standing"]), bare]);
+        let lines: Vec<serde_json::Value> = text
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        assert_eq!(
+            lines[0],
+            serde_json::json!({"session": "P01_s1", "start": 1.5, "end": 4.25,
+                "references": ["standing"], "class_key": "walk"})
+        );
+        assert_eq!(lines[1]["references"], serde_json::json!([]));
+        assert!(lines[1].get("class_key").is_none());
+        assert_eq!(
+            (lines[2]["start"].as_f64(), lines[2]["end"].as_f64()),
+            (Some(10.0), Some(12.5))
+        );
+        assert_eq!(
+            lines[2]["references"],
+            serde_json::json!(["walking", "strolling"])
+        );
+    }
 
     fn interval(id: u64, texts: &[&str]) -> AnnotatedInterval {
         AnnotatedInterval {

@@ -20,7 +20,9 @@ use std::path::PathBuf;
 /// ground truth at tIoU ≥ 0.5 (each caption against all valid references, max taken).
 ///
 /// GT lines: {"session", "start", "end", "references": ["...", ...]}
+/// (`narrated annotations export --format timeline` writes them from a store session)
 /// PRED lines: {"session", "start", "end", "caption": "...", "score"?}
+/// (`narrated narrate` writes them; other fields of a line are ignored)
 /// The encoder defaults to the installed all-MiniLM-L6-v2 (`narrated models install minilm`),
 /// layer 6 (its last), no idf, no baseline rescaling; every score is reported with them.
 ///
@@ -56,7 +58,6 @@ pub struct CaptionsArgs {
 }
 
 #[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
 struct GtRow {
     session: String,
     start: f64,
@@ -65,7 +66,6 @@ struct GtRow {
 }
 
 #[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
 struct PredRow {
     session: String,
     start: f64,

@@ -1,8 +1,8 @@
 //! `narrated eval classes`.
 
 use super::ReportArgs;
+use super::class_rows::{self, Paired};
 use super::results::{Bootstrap, ResultsFile, describe_ci};
-use crate::input::read_jsonl;
 use crate::output::{Output, pct};
 use crate::settings::Settings;
 use anyhow::Context as _;
@@ -12,18 +12,20 @@ use narrated_eval::metrics::classification::{
     ClassificationReport, ConfusionMatrix, evaluate, evaluate_held_out,
 };
 use narrated_eval::metrics::uncertainty::ConfidenceInterval;
-use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// Closed-set diagnostics over the taxonomy's classes (23 by default).
 ///
-/// GT and PRED lines are `{"id": "...", "class": "walk"}` (a class key or id); they are
-/// joined by `id`. Macro-F1 averages over every class of the taxonomy, so a class absent
+/// GT and PRED lines are `{"id": "...", "class": "walk"}` (a class key or id), joined by
+/// `id`; or both are timelines, `{"session", "start", "end", "class"}` (or `"class_key"`:
+/// a `narrated narrate` output against `narrated annotations export --format timeline`),
+/// matched one to one at tIoU ≥ 0.5, the unmatched left out and counted. Macro-F1 averages over every class of the taxonomy, so a class absent
 /// from both truth and prediction contributes F1 = 0, as the paper states.
 ///
 /// Example:
 ///   narrated eval classes --gt gt.jsonl --pred pred.jsonl --held-out walk,sit,jump --confusion out/cm
+///   narrated eval classes --gt timeline.jsonl --pred narrated/P03_s1.jsonl
 #[derive(Debug, Args)]
 #[command(verbatim_doc_comment)]
 pub struct ClassesArgs {
@@ -46,72 +48,14 @@ pub struct ClassesArgs {
     report: ReportArgs,
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(untagged)]
-enum ClassRef {
-    Id(u16),
-    Key(String),
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Row {
-    id: String,
-    class: ClassRef,
-}
-
-fn resolve(
-    rows: Vec<Row>,
-    taxonomy: &Taxonomy,
-    path: &Path,
-) -> anyhow::Result<BTreeMap<String, u16>> {
-    let mut out = BTreeMap::new();
-    for (i, row) in rows.into_iter().enumerate() {
-        let id = match &row.class {
-            ClassRef::Id(id) if usize::from(*id) < taxonomy.len() => *id,
-            ClassRef::Key(key) if taxonomy.id_of(key).is_some() => {
-                taxonomy.id_of(key).unwrap_or_default()
-            }
-            other => anyhow::bail!(
-                "{}: row {} (id {:?}): class {other:?} is not in taxonomy {}",
-                path.display(),
-                i + 1,
-                row.id,
-                taxonomy.version()
-            ),
-        };
-        if out.insert(row.id.clone(), id).is_some() {
-            anyhow::bail!(
-                "{}: row {}: id {:?} appears twice",
-                path.display(),
-                i + 1,
-                row.id
-            );
-        }
-    }
-    Ok(out)
-}
-
 impl ClassesArgs {
     pub fn run(&self, settings: &Settings, out: &Output) -> anyhow::Result<()> {
         let taxonomy = settings.taxonomy(self.taxonomy.as_deref())?;
-        let gt = resolve(read_jsonl(&self.gt)?, &taxonomy, &self.gt)?;
-        let pred = resolve(read_jsonl(&self.pred)?, &taxonomy, &self.pred)?;
-        let missing: Vec<&String> = gt.keys().filter(|k| !pred.contains_key(*k)).collect();
-        if !missing.is_empty() {
-            anyhow::bail!(
-                "{} has no prediction for {} ground-truth ids (first: {:?})",
-                self.pred.display(),
-                missing.len(),
-                missing[0]
-            );
-        }
-        let extra = pred.keys().filter(|k| !gt.contains_key(*k)).count();
-        if extra > 0 {
-            tracing::warn!("{extra} predictions have no ground truth and are ignored");
-        }
-        let truth: Vec<u16> = gt.values().copied().collect();
-        let guess: Vec<u16> = gt.keys().map(|k| pred[k]).collect();
+        let Paired {
+            truth,
+            guess,
+            matching,
+        } = class_rows::pair(&self.gt, &self.pred, &taxonomy)?;
         let n = taxonomy.len();
         let (report, cm) = evaluate(&truth, &guess, n)?;
         let held_out: Vec<u16> = self
@@ -138,9 +82,18 @@ impl ClassesArgs {
 
         let names: Vec<String> = taxonomy.classes().iter().map(|c| c.key.clone()).collect();
         if self.report.json {
-            out.json(&serde_json::json!({ "all": report, "held_out": ho, "confusion": cm }))?;
+            out.json(&serde_json::json!({
+                "all": report, "held_out": ho, "confusion": cm, "matching": matching
+            }))?;
         } else {
             self.print(out, &taxonomy, &names, &report, ho.as_ref(), ci_f1.as_ref())?;
+            if let Some(m) = &matching {
+                out.line(&format!(
+                    "  matched at tIoU ≥ {}: {} pairs; left out: {} ground-truth intervals \
+                     unmatched, {} without a class, {} predictions unmatched",
+                    m.tiou, m.matched, m.unmatched_gt, m.unclassified_gt, m.unmatched_pred
+                ))?;
+            }
         }
         if let Some(prefix) = &self.confusion {
             write_confusion(&cm, &names, prefix)?;
@@ -151,7 +104,9 @@ impl ClassesArgs {
                 ("pred".to_owned(), self.pred.display().to_string()),
                 ("taxonomy".to_owned(), taxonomy.version().to_owned()),
             ]);
-            let details = serde_json::json!({ "all": report, "held_out": ho, "confusion": cm });
+            let details = serde_json::json!({
+                "all": report, "held_out": ho, "confusion": cm, "matching": matching
+            });
             let mut file = ResultsFile::new("classes", inputs, details);
             file.metrics
                 .insert("accuracy".into(), report.accuracy.map(|v| 100.0 * v));

@@ -1,6 +1,7 @@
 //! `narrated eval`: the benchmark's metrics over JSON-lines files, independent of any model.
 
 mod captions;
+mod class_rows;
 mod classes;
 mod detection;
 mod qa;
