@@ -90,7 +90,7 @@ bench-sync: setup build
 
 # A million mutated inputs across every reader of outside and store files (DOT CSV,
 # generic CSV, MCAP, EAF, TextGrid, interval CSV and JSON lines, truth, session.json,
-# sync.json, imu.arrow, taxonomy, sensor maps): parsed or refused naming the file, never a
+# sync.json, imu.arrow, taxonomy, sensor maps, narrate's --intervals): parsed or refused naming the file, never a
 # panic or a hang. The test suite runs 4,000 of the same cases.
 bench-fuzz: test-deps build
 	$(CARGO) bench --bench fuzz --profile dev --locked

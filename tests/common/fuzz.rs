@@ -1,7 +1,8 @@
 //! Mutation fuzzing of every reader of outside and store files: real inputs (a simulated
 //! session's DOT CSV and MCAP, a generic CSV, our own and a foreign ELAN file, `TextGrid`
 //! files in both formats, interval CSV and JSON lines, the store's session.json, sync.json,
-//! imu.arrow, a truth file, a taxonomy, sensor maps) are mutated — bytes flipped, tokens
+//! imu.arrow, a truth file, a taxonomy, sensor maps, the intervals `narrate --intervals`
+//! reads) are mutated — bytes flipped, tokens
 //! that parsers trip on spliced in, ranges deleted or repeated, the file cut short — and
 //! each reader must either parse the result or return an error naming the file. A panic
 //! or a case that runs past [`HANG_S`] is a finding.
@@ -18,6 +19,9 @@ use narrated_dataset::{
     AnnotatedInterval, Interval, Narration, ReviewState, SensorMap, SessionDir, Taxonomy,
 };
 use narrated_ingest::formats::{dot_csv, generic_csv, mcap};
+use narrated_model::narrator::given;
+use narrated_model::segmenter::data::{Timeline, Timelines};
+use narrated_model::tokenizer::tokens::TokensMeta;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -44,6 +48,7 @@ pub enum Reader {
     Taxonomy,
     SensorMapCsv,
     SensorMapToml,
+    GivenIntervals,
 }
 
 /// One real input and the reader it feeds.
@@ -271,36 +276,6 @@ pub fn seeds() -> (Workspace, Vec<Seed>) {
             bytes: mcap_bytes,
         },
         Seed {
-            reader: Reader::Eaf,
-            name: "own.eaf".into(),
-            bytes: eaf::write(&rows, &taxonomy, "ana", &[]).into_bytes(),
-        },
-        Seed {
-            reader: Reader::Eaf,
-            name: "foreign.eaf".into(),
-            bytes: FOREIGN_EAF.into(),
-        },
-        Seed {
-            reader: Reader::TextGrid,
-            name: "long.TextGrid".into(),
-            bytes: textgrid::write(&rows, 10.0).into_bytes(),
-        },
-        Seed {
-            reader: Reader::TextGrid,
-            name: "short.TextGrid".into(),
-            bytes: SHORT_TEXTGRID.into(),
-        },
-        Seed {
-            reader: Reader::IntervalCsv,
-            name: "intervals.csv".into(),
-            bytes: table::write_csv(&rows).into_bytes(),
-        },
-        Seed {
-            reader: Reader::IntervalJsonl,
-            name: "intervals.jsonl".into(),
-            bytes: table::write_jsonl(&rows).into_bytes(),
-        },
-        Seed {
             reader: Reader::Truth,
             name: "truth.json".into(),
             bytes: fs_err::read(raw.join("truth.json")).unwrap(),
@@ -321,6 +296,7 @@ pub fn seeds() -> (Workspace, Vec<Seed>) {
             bytes: fs_err::read(raw.join("sensors.toml")).unwrap(),
         },
     ];
+    out.extend(interval_seeds(&rows, &taxonomy));
     let store_files = [
         (Reader::SessionJson, "session.json"),
         (Reader::SyncJson, "sync.json"),
@@ -340,6 +316,48 @@ pub fn seeds() -> (Workspace, Vec<Seed>) {
     (ws, out)
 }
 
+/// The interval files' seeds: ours and foreign ELAN and `TextGrid`, interval CSV and JSON
+/// lines, and the timeline `narrate --intervals` reads, of `rows`.
+fn interval_seeds(rows: &[AnnotatedInterval], taxonomy: &Taxonomy) -> Vec<Seed> {
+    vec![
+        Seed {
+            reader: Reader::Eaf,
+            name: "own.eaf".into(),
+            bytes: eaf::write(rows, taxonomy, "ana", &[]).into_bytes(),
+        },
+        Seed {
+            reader: Reader::Eaf,
+            name: "foreign.eaf".into(),
+            bytes: FOREIGN_EAF.into(),
+        },
+        Seed {
+            reader: Reader::TextGrid,
+            name: "long.TextGrid".into(),
+            bytes: textgrid::write(rows, 10.0).into_bytes(),
+        },
+        Seed {
+            reader: Reader::TextGrid,
+            name: "short.TextGrid".into(),
+            bytes: SHORT_TEXTGRID.into(),
+        },
+        Seed {
+            reader: Reader::IntervalCsv,
+            name: "intervals.csv".into(),
+            bytes: table::write_csv(rows).into_bytes(),
+        },
+        Seed {
+            reader: Reader::IntervalJsonl,
+            name: "intervals.jsonl".into(),
+            bytes: table::write_jsonl(rows).into_bytes(),
+        },
+        Seed {
+            reader: Reader::GivenIntervals,
+            name: "given.jsonl".into(),
+            bytes: table::write_timeline("S", rows).into_bytes(),
+        },
+    ]
+}
+
 fn walk(dir: &Path, ext: &str) -> Vec<PathBuf> {
     let mut out = Vec::new();
     for e in fs_err::read_dir(dir).unwrap() {
@@ -352,6 +370,27 @@ fn walk(dir: &Path, ext: &str) -> Vec<PathBuf> {
     }
     out.sort();
     out
+}
+
+/// The token timelines `narrate --intervals` checks a file against: session `S`, ten 2 s
+/// chunks from its clock's zero.
+fn given_timelines() -> Timelines {
+    Timelines {
+        meta: TokensMeta {
+            codebook: 16,
+            chunk_s: 2.0,
+            ..TokensMeta::default()
+        },
+        sessions: vec![Timeline {
+            session: "S".into(),
+            participant: "P01".into(),
+            origin_ns: 0,
+            chunks: 10,
+            tracks: Vec::new(),
+            events: Vec::new(),
+        }],
+        classes: Vec::new(),
+    }
 }
 
 /// Runs one reader on `bytes` (written where the reader expects its file).
@@ -407,6 +446,10 @@ fn read(ws: &Workspace, seed: &Seed, bytes: &[u8]) -> Result<(), String> {
         Reader::SensorMapCsv | Reader::SensorMapToml => {
             write(&path);
             SensorMap::load(&path).map(drop).map_err(|e| e.to_string())
+        }
+        Reader::GivenIntervals => {
+            write(&path);
+            given::read(&path, &given_timelines()).map(drop).map_err(|e| e.to_string())
         }
     };
     match r {

@@ -56,15 +56,15 @@ pub fn read(path: &Path, data: &Timelines) -> Result<(SessionLines, GivenReport)
     let mut per: Vec<Vec<PredictionLine>> = vec![Vec::new(); data.sessions.len()];
     let mut report = GivenReport::default();
     for (i, line) in reader.lines().enumerate() {
-        let line = line?;
-        if line.trim().is_empty() {
-            continue;
-        }
         let bad = |message: String| Error::Input {
             path: path.to_owned(),
             line: i + 1,
             message,
         };
+        let line = line.map_err(|e| bad(e.to_string()))?;
+        if line.trim().is_empty() {
+            continue;
+        }
         let g: GivenLine = serde_json::from_str(&line).map_err(|e| bad(e.to_string()))?;
         check_span(&g).map_err(bad)?;
         let Some(&s) = index.get(g.session.as_str()) else {
@@ -184,13 +184,9 @@ mod tests {
         };
         Timelines {
             meta: TokensMeta {
-                run: "tok".into(),
                 codebook: 16,
                 chunk_s: 2.0,
-                tokens: 0,
-                masked: 0,
-                active_codes: 0,
-                perplexity: 0.0,
+                ..TokensMeta::default()
             },
             sessions: vec![tl("A", 0), tl("B", 100)],
             classes: Vec::new(),

@@ -23,7 +23,7 @@ use std::sync::Arc;
 use tch::Device;
 
 /// `TOKENS/tokens.json`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct TokensMeta {
     /// The run folder the tokens come from.
     pub run: PathBuf,
