@@ -121,7 +121,8 @@ fn load_memory(run_dir: &Path, run: &RunConfig) -> Result<Memory> {
 /// One line of `OUT/<session>.jsonl`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NarratedLine {
-    /// The segmenter's event.
+    /// The segmenter's event, or a given interval (its score or 1, an empty identity,
+    /// window 0, one fragment).
     #[serde(flatten)]
     pub event: PredictionLine,
     /// The caption (greedy, or reranked: [`NarrateSummary::decoding`]), normalized.
