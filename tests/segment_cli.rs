@@ -170,6 +170,22 @@ fn check_baseline(tokens: &Path, shards: &Path, sw: &Path, report: &serde_json::
         "{sw_report}"
     );
     assert!(sw_report["test"]["map"].as_f64().is_some());
+    // The kept epoch is the one of the best validation Macro-F1 of the slots (the
+    // classifier's own measure), not of the timeline's mAP.
+    let epochs: Vec<serde_json::Value> = fs_err::read_to_string(sw.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let f1 = |e: &serde_json::Value| e["val_macro_f1"].as_f64().unwrap();
+    assert!(
+        epochs.iter().all(|e| (0.0..=1.0).contains(&f1(e))),
+        "{epochs:?}"
+    );
+    // The first epoch of the highest value (a later tie does not replace it).
+    let top = epochs.iter().map(f1).fold(f64::MIN, f64::max);
+    let best = epochs.iter().find(|e| f1(e) >= top - 1e-9).unwrap();
+    assert_eq!(best["epoch"], sw_report["best_epoch"], "{epochs:?}");
 }
 
 /// Picks a post-processing variant out of a run's `report.json`.

@@ -6,10 +6,21 @@
 //! scored by the mean probability of that class over the run. A slot's label is the class
 //! of the interval covering most of it, background when none covers half.
 //!
-//! It trains with the segmenter's protocol — Adam lr 1e-3, weight decay 1e-4, early
-//! stopping on validation mAP (patience 5), the output threshold chosen on validation
-//! (max F1 at tIoU 0.5) — into a run folder of [`crate::nn::run`], and is scored with
-//! the same class-agnostic detection measures.
+//! It trains as the closed-set window classifiers of the benchmark do — Adam lr 1e-3,
+//! weight decay 1e-4, early stopping on the validation slots' Macro-F1 with patience 10,
+//! at most 100 epochs — then the output threshold is chosen on validation (max F1 at tIoU
+//! 0.5), into a run folder of [`crate::nn::run`], and it is scored with the segmenter's
+//! class-agnostic detection measures.
+//!
+//! **Why the classifier's own measure, not validation mAP.** The merged timeline's mAP
+//! is not monotone in how well the classifier has learned: an untrained classifier says
+//! one class over long runs, which merge into long intervals, and as it learns it first
+//! fragments them (on the 22-participant set, fold P01, seed 0: validation mAP 28.4 after
+//! epoch 1, 14.7 after epoch 5, 54.8 after epoch 46). Early stopping on that mAP with a
+//! short patience kept the epoch-1 weights of a classifier that had not learned (test mAP
+//! 24.1 against 54.2 after 50 epochs), which made the baseline a straw man. Window
+//! Macro-F1 rises as the classifier learns, and is how a conventional pipeline trains its
+//! window classifier before merging (`docs/notes/experiments.md`).
 
 use crate::nn::adam::{Adam, AdamConfig};
 use crate::nn::checkpoint::{save_json, save_tensors};
@@ -30,7 +41,9 @@ use tch::nn::{self, Module, VarStore};
 use tch::{Kind, Reduction, Tensor};
 
 /// Format tag of the baseline's `config.json`.
-pub const RUN_FORMAT: &str = "narrated.sliding-window-run/1";
+/// Version 2 selects epochs by validation Macro-F1; version-1 runs (selected by
+/// validation mAP) are not resumed as version 2.
+pub const RUN_FORMAT: &str = "narrated.sliding-window-run/2";
 
 /// The baseline's settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -45,7 +58,7 @@ pub struct SlidingWindowConfig {
     pub weight_decay: f64,
     /// Epoch limit.
     pub max_epochs: usize,
-    /// Epochs without a better validation mAP before stopping.
+    /// Epochs without a better validation Macro-F1 before stopping.
     pub patience: usize,
     /// Seed.
     pub seed: u64,
@@ -58,8 +71,8 @@ impl Default for SlidingWindowConfig {
             batch: 256,
             lr: 1e-3,
             weight_decay: 1e-4,
-            max_epochs: 50,
-            patience: 5,
+            max_epochs: 100,
+            patience: 10,
             seed: 0,
         }
     }
@@ -111,7 +124,10 @@ pub struct BaselineEpoch {
     pub epoch: usize,
     /// Mean cross-entropy.
     pub loss: f64,
-    /// Validation mAP at threshold 0.
+    /// Validation Macro-F1 of the slots' classes (the selection measure), over the
+    /// classes present in the validation labels.
+    pub val_macro_f1: f64,
+    /// Validation mAP at threshold 0 (for the curve; not the selection measure).
     pub val_map: f64,
 }
 
@@ -232,13 +248,7 @@ fn probabilities(model: &Classifier, batcher: &Batcher<'_>, s: usize) -> Result<
 
 /// Runs of one non-background class as scored intervals (timeline seconds).
 fn intervals(probs: &[Vec<f32>], chunk_s: f64, session: &str) -> Vec<PredEvent> {
-    let argmax = |r: &Vec<f32>| {
-        r.iter()
-            .enumerate()
-            .max_by(|a, b| a.1.total_cmp(b.1))
-            .map_or(0, |(i, _)| i)
-    };
-    let classes: Vec<usize> = probs.iter().map(argmax).collect();
+    let classes: Vec<usize> = probs.iter().map(|r| argmax(r)).collect();
     let mut out = Vec::new();
     let mut k = 0;
     while k < classes.len() {
@@ -261,19 +271,56 @@ fn intervals(probs: &[Vec<f32>], chunk_s: f64, session: &str) -> Vec<PredEvent> 
     out
 }
 
+/// The sessions `which` segmented: their expert events, the merged proposals, and every
+/// slot's predicted class (argmax) in session order.
 fn segment_all(
     model: &Classifier,
     batcher: &Batcher<'_>,
     which: &[usize],
-) -> Result<(Vec<GtEvent>, Vec<PredEvent>)> {
-    let (mut gt, mut pred) = (Vec::new(), Vec::new());
+) -> Result<(Vec<GtEvent>, Vec<PredEvent>, Vec<u16>)> {
+    let (mut gt, mut pred, mut classes) = (Vec::new(), Vec::new(), Vec::new());
     for &s in which {
         let tl = &batcher.timelines[s];
         gt.extend(gt_events(tl));
         let probs = probabilities(model, batcher, s)?;
+        classes.extend(probs.iter().map(|r| argmax(r) as u16));
         pred.extend(intervals(&probs, batcher.grid.chunk_s, &tl.session));
     }
-    Ok((gt, pred))
+    Ok((gt, pred, classes))
+}
+
+/// The most probable class of a slot.
+fn argmax(r: &[f32]) -> usize {
+    r.iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |(i, _)| i)
+}
+
+/// One validation pass: the slots' Macro-F1 and the timeline's mAP at threshold 0.
+fn validate(
+    model: &Classifier,
+    batcher: &Batcher<'_>,
+    which: &[usize],
+    label_of: &[Vec<i64>],
+    classes: usize,
+) -> Result<(f64, f64)> {
+    let (gt, pred, guess) = segment_all(model, batcher, which)?;
+    let truth: Vec<u16> = which
+        .iter()
+        .flat_map(|&s| label_of[s].iter().map(|&c| c as u16))
+        .collect();
+    let map = scores(
+        &gt,
+        &gt_classes(batcher, which),
+        &pred,
+        crate::segmenter::windows::WindowSpec::default().context_s,
+        0.0,
+    )
+    .map;
+    // The closed-set scores stage 3's classes use; the third is over the present classes.
+    let (_, _, macro_f1) = crate::narrator::score::classify(&truth, &guess, classes)?;
+    Ok((macro_f1, map))
 }
 
 fn scored(
@@ -282,7 +329,7 @@ fn scored(
     which: &[usize],
     threshold: f64,
 ) -> Result<Scores> {
-    let (gt, pred) = segment_all(model, batcher, which)?;
+    let (gt, pred, _) = segment_all(model, batcher, which)?;
     Ok(scores(
         &gt,
         &gt_classes(batcher, which),
@@ -332,7 +379,7 @@ fn close(
     parts: &Parts,
     state: &BaselineState,
 ) -> Result<BaselineReport> {
-    let (gt, pred) = segment_all(model, batcher, &parts.validation)?;
+    let (gt, pred, _) = segment_all(model, batcher, &parts.validation)?;
     let (threshold, _) = choose_threshold(&gt, &pred);
     Ok(BaselineReport {
         epochs: state.epochs,
@@ -369,6 +416,26 @@ fn run_config(opts: &BaselineOptions, data_classes: &[String]) -> Result<Baselin
         split: opts.split.clone(),
         classes,
     })
+}
+
+/// Keeps the weights of `epoch` when `measure` beats the best so far (`best_map` is the
+/// state's name for the best selection measure), else counts a bad epoch.
+fn keep_if_best(
+    state: &mut BaselineState,
+    measure: f64,
+    epoch: usize,
+    vs: &VarStore,
+    out: &std::path::Path,
+) -> Result<()> {
+    if state.best_map.is_none_or(|b| measure > b + 1e-9) {
+        state.best_map = Some(measure);
+        state.best_epoch = epoch;
+        state.bad_epochs = 0;
+        save_tensors(&out.join("model.safetensors"), &named(vs))?;
+    } else {
+        state.bad_epochs += 1;
+    }
+    Ok(())
 }
 
 /// Trains (or resumes) the baseline and scores it.
@@ -440,20 +507,20 @@ pub fn train(opts: &BaselineOptions, progress: &dyn Progress) -> Result<Baseline
             cfg,
             epoch,
         );
-        let val_map = scored(&model, &batcher, &parts.validation, 0.0)?.map;
-        if state.best_map.is_none_or(|b| val_map > b + 1e-9) {
-            state.best_map = Some(val_map);
-            state.best_epoch = epoch;
-            state.bad_epochs = 0;
-            save_tensors(&opts.out.join("model.safetensors"), &named(&vs))?;
-        } else {
-            state.bad_epochs += 1;
-        }
+        let (val_macro_f1, val_map) = validate(
+            &model,
+            &batcher,
+            &parts.validation,
+            &label_of,
+            classes.len(),
+        )?;
+        keep_if_best(&mut state, val_macro_f1, epoch, &vs, &opts.out)?;
         state.epochs = epoch;
         state.steps = adam.steps();
         log.push(BaselineEpoch {
             epoch,
             loss,
+            val_macro_f1,
             val_map,
         });
         crate::nn::run::save_epoch(

@@ -41,6 +41,8 @@ pub struct BaselineArgs {
     resume: bool,
     #[arg(long, help = help("Epoch limit.", SlidingWindowConfig::default().max_epochs))]
     epochs: Option<usize>,
+    #[arg(long, help = help("Epochs without a better validation Macro-F1 (of the slots) before stopping.", SlidingWindowConfig::default().patience))]
+    patience: Option<usize>,
     #[arg(long, help = help("Seed.", SlidingWindowConfig::default().seed))]
     seed: Option<u64>,
     #[command(flatten)]
@@ -51,6 +53,7 @@ impl BaselineArgs {
     pub fn run(&self, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
         let mut config = SlidingWindowConfig::default();
         set(&mut config.max_epochs, self.epochs);
+        set(&mut config.patience, self.patience);
         set(&mut config.seed, self.seed);
         let opts = BaselineOptions {
             config,
