@@ -42,11 +42,11 @@ struct Line {
     class: Option<ClassRef>,
 }
 
-/// A line's form, checked.
-fn form(l: &Line) -> Result<bool, String> {
+/// A line is of one form, with a finite span where it has one.
+fn form(l: &Line) -> Result<(), String> {
     match (&l.id, &l.session, l.start, l.end) {
-        (Some(_), None, None, None) => Ok(false),
-        (None, Some(_), Some(s), Some(e)) if s.is_finite() && e.is_finite() && s <= e => Ok(true),
+        (Some(_), None, None, None) => Ok(()),
+        (None, Some(_), Some(s), Some(e)) if s.is_finite() && e.is_finite() && s <= e => Ok(()),
         (None, Some(_), Some(s), Some(e)) => Err(format!(
             "start {s} and end {e} must be finite seconds, the start not after the end"
         )),
@@ -104,7 +104,7 @@ fn class_id(
 
 /// The lines of `path`, all of one form (`true`: by span).
 fn read(path: &Path) -> anyhow::Result<(Vec<Line>, bool)> {
-    let lines: Vec<Line> = read_jsonl_checked(path, |l: &Line| form(l).map(|_| ()))?;
+    let lines: Vec<Line> = read_jsonl_checked(path, form)?;
     let spans = lines.first().is_some_and(|l| l.id.is_none());
     if let Some(i) = lines.iter().position(|l| l.id.is_none() != spans) {
         anyhow::bail!(
