@@ -66,6 +66,9 @@ fn check_run(seg: &Path) -> (serde_json::Value, f64) {
     assert!((0.0..=1.0).contains(&threshold), "{report}");
     let epochs = report["epochs"].as_u64().unwrap();
     assert!((1..=6).contains(&epochs), "--quick: {report}");
+    // `--quick` stops after 3 epochs without a better validation mAP, with no floor in
+    // steps.
+    assert_eq!(report["patience"], 3, "{report}");
     let metrics = fs_err::read_to_string(seg.join("metrics.jsonl")).unwrap();
     assert_eq!(metrics.lines().count() as u64, epochs);
     for svg in ["loss_curve.svg", "map_curve.svg"] {
@@ -170,6 +173,14 @@ fn check_baseline(tokens: &Path, shards: &Path, sw: &Path, report: &serde_json::
         "{sw_report}"
     );
     assert!(sw_report["test"]["map"].as_f64().is_some());
+    // The default patience: the longer of 10 epochs and 900 optimizer steps.
+    let state = json(&sw.join("train_state.json"));
+    let steps_per_epoch = state["steps"].as_u64().unwrap() / state["epochs"].as_u64().unwrap();
+    assert_eq!(
+        sw_report["patience"].as_u64().unwrap(),
+        10.max(900u64.div_ceil(steps_per_epoch)),
+        "{sw_report} {state}"
+    );
     // The kept epoch is the one of the best validation Macro-F1 of the slots (the
     // classifier's own measure), not of the timeline's mAP.
     let epochs: Vec<serde_json::Value> = fs_err::read_to_string(sw.join("metrics.jsonl"))

@@ -7,10 +7,15 @@
 //! of the interval covering most of it, background when none covers half.
 //!
 //! It trains as the closed-set window classifiers of the benchmark do — Adam lr 1e-3,
-//! weight decay 1e-4, early stopping on the validation slots' Macro-F1 with patience 10,
-//! at most 100 epochs — then the output threshold is chosen on validation (max F1 at tIoU
-//! 0.5), into a run folder of [`crate::nn::run`], and it is scored with the segmenter's
-//! class-agnostic detection measures.
+//! weight decay 1e-4, early stopping on the validation slots' Macro-F1 — with the
+//! segmenter's patience (10 epochs and at least 900 optimizer steps,
+//! [`crate::nn::run::patience_epochs`]: 100 epochs of 9 steps on the 22-participant set)
+//! and at most 1 000 epochs (an epoch is ≈ 0.05 s there); then the output threshold is
+//! chosen on validation (max F1 at tIoU 0.5), into a run folder of [`crate::nn::run`],
+//! and it is scored with the segmenter's class-agnostic detection measures. Both models
+//! stop under one rule, so neither is compared under-trained: under 10 epochs and at most
+//! 100, the baseline was still improving on every cell of the 22-participant set (best
+//! epochs 97–99 when resumed with a patience of 30).
 //!
 //! **Why the classifier's own measure, not validation mAP.** The merged timeline's mAP
 //! is not monotone in how well the classifier has learned: an untrained classifier says
@@ -58,10 +63,27 @@ pub struct SlidingWindowConfig {
     pub weight_decay: f64,
     /// Epoch limit.
     pub max_epochs: usize,
-    /// Epochs without a better validation Macro-F1 before stopping.
+    /// Epochs without a better validation Macro-F1 before stopping, and at least
+    /// [`Self::patience_steps`]' worth.
     pub patience: usize,
+    /// The fewest optimizer steps without a better validation Macro-F1 before stopping
+    /// (the segmenter's floor). Runs saved before it existed read 0.
+    #[serde(default)]
+    pub patience_steps: usize,
     /// Seed.
     pub seed: u64,
+}
+
+impl SlidingWindowConfig {
+    /// The patience in epochs for `slots` training slots an epoch.
+    #[must_use]
+    pub fn patience_for(&self, slots: usize) -> usize {
+        crate::nn::run::patience_epochs(
+            self.patience,
+            self.patience_steps,
+            slots.div_ceil(self.batch.max(1)),
+        )
+    }
 }
 
 impl Default for SlidingWindowConfig {
@@ -71,8 +93,9 @@ impl Default for SlidingWindowConfig {
             batch: 256,
             lr: 1e-3,
             weight_decay: 1e-4,
-            max_epochs: 100,
+            max_epochs: 1000,
             patience: 10,
+            patience_steps: 900,
             seed: 0,
         }
     }
@@ -144,6 +167,10 @@ pub struct BaselineReport {
     pub epochs: usize,
     /// Epoch of the kept weights.
     pub best_epoch: usize,
+    /// The early-stopping patience the run trained under, epochs
+    /// ([`SlidingWindowConfig::patience_for`]; 0 in reports written before it existed).
+    #[serde(default)]
+    pub patience: usize,
     /// Output threshold, chosen on validation.
     pub threshold: f64,
     /// Validation scores with it.
@@ -378,12 +405,14 @@ fn close(
     batcher: &Batcher<'_>,
     parts: &Parts,
     state: &BaselineState,
+    patience: usize,
 ) -> Result<BaselineReport> {
     let (gt, pred, _) = segment_all(model, batcher, &parts.validation)?;
     let (threshold, _) = choose_threshold(&gt, &pred);
     Ok(BaselineReport {
         epochs: state.epochs,
         best_epoch: state.best_epoch,
+        patience,
         threshold,
         validation: scored(model, batcher, &parts.validation, threshold)?,
         test: if parts.test.is_empty() {
@@ -398,6 +427,7 @@ fn close(
 fn relax(s: &mut BaselineRun, n: &BaselineRun) {
     s.config.max_epochs = n.config.max_epochs;
     s.config.patience = n.config.patience;
+    s.config.patience_steps = n.config.patience_steps;
     let moved = [(&mut s.tokens, &n.tokens), (&mut s.shards, &n.shards)];
     crate::nn::inputs::follow_moves(&mut s.inputs, &n.inputs, moved);
 }
@@ -496,7 +526,8 @@ pub fn train(opts: &BaselineOptions, progress: &dyn Progress) -> Result<Baseline
         Some(cfg.max_epochs as u64),
     );
     progress.advance(state.epochs as u64);
-    while state.epochs < cfg.max_epochs && state.bad_epochs < cfg.patience {
+    let patience = cfg.patience_for(train_slots.len());
+    while state.epochs < cfg.max_epochs && state.bad_epochs < patience {
         let epoch = state.epochs + 1;
         let loss = run_epoch(
             &model,
@@ -535,7 +566,7 @@ pub fn train(opts: &BaselineOptions, progress: &dyn Progress) -> Result<Baseline
     }
     progress.finish();
     crate::nn::run::load_into(&mut vs, &opts.out.join("model.safetensors"))?;
-    let report = close(&model, &batcher, &parts, &state)?;
+    let report = close(&model, &batcher, &parts, &state, patience)?;
     save_json(&opts.out.join("report.json"), &report)?;
     Ok(report)
 }

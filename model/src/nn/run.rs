@@ -30,6 +30,23 @@ pub trait EpochLine: Serialize + DeserializeOwned {
     fn epoch(&self) -> usize;
 }
 
+/// Early stopping's patience in epochs: `patience` epochs without a better validation
+/// measure, and never fewer than it takes to make `patience_steps` optimizer steps at
+/// `steps_per_epoch`.
+///
+/// **Why a floor in steps.** A patience in epochs means as many updates as an epoch has
+/// batches, which the data decide: 10 epochs of the 22-participant, 4-minute simulated set
+/// are 300 segmenter steps, 10 of UCI HAPT 1 320. On the simulated set two of six runs
+/// stopped under 10 epochs at ≈ 1 000 steps, in a climb that went on for ≈ 3 500
+/// (validation mAP 41 → 71 when resumed; `docs/notes/experiments.md`); a floor keeps the
+/// paper's 10 epochs where epochs are long and stops no sooner than the floor where they
+/// are short. A patience only ever adds epochs to a run, and the kept epoch is the best
+/// validation one, so a longer patience never lowers the validation figure; it costs time.
+#[must_use]
+pub fn patience_epochs(patience: usize, patience_steps: usize, steps_per_epoch: usize) -> usize {
+    patience.max(patience_steps.div_ceil(steps_per_epoch.max(1)))
+}
+
 /// Creates the run folder with `config`, or, with `resume`, checks that the folder's
 /// config is this one — after `relax` has copied onto the saved config the settings a
 /// resumed run may change (how long to train) — and returns the saved state.
@@ -236,4 +253,21 @@ pub fn load_under(vs: &mut VarStore, path: &Path, prefix: Option<&str>) -> Resul
         tch::no_grad(|| var.copy_(src));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::patience_epochs;
+
+    #[test]
+    fn patience_is_the_longer_of_its_epochs_and_its_steps() {
+        // The simulated set's 30 steps an epoch: 900 steps are 30 epochs.
+        assert_eq!(patience_epochs(10, 900, 30), 30);
+        // UCI HAPT's 132: the 10 epochs (1 320 steps) are already past the floor.
+        assert_eq!(patience_epochs(10, 900, 132), 10);
+        // A part of an epoch counts as one; no floor, or no steps, leaves the epochs.
+        assert_eq!(patience_epochs(10, 900, 29), 32);
+        assert_eq!(patience_epochs(10, 0, 30), 10);
+        assert_eq!(patience_epochs(3, 900, 0), 900);
+    }
 }

@@ -2,7 +2,8 @@
 //! optimisation and the inference post-processing — all in the run's `config.json`.
 //!
 //! Where the defaults come from: Adam lr 1e-3, weight decay 1e-4, batch 64, patience 10
-//! (the and the paper's training recipe); 2 encoder + 2 decoder layers (PDVC's
+//! (the and the paper's training recipe) with a floor of 900 optimizer steps
+//! (`patience_steps`: measured, short epochs); 2 encoder + 2 decoder layers (PDVC's
 //! `anet_c3d_pdvcl.yml`); anchored queries with layer-by-layer refinement (Deformable
 //! DETR's `with_box_refine`, DAB-DETR's anchors); matching and loss weights from DETR
 //! (see [`super::matcher`] and [`super::loss`]). Width 128 with 4 heads keeps an epoch of
@@ -119,8 +120,17 @@ pub struct SegmenterTrainConfig {
     /// anchored runs on the 22-participant set were still improving at epoch 100 on both
     /// folds measured, and fold P03 early-stopped at 117 (≈ 23 s an epoch on 2 cores).
     pub max_epochs: usize,
-    /// Epochs without a better validation mAP before stopping.
+    /// Epochs without a better validation mAP before stopping (the paper's 10), and at
+    /// least [`Self::patience_steps`]' worth.
     pub patience: usize,
+    /// The fewest optimizer steps without a better validation mAP before stopping: 900,
+    /// which is 30 epochs of the 22-participant, 4-minute simulated set (30 steps an
+    /// epoch) and less than the 10 epochs of UCI HAPT (132 steps). Under 10 epochs alone
+    /// (300 steps) two of six runs of that set stopped at ≈ 1 000 steps early in a climb
+    /// ([`crate::nn::run::patience_epochs`]). Runs saved before it existed read 0: the
+    /// rule they were trained under.
+    #[serde(default)]
+    pub patience_steps: usize,
     /// Seed of initialisation, shuffling and augmentation.
     pub seed: u64,
     /// Post-processing.
@@ -154,6 +164,7 @@ impl Default for SegmenterTrainConfig {
             block: 4,
             max_epochs: 200,
             patience: 10,
+            patience_steps: 900,
             seed: 0,
             inference: InferenceConfig::default(),
         }
@@ -161,6 +172,17 @@ impl Default for SegmenterTrainConfig {
 }
 
 impl SegmenterTrainConfig {
+    /// The patience in epochs for `windows` training windows an epoch (`patience`
+    /// epochs, at least `patience_steps` steps).
+    #[must_use]
+    pub fn patience_for(&self, windows: usize) -> usize {
+        crate::nn::run::patience_epochs(
+            self.patience,
+            self.patience_steps,
+            windows.div_ceil(self.batch.max(1)),
+        )
+    }
+
     /// The `--quick` settings: a small network for a few epochs (tests, the demo).
     #[must_use]
     pub fn quick(mut self) -> Self {
@@ -173,6 +195,7 @@ impl SegmenterTrainConfig {
         self.train_stride_s = 4.0;
         self.max_epochs = self.max_epochs.min(6);
         self.patience = self.patience.min(3);
+        self.patience_steps = 0;
         self
     }
 }

@@ -147,6 +147,10 @@ pub struct TrainReport {
     pub epochs: usize,
     /// Epoch of the kept weights.
     pub best_epoch: usize,
+    /// The early-stopping patience the run trained under, epochs
+    /// ([`SegmenterTrainConfig::patience_for`]; 0 in reports written before it existed).
+    #[serde(default)]
+    pub patience: usize,
     /// Their validation mAP (threshold 0).
     pub best_val_map: f64,
     /// Output threshold, chosen on validation (max F1 at tIoU 0.5).
@@ -347,6 +351,7 @@ pub(crate) fn run_config(
 fn relax(saved: &mut RunConfig, new: &RunConfig) {
     saved.segmenter.max_epochs = new.segmenter.max_epochs;
     saved.segmenter.patience = new.segmenter.patience;
+    saved.segmenter.patience_steps = new.segmenter.patience_steps;
     let moved = [
         (&mut saved.tokens, &new.tokens),
         (&mut saved.shards, &new.shards),
@@ -401,9 +406,11 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         &histogram(&data.sessions, &parts.train, data.meta.codebook),
     );
 
+    let patience = cfg.patience_for(train_windows.len());
+    tracing::info!(patience, "early-stopping patience, epochs");
     progress.start("training segmenter", Some(cfg.max_epochs as u64));
     progress.advance(state.epochs as u64);
-    while state.epochs < cfg.max_epochs && state.bad_epochs < cfg.patience {
+    while state.epochs < cfg.max_epochs && state.bad_epochs < patience {
         let epoch = state.epochs + 1;
         let t0 = Instant::now();
         let (loss, parts_sum) = run_epoch(
@@ -446,6 +453,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
     crate::nn::run::load_into(&mut vs, &opts.out.join("model.safetensors"))?;
     let mut report = close(&model, &batcher, cfg, &parts, &state)?;
     report.targets_per_window = targets_per_window(&train_windows, cfg.queries);
+    report.patience = patience;
     report.seconds = started.elapsed().as_secs_f64();
     save_json(&opts.out.join("report.json"), &report)?;
     progress.finish();
@@ -495,6 +503,7 @@ pub(crate) fn close(
     Ok(TrainReport {
         epochs: state.epochs,
         best_epoch: state.best_epoch,
+        patience: 0,
         best_val_map: state.best_map.unwrap_or(0.0),
         threshold,
         threshold_from: "validation".to_owned(),

@@ -43,6 +43,8 @@ pub struct BaselineArgs {
     epochs: Option<usize>,
     #[arg(long, help = help("Epochs without a better validation Macro-F1 (of the slots) before stopping.", SlidingWindowConfig::default().patience))]
     patience: Option<usize>,
+    #[arg(long, help = help("The fewest optimizer steps without a better validation Macro-F1 before stopping: the patience is the longer of --patience epochs and this (0: epochs only).", SlidingWindowConfig::default().patience_steps))]
+    patience_steps: Option<usize>,
     #[arg(long, help = help("Seed.", SlidingWindowConfig::default().seed))]
     seed: Option<u64>,
     #[command(flatten)]
@@ -54,6 +56,7 @@ impl BaselineArgs {
         let mut config = SlidingWindowConfig::default();
         set(&mut config.max_epochs, self.epochs);
         set(&mut config.patience, self.patience);
+        set(&mut config.patience_steps, self.patience_steps);
         set(&mut config.seed, self.seed);
         let opts = BaselineOptions {
             config,
@@ -66,9 +69,10 @@ impl BaselineArgs {
         };
         let r = train(&opts, &Bars::new(quiet))?;
         out.heading(&format!(
-            "{}: {} epochs, best at epoch {}; threshold {:.3} (chosen on validation)",
+            "{}: {} epochs (patience {}), best at epoch {}; threshold {:.3} (chosen on validation)",
             self.out.display(),
             r.epochs,
+            r.patience,
             r.best_epoch,
             r.threshold
         ))?;

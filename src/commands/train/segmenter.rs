@@ -43,7 +43,8 @@ pub struct SegmenterArgs {
     /// Run folder.
     #[arg(long)]
     out: PathBuf,
-    /// Continue the run in --out (settings must match; --epochs and --patience may change).
+    /// Continue the run in --out (settings must match; --epochs, --patience and
+    /// --patience-steps may change).
     #[arg(long)]
     resume: bool,
     #[command(flatten)]
@@ -76,6 +77,8 @@ pub struct SegmenterSettings {
     epochs: Option<usize>,
     #[arg(long, help = help("Early-stopping patience, epochs.", SegmenterTrainConfig::default().patience))]
     patience: Option<usize>,
+    #[arg(long, help = help("The fewest optimizer steps without a better validation mAP before stopping: the patience is the longer of --patience epochs and this (0: epochs only).", SegmenterTrainConfig::default().patience_steps))]
+    patience_steps: Option<usize>,
     #[arg(long, help = help("Windows per batch.", SegmenterTrainConfig::default().batch))]
     batch: Option<usize>,
     #[arg(long, help = help("Learning rate.", SegmenterTrainConfig::default().lr))]
@@ -111,6 +114,7 @@ impl SegmenterSettings {
         set(&mut c.queries, self.queries);
         set(&mut c.max_epochs, self.epochs);
         set(&mut c.patience, self.patience);
+        set(&mut c.patience_steps, self.patience_steps);
         set(&mut c.batch, self.batch);
         set(&mut c.lr, self.lr);
         set(&mut c.seed, self.seed);
@@ -160,10 +164,11 @@ impl SegmenterArgs {
 
 fn print_report(r: &TrainReport, run: &std::path::Path, out: &Output) -> anyhow::Result<()> {
     out.heading(&format!(
-        "{}: {} epochs, best validation mAP {:.1} at epoch {}; threshold {:.3} (chosen on \
-         validation, F1 {:.3}) ({:.0} s)",
+        "{}: {} epochs (patience {}), best validation mAP {:.1} at epoch {}; threshold {:.3} \
+         (chosen on validation, F1 {:.3}) ({:.0} s)",
         run.display(),
         r.epochs,
+        r.patience,
         r.best_val_map,
         r.best_epoch,
         r.threshold,

@@ -47,7 +47,14 @@ pub struct SegmenterAblationArgs {
 impl SegmenterAblationArgs {
     pub fn run(&self, quiet: bool, out: &Output) -> anyhow::Result<ExitCode> {
         let quick = self.settings.quick();
-        let mut baseline = SlidingWindowConfig::default();
+        let segmenter = self.settings.config();
+        // The baseline stops under the full row's rule, so neither is compared
+        // under-trained.
+        let mut baseline = SlidingWindowConfig {
+            patience: segmenter.patience,
+            patience_steps: segmenter.patience_steps,
+            ..SlidingWindowConfig::default()
+        };
         if quick {
             baseline.max_epochs = baseline.max_epochs.min(10);
         }
@@ -58,7 +65,7 @@ impl SegmenterAblationArgs {
                 .iter()
                 .map(|r| r.parse::<Trained>())
                 .collect::<Result<_, _>>()?,
-            segmenter: self.settings.config(),
+            segmenter,
             baseline,
         };
         let cells = run(&ablation, &Bars::new(quiet))?;
