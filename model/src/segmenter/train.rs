@@ -148,7 +148,9 @@ pub struct TrainReport {
     /// Epoch of the kept weights.
     pub best_epoch: usize,
     /// The early-stopping patience the run trained under, epochs
-    /// ([`SegmenterTrainConfig::patience_for`]; 0 in reports written before it existed).
+    /// ([`SegmenterTrainConfig::patience_for`]); 0 where the segmenter's own rule did not
+    /// stop the run: a joint narrator run (stopped by the narrator's patience), and reports
+    /// written before the field existed.
     #[serde(default)]
     pub patience: usize,
     /// Their validation mAP (threshold 0).
@@ -503,7 +505,7 @@ pub(crate) fn close(
     Ok(TrainReport {
         epochs: state.epochs,
         best_epoch: state.best_epoch,
-        patience: 0,
+        patience: 0, // the segmenter's own trainer sets it
         best_val_map: state.best_map.unwrap_or(0.0),
         threshold,
         threshold_from: "validation".to_owned(),
