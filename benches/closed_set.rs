@@ -10,7 +10,12 @@
 //! is the simulated acceptance set (22 participants × 4 min, simulated once into
 //! `target/bench-data/closed-set/`), fold XS P03, 2 s windows. `NARRATED_BENCH_EPOCHS`
 //! and `NARRATED_BENCH_SEEDS` (comma list) change the budget (0 epochs: step times only),
-//! `NARRATED_BENCH_MODELS` (deepconvlstm,tinyhar) the networks.
+//! `NARRATED_BENCH_MODELS` (deepconvlstm,tinyhar) the networks, `NARRATED_BENCH_THREADS`
+//! (2) the threads of both sides, `NARRATED_BENCH_SHARDS`
+//! (an export with expert intervals) and `NARRATED_BENCH_FOLD` the data: with 15
+//! positions DeepConvLSTM's epoch takes minutes here, so its Macro-F1 agreement is
+//! measured on a one-position export such as UCI HAPT's (`examples/hapt/`), where an
+//! epoch takes seconds.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a benchmark: a panic is its failure report
 
 #[path = "../tests/common/mod.rs"]
@@ -32,10 +37,8 @@ use narrated_model::stats::mean_std as stats_mean_std;
 use std::path::{Path, PathBuf};
 use tch::{Device, Tensor, nn};
 
-const THREADS: i32 = 2;
 const STEPS: usize = 10;
 const WINDOW_S: f64 = 2.0;
-const FOLD: &str = "P03";
 
 /// The acceptance set's export with the simulator's script as expert intervals
 /// (simulated once; the tests' helper, so bench and tests build shards the same way).
@@ -109,7 +112,7 @@ fn our_step_ms(cfg: &ClosedSetConfig, streams: &Streams, tx: &Tensor, ty: &Tenso
 fn our_f1(
     cfg: &ClosedSetConfig,
     streams: &Streams,
-    shards: &Path,
+    (shards, fold): (&Path, &str),
     root: &Path,
     seeds: &[u64],
 ) -> Vec<f64> {
@@ -128,7 +131,7 @@ fn our_f1(
                     ..cfg.clone()
                 },
                 shards: shards.to_owned(),
-                split: SplitSpec::Xs { fold: FOLD.into() },
+                split: SplitSpec::Xs { fold: fold.into() },
                 out,
                 resume: false,
                 device: DeviceChoice::Cpu,
@@ -144,10 +147,13 @@ fn main() {
     if std::env::args().any(|a| a == "--list") {
         return;
     }
-    tch::set_num_threads(THREADS);
+    let threads: i32 = env_or("NARRATED_BENCH_THREADS", "2").parse().unwrap();
+    tch::set_num_threads(threads);
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/bench-data/closed-set");
     fs_err::create_dir_all(&root).unwrap();
-    let shards = shards(&root);
+    let shards =
+        std::env::var_os("NARRATED_BENCH_SHARDS").map_or_else(|| shards(&root), PathBuf::from);
+    let fold = env_or("NARRATED_BENCH_FOLD", "P03");
     let epochs: usize = env_or("NARRATED_BENCH_EPOCHS", "15").parse().unwrap();
     let seeds: Vec<u64> = env_or("NARRATED_BENCH_SEEDS", "0,1,2")
         .split(',')
@@ -158,12 +164,13 @@ fn main() {
         .map(|s| s.parse().unwrap())
         .collect();
     let streams = Streams::load(&shards, WINDOW_S).unwrap();
-    let parts = prepare(&streams, &SplitSpec::Xs { fold: FOLD.into() }).unwrap();
-    let windows = root.join(format!("windows-{FOLD}-w{WINDOW_S}.safetensors"));
+    let parts = prepare(&streams, &SplitSpec::Xs { fold: fold.clone() }).unwrap();
+    let windows = root.join(format!("windows-{fold}-w{WINDOW_S}.safetensors"));
     let (tx, ty) = write_windows(&windows, streams.classes.len(), &parts);
     println!(
-        "XS fold {FOLD}, {WINDOW_S} s windows, {} channels: {} train / {} validation / {} test \
-         windows; {epochs} epochs, seeds {seeds:?}, {THREADS} threads",
+        "{}: XS fold {fold}, {WINDOW_S} s windows, {} channels: {} train / {} validation / {} \
+         test windows; {epochs} epochs, seeds {seeds:?}, {threads} threads",
+        shards.display(),
         streams.channels(),
         parts[0].set.len(),
         parts[1].set.len(),
@@ -188,7 +195,7 @@ fn main() {
         };
         let ours_ms = our_step_ms(&cfg, &streams, &tx, &ty);
         let ours = if epochs > 0 {
-            our_f1(&cfg, &streams, &shards, &root, &seeds)
+            our_f1(&cfg, &streams, (&shards, &fold), &root, &seeds)
         } else {
             Vec::new()
         };
@@ -197,7 +204,7 @@ fn main() {
             arch.name(),
             &epochs.to_string(),
             &seed_list,
-            &THREADS.to_string(),
+            &threads.to_string(),
             &STEPS.to_string(),
         ];
         let Some(p) = peer::run("closed_set_peer.py", &args) else {

@@ -6,7 +6,10 @@ Per test event of RUN/captions.jsonl: the nearest training caption, ranked as
 square-rooted code histograms over the event's positions, less 0.1 * |difference of log
 lengths|, the first entry on ties), beside the model's caption. Prints how many captions
 copy it, and of the others ("departures") how many equal one of the event's references,
-against how many the nearest caption would have got right there.
+against how many the nearest caption would have got right there. With a memory that keeps
+every narration (`paraphrases`, written since `--recall-narrations` exists) it also counts
+the captions that are any narration of the nearest entry (`copy_any`): what a copy is when
+the prompt said all of them.
 
 Reports written since the `departures` field exist say the same at the class level for
 validation and test; this script serves the runs collected before it (whose folders keep
@@ -52,14 +55,16 @@ def nearest(session, a, b):
         s = sum(sum(v * m[body].get(code, 0.0) for code, v in hist.items()) for body, hist in q.items() if body in m) / n
         s -= w * abs(ql - ml)
         if best is None or s > best[0]: best = (s, i)
-    return mem["entries"][best[1]]["caption"]
+    return mem["entries"][best[1]]
 rows = [json.loads(l) for l in open(f"{run}/captions.jsonl")]
 stats = collections.Counter()
 for r in rows:
-    nn = nearest(r["session"], r["start"], r["end"])
+    entry = nearest(r["session"], r["start"], r["end"])
+    nn = entry["caption"]
     refs = set(r["references"]); cap = r["caption"]
     copy = cap == nn
     stats["events"] += 1; stats["copy"] += copy
+    stats["copy_any"] += cap == nn or cap in entry.get("paraphrases", [])
     stats["model_hit"] += cap in refs; stats["nn_hit"] += nn in refs
     if not copy:
         stats["departures"] += 1

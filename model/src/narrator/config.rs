@@ -152,6 +152,43 @@ pub struct RecallConfig {
     /// something the LM can read. Off by default (and in runs saved without it).
     #[serde(default)]
     pub similarity: bool,
+    /// What a prompt says of each recalled event: its interval's first narration (the
+    /// default, and what runs saved without the setting did) or all of them
+    /// ([`super::memory`] says why).
+    #[serde(default)]
+    pub narrations: RecallNarrations,
+}
+
+/// What a prompt says of a recalled training event.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RecallNarrations {
+    /// Its interval's first expert narration.
+    #[default]
+    First,
+    /// Every expert narration of its interval, the first first, joined by ` / `.
+    All,
+}
+
+impl std::str::FromStr for RecallNarrations {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "first" => Ok(Self::First),
+            "all" => Ok(Self::All),
+            _ => Err(format!("recall narrations `{s}`: expected first or all")),
+        }
+    }
+}
+
+impl std::fmt::Display for RecallNarrations {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::First => "first",
+            Self::All => "all",
+        })
+    }
 }
 
 impl Default for RecallConfig {
@@ -162,6 +199,7 @@ impl Default for RecallConfig {
             length_weight: 0.1,
             dropout: 0.0,
             similarity: false,
+            narrations: RecallNarrations::First,
         }
     }
 }
@@ -170,7 +208,8 @@ impl RecallConfig {
     /// Whether the settings make sense together.
     ///
     /// # Errors
-    /// A dropout outside 0..=1, or one with no recalled captions to drop.
+    /// A dropout outside 0..=1, or a dropout or every narration with no recalled
+    /// captions.
     pub fn check(&self) -> std::result::Result<(), String> {
         if !(0.0..=1.0).contains(&self.dropout) {
             return Err(format!(
@@ -181,6 +220,11 @@ impl RecallConfig {
         if self.dropout > 0.0 && self.k == 0 {
             return Err(
                 "recall dropout without recalled captions (recall 0): nothing to drop".into(),
+            );
+        }
+        if self.narrations == RecallNarrations::All && self.k == 0 {
+            return Err(
+                "recall narrations all without recalled captions (recall 0): nothing to say".into(),
             );
         }
         Ok(())
@@ -385,6 +429,24 @@ mod tests {
         );
         assert!(RecallConfig { k: 0, ..ok }.check().is_err());
         assert_eq!(RecallConfig::off().check(), Ok(()));
+    }
+
+    #[test]
+    fn every_narration_needs_recall_and_old_runs_said_the_first() {
+        let all = RecallConfig {
+            narrations: RecallNarrations::All,
+            ..RecallConfig::default()
+        };
+        assert_eq!(all.check(), Ok(()));
+        let err = RecallConfig { k: 0, ..all }.check().unwrap_err();
+        assert!(err.contains("nothing to say"), "{err}");
+        let mut json = serde_json::to_value(all).unwrap();
+        assert_eq!(json["narrations"], "all");
+        json.as_object_mut().unwrap().remove("narrations");
+        let old: RecallConfig = serde_json::from_value(json).unwrap();
+        assert_eq!(old.narrations, RecallNarrations::First);
+        assert_eq!("all".parse::<RecallNarrations>(), Ok(RecallNarrations::All));
+        assert!("some".parse::<RecallNarrations>().is_err());
     }
 
     #[test]

@@ -26,11 +26,22 @@
 //! events, so the prompt it learns from is as informative as a test subject's will be
 //! (SmallCap leaves out only the image's own captions; here a subject's other events
 //! would be neighbours no test subject has). Validation, test and narrated events recall
-//! from the whole memory. Each entry keeps its interval's first expert narration.
+//! from the whole memory.
+//!
+//! **What a recalled entry says.** Each entry keeps every expert narration of its
+//! interval, the first as its caption. A prompt says the first by default, or all of
+//! them ([`RecallNarrations::All`]: `fixing the glasses / adjusting the glasses`). Why
+//! the option: a training step's target is one of the interval's narrations drawn at
+//! random (two paraphrases an interval in the simulated set), so a neighbour of the right
+//! activity that shows only its first narration states the target's words about half the
+//! time, and the LM learns to depart from a right neighbour about as often. With every
+//! narration shown, the right neighbour always holds the target's words, and a departure
+//! has to come from the evidence (`docs/notes/experiments.md`).
 //!
 //! The memory is `RUN/memory.json`, written when training starts, read by `narrated
 //! narrate`.
 
+use super::config::RecallNarrations;
 use super::events::{CaptionEvent, event_chunks};
 use crate::segmenter::data::Timeline;
 use crate::{Error, Result};
@@ -67,8 +78,44 @@ pub struct Entry {
     pub tokens: Vec<PositionCounts>,
     /// The caption it gives a prompt: the interval's first expert narration, normalized.
     pub caption: String,
+    /// The interval's other expert narrations, normalized, distinct from `caption` and
+    /// from each other (absent in memories written before they were kept: those recall
+    /// the first alone).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub paraphrases: Vec<String>,
     /// The interval's taxonomy class.
     pub class: Option<String>,
+}
+
+impl Entry {
+    /// What a prompt says of the entry: its caption, or every narration, the caption
+    /// first.
+    #[must_use]
+    pub fn said(&self, narrations: RecallNarrations) -> Vec<String> {
+        let mut said = vec![self.caption.clone()];
+        if narrations == RecallNarrations::All {
+            said.extend(self.paraphrases.iter().cloned());
+        }
+        said
+    }
+}
+
+/// One entry recalled for an event.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Recalled {
+    /// The narrations the prompt says of it ([`Entry::said`]).
+    pub said: Vec<String>,
+    /// Its similarity to the event.
+    pub similarity: f64,
+}
+
+impl Recalled {
+    /// The narrations as one phrase of the prompt: `fixing the glasses / adjusting the
+    /// glasses`.
+    #[must_use]
+    pub fn text(&self) -> String {
+        self.said.join(" / ")
+    }
 }
 
 /// `RUN/memory.json`.
@@ -186,13 +233,21 @@ impl Memory {
             .iter()
             .filter_map(|e| {
                 let t = &timelines[e.session];
+                let (caption, rest) = e.references.split_first()?;
+                let mut paraphrases: Vec<String> = Vec::new();
+                for r in rest {
+                    if r != caption && !paraphrases.contains(r) {
+                        paraphrases.push(r.clone());
+                    }
+                }
                 Some(Entry {
                     session: t.session.clone(),
                     participant: t.participant.clone(),
                     start_s: e.start_s,
                     end_s: e.end_s,
                     tokens: reading.counts(t, e.start_s, e.end_s),
-                    caption: e.references.first()?.clone(),
+                    caption: caption.clone(),
+                    paraphrases,
                     class: e.class.clone(),
                 })
             })
@@ -314,14 +369,17 @@ impl Memory {
         k: usize,
         own_out: bool,
     ) -> Vec<Vec<String>> {
-        self.recall_scored(timelines, events, k, own_out)
+        self.recall_scored(timelines, events, k, own_out, RecallNarrations::First)
             .into_iter()
-            .map(|said| said.into_iter().map(|(c, _)| c).collect())
+            .map(|said| said.into_iter().flat_map(|r| r.said).collect())
             .collect()
     }
 
-    /// [`Memory::recall`] with each caption's similarity (that of its most similar
-    /// entry).
+    /// The `k` most similar entries for each of `events`, each with what a prompt says of
+    /// it under `narrations` and its similarity: best first, no two saying the same
+    /// (an entry that says what a more similar one said is passed over, so the
+    /// similarity of what is said is that of its most similar entry); with `own_out`,
+    /// never an event's own participant's.
     #[must_use]
     pub fn recall_scored(
         &self,
@@ -329,19 +387,20 @@ impl Memory {
         events: &[CaptionEvent],
         k: usize,
         own_out: bool,
-    ) -> Vec<Vec<(String, f64)>> {
+        narrations: RecallNarrations,
+    ) -> Vec<Vec<Recalled>> {
         events
             .iter()
             .map(|e| {
                 let own = own_out.then(|| timelines[e.session].participant.as_str());
-                let mut out: Vec<(String, f64)> = Vec::with_capacity(k);
+                let mut out: Vec<Recalled> = Vec::with_capacity(k);
                 for (i, similarity) in self.ranked(timelines, e, own) {
                     if out.len() == k {
                         break;
                     }
-                    let c = &self.file.entries[i].caption;
-                    if !out.iter().any(|(said, _)| said == c) {
-                        out.push((c.clone(), similarity));
+                    let said = self.file.entries[i].said(narrations);
+                    if !out.iter().any(|r| r.said == said) {
+                        out.push(Recalled { said, similarity });
                     }
                 }
                 out
@@ -439,9 +498,57 @@ mod tests {
             memory.recall(&timelines, &train[..1], 1, false)[0],
             vec!["walk forward".to_owned()]
         );
-        let scored = memory.recall_scored(&timelines, &train[..1], 3, false);
-        assert!((scored[0][0].1 - 1.0).abs() < 1e-6, "{scored:?}");
-        assert!(scored[0].windows(2).all(|w| w[0].1 >= w[1].1), "{scored:?}");
+        let scored =
+            memory.recall_scored(&timelines, &train[..1], 3, false, RecallNarrations::First);
+        assert!((scored[0][0].similarity - 1.0).abs() < 1e-6, "{scored:?}");
+        assert!(
+            scored[0]
+                .windows(2)
+                .all(|w| w[0].similarity >= w[1].similarity),
+            "{scored:?}"
+        );
+    }
+
+    /// Every narration of an interval is kept (the repeated one once); a prompt says the
+    /// first, or all of them, and under `All` entries are distinct by all they say.
+    #[test]
+    fn entries_keep_every_narration_and_say_all_of_them_when_asked() {
+        let timelines = vec![
+            timeline("P01_s1", "P01", vec![Some(1); 6]),
+            timeline("P02_s1", "P02", vec![Some(1); 2]),
+        ];
+        let mut twice = event(0, 4.0, "walk forward");
+        twice.references = vec!["walk forward".into(), "walk forward".into()];
+        let train = vec![event(0, 0.0, "walk forward"), twice];
+        let memory = Memory::build(&timelines, &train, READING, 0.1);
+        assert_eq!(
+            memory.entries()[0].paraphrases,
+            ["walk forward, said otherwise"]
+        );
+        assert!(memory.entries()[1].paraphrases.is_empty());
+        let q = [event(1, 0.0, "walk")];
+        let first = memory.recall_scored(&timelines, &q, 4, false, RecallNarrations::First);
+        assert_eq!(
+            first[0].len(),
+            1,
+            "both entries say `walk forward`: {first:?}"
+        );
+        let all = memory.recall_scored(&timelines, &q, 4, false, RecallNarrations::All);
+        assert_eq!(all[0].len(), 2, "{all:?}");
+        assert_eq!(
+            all[0][0].text(),
+            "walk forward / walk forward, said otherwise"
+        );
+        assert_eq!(all[0][1].text(), "walk forward");
+        // A memory written before the paraphrases were kept reads them as none.
+        let mut old = serde_json::to_value(&memory.file).unwrap();
+        old["entries"][0]
+            .as_object_mut()
+            .unwrap()
+            .remove("paraphrases");
+        let old: MemoryFile = serde_json::from_value(old).unwrap();
+        assert!(old.entries[0].paraphrases.is_empty());
+        assert_eq!(old.entries[0].said(RecallNarrations::All), ["walk forward"]);
     }
 
     /// A query with a position the memory lacks (and one it has) is compared on the

@@ -53,5 +53,5 @@ pub mod train;
 
 pub use config::{
     AlignConfig, BridgeInit, CaptionEnd, Decoding, NarratorConfig, PromptLayout, QFormerForm,
-    RecallConfig,
+    RecallConfig, RecallNarrations,
 };

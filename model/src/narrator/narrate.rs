@@ -269,6 +269,7 @@ pub fn narrate(
             memory,
             k: cfg.recall.k,
             similarity: cfg.recall.similarity,
+            narrations: cfg.recall.narrations,
         }),
         draft: opts.draft,
         decoding: opts.decoding.unwrap_or(cfg.decoding),

@@ -32,6 +32,7 @@
 
 use crate::Result;
 use crate::lm::tokenizer::{ChatTemplate, Tokenizer};
+use crate::narrator::memory::Recalled;
 use serde::{Deserialize, Serialize};
 
 /// Where the prompt names the positions.
@@ -169,20 +170,20 @@ pub fn recall_sentence(captions: &[String]) -> String {
     format!("Similar recordings show: {}. ", captions.join("; "))
 }
 
-/// The recalled captions as the prompt states them: with `similarity`, each followed by
-/// its similarity to the event, two decimals (`walking to the door (0.82)`); without,
-/// the captions alone.
+/// The recalled entries as the prompt states them ([`Recalled::text`]): with
+/// `similarity`, each followed by its similarity to the event, two decimals (`walking to
+/// the door (0.82)`); without, the narrations alone.
 #[must_use]
-pub fn shown(recalled: Vec<Vec<(String, f64)>>, similarity: bool) -> Vec<Vec<String>> {
+pub fn shown(recalled: Vec<Vec<Recalled>>, similarity: bool) -> Vec<Vec<String>> {
     recalled
         .into_iter()
         .map(|said| {
             said.into_iter()
-                .map(|(c, s)| {
+                .map(|r| {
                     if similarity {
-                        format!("{c} ({s:.2})")
+                        format!("{} ({:.2})", r.text(), r.similarity)
                     } else {
-                        c
+                        r.text()
                     }
                 })
                 .collect()
@@ -236,7 +237,7 @@ pub fn target(tokenizer: &Tokenizer, caption: &str, end: u32) -> Result<Vec<u32>
 
 #[cfg(test)]
 mod tests {
-    use super::{recall_sentence, shown};
+    use super::{Recalled, recall_sentence, shown};
 
     #[test]
     fn the_header_states_the_interval_and_the_positions() {
@@ -249,15 +250,19 @@ mod tests {
 
     #[test]
     fn similarities_follow_their_captions_when_asked() {
+        let said = |said: &[&str], similarity| Recalled {
+            said: said.iter().map(|&s| s.to_owned()).collect(),
+            similarity,
+        };
         let scored = vec![vec![
-            ("walking".to_owned(), 0.8234),
-            ("sitting".to_owned(), 0.5),
+            said(&["walking", "strolling"], 0.8234),
+            said(&["sitting"], 0.5),
         ]];
         assert_eq!(
             recall_sentence(&shown(scored.clone(), true)[0]),
-            "Similar recordings show: walking (0.82); sitting (0.50). "
+            "Similar recordings show: walking / strolling (0.82); sitting (0.50). "
         );
-        assert_eq!(shown(scored, false), [["walking", "sitting"]]);
+        assert_eq!(shown(scored, false), [["walking / strolling", "sitting"]]);
     }
 
     #[test]

@@ -7,7 +7,7 @@
 //! paper used roberta-large), so every figure is reported with its [`BertScoreConfig`].
 
 use super::classes::{ClassFrom, ClassMapper};
-use super::config::Decoding;
+use super::config::{Decoding, RecallNarrations};
 use super::events::{CaptionEvent, normalize_caption, sensor_batch};
 use super::memory::Memory;
 use super::model::Narrator;
@@ -66,6 +66,8 @@ pub struct Recall<'a> {
     pub k: usize,
     /// Whether the prompt states their similarities ([`super::RecallConfig::similarity`]).
     pub similarity: bool,
+    /// What it says of each ([`super::RecallConfig::narrations`]).
+    pub narrations: RecallNarrations,
 }
 
 /// What [`caption_events`] needs besides the events.
@@ -112,16 +114,28 @@ impl Captioner<'_> {
         self.recall_both(events).0
     }
 
-    /// Each event's recalled captions, and the same as its prompt states them (with
-    /// their similarities where the run was trained so: [`prompt::shown`]).
+    /// Each event's recalled captions (every narration the prompt says, each once, the
+    /// most similar entry's first: what reranking ranks and drafting proposes), and the
+    /// recalled entries as its prompt states them (with their similarities where the run
+    /// was trained so: [`prompt::shown`]).
     fn recall_both(&self, events: &[CaptionEvent]) -> (Vec<Vec<String>>, Vec<Vec<String>>) {
         let Some(r) = self.recall else {
             return (Vec::new(), Vec::new());
         };
-        let scored = r.memory.recall_scored(self.timelines, events, r.k, false);
+        let scored = r
+            .memory
+            .recall_scored(self.timelines, events, r.k, false, r.narrations);
         let plain = scored
             .iter()
-            .map(|said| said.iter().map(|(c, _)| c.clone()).collect())
+            .map(|recalled| {
+                let mut plain: Vec<String> = Vec::new();
+                for c in recalled.iter().flat_map(|r| &r.said) {
+                    if !plain.contains(c) {
+                        plain.push(c.clone());
+                    }
+                }
+                plain
+            })
             .collect();
         (plain, prompt::shown(scored, r.similarity))
     }

@@ -333,6 +333,7 @@ fn captioner<'a>(
             memory,
             k: cfg.recall.k,
             similarity: cfg.recall.similarity,
+            narrations: cfg.recall.narrations,
         }),
         draft: DRAFT_TOKENS,
         decoding: cfg.decoding,

@@ -31,7 +31,7 @@ impl TrainingPrompts {
         let recalled = match cfg.recall.k {
             0 => Vec::new(),
             k => prompt::shown(
-                memory.recall_scored(sessions, events, k, true),
+                memory.recall_scored(sessions, events, k, true, cfg.recall.narrations),
                 cfg.recall.similarity,
             ),
         };
