@@ -35,8 +35,10 @@
 //! random (two paraphrases an interval in the simulated set), so a neighbour of the right
 //! activity that shows only its first narration states the target's words about half the
 //! time, and the LM learns to depart from a right neighbour about as often. With every
-//! narration shown, the right neighbour always holds the target's words, and a departure
-//! has to come from the evidence (`docs/notes/experiments.md`).
+//! narration shown, a right neighbour holds the target's words whenever the two
+//! intervals share their paraphrases, so a departure has to come from the evidence more
+//! often. Screened on three folds it moved the words, not the classes
+//! (`docs/notes/experiments.md`), so the default stays the first.
 //!
 //! The memory is `RUN/memory.json`, written when training starts, read by `narrated
 //! narrate`.
