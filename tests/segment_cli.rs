@@ -37,9 +37,17 @@ fn stage_args<'a>(
     shards: &'a Path,
     out: &'a Path,
 ) -> Vec<&'a str> {
-    vec![
-        "train",
-        stage,
+    [
+        &["train", stage][..],
+        &inputs(tokens, shards),
+        &["--out", s(out), "--quick"],
+    ]
+    .concat()
+}
+
+/// The test's tokens, export, fold and positions, as every stage and `eval tokens` take them.
+fn inputs<'a>(tokens: &'a Path, shards: &'a Path) -> [&'a str; 8] {
+    [
         "--tokens",
         s(tokens),
         "--data",
@@ -48,9 +56,6 @@ fn stage_args<'a>(
         "xs:fold=P03",
         "--positions",
         POSITIONS,
-        "--out",
-        s(out),
-        "--quick",
     ]
 }
 

@@ -5,7 +5,7 @@
 //! `predictions.arrow`, which the annotation UI opens as its `model` tier.
 
 use super::common::{python, run, run_ok};
-use super::{POSITIONS, json, s, stage_args};
+use super::{POSITIONS, inputs, json, s, stage_args};
 use std::path::Path;
 
 fn lines(path: &Path) -> Vec<serde_json::Value> {
@@ -111,10 +111,55 @@ fn train_quick(dir: &Path, tokens: &Path, shards: &Path) -> std::path::PathBuf {
     cap
 }
 
+/// `narrated eval tokens` on the quick run's tokens, export, split, positions and report
+/// events (8) gives the run's own token-probe and nearest-caption figures, with no LM and
+/// no training; with no events named it scores every event of each part.
+fn check_token_evidence(dir: &Path, cap: &Path, tokens: &Path, shards: &Path) {
+    let results = dir.join("evidence.json");
+    let args = |more: &[&'static str]| -> Vec<&str> {
+        [
+            &["eval", "tokens"][..],
+            &inputs(tokens, shards),
+            &["--json"],
+            more,
+        ]
+        .concat()
+    };
+    let mut eight = args(&["--events", "8", "--results"]);
+    eight.push(s(&results));
+    let evidence: serde_json::Value = serde_json::from_str(&run_ok(&eight)).unwrap();
+    let report = json(&cap.join("report.json"));
+    let memory = json(&cap.join("memory.json"));
+    assert_eq!(
+        evidence["training_events"].as_u64().unwrap(),
+        memory["entries"].as_array().unwrap().len() as u64,
+        "the probe's fit and the memory are the training part's events"
+    );
+    for part in ["validation", "test"] {
+        let (ours, run) = (&evidence[part], &report[part]);
+        assert_eq!(ours["events"], run["events"], "{part}");
+        assert_eq!(ours["token_probe"], run["token_probe"], "{part}");
+        for key in ["events", "bertscore_f1", "exact", "distinct", "closed_set"] {
+            assert_eq!(ours["nearest"][key], run["nearest"][key], "{part} {key}");
+        }
+    }
+    let file = json(&results);
+    assert_eq!(file["task"], "tokens");
+    let f1 = file["metrics"]["probe_macro_f1_present"].as_f64().unwrap();
+    assert!((0.0..=100.0).contains(&f1), "{file}");
+    let every: serde_json::Value = serde_json::from_str(&run_ok(&args(&[]))).unwrap();
+    for part in ["validation", "test"] {
+        let n = every[part]["events"].as_u64().unwrap();
+        assert!(n >= 8, "every {part} event, at least the report's 8: {n}");
+        assert_eq!(every[part]["nearest"]["events"].as_u64().unwrap(), n);
+    }
+}
+
 /// Trains a quick narrator and narrates the test subject; `pred` is `narrated segment`'s
 /// output of the same segmenter and tokens.
 pub fn check_narrate(dir: &Path, seg: &Path, tokens: &Path, shards: &Path, pred: &Path) {
     let cap = train_quick(dir, tokens, shards);
+    check_token_evidence(dir, &cap, tokens, shards);
     let narrated = dir.join("narrated");
     let store = dir.join("store");
     let args: Vec<&str> = [

@@ -1,4 +1,5 @@
-//! `narrated eval`: the benchmark's metrics over JSON-lines files, independent of any model.
+//! `narrated eval`: the benchmark's metrics over JSON-lines files, independent of any
+//! model; and `eval tokens`, the two LM-free captioners on a token folder.
 
 mod captions;
 mod class_rows;
@@ -8,6 +9,7 @@ mod qa;
 mod results;
 mod retrieval;
 mod summarize;
+mod tokens;
 
 use crate::output::Output;
 use crate::settings::Settings;
@@ -17,8 +19,9 @@ use std::process::ExitCode;
 
 /// Compute the benchmark's metrics (paper Section 4.1, Appendix A).
 ///
-/// Every task reads JSON lines, prints a table (or `--json`), and can write a results file
-/// (`--results FILE`) that `narrated eval summarize` turns into fold-wise mean ± std.
+/// Every task reads JSON lines (`tokens`: a token folder and its export), prints a table
+/// (or `--json`), and can write a results file (`--results FILE`) that `narrated eval
+/// summarize` turns into fold-wise mean ± std.
 #[derive(Debug, Args)]
 pub struct EvalArgs {
     #[command(subcommand)]
@@ -39,6 +42,9 @@ enum Task {
     Qa(qa::QaArgs),
     /// Fold-wise mean ± standard deviation over results files.
     Summarize(summarize::SummarizeArgs),
+    /// What a fold's sensor tokens say of its classes before stage 3: the token probe and
+    /// the nearest training caption.
+    Tokens(tokens::TokensArgs),
 }
 
 /// Output options shared by the metric tasks.
@@ -67,6 +73,7 @@ impl EvalArgs {
             Task::Retrieval(a) => a.run(settings, out),
             Task::Qa(a) => a.run(settings, out),
             Task::Summarize(a) => a.run(out),
+            Task::Tokens(a) => a.run(out),
         }?;
         Ok(ExitCode::SUCCESS)
     }

@@ -3,7 +3,7 @@
 mod ablate;
 mod baseline;
 mod grid;
-mod narrator;
+pub(crate) mod narrator;
 mod narrator_ablation;
 mod segmenter;
 mod segmenter_ablation;

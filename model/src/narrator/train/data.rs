@@ -7,6 +7,7 @@ use crate::narrator::events::{CaptionEvent, caption_events, has_evidence, read_n
 use crate::narrator::memory::{MEMORY_FILE, Memory, Reading};
 use crate::segmenter::data::Timelines;
 use crate::segmenter::train::{Parts, split_parts};
+use crate::split::SplitSpec;
 use crate::{Error, Result};
 use narrated_dataset::Taxonomy;
 use std::collections::BTreeSet;
@@ -25,16 +26,44 @@ pub(super) struct Data {
     pub(super) held_out: Vec<String>,
 }
 
-pub(super) fn load_data(opts: &TrainOptions) -> Result<Data> {
-    let mut timelines = Timelines::load(&opts.tokens, Some(&opts.shards), opts.positions.as_ref())?;
-    let parts = split_parts(&mut timelines, &opts.split)?;
+/// What a run's events are read from: the fields of [`TrainOptions`] that [`load_data`]
+/// reads (also what `narrated eval tokens` is given, [`super::evidence`]).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Source<'a> {
+    pub(super) tokens: &'a Path,
+    pub(super) shards: &'a Path,
+    pub(super) split: &'a SplitSpec,
+    pub(super) positions: Option<&'a BTreeSet<String>>,
+    pub(super) taxonomy: Option<&'a Path>,
+    pub(super) held_out: &'a [String],
+    /// Most chunks an event reads: an event with no token among them has no evidence.
+    pub(super) max_chunks: usize,
+}
+
+impl TrainOptions {
+    pub(super) fn source(&self) -> Source<'_> {
+        Source {
+            tokens: &self.tokens,
+            shards: &self.shards,
+            split: &self.split,
+            positions: self.positions.as_ref(),
+            taxonomy: self.taxonomy.as_deref(),
+            held_out: &self.held_out,
+            max_chunks: self.config.max_chunks,
+        }
+    }
+}
+
+pub(super) fn load_data(opts: &Source<'_>) -> Result<Data> {
+    let mut timelines = Timelines::load(opts.tokens, Some(opts.shards), opts.positions)?;
+    let parts = split_parts(&mut timelines, opts.split)?;
     let taxonomy_file = opts.shards.join("taxonomy.toml");
     let exported = if taxonomy_file.exists() {
         Taxonomy::load(&taxonomy_file)?
     } else {
         Taxonomy::default_v1()
     };
-    let taxonomy = match &opts.taxonomy {
+    let taxonomy = match opts.taxonomy {
         None => exported,
         Some(file) => {
             let own = Taxonomy::load(file)?;
@@ -42,14 +71,13 @@ pub(super) fn load_data(opts: &TrainOptions) -> Result<Data> {
             own
         }
     };
-    hold_out(&mut timelines, &parts, &taxonomy, &opts.held_out)?;
-    let narrations = read_narrations(&opts.shards)?;
-    let cfg = &opts.config;
-    let chunk_s = timelines.meta.chunk_s;
+    hold_out(&mut timelines, &parts, &taxonomy, opts.held_out)?;
+    let narrations = read_narrations(opts.shards)?;
+    let (chunk_s, max_chunks) = (timelines.meta.chunk_s, opts.max_chunks);
     let events = |which: &[usize]| -> Vec<CaptionEvent> {
         caption_events(&timelines.sessions, which, &narrations, &timelines.classes)
             .into_iter()
-            .filter(|e| has_evidence(&timelines.sessions[e.session], e, chunk_s, cfg.max_chunks))
+            .filter(|e| has_evidence(&timelines.sessions[e.session], e, chunk_s, max_chunks))
             .collect()
     };
     let parts_events = [
@@ -85,7 +113,7 @@ pub(super) fn load_data(opts: &TrainOptions) -> Result<Data> {
         parts: parts_events,
         split: parts,
         positions,
-        held_out: opts.held_out.clone(),
+        held_out: opts.held_out.to_vec(),
     })
 }
 

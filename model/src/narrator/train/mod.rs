@@ -24,7 +24,8 @@
 //! This file holds the options and [`train`], which wires the parts together; the parts
 //! are `data` (what a run reads), `run` (its records: config, state, log, report),
 //! `prompts` (the training prompts, recalled and bare), `epochs` (the training loop) and
-//! `close` (the closing pass over the kept weights).
+//! `close` (the closing pass over the kept weights); `evidence` scores the two captioners
+//! that need no LM alone, before any training (`narrated eval tokens`).
 
 use super::align::{AlignHead, CaptionBank};
 use super::config::{BridgeInit, NarratorConfig};
@@ -53,6 +54,7 @@ use tch::nn::VarStore;
 mod close;
 mod data;
 mod epochs;
+mod evidence;
 mod prompts;
 mod run;
 
@@ -60,6 +62,7 @@ use close::{align_report, close, close_segmenter};
 use data::{Data, load_data, memory};
 pub(in crate::narrator) use epochs::epoch_order;
 use epochs::{EpochData, Epochs, align_first, run_epochs};
+pub use evidence::{EvidenceOptions, PartEvidence, TokenEvidence, evidence};
 use prompts::TrainingPrompts;
 pub use run::{
     CaptionLine, EpochMetrics, RUN_FORMAT, RunConfig, TaxonomyUsed, TrainReport, TrainState,
@@ -216,7 +219,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
     cfg.check().map_err(Error::Invalid)?;
     let device = opts.device.resolve()?;
     progress.start("loading tokens, narrations and the language model", None);
-    let data = load_data(opts)?;
+    let data = load_data(&opts.source())?;
     let lm = LanguageModel::open(&opts.lm, device)?;
     let encoder = TextEncoder::load(&opts.text_model)
         .map_err(|e| Error::Invalid(format!("{}: {e}", opts.text_model.display())))?;
