@@ -17,6 +17,9 @@
 #
 # Usage: examples/narrator/acceptance.sh DIR [prep|folds|collect] …   (default: all three)
 #   FOLDS="P03 P01 P02"   NARRATOR_ARGS: further flags of `train narrator` (e.g. "--joint")
+#   TOKENIZER_SEEDS="0 1 2": train each fold's tokenizer at every seed and give the
+#     narrator the tokens validation prefers (`eval tokens`: the nearest training
+#     caption's validation Macro-F1; DIR/tokens-FOLD.chosen says which). Default: seed 0.
 #   NARRATOR_NAME: the runs' folder prefix (default nar). The backbone-scaling row:
 #     narrated models install gemma3-270m
 #     NARRATOR_NAME=nar-gemma NARRATOR_ARGS="--lm $HOME/.cache/narrated/models/gemma3-270m/files/gemma-3-270m-q4_k_m.gguf --caption-end eos" \
@@ -29,6 +32,7 @@ shift
 mkdir -p "$dir"
 dir="$(cd "$dir" && pwd)"
 folds="${FOLDS:-P03 P01 P02}"
+tokenizer_seeds="${TOKENIZER_SEEDS:-0}"
 # shellcheck source=examples/lib/train.sh
 source "$root/examples/lib/train.sh"
 
@@ -54,26 +58,58 @@ prep() {
   fi
 }
 
+# A fold's tokenizer and tokens at one seed (seed 0 keeps the one-seed names).
+tokenizer() { # FOLD SEED
+  local fold="$1" seed="$2" tag=""
+  [ "$seed" = 0 ] || tag="-s$seed"
+  train "$dir/tok-$fold$tag" "tokenizer $fold$tag" tokenizer --data "$dir/shards" \
+    --split "xs:fold=$fold" --epochs 10 --lr-factor 0.5 --lr-patience 3 --seed "$seed"
+  if [ ! -f "$dir/tokens-$fold$tag/tokens.json" ]; then
+    rm -rf "$dir/tokens-$fold$tag"
+    timed "tokens $fold$tag" "$bin" -q tokenize --model "$dir/tok-$fold$tag" --data "$dir/shards" \
+      --out "$dir/tokens-$fold$tag"
+  fi
+}
+
+# The tokens a fold's narrator reads. With one seed, that seed's. With several
+# (TOKENIZER_SEEDS), every seed's tokenizer is trained and its tokens scored by `eval
+# tokens`; the seed whose nearest training caption has the highest validation Macro-F1
+# (classes present) is chosen — validation only, as the other choices of a fold — and
+# DIR/tokens-FOLD.chosen names it.
+chosen_tokens() { # FOLD → prints the tokens folder
+  local fold="$1" seed tag best="" best_f1=-1 f1
+  for seed in $tokenizer_seeds; do
+    tokenizer "$fold" "$seed" >&2
+    tag=""
+    [ "$seed" = 0 ] || tag="-s$seed"
+    [ "$tokenizer_seeds" = "$seed" ] && { echo "$dir/tokens-$fold$tag"; return; }
+    [ -f "$dir/evidence-$fold$tag.json" ] || "$bin" -q eval tokens --tokens "$dir/tokens-$fold$tag" \
+      --data "$dir/shards" --split "xs:fold=$fold" --results "$dir/evidence-$fold$tag.json" >&2
+    f1=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["details"]["validation"]["nearest"]["closed_set"]["macro_f1_present"])' \
+      "$dir/evidence-$fold$tag.json")
+    if python3 -c 'import sys; sys.exit(not float(sys.argv[1]) > float(sys.argv[2]))' "$f1" "$best_f1"; then
+      best="$dir/tokens-$fold$tag" best_f1="$f1"
+    fi
+  done
+  echo "$best (validation nearest-caption Macro-F1 $best_f1 of seeds $tokenizer_seeds)" >"$dir/tokens-$fold.chosen"
+  echo "$best"
+}
+
 folds() {
   "$bin" -q models install minilm smollm2 >/dev/null
-  local fold
+  local fold tokens
   for fold in $folds; do
-    train "$dir/tok-$fold" "tokenizer $fold" tokenizer --data "$dir/shards" \
-      --split "xs:fold=$fold" --epochs 10 --lr-factor 0.5 --lr-patience 3
-    if [ ! -f "$dir/tokens-$fold/tokens.json" ]; then
-      rm -rf "$dir/tokens-$fold"
-      timed "tokens $fold" "$bin" -q tokenize --model "$dir/tok-$fold" --data "$dir/shards" \
-        --out "$dir/tokens-$fold"
-    fi
+    tokens="$(chosen_tokens "$fold")"
     # shellcheck disable=SC2086 # NARRATOR_ARGS is a list of flags
-    train "$dir/${NARRATOR_NAME:-nar}-$fold" "${NARRATOR_NAME:-nar} $fold" narrator --tokens "$dir/tokens-$fold" \
+    train "$dir/${NARRATOR_NAME:-nar}-$fold" "${NARRATOR_NAME:-nar} $fold" narrator --tokens "$tokens" \
       --data "$dir/shards" --split "xs:fold=$fold" ${NARRATOR_ARGS:-}
   done
 }
 
 collect() {
   local dest="${RESULTS:-$root/docs/results/narrator}" run f
-  for run in "$dir"/tok-* "$dir"/nar-*; do
+  for run in "$dir"/tok-* "$dir"/nar-* "$dir"/evidence-*.json "$dir"/tokens-*.chosen; do
+    case "$run" in *.json | *.chosen) [ -f "$run" ] && cp "$run" "$dest/"; continue ;; esac
     [ -f "$run/report.json" ] || continue
     mkdir -p "$dest/$(basename "$run")"
     for f in report.json config.json metrics.jsonl captions.jsonl; do
