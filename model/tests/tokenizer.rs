@@ -80,6 +80,8 @@ fn every_parameter_of_every_variant_gets_a_finite_nonzero_gradient() {
 
 #[test]
 fn one_batch_is_overfit() {
+    // The weights' draw: libtorch's default generator is not the same at every start.
+    tch::manual_seed(3);
     let vs = nn::VarStore::new(Device::Cpu);
     let config = TokenizerConfig {
         codebook: 16,
@@ -102,7 +104,11 @@ fn one_batch_is_overfit() {
         for c in Vec::<i64>::try_from(&pass.codes).unwrap() {
             usage[c as usize] += 1;
         }
-        if step % 25 == 0 {
+        // Dead codes restart for the first 600 steps only: a restart re-seats codes and
+        // costs reconstruction until the decoder follows, so one just before the final
+        // pass measured the restart, not the fit (time ℓ1 / first 0.19-0.37 over five
+        // draws with restarts to the end; 0.22-0.28 over draws 3-7 with this schedule).
+        if step % 25 == 0 && step <= 600 {
             model.restart_dead(&usage, &pass.latents, &mut rng);
             usage.fill(0);
         }
