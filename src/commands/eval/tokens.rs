@@ -145,26 +145,27 @@ fn print(r: &TokenEvidence, out: &Output) -> anyhow::Result<()> {
 }
 
 fn row(name: &str, p: &PartEvidence) -> String {
-    let (acc, f1) = p.token_probe.as_ref().map_or_else(
-        || ("-".to_owned(), "-".to_owned()),
-        |t| {
-            (
-                format!("{:.3}", t.accuracy),
-                format!("{:.3}/{:.3}", t.macro_f1, t.macro_f1_present),
-            )
-        },
+    let (acc, f1) = figures(
+        p.token_probe
+            .as_ref()
+            .map(|t| (t.accuracy, t.macro_f1, t.macro_f1_present)),
     );
-    let (near_acc, near_f1) = p.nearest.closed_set.as_ref().map_or_else(
-        || ("-".to_owned(), "-".to_owned()),
-        |c| {
-            (
-                format!("{:.3}", c.accuracy),
-                format!("{:.3}/{:.3}", c.macro_f1, c.macro_f1_present),
-            )
-        },
+    let (near_acc, near_f1) = figures(
+        p.nearest
+            .closed_set
+            .as_ref()
+            .map(|c| (c.accuracy, c.macro_f1, c.macro_f1_present)),
     );
     format!(
         "{name:<11} {:>6}  {acc:>9}  {f1:>26}  {near_acc:>11}  {near_f1:>28}  {:>20.3}",
         p.events, p.nearest.bertscore_f1
+    )
+}
+
+/// Accuracy and Macro-F1 all/present as printed, `-` where there are none.
+fn figures(scores: Option<(f64, f64, f64)>) -> (String, String) {
+    scores.map_or_else(
+        || ("-".to_owned(), "-".to_owned()),
+        |(acc, all, present)| (format!("{acc:.3}"), format!("{all:.3}/{present:.3}")),
     )
 }
