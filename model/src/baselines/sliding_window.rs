@@ -29,12 +29,12 @@
 
 use crate::nn::adam::{Adam, AdamConfig};
 use crate::nn::checkpoint::{save_json, save_tensors};
-use crate::nn::run::{EpochLine, log_bytes, named, open_log};
+use crate::nn::run::{EpochLine, TrainState as BaselineState, log_bytes, named, open_log};
 use crate::nn::{DeviceChoice, device};
 use crate::segmenter::data::{Batcher, Grid, Timeline, Timelines, Window};
 use crate::segmenter::eval::{Scores, gt_classes, gt_events, scores};
 use crate::segmenter::infer::choose_threshold;
-use crate::segmenter::train::{Parts, TrainState as BaselineState, split_parts};
+use crate::segmenter::train::{Parts, split_parts};
 use crate::split::SplitSpec;
 use crate::{Error, Result};
 use narrated_dataset::Progress;
@@ -448,8 +448,8 @@ fn run_config(opts: &BaselineOptions, data_classes: &[String]) -> Result<Baselin
     })
 }
 
-/// Keeps the weights of `epoch` when `measure` beats the best so far (`best_map` is the
-/// state's name for the best selection measure), else counts a bad epoch.
+/// Keeps the weights of `epoch` when `measure` beats the best so far, else counts a bad
+/// epoch.
 fn keep_if_best(
     state: &mut BaselineState,
     measure: f64,
@@ -457,13 +457,8 @@ fn keep_if_best(
     vs: &VarStore,
     out: &std::path::Path,
 ) -> Result<()> {
-    if state.best_map.is_none_or(|b| measure > b + 1e-9) {
-        state.best_map = Some(measure);
-        state.best_epoch = epoch;
-        state.bad_epochs = 0;
+    if state.record(epoch, measure) {
         save_tensors(&out.join("model.safetensors"), &named(vs))?;
-    } else {
-        state.bad_epochs += 1;
     }
     Ok(())
 }

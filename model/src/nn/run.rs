@@ -18,8 +18,8 @@
 use crate::nn::adam::Adam;
 use crate::nn::checkpoint::{load_json, load_tensors, save_json, save_tensors};
 use crate::{Error, Result};
-use serde::Serialize;
 use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use tch::{Tensor, nn::VarStore};
@@ -28,6 +28,43 @@ use tch::{Tensor, nn::VarStore};
 pub trait EpochLine: Serialize + DeserializeOwned {
     /// The epoch this line reports.
     fn epoch(&self) -> usize;
+}
+
+/// `RUN/train_state.json` of a trainer that keeps the epoch of the highest validation
+/// measure (the segmenter's mAP, a closed-set network's or the token baseline's window
+/// Macro-F1, the narrator's BERTScore): where the run is, and early stopping's count. The
+/// tokenizer, which keeps the lowest validation loss and carries a learning-rate schedule,
+/// has its own.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TrainState {
+    /// Epochs completed.
+    pub epochs: usize,
+    /// Adam steps taken.
+    pub steps: u64,
+    /// The best validation measure so far (`best_map` in the segmenter's and the
+    /// baselines' runs written before the state was shared, read as this).
+    #[serde(alias = "best_map")]
+    pub best: Option<f64>,
+    /// Its epoch (1-based).
+    pub best_epoch: usize,
+    /// Epochs since then (training stops at the patience).
+    pub bad_epochs: usize,
+}
+
+impl TrainState {
+    /// Records `epoch`'s validation measure; `true` when it beats the best so far (by more
+    /// than a rounding error), i.e. when the epoch's weights are the ones to keep.
+    pub fn record(&mut self, epoch: usize, measure: f64) -> bool {
+        if self.best.is_none_or(|b| measure > b + 1e-9) {
+            self.best = Some(measure);
+            self.best_epoch = epoch;
+            self.bad_epochs = 0;
+            true
+        } else {
+            self.bad_epochs += 1;
+            false
+        }
+    }
 }
 
 /// Early stopping's patience in epochs: `patience` epochs without a better validation
@@ -257,7 +294,38 @@ pub fn load_under(vs: &mut VarStore, path: &Path, prefix: Option<&str>) -> Resul
 
 #[cfg(test)]
 mod tests {
-    use super::patience_epochs;
+    use super::{TrainState, patience_epochs};
+
+    #[test]
+    fn the_state_keeps_the_highest_measure_and_counts_the_epochs_since() {
+        let mut state = TrainState::default();
+        assert!(state.record(1, 0.5), "the first epoch is the best so far");
+        assert!(!state.record(2, 0.5), "a tie is not an improvement");
+        assert!(!state.record(3, 0.4));
+        assert_eq!((state.best_epoch, state.bad_epochs), (1, 2));
+        assert!(state.record(4, 0.6));
+        assert_eq!(
+            (state.best, state.best_epoch, state.bad_epochs),
+            (Some(0.6), 4, 0)
+        );
+    }
+
+    #[test]
+    fn a_state_written_as_best_map_resumes() {
+        // The segmenter's and the baselines' runs before the state was shared.
+        let old = r#"{"epochs":7,"steps":210,"best_map":0.71,"best_epoch":5,"bad_epochs":2}"#;
+        let state: TrainState = serde_json::from_str(old).unwrap();
+        assert_eq!(
+            state,
+            TrainState {
+                epochs: 7,
+                steps: 210,
+                best: Some(0.71),
+                best_epoch: 5,
+                bad_epochs: 2
+            }
+        );
+    }
 
     #[test]
     fn patience_is_the_longer_of_its_epochs_and_its_steps() {

@@ -87,20 +87,7 @@ pub struct RunConfig {
     pub sessions: [usize; 3],
 }
 
-/// `RUN/train_state.json`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct TrainState {
-    /// Epochs completed.
-    pub epochs: usize,
-    /// Adam steps taken.
-    pub steps: u64,
-    /// Best validation mAP so far.
-    pub best_map: Option<f64>,
-    /// Its epoch.
-    pub best_epoch: usize,
-    /// Epochs since.
-    pub bad_epochs: usize,
-}
+pub use crate::nn::run::TrainState;
 
 /// One line of `metrics.jsonl`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -427,13 +414,8 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         let val = score_sessions(&model, &batcher, cfg, &parts.validation, 0.0)?;
         let val_map = val.map;
         tracing::info!(epoch, loss, val_map, "segmenter epoch");
-        if state.best_map.is_none_or(|b| val_map > b + 1e-9) {
-            state.best_map = Some(val_map);
-            state.best_epoch = epoch;
-            state.bad_epochs = 0;
+        if state.record(epoch, val_map) {
             save_tensors(&opts.out.join("model.safetensors"), &named(&vs))?;
-        } else {
-            state.bad_epochs += 1;
         }
         state.epochs = epoch;
         state.steps = adam.steps();
@@ -506,7 +488,7 @@ pub(crate) fn close(
         epochs: state.epochs,
         best_epoch: state.best_epoch,
         patience: 0, // the segmenter's own trainer sets it
-        best_val_map: state.best_map.unwrap_or(0.0),
+        best_val_map: state.best.unwrap_or(0.0),
         threshold,
         threshold_from: "validation".to_owned(),
         val_f1,

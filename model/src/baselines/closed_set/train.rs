@@ -17,10 +17,9 @@ use super::windows::{Interval, Normalization, Streams, WindowSet};
 use super::{ClosedSetConfig, Net, localize, min_samples};
 use crate::nn::adam::{Adam, AdamConfig};
 use crate::nn::checkpoint::{save_json, save_tensors};
-use crate::nn::run::{EpochLine, log_bytes, named, open_log};
+use crate::nn::run::{EpochLine, TrainState, log_bytes, named, open_log};
 use crate::nn::{DeviceChoice, device};
 use crate::segmenter::infer::choose_threshold;
-use crate::segmenter::train::TrainState;
 use crate::split::{self, SplitParts, SplitSpec};
 use crate::{Error, Result};
 use narrated_dataset::Progress;
@@ -492,13 +491,8 @@ pub fn train_on(
         let loss = run_epoch(&net, &mut adam, &train.set, cfg, epoch, device);
         let val = score(&net, &validation, &streams.classes, device)?.scores;
         let f1 = val.windows.macro_f1;
-        if state.best_map.is_none_or(|b| f1 > b + 1e-9) {
-            state.best_map = Some(f1);
-            state.best_epoch = epoch;
-            state.bad_epochs = 0;
+        if state.record(epoch, f1) {
             save_tensors(&opts.out.join("model.safetensors"), &named(&vs))?;
-        } else {
-            state.bad_epochs += 1;
         }
         state.epochs = epoch;
         state.steps = adam.steps();

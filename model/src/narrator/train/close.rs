@@ -149,7 +149,7 @@ pub(super) fn close_segmenter(
     let seg_state = seg_train::TrainState {
         epochs: state.epochs,
         steps: state.steps,
-        best_map: log
+        best: log
             .get(state.best_epoch.saturating_sub(1))
             .and_then(|m| m.val_map),
         best_epoch: state.best_epoch,

@@ -72,36 +72,7 @@ pub struct TaxonomyUsed {
     pub version: String,
 }
 
-/// `RUN/train_state.json`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct TrainState {
-    /// Epochs completed.
-    pub epochs: usize,
-    /// Adam steps taken.
-    pub steps: u64,
-    /// Best validation BERTScore-F1 so far.
-    pub best: Option<f64>,
-    /// Its epoch.
-    pub best_epoch: usize,
-    /// Epochs since.
-    pub bad_epochs: usize,
-}
-
-impl TrainState {
-    /// Records an epoch's validation score; `true` when it is the best so far (its
-    /// weights are to be kept).
-    pub(super) fn record(&mut self, epoch: usize, score: f64) -> bool {
-        if self.best.is_none_or(|b| score > b + 1e-9) {
-            self.best = Some(score);
-            self.best_epoch = epoch;
-            self.bad_epochs = 0;
-            true
-        } else {
-            self.bad_epochs += 1;
-            false
-        }
-    }
-}
+pub use crate::nn::run::TrainState;
 
 /// One line of `metrics.jsonl`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
