@@ -125,7 +125,7 @@ fn check_token_evidence(dir: &Path, cap: &Path, tokens: &Path, shards: &Path) {
         ]
         .concat()
     };
-    let mut eight = args(&["--events", "8", "--results"]);
+    let mut eight = args(&["--events", "8", "--consensus", "1,4", "--results"]);
     eight.push(s(&results));
     let evidence: serde_json::Value = serde_json::from_str(&run_ok(&eight)).unwrap();
     let report = json(&cap.join("report.json"));
@@ -139,19 +139,31 @@ fn check_token_evidence(dir: &Path, cap: &Path, tokens: &Path, shards: &Path) {
         let (ours, run) = (&evidence[part], &report[part]);
         assert_eq!(ours["events"], run["events"], "{part}");
         assert_eq!(ours["token_probe"], run["token_probe"], "{part}");
+        // The consensus of one neighbour is the nearest caption.
+        let (one, four) = (&ours["consensus"][0], &ours["consensus"][1]);
+        assert_eq!((&one["k"], &four["k"]), (&1.into(), &4.into()), "{part}");
+        assert_eq!(four["scores"]["events"], ours["events"], "{part}");
         for key in ["events", "bertscore_f1", "exact", "distinct", "closed_set"] {
             assert_eq!(ours["nearest"][key], run["nearest"][key], "{part} {key}");
+            assert_eq!(one["scores"][key], ours["nearest"][key], "{part} {key}");
         }
     }
     let file = json(&results);
     assert_eq!(file["task"], "tokens");
-    let f1 = file["metrics"]["probe_macro_f1_present"].as_f64().unwrap();
-    assert!((0.0..=100.0).contains(&f1), "{file}");
-    let every: serde_json::Value = serde_json::from_str(&run_ok(&args(&[]))).unwrap();
+    for key in ["probe_macro_f1_present", "consensus4_macro_f1_present"] {
+        let f1 = file["metrics"][key].as_f64().unwrap();
+        assert!((0.0..=100.0).contains(&f1), "{key}: {file}");
+    }
+    let every: serde_json::Value =
+        serde_json::from_str(&run_ok(&args(&["--consensus", "0"]))).unwrap();
     for part in ["validation", "test"] {
         let n = every[part]["events"].as_u64().unwrap();
         assert!(n >= 8, "every {part} event, at least the report's 8: {n}");
         assert_eq!(every[part]["nearest"]["events"].as_u64().unwrap(), n);
+        assert!(
+            every[part].get("consensus").is_none(),
+            "--consensus 0: none"
+        );
     }
 }
 

@@ -410,6 +410,28 @@ impl Memory {
             .collect()
     }
 
+    /// The captions of each event's `k` most similar entries, best first, with repeats:
+    /// every entry is one vote (what [`super::consensus`] reads); the first is
+    /// [`Memory::nearest`]'s caption.
+    #[must_use]
+    pub fn neighbours(
+        &self,
+        timelines: &[Timeline],
+        events: &[CaptionEvent],
+        k: usize,
+    ) -> Vec<Vec<String>> {
+        events
+            .iter()
+            .map(|e| {
+                self.ranked(timelines, e, None)
+                    .into_iter()
+                    .take(k)
+                    .map(|(i, _)| self.file.entries[i].caption.clone())
+                    .collect()
+            })
+            .collect()
+    }
+
     /// Each event's nearest entry's caption: the nearest-neighbour captioner.
     #[must_use]
     pub fn nearest(&self, timelines: &[Timeline], events: &[CaptionEvent]) -> Vec<String> {

@@ -35,6 +35,7 @@ pub mod ablation;
 pub mod align;
 pub mod classes;
 pub mod config;
+pub mod consensus;
 pub mod departures;
 pub mod dependence;
 pub mod events;

@@ -5,6 +5,7 @@ use crate::commands::train::narrator::installed;
 use crate::output::Output;
 use clap::Args;
 use narrated_model::narrator::NarratorConfig;
+use narrated_model::narrator::score::CaptionScores;
 use narrated_model::narrator::train::{EvidenceOptions, PartEvidence, TokenEvidence, evidence};
 use narrated_model::split::SplitSpec;
 use std::collections::BTreeMap;
@@ -53,6 +54,11 @@ pub struct TokensArgs {
     /// scores 8 (default: every event, as a default run's report).
     #[arg(long, value_name = "N", default_value_t = 0)]
     events: usize,
+    /// Also score the consensus caption of each event's K nearest training events (the
+    /// one that agrees most with the others, Devlin et al. 2015), for each K given (0:
+    /// none; default: stage 3's number of recalled captions).
+    #[arg(long, value_name = "K", value_delimiter = ',')]
+    consensus: Option<Vec<usize>>,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -79,6 +85,13 @@ impl TokensArgs {
             max_chunks: self.max_chunks.unwrap_or(defaults.max_chunks),
             length_weight: defaults.recall.length_weight,
             events: self.events,
+            consensus: self
+                .consensus
+                .clone()
+                .unwrap_or_else(|| vec![defaults.recall.k])
+                .into_iter()
+                .filter(|&k| k > 0)
+                .collect(),
         };
         let report = evidence(&opts)?;
         if self.json {
@@ -102,7 +115,6 @@ impl TokensArgs {
         let part = r.test.as_ref().unwrap_or(&r.validation);
         let pct = |v: f64| Some(100.0 * v);
         let probe = part.token_probe.as_ref();
-        let near = part.nearest.closed_set.as_ref();
         for (name, value) in [
             ("probe_accuracy", probe.and_then(|p| pct(p.accuracy))),
             ("probe_macro_f1", probe.and_then(|p| pct(p.macro_f1))),
@@ -110,17 +122,28 @@ impl TokensArgs {
                 "probe_macro_f1_present",
                 probe.and_then(|p| pct(p.macro_f1_present)),
             ),
-            ("nearest_accuracy", near.and_then(|c| pct(c.accuracy))),
-            ("nearest_macro_f1", near.and_then(|c| pct(c.macro_f1))),
-            (
-                "nearest_macro_f1_present",
-                near.and_then(|c| pct(c.macro_f1_present)),
-            ),
-            ("nearest_bertscore_f1", pct(part.nearest.bertscore_f1)),
         ] {
             file.metrics.insert(name.into(), value);
         }
+        insert_scores(&mut file, "nearest", &part.nearest);
+        for c in &part.consensus {
+            insert_scores(&mut file, &format!("consensus{}", c.k), &c.scores);
+        }
         file
+    }
+}
+
+/// A captioner's closed-set figures and BERTScore as `PREFIX_accuracy`, … (percent).
+fn insert_scores(file: &mut ResultsFile, prefix: &str, scores: &CaptionScores) {
+    let set = scores.closed_set.as_ref();
+    for (name, value) in [
+        ("accuracy", set.map(|s| s.accuracy)),
+        ("macro_f1", set.map(|s| s.macro_f1)),
+        ("macro_f1_present", set.map(|s| s.macro_f1_present)),
+        ("bertscore_f1", Some(scores.bertscore_f1)),
+    ] {
+        file.metrics
+            .insert(format!("{prefix}_{name}"), value.map(|v| 100.0 * v));
     }
 }
 
@@ -141,6 +164,24 @@ fn print(r: &TokenEvidence, out: &Output) -> anyhow::Result<()> {
             out.line(&row(name, p))?;
         }
     }
+    if !r.validation.consensus.is_empty() {
+        out.line("")?;
+        out.line(
+            "consensus of the k nearest  part        acc    macro-F1 all/present  BERTScore-F1",
+        )?;
+        for (name, part) in [
+            ("validation", Some(&r.validation)),
+            ("test", r.test.as_ref()),
+        ] {
+            for c in part.map_or(&[][..], |p| &p.consensus) {
+                let (acc, f1) = caption_figures(&c.scores);
+                out.line(&format!(
+                    "k = {:<24} {name:<11} {acc:>5}  {f1:>20}  {:>12.3}",
+                    c.k, c.scores.bertscore_f1
+                ))?;
+            }
+        }
+    }
     Ok(())
 }
 
@@ -150,15 +191,20 @@ fn row(name: &str, p: &PartEvidence) -> String {
             .as_ref()
             .map(|t| (t.accuracy, t.macro_f1, t.macro_f1_present)),
     );
-    let (near_acc, near_f1) = figures(
-        p.nearest
-            .closed_set
-            .as_ref()
-            .map(|c| (c.accuracy, c.macro_f1, c.macro_f1_present)),
-    );
+    let (near_acc, near_f1) = caption_figures(&p.nearest);
     format!(
         "{name:<11} {:>6}  {acc:>9}  {f1:>26}  {near_acc:>11}  {near_f1:>28}  {:>20.3}",
         p.events, p.nearest.bertscore_f1
+    )
+}
+
+/// A captioner's closed-set accuracy and Macro-F1 all/present, as printed.
+fn caption_figures(scores: &CaptionScores) -> (String, String) {
+    figures(
+        scores
+            .closed_set
+            .as_ref()
+            .map(|c| (c.accuracy, c.macro_f1, c.macro_f1_present)),
     )
 }
 

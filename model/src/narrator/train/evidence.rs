@@ -16,6 +16,7 @@
 
 use super::data::{Source, load_data};
 use crate::narrator::classes::ClassMapper;
+use crate::narrator::consensus::consensus;
 use crate::narrator::events::CaptionEvent;
 use crate::narrator::memory::{Memory, Reading};
 use crate::narrator::probe::{ProbeInput, TokenProbe};
@@ -52,6 +53,9 @@ pub struct EvidenceOptions {
     /// Score an evenly spread `events` of each part's events, as a run's report does
     /// with its `report_events` (0: every event).
     pub events: usize,
+    /// Also score the consensus caption of each event's `k` nearest training events
+    /// ([`crate::narrator::consensus`]), for each `k` here (none: skipped).
+    pub consensus: Vec<usize>,
 }
 
 /// The two LM-free captioners on one part.
@@ -63,6 +67,18 @@ pub struct PartEvidence {
     pub token_probe: Option<TokenProbe>,
     /// The nearest training caption, scored as a run's captions are.
     pub nearest: CaptionScores,
+    /// The consensus caption of the `k` nearest, for each `k` asked.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub consensus: Vec<ConsensusEvidence>,
+}
+
+/// The consensus captioner at one `k`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ConsensusEvidence {
+    /// Neighbours read.
+    pub k: usize,
+    /// Its captions, scored as a run's are.
+    pub scores: CaptionScores,
 }
 
 /// [`evidence`]'s report.
@@ -80,7 +96,8 @@ pub struct TokenEvidence {
     pub bertscore: BertScoreConfig,
 }
 
-/// The token probe and the nearest training caption on the validation and test events.
+/// The token probe, the nearest training caption and the consensus captions asked for, on
+/// the validation and test events.
 ///
 /// # Errors
 /// The tokens or the export unreadable, a split with no narrated training or validation
@@ -117,13 +134,31 @@ pub fn evidence(opts: &EvidenceOptions) -> Result<TokenEvidence> {
         codebook: meta.codebook,
     };
     let part = |events: &[CaptionEvent]| -> Result<(PartEvidence, BertScoreConfig)> {
-        let near = memory.nearest(&data.timelines.sessions, events);
-        let (mut nearest, bertscore) = score(&encoder, events, &near)?;
-        nearest.closed_set = closed_set(&mapper, &data.taxonomy, events, &near)?;
+        let captioned = |captions: &[String]| -> Result<(CaptionScores, BertScoreConfig)> {
+            let (mut scores, bertscore) = score(&encoder, events, captions)?;
+            scores.closed_set = closed_set(&mapper, &data.taxonomy, events, captions)?;
+            Ok((scores, bertscore))
+        };
+        let (nearest, bertscore) = captioned(&memory.nearest(&data.timelines.sessions, events))?;
+        let consensus = opts
+            .consensus
+            .iter()
+            .map(|&k| {
+                let said = consensus(
+                    &memory.neighbours(&data.timelines.sessions, events, k),
+                    &encoder,
+                )?;
+                Ok(ConsensusEvidence {
+                    k,
+                    scores: captioned(&said)?.0,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
         let part = PartEvidence {
             events: events.len(),
             token_probe: probe.score(&data.taxonomy, &data.parts[0], events)?,
             nearest,
+            consensus,
         };
         Ok((part, bertscore))
     };

@@ -62,7 +62,7 @@ use close::{align_report, close, close_segmenter};
 use data::{Data, load_data, memory};
 pub(in crate::narrator) use epochs::epoch_order;
 use epochs::{EpochData, Epochs, align_first, run_epochs};
-pub use evidence::{EvidenceOptions, PartEvidence, TokenEvidence, evidence};
+pub use evidence::{ConsensusEvidence, EvidenceOptions, PartEvidence, TokenEvidence, evidence};
 use prompts::TrainingPrompts;
 pub use run::{
     CaptionLine, EpochMetrics, RUN_FORMAT, RunConfig, TaxonomyUsed, TrainReport, TrainState,
