@@ -157,6 +157,10 @@ pub struct RecallConfig {
     /// ([`super::memory`] says why).
     #[serde(default)]
     pub narrations: RecallNarrations,
+    /// How the memory compares two events' code histograms (Hellinger's kernel by
+    /// default, and in runs saved without the setting).
+    #[serde(default)]
+    pub kernel: RecallKernel,
 }
 
 /// What a prompt says of a recalled training event.
@@ -191,6 +195,40 @@ impl std::fmt::Display for RecallNarrations {
     }
 }
 
+/// How the memory compares two events' code histograms at one position
+/// ([`super::memory`] has the formulas).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RecallKernel {
+    /// The Bhattacharyya coefficient of the two histograms (the Hellinger kernel).
+    #[default]
+    Hellinger,
+    /// The cosine of their TF-IDF vectors, a code's weight falling with the share of
+    /// training events whose histogram at that position holds it.
+    TfIdf,
+}
+
+impl std::str::FromStr for RecallKernel {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "hellinger" => Ok(Self::Hellinger),
+            "tf-idf" => Ok(Self::TfIdf),
+            _ => Err(format!("recall kernel `{s}`: expected hellinger or tf-idf")),
+        }
+    }
+}
+
+impl std::fmt::Display for RecallKernel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Hellinger => "hellinger",
+            Self::TfIdf => "tf-idf",
+        })
+    }
+}
+
 impl Default for RecallConfig {
     /// Four captions, `SmallCap`'s number.
     fn default() -> Self {
@@ -200,6 +238,7 @@ impl Default for RecallConfig {
             dropout: 0.0,
             similarity: false,
             narrations: RecallNarrations::First,
+            kernel: RecallKernel::Hellinger,
         }
     }
 }

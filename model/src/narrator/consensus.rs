@@ -78,8 +78,11 @@ mod tests {
     #[test]
     fn the_caption_the_others_agree_with_is_chosen() {
         let (a, b, c) = ([1.0_f32, 0.0], [0.0_f32, 1.0], [0.6_f32, 0.8]);
-        // The first neighbour (a) is an outlier; b twice and c near b outvote it.
-        assert_eq!(choose(&[&a, &b, &c, &b]), Some(1));
+        // The first neighbour (a) is an outlier: a caption said twice outvotes it, and a
+        // caption between the two agrees with all three others best (mean cosine 0.73
+        // against 0.60 for b and 0.20 for a).
+        assert_eq!(choose(&[&a, &b, &b]), Some(1));
+        assert_eq!(choose(&[&a, &b, &c, &b]), Some(2));
         // One neighbour: the nearest caption itself.
         assert_eq!(choose(&[&a]), Some(0));
         assert_eq!(choose(&[]), None);

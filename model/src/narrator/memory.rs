@@ -21,6 +21,12 @@
 //! in a leave-one-participant-out sweep over the 21 simulated participants other than
 //! P03 (with P03's tokenizer), 1-NN Macro-F1 over present classes was 0.64 without the
 //! length term, 0.70 at 0.1, 0.70 at 0.3 (`docs/notes/experiments.md`).
+//! [`RecallKernel::TfIdf`] replaces the coefficient by the cosine of the histograms'
+//! TF-IDF vectors (each share times `ln((1 + n) / (1 + df)) + 1`, `df` of the `n`
+//! entries observing the position hold the code there), so that a code nearly every
+//! event holds weighs little; on nine tokenizer draws its nearest caption was level with
+//! Hellinger's (validation Macro-F1 +0.007 ± 0.020, test −0.004 ± 0.005), which stays the
+//! default.
 //!
 //! **No leak in training.** A training event recalls only from other participants'
 //! events, so the prompt it learns from is as informative as a test subject's will be
@@ -43,11 +49,12 @@
 //! The memory is `RUN/memory.json`, written when training starts, read by `narrated
 //! narrate`.
 
-use super::config::RecallNarrations;
+use super::config::{RecallKernel, RecallNarrations};
 use super::events::{CaptionEvent, event_chunks};
 use crate::segmenter::data::Timeline;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
 use std::path::Path;
 
 /// The memory's file in a narrator run folder.
@@ -133,11 +140,22 @@ pub struct MemoryFile {
     pub max_chunks: usize,
     /// The length term's weight.
     pub length_weight: f64,
+    /// How two histograms at a position compare (memories written before the choice
+    /// existed are Hellinger's, and a Hellinger memory is written as they were).
+    #[serde(default, skip_serializing_if = "is_hellinger")]
+    pub kernel: RecallKernel,
     /// The training events, in the part's order.
     pub entries: Vec<Entry>,
 }
 
-/// An event as the search compares it: per position, its square-rooted shares by code.
+#[allow(clippy::trivially_copy_pass_by_ref)] // serde's skip_serializing_if passes a reference
+fn is_hellinger(k: &RecallKernel) -> bool {
+    *k == RecallKernel::Hellinger
+}
+
+/// An event as the search compares it: per position, a unit vector over the codes (the
+/// square-rooted shares for Hellinger's kernel, the normalized TF-IDF weights for the
+/// other), so that a position's similarity is the dot product of two of them.
 #[derive(Clone, Debug)]
 struct Key {
     positions: Vec<(usize, Vec<(u16, f32)>)>,
@@ -149,6 +167,17 @@ struct Key {
 pub struct Memory {
     file: MemoryFile,
     keys: Vec<Key>,
+    /// TF-IDF's weights (none for Hellinger's kernel).
+    idf: Option<Idf>,
+}
+
+/// Inverse document frequencies of the entries' codes.
+#[derive(Clone, Debug)]
+struct Idf {
+    /// Per (position, code).
+    code: HashMap<(usize, u16), f32>,
+    /// Per position, of a code no entry holds there.
+    unseen: HashMap<usize, f32>,
 }
 
 /// What the memory reads of an event's session.
@@ -186,22 +215,75 @@ impl Reading {
     }
 }
 
-fn key(tokens: &[PositionCounts], start_s: f64, end_s: f64) -> Key {
+/// `tokens` as a [`Key`]: with no `idf`, the square roots of the shares (unit vectors
+/// since the shares sum to 1: their dot product is the Bhattacharyya coefficient); with
+/// one, the shares weighted by it and scaled to unit length (a cosine).
+fn key(tokens: &[PositionCounts], start_s: f64, end_s: f64, idf: Option<&Idf>) -> Key {
     let positions = tokens
         .iter()
         .map(|p| {
             let total: f32 = p.counts.iter().map(|&(_, n)| f32::from(n)).sum();
-            let shares = p
-                .counts
-                .iter()
-                .map(|&(code, n)| (code, (f32::from(n) / total.max(1.0)).sqrt()))
-                .collect();
-            (p.body, shares)
+            let share = |n: u16| f32::from(n) / total.max(1.0);
+            let vector: Vec<(u16, f32)> = if let Some(idf) = idf {
+                let unseen = idf.unseen.get(&p.body).copied().unwrap_or(1.0);
+                let weighted: Vec<(u16, f32)> = p
+                    .counts
+                    .iter()
+                    .map(|&(code, n)| {
+                        let w = idf.code.get(&(p.body, code)).copied().unwrap_or(unseen);
+                        (code, share(n) * w)
+                    })
+                    .collect();
+                let norm = weighted
+                    .iter()
+                    .map(|(_, v)| v * v)
+                    .sum::<f32>()
+                    .sqrt()
+                    .max(1e-12);
+                weighted
+                    .into_iter()
+                    .map(|(code, v)| (code, v / norm))
+                    .collect()
+            } else {
+                p.counts
+                    .iter()
+                    .map(|&(code, n)| (code, share(n).sqrt()))
+                    .collect()
+            };
+            (p.body, vector)
         })
         .collect();
     Key {
         positions,
         log_len: (end_s - start_s).max(1e-3).ln(),
+    }
+}
+
+/// Smoothed inverse document frequencies of the entries' codes, per position:
+/// `ln((1 + n) / (1 + df)) + 1` (scikit-learn's `smooth_idf`), `n` the entries that
+/// observe the position, `df` those whose histogram there holds the code (0 for a code
+/// no entry holds there).
+fn inverse_frequencies(entries: &[Entry]) -> Idf {
+    let mut df: HashMap<(usize, u16), u32> = HashMap::new();
+    let mut n: HashMap<usize, u32> = HashMap::new();
+    for e in entries {
+        for p in &e.tokens {
+            *n.entry(p.body).or_default() += 1;
+            for &(code, _) in &p.counts {
+                *df.entry((p.body, code)).or_default() += 1;
+            }
+        }
+    }
+    let idf = |n: u32, df: u32| (f64::from(1 + n) / f64::from(1 + df)).ln() as f32 + 1.0;
+    Idf {
+        code: df
+            .into_iter()
+            .map(|((body, code), d)| ((body, code), idf(n[&body], d)))
+            .collect(),
+        unseen: n
+            .into_iter()
+            .map(|(body, count)| (body, idf(count, 0)))
+            .collect(),
     }
 }
 
@@ -230,6 +312,7 @@ impl Memory {
         events: &[CaptionEvent],
         reading: Reading,
         length_weight: f64,
+        kernel: RecallKernel,
     ) -> Self {
         let entries = events
             .iter()
@@ -260,17 +343,22 @@ impl Memory {
             chunk_s: reading.chunk_s,
             max_chunks: reading.max_chunks,
             length_weight,
+            kernel,
             entries,
         })
     }
 
     fn from_file(file: MemoryFile) -> Self {
+        let idf = match file.kernel {
+            RecallKernel::Hellinger => None,
+            RecallKernel::TfIdf => Some(inverse_frequencies(&file.entries)),
+        };
         let keys = file
             .entries
             .iter()
-            .map(|e| key(&e.tokens, e.start_s, e.end_s))
+            .map(|e| key(&e.tokens, e.start_s, e.end_s, idf.as_ref()))
             .collect();
-        Self { file, keys }
+        Self { file, keys, idf }
     }
 
     /// Reads `path` (a [`MemoryFile`]).
@@ -337,6 +425,7 @@ impl Memory {
                 .counts(&timelines[e.session], e.start_s, e.end_s),
             e.start_s,
             e.end_s,
+            self.idf.as_ref(),
         );
         let n = q.positions.len().max(1) as f32;
         let w = self.file.length_weight;
@@ -501,7 +590,7 @@ mod tests {
             event(1, 4.0, "sit still"),
             event(1, 8.0, "walk on"),
         ];
-        let memory = Memory::build(&timelines, &train, READING, 0.1);
+        let memory = Memory::build(&timelines, &train, READING, 0.1, RecallKernel::Hellinger);
         assert_eq!(memory.entries().len(), 5);
         assert_eq!(memory.entries()[1].tokens[0].counts, vec![(2, 1), (8, 1)]);
         let test = vec![event(2, 0.0, "sit"), event(2, 4.0, "walk")];
@@ -533,6 +622,54 @@ mod tests {
         );
     }
 
+    /// A code every kind of event holds (standing still, at the start of most intervals)
+    /// decides Hellinger's kernel; TF-IDF weighs it down and the rarer code decides.
+    #[test]
+    fn tf_idf_weighs_down_the_codes_most_events_hold() {
+        let reading = Reading {
+            chunk_s: 1.0,
+            ..READING
+        };
+        let chunks = |codes: &[u16]| codes.iter().map(|&c| Some(c)).collect::<Vec<_>>();
+        let train_codes = [0, 0, 0, 0, 2, 2, 2, 3, 0, 0, 1, 1, 0, 0, 0, 1];
+        let timelines = vec![
+            timeline("P01_s1", "P01", chunks(&train_codes)),
+            timeline("P02_s1", "P02", chunks(&[0, 0, 2, 2])),
+        ];
+        let train = vec![
+            event(0, 0.0, "stand still"),
+            event(0, 4.0, "stir the pot"),
+            event(0, 8.0, "walk on"),
+            event(0, 12.0, "walk ahead"),
+        ];
+        let test = vec![event(1, 0.0, "stir")];
+        let hellinger = Memory::build(&timelines, &train, reading, 0.1, RecallKernel::Hellinger);
+        let tf_idf = Memory::build(&timelines, &train, reading, 0.1, RecallKernel::TfIdf);
+        assert_eq!(
+            hellinger.nearest(&timelines, &test),
+            vec!["stand still".to_owned()]
+        );
+        assert_eq!(
+            tf_idf.nearest(&timelines, &test),
+            vec!["stir the pot".to_owned()]
+        );
+        // An event is still its own nearest, at similarity 1 (unit vectors).
+        let own = tf_idf.recall_scored(&timelines, &train[1..2], 1, false, RecallNarrations::First);
+        assert!((own[0][0].similarity - 1.0).abs() < 1e-6, "{own:?}");
+        // The kernel travels with the memory; a Hellinger memory is written as before it
+        // existed.
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("h.json"), dir.path().join("t.json"));
+        hellinger.save(&a).unwrap();
+        tf_idf.save(&b).unwrap();
+        assert!(!fs_err::read_to_string(&a).unwrap().contains("kernel"));
+        let loaded = Memory::load(&b).unwrap();
+        assert_eq!(
+            loaded.nearest(&timelines, &test),
+            vec!["stir the pot".to_owned()]
+        );
+    }
+
     /// Every narration of an interval is kept (the repeated one once); a prompt says the
     /// first, or all of them, and under `All` entries are distinct by all they say.
     #[test]
@@ -544,7 +681,7 @@ mod tests {
         let mut twice = event(0, 4.0, "walk forward");
         twice.references = vec!["walk forward".into(), "walk forward".into()];
         let train = vec![event(0, 0.0, "walk forward"), twice];
-        let memory = Memory::build(&timelines, &train, READING, 0.1);
+        let memory = Memory::build(&timelines, &train, READING, 0.1, RecallKernel::Hellinger);
         assert_eq!(
             memory.entries()[0].paraphrases,
             ["walk forward, said otherwise"]
@@ -590,7 +727,7 @@ mod tests {
             query,
         ];
         let train = vec![event(0, 0.0, "walk forward"), event(0, 4.0, "sit down")];
-        let memory = Memory::build(&timelines, &train, READING, 0.0);
+        let memory = Memory::build(&timelines, &train, READING, 0.0, RecallKernel::Hellinger);
         let q = CaptionEvent {
             end_s: 4.0,
             ..event(1, 0.0, "sit")
@@ -605,7 +742,13 @@ mod tests {
     #[test]
     fn the_memory_file_round_trips_and_bad_files_name_themselves() {
         let timelines = vec![timeline("s", "P01", vec![Some(3); 4])];
-        let memory = Memory::build(&timelines, &[event(0, 0.0, "stand")], READING, 0.1);
+        let memory = Memory::build(
+            &timelines,
+            &[event(0, 0.0, "stand")],
+            READING,
+            0.1,
+            RecallKernel::Hellinger,
+        );
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("memory.json");
         memory.save(&path).unwrap();
@@ -614,7 +757,7 @@ mod tests {
         fs_err::write(&path, b"{\"format\": \"other\"}").unwrap();
         let err = Memory::load(&path).unwrap_err().to_string();
         assert!(err.contains("memory.json"), "{err}");
-        let empty = Memory::build(&timelines, &[], READING, 0.1);
+        let empty = Memory::build(&timelines, &[], READING, 0.1, RecallKernel::Hellinger);
         empty.save(&path).unwrap();
         let err = Memory::load(&path).unwrap_err().to_string();
         assert!(err.contains("no entries"), "{err}");

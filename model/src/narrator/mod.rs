@@ -54,5 +54,5 @@ pub mod train;
 
 pub use config::{
     AlignConfig, BridgeInit, CaptionEnd, Decoding, NarratorConfig, PromptLayout, QFormerForm,
-    RecallConfig, RecallNarrations,
+    RecallConfig, RecallKernel, RecallNarrations,
 };

@@ -4,9 +4,9 @@ use super::results::ResultsFile;
 use crate::commands::train::narrator::installed;
 use crate::output::Output;
 use clap::Args;
-use narrated_model::narrator::NarratorConfig;
 use narrated_model::narrator::score::CaptionScores;
 use narrated_model::narrator::train::{EvidenceOptions, PartEvidence, TokenEvidence, evidence};
+use narrated_model::narrator::{NarratorConfig, RecallKernel};
 use narrated_model::split::SplitSpec;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -59,6 +59,10 @@ pub struct TokensArgs {
     /// none; default: stage 3's number of recalled captions).
     #[arg(long, value_name = "K", value_delimiter = ',')]
     consensus: Option<Vec<usize>>,
+    /// How the memory compares histograms, as `train narrator --recall-kernel`:
+    /// hellinger (the default) or tf-idf.
+    #[arg(long, value_name = "KERNEL", default_value_t = RecallKernel::Hellinger)]
+    recall_kernel: RecallKernel,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -84,6 +88,7 @@ impl TokensArgs {
             text_model: installed(self.text_model.as_deref(), "minilm", None)?,
             max_chunks: self.max_chunks.unwrap_or(defaults.max_chunks),
             length_weight: defaults.recall.length_weight,
+            kernel: self.recall_kernel,
             events: self.events,
             consensus: self
                 .consensus

@@ -9,7 +9,8 @@ use clap::Args;
 use narrated_model::narrator::joint::JointOptions;
 use narrated_model::narrator::train::{TrainOptions, TrainReport, train};
 use narrated_model::narrator::{
-    BridgeInit, CaptionEnd, Decoding, NarratorConfig, PromptLayout, QFormerForm, RecallNarrations,
+    BridgeInit, CaptionEnd, Decoding, NarratorConfig, PromptLayout, QFormerForm, RecallKernel,
+    RecallNarrations,
 };
 use narrated_model::segmenter::config::SegmenterTrainConfig;
 use narrated_model::split::SplitSpec;
@@ -156,6 +157,8 @@ pub struct NarratorSettings {
     recall_similarity: bool,
     #[arg(long, value_name = "WHICH", help = help("What a prompt says of each recalled training event: first (its interval's first expert narration) or all (every narration of its interval, joined by ` / `, so that a neighbour of the right activity always holds the words of the paraphrase the caption loss drew).", NarratorConfig::default().recall.narrations))]
     recall_narrations: Option<RecallNarrations>,
+    #[arg(long, value_name = "KERNEL", help = help("How the memory compares two events' code histograms at a position: hellinger (the Bhattacharyya coefficient) or tf-idf (the cosine of TF-IDF vectors: a code most training events hold there weighs little). `narrated eval tokens --recall-kernel` scores both in seconds.", NarratorConfig::default().recall.kernel))]
+    recall_kernel: Option<RecallKernel>,
     #[arg(long, value_name = "HOW", help = help("How validation, test and narrate choose captions: greedy (greedy decoding, open vocabulary) or rerank (the recalled captions ranked by the model's likelihood, the most likely said; needs --recall 1 or more). A finished run resumed with another decoding is closed again with it.", NarratorConfig::default().decoding))]
     decoding: Option<Decoding>,
     #[arg(long, help = help("Epoch limit.", NarratorConfig::default().max_epochs))]
@@ -191,6 +194,7 @@ impl NarratorSettings {
         set(&mut c.recall.dropout, self.recall_dropout);
         c.recall.similarity |= self.recall_similarity;
         set(&mut c.recall.narrations, self.recall_narrations);
+        set(&mut c.recall.kernel, self.recall_kernel);
         set(&mut c.decoding, self.decoding);
         set(&mut c.max_epochs, self.epochs);
         set(&mut c.events_per_epoch, self.events_per_epoch);

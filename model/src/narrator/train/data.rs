@@ -208,6 +208,7 @@ pub(super) fn memory(data: &Data, run: &RunConfig, out: &Path) -> Result<Memory>
         &data.parts[0],
         reading,
         run.narrator.recall.length_weight,
+        run.narrator.recall.kernel,
     );
     memory.save(&out.join(MEMORY_FILE))?;
     Ok(memory)

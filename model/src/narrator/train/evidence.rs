@@ -16,6 +16,7 @@
 
 use super::data::{Source, load_data};
 use crate::narrator::classes::ClassMapper;
+use crate::narrator::config::RecallKernel;
 use crate::narrator::consensus::consensus;
 use crate::narrator::events::CaptionEvent;
 use crate::narrator::memory::{Memory, Reading};
@@ -50,6 +51,8 @@ pub struct EvidenceOptions {
     /// The weight of the length term in the memory's similarity (stage 3's
     /// `recall.length_weight`).
     pub length_weight: f64,
+    /// How the memory compares histograms (stage 3's `recall.kernel`).
+    pub kernel: RecallKernel,
     /// Score an evenly spread `events` of each part's events, as a run's report does
     /// with its `report_events` (0: every event).
     pub events: usize,
@@ -126,6 +129,7 @@ pub fn evidence(opts: &EvidenceOptions) -> Result<TokenEvidence> {
             max_chunks: opts.max_chunks,
         },
         opts.length_weight,
+        opts.kernel,
     );
     let probe = ProbeInput {
         timelines: &data.timelines.sessions,
