@@ -222,33 +222,21 @@ fn key(tokens: &[PositionCounts], start_s: f64, end_s: f64, idf: Option<&Idf>) -
     let positions = tokens
         .iter()
         .map(|p| {
-            let total: f32 = p.counts.iter().map(|&(_, n)| f32::from(n)).sum();
-            let share = |n: u16| f32::from(n) / total.max(1.0);
-            let vector: Vec<(u16, f32)> = if let Some(idf) = idf {
-                let unseen = idf.unseen.get(&p.body).copied().unwrap_or(1.0);
-                let weighted: Vec<(u16, f32)> = p
-                    .counts
-                    .iter()
-                    .map(|&(code, n)| {
-                        let w = idf.code.get(&(p.body, code)).copied().unwrap_or(unseen);
-                        (code, share(n) * w)
-                    })
-                    .collect();
-                let norm = weighted
-                    .iter()
-                    .map(|(_, v)| v * v)
-                    .sum::<f32>()
-                    .sqrt()
-                    .max(1e-12);
-                weighted
-                    .into_iter()
-                    .map(|(code, v)| (code, v / norm))
-                    .collect()
-            } else {
-                p.counts
-                    .iter()
-                    .map(|&(code, n)| (code, share(n).sqrt()))
-                    .collect()
+            let total = p
+                .counts
+                .iter()
+                .map(|&(_, n)| f32::from(n))
+                .sum::<f32>()
+                .max(1.0);
+            let shares = p
+                .counts
+                .iter()
+                .map(|&(code, n)| (code, f32::from(n) / total));
+            let vector: Vec<(u16, f32)> = match idf {
+                Some(idf) => {
+                    unit(shares.map(|(code, share)| (code, share * idf.weight(p.body, code))))
+                }
+                None => shares.map(|(code, share)| (code, share.sqrt())).collect(),
             };
             (p.body, vector)
         })
@@ -257,6 +245,24 @@ fn key(tokens: &[PositionCounts], start_s: f64, end_s: f64, idf: Option<&Idf>) -
         positions,
         log_len: (end_s - start_s).max(1e-3).ln(),
     }
+}
+
+impl Idf {
+    /// The weight of `code` at position `body`.
+    fn weight(&self, body: usize, code: u16) -> f32 {
+        self.code
+            .get(&(body, code))
+            .or_else(|| self.unseen.get(&body))
+            .copied()
+            .unwrap_or(1.0)
+    }
+}
+
+/// `v` scaled to unit length.
+fn unit(v: impl Iterator<Item = (u16, f32)>) -> Vec<(u16, f32)> {
+    let v: Vec<(u16, f32)> = v.collect();
+    let norm = v.iter().map(|(_, x)| x * x).sum::<f32>().sqrt().max(1e-12);
+    v.into_iter().map(|(code, x)| (code, x / norm)).collect()
 }
 
 /// Smoothed inverse document frequencies of the entries' codes, per position:
