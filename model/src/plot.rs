@@ -1,6 +1,7 @@
 //! SVG line charts (loss curves) and grouped bar charts (the benchmark's per-fold
 //! figures), on the vocabulary's SVG writer.
 
+use crate::nn::run::EpochLine;
 use narrated_dataset::svg::Svg;
 
 /// One named series of (x, y) points.
@@ -39,6 +40,23 @@ fn frame(
             y_label,
         );
     svg
+}
+
+/// One measure of a run's epoch log against the epoch, titled and labelled `title`: the
+/// curve a trainer writes beside its `metrics.jsonl` (the segmenter's `map_curve.svg`,
+/// the narrator's `bertscore_curve.svg`, ...).
+#[must_use]
+pub fn epoch_curve<T: EpochLine>(log: &[T], title: &str, measure: impl Fn(&T) -> f64) -> String {
+    line_chart(
+        title,
+        "epoch",
+        title,
+        &[Series {
+            label: title,
+            colour: "#1f77b4",
+            points: log.iter().map(|m| (m.epoch() as f64, measure(m))).collect(),
+        }],
+    )
 }
 
 /// An SVG document with the series on shared linear axes.

@@ -27,7 +27,7 @@
 //! Macro-F1 rises as the classifier learns, and is how a conventional pipeline trains its
 //! window classifier before merging (`docs/notes/experiments.md`).
 
-use crate::nn::adam::{Adam, AdamConfig};
+use crate::nn::adam::Adam;
 use crate::nn::checkpoint::{save_json, save_tensors};
 use crate::nn::run::{EpochLine, TrainState as BaselineState, log_bytes, named, open_log};
 use crate::nn::{DeviceChoice, device};
@@ -497,17 +497,7 @@ pub fn train(opts: &BaselineOptions, progress: &dyn Progress) -> Result<Baseline
         cfg.width,
         classes.len() as i64,
     );
-    let mut adam = Adam::new(
-        &vs,
-        AdamConfig {
-            lr: cfg.lr,
-            weight_decay: cfg.weight_decay,
-            ..AdamConfig::default()
-        },
-    );
-    if state.epochs > 0 {
-        crate::nn::run::resume(&opts.out, state.epochs, &mut vs, &mut adam, state.steps)?;
-    }
+    let mut adam = state.optimizer(&opts.out, &mut vs, cfg.lr, cfg.weight_decay)?;
     let mut log: Vec<BaselineEpoch> = open_log(&opts.out.join("metrics.jsonl"), state.epochs)?;
     let train_slots = slots(&data.sessions, &parts.train);
     let unclassified = classes.len() - 1;

@@ -15,7 +15,7 @@
 //! the state on disk always names a checkpoint that exists. Log lines past the state's
 //! epoch (an epoch that was being written when the run died) are dropped on resume.
 
-use crate::nn::adam::Adam;
+use crate::nn::adam::{Adam, AdamConfig};
 use crate::nn::checkpoint::{load_json, load_tensors, save_json, save_tensors};
 use crate::{Error, Result};
 use serde::de::DeserializeOwned;
@@ -64,6 +64,31 @@ impl TrainState {
             self.bad_epochs += 1;
             false
         }
+    }
+
+    /// The optimizer the run trains with: Adam over `vs` at `lr` and `weight_decay` (its
+    /// other settings at their defaults). When the run has completed epochs, `vs` and
+    /// Adam's moments are restored from the last one's checkpoint in `out`, so the next
+    /// step continues the run exactly where it stopped.
+    pub fn optimizer(
+        &self,
+        out: &Path,
+        vs: &mut VarStore,
+        lr: f64,
+        weight_decay: f64,
+    ) -> Result<Adam> {
+        let mut adam = Adam::new(
+            vs,
+            AdamConfig {
+                lr,
+                weight_decay,
+                ..AdamConfig::default()
+            },
+        );
+        if self.epochs > 0 {
+            resume(out, self.epochs, vs, &mut adam, self.steps)?;
+        }
+        Ok(adam)
     }
 }
 

@@ -21,10 +21,11 @@ use super::data::{Batcher, Grid, Timeline, Timelines, Window, windows};
 use super::eval::{Proposed, Scores, score_sessions};
 use super::loss::set_loss;
 use super::model::{Segmenter, SegmenterConfig};
-use crate::nn::adam::{Adam, AdamConfig};
+use crate::nn::adam::Adam;
 use crate::nn::checkpoint::{save_json, save_tensors};
 use crate::nn::run::{EpochLine, log_bytes, named, open_log};
 use crate::nn::{DeviceChoice, device};
+use crate::plot::epoch_curve;
 use crate::split::{self, SplitParts, SplitSpec};
 use crate::{Error, Result};
 use narrated_dataset::Progress;
@@ -364,17 +365,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
     device::seed(cfg.seed);
     let mut vs = VarStore::new(device);
     let model = Segmenter::new(&vs.root(), network);
-    let mut adam = Adam::new(
-        &vs,
-        AdamConfig {
-            lr: cfg.lr,
-            weight_decay: cfg.weight_decay,
-            ..AdamConfig::default()
-        },
-    );
-    if state.epochs > 0 {
-        crate::nn::run::resume(&opts.out, state.epochs, &mut vs, &mut adam, state.steps)?;
-    }
+    let mut adam = state.optimizer(&opts.out, &mut vs, cfg.lr, cfg.weight_decay)?;
     let mut log: Vec<EpochMetrics> = open_log(&opts.out.join("metrics.jsonl"), state.epochs)?;
     let train_windows = windows(
         &data.sessions,
@@ -462,11 +453,11 @@ fn save_epoch(
             ("metrics.jsonl", log_bytes(log)?),
             (
                 "loss_curve.svg",
-                curve(log, "training loss", |m| m.loss).into_bytes(),
+                epoch_curve(log, "training loss", |m| m.loss).into_bytes(),
             ),
             (
                 "map_curve.svg",
-                curve(log, "validation mAP", |m| m.val_map).into_bytes(),
+                epoch_curve(log, "validation mAP", |m| m.val_map).into_bytes(),
             ),
         ],
     )
@@ -626,17 +617,4 @@ pub(crate) fn batch_loss(
             dense_value,
         ],
     ))
-}
-
-fn curve(log: &[EpochMetrics], title: &str, f: fn(&EpochMetrics) -> f64) -> String {
-    crate::plot::line_chart(
-        title,
-        "epoch",
-        title,
-        &[crate::plot::Series {
-            label: title,
-            colour: "#1f77b4",
-            points: log.iter().map(|m| (m.epoch as f64, f(m))).collect(),
-        }],
-    )
 }

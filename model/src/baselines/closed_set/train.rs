@@ -15,7 +15,7 @@
 use super::timing::Stopwatch;
 use super::windows::{Interval, Normalization, Streams, WindowSet};
 use super::{ClosedSetConfig, Net, localize, min_samples};
-use crate::nn::adam::{Adam, AdamConfig};
+use crate::nn::adam::Adam;
 use crate::nn::checkpoint::{save_json, save_tensors};
 use crate::nn::run::{EpochLine, TrainState, log_bytes, named, open_log};
 use crate::nn::{DeviceChoice, device};
@@ -464,17 +464,7 @@ pub fn train_on(
         streams.channels() as i64,
         streams.classes.len() as i64,
     );
-    let mut adam = Adam::new(
-        &vs,
-        AdamConfig {
-            lr: cfg.lr,
-            weight_decay: cfg.weight_decay,
-            ..AdamConfig::default()
-        },
-    );
-    if state.epochs > 0 {
-        crate::nn::run::resume(&opts.out, state.epochs, &mut vs, &mut adam, state.steps)?;
-    }
+    let mut adam = state.optimizer(&opts.out, &mut vs, cfg.lr, cfg.weight_decay)?;
     let mut log: Vec<ClosedSetEpoch> = open_log(&opts.out.join("metrics.jsonl"), state.epochs)?;
     let clock = Stopwatch::start(&opts.out, state.epochs > 0);
     progress.start(

@@ -274,17 +274,7 @@ pub(super) fn save_epoch(
     log: &[EpochMetrics],
 ) -> Result<()> {
     let curve = |title: &str, f: fn(&EpochMetrics) -> f64| {
-        crate::plot::line_chart(
-            title,
-            "epoch",
-            title,
-            &[crate::plot::Series {
-                label: title,
-                colour: "#1f77b4",
-                points: log.iter().map(|m| (m.epoch as f64, f(m))).collect(),
-            }],
-        )
-        .into_bytes()
+        crate::plot::epoch_curve(log, title, f).into_bytes()
     };
     crate::nn::run::save_epoch(
         out,

@@ -37,7 +37,7 @@ use super::prompt;
 use super::qformer::{Input, QFormer};
 use super::score::{Captioner, DRAFT_TOKENS, Recall, spread};
 use crate::lm::LanguageModel;
-use crate::nn::adam::{Adam, AdamConfig};
+use crate::nn::adam::Adam;
 use crate::nn::checkpoint::save_json;
 use crate::nn::run::open_log;
 use crate::nn::{DeviceChoice, device};
@@ -198,17 +198,7 @@ fn build(
     ) {
         crate::nn::run::load_under(&mut vs, &from.join("model.safetensors"), Some(SEGMENTER))?;
     }
-    let mut adam = Adam::new(
-        &vs,
-        AdamConfig {
-            lr: cfg.lr,
-            weight_decay: cfg.weight_decay,
-            ..AdamConfig::default()
-        },
-    );
-    if state.epochs > 0 {
-        crate::nn::run::resume(&opts.out, state.epochs, &mut vs, &mut adam, state.steps)?;
-    }
+    let adam = state.optimizer(&opts.out, &mut vs, cfg.lr, cfg.weight_decay)?;
     Ok((vs, narrator, adam))
 }
 
