@@ -54,14 +54,17 @@ if [ ! -f "$pf/report.json" ]; then
 fi
 # The paper's layout once more with --draft 0 (one token a decoding step), side by side:
 # the recalled captions as drafts change only the speed, and the captions are compared.
-# BENCH_NARRATE_RUNS picks some of the runs (default: all four).
+# The fixed timeline once more with the LM's products in bf16 (`--lm-precision bf16`),
+# compared line by line with the f32 run. BENCH_NARRATE_RUNS picks some of the runs
+# (default: all five).
 ran=""
-for run in ${BENCH_NARRATE_RUNS:-truth paper positions-first paper-draft0}; do
+for run in ${BENCH_NARRATE_RUNS:-truth truth-bf16 paper positions-first paper-draft0}; do
   narrator="$models/narrator"
   [ "$run" != positions-first ] || narrator="$pf"
   extra=()
   [ "$run" != paper-draft0 ] || extra=(--draft 0)
   [ "$run" != truth ] || extra=(--intervals "$truth")
+  [ "$run" != truth-bf16 ] || extra=(--intervals "$truth" --lm-precision bf16)
   echo "== $run"
   ran+=" $run"
   rm -rf "$dir/narrated-$run"
@@ -81,6 +84,18 @@ done
 if [[ " $ran " == *" truth "* ]]; then
   echo "== the truth run's classes against the truth"
   "$bin" -q eval classes --gt "$truth" --pred "$dir/narrated-truth/P01_s1.jsonl" | sed -n 1,3p
+fi
+if [[ " $ran " == *" truth "* && " $ran " == *" truth-bf16 "* ]]; then
+  echo "== the bf16 run's classes against the truth"
+  "$bin" -q eval classes --gt "$truth" --pred "$dir/narrated-truth-bf16/P01_s1.jsonl" | sed -n 1,3p
+  python3 - "$dir/narrated-truth" "$dir/narrated-truth-bf16" <<'PY'
+import json, sys, pathlib
+a, b = ([json.loads(l) for f in sorted(pathlib.Path(d).glob("*.jsonl")) for l in open(f)]
+        for d in sys.argv[1:])
+same = sum(x["caption"] == y["caption"] for x, y in zip(a, b))
+cls = sum(x["class_key"] == y["class_key"] for x, y in zip(a, b))
+print(f"f32 and bf16 timelines: {same} of {max(len(a), len(b))} captions the same, {cls} classes")
+PY
 fi
 [[ " $ran " == *" paper "* && " $ran " == *" paper-draft0 "* ]] || exit 0
 python3 - "$dir/narrated-paper" "$dir/narrated-paper-draft0" <<'PY'

@@ -10,6 +10,7 @@
 mod common;
 
 use narrated_model::lm::LanguageModel;
+use narrated_model::lm::precision::Precision;
 use narrated_weights::registry;
 use serde_json::json;
 use tch::{Device, Kind};
@@ -65,6 +66,36 @@ fn smollm2_matches_transformers_and_answers_fluently() {
     assert_eq!(greedy, ref_greedy);
     let answer = lm.tokenizer.decode(&greedy).unwrap();
     assert!(answer.contains("Paris"), "{answer}");
+
+    // bf16 products (`narrate --lm-precision bf16`): logits within a few percent of their
+    // range of transformers' f32 ones, the same next token where it is not a near tie,
+    // and the same answer.
+    let bf16 = LanguageModel::open_with(&path, Device::Cpu, Precision::Bf16).unwrap();
+    let logits16 = tch::no_grad(|| bf16.model.forward_embeds(&bf16.model.embed(&ids)));
+    for p in positions {
+        let ours: Vec<f32> = Vec::try_from(logits16.get(0).get(p as i64)).unwrap();
+        let theirs: Vec<f32> =
+            serde_json::from_value(reference["logits"][p.to_string()].clone()).unwrap();
+        let range = theirs.iter().fold(0f32, |m, v| m.max(v.abs()));
+        let worst = ours
+            .iter()
+            .zip(&theirs)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0f32, f32::max);
+        assert!(
+            worst < 0.05 * range,
+            "bf16, position {p}: max |Δlogit| = {worst} of {range}"
+        );
+        let top = |v: &[f32]| (0..v.len()).max_by(|&a, &b| v[a].total_cmp(&v[b])).unwrap();
+        let (t, o) = (top(&theirs), top(&ours));
+        let mut sorted = theirs.clone();
+        sorted.sort_by(|a, b| b.total_cmp(a));
+        if sorted[0] - sorted[1] > 2.0 * worst {
+            assert_eq!(o, t, "bf16, position {p}: another next token");
+        }
+    }
+    let greedy16 = bf16.model.generate(&ids, 12, bf16.tokenizer.eos);
+    assert_eq!(greedy16, greedy, "bf16 answers otherwise");
 
     // Left-padded batched decoding (stage 3 captions events in batches) answers each
     // prompt as it answers alone; the shorter prompt is padded by several positions.

@@ -279,6 +279,52 @@ fn check_decodings(
         .concat(),
     );
     assert_eq!(lines(&plain.join("P03_s1.jsonl")), ours, "--draft 0");
+    // The LM's products in bf16: the same events (stage 2 does not use the LM), each
+    // captioned, and the summary says so; the default's summary does not mention it.
+    let bf16 = dir.join("narrated-bf16");
+    run_ok(
+        &[
+            &["narrate", "--segmenter", s(seg), "--narrator", s(cap)][..],
+            &select(tokens),
+            &["--lm-precision", "bf16", "--out", s(&bf16)],
+        ]
+        .concat(),
+    );
+    assert_eq!(json(&bf16.join("summary.json"))["lm_precision"], "bf16");
+    assert!(
+        json(&narrated.join("summary.json"))
+            .get("lm_precision")
+            .is_none()
+    );
+    let rounded = lines(&bf16.join("P03_s1.jsonl"));
+    assert_eq!(rounded.len(), ours.len());
+    for (r, g) in rounded.iter().zip(ours) {
+        assert_eq!(
+            (&r["start"], &r["end"], &r["score"]),
+            (&g["start"], &g["end"], &g["score"])
+        );
+        assert!(
+            r["caption"].is_string() && r["class_key"].is_string(),
+            "{r}"
+        );
+    }
+    let o = run(&[
+        &["narrate", "--segmenter", s(seg), "--narrator", s(cap)][..],
+        &select(tokens),
+        &[
+            "--lm-precision",
+            "f16",
+            "--out",
+            s(&dir.join("narrated-f16")),
+        ],
+    ]
+    .concat());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("expected f32 or bf16"),
+        "{err}"
+    );
+    assert!(!dir.join("narrated-f16").exists());
     // Reranked: the same events, each captioned with one of the memory's captions.
     let reranked = dir.join("narrated-rerank");
     run_ok(

@@ -19,6 +19,7 @@
 use super::cache::KvCache;
 pub use super::config::{Arch, LlamaConfig};
 use super::gguf::Gguf;
+pub use super::precision::Precision;
 use crate::Result;
 use tch::{Device, Kind, Tensor};
 
@@ -53,6 +54,7 @@ pub struct Llama {
     norm: Tensor,
     blocks: Vec<Block>,
     device: Device,
+    precision: Precision,
 }
 
 fn rms_norm(x: &Tensor, w: &Tensor, eps: f64) -> Tensor {
@@ -121,6 +123,7 @@ impl Llama {
             norm: load("output_norm.weight")?,
             blocks,
             device,
+            precision: Precision::F32,
         })
     }
 
@@ -157,7 +160,58 @@ impl Llama {
             norm: r(&[d]) + 1.0,
             blocks,
             device,
+            precision: Precision::F32,
             config: config.clone(),
+        }
+    }
+
+    /// The model with its blocks' matrix products in `precision` ([`Precision`]): their
+    /// weights are rounded once, here; the token table, the norms, the activations
+    /// between products and the output projection stay f32. The projection's logits are
+    /// what greedy decoding compares, and bf16 would round a logit of 25 by up to 0.1,
+    /// the margin of a near tie (SmolLM2's first answer token to "What is the capital of
+    /// France?" leads the second by 0.08 and flipped with a bf16 projection, not without
+    /// it: `tests/lm_reference.rs`); it is one product a decoded token and a prompt's
+    /// last position, not the prompt's cost. Converting a bf16 model back to f32 does
+    /// not restore the rounded digits.
+    #[must_use]
+    pub fn with_precision(mut self, precision: Precision) -> Self {
+        if precision == self.precision {
+            return self;
+        }
+        let kind = precision.kind();
+        let to = |w: &mut Tensor| *w = w.to_kind(kind);
+        for b in &mut self.blocks {
+            for w in [
+                &mut b.wq,
+                &mut b.wk,
+                &mut b.wv,
+                &mut b.wo,
+                &mut b.gate,
+                &mut b.up,
+                &mut b.down,
+            ] {
+                to(w);
+            }
+        }
+        self.precision = precision;
+        self
+    }
+
+    /// The format of the matrix products.
+    #[must_use]
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+
+    /// `x · wᵀ` in the model's precision, f32 out.
+    fn linear(&self, x: &Tensor, w: &Tensor) -> Tensor {
+        match self.precision {
+            Precision::F32 => x.matmul(&w.tr()),
+            Precision::Bf16 => x
+                .to_kind(Kind::BFloat16)
+                .matmul(&w.tr())
+                .to_kind(Kind::Float),
         }
     }
 
@@ -325,7 +379,7 @@ impl Llama {
         let mut h = x.shallow_clone();
         for (layer, blk) in self.blocks.iter().enumerate() {
             let n = rms_norm(&h, &blk.attn_norm, c.rms_eps);
-            let heads = |w: &Tensor, nh: i64| n.matmul(&w.tr()).reshape([b, t, nh, hd]);
+            let heads = |w: &Tensor, nh: i64| self.linear(&n, w).reshape([b, t, nh, hd]);
             let (mut q, mut k) = (heads(&blk.wq, c.n_head), heads(&blk.wk, c.n_head_kv));
             if let Some(g) = &blk.gemma {
                 q = rms_norm(&q, &g.q, c.rms_eps);
@@ -346,24 +400,24 @@ impl Llama {
             };
             let scores = (q.matmul(&k.transpose(-2, -1)) / (hd as f64).sqrt())
                 .masked_fill(mask, f64::NEG_INFINITY);
-            let mut attn = scores
+            let mixed = scores
                 .softmax(-1, Kind::Float)
                 .matmul(&v)
                 .transpose(1, 2)
-                .reshape([b, t, c.q_dim()])
-                .matmul(&blk.wo.tr());
+                .reshape([b, t, c.q_dim()]);
+            let mut attn = self.linear(&mixed, &blk.wo);
             if let Some(g) = &blk.gemma {
                 attn = rms_norm(&attn, &g.post_attn, c.rms_eps);
             }
             // Out of place: `h` starts as the caller's input, a leaf that may need its grad.
             h = &h + attn;
             let n = rms_norm(&h, &blk.ffn_norm, c.rms_eps);
-            let gate = n.matmul(&blk.gate.tr());
+            let gate = self.linear(&n, &blk.gate);
             let gate = match c.arch {
                 Arch::Llama => gate.silu(),
                 Arch::Gemma3 => gate.gelu("tanh"),
             };
-            let mut ff = (gate * n.matmul(&blk.up.tr())).matmul(&blk.down.tr());
+            let mut ff = self.linear(&(gate * self.linear(&n, &blk.up)), &blk.down);
             if let Some(g) = &blk.gemma {
                 ff = rms_norm(&ff, &g.post_ffn, c.rms_eps);
             }
@@ -377,7 +431,7 @@ impl Llama {
 
     /// Logits `[B, T, V]` at every position of input embeddings `[B, T, D]`.
     pub fn forward_embeds(&self, x: &Tensor) -> Tensor {
-        self.hidden(x).matmul(&self.output.tr())
+        self.project(&self.hidden(x))
     }
 
     /// Logits `[.., V]` of final hidden states `[.., D]` (the output projection alone:
@@ -535,7 +589,45 @@ mod tests {
                 norm: self.norm.shallow_clone(),
                 blocks,
                 device: self.device,
+                precision: self.precision,
             }
+        }
+    }
+
+    /// bf16 products (`--lm-precision bf16`) round each product's inputs to 8
+    /// significant bits, so the logits move by about a percent of their range and no more,
+    /// and the KV cache still gives the full forward's logits, since everything between
+    /// the products stays f32.
+    #[test]
+    fn bf16_products_stay_within_rounding_of_f32_and_keep_the_cache_exact() {
+        let _guard = tch::no_grad_guard();
+        for lm in tiny_models() {
+            let ids = [1, 7, 3, 22, 5, 9, 13, 2];
+            let f32_logits = lm.forward_embeds(&lm.embed(&ids));
+            let arch = lm.config.arch;
+            let bf16 = lm.with_precision(Precision::Bf16);
+            assert_eq!(bf16.precision(), Precision::Bf16);
+            assert_eq!(bf16.blocks[0].wq.kind(), Kind::BFloat16);
+            assert_eq!(bf16.embed.kind(), Kind::Float, "prompts embed from f32");
+            let full = bf16.forward_embeds(&bf16.embed(&ids));
+            assert_eq!(full.kind(), Kind::Float);
+            let range = f32_logits.abs().max().double_value(&[]);
+            let d = max_abs_diff(&full, &f32_logits) / range;
+            assert!(
+                d > 0.0 && d < 0.05,
+                "{arch:?}: bf16 off by {d} of the range"
+            );
+            let mut cache = bf16.cache();
+            let mut parts = vec![bf16.hidden_cached(&bf16.embed(&ids[..3]), &mut cache)];
+            for &id in &ids[3..] {
+                parts.push(bf16.hidden_cached(&bf16.embed(&[id]), &mut cache));
+            }
+            let cached = bf16.project(&Tensor::cat(&parts, 1));
+            let d = max_abs_diff(&cached, &full) / range;
+            assert!(
+                d < 1e-2,
+                "{arch:?}: cached and full bf16 logits differ by {d}"
+            );
         }
     }
 }

@@ -19,6 +19,7 @@ pub mod draft;
 pub mod generate;
 pub mod gguf;
 pub mod llama;
+pub mod precision;
 pub mod spm;
 pub mod tokenizer;
 
@@ -36,9 +37,18 @@ pub struct LanguageModel {
 impl LanguageModel {
     /// Opens a GGUF file of an architecture the forward implements (`llama`, `gemma3`).
     pub fn open(path: &Path, device: tch::Device) -> Result<Self> {
+        Self::open_with(path, device, precision::Precision::F32)
+    }
+
+    /// [`LanguageModel::open`] with the matrix products in `precision`.
+    pub fn open_with(
+        path: &Path,
+        device: tch::Device,
+        precision: precision::Precision,
+    ) -> Result<Self> {
         let g = gguf::Gguf::open(path)?;
         Ok(Self {
-            model: llama::Llama::from_gguf(&g, device)?,
+            model: llama::Llama::from_gguf(&g, device)?.with_precision(precision),
             tokenizer: tokenizer::Tokenizer::from_gguf(&g)?,
         })
     }

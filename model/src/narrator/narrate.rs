@@ -18,6 +18,7 @@ use super::model::Narrator;
 use super::score::{Captioner, Recall};
 use super::train::{RUN_FORMAT, RunConfig, TrainReport};
 use crate::lm::LanguageModel;
+use crate::lm::precision::Precision;
 use crate::nn::checkpoint::save_json;
 use crate::segmenter::data::Timelines;
 use crate::segmenter::segment::{self, PredictionLine};
@@ -60,8 +61,14 @@ pub fn run_config(run_dir: &Path) -> Result<RunConfig> {
 
 impl TrainedNarrator {
     /// Loads `RUN/config.json` and `RUN/model.safetensors`, and the LM from `lm` (the
-    /// run's own path when `None`), which must be the file the run was trained with.
-    pub fn load(run_dir: &Path, lm: Option<&Path>, device: Device) -> Result<Self> {
+    /// run's own path when `None`), which must be the file the run was trained with, its
+    /// products in `precision`.
+    pub fn load(
+        run_dir: &Path,
+        lm: Option<&Path>,
+        device: Device,
+        precision: Precision,
+    ) -> Result<Self> {
         let run = run_config(run_dir)?;
         let lm_path = lm.unwrap_or(&run.lm);
         let digest = narrated_release::sha256_hex(&fs_err::read(lm_path)?);
@@ -75,7 +82,7 @@ impl TrainedNarrator {
                 ),
             });
         }
-        let lm = LanguageModel::open(lm_path, device)?;
+        let lm = LanguageModel::open_with(lm_path, device, precision)?;
         let mut vs = VarStore::new(device);
         let narrator = super::train::network(&vs.root(), &run);
         crate::nn::run::load_into(&mut vs, &run_dir.join("model.safetensors"))?;
@@ -155,6 +162,9 @@ pub struct NarrateSummary {
     /// How the captions were chosen.
     #[serde(default)]
     pub decoding: Decoding,
+    /// The LM's matrix products (written when not f32).
+    #[serde(default, skip_serializing_if = "Precision::is_f32")]
+    pub lm_precision: Precision,
     /// Events per session.
     pub sessions: BTreeMap<String, usize>,
     /// Events per class.
@@ -194,6 +204,8 @@ pub struct NarrateOptions<'a> {
     pub draft: usize,
     /// The decoding (the narrator run's when `None`).
     pub decoding: Option<Decoding>,
+    /// The LM's matrix products ([`Precision`]).
+    pub lm_precision: Precision,
 }
 
 /// Per session, its narrated events.
@@ -236,7 +248,7 @@ pub fn narrate(
     progress: &dyn Progress,
 ) -> Result<(NarratedSessions, NarrateSummary)> {
     let started = std::time::Instant::now();
-    let trained = TrainedNarrator::load(opts.narrator, opts.lm, opts.device)?;
+    let trained = TrainedNarrator::load(opts.narrator, opts.lm, opts.device, opts.lm_precision)?;
     let data = opts.data;
     check_tokens(opts.tokens, data, &trained.run)?;
     let (timelines_lines, threshold) = match opts.events {
@@ -321,6 +333,7 @@ pub fn narrate(
         recordings: Vec::new(),
         threshold,
         decoding: captioner.decoding,
+        lm_precision: opts.lm_precision,
         sessions: out.iter().map(|(s, l)| (s.clone(), l.len())).collect(),
         classes,
         seconds: started.elapsed().as_secs_f64(),

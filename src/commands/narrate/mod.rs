@@ -10,6 +10,7 @@ use crate::settings::Settings;
 use anyhow::Context;
 use clap::Args;
 use narrated_eval::text::TextEncoder;
+use narrated_model::lm::precision::Precision;
 use narrated_model::narrator::Decoding;
 use narrated_model::narrator::joint::SEGMENTER as JOINT_SEGMENTER;
 use narrated_model::narrator::narrate::{self, EventSource, NarrateOptions};
@@ -116,6 +117,12 @@ pub struct NarrateArgs {
     /// narrator run's setting (`config.json`, greedy unless trained with another).
     #[arg(long, value_name = "HOW")]
     decoding: Option<Decoding>,
+    /// The LM's matrix products: f32, or bf16 (weights and inputs rounded, outputs,
+    /// attention and logits f32): several times faster products on CPUs with native bf16
+    /// (AVX-512 BF16, AMX), slower on others; captions may differ where the model is
+    /// near a tie.
+    #[arg(long, value_name = "FORMAT", default_value_t = Precision::F32)]
+    lm_precision: Precision,
     /// Output folder (must not exist or be empty).
     #[arg(long, required_unless_present_any = ["store", "recordings"])]
     out: Option<PathBuf>,
@@ -204,6 +211,7 @@ impl NarrateArgs {
             device,
             draft: self.draft,
             decoding: self.decoding,
+            lm_precision: self.lm_precision,
         };
         let (sessions, mut summary) = narrate::narrate(&opts, &Bars::new(quiet))?;
         let dirs = match &prepared {
