@@ -66,8 +66,6 @@ bench-segmenter: test-deps build
 bench-lm-decode: test-deps build
 	$(CARGO) bench --bench lm_decode --profile dev --locked
 
-# `narrated narrate` on a simulated 60-minute, 15-sensor session from the store, with the
-# models `make demo` trained (scripts/bench_narrate.sh; the issue's bound: 3 min on 2 cores).
 # One stage-3 training step (Q-Former into frozen SmolLM2-135M, both prompt layouts)
 # against the same model in PyTorch (benches/narrator_step_peer.py, the reference venv).
 bench-narrator-step: test-deps build
@@ -78,7 +76,11 @@ bench-narrator-step: test-deps build
 bench-closed-set: test-deps build
 	$(CARGO) bench --bench closed_set --profile dev --locked
 
-bench-narrate: setup build
+# `narrated narrate` on a simulated 60-minute, 15-sensor session from the store, with the
+# models `make demo` trained (scripts/bench_narrate.sh; the issue's bound: 3 min on 2 cores),
+# and its captioning of the session's scripted intervals against transformers' generate on
+# the same inputs (benches/narrate.rs, benches/narrate_peer.py, the reference venv).
+bench-narrate: setup test-deps build
 	@scripts/bench_narrate.sh
 
 # Synchronization accuracy against the simulator's truth over 90 sessions (seeds 100–109 at

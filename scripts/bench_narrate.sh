@@ -55,10 +55,23 @@ fi
 # The paper's layout once more with --draft 0 (one token a decoding step), side by side:
 # the recalled captions as drafts change only the speed, and the captions are compared.
 # The fixed timeline once more with the LM's products in bf16 (`--lm-precision bf16`),
-# compared line by line with the f32 run. BENCH_NARRATE_RUNS picks some of the runs
-# (default: all five).
+# compared line by line with the f32 run. Last, the PyTorch peer (`benches/narrate.rs`):
+# the demo's narrator on the fixed timeline, ours against transformers' `generate` on the
+# same inputs (BENCH_NARRATE_PEER_EVENTS: an evenly spread subset; default all).
+# BENCH_NARRATE_RUNS picks some of the runs (default: all six).
 ran=""
-for run in ${BENCH_NARRATE_RUNS:-truth truth-bf16 paper positions-first paper-draft0}; do
+for run in ${BENCH_NARRATE_RUNS:-truth truth-bf16 paper positions-first paper-draft0 peer}; do
+  if [ "$run" = peer ]; then
+    echo "== peer"
+    if [ ! -f "$dir/tokens/tokens.json" ]; then
+      rm -rf "$dir/shards" "$dir/tokens"
+      "$bin" -q export "$dir/store/P01_s1" --out "$dir/shards"
+      "$bin" -q tokenize --model "$models/tokenizer" --data "$dir/shards" --out "$dir/tokens"
+    fi
+    scripts/cargo.sh bench --bench narrate --profile dev --locked -q -- \
+      "$models/narrator" "$dir/tokens" "$truth" ${BENCH_NARRATE_PEER_EVENTS:-}
+    continue
+  fi
   narrator="$models/narrator"
   [ "$run" != positions-first ] || narrator="$pf"
   extra=()

@@ -223,6 +223,19 @@ impl Narrator {
         }
     }
 
+    /// Each event's whole input embeddings to the LM up to its caption, `[T_i, D]`: the
+    /// prompt start (shared or not), the semantic tokens and the rest of the prompt, as
+    /// [`Narrator::caption`] continues them. What a plain PyTorch peer is given
+    /// (`benches/narrate_peer.rs`).
+    #[must_use]
+    pub fn lm_inputs(&self, lm: &Llama, sensors: &Batch, prompts: &[Prompt]) -> Vec<Tensor> {
+        let _guard = tch::no_grad_guard();
+        inputs(lm, sensors, prompts, self, false, false)
+            .into_iter()
+            .map(|(x, _)| x)
+            .collect()
+    }
+
     /// Greedy captions (token ids, the end of turn excluded) of a batch of events,
     /// checking `drafts` on the way (the same tokens, in fewer forwards when they are
     /// right: [`crate::lm::draft`]).
@@ -531,10 +544,8 @@ mod tests {
         };
         let (shared, whole) = (loss(true), loss(false));
         assert!((shared - whole).abs() < 1e-5, "{shared} vs {whole}");
-        let full: Vec<Tensor> = inputs(&lm, &batch, &prompts, &narrator, false, false)
-            .into_iter()
-            .map(|(x, _)| x)
-            .collect();
+        // The whole inputs a peer is given continue to the same captions.
+        let full = narrator.lm_inputs(&lm, &batch, &prompts);
         let said = narrator.caption(&lm, (&batch, &prompts), (5, None), &Lookup::default());
         assert_eq!(said, lm.generate_batch(&full, 5, None));
     }

@@ -98,6 +98,40 @@ impl TrainedNarrator {
             memory,
         })
     }
+
+    /// What captions the events of `data` as `narrated narrate` does: the run's batch,
+    /// caption cap, prompt layout, caption end and memory, with `draft` tokens checked a
+    /// decoding step and `decoding` (the run's when `None`).
+    pub fn captioner<'a>(
+        &'a self,
+        data: &'a Timelines,
+        device: Device,
+        draft: usize,
+        decoding: Option<Decoding>,
+    ) -> Result<Captioner<'a>> {
+        let cfg = &self.run.narrator;
+        Ok(Captioner {
+            narrator: &self.narrator,
+            lm: &self.lm,
+            timelines: &data.sessions,
+            chunk_s: data.meta.chunk_s,
+            max_chunks: cfg.max_chunks,
+            codebook: data.meta.codebook,
+            max_tokens: cfg.max_caption_tokens,
+            batch: cfg.batch,
+            layout: cfg.prompt,
+            end: super::prompt::end_id(&self.lm.tokenizer, cfg.caption_end)?,
+            device,
+            recall: self.memory.as_ref().map(|memory| Recall {
+                memory,
+                k: cfg.recall.k,
+                similarity: cfg.recall.similarity,
+                narrations: cfg.recall.narrations,
+            }),
+            draft,
+            decoding: decoding.unwrap_or(cfg.decoding),
+        })
+    }
 }
 
 /// `RUN/memory.json`, which must read events as the run does.
@@ -242,6 +276,23 @@ fn check_tokens(tokens: &Path, data: &Timelines, run: &RunConfig) -> Result<()> 
     Ok(())
 }
 
+/// The events to caption of session `s` of `data`: `lines` (on the session clock) on its
+/// token clock, with no references.
+#[must_use]
+pub fn caption_events(data: &Timelines, s: usize, lines: &[PredictionLine]) -> Vec<CaptionEvent> {
+    let origin = data.sessions[s].origin_ns as f64 * 1e-9;
+    lines
+        .iter()
+        .map(|l| CaptionEvent {
+            session: s,
+            start_s: l.start - origin,
+            end_s: l.end - origin,
+            references: Vec::new(),
+            class: None,
+        })
+        .collect()
+}
+
 /// Segments (or reads the given events of) and captions every session of `opts.data`.
 pub fn narrate(
     opts: &NarrateOptions<'_>,
@@ -264,45 +315,13 @@ pub fn narrate(
     };
     let mapper = ClassMapper::new(opts.taxonomy, opts.encoder)?;
     let index = data.index();
-    let cfg = &trained.run.narrator;
-    let captioner = Captioner {
-        narrator: &trained.narrator,
-        lm: &trained.lm,
-        timelines: &data.sessions,
-        chunk_s: data.meta.chunk_s,
-        max_chunks: cfg.max_chunks,
-        codebook: data.meta.codebook,
-        max_tokens: cfg.max_caption_tokens,
-        batch: cfg.batch,
-        layout: cfg.prompt,
-        end: super::prompt::end_id(&trained.lm.tokenizer, cfg.caption_end)?,
-        device: opts.device,
-        recall: trained.memory.as_ref().map(|memory| Recall {
-            memory,
-            k: cfg.recall.k,
-            similarity: cfg.recall.similarity,
-            narrations: cfg.recall.narrations,
-        }),
-        draft: opts.draft,
-        decoding: opts.decoding.unwrap_or(cfg.decoding),
-    };
+    let captioner = trained.captioner(data, opts.device, opts.draft, opts.decoding)?;
     let total: usize = timelines_lines.iter().map(|(_, l)| l.len()).sum();
     progress.start("captioning events", Some(total as u64));
     let mut out = Vec::with_capacity(timelines_lines.len());
     let mut classes: BTreeMap<String, usize> = BTreeMap::new();
     for (session, lines) in timelines_lines {
-        let s = index[session.as_str()];
-        let origin = data.sessions[s].origin_ns as f64 * 1e-9;
-        let events: Vec<CaptionEvent> = lines
-            .iter()
-            .map(|l| CaptionEvent {
-                session: s,
-                start_s: l.start - origin,
-                end_s: l.end - origin,
-                references: Vec::new(),
-                class: None,
-            })
-            .collect();
+        let events = caption_events(data, index[session.as_str()], &lines);
         let captions = captioner.caption(&events, progress)?;
         let mut narrated = Vec::with_capacity(lines.len());
         for (event, caption) in lines.into_iter().zip(captions) {

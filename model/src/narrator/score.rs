@@ -201,6 +201,23 @@ impl Captioner<'_> {
         }
         Ok(out)
     }
+
+    /// The LM's input embeddings of every event (prompt, semantic tokens, prompt; `[T_i,
+    /// D]`), batch by batch as [`Captioner::caption`] forms them: the work a PyTorch
+    /// peer's `generate` is given to do the same decoding (`benches/narrate_peer.rs`).
+    pub fn lm_inputs(&self, events: &[CaptionEvent]) -> Result<Vec<tch::Tensor>> {
+        let prompts = self.prompts(events)?;
+        let size = self.batch.max(1);
+        let mut out = Vec::with_capacity(events.len());
+        for (chunk, ps) in events.chunks(size).zip(prompts.chunks(size)) {
+            let refs: Vec<&CaptionEvent> = chunk.iter().collect();
+            out.extend(
+                self.narrator
+                    .lm_inputs(&self.lm.model, &self.sensors(&refs), ps),
+            );
+        }
+        Ok(out)
+    }
 }
 
 /// Captioning scores of a set of events.
