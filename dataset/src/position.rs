@@ -45,6 +45,30 @@ crate::coded_enum! {
 }
 
 impl BodyPosition {
+    /// The same place on the other side of the body (the midline's head, chest and
+    /// pelvis are their own): where a left-handed wearer's dominant-hand sensor is on a
+    /// right-handed one.
+    #[must_use]
+    pub const fn mirror(self) -> Self {
+        match self {
+            Self::Head => Self::Head,
+            Self::Chest => Self::Chest,
+            Self::Pelvis => Self::Pelvis,
+            Self::UpperArmLeft => Self::UpperArmRight,
+            Self::UpperArmRight => Self::UpperArmLeft,
+            Self::ForearmLeft => Self::ForearmRight,
+            Self::ForearmRight => Self::ForearmLeft,
+            Self::WristLeft => Self::WristRight,
+            Self::WristRight => Self::WristLeft,
+            Self::ThighLeft => Self::ThighRight,
+            Self::ThighRight => Self::ThighLeft,
+            Self::ShinLeft => Self::ShinRight,
+            Self::ShinRight => Self::ShinLeft,
+            Self::FootLeft => Self::FootRight,
+            Self::FootRight => Self::FootLeft,
+        }
+    }
+
     /// The name people read, e.g. `wrist (right)`; the paper writes `wrist(r)`.
     #[must_use]
     pub const fn display_name(self) -> &'static str {
@@ -128,5 +152,22 @@ mod tests {
         );
         let err = "elbow".parse::<BodyPosition>().unwrap_err().to_string();
         assert!(err.contains("elbow") && err.contains("wrist_r"), "{err}");
+    }
+
+    /// The mirror swaps the sides by name and keeps the midline.
+    #[test]
+    fn the_mirror_swaps_left_and_right() {
+        for p in BodyPosition::ALL {
+            let m = p.mirror();
+            assert_eq!(m.mirror(), p);
+            let code = p.code();
+            let expected = match code.strip_suffix("_l") {
+                Some(base) => format!("{base}_r"),
+                None => code
+                    .strip_suffix("_r")
+                    .map_or(code.to_owned(), |b| format!("{b}_l")),
+            };
+            assert_eq!(m.code(), expected);
+        }
     }
 }

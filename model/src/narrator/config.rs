@@ -161,6 +161,12 @@ pub struct RecallConfig {
     /// default, and in runs saved without the setting).
     #[serde(default)]
     pub kernel: RecallKernel,
+    /// Compare each event with the memory's entries mirrored too (its left and right
+    /// positions swapped), the better match counting, so that a left-handed subject's
+    /// dominant-hand activities find a right-handed one's ([`super::memory`]). Off by
+    /// default (and in runs saved without the setting).
+    #[serde(default)]
+    pub mirror: bool,
 }
 
 /// What a prompt says of a recalled training event.
@@ -239,6 +245,7 @@ impl Default for RecallConfig {
             similarity: false,
             narrations: RecallNarrations::First,
             kernel: RecallKernel::Hellinger,
+            mirror: false,
         }
     }
 }

@@ -28,6 +28,16 @@
 //! Hellinger's (validation Macro-F1 +0.007 ± 0.020, test −0.004 ± 0.005), which stays the
 //! default.
 //!
+//! **Mirrored** ([`MemoryFile::mirror`], `--recall-mirror`). The simulated participants
+//! are right- or left-handed, and a manipulation (drinking, pouring, picking up, placing,
+//! reaching) moves the dominant hand's wrist and forearm. A left-handed subject's drink
+//! then shares its codes with a right-handed one's at the other side's positions, and the
+//! plain search cannot see it. A mirror-invariant memory compares each event as it is and
+//! with its left and right positions swapped and keeps the better similarity. On the
+//! simulated set's fold P01, whose held-out subject is left-handed (with 2 of the 21
+//! others), it lifted the nearest caption's test Macro-F1 from 0.556 and 0.642 to 0.789
+//! and 0.785 on two tokenizer draws of three (`docs/notes/experiments.md`).
+//!
 //! **No leak in training.** A training event recalls only from other participants'
 //! events, so the prompt it learns from is as informative as a test subject's will be
 //! (SmallCap leaves out only the image's own captions; here a subject's other events
@@ -144,6 +154,11 @@ pub struct MemoryFile {
     /// existed are Hellinger's, and a Hellinger memory is written as they were).
     #[serde(default, skip_serializing_if = "is_hellinger")]
     pub kernel: RecallKernel,
+    /// Whether an event is compared with each entry twice, as it is and with its two
+    /// sides swapped ([`mirrored`]), the better of the two counting (memories written
+    /// before the option did not, and one that does not is written as they were).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub mirror: bool,
     /// The training events, in the part's order.
     pub entries: Vec<Entry>,
 }
@@ -293,6 +308,27 @@ fn inverse_frequencies(entries: &[Entry]) -> Idf {
     }
 }
 
+/// `tokens` as the other side of the body would carry them: each position's codes at its
+/// [`narrated_dataset::BodyPosition::mirror`] (positions in body order again).
+///
+/// Why this is a mirror of the motion and not only a relabelling: a left-handed
+/// wearer's drinking moves the left wrist as a right-handed one's moves the right, mirrored
+/// through the body's midplane, which in a sensor's frame flips the sign of an axis. The
+/// Spectral tokenizer reads magnitude spectra (|STFT|, |CWT|), which a sign flip leaves as
+/// they are, so the mirrored motion's codes at the other side are the original's.
+fn mirrored(tokens: &[PositionCounts]) -> Vec<PositionCounts> {
+    let all = narrated_dataset::BodyPosition::ALL;
+    let mut out: Vec<PositionCounts> = tokens
+        .iter()
+        .map(|p| PositionCounts {
+            body: all.get(p.body).map_or(p.body, |b| b.mirror().index()),
+            counts: p.counts.clone(),
+        })
+        .collect();
+    out.sort_by_key(|p| p.body);
+    out
+}
+
 /// `Σ √(p·q)` of two square-rooted histograms sorted by code.
 fn coefficient(a: &[(u16, f32)], b: &[(u16, f32)]) -> f32 {
     let (mut i, mut j, mut sum) = (0, 0, 0.0);
@@ -350,8 +386,17 @@ impl Memory {
             max_chunks: reading.max_chunks,
             length_weight,
             kernel,
+            mirror: false,
             entries,
         })
+    }
+
+    /// The memory comparing events mirrored too when `on` ([`MemoryFile::mirror`]): a
+    /// left-handed subject's dominant-hand events then find a right-handed one's.
+    #[must_use]
+    pub fn with_mirror(mut self, on: bool) -> Self {
+        self.file.mirror = on;
+        self
     }
 
     fn from_file(file: MemoryFile) -> Self {
@@ -417,6 +462,21 @@ impl Memory {
         &self.file.entries
     }
 
+    /// The similarity of the event `q` to the entry `m`: the mean over `q`'s positions of
+    /// their histograms' kernel (0 where `m` lacks the position), less the length term.
+    fn similarity(&self, q: &Key, m: &Key) -> f64 {
+        let n = q.positions.len().max(1) as f32;
+        let shared: f32 = q
+            .positions
+            .iter()
+            .filter_map(|(body, a)| {
+                let (_, b) = m.positions.iter().find(|(p, _)| p == body)?;
+                Some(coefficient(a, b))
+            })
+            .sum();
+        f64::from(shared / n) - self.file.length_weight * (q.log_len - m.log_len).abs()
+    }
+
     /// The entries by similarity to `e`, best first (ties by entry order), with their
     /// similarities, leaving out `participant`'s.
     fn ranked(
@@ -425,31 +485,26 @@ impl Memory {
         e: &CaptionEvent,
         participant: Option<&str>,
     ) -> Vec<(usize, f64)> {
-        let q = key(
-            &self
-                .reading()
-                .counts(&timelines[e.session], e.start_s, e.end_s),
-            e.start_s,
-            e.end_s,
-            self.idf.as_ref(),
-        );
-        let n = q.positions.len().max(1) as f32;
-        let w = self.file.length_weight;
+        let counts = self
+            .reading()
+            .counts(&timelines[e.session], e.start_s, e.end_s);
+        let idf = self.idf.as_ref();
+        let q = key(&counts, e.start_s, e.end_s, idf);
+        let swapped = self
+            .file
+            .mirror
+            .then(|| key(&mirrored(&counts), e.start_s, e.end_s, idf));
         let mut scored: Vec<(usize, f64)> = self
             .keys
             .iter()
             .enumerate()
             .filter(|&(i, _)| participant != Some(self.file.entries[i].participant.as_str()))
             .map(|(i, m)| {
-                let shared: f32 = q
-                    .positions
-                    .iter()
-                    .filter_map(|(body, a)| {
-                        let (_, b) = m.positions.iter().find(|(p, _)| p == body)?;
-                        Some(coefficient(a, b))
-                    })
-                    .sum();
-                (i, f64::from(shared / n) - w * (q.log_len - m.log_len).abs())
+                let s = self.similarity(&q, m);
+                (
+                    i,
+                    swapped.as_ref().map_or(s, |q| s.max(self.similarity(q, m))),
+                )
             })
             .collect();
         scored.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
@@ -716,6 +771,69 @@ mod tests {
         let old: MemoryFile = serde_json::from_value(old).unwrap();
         assert!(old.entries[0].paraphrases.is_empty());
         assert_eq!(old.entries[0].said(RecallNarrations::All), ["walk forward"]);
+    }
+
+    /// A right-handed participant drinks with the right wrist (code 3 there), a
+    /// left-handed one with the left: only the mirrored comparison finds the drink, and
+    /// a mirror-invariant memory is saved and read back as one.
+    #[test]
+    fn a_mirrored_memory_matches_the_other_hand() {
+        let wrists =
+            |session: &str, participant: &str, l: Vec<Option<u16>>, r: Vec<Option<u16>>| {
+                let track = |position: narrated_dataset::BodyPosition, tokens| Track {
+                    position: position.code().into(),
+                    body: position.index(),
+                    tokens,
+                };
+                Timeline {
+                    chunks: l.len(),
+                    tracks: vec![
+                        track(narrated_dataset::BodyPosition::WristLeft, l),
+                        track(narrated_dataset::BodyPosition::WristRight, r),
+                    ],
+                    ..timeline(session, participant, Vec::new())
+                }
+            };
+        let s = |c: u16| vec![Some(c); 2];
+        let timelines = vec![
+            wrists(
+                "P01_s1",
+                "P01",
+                [s(0), s(0)].concat(),
+                [s(3), s(0)].concat(),
+            ),
+            wrists("P02_s1", "P02", s(3), s(0)),
+        ];
+        let train = vec![event(0, 0.0, "drink water"), event(0, 4.0, "rest a while")];
+        let test = vec![event(1, 0.0, "drink")];
+        let plain = Memory::build(&timelines, &train, READING, 0.1, RecallKernel::Hellinger);
+        assert_eq!(
+            plain.nearest(&timelines, &test),
+            vec!["rest a while".to_owned()]
+        );
+        let mirror = plain.clone().with_mirror(true);
+        assert_eq!(
+            mirror.nearest(&timelines, &test),
+            vec!["drink water".to_owned()]
+        );
+        // Its own events are unchanged: as they are, they match at least as well.
+        assert_eq!(
+            mirror.nearest(&timelines, &train),
+            vec!["drink water".to_owned(), "rest a while".to_owned()]
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (
+            dir.path().join("plain.json"),
+            dir.path().join("mirror.json"),
+        );
+        plain.save(&a).unwrap();
+        mirror.save(&b).unwrap();
+        assert!(!fs_err::read_to_string(&a).unwrap().contains("mirror"));
+        let loaded = Memory::load(&b).unwrap();
+        assert_eq!(
+            loaded.nearest(&timelines, &test),
+            vec!["drink water".to_owned()]
+        );
     }
 
     /// A query with a position the memory lacks (and one it has) is compared on the

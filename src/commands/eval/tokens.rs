@@ -63,6 +63,10 @@ pub struct TokensArgs {
     /// hellinger (the default) or tf-idf.
     #[arg(long, value_name = "KERNEL", default_value_t = RecallKernel::Hellinger)]
     recall_kernel: RecallKernel,
+    /// Compare events mirrored too (left and right positions swapped), as `train
+    /// narrator --recall-mirror`.
+    #[arg(long)]
+    recall_mirror: bool,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -89,6 +93,7 @@ impl TokensArgs {
             max_chunks: self.max_chunks.unwrap_or(defaults.max_chunks),
             length_weight: defaults.recall.length_weight,
             kernel: self.recall_kernel,
+            mirror: self.recall_mirror,
             events: self.events,
             consensus: self
                 .consensus

@@ -159,6 +159,12 @@ pub struct NarratorSettings {
     recall_narrations: Option<RecallNarrations>,
     #[arg(long, value_name = "KERNEL", help = help("How the memory compares two events' code histograms at a position: hellinger (the Bhattacharyya coefficient) or tf-idf (the cosine of TF-IDF vectors: a code most training events hold there weighs little). `narrated eval tokens --recall-kernel` scores both in seconds.", NarratorConfig::default().recall.kernel))]
     recall_kernel: Option<RecallKernel>,
+    /// Compare each event with the memory mirrored too (its left and right positions
+    /// swapped), the better match counting: a left-handed subject's dominant-hand
+    /// activities then find a right-handed one's. `narrated eval tokens --recall-mirror`
+    /// scores it in seconds.
+    #[arg(long)]
+    recall_mirror: bool,
     #[arg(long, value_name = "HOW", help = help("How validation, test and narrate choose captions: greedy (greedy decoding, open vocabulary) or rerank (the recalled captions ranked by the model's likelihood, the most likely said; needs --recall 1 or more). A finished run resumed with another decoding is closed again with it.", NarratorConfig::default().decoding))]
     decoding: Option<Decoding>,
     #[arg(long, help = help("Epoch limit.", NarratorConfig::default().max_epochs))]
@@ -195,6 +201,7 @@ impl NarratorSettings {
         c.recall.similarity |= self.recall_similarity;
         set(&mut c.recall.narrations, self.recall_narrations);
         set(&mut c.recall.kernel, self.recall_kernel);
+        c.recall.mirror |= self.recall_mirror;
         set(&mut c.decoding, self.decoding);
         set(&mut c.max_epochs, self.epochs);
         set(&mut c.events_per_epoch, self.events_per_epoch);

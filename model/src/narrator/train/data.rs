@@ -209,7 +209,8 @@ pub(super) fn memory(data: &Data, run: &RunConfig, out: &Path) -> Result<Memory>
         reading,
         run.narrator.recall.length_weight,
         run.narrator.recall.kernel,
-    );
+    )
+    .with_mirror(run.narrator.recall.mirror);
     memory.save(&out.join(MEMORY_FILE))?;
     Ok(memory)
 }

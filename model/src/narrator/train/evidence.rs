@@ -53,6 +53,8 @@ pub struct EvidenceOptions {
     pub length_weight: f64,
     /// How the memory compares histograms (stage 3's `recall.kernel`).
     pub kernel: RecallKernel,
+    /// Whether it compares events mirrored too (stage 3's `recall.mirror`).
+    pub mirror: bool,
     /// Score an evenly spread `events` of each part's events, as a run's report does
     /// with its `report_events` (0: every event).
     pub events: usize,
@@ -130,7 +132,8 @@ pub fn evidence(opts: &EvidenceOptions) -> Result<TokenEvidence> {
         },
         opts.length_weight,
         opts.kernel,
-    );
+    )
+    .with_mirror(opts.mirror);
     let probe = ProbeInput {
         timelines: &data.timelines.sessions,
         chunk_s: meta.chunk_s,
