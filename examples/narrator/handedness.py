@@ -5,8 +5,12 @@ the participant's handedness (the simulator's `right_handed`, read from each raw
 session's `truth.json`) and by manipulation classes against the rest. The similarity is
 the memory's Hellinger kernel with its length term (`model/src/narrator/memory.rs`).
 
+Also the gate per participant that the notes try: mirror all of a participant's events
+when their best swapped matches are on average closer than their best plain ones.
+
 Usage: python3 examples/narrator/handedness.py RUN/memory.json RAW_DIR
-Prints, per group, the entries and the 1-NN class accuracy, plain and mirrored.
+Prints each participant's gate, then per group the entries and the 1-NN class accuracy:
+plain, mirror-invariant per event, gated per participant.
 """
 import collections
 import json
@@ -60,26 +64,44 @@ def main():
     plain = [histograms(e["tokens"], False) for e in entries]
     swapped = [histograms(e["tokens"], True) for e in entries]
     length = [math.log(max(e["end_s"] - e["start_s"], 1e-3)) for e in entries]
-    groups = collections.defaultdict(lambda: [0, 0, 0])
+    # Per entry, the best other participant's entry: plain, swapped, and the better of both.
+    best = []
     for i, e in enumerate(entries):
-        best, best_mirror = (-9.0, None), (-9.0, None)
+        b = [(-9.0, None)] * 3
         for j, f in enumerate(entries):
             if f["participant"] == e["participant"]:
                 continue
             s = similarity(plain[i], plain[j], length[i], length[j], weight)
-            best = max(best, (s, j), key=lambda t: t[0])
-            m = max(s, similarity(swapped[i], plain[j], length[i], length[j], weight))
-            best_mirror = max(best_mirror, (m, j), key=lambda t: t[0])
+            m = similarity(swapped[i], plain[j], length[i], length[j], weight)
+            for k, v in enumerate((s, m, max(s, m))):
+                if v > b[k][0]:
+                    b[k] = (v, j)
+        best.append(b)
+    # The gate per participant: mirror all of its events when their best swapped matches
+    # are closer on average than their best plain ones.
+    by = collections.defaultdict(list)
+    for i, e in enumerate(entries):
+        by[e["participant"]].append(i)
+    gate = {}
+    for p, ids in sorted(by.items()):
+        mean_plain = sum(best[i][0][0] for i in ids) / len(ids)
+        mean_swapped = sum(best[i][1][0] for i in ids) / len(ids)
+        gate[p] = mean_swapped > mean_plain
+        hand = "right" if hands.get(p, True) else "LEFT"
+        print(f"{p} {hand:5} mean best match plain {mean_plain:.4f}, swapped {mean_swapped:.4f}"
+              f" -> {'mirror' if gate[p] else 'plain'}")
+    groups = collections.defaultdict(lambda: [0, 0, 0, 0])
+    for i, e in enumerate(entries):
         hand = "right-handed" if hands.get(e["participant"], True) else "left-handed"
         kind = "manipulation" if e["class"] in MANIPULATION else "other classes"
+        gated = best[i][1] if gate[e["participant"]] else best[i][0]
         g = groups[(hand, kind)]
         g[0] += 1
-        g[1] += entries[best[1]]["class"] == e["class"]
-        g[2] += entries[best_mirror[1]]["class"] == e["class"]
-    left = sorted(p for p in {e["participant"] for e in entries} if hands.get(p) is False)
-    print(f"{len(entries)} entries; left-handed participants in the memory: {', '.join(left) or 'none'}")
-    for (hand, kind), (n, a, b) in sorted(groups.items()):
-        print(f"{hand:13} {kind:14} {n:4}  1-NN class accuracy plain {a / n:.3f}, mirrored {b / n:.3f}")
+        for k, (_, j) in enumerate((best[i][0], best[i][2], gated)):
+            g[k + 1] += entries[j]["class"] == e["class"]
+    print("1-NN class accuracy: plain, mirror-invariant per event (--recall-mirror), gated per participant")
+    for (hand, kind), (n, a, b, c) in sorted(groups.items()):
+        print(f"{hand:13} {kind:14} {n:4}  {a / n:.3f}  {b / n:.3f}  {c / n:.3f}")
 
 
 if __name__ == "__main__":
