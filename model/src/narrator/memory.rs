@@ -31,8 +31,8 @@
 //! **Mirrored** ([`MemoryFile::mirror`], `--recall-mirror`). The simulated participants
 //! are right- or left-handed, and a manipulation (drinking, pouring, picking up, placing,
 //! reaching) moves the dominant hand's wrist and forearm. A left-handed subject's drink
-//! then shares its codes with a right-handed one's at the other side's positions, and the
-//! plain search cannot see it. A mirror-invariant memory compares each event as it is and
+//! then has a right-handed one's codes, if anywhere, at the other side's positions, where
+//! the plain search does not look. A mirror-invariant memory compares each event as it is and
 //! with its left and right positions swapped and keeps the better similarity. On the
 //! simulated set's fold P01, whose held-out subject is left-handed (with 2 of the 21
 //! others), it lifted the nearest caption's test Macro-F1 from 0.556 and 0.642 to 0.789
@@ -311,11 +311,12 @@ fn inverse_frequencies(entries: &[Entry]) -> Idf {
 /// `tokens` as the other side of the body would carry them: each position's codes at its
 /// [`narrated_dataset::BodyPosition::mirror`] (positions in body order again).
 ///
-/// Why this is a mirror of the motion and not only a relabelling: a left-handed
-/// wearer's drinking moves the left wrist as a right-handed one's moves the right, mirrored
-/// through the body's midplane, which in a sensor's frame flips the sign of an axis. The
-/// Spectral tokenizer reads magnitude spectra (|STFT|, |CWT|), which a sign flip leaves as
-/// they are, so the mirrored motion's codes at the other side are the original's.
+/// Why a swap can stand for a mirror of the motion: a left-handed wearer's drinking moves
+/// the left wrist as a right-handed one's moves the right, mirrored through the body's
+/// midplane, which in a sensor's frame flips the sign of axes, and the Spectral tokenizer
+/// reads magnitude spectra (|STFT|, |CWT|), which a sign flip leaves as they are. How
+/// alike a tokenizer draw codes the two sides is measured, not assumed: the search keeps
+/// the plain similarity and takes the swapped one only where it is higher.
 fn mirrored(tokens: &[PositionCounts]) -> Vec<PositionCounts> {
     let all = narrated_dataset::BodyPosition::ALL;
     let mut out: Vec<PositionCounts> = tokens
