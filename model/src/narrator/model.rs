@@ -226,7 +226,7 @@ impl Narrator {
     /// Each event's whole input embeddings to the LM up to its caption, `[T_i, D]`: the
     /// prompt start (shared or not), the semantic tokens and the rest of the prompt, as
     /// [`Narrator::caption`] continues them. What a plain PyTorch peer is given
-    /// (`benches/narrate_peer.rs`).
+    /// (`benches/narrate.rs`).
     #[must_use]
     pub fn lm_inputs(&self, lm: &Llama, sensors: &Batch, prompts: &[Prompt]) -> Vec<Tensor> {
         let _guard = tch::no_grad_guard();

@@ -15,7 +15,7 @@ use super::config::Decoding;
 use super::events::CaptionEvent;
 use super::memory::{MEMORY_FILE, Memory};
 use super::model::Narrator;
-use super::score::{Captioner, Recall};
+use super::score::Captioner;
 use super::train::{RUN_FORMAT, RunConfig, TrainReport};
 use crate::lm::LanguageModel;
 use crate::lm::precision::Precision;
@@ -99,9 +99,9 @@ impl TrainedNarrator {
         })
     }
 
-    /// What captions the events of `data` as `narrated narrate` does: the run's batch,
-    /// caption cap, prompt layout, caption end and memory, with `draft` tokens checked a
-    /// decoding step and `decoding` (the run's when `None`).
+    /// What captions the events of `data` as `narrated narrate` does (the run's settings, as
+    /// its closing pass captions: `train::captioner`), with `draft` tokens checked a decoding step and
+    /// `decoding` (the run's when `None`).
     pub fn captioner<'a>(
         &'a self,
         data: &'a Timelines,
@@ -109,27 +109,18 @@ impl TrainedNarrator {
         draft: usize,
         decoding: Option<Decoding>,
     ) -> Result<Captioner<'a>> {
-        let cfg = &self.run.narrator;
-        Ok(Captioner {
-            narrator: &self.narrator,
-            lm: &self.lm,
-            timelines: &data.sessions,
-            chunk_s: data.meta.chunk_s,
-            max_chunks: cfg.max_chunks,
-            codebook: data.meta.codebook,
-            max_tokens: cfg.max_caption_tokens,
-            batch: cfg.batch,
-            layout: cfg.prompt,
-            end: super::prompt::end_id(&self.lm.tokenizer, cfg.caption_end)?,
+        let captioner = super::train::captioner(
+            &self.narrator,
+            &self.lm,
+            &data.sessions,
+            &self.run,
+            self.memory.as_ref(),
             device,
-            recall: self.memory.as_ref().map(|memory| Recall {
-                memory,
-                k: cfg.recall.k,
-                similarity: cfg.recall.similarity,
-                narrations: cfg.recall.narrations,
-            }),
+        )?;
+        Ok(Captioner {
             draft,
-            decoding: decoding.unwrap_or(cfg.decoding),
+            decoding: decoding.unwrap_or(captioner.decoding),
+            ..captioner
         })
     }
 }

@@ -204,7 +204,7 @@ impl Captioner<'_> {
 
     /// The LM's input embeddings of every event (prompt, semantic tokens, prompt; `[T_i,
     /// D]`), batch by batch as [`Captioner::caption`] forms them: the work a PyTorch
-    /// peer's `generate` is given to do the same decoding (`benches/narrate_peer.rs`).
+    /// peer's `generate` is given to do the same decoding (`benches/narrate.rs`).
     pub fn lm_inputs(&self, events: &[CaptionEvent]) -> Result<Vec<tch::Tensor>> {
         let prompts = self.prompts(events)?;
         let size = self.batch.max(1);

@@ -41,6 +41,7 @@ use crate::nn::adam::Adam;
 use crate::nn::checkpoint::save_json;
 use crate::nn::run::open_log;
 use crate::nn::{DeviceChoice, device};
+use crate::segmenter::data::Timeline;
 use crate::segmenter::model::{Batch, Segmenter};
 use crate::split::SplitSpec;
 use crate::{Error, Result};
@@ -227,7 +228,14 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
     let (mut vs, narrator, mut adam) = build(opts, &run, &state, &lm, bank.as_ref())?;
     let mut log: Vec<EpochMetrics> = open_log(&opts.out.join("metrics.jsonl"), state.epochs)?;
     let memory = memory(&data, &run, &opts.out)?;
-    let captioner = captioner(&narrator, &lm, &data, &run, &memory, device)?;
+    let captioner = captioner(
+        &narrator,
+        &lm,
+        &data.timelines.sessions,
+        &run,
+        Some(&memory),
+        device,
+    )?;
     let epoch_data = EpochData {
         lm: &lm,
         timelines: &data.timelines.sessions,
@@ -300,20 +308,23 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
     Ok(report)
 }
 
-/// The greedy captioner of a run's network.
-fn captioner<'a>(
+/// The greedy captioner of a run's network, as the run's closing pass and `narrated
+/// narrate` both caption: the run's chunk, codebook, caption cap, batch, prompt layout,
+/// caption end, decoding and (where it recalls) `memory`, with drafts of
+/// [`DRAFT_TOKENS`].
+pub(crate) fn captioner<'a>(
     narrator: &'a Narrator,
     lm: &'a LanguageModel,
-    data: &'a Data,
+    timelines: &'a [Timeline],
     run: &RunConfig,
-    memory: &'a Memory,
+    memory: Option<&'a Memory>,
     device: tch::Device,
 ) -> Result<Captioner<'a>> {
     let cfg = &run.narrator;
     Ok(Captioner {
         narrator,
         lm,
-        timelines: &data.timelines.sessions,
+        timelines,
         chunk_s: run.chunk_s,
         max_chunks: cfg.max_chunks,
         codebook: run.codebook,
@@ -322,7 +333,7 @@ fn captioner<'a>(
         layout: cfg.prompt,
         end: prompt::end_id(&lm.tokenizer, cfg.caption_end)?,
         device,
-        recall: (cfg.recall.k > 0).then_some(Recall {
+        recall: memory.filter(|_| cfg.recall.k > 0).map(|memory| Recall {
             memory,
             k: cfg.recall.k,
             similarity: cfg.recall.similarity,
