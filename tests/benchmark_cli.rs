@@ -1,7 +1,7 @@
 //! `narrated benchmark` end to end on simulated sessions (simulate → ingest → import the
 //! script as expert intervals → export → the closed-set grid → report), its resume
-//! (a rerun reads every finished cell back and rewrites the same report), and the errors
-//! on inputs it cannot use.
+//! (a rerun reads every finished cell back and rewrites the same report), its report of
+//! the finished cells only (`--finished-only`), and the errors on inputs it cannot use.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the failure report
 
 mod common;
@@ -56,6 +56,43 @@ fn the_closed_set_grid_trains_scores_resumes_and_refuses_what_it_cannot_use() {
     check_missing(&shards, &bench);
     check_tokenizers(&shards, &bench, dir.path());
     check_refusals(&bare, &shards, dir.path());
+    check_finished_only(&shards, &bench);
+}
+
+/// `--finished-only` trains nothing: the grid's finished cells make the same tables as a
+/// grid of only those cells, and the report names the others.
+fn check_finished_only(shards: &Path, bench: &Path) {
+    let tables = |md: &str, end: &str| md.split(end).next().unwrap().to_owned();
+    run_ok(&bench_args(shards, bench));
+    let full = fs_err::read_to_string(bench.join("report.md")).unwrap();
+    let mut args = bench_args(shards, bench);
+    args.extend(["--seeds", "0,1", "--finished-only"]);
+    let printed = run_ok(&args);
+    assert!(printed.contains("(2 unfinished, left out)"), "{printed}");
+    for arch in ["deepconvlstm", "tinyhar"] {
+        assert!(!bench.join(format!("cells/xs-P03-{arch}-w2-s1")).exists());
+    }
+    let md = fs_err::read_to_string(bench.join("report.md")).unwrap();
+    assert_eq!(
+        tables(&md, "\n## Unfinished cells"),
+        tables(&full, "\n## Provenance")
+    );
+    assert!(
+        md.contains("2 of the grid's 4 closed-set cells had not finished")
+            && md.contains("- `cells/xs-P03-deepconvlstm-w2-s1`")
+            && md.contains("- `cells/xs-P03-tinyhar-w2-s1`"),
+        "{md}"
+    );
+    let results = fs_err::read_to_string(bench.join("results.json")).unwrap();
+    assert!(results.contains("\"unfinished\""), "{results}");
+    // The missing-sensor rows are evaluated, not read: refused, not left out in silence.
+    args.extend(["--protocol", "xs,missing"]);
+    let out = run(&args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("--finished-only") && err.contains("missing"),
+        "{err}"
+    );
 }
 
 /// The per-class tables: TinyHAR's closed-set recall and each class's n are its cell's

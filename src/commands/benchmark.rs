@@ -33,6 +33,7 @@ use std::process::{Child, Command, ExitCode, Stdio};
 /// Examples:
 ///   narrated benchmark --data shards/ --folds P01,P02,P03 --out bench/
 ///   narrated benchmark --data shards/ --folds P03 --models tinyhar,actnarrator --narrators runs/ --out bench/
+///   narrated benchmark --data shards/ --folds P01,P02,P03 --seeds 0,1,2 --finished-only --out bench/
 ///   narrated benchmark compare bench-a/ bench-b/
 #[derive(Debug, Args)]
 #[command(
@@ -85,6 +86,11 @@ pub struct BenchmarkArgs {
     /// trains it, on `--threads` or cores / N threads).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..))]
     jobs: u16,
+    /// Train nothing: read the finished cells and write the report from them, naming the
+    /// grid's unfinished cells (for a grid still training, or one whose models ran over
+    /// different seeds, each by its own command into this folder).
+    #[arg(long, conflicts_with_all = ["jobs", "cell"])]
+    finished_only: bool,
     /// Train only this cell (`cells/<name>`) and write no report: what --jobs runs.
     #[arg(long, hide = true, value_name = "CELL")]
     cell: Option<String>,
@@ -194,6 +200,7 @@ impl BenchmarkArgs {
             stage2: self.stage2.clone(),
             tokenizers: self.tokenizers.clone(),
             device: self.device.choice()?,
+            finished_only: self.finished_only,
             command: std::env::args().collect::<Vec<_>>().join(" "),
         };
         if let Some(name) = &self.cell {
@@ -205,9 +212,14 @@ impl BenchmarkArgs {
             in_processes(&b, usize::from(self.jobs), &grid)?;
         }
         let results = run(&b, &grid, &cell)?;
+        let unfinished = if results.unfinished.is_empty() {
+            String::new()
+        } else {
+            format!(" ({} unfinished, left out)", results.unfinished.len())
+        };
         out.heading(&format!(
-            "{}: {} cells, {} missing-sensor rows, {} ActNarrator runs, {} stage-2 cells, {} \
-             tokenizer rows; report.md, results.csv, timings.csv",
+            "{}: {} cells{unfinished}, {} missing-sensor rows, {} ActNarrator runs, {} stage-2 \
+             cells, {} tokenizer rows; report.md, results.csv, timings.csv",
             out_dir.display(),
             results.cells.len(),
             results.missing.len(),

@@ -152,6 +152,10 @@ pub struct Benchmark {
     pub tokenizers: Vec<PathBuf>,
     /// Device.
     pub device: DeviceChoice,
+    /// Read the finished cells only: train none, and name the grid's unfinished ones in
+    /// the report. For the report of a grid still training elsewhere, or of one whose
+    /// models were run over different seeds (each its own command into one folder).
+    pub finished_only: bool,
     /// The command line, for the report's provenance.
     pub command: String,
 }
@@ -311,6 +315,14 @@ pub fn run(b: &Benchmark, grid_bar: &dyn Progress, cell: &dyn Progress) -> Resul
             "the closed-set models need at least one --windows length".into(),
         ));
     }
+    if b.finished_only && b.protocols.contains(&Protocol::Missing) {
+        // Its subset rows are evaluated on the streams, not read from a cell's report.
+        return Err(Error::Invalid(
+            "--finished-only reads cells and evaluates none: it cannot give the missing-sensor \
+             protocol's rows"
+                .into(),
+        ));
+    }
     // Each window length's streams are read once, and every cell's window checked
     // against its network before anything trains.
     let mut runner = Runner::new(b, cell)?;
@@ -318,7 +330,7 @@ pub fn run(b: &Benchmark, grid_bar: &dyn Progress, cell: &dyn Progress) -> Resul
         "protocol,fold,model,window_s,seed,seconds,computed,train_seconds,train_threads\n",
     );
     for &w in &b.windows {
-        if keys.iter().any(|c| c.3 == w) {
+        if !b.finished_only && keys.iter().any(|c| c.3 == w) {
             let st = Streams::load(&b.shards, w)?;
             for m in &b.models {
                 if let Model::ClosedSet(arch) = *m {
@@ -339,6 +351,12 @@ pub fn run(b: &Benchmark, grid_bar: &dyn Progress, cell: &dyn Progress) -> Resul
         Some((keys.len() + if missing { xs_keys * (per_key - 1) } else { 0 }) as u64),
     );
     for key in keys {
+        let rel = cell_dir(&key, None);
+        if b.finished_only && !b.out.join(&rel).join("report.json").exists() {
+            results.unfinished.push(rel.display().to_string());
+            grid_bar.advance(1);
+            continue;
+        }
         let (report, run) = runner.cell(&key, None)?;
         grid_bar.advance(1);
         let (p, fold, arch, window_s, seed) = key.clone();
@@ -405,6 +423,10 @@ pub struct Results {
     /// The tokenizer ablations' rows on the benchmark's folds.
     #[serde(default)]
     pub tokenizers: Vec<crate::tokenizer::ablation::Row>,
+    /// The grid's cells that `--finished-only` found unfinished (and left out), as their
+    /// folders under the benchmark folder.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub unfinished: Vec<String>,
 }
 
 /// The commands that train ActNarrator's runs the report lacks.
@@ -470,6 +492,10 @@ fn write(b: &Benchmark, results: &Results, timings: &str, digest: &str) -> Resul
         &b.command,
     );
     let at = md.find("\n## Provenance").unwrap_or(md.len());
+    // Each section below goes in at `at`, so before the ones already there: this one last.
+    if !results.unfinished.is_empty() {
+        md.insert_str(at, &unfinished_markdown(&results.unfinished, cells.len()));
+    }
     if !results.tokenizers.is_empty() {
         md.insert_str(
             at,
@@ -494,4 +520,20 @@ fn write(b: &Benchmark, results: &Results, timings: &str, digest: &str) -> Resul
     save_json(&b.out.join("provenance.json"), &provenance)?;
     narrated_dataset::write_atomic(b.out.join("timings.csv"), timings.as_bytes())?;
     Ok(())
+}
+
+/// The report's list of the cells `--finished-only` left out, so that no table's `n` is
+/// read as the whole grid's.
+fn unfinished_markdown(unfinished: &[String], finished: usize) -> String {
+    let mut s = format!(
+        "\n## Unfinished cells\n\n{} of the grid's {} closed-set cells had not finished when \
+         this report was written with `--finished-only`, and are in no table above; the same \
+         command without `--finished-only` trains them:\n\n",
+        unfinished.len(),
+        unfinished.len() + finished
+    );
+    for name in unfinished {
+        let _ = writeln!(s, "- `{name}`");
+    }
+    s
 }
