@@ -7,6 +7,7 @@
 
 use super::Protocol;
 use super::actnarrator::NarratorCell;
+use crate::baselines::closed_set::Arch;
 use crate::stats::mean_std;
 use std::fmt::Write as _;
 
@@ -50,6 +51,9 @@ pub fn closed_set_row(s: &mut String, cells: &[NarratorCell], p: Protocol) {
     }
 }
 
+/// A closed-set row's cells: `(fold, test Macro-F1 over the classes present)`.
+type FoldFigures<'a> = Vec<(&'a str, f64)>;
+
 /// The sentence the closed-set acceptance asks for: ActNarrator's caption → class
 /// Macro-F1 (over the classes present: on a dataset with few of the 23 classes the
 /// all-class figure is mostly absent classes) against the best closed-set model of the
@@ -68,8 +72,7 @@ pub fn versus(s: &mut String, narrators: &[NarratorCell], closed: &[super::Cell]
     if ours.is_empty() {
         return;
     }
-    let mut best: Option<(String, Vec<(&str, f64)>)> = None;
-    let mean = |v: &[(&str, f64)]| crate::stats::column(v, |x| Some(x.1)).0;
+    let mut rows: Vec<(Arch, f64, FoldFigures)> = Vec::new();
     for (arch, w) in super::report::models(closed, p) {
         let theirs: Vec<(&str, f64)> = closed
             .iter()
@@ -81,11 +84,25 @@ pub fn versus(s: &mut String, narrators: &[NarratorCell], closed: &[super::Cell]
                 ))
             })
             .collect();
-        if !theirs.is_empty() && best.as_ref().is_none_or(|b| mean(&theirs) > mean(&b.1)) {
-            best = Some((format!("{}, {w} s windows", arch.title()), theirs));
+        if !theirs.is_empty() {
+            rows.push((arch, w, theirs));
         }
     }
-    let Some((model, theirs)) = best else { return };
+    let ranked: Vec<(String, usize, f64)> = rows
+        .iter()
+        .map(|(arch, w, theirs)| {
+            (
+                format!("{} {w} s", arch.title()),
+                super::report::fold_count(theirs.iter().map(|x| x.0)),
+                crate::stats::column(theirs, |x| Some(x.1)).0,
+            )
+        })
+        .collect();
+    let Some((i, left_out)) = super::report::best_row(&ranked) else {
+        return;
+    };
+    let (arch, w, theirs) = rows.swap_remove(i);
+    let model = format!("{}, {w} s windows", arch.title());
     let pct = |v: &[(&str, f64)]| -> (f64, f64) {
         mean_std(&v.iter().map(|x| 100.0 * x.1).collect::<Vec<_>>())
     };
@@ -101,10 +118,11 @@ pub fn versus(s: &mut String, narrators: &[NarratorCell], closed: &[super::Cell]
         s,
         "\n\nActNarrator (caption → class) against the best closed-set model of this run \
          ({model}), Macro-F1 over the classes present: {m:.1} ± {sd:.1} (n = {}) vs {tm:.1} \
-         ± {tsd:.1} (n = {}), {:+.1} points (the paper's XS gap: +3.8).",
+         ± {tsd:.1} (n = {}), {:+.1} points (the paper's XS gap: +3.8).{}",
         ours.len(),
         theirs.len(),
-        m - tm
+        m - tm,
+        super::report::left_out_sentence(&left_out)
     );
     if let Some(d) = crate::stats::paired(&leads) {
         let _ = write!(
@@ -296,6 +314,24 @@ mod tests {
         // P01 against TinyHAR's two P01 seeds (0.6, 0.8): +5; P03 has no baseline cell.
         assert!(
             s.contains("over the 1 folds both have: ahead in 1, by +5.0 ± 0.0 points"),
+            "{s}"
+        );
+        // A row over fewer folds is not the best, however high its mean, and is named.
+        let mut partial = closed.clone();
+        partial.push(cell("P01", Arch::DeepConvLstm, 5.0, 0.99));
+        let mut s = String::new();
+        versus(
+            &mut s,
+            &[narrator("P01", 0.75), narrator("P03", 0.9)],
+            &partial,
+            Protocol::Xs,
+        );
+        assert!(
+            s.contains("(TinyHAR, 2 s windows)")
+                && s.contains(
+                    "Rows over fewer folds are not compared: DeepConvLSTM 1 s (1 of 2 folds), \
+                     DeepConvLSTM 5 s (1 of 2 folds)."
+                ),
             "{s}"
         );
         let mut s = String::new();

@@ -35,6 +35,48 @@ pub(super) fn models(cells: &[Cell], p: Protocol) -> Vec<(Arch, f64)> {
     keys
 }
 
+/// A localization row's cells: `(fold, seed, test mAP)`.
+type MapCells<'a> = Vec<(&'a str, u64, f64)>;
+
+/// Which row of a table is "the best closed-set model of this run", each row given as
+/// `(title, folds its cells cover, mean)`: the highest mean among the rows over the most
+/// folds (the first of equals). A row over fewer folds is never chosen, since its mean is
+/// over other subjects: a grid still training (`--finished-only`) would otherwise crown
+/// a row of one easy fold. Returns the chosen index and the rows left out for their
+/// folds, as `title (k of n folds)`.
+pub(super) fn best_row(rows: &[(String, usize, f64)]) -> Option<(usize, Vec<String>)> {
+    let most = rows.iter().map(|r| r.1).max()?;
+    let mut best: Option<usize> = None;
+    for (i, r) in rows.iter().enumerate() {
+        if r.1 == most && best.is_none_or(|b| r.2 > rows[b].2) {
+            best = Some(i);
+        }
+    }
+    let left_out = rows
+        .iter()
+        .filter(|r| r.1 < most)
+        .map(|r| format!("{} ({} of {most} folds)", r.0, r.1))
+        .collect();
+    Some((best?, left_out))
+}
+
+/// The distinct folds among `folds`.
+pub(super) fn fold_count<'a>(folds: impl Iterator<Item = &'a str>) -> usize {
+    folds.collect::<std::collections::BTreeSet<_>>().len()
+}
+
+/// The sentence naming the rows `best_row` left out, if any.
+pub(super) fn left_out_sentence(left_out: &[String]) -> String {
+    if left_out.is_empty() {
+        String::new()
+    } else {
+        format!(
+            " Rows over fewer folds are not compared: {}.",
+            left_out.join(", ")
+        )
+    }
+}
+
 /// `(arch, window)` rows of one protocol, each with its cells' test figures.
 fn rows(cells: &[Cell], p: Protocol) -> Vec<(Arch, f64, Vec<[f64; 6]>)> {
     models(cells, p)
@@ -179,8 +221,8 @@ fn localization(
          | Protocol | Model | Window | n | mAP ↑ | ranked mAP ↑ | R@0.5 ↑ | Boundary (s) ↓ |\n\
          |---|---|---:|---:|---:|---:|---:|---:|\n",
     );
-    // The closed-set XS row of the highest mean mAP, for the comparison with stage 2.
-    let mut best: Option<stage2::Best> = None;
+    // The closed-set XS rows, of which `best_row`'s is compared with stage 2.
+    let mut xs_rows: Vec<(&str, f64, MapCells)> = Vec::new();
     for (p, arch, w) in keys {
         let scored: Vec<(&str, u64, &crate::segmenter::eval::Scores)> = cells
             .iter()
@@ -216,18 +258,29 @@ fn localization(
         }
         s.push('\n');
         let maps: Vec<(&str, u64, f64)> = scored.iter().map(|c| (c.0, c.1, c.2.map)).collect();
-        let mean = |v: &[(&str, u64, f64)]| crate::stats::column(v, |c| Some(c.2)).0;
-        if p == Protocol::Xs
-            && !maps.is_empty()
-            && best.as_ref().is_none_or(|b| mean(&maps) > mean(&b.cells))
-        {
-            best = Some(stage2::Best {
-                model: arch.title(),
-                window: w,
-                cells: maps,
-            });
+        if p == Protocol::Xs && !maps.is_empty() {
+            xs_rows.push((arch.title(), w, maps));
         }
     }
+    let ranked: Vec<(String, usize, f64)> = xs_rows
+        .iter()
+        .map(|(model, w, maps)| {
+            (
+                format!("{model} {w} s"),
+                fold_count(maps.iter().map(|c| c.0)),
+                crate::stats::column(maps, |c| Some(c.2)).0,
+            )
+        })
+        .collect();
+    let best = best_row(&ranked).map(|(i, left_out)| {
+        let (model, window, cells) = xs_rows.swap_remove(i);
+        stage2::Best {
+            model,
+            window,
+            cells,
+            left_out,
+        }
+    });
     narrator_tables::localization_rows(s, narrators, protocols);
     stage2::rows(s, stage2);
     s.push_str(
@@ -316,6 +369,28 @@ pub(super) mod tests {
             },
             run: "cells/x".into(),
         }
+    }
+
+    #[test]
+    fn the_best_row_is_the_highest_mean_over_the_most_folds() {
+        let row = |t: &str, folds, mean| (t.to_owned(), folds, mean);
+        let rows = [
+            row("a", 5, 60.0),
+            row("b", 1, 90.0),
+            row("c", 5, 62.0),
+            row("d", 5, 62.0),
+            row("e", 3, 70.0),
+        ];
+        let (i, left_out) = best_row(&rows).unwrap();
+        assert_eq!(i, 2, "the first of equal means");
+        assert_eq!(left_out, ["b (1 of 5 folds)", "e (3 of 5 folds)"]);
+        assert_eq!(
+            left_out_sentence(&left_out),
+            " Rows over fewer folds are not compared: b (1 of 5 folds), e (3 of 5 folds)."
+        );
+        assert_eq!(best_row(&rows[1..2]).unwrap(), (0, Vec::new()));
+        assert!(best_row(&[]).is_none() && left_out_sentence(&[]).is_empty());
+        assert_eq!(fold_count(["P01", "P02", "P01"].into_iter()), 2);
     }
 
     #[test]

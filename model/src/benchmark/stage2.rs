@@ -116,7 +116,8 @@ pub(super) fn rows(s: &mut String, cells: &[Cell]) {
     }
 }
 
-/// The closed-set model stage 2 is compared with: the XS row of the highest mean mAP.
+/// The closed-set model stage 2 is compared with: the XS row of the highest mean mAP
+/// among those over the most folds (`report::best_row`).
 pub(super) struct Best<'a> {
     /// Its title.
     pub model: &'a str,
@@ -124,6 +125,8 @@ pub(super) struct Best<'a> {
     pub window: f64,
     /// Its cells' `(fold, seed, test mAP)`.
     pub cells: Vec<(&'a str, u64, f64)>,
+    /// The rows not compared for covering fewer folds, as `title (k of n folds)`.
+    pub left_out: Vec<String>,
 }
 
 /// The sentences the external-dataset acceptance asks for: does the full stage 2 beat
@@ -146,12 +149,13 @@ pub(super) fn versus(s: &mut String, cells: &[Cell], best: Option<&Best>) {
         s,
         "\nStage 2 (full) against the best closed-set timeline of this run ({}, {} s \
          windows), XS mAP: {ours:.1} ± {sd:.1} (n = {}) vs {them:.1} ± {their_sd:.1} (n = {}), \
-         {:+.1} points.",
+         {:+.1} points.{}",
         best.model,
         best.window,
         maps.len(),
         theirs.len(),
-        ours - them
+        ours - them,
+        super::report::left_out_sentence(&best.left_out)
     );
     let leads: Vec<f64> = full
         .iter()
@@ -265,6 +269,7 @@ mod tests {
             model: "TinyHAR",
             window: 2.0,
             cells,
+            left_out: Vec::new(),
         };
         versus(
             &mut s,
