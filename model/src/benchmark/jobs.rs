@@ -8,7 +8,7 @@
 //! alone. In its own process a cell is trained exactly as the sequential grid trains it.
 //! The missing-sensor protocol's subset cells are trained by the final pass.
 
-use super::{Benchmark, Runner, cell_dir, grid};
+use super::{Benchmark, Runner, cell_dir, grid, is_finished};
 use crate::baselines::closed_set::windows::Streams;
 use crate::{Error, Result};
 use narrated_dataset::Progress;
@@ -21,7 +21,7 @@ pub fn pending(b: &Benchmark) -> Vec<String> {
     grid(b)
         .iter()
         .map(|k| cell_dir(k, None))
-        .filter(|rel| !b.out.join(rel).join("report.json").exists())
+        .filter(|rel| !is_finished(&b.out, rel))
         .map(|rel| rel.display().to_string())
         .collect()
 }

@@ -210,6 +210,12 @@ fn grid(b: &Benchmark) -> Vec<Key> {
     out
 }
 
+/// Whether the cell in folder `rel` of benchmark folder `out` has finished: its
+/// `report.json` exists (read back, never recomputed).
+fn is_finished(out: &Path, rel: &Path) -> bool {
+    out.join(rel).join("report.json").exists()
+}
+
 fn cell_dir(key: &Key, subset: Option<&str>) -> PathBuf {
     let (p, fold, arch, w, seed) = key;
     let protocol = subset.map_or_else(|| p.name().to_owned(), |s| format!("missing-{s}"));
@@ -270,7 +276,7 @@ impl<'a> Runner<'a> {
         let rel = cell_dir(key, subset.map(|s| s.0));
         let dir = self.b.out.join(&rel);
         let started = Instant::now();
-        let finished = dir.join("report.json").exists();
+        let finished = is_finished(&self.b.out, &rel);
         let report = if finished {
             load_json(&dir.join("report.json"))?
         } else {
@@ -352,7 +358,7 @@ pub fn run(b: &Benchmark, grid_bar: &dyn Progress, cell: &dyn Progress) -> Resul
     );
     for key in keys {
         let rel = cell_dir(&key, None);
-        if b.finished_only && !b.out.join(&rel).join("report.json").exists() {
+        if b.finished_only && !is_finished(&b.out, &rel) {
             results.unfinished.push(rel.display().to_string());
             grid_bar.advance(1);
             continue;
