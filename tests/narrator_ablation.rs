@@ -151,4 +151,76 @@ fn the_stage_3_ablation_trains_each_row_and_reads_finished_cells_back() {
         "{err}"
     );
     assert_eq!(fs_err::read_to_string(out.join("table.md")).unwrap(), table);
+
+    check_jobs(&out, &args);
+}
+
+/// A run's report and per-epoch log without their wall times (`seconds`,
+/// `step_seconds`, at any depth), which differ between any two runs.
+fn untimed(run: &Path) -> (serde_json::Value, Vec<serde_json::Value>) {
+    fn strip(mut v: serde_json::Value) -> serde_json::Value {
+        if let Some(o) = v.as_object_mut() {
+            o.retain(|k, _| !k.ends_with("seconds"));
+            for x in o.values_mut() {
+                *x = strip(x.take());
+            }
+        }
+        v
+    }
+    let log = fs_err::read_to_string(run.join("metrics.jsonl")).unwrap();
+    let epochs = log
+        .lines()
+        .map(|l| strip(serde_json::from_str(l).unwrap()))
+        .collect();
+    (strip(json(&run.join("report.json"))), epochs)
+}
+
+/// `--jobs 2` into a fresh folder (the fold's tokens put there beforehand): every cell
+/// trained in its own process, to the same bytes as the sequential grid's, and the same
+/// table.
+fn check_jobs(sequential: &Path, args: &dyn Fn(&[&'static str]) -> Vec<String>) {
+    let parallel = sequential.with_file_name("abl-jobs");
+    for tokens in ["tokens-spectral-P03", "tokens-raw-P03"] {
+        common::copy_dir(&sequential.join(tokens), &parallel.join(tokens));
+    }
+    let mut a = args(&["--jobs", "2"]);
+    let at = a.iter().position(|x| x == "--out").unwrap();
+    s(&parallel).clone_into(&mut a[at + 1]);
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    run_ok(&a);
+    for cell in ["raw-P03-s0", "mean-P03-s0", "full-P03-s0"] {
+        assert!(
+            parallel.join("jobs").join(format!("{cell}.log")).is_file(),
+            "{cell}: no job log"
+        );
+        for file in ["model.safetensors", "captions.jsonl"] {
+            assert_eq!(
+                fs_err::read(parallel.join(cell).join(file)).unwrap(),
+                fs_err::read(sequential.join(cell).join(file)).unwrap(),
+                "{cell}/{file}"
+            );
+        }
+        assert_eq!(
+            untimed(&parallel.join(cell)),
+            untimed(&sequential.join(cell)),
+            "{cell}"
+        );
+    }
+    assert_eq!(
+        fs_err::read_to_string(parallel.join("table.md")).unwrap(),
+        fs_err::read_to_string(sequential.join("table.md")).unwrap()
+    );
+    // No tokenizer was trained: the tokens put there were used.
+    assert!(!parallel.join("tokenizer-spectral-P03").exists());
+
+    // One cell by name, and a name the grid does not have.
+    let mut one = a.clone();
+    let j = one.iter().position(|x| *x == "--jobs").unwrap();
+    one.splice(j..j + 2, ["--cell", "qformer-P03-s0"]);
+    let o = run(&one);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("`qformer-P03-s0` is not in this grid"),
+        "{err}"
+    );
 }

@@ -5,11 +5,10 @@ use crate::commands::model_data::DeviceArgs;
 use crate::output::Output;
 use crate::progress::Bars;
 use clap::{Args, Subcommand};
-use narrated_dataset::Progress;
 use narrated_model::baselines::closed_set::ClosedSetConfig;
 use narrated_model::benchmark::{Benchmark, Model, Protocol, compare, jobs, run};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitCode, Stdio};
+use std::path::PathBuf;
+use std::process::ExitCode;
 
 /// Run the paper's closed-set comparison over folds and write its tables.
 ///
@@ -209,7 +208,13 @@ impl BenchmarkArgs {
         }
         let (grid, cell) = Bars::pair(quiet);
         if self.jobs > 1 {
-            in_processes(&b, usize::from(self.jobs), &grid)?;
+            crate::commands::jobs::in_processes(
+                jobs::pending(&b),
+                &out_dir.join("jobs"),
+                usize::from(self.jobs),
+                "benchmark cells",
+                &grid,
+            )?;
         }
         let results = run(&b, &grid, &cell)?;
         let unfinished = if results.unfinished.is_empty() {
@@ -236,98 +241,4 @@ impl BenchmarkArgs {
         }
         Ok(ExitCode::SUCCESS)
     }
-}
-
-/// Trains the grid's pending cells `n` at a time, each in a child process of this binary
-/// (`--cell`), its stderr in `BENCH/jobs/<cell>.log`; the first failure stops new starts,
-/// lets the running ones finish (they resume anyway) and is reported with its log.
-fn in_processes(b: &Benchmark, n: usize, bar: &dyn Progress) -> anyhow::Result<()> {
-    let pending = jobs::pending(b);
-    if pending.is_empty() {
-        return Ok(());
-    }
-    let logs = b.out.join("jobs");
-    fs_err::create_dir_all(&logs)?;
-    let args = child_args(std::env::args().skip(1).collect(), n);
-    let exe = std::env::current_exe()?;
-    bar.start(
-        &format!("benchmark cells, {n} at a time"),
-        Some(pending.len() as u64),
-    );
-    let mut queue = pending.into_iter();
-    let mut running: Vec<(String, PathBuf, Child)> = Vec::new();
-    let mut failed: Option<(String, PathBuf)> = None;
-    loop {
-        while running.len() < n && failed.is_none() {
-            let Some(name) = queue.next() else { break };
-            let log = logs.join(format!(
-                "{}.log",
-                Path::new(&name)
-                    .file_name()
-                    .unwrap_or_default()
-                    .to_string_lossy()
-            ));
-            let child = Command::new(&exe)
-                .args(&args)
-                .args(["--cell", &name])
-                .stdout(Stdio::null())
-                .stderr(fs_err::File::create(&log)?.into_parts().0)
-                .spawn()?;
-            running.push((name, log, child));
-        }
-        if running.is_empty() {
-            break;
-        }
-        let mut i = 0;
-        while i < running.len() {
-            if let Some(status) = running[i].2.try_wait()? {
-                let (name, log, _) = running.swap_remove(i);
-                if !status.success() && failed.is_none() {
-                    failed = Some((name, log));
-                }
-                bar.advance(1);
-            } else {
-                i += 1;
-            }
-        }
-        std::thread::sleep(std::time::Duration::from_millis(200));
-    }
-    bar.finish();
-    if let Some((name, log)) = failed {
-        let text = fs_err::read_to_string(&log).unwrap_or_default();
-        anyhow::bail!(
-            "cell {name} failed ({}):\n{}",
-            log.display(),
-            text.trim_end()
-        );
-    }
-    Ok(())
-}
-
-/// This command's arguments for a child: without `--jobs`, quiet (so not verbose), and on
-/// cores / `n` threads unless `--threads` was given.
-fn child_args(args: Vec<String>, n: usize) -> Vec<String> {
-    let mut out = Vec::with_capacity(args.len() + 3);
-    let mut it = args.into_iter();
-    while let Some(a) = it.next() {
-        let verbose = a == "--verbose"
-            || a.strip_prefix('-')
-                .is_some_and(|r| !r.is_empty() && r.chars().all(|c| c == 'v'));
-        if a == "--jobs" {
-            it.next();
-        } else if !a.starts_with("--jobs=") && !verbose {
-            out.push(a);
-        }
-    }
-    if !out.iter().any(|a| a == "-q" || a == "--quiet") {
-        out.insert(0, "-q".into());
-    }
-    if !out
-        .iter()
-        .any(|a| a == "--threads" || a.starts_with("--threads="))
-    {
-        let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
-        out.extend(["--threads".into(), (cores / n).max(1).to_string()]);
-    }
-    out
 }

@@ -9,6 +9,7 @@ pub mod eval;
 pub mod export;
 pub mod info;
 pub mod ingest;
+pub mod jobs;
 pub mod man;
 pub mod model_data;
 pub mod models;

@@ -28,6 +28,20 @@ pub fn run_ok(args: &[&str]) -> String {
     String::from_utf8(out.stdout).expect("utf-8 stdout")
 }
 
+/// Copies the folder `from` to `to` (created), files and subfolders.
+pub fn copy_dir(from: &Path, to: &Path) {
+    fs_err::create_dir_all(to).unwrap();
+    for entry in fs_err::read_dir(from).unwrap() {
+        let path = entry.unwrap().path();
+        let dest = to.join(path.file_name().unwrap());
+        if path.is_dir() {
+            copy_dir(&path, &dest);
+        } else {
+            fs_err::copy(&path, &dest).unwrap();
+        }
+    }
+}
+
 /// Runs a Python script from tests/python with `stdin`, returning stdout. Fails with a
 /// pointer to `make test-deps` when the reference packages are missing.
 pub fn python(script: &str, args: &[&str], stdin: &str) -> String {

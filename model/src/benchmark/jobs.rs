@@ -1,12 +1,9 @@
 //! The grid one cell at a time, for `narrated benchmark --jobs N`: the command trains the
 //! [`pending`] cells in N child processes of itself (each [`train_one`]), then runs the
-//! grid as usual, which reads every finished cell back and writes the report.
-//!
-//! Processes rather than threads: libtorch's random generator (initialization, dropout)
-//! is process-global, so cells trained side by side in one process would draw from it in
-//! an order the scheduler decides, and a cell's bytes would stop depending on its seed
-//! alone. In its own process a cell is trained exactly as the sequential grid trains it.
-//! The missing-sensor protocol's subset cells are trained by the final pass.
+//! grid as usual, which reads every finished cell back and writes the report. A process
+//! per cell, because libtorch's random generator is process-global: in its own process a
+//! cell is trained exactly as the sequential grid trains it. The missing-sensor
+//! protocol's subset cells are trained by the final pass.
 
 use super::{Benchmark, Runner, cell_dir, grid, is_finished};
 use crate::baselines::closed_set::windows::Streams;

@@ -30,7 +30,7 @@ use super::config::{NarratorConfig, QFormerForm};
 use super::joint::JointOptions;
 use super::score::CaptionScores;
 use super::train::{RUN_FORMAT, RunConfig, TrainOptions, TrainReport, train};
-use crate::grid::{Grid, Slot, Tables};
+use crate::grid::{Grid, GridRow, Slot, Tables};
 use crate::nn::inputs::Inputs;
 use crate::segmenter::config::SegmenterTrainConfig;
 use crate::segmenter::eval::Scores;
@@ -102,6 +102,15 @@ impl Row {
     }
 }
 
+impl GridRow for Row {
+    fn code(self) -> &'static str {
+        Self::code(self)
+    }
+    fn reads_raw(self) -> bool {
+        self == Self::Raw
+    }
+}
+
 impl std::str::FromStr for Row {
     type Err = Error;
 
@@ -152,14 +161,11 @@ pub struct Cell {
 
 /// Runs every cell (resuming or reading back finished ones) and writes `OUT/table.md`,
 /// `OUT/table.csv` (mean ± std per row) and `OUT/cells.csv` / `OUT/cells.json` (every
-/// fold and seed).
+/// fold and seed); with [`Grid::only`], that cell alone and no table.
 pub fn run(ab: &Ablation, progress: &dyn Progress) -> Result<Vec<Cell>> {
-    let mut cells = ab.grid.walk(
-        &ab.rows,
-        |row| row == Row::Raw,
-        progress,
-        |at| Ok(vec![cell(ab, &at, progress)?]),
-    )?;
+    let mut cells = ab
+        .grid
+        .walk(&ab.rows, progress, |at| Ok(vec![cell(ab, &at, progress)?]))?;
     cells.sort_by_key(|c| Row::ALL.iter().position(|r| r.label() == c.row));
     let tables = Tables {
         markdown: markdown(&cells),

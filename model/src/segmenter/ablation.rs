@@ -20,7 +20,7 @@ use super::config::SegmenterTrainConfig;
 use super::eval::Scores;
 use super::train::{TrainOptions, TrainReport, train};
 use crate::baselines::sliding_window::{self, BaselineOptions, SlidingWindowConfig};
-use crate::grid::{Grid, Slot, Tables};
+use crate::grid::{Grid, GridRow, Slot, Tables};
 use crate::stats::column;
 use crate::{Error, Result};
 use narrated_dataset::Progress;
@@ -55,6 +55,15 @@ impl Trained {
             Self::NoAugment => "no-augment",
             Self::Baseline => "baseline",
         }
+    }
+}
+
+impl GridRow for Trained {
+    fn code(self) -> &'static str {
+        Self::code(self)
+    }
+    fn reads_raw(self) -> bool {
+        self == Self::RawTokens
     }
 }
 
@@ -118,11 +127,10 @@ pub const BASELINE_ROW: &str = "sliding-window baseline (2 s)";
 
 /// Runs every cell (resuming or reading back finished ones) and writes `OUT/table.md`,
 /// `OUT/table.csv` (mean ± std per row) and `OUT/cells.csv` / `OUT/cells.json` (every
-/// fold and seed).
+/// fold and seed); with [`Grid::only`], that cell alone and no table.
 pub fn run(ab: &Ablation, progress: &dyn Progress) -> Result<Vec<Cell>> {
     let grid = &ab.grid;
-    let reads_raw = |row| row == Trained::RawTokens;
-    let mut cells = grid.walk(&ab.rows, reads_raw, progress, |at| {
+    let mut cells = grid.walk(&ab.rows, progress, |at| {
         let dir = grid.cell_dir(at.row.code(), at.fold, at.seed);
         let cell = |label: &str, val_map: f64, test: &Option<Scores>| {
             test.clone()

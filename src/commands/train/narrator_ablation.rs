@@ -1,10 +1,9 @@
 //! `narrated train narrator-ablation`.
 
-use super::grid::{GridArgs, print_table};
+use super::grid::GridArgs;
 use super::narrator::{NarratorModels, NarratorSettings};
 use crate::commands::model_data::DeviceArgs;
 use crate::output::Output;
-use crate::progress::Bars;
 use clap::Args;
 use narrated_model::narrator::ablation::{Ablation, Row, markdown, run};
 use narrated_model::segmenter::config::SegmenterTrainConfig;
@@ -26,9 +25,12 @@ use std::process::ExitCode;
 ///
 /// Each row is a whole narrator training (about 5 min an epoch of the default on 2
 /// cores): the default grid is hours a fold; --quick runs the pipeline in minutes.
+/// --jobs N trains every fold's tokenizer, then N cells at once, each in its own process
+/// (the same command with --cell NAME; its errors in OUT/jobs/NAME.log).
 ///
 /// Examples:
 ///   narrated train narrator-ablation --data shards/ --folds P01,P02,P03 --seeds 0,1,2 --out runs/nabl
+///   narrated train narrator-ablation --data shards/ --folds P03 --jobs 2 --threads 1 --out runs/nabl
 ///   narrated train narrator-ablation --data shards/ --folds P03 --rows mean,qformer --quick --out runs/q
 #[derive(Debug, Args)]
 #[command(verbatim_doc_comment)]
@@ -74,8 +76,13 @@ impl NarratorAblationArgs {
             lm: self.models.lm()?,
             text_model: self.models.text_model()?,
         };
-        let cells = run(&ablation, &Bars::new(quiet))?;
-        print_table(out, &self.grid.out, cells.len(), &markdown(&cells))?;
-        Ok(ExitCode::SUCCESS)
+        self.grid.run_ablation(
+            &ablation.grid,
+            &ablation.rows,
+            quiet,
+            out,
+            |bars| run(&ablation, bars),
+            markdown,
+        )
     }
 }

@@ -1,10 +1,9 @@
 //! `narrated train segmenter-ablation`.
 
-use super::grid::{GridArgs, print_table};
+use super::grid::GridArgs;
 use super::segmenter::SegmenterSettings;
 use crate::commands::model_data::DeviceArgs;
 use crate::output::Output;
-use crate::progress::Bars;
 use clap::Args;
 use narrated_model::baselines::sliding_window::SlidingWindowConfig;
 use narrated_model::segmenter::ablation::{Ablation, Trained, markdown, run};
@@ -21,11 +20,14 @@ use std::process::ExitCode;
 /// folder in OUT that resumes where it stopped (a finished one is read back), and a
 /// tokens folder put in OUT as tokens-spectral-<FOLD> beforehand is used as it is.
 /// Writes OUT/table.md and OUT/table.csv (test mean ± std over folds × seeds) and
-/// OUT/cells.csv and OUT/cells.json (every fold and seed).
+/// OUT/cells.csv and OUT/cells.json (every fold and seed). --jobs N trains every fold's
+/// tokenizers, then N cells at once, each in its own process (the same command with
+/// --cell NAME; its errors in OUT/jobs/NAME.log).
 ///
 /// Examples:
 ///   narrated train segmenter-ablation --data shards/ --folds P01,P02,P03 --seeds 0,1,2 --out runs/abl
 ///   narrated train segmenter-ablation --data shards/ --folds P01,P02 --rows full,baseline --quick --out runs/q
+///   narrated train segmenter-ablation --data shards/ --folds P03 --jobs 2 --threads 1 --out runs/abl
 #[derive(Debug, Args)]
 #[command(verbatim_doc_comment)]
 pub struct SegmenterAblationArgs {
@@ -68,8 +70,13 @@ impl SegmenterAblationArgs {
             segmenter,
             baseline,
         };
-        let cells = run(&ablation, &Bars::new(quiet))?;
-        print_table(out, &self.grid.out, cells.len(), &markdown(&cells))?;
-        Ok(ExitCode::SUCCESS)
+        self.grid.run_ablation(
+            &ablation.grid,
+            &ablation.rows,
+            quiet,
+            out,
+            |bars| run(&ablation, bars),
+            markdown,
+        )
     }
 }
