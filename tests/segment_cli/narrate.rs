@@ -256,6 +256,84 @@ pub fn check_narrate(dir: &Path, seg: &Path, tokens: &Path, shards: &Path, pred:
     check_ground_truth(dir, &cap, tokens, shards);
     check_recordings(dir, seg, &cap, &ours);
     check_joint(dir, seg, &cap, tokens, shards);
+    check_hand(dir, seg, tokens, shards);
+}
+
+/// The handedness gate (`--recall-hand`): the arm activity finds the simulator's
+/// left-handed participant (P01 in this set) and no other; a quick narrator trained with
+/// the gate swaps the arms of exactly P01's memory entries, `eval tokens --recall-hand`
+/// reproduces its nearest captions, and `narrate --tokens` is refused without the export
+/// the gate reads, then runs with it.
+fn check_hand(dir: &Path, seg: &Path, tokens: &Path, shards: &Path) {
+    let activity = narrated_model::narrator::hand::arm_activity(shards).unwrap();
+    let sessions: Vec<&String> = activity.keys().collect();
+    assert_eq!(
+        sessions,
+        ["P01_s1", "P02_s1", "P03_s1"],
+        "every session has arms"
+    );
+    for (session, a) in &activity {
+        let truth = json(&dir.join("raw").join(session).join("truth.json"));
+        let right = truth["participant"]["right_handed"].as_bool().unwrap();
+        assert_eq!(a.left_dominant(), !right, "{session}: {a:?}");
+        assert_eq!(a.pairs, 3, "{session}: upper arm, forearm and wrist");
+    }
+
+    let cap = dir.join("cap-hand");
+    let mut args = stage_args("narrator", tokens, shards, &cap);
+    args.extend(["--epochs", "1", "--recall", "2", "--recall-hand"]);
+    run_ok(&args);
+    let memory = json(&cap.join("memory.json"));
+    assert_eq!(memory["hand"], true, "{memory}");
+    for e in memory["entries"].as_array().unwrap() {
+        let swapped = e.get("arms_swapped").is_some_and(|v| v == true);
+        assert_eq!(swapped, e["participant"] == "P01", "{e}");
+    }
+    let report = json(&cap.join("report.json"));
+    let evidence: serde_json::Value = serde_json::from_str(&run_ok(
+        &[
+            &["eval", "tokens"][..],
+            &super::inputs(tokens, shards),
+            &[
+                "--json",
+                "--events",
+                "8",
+                "--consensus",
+                "0",
+                "--recall-hand",
+            ],
+        ]
+        .concat(),
+    ))
+    .unwrap();
+    assert_eq!(evidence["arms_swapped"], serde_json::json!(["P01_s1"]));
+    for part in ["validation", "test"] {
+        for key in ["events", "bertscore_f1", "exact", "closed_set"] {
+            assert_eq!(
+                evidence[part]["nearest"][key], report[part]["nearest"][key],
+                "{part} {key}"
+            );
+        }
+    }
+
+    let narrated = dir.join("narrated-hand");
+    let args: Vec<&str> = [
+        &["narrate", "--segmenter", s(seg), "--narrator", s(&cap)][..],
+        &select(tokens),
+        &["--out", s(&narrated)],
+    ]
+    .concat();
+    let o = run(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("--recall-hand") && err.contains("--data"),
+        "{err}"
+    );
+    assert!(!narrated.exists(), "nothing written on refusal");
+    let mut with = args.clone();
+    with.extend(["--data", s(shards)]);
+    run_ok(&with);
+    assert!(!lines(&narrated.join("P03_s1.jsonl")).is_empty());
 }
 
 /// The same narration with `--draft 0` (the recalled captions as drafts change the

@@ -167,6 +167,13 @@ pub struct RecallConfig {
     /// default (and in runs saved without the setting).
     #[serde(default)]
     pub mirror: bool,
+    /// The handedness gate: the arm positions of every session whose left arm rotates
+    /// more than its right ([`super::hand`]) are compared as the other side's, in the
+    /// memory's entries and in the events asked about ([`super::memory`]). Needs the
+    /// sessions' IMU (the export) wherever the memory is searched. Off by default (and
+    /// in runs saved without the setting).
+    #[serde(default)]
+    pub hand: bool,
 }
 
 /// What a prompt says of a recalled training event.
@@ -246,6 +253,7 @@ impl Default for RecallConfig {
             narrations: RecallNarrations::First,
             kernel: RecallKernel::Hellinger,
             mirror: false,
+            hand: false,
         }
     }
 }

@@ -38,6 +38,18 @@
 //! others), it lifted the nearest caption's test Macro-F1 from 0.556 and 0.642 to 0.789
 //! and 0.785 on two tokenizer draws of three (`docs/notes/experiments.md`).
 //!
+//! **Gated by handedness** ([`MemoryFile::hand`], `--recall-hand`). The mirror above
+//! decides per event and per entry, so a right-handed subject's event can prefer a
+//! swapped match over the right one. The gate decides per session, from the signals
+//! ([`super::hand`]: the arm whose gyroscopes rotate more is the dominant one): the arm
+//! positions of every left-dominant session, entries and queries alike, are read as the
+//! other side's, and the search is then the plain one. Only the arms move, since
+//! handedness is an arm's; the legs, head and trunk stay as they are. Leave one
+//! participant out inside P03's memory, 1-NN put a left-handed participant's
+//! manipulations in their class 25.9 % of the time plain, 48.1 % mirrored per event,
+//! and 66.7 % gated, with the right-handed unchanged or better
+//! (`docs/notes/experiments.md`).
+//!
 //! **No leak in training.** A training event recalls only from other participants'
 //! events, so the prompt it learns from is as informative as a test subject's will be
 //! (SmallCap leaves out only the image's own captions; here a subject's other events
@@ -61,10 +73,11 @@
 
 use super::config::{RecallKernel, RecallNarrations};
 use super::events::{CaptionEvent, event_chunks};
+use super::hand::{ArmActivity, swap_arms};
 use crate::segmenter::data::Timeline;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::Path;
 
 /// The memory's file in a narrator run folder.
@@ -104,6 +117,10 @@ pub struct Entry {
     pub paraphrases: Vec<String>,
     /// The interval's taxonomy class.
     pub class: Option<String>,
+    /// Whether the handedness gate reads its arm positions as the other side's (its
+    /// session is left-dominant; absent when not, and in memories without the gate).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub arms_swapped: bool,
 }
 
 impl Entry {
@@ -159,6 +176,12 @@ pub struct MemoryFile {
     /// before the option did not, and one that does not is written as they were).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub mirror: bool,
+    /// Whether the handedness gate is on ([`Memory::with_hand`]): the entries marked
+    /// [`Entry::arms_swapped`], and every event asked about whose session is
+    /// left-dominant, are compared with their arms swapped (absent when off, so memories
+    /// without it read and are written as before).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub hand: bool,
     /// The training events, in the part's order.
     pub entries: Vec<Entry>,
 }
@@ -184,6 +207,9 @@ pub struct Memory {
     keys: Vec<Key>,
     /// TF-IDF's weights (none for Hellinger's kernel).
     idf: Option<Idf>,
+    /// With the handedness gate, the sessions asked about that are left-dominant;
+    /// `None` until [`Memory::set_query_hands`] gives them.
+    left_queries: Option<BTreeSet<String>>,
 }
 
 /// Inverse document frequencies of the entries' codes.
@@ -330,6 +356,19 @@ fn mirrored(tokens: &[PositionCounts]) -> Vec<PositionCounts> {
     out
 }
 
+/// `tokens` with the arm positions on the other side ([`swap_arms`]): the gate's view
+/// of a left-dominant session.
+fn arms_swapped(tokens: &[PositionCounts]) -> Vec<PositionCounts> {
+    swap_arms(
+        tokens,
+        |p| p.body,
+        |p, body| PositionCounts {
+            body,
+            counts: p.counts.clone(),
+        },
+    )
+}
+
 /// `Σ √(p·q)` of two square-rooted histograms sorted by code.
 fn coefficient(a: &[(u16, f32)], b: &[(u16, f32)]) -> f32 {
     let (mut i, mut j, mut sum) = (0, 0, 0.0);
@@ -377,6 +416,7 @@ impl Memory {
                     caption: caption.clone(),
                     paraphrases,
                     class: e.class.clone(),
+                    arms_swapped: false,
                 })
             })
             .collect();
@@ -388,6 +428,7 @@ impl Memory {
             length_weight,
             kernel,
             mirror: false,
+            hand: false,
             entries,
         })
     }
@@ -400,6 +441,59 @@ impl Memory {
         self
     }
 
+    /// The memory with the handedness gate on ([`MemoryFile::hand`]): each entry whose
+    /// session `activity` finds left-dominant is compared with its arms swapped, and so
+    /// is each event asked about whose session is (`activity` holds the sessions of the
+    /// events to come too, or [`Memory::set_query_hands`] gives them later).
+    #[must_use]
+    pub fn with_hand(mut self, activity: &BTreeMap<String, ArmActivity>) -> Self {
+        self.file.hand = true;
+        for e in &mut self.file.entries {
+            e.arms_swapped = activity
+                .get(&e.session)
+                .is_some_and(ArmActivity::left_dominant);
+        }
+        let mut memory = Self::from_file(self.file);
+        memory.set_query_hands(activity);
+        memory
+    }
+
+    /// The sessions asked about, by arm activity: with the gate on, the left-dominant
+    /// ones are compared with their arms swapped (a session `activity` lacks is compared
+    /// as it is). Without the gate, nothing changes.
+    pub fn set_query_hands(&mut self, activity: &BTreeMap<String, ArmActivity>) {
+        self.left_queries = Some(
+            activity
+                .iter()
+                .filter(|(_, a)| a.left_dominant())
+                .map(|(s, _)| s.clone())
+                .collect(),
+        );
+    }
+
+    /// Whether the handedness gate is on, so that the sessions asked about need their arm
+    /// activity ([`Memory::set_query_hands`]).
+    #[must_use]
+    pub fn hand(&self) -> bool {
+        self.file.hand
+    }
+
+    /// The sessions the gate reads with their arms swapped (none when it is off).
+    #[must_use]
+    pub fn swapped_sessions(&self) -> Vec<String> {
+        if !self.file.hand {
+            return Vec::new();
+        }
+        self.left_queries.iter().flatten().cloned().collect()
+    }
+
+    /// Whether the gate is on and the sessions asked about have not been given yet
+    /// (searching now would read a left-handed subject's arms as they are).
+    #[must_use]
+    pub fn awaits_hands(&self) -> bool {
+        self.file.hand && self.left_queries.is_none()
+    }
+
     fn from_file(file: MemoryFile) -> Self {
         let idf = match file.kernel {
             RecallKernel::Hellinger => None,
@@ -408,9 +502,21 @@ impl Memory {
         let keys = file
             .entries
             .iter()
-            .map(|e| key(&e.tokens, e.start_s, e.end_s, idf.as_ref()))
+            .map(|e| {
+                let tokens = if e.arms_swapped {
+                    arms_swapped(&e.tokens)
+                } else {
+                    e.tokens.clone()
+                };
+                key(&tokens, e.start_s, e.end_s, idf.as_ref())
+            })
             .collect();
-        Self { file, keys, idf }
+        Self {
+            file,
+            keys,
+            idf,
+            left_queries: None,
+        }
     }
 
     /// Reads `path` (a [`MemoryFile`]).
@@ -486,9 +592,16 @@ impl Memory {
         e: &CaptionEvent,
         participant: Option<&str>,
     ) -> Vec<(usize, f64)> {
-        let counts = self
-            .reading()
-            .counts(&timelines[e.session], e.start_s, e.end_s);
+        let timeline = &timelines[e.session];
+        let mut counts = self.reading().counts(timeline, e.start_s, e.end_s);
+        if self.file.hand
+            && self
+                .left_queries
+                .as_ref()
+                .is_some_and(|left| left.contains(&timeline.session))
+        {
+            counts = arms_swapped(&counts);
+        }
         let idf = self.idf.as_ref();
         let q = key(&counts, e.start_s, e.end_s, idf);
         let swapped = self
@@ -777,6 +890,93 @@ mod tests {
     /// A right-handed participant drinks with the right wrist (code 3 there), a
     /// left-handed one with the left: only the mirrored comparison finds the drink, and
     /// a mirror-invariant memory is saved and read back as one.
+    /// Two wrists' tracks of one chunk pair each.
+    fn wrists(session: &str, l: u16, r: u16) -> Timeline {
+        let track = |position: narrated_dataset::BodyPosition, code| Track {
+            position: position.code().into(),
+            body: position.index(),
+            tokens: vec![Some(code); 2],
+        };
+        Timeline {
+            chunks: 2,
+            tracks: vec![
+                track(narrated_dataset::BodyPosition::WristLeft, l),
+                track(narrated_dataset::BodyPosition::WristRight, r),
+            ],
+            ..timeline(session, &session[..3], Vec::new())
+        }
+    }
+
+    #[test]
+    fn the_handedness_gate_reads_left_dominant_sessions_arms_as_the_other_sides() {
+        use crate::narrator::hand::ArmActivity;
+        // Training: P01 right-handed (drinks with the right), P02 left-handed (pours with
+        // the left), P05 right-handed at rest. Test: P03 left-handed drinking, P04
+        // right-handed pouring.
+        let timelines = vec![
+            wrists("P01_s1", 0, 3),
+            wrists("P05_s1", 0, 0),
+            wrists("P02_s1", 5, 0),
+            wrists("P03_s1", 3, 0),
+            wrists("P04_s1", 0, 5),
+        ];
+        let train = vec![
+            event(0, 0.0, "drink water"),
+            event(1, 0.0, "rest a while"),
+            event(2, 0.0, "pour the tea"),
+        ];
+        let test = vec![event(3, 0.0, "drink"), event(4, 0.0, "pour")];
+        let hand = |left: f64| ArmActivity {
+            left,
+            right: 1.0,
+            pairs: 1,
+        };
+        let activity: BTreeMap<String, ArmActivity> = [
+            ("P01_s1", hand(0.5)),
+            ("P05_s1", hand(0.9)),
+            ("P02_s1", hand(2.0)),
+            ("P03_s1", hand(1.5)),
+            ("P04_s1", hand(0.7)),
+        ]
+        .into_iter()
+        .map(|(s, a)| (s.to_owned(), a))
+        .collect();
+        let plain = Memory::build(&timelines, &train, READING, 0.1, RecallKernel::Hellinger);
+        assert_eq!(
+            plain.nearest(&timelines, &test),
+            vec!["rest a while".to_owned(), "drink water".to_owned()]
+        );
+        let gated = plain.clone().with_hand(&activity);
+        assert!(gated.hand() && !gated.awaits_hands());
+        let swapped: Vec<bool> = gated.entries().iter().map(|e| e.arms_swapped).collect();
+        assert_eq!(swapped, vec![false, false, true]);
+        // The left-handed subject's drink finds the right-handed drink, and the
+        // right-handed subject's pour the left-handed pour.
+        assert_eq!(
+            gated.nearest(&timelines, &test),
+            vec!["drink water".to_owned(), "pour the tea".to_owned()]
+        );
+        // A right-handed session's events against right-handed entries: as plain.
+        assert_eq!(
+            gated.nearest(&timelines, &train[..2]),
+            plain.nearest(&timelines, &train[..2])
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("plain.json"), dir.path().join("gated.json"));
+        plain.save(&a).unwrap();
+        gated.save(&b).unwrap();
+        let text = fs_err::read_to_string(&a).unwrap();
+        assert!(!text.contains("hand") && !text.contains("arms_swapped"));
+        // Loaded, the entries keep their sides; the sessions asked about must be given.
+        let mut loaded = Memory::load(&b).unwrap();
+        assert!(loaded.awaits_hands());
+        loaded.set_query_hands(&activity);
+        assert_eq!(
+            loaded.nearest(&timelines, &test),
+            vec!["drink water".to_owned(), "pour the tea".to_owned()]
+        );
+    }
+
     #[test]
     fn a_mirrored_memory_matches_the_other_hand() {
         let wrists =

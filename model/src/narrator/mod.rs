@@ -13,6 +13,7 @@
 //!   loss;
 //! - [`memory`]: the training events' captions, recalled by token similarity into a
 //!   retrieval-augmented prompt (SmallCap) and as the nearest-neighbour captioner;
+//!   [`hand`]: which arm a session's wearer favours, for the memory's handedness gate;
 //! - [`model`]: the caption loss through the frozen LM, greedy decoding;
 //! - [`rerank`]: the other decoding, the recalled captions ranked by the model;
 //! - [`config`]: every setting of a run, with where its default comes from;
@@ -40,6 +41,7 @@ pub mod departures;
 pub mod dependence;
 pub mod events;
 pub mod given;
+pub mod hand;
 pub mod joint;
 pub mod memory;
 pub mod model;

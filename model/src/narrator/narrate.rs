@@ -13,6 +13,7 @@
 use super::classes::{ClassFrom, ClassMapper};
 use super::config::Decoding;
 use super::events::CaptionEvent;
+use super::hand::arm_activity;
 use super::memory::{MEMORY_FILE, Memory};
 use super::model::Narrator;
 use super::score::Captioner;
@@ -99,6 +100,26 @@ impl TrainedNarrator {
         })
     }
 
+    /// Gives a handedness-gated memory ([`crate::narrator::hand`]) the arm activity of
+    /// the sessions to be captioned, read from their export `shards`; nothing to do for
+    /// a run without the gate. `run_dir` is the run, for the error.
+    ///
+    /// # Errors
+    /// The gate is on and `shards` is `None`, or the shards are unreadable.
+    pub fn read_hands(&mut self, run_dir: &Path, shards: Option<&Path>) -> Result<()> {
+        if let Some(memory) = self.memory.as_mut().filter(|m| m.hand()) {
+            let shards = shards.ok_or_else(|| Error::Model {
+                path: run_dir.join(MEMORY_FILE),
+                message: "the memory gates by handedness (trained with --recall-hand) and reads \
+                          each session's arm activity from its export: give the shards the \
+                          tokens were made from (--data)"
+                    .into(),
+            })?;
+            memory.set_query_hands(&arm_activity(shards)?);
+        }
+        Ok(())
+    }
+
     /// What captions the events of `data` as `narrated narrate` does (the run's settings, as
     /// its closing pass captions: `train::captioner`), with `draft` tokens checked a decoding step and
     /// `decoding` (the run's when `None`).
@@ -109,6 +130,13 @@ impl TrainedNarrator {
         draft: usize,
         decoding: Option<Decoding>,
     ) -> Result<Captioner<'a>> {
+        if self.memory.as_ref().is_some_and(Memory::awaits_hands) {
+            return Err(Error::Invalid(
+                "the narrator's memory gates by handedness: read the sessions' arm activity \
+                 first (TrainedNarrator::read_hands)"
+                    .into(),
+            ));
+        }
         let captioner = super::train::captioner(
             &self.narrator,
             &self.lm,
@@ -217,6 +245,9 @@ pub struct NarrateOptions<'a> {
     pub lm: Option<&'a Path>,
     /// The tokens folder `data` was read from.
     pub tokens: &'a Path,
+    /// The export the tokens were made from, when known: a narrator whose memory gates
+    /// by handedness reads the sessions' arm activity from it, and needs it.
+    pub shards: Option<&'a Path>,
     /// Its sessions, of the positions and sessions to narrate.
     pub data: &'a Timelines,
     /// The taxonomy of the closed-set view.
@@ -290,7 +321,9 @@ pub fn narrate(
     progress: &dyn Progress,
 ) -> Result<(NarratedSessions, NarrateSummary)> {
     let started = std::time::Instant::now();
-    let trained = TrainedNarrator::load(opts.narrator, opts.lm, opts.device, opts.lm_precision)?;
+    let mut trained =
+        TrainedNarrator::load(opts.narrator, opts.lm, opts.device, opts.lm_precision)?;
+    trained.read_hands(opts.narrator, opts.shards)?;
     let data = opts.data;
     check_tokens(opts.tokens, data, &trained.run)?;
     let (timelines_lines, threshold) = match opts.events {

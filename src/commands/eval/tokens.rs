@@ -67,6 +67,10 @@ pub struct TokensArgs {
     /// narrator --recall-mirror`.
     #[arg(long)]
     recall_mirror: bool,
+    /// The memory's handedness gate (the arms of left-dominant sessions swapped), as
+    /// `train narrator --recall-hand`.
+    #[arg(long)]
+    recall_hand: bool,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -94,6 +98,7 @@ impl TokensArgs {
             length_weight: defaults.recall.length_weight,
             kernel: self.recall_kernel,
             mirror: self.recall_mirror,
+            hand: self.recall_hand,
             events: self.events,
             consensus: self
                 .consensus
@@ -173,6 +178,12 @@ fn print(r: &TokenEvidence, out: &Output) -> anyhow::Result<()> {
         if let Some(p) = part {
             out.line(&row(name, p))?;
         }
+    }
+    if !r.arms_swapped.is_empty() {
+        out.line(&format!(
+            "handedness gate: arms swapped in {}",
+            r.arms_swapped.join(", ")
+        ))?;
     }
     if !r.validation.consensus.is_empty() {
         out.line("")?;

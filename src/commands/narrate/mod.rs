@@ -91,6 +91,10 @@ pub struct NarrateArgs {
     /// A `narrated tokenize` folder to narrate instead of recordings.
     #[arg(long, value_name = "TOKENS")]
     tokens: Option<PathBuf>,
+    /// With --tokens: the export they were made from, which a narrator trained with
+    /// `--recall-hand` reads each session's arm activity from.
+    #[arg(long, value_name = "SHARDS", requires = "tokens")]
+    data: Option<PathBuf>,
     /// The tokenizer run for RECORDING… (default: the one the narrator's tokens came
     /// from, as its config.json records it).
     #[arg(long, value_name = "RUN", conflicts_with = "tokens")]
@@ -205,6 +209,10 @@ impl NarrateArgs {
             narrator: &narrator,
             lm: self.lm.as_deref(),
             tokens,
+            shards: match &prepared {
+                Some(p) => Some(p.shards.as_path()),
+                None => self.data.as_deref(),
+            },
             data: &data,
             taxonomy: &taxonomy,
             encoder: encoder.as_ref(),

@@ -18,6 +18,8 @@ pub struct Prepared {
     _scratch: tempfile::TempDir,
     /// The tokens folder.
     pub tokens: PathBuf,
+    /// The export the tokens were made from (what a handedness-gated memory reads).
+    pub shards: PathBuf,
     /// Session id → its folder in a store (where `predictions.arrow` goes).
     pub dirs: BTreeMap<String, SessionDir>,
 }
@@ -103,7 +105,9 @@ pub fn prepare(
     let tokens = scratch.path().join("tokens");
     narrated_model::tokenizer::tokens::write(
         tokenizer,
-        &Source::Shards { path: shards },
+        &Source::Shards {
+            path: shards.clone(),
+        },
         &tokens,
         device,
         &Bars::new(quiet),
@@ -111,6 +115,7 @@ pub fn prepare(
     Ok(Prepared {
         _scratch: scratch,
         tokens,
+        shards,
         dirs,
     })
 }

@@ -129,6 +129,7 @@ impl NarratorModels {
 
 /// Stage 3's training settings on the command line (the seed apart).
 #[derive(Debug, Args)]
+#[allow(clippy::struct_excessive_bools)] // independent on/off flags, as clap spells them
 pub struct NarratorSettings {
     /// Two epochs of 16 events, 6 validation events: tests and the demo.
     #[arg(long)]
@@ -165,6 +166,13 @@ pub struct NarratorSettings {
     /// scores it in seconds.
     #[arg(long)]
     recall_mirror: bool,
+    /// The memory's handedness gate: every session whose left arm rotates more than its
+    /// right (the gyroscopes of the arm positions it has on both sides) has its arm
+    /// positions compared as the other side's, in the memory and in the events asked
+    /// about, so that a left-handed subject's manipulations find a right-handed one's.
+    /// `narrated eval tokens --recall-hand` scores it in seconds.
+    #[arg(long)]
+    recall_hand: bool,
     #[arg(long, value_name = "HOW", help = help("How validation, test and narrate choose captions: greedy (greedy decoding, open vocabulary) or rerank (the recalled captions ranked by the model's likelihood, the most likely said; needs --recall 1 or more). A finished run resumed with another decoding is closed again with it.", NarratorConfig::default().decoding))]
     decoding: Option<Decoding>,
     #[arg(long, help = help("Epoch limit.", NarratorConfig::default().max_epochs))]
@@ -202,6 +210,7 @@ impl NarratorSettings {
         set(&mut c.recall.narrations, self.recall_narrations);
         set(&mut c.recall.kernel, self.recall_kernel);
         c.recall.mirror |= self.recall_mirror;
+        c.recall.hand |= self.recall_hand;
         set(&mut c.decoding, self.decoding);
         set(&mut c.max_epochs, self.epochs);
         set(&mut c.events_per_epoch, self.events_per_epoch);

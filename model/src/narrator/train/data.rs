@@ -4,6 +4,7 @@
 use super::TrainOptions;
 use super::run::RunConfig;
 use crate::narrator::events::{CaptionEvent, caption_events, has_evidence, read_narrations};
+use crate::narrator::hand::arm_activity;
 use crate::narrator::memory::{MEMORY_FILE, Memory, Reading};
 use crate::segmenter::data::Timelines;
 use crate::segmenter::train::{Parts, split_parts};
@@ -197,7 +198,7 @@ pub(super) fn hold_out(
 
 /// The training events' memory ([`crate::narrator::memory`]), written to `RUN/memory.json`
 /// (what `narrated narrate` recalls from).
-pub(super) fn memory(data: &Data, run: &RunConfig, out: &Path) -> Result<Memory> {
+pub(super) fn memory(data: &Data, run: &RunConfig, shards: &Path, out: &Path) -> Result<Memory> {
     let reading = Reading {
         codebook: run.codebook,
         chunk_s: run.chunk_s,
@@ -211,7 +212,23 @@ pub(super) fn memory(data: &Data, run: &RunConfig, out: &Path) -> Result<Memory>
         run.narrator.recall.kernel,
     )
     .with_mirror(run.narrator.recall.mirror);
+    let memory = gated(memory, run.narrator.recall.hand, shards)?;
     memory.save(&out.join(MEMORY_FILE))?;
+    Ok(memory)
+}
+
+/// `memory` with the handedness gate when `on`, every session's arm activity read from
+/// the export at `shards` (the training sessions' for the entries, the others' for the
+/// events asked about).
+pub(super) fn gated(memory: Memory, on: bool, shards: &Path) -> Result<Memory> {
+    if !on {
+        return Ok(memory);
+    }
+    let memory = memory.with_hand(&arm_activity(shards)?);
+    tracing::info!(
+        "handedness gate: arms swapped in the left-dominant sessions {}",
+        memory.swapped_sessions().join(", ")
+    );
     Ok(memory)
 }
 

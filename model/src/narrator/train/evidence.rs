@@ -14,7 +14,7 @@
 //! carry them better — before training stage 3 on them; a run's own `token_probe` and
 //! `nearest` figures are these numbers, computed again (a test checks that they agree).
 
-use super::data::{Source, load_data};
+use super::data::{Source, gated, load_data};
 use crate::narrator::classes::ClassMapper;
 use crate::narrator::config::RecallKernel;
 use crate::narrator::consensus::consensus;
@@ -55,6 +55,8 @@ pub struct EvidenceOptions {
     pub kernel: RecallKernel,
     /// Whether it compares events mirrored too (stage 3's `recall.mirror`).
     pub mirror: bool,
+    /// Whether its handedness gate is on (stage 3's `recall.hand`).
+    pub hand: bool,
     /// Score an evenly spread `events` of each part's events, as a run's report does
     /// with its `report_events` (0: every event).
     pub events: usize,
@@ -99,6 +101,10 @@ pub struct TokenEvidence {
     pub test: Option<PartEvidence>,
     /// BERTScore's settings (scores compare only under the same ones).
     pub bertscore: BertScoreConfig,
+    /// With the handedness gate, the sessions it read with their arms swapped (the
+    /// left-dominant ones; absent without the gate).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub arms_swapped: Vec<String>,
 }
 
 /// The token probe, the nearest training caption and the consensus captions asked for, on
@@ -134,6 +140,7 @@ pub fn evidence(opts: &EvidenceOptions) -> Result<TokenEvidence> {
         opts.kernel,
     )
     .with_mirror(opts.mirror);
+    let memory = gated(memory, opts.hand, &opts.shards)?;
     let probe = ProbeInput {
         timelines: &data.timelines.sessions,
         chunk_s: meta.chunk_s,
@@ -181,5 +188,6 @@ pub fn evidence(opts: &EvidenceOptions) -> Result<TokenEvidence> {
         validation,
         test,
         bertscore,
+        arms_swapped: memory.swapped_sessions(),
     })
 }

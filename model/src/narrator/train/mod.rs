@@ -227,7 +227,7 @@ pub fn train(opts: &TrainOptions, progress: &dyn Progress) -> Result<TrainReport
         .transpose()?;
     let (mut vs, narrator, mut adam) = build(opts, &run, &state, &lm, bank.as_ref())?;
     let mut log: Vec<EpochMetrics> = open_log(&opts.out.join("metrics.jsonl"), state.epochs)?;
-    let memory = memory(&data, &run, &opts.out)?;
+    let memory = memory(&data, &run, &opts.shards, &opts.out)?;
     let captioner = captioner(
         &narrator,
         &lm,
