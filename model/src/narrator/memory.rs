@@ -887,9 +887,6 @@ mod tests {
         assert_eq!(old.entries[0].said(RecallNarrations::All), ["walk forward"]);
     }
 
-    /// A right-handed participant drinks with the right wrist (code 3 there), a
-    /// left-handed one with the left: only the mirrored comparison finds the drink, and
-    /// a mirror-invariant memory is saved and read back as one.
     /// Two wrists' tracks of one chunk pair each.
     fn wrists(session: &str, l: u16, r: u16) -> Timeline {
         let track = |position: narrated_dataset::BodyPosition, code| Track {
@@ -907,6 +904,8 @@ mod tests {
         }
     }
 
+    /// With the gate, a left-dominant session's arms are read as the other side's on
+    /// both sides of the search, and a gated memory is saved and read back as one.
     #[test]
     fn the_handedness_gate_reads_left_dominant_sessions_arms_as_the_other_sides() {
         use crate::narrator::hand::ArmActivity;
@@ -966,7 +965,7 @@ mod tests {
         plain.save(&a).unwrap();
         gated.save(&b).unwrap();
         let text = fs_err::read_to_string(&a).unwrap();
-        assert!(!text.contains("hand") && !text.contains("arms_swapped"));
+        assert!(!text.contains("\"hand\"") && !text.contains("\"arms_swapped\""));
         // Loaded, the entries keep their sides; the sessions asked about must be given.
         let mut loaded = Memory::load(&b).unwrap();
         assert!(loaded.awaits_hands());
@@ -977,6 +976,9 @@ mod tests {
         );
     }
 
+    /// A right-handed participant drinks with the right wrist (code 3 there), a
+    /// left-handed one with the left: only the mirrored comparison finds the drink, and
+    /// a mirror-invariant memory is saved and read back as one.
     #[test]
     fn a_mirrored_memory_matches_the_other_hand() {
         let wrists =

@@ -102,11 +102,18 @@ impl TrainedNarrator {
 
     /// Gives a handedness-gated memory ([`crate::narrator::hand`]) the arm activity of
     /// the sessions to be captioned, read from their export `shards`; nothing to do for
-    /// a run without the gate. `run_dir` is the run, for the error.
+    /// a run without the gate. `run_dir` is the run, for the error; a session of
+    /// `sessions` the export has no arm activity of (no arm position on both sides, or
+    /// not in the export) is read as it is, with a warning.
     ///
     /// # Errors
     /// The gate is on and `shards` is `None`, or the shards are unreadable.
-    pub fn read_hands(&mut self, run_dir: &Path, shards: Option<&Path>) -> Result<()> {
+    pub fn read_hands(
+        &mut self,
+        run_dir: &Path,
+        shards: Option<&Path>,
+        sessions: &[&str],
+    ) -> Result<()> {
         if let Some(memory) = self.memory.as_mut().filter(|m| m.hand()) {
             let shards = shards.ok_or_else(|| Error::Model {
                 path: run_dir.join(MEMORY_FILE),
@@ -115,7 +122,15 @@ impl TrainedNarrator {
                           tokens were made from (--data)"
                     .into(),
             })?;
-            memory.set_query_hands(&arm_activity(shards)?);
+            let activity = arm_activity(shards)?;
+            for session in sessions.iter().filter(|s| !activity.contains_key(**s)) {
+                tracing::warn!(
+                    "{session}: no arm activity in {} (no arm position on both sides): the \
+                     handedness gate reads its arms as they are",
+                    shards.display()
+                );
+            }
+            memory.set_query_hands(&activity);
         }
         Ok(())
     }
@@ -323,8 +338,9 @@ pub fn narrate(
     let started = std::time::Instant::now();
     let mut trained =
         TrainedNarrator::load(opts.narrator, opts.lm, opts.device, opts.lm_precision)?;
-    trained.read_hands(opts.narrator, opts.shards)?;
     let data = opts.data;
+    let sessions: Vec<&str> = data.sessions.iter().map(|t| t.session.as_str()).collect();
+    trained.read_hands(opts.narrator, opts.shards, &sessions)?;
     check_tokens(opts.tokens, data, &trained.run)?;
     let (timelines_lines, threshold) = match opts.events {
         EventSource::Segmenter(run) => {
