@@ -173,35 +173,10 @@ fn rotation(
     Ok((n > 0).then(|| sum / n as f64))
 }
 
-/// `tokens`-like per-position items with the arm positions moved to the other side: the
-/// gate's view of a left-dominant session. `body` reads an item's index in
-/// [`BodyPosition::ALL`], `with` makes the item at another; the result is in body order.
-pub fn swap_arms<T>(
-    items: &[T],
-    body: impl Fn(&T) -> usize,
-    with: impl Fn(&T, usize) -> T,
-) -> Vec<T> {
-    let mut out: Vec<T> = items
-        .iter()
-        .map(|item| {
-            let b = body(item);
-            let to = ARMS
-                .iter()
-                .find_map(|&(l, r)| {
-                    if b == l.index() {
-                        Some(r.index())
-                    } else if b == r.index() {
-                        Some(l.index())
-                    } else {
-                        None
-                    }
-                })
-                .unwrap_or(b);
-            with(item, to)
-        })
-        .collect();
-    out.sort_by_key(|item| body(item));
-    out
+/// Whether `position` is one of the [`ARMS`] (what the gate swaps).
+#[must_use]
+pub fn is_arm(position: BodyPosition) -> bool {
+    ARMS.iter().any(|&(l, r)| position == l || position == r)
 }
 
 #[cfg(test)]
@@ -222,23 +197,8 @@ mod tests {
     }
 
     #[test]
-    fn swapping_arms_leaves_the_midline_and_the_legs() {
-        let items: Vec<(usize, &str)> = vec![
-            (BodyPosition::Pelvis.index(), "pelvis"),
-            (BodyPosition::ForearmLeft.index(), "forearm_l"),
-            (BodyPosition::WristRight.index(), "wrist_r"),
-            (BodyPosition::ThighLeft.index(), "thigh_l"),
-        ];
-        let swapped = swap_arms(&items, |i| i.0, |i, to| (to, i.1));
-        assert_eq!(
-            swapped,
-            vec![
-                (BodyPosition::Pelvis.index(), "pelvis"),
-                (BodyPosition::ForearmRight.index(), "forearm_l"),
-                (BodyPosition::WristLeft.index(), "wrist_r"),
-                (BodyPosition::ThighLeft.index(), "thigh_l"),
-            ]
-        );
-        assert_eq!(swap_arms(&swapped, |i| i.0, |i, to| (to, i.1)), items);
+    fn the_arms_are_the_upper_limbs_on_both_sides() {
+        assert!(is_arm(BodyPosition::WristLeft) && is_arm(BodyPosition::UpperArmRight));
+        assert!(!is_arm(BodyPosition::Pelvis) && !is_arm(BodyPosition::ThighLeft));
     }
 }

@@ -73,7 +73,7 @@
 
 use super::config::{RecallKernel, RecallNarrations};
 use super::events::{CaptionEvent, event_chunks};
-use super::hand::{ArmActivity, swap_arms};
+use super::hand::{ArmActivity, is_arm};
 use crate::segmenter::data::Timeline;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -334,8 +334,30 @@ fn inverse_frequencies(entries: &[Entry]) -> Idf {
     }
 }
 
-/// `tokens` as the other side of the body would carry them: each position's codes at its
-/// [`narrated_dataset::BodyPosition::mirror`] (positions in body order again).
+/// `tokens` with the positions `moved` picks at their
+/// [`narrated_dataset::BodyPosition::mirror`], the others as they are (positions in body
+/// order again).
+fn sides_swapped(
+    tokens: &[PositionCounts],
+    moved: impl Fn(narrated_dataset::BodyPosition) -> bool,
+) -> Vec<PositionCounts> {
+    let all = narrated_dataset::BodyPosition::ALL;
+    let mut out: Vec<PositionCounts> = tokens
+        .iter()
+        .map(|p| PositionCounts {
+            body: all
+                .get(p.body)
+                .filter(|b| moved(**b))
+                .map_or(p.body, |b| b.mirror().index()),
+            counts: p.counts.clone(),
+        })
+        .collect();
+    out.sort_by_key(|p| p.body);
+    out
+}
+
+/// `tokens` as the other side of the body would carry them: every position's codes at
+/// its mirror.
 ///
 /// Why a swap can stand for a mirror of the motion: a left-handed wearer's drinking moves
 /// the left wrist as a right-handed one's moves the right, mirrored through the body's
@@ -344,29 +366,13 @@ fn inverse_frequencies(entries: &[Entry]) -> Idf {
 /// alike a tokenizer draw codes the two sides is measured, not assumed: the search keeps
 /// the plain similarity and takes the swapped one only where it is higher.
 fn mirrored(tokens: &[PositionCounts]) -> Vec<PositionCounts> {
-    let all = narrated_dataset::BodyPosition::ALL;
-    let mut out: Vec<PositionCounts> = tokens
-        .iter()
-        .map(|p| PositionCounts {
-            body: all.get(p.body).map_or(p.body, |b| b.mirror().index()),
-            counts: p.counts.clone(),
-        })
-        .collect();
-    out.sort_by_key(|p| p.body);
-    out
+    sides_swapped(tokens, |_| true)
 }
 
-/// `tokens` with the arm positions on the other side ([`swap_arms`]): the gate's view
+/// `tokens` with only the arm positions ([`is_arm`]) on the other side: the gate's view
 /// of a left-dominant session.
 fn arms_swapped(tokens: &[PositionCounts]) -> Vec<PositionCounts> {
-    swap_arms(
-        tokens,
-        |p| p.body,
-        |p, body| PositionCounts {
-            body,
-            counts: p.counts.clone(),
-        },
-    )
+    sides_swapped(tokens, is_arm)
 }
 
 /// `Σ √(p·q)` of two square-rooted histograms sorted by code.
@@ -885,6 +891,32 @@ mod tests {
         let old: MemoryFile = serde_json::from_value(old).unwrap();
         assert!(old.entries[0].paraphrases.is_empty());
         assert_eq!(old.entries[0].said(RecallNarrations::All), ["walk forward"]);
+    }
+
+    #[test]
+    fn swapping_arms_leaves_the_midline_and_the_legs() {
+        use narrated_dataset::BodyPosition as B;
+        let at = |p: B, code| PositionCounts {
+            body: p.index(),
+            counts: vec![(code, 1)],
+        };
+        let items = vec![
+            at(B::Pelvis, 0),
+            at(B::ForearmLeft, 1),
+            at(B::WristRight, 2),
+            at(B::ThighLeft, 3),
+        ];
+        let swapped = arms_swapped(&items);
+        assert_eq!(
+            swapped,
+            vec![
+                at(B::Pelvis, 0),
+                at(B::ForearmRight, 1),
+                at(B::WristLeft, 2),
+                at(B::ThighLeft, 3),
+            ]
+        );
+        assert_eq!(arms_swapped(&swapped), items);
     }
 
     /// Two wrists' tracks of one chunk pair each.
